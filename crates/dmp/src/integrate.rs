@@ -1,0 +1,345 @@
+//! The one integrator behind every rollout and every sensitivity: classical RK4 on a
+//! fixed lattice of the unit phase interval, plus one partial RK4 step to each query point.
+//!
+//! Both the normalized AL-DMP (eqs 12–14, over normalized arc length `s`) and the time
+//! DMP (over `u = t/τ`, where `τż = …, τẏ = z` becomes `dz/du = …, dy/du = z`) are, per
+//! dimension, the scalar linear system
+//!
+//! ```text
+//! y' = z,   z' = αz(βz(g − y) − z) + Σk wk φk(x),   x' = −αx x,   x(0) = 1
+//! ```
+//!
+//! Why this scheme:
+//! - RK4 with fixed steps is a linear map of the parameters, so the sampled path is exactly
+//!   `Φ p` (DESIGN.md, "The key fact") — up to rounding, not up to truncation error.
+//! - The lattice (`Config::integration_steps`, default 8192 steps, h ≈ 1.2e-4) is fine
+//!   against both time scales of the system: the transformation system's double pole at
+//!   `−αz/2 = −24` (h·24 ≈ 3e-3) and the narrowest basis function (σ ≈ 0.009 in s, ~75
+//!   steps). The `dmp` tests bound the truncation error by halving h.
+//! - A query point is reached by one partial step from the lattice point below it, so the
+//!   value at `s` does not depend on which other points the grid holds, and the lattice
+//!   work (phase, basis values at every RK4 stage, the unit responses that make up Φ) is
+//!   done once per [`Config`] and cached.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
+
+use crate::{Config, Error};
+
+/// Forcing inputs and initial values of one scalar system.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Scalar<'a> {
+    /// The forcing term.
+    pub forcing: Forcing<'a>,
+    /// Goal g.
+    pub goal: f64,
+    /// y(0).
+    pub start: f64,
+    /// z(0) = y'(0).
+    pub start_velocity: f64,
+}
+
+/// What drives a scalar system.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Forcing<'a> {
+    /// No forcing term.
+    None,
+    /// `Σk wk φk(x)` with these weights (length N).
+    Weights(&'a [f64]),
+    /// `φk(x)` alone: the input of the weight-sensitivity system, eq 27.
+    Basis(usize),
+}
+
+/// The value of a rollout at one query point.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Sample {
+    pub y: f64,
+    pub dy: f64,
+    pub ddy: f64,
+}
+
+/// Work done once per set of constants.
+#[derive(Debug)]
+pub(crate) struct Lattice {
+    steps: usize,
+    h: f64,
+    n: usize,
+    /// Phase at lattice points 0..=steps.
+    x: Vec<f64>,
+    /// φk at the four RK4 stages of every lattice step: `[(j·4 + stage)·n + k]`.
+    stage_basis: Vec<f64>,
+    /// Unit responses at lattice points for each [`Unit`] system, `[u·(steps+1) + j]`.
+    unit: Vec<(f64, f64)>,
+}
+
+/// The systems whose responses are the columns of Φ, in the per-dimension parameter order
+/// of the flat layout: `y0, y0', g, w1..wN` (see `layout.rs`).
+///
+/// Each is the sensitivity system of the paper for one parameter: differentiating eqs 12–13
+/// with respect to the parameter gives the DMP system itself with unit input —
+///
+/// - `Start` (eqs 32–33, initial values eq 37): no input, `∂y/∂y0(0) = 1, ∂z/∂y0(0) = 0`;
+/// - `StartVelocity` (eqs 34–35, eq 38): no input, `∂y(0) = 0, ∂z(0) = 1`;
+/// - `Goal` (eqs 30–31, eq 36): the `αz βz · 1` drive of a unit goal, zero initial values;
+/// - `Weight(k)` (eqs 27–28, eq 29): the input `ψk(x)/ΣΨ · x`, zero initial values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Unit {
+    Start,
+    StartVelocity,
+    Goal,
+    Weight(usize),
+}
+
+impl Unit {
+    pub(crate) fn all(n: usize) -> impl Iterator<Item = Unit> {
+        [Unit::Start, Unit::StartVelocity, Unit::Goal].into_iter().chain((0..n).map(Unit::Weight))
+    }
+
+    fn index(self) -> usize {
+        match self {
+            Unit::Start => 0,
+            Unit::StartVelocity => 1,
+            Unit::Goal => 2,
+            Unit::Weight(k) => 3 + k,
+        }
+    }
+
+    /// The scalar system whose solution is this sensitivity.
+    pub(crate) fn scalar(self) -> Scalar<'static> {
+        let (goal, start, start_velocity, driver) = self.system();
+        let forcing = driver.map_or(Forcing::None, Forcing::Basis);
+        Scalar { forcing, goal, start, start_velocity }
+    }
+
+    /// (goal, y(0), z(0), the basis function driving it).
+    fn system(self) -> (f64, f64, f64, Option<usize>) {
+        match self {
+            Unit::Start => (0.0, 1.0, 0.0, None),
+            Unit::StartVelocity => (0.0, 0.0, 1.0, None),
+            Unit::Goal => (1.0, 0.0, 0.0, None),
+            Unit::Weight(k) => (0.0, 0.0, 0.0, Some(k)),
+        }
+    }
+}
+
+/// Where each query point sits on the lattice, with the basis values its partial step needs.
+#[derive(Debug)]
+pub(crate) struct Plan {
+    /// Lattice index below the point and the partial step from it.
+    points: Vec<(usize, f64)>,
+    /// φk at the four stages of each partial step and at the point itself: `[(i·5 + stage)·n + k]`.
+    basis: Vec<f64>,
+}
+
+impl Plan {
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+}
+
+/// Integrator for one set of DMP constants: validates them once and shares the cached lattice.
+///
+/// Cheap to clone; constructing two solvers for equal constants computes the lattice once.
+#[derive(Clone, Debug)]
+pub struct Solver {
+    config: Config,
+    lattice: Arc<Lattice>,
+}
+
+impl Solver {
+    /// Validates `config` and prepares (or fetches from the process-wide cache) its lattice.
+    pub fn new(config: Config) -> Result<Solver, Error> {
+        config.validate()?;
+        static CACHE: OnceLock<Mutex<HashMap<Vec<u64>, Arc<Lattice>>>> = OnceLock::new();
+        let cache = CACHE.get_or_init(Default::default);
+        let key = config.cache_key();
+        if let Some(lattice) = cache.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
+            return Ok(Solver { config, lattice: lattice.clone() });
+        }
+        let lattice = Arc::new(Lattice::new(&config));
+        cache.lock().unwrap_or_else(|e| e.into_inner()).insert(key, lattice.clone());
+        Ok(Solver { config, lattice })
+    }
+
+    /// The constants this solver integrates with.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The phase `x(s)` as the integrator computes it (RK4 of eq 14), for `s ∈ [0, 1]`.
+    ///
+    /// Equals `exp(−αx s)` to within the integration error; the tests check that.
+    pub fn phase(&self, s: f64) -> Result<f64, Error> {
+        check_grid(&[s])?;
+        let (j, hq) = self.lattice.locate(s);
+        Ok(rk4_phase_stages(self.lattice.x[j], hq, self.config.alpha_x).1)
+    }
+
+    pub(crate) fn plan(&self, grid: &[f64]) -> Result<Plan, Error> {
+        check_grid(grid)?;
+        let n = self.config.n_basis;
+        let mut points = Vec::with_capacity(grid.len());
+        let mut basis = vec![0.0; grid.len() * 5 * n];
+        for (i, &s) in grid.iter().enumerate() {
+            let (j, hq) = self.lattice.locate(s);
+            points.push((j, hq));
+            let (stages, end) = rk4_phase_stages(self.lattice.x[j], hq, self.config.alpha_x);
+            let b = &mut basis[i * 5 * n..(i + 1) * 5 * n];
+            for (stage, x) in stages.into_iter().chain([end]).enumerate() {
+                self.config.forcing_basis(x, &mut b[stage * n..(stage + 1) * n]);
+            }
+        }
+        Ok(Plan { points, basis })
+    }
+
+    /// Integrates one scalar system and samples it at the plan's points.
+    pub(crate) fn rollout(&self, plan: &Plan, sys: Scalar<'_>) -> Vec<Sample> {
+        let lat = &*self.lattice;
+        let n = lat.n;
+        let cfg = &self.config;
+        let forcing = |basis: &[f64]| match sys.forcing {
+            Forcing::Weights(w) => w.iter().zip(basis).map(|(a, b)| a * b).sum::<f64>(),
+            Forcing::Basis(k) => basis[k],
+            Forcing::None => 0.0,
+        };
+        let mut out = Vec::with_capacity(plan.len());
+        let (mut j, mut y, mut z) = (0usize, sys.start, sys.start_velocity);
+        for (i, &(target, hq)) in plan.points.iter().enumerate() {
+            while j < target {
+                let f: [f64; 4] = std::array::from_fn(|s| forcing(lat.stage_basis(j, s)));
+                (y, z) = rk4_step(cfg, sys.goal, y, z, lat.h, f);
+                j += 1;
+            }
+            let b = &plan.basis[i * 5 * n..(i + 1) * 5 * n];
+            let f: [f64; 4] = std::array::from_fn(|s| forcing(&b[s * n..(s + 1) * n]));
+            let (yq, zq) = if hq > 0.0 { rk4_step(cfg, sys.goal, y, z, hq, f) } else { (y, z) };
+            let f_end = forcing(&b[4 * n..]);
+            out.push(Sample { y: yq, dy: zq, ddy: acceleration(cfg, sys.goal, yq, zq, f_end) });
+        }
+        out
+    }
+
+    /// The per-dimension sensitivity matrix at the plan's points: row i, column
+    /// `Unit::index`, holding `∂y(s_i)/∂p` for that parameter.
+    pub(crate) fn unit_responses(&self, plan: &Plan) -> nalgebra::DMatrix<f64> {
+        let lat = &*self.lattice;
+        let n = lat.n;
+        let cols = n + 3;
+        let mut phi = nalgebra::DMatrix::zeros(plan.len(), cols);
+        for (i, &(j, hq)) in plan.points.iter().enumerate() {
+            let b = &plan.basis[i * 5 * n..(i + 1) * 5 * n];
+            for unit in Unit::all(n) {
+                let c = unit.index();
+                let (y, z) = lat.unit[c * (lat.steps + 1) + j];
+                let y = if hq > 0.0 {
+                    let (goal, _, _, driver) = unit.system();
+                    let f: [f64; 4] = std::array::from_fn(|s| driver.map_or(0.0, |k| b[s * n + k]));
+                    rk4_step(&self.config, goal, y, z, hq, f).0
+                } else {
+                    y
+                };
+                phi[(i, c)] = y;
+            }
+        }
+        phi
+    }
+}
+
+impl Lattice {
+    fn new(cfg: &Config) -> Lattice {
+        let steps = cfg.integration_steps;
+        let n = cfg.n_basis;
+        let h = 1.0 / steps as f64;
+        let mut x = Vec::with_capacity(steps + 1);
+        let mut stage_basis = vec![0.0; steps * 4 * n];
+        x.push(1.0);
+        for j in 0..steps {
+            let (stages, next) = rk4_phase_stages(x[j], h, cfg.alpha_x);
+            for (s, xs) in stages.into_iter().enumerate() {
+                cfg.forcing_basis(xs, &mut stage_basis[(j * 4 + s) * n..(j * 4 + s + 1) * n]);
+            }
+            x.push(next);
+        }
+        let mut lattice = Lattice { steps, h, n, x, stage_basis, unit: Vec::new() };
+        let mut unit = Vec::with_capacity((n + 3) * (steps + 1));
+        for u in Unit::all(n) {
+            let (goal, mut y, mut z, driver) = u.system();
+            unit.push((y, z));
+            for j in 0..steps {
+                let f: [f64; 4] =
+                    std::array::from_fn(|s| driver.map_or(0.0, |k| lattice.stage_basis(j, s)[k]));
+                (y, z) = rk4_step(cfg, goal, y, z, h, f);
+                unit.push((y, z));
+            }
+        }
+        lattice.unit = unit;
+        lattice
+    }
+
+    fn stage_basis(&self, j: usize, stage: usize) -> &[f64] {
+        let at = (j * 4 + stage) * self.n;
+        &self.stage_basis[at..at + self.n]
+    }
+
+    /// Lattice index at or below `s` and the remaining step.
+    fn locate(&self, s: f64) -> (usize, f64) {
+        let mut j = ((s * self.steps as f64).floor() as usize).min(self.steps);
+        let mut hq = s - j as f64 * self.h;
+        if hq < 0.0 {
+            // `s·steps` rounded up across a lattice point.
+            j -= 1;
+            hq = s - j as f64 * self.h;
+        }
+        (j, hq.max(0.0))
+    }
+}
+
+/// Rejects grids that leave [0, 1], are not finite, or decrease.
+pub(crate) fn check_grid(grid: &[f64]) -> Result<(), Error> {
+    let mut prev = 0.0;
+    for (index, &value) in grid.iter().enumerate() {
+        let reason = if !value.is_finite() {
+            "not finite"
+        } else if !(0.0..=1.0).contains(&value) {
+            "outside [0, 1]"
+        } else if value < prev {
+            "grid decreases"
+        } else {
+            prev = value;
+            continue;
+        };
+        return Err(Error::InvalidGrid { index, value, reason });
+    }
+    Ok(())
+}
+
+fn acceleration(cfg: &Config, goal: f64, y: f64, z: f64, f: f64) -> f64 {
+    cfg.alpha_z * (cfg.beta_z * (goal - y) - z) + f
+}
+
+/// One classical RK4 step of the transformation system, given the forcing at its stages.
+fn rk4_step(cfg: &Config, goal: f64, y: f64, z: f64, h: f64, f: [f64; 4]) -> (f64, f64) {
+    let k1 = (z, acceleration(cfg, goal, y, z, f[0]));
+    let (y2, z2) = (y + 0.5 * h * k1.0, z + 0.5 * h * k1.1);
+    let k2 = (z2, acceleration(cfg, goal, y2, z2, f[1]));
+    let (y3, z3) = (y + 0.5 * h * k2.0, z + 0.5 * h * k2.1);
+    let k3 = (z3, acceleration(cfg, goal, y3, z3, f[2]));
+    let (y4, z4) = (y + h * k3.0, z + h * k3.1);
+    let k4 = (z4, acceleration(cfg, goal, y4, z4, f[3]));
+    (
+        y + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0),
+        z + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1),
+    )
+}
+
+/// The phase at the four RK4 stages of a step of length `h` from `x`, and at its end.
+fn rk4_phase_stages(x: f64, h: f64, alpha_x: f64) -> ([f64; 4], f64) {
+    let k1 = -alpha_x * x;
+    let x2 = x + 0.5 * h * k1;
+    let k2 = -alpha_x * x2;
+    let x3 = x + 0.5 * h * k2;
+    let k3 = -alpha_x * x3;
+    let x4 = x + h * k3;
+    let k4 = -alpha_x * x4;
+    ([x, x2, x3, x4], x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+}

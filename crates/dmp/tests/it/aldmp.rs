@@ -1,0 +1,52 @@
+//! Fit-then-integrate on the built-in smooth curves, sampled at 0.2 px like the datasets.
+
+use dmp::{AlDmp, path, shapes::Shape};
+
+use crate::util::{dtw_px, solver};
+
+/// `dtw_px` between a path and its fitted AL-DMP integrated at the path's own s-values.
+fn fit_error(points: &nalgebra::DMatrix<f64>, optimal: bool) -> f64 {
+    let solver = solver();
+    let p = if optimal { AlDmp::fit_path_optimal(&solver, points) } else { AlDmp::fit(&solver, points) }.unwrap();
+    let (_, s) = path::arc_length_parameters(points);
+    dtw_px(&p.integrate(&solver, &s).unwrap().y, points)
+}
+
+#[test]
+fn both_fits_reproduce_smooth_curves() {
+    // Bounds: the path-optimal bound on the zero is the (0.01 px); the others sit
+    // a few times above what `cargo test -p dmp --test it -- --nocapture aldmp` printed
+    // when written (eqs 16-20: 0.022 / 0.036 / 0.024 px; path-optimal: 0.0012 / 0.0138 /
+    // 0.0009 px for zero / eight / six).
+    for (shape, eq20_bound, optimal_bound) in
+        [(Shape::Zero, 0.1, 0.01), (Shape::Eight, 0.1, 0.03), (Shape::Six, 0.1, 0.005)]
+    {
+        let points = shape.sample(0.2);
+        let (eq20, optimal) = (fit_error(&points, false), fit_error(&points, true));
+        println!("{:6} {} points: eqs 16-20 {eq20:.5} px, path-optimal {optimal:.5} px, ratio {:.1}", shape.name(), points.nrows(), eq20 / optimal);
+        assert!(eq20 < eq20_bound, "{}: eqs 16-20 fit error {eq20}", shape.name());
+        assert!(optimal < optimal_bound, "{}: path-optimal fit error {optimal}", shape.name());
+        assert!(optimal < eq20, "{}: the path-optimal fit must beat eqs 16-20", shape.name());
+    }
+}
+
+#[test]
+fn fit_recovers_start_goal_and_length() {
+    let solver = solver();
+    let points = Shape::Six.sample(0.2);
+    let p = AlDmp::fit(&solver, &points).unwrap();
+    let (length, _) = path::arc_length_parameters(&points);
+    let last = points.nrows() - 1;
+    assert_eq!(p.start, points.row(0).transpose());
+    assert_eq!(p.goal, points.row(last).transpose());
+    assert!((p.length() - length).abs() < 1e-9 * length, "eq 15: ‖y0'‖ = L");
+}
+
+#[test]
+fn duplicates_do_not_change_the_fit() {
+    let solver = solver();
+    let points = Shape::Zero.sample(0.5);
+    let doubled = points.select_rows((0..points.nrows()).flat_map(|i| [i, i]).collect::<Vec<_>>().iter());
+    assert_eq!(AlDmp::fit(&solver, &points).unwrap(), AlDmp::fit(&solver, &doubled).unwrap());
+    assert_eq!(AlDmp::fit_path_optimal(&solver, &points).unwrap(), AlDmp::fit_path_optimal(&solver, &doubled).unwrap());
+}

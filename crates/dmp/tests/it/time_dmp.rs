@@ -1,0 +1,74 @@
+//! The time DMP baseline: fit-then-integrate and Φ consistency.
+
+use dmp::{Kind, TimeDmp, loss};
+use nalgebra::DMatrix;
+
+use crate::util::{max_abs_diff, random_time_dmp, rng, solver};
+
+/// A 2-D minimum-jerk trajectory from (5, 30) to (32, 8) bent by a sine, on [0, τ].
+fn minimum_jerk(times: &[f64], tau: f64) -> DMatrix<f64> {
+    DMatrix::from_fn(times.len(), 2, |i, l| {
+        let r = times[i] / tau;
+        let s = 10.0 * r.powi(3) - 15.0 * r.powi(4) + 6.0 * r.powi(5);
+        match l {
+            0 => 5.0 + 27.0 * s,
+            _ => 30.0 - 22.0 * s + 6.0 * (std::f64::consts::PI * s).sin(),
+        }
+    })
+}
+
+#[test]
+fn fit_then_integrate_reproduces_minimum_jerk() {
+    let solver = solver();
+    let cfg = solver.config().clone();
+    let times = cfg.time_grid();
+    let trajectory = minimum_jerk(&times, cfg.tau);
+    let p = TimeDmp::fit(&solver, &trajectory).unwrap();
+    let r = p.integrate(&solver, &times).unwrap();
+    let err = max_abs_diff(&r.y, &trajectory);
+    println!("time DMP fit of minimum jerk: max error {err:.5} px");
+    // A few times the error printed when this test was written.
+    assert!(err < 0.05, "max error {err}");
+    // Starts at rest at y0 and ends near g.
+    assert_eq!(r.dy.row(0).norm(), 0.0);
+    assert!((r.y.row(times.len() - 1) - trajectory.row(times.len() - 1)).norm() < 0.05);
+}
+
+#[test]
+fn time_phi_matches_integration_and_gradient() {
+    let solver = solver();
+    let times = solver.config().time_grid();
+    let mut rng = rng(9);
+    let p = random_time_dmp(&mut rng, 2);
+    let phi = solver.sensitivities(Kind::Time, &times, 2).unwrap();
+    let direct = p.integrate(&solver, &times).unwrap().y;
+    assert!(max_abs_diff(&direct, &phi.apply(&p.to_vec()).unwrap()) < 1e-9);
+
+    let target = random_time_dmp(&mut rng, 2).integrate(&solver, &times).unwrap().y;
+    let (_, grad) = loss::path_loss_and_gradient(&phi, &p.to_vec(), &target).unwrap();
+    let base = p.to_vec();
+    for a in [0, 1, 2, 3, 4, 20, 40, 53] {
+        let h = 1e-4 * (1.0 + base[a].abs());
+        let at = |delta: f64| {
+            let mut v = base.clone();
+            v[a] += delta;
+            let y = TimeDmp::from_vec(&v, 2, 25).unwrap().integrate(&solver, &times).unwrap().y;
+            loss::path_loss(&y, &target).unwrap()
+        };
+        let fd = (at(h) - at(-h)) / (2.0 * h);
+        assert!((fd - grad[a]).abs() < 1e-5 * (1.0 + grad[a].abs()), "param {a}: fd {fd} vs {}", grad[a]);
+    }
+}
+
+#[test]
+fn time_derivatives_are_time_derivatives() {
+    let solver = solver();
+    let p = random_time_dmp(&mut rng(10), 2);
+    let h = 1e-4;
+    let t = [1.0 - h, 1.0, 1.0 + h];
+    let r = p.integrate(&solver, &t).unwrap();
+    for l in 0..2 {
+        let fd = (r.y[(2, l)] - r.y[(0, l)]) / (2.0 * h);
+        assert!((fd - r.dy[(1, l)]).abs() < 1e-4 * (1.0 + fd.abs()));
+    }
+}
