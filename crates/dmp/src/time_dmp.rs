@@ -12,6 +12,8 @@ use crate::aldmp::{check_shape, forcing_regressors, rollout};
 use crate::{Error, Kind, Layout, Rollout, Solver, lstsq, path};
 
 const FIT_RIDGE: f64 = 1e-10;
+/// As `aldmp::PATH_OPTIMAL_RIDGE`.
+const OPTIMAL_RIDGE: f64 = 1e-9;
 
 /// Parameters of a time DMP in d dimensions: `{w (N×d), g, y0}`; flat layout in `layout.rs`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -81,6 +83,27 @@ impl TimeDmp {
         let u: Vec<f64> = cfg.time_grid().iter().map(|t| t / tau).collect();
         let weights = lstsq::ridge_solve(&forcing_regressors(solver, &u), &target, FIT_RIDGE)?;
         Ok(TimeDmp { start: trajectory.row(0).transpose(), goal, weights })
+    }
+
+    /// The parameters minimizing the trajectory loss on the trajectory's own samples
+    /// (`t_i = i·dt` on `[0, τ]`): least squares on Φ, as [`crate::AlDmp::fit_path_optimal`]
+    /// does for the AL-DMP. Beyond the paper; used to re-encode sampled AL-DMPs.
+    pub fn fit_trajectory_optimal(solver: &Solver, trajectory: &DMatrix<f64>) -> Result<TimeDmp, Error> {
+        let cfg = solver.config();
+        path::validate(trajectory)?;
+        if trajectory.nrows() != cfg.time_samples() {
+            return Err(Error::TrajectoryLength { expected: cfg.time_samples(), found: trajectory.nrows() });
+        }
+        let phi = solver.sensitivities(Kind::Time, &cfg.time_grid(), 1)?;
+        let per_dim = lstsq::ridge_solve(phi.per_dimension(), trajectory, OPTIMAL_RIDGE)?;
+        let layout = Layout { kind: Kind::Time, dim: trajectory.ncols(), n_basis: cfg.n_basis };
+        let mut flat = vec![0.0; layout.len()];
+        for l in 0..layout.dim {
+            for c in 0..per_dim.nrows() {
+                flat[layout.flat_index(c, l)] = per_dim[(c, l)];
+            }
+        }
+        TimeDmp::from_vec(&flat, layout.dim, layout.n_basis)
     }
 
     /// Integrates from rest at y0 and samples at `times` (seconds, non-decreasing, in [0, τ]);

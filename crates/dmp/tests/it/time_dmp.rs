@@ -72,3 +72,15 @@ fn time_derivatives_are_time_derivatives() {
         assert!((fd - r.dy[(1, l)]).abs() < 1e-4 * (1.0 + fd.abs()));
     }
 }
+
+#[test]
+fn trajectory_optimal_fit_beats_the_finite_difference_fit() {
+    let solver = solver();
+    let cfg = solver.config().clone();
+    let times = cfg.time_grid();
+    let trajectory = minimum_jerk(&times, cfg.tau);
+    let err = |p: TimeDmp| max_abs_diff(&p.integrate(&solver, &times).unwrap().y, &trajectory);
+    let (fd, optimal) = (err(TimeDmp::fit(&solver, &trajectory).unwrap()), err(TimeDmp::fit_trajectory_optimal(&solver, &trajectory).unwrap()));
+    println!("time DMP max error: finite-difference fit {fd:.5} px, trajectory-optimal {optimal:.5} px");
+    assert!(optimal < fd);
+}

@@ -1,0 +1,155 @@
+//! Figures: paths in pixel coordinates, and a trajectory's path, speed and acceleration
+//! over time. PNG files are written atomically (temporary file, then rename).
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::prelude::*;
+
+use crate::{Error, Trajectory};
+
+/// DejaVu Sans Mono (Bitstream Vera licence, `assets/DejaVu-LICENSE.txt`), embedded so
+/// figures render the same on any machine, with no system font lookup.
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
+
+/// Registers the embedded font as plotters' "sans-serif"; idempotent. Call before drawing
+/// text with plotters from outside this module.
+pub fn register_font() {
+    static DONE: OnceLock<()> = OnceLock::new();
+    DONE.get_or_init(|| {
+        // The bytes are a valid TrueType font, so this cannot fail at run time.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// One curve of a path panel.
+#[derive(Clone, Debug)]
+pub struct Curve {
+    /// Legend text.
+    pub label: String,
+    /// Points (x right, y down).
+    pub points: Vec<[f64; 2]>,
+    /// RGB colour.
+    pub color: (u8, u8, u8),
+    /// Mark the first point (the pen's start).
+    pub mark_start: bool,
+}
+
+/// A titled panel of curves drawn in image coordinates (y down, equal axes).
+#[derive(Clone, Debug)]
+pub struct Panel {
+    /// Title above the panel.
+    pub title: String,
+    /// Curves, drawn in order.
+    pub curves: Vec<Curve>,
+}
+
+fn plot_err(e: impl std::fmt::Display) -> Error {
+    Error::Plot(e.to_string())
+}
+
+/// Renders through a temporary file beside `out`, then renames it into place.
+fn atomic_png(out: &Path, size: (u32, u32), draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<(), Error>) -> Result<(), Error> {
+    register_font();
+    let name = out.file_name().ok_or_else(|| plot_err(format!("{} has no file name", out.display())))?;
+    let tmp: PathBuf = out.with_file_name(format!(".{}.tmp.png", name.to_string_lossy()));
+    {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        draw(&root)?;
+        root.present().map_err(|e| plot_err(format!("{}: {e}", out.display())))?;
+    }
+    std::fs::rename(&tmp, out).map_err(|e| plot_err(format!("{}: {e}", out.display())))
+}
+
+/// Draws `panels` side by side, each `cell` pixels square, into the PNG file `out`.
+pub fn paths_png(out: &Path, panels: &[Panel], cell: u32) -> Result<(), Error> {
+    let cols = panels.len().max(1) as u32;
+    atomic_png(out, (cell * cols, cell + 40), |root| {
+        let areas = root.split_evenly((1, cols as usize));
+        for (panel, area) in panels.iter().zip(areas) {
+            draw_paths(&area, panel)?;
+        }
+        Ok(())
+    })
+}
+
+fn draw_paths(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, panel: &Panel) -> Result<(), Error> {
+    let all = panel.curves.iter().flat_map(|c| c.points.iter());
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in all {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    if !lo[0].is_finite() {
+        (lo, hi) = ([0.0; 2], [1.0; 2]);
+    }
+    // Equal axes: a square window around the data.
+    let half = 0.5 * (hi[0] - lo[0]).max(hi[1] - lo[1]) * 1.1 + 0.5;
+    let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(22)
+        .y_label_area_size(32)
+        .build_cartesian_2d(c[0] - half..c[0] + half, (c[1] + half)..(c[1] - half))
+        .map_err(plot_err)?;
+    chart.configure_mesh().light_line_style(WHITE).label_style(("sans-serif", 11)).draw().map_err(plot_err)?;
+    for curve in &panel.curves {
+        let color = RGBColor(curve.color.0, curve.color.1, curve.color.2);
+        chart
+            .draw_series(LineSeries::new(curve.points.iter().map(|p| (p[0], p[1])), color.stroke_width(2)))
+            .map_err(plot_err)?
+            .label(curve.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+        if let (true, Some(p)) = (curve.mark_start, curve.points.first()) {
+            chart.draw_series(std::iter::once(Circle::new((p[0], p[1]), 4, color.filled()))).map_err(plot_err)?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 11))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(plot_err)?;
+    Ok(())
+}
+
+/// Writes the path, the speed `‖ẏ‖` and the acceleration `‖ÿ‖` over time of a
+/// trajectory (2-D or 3-D; a 3-D path is drawn in its first two coordinates).
+pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> {
+    let u = trajectory.unit.clone();
+    let path: Vec<[f64; 2]> =
+        (0..trajectory.len()).map(|i| [trajectory.position[(i, 0)], trajectory.position[(i, 1)]]).collect();
+    let norm = |m: &nalgebra::DMatrix<f64>| -> Vec<(f64, f64)> {
+        (0..m.nrows()).map(|i| (trajectory.t[i], m.row(i).norm())).collect()
+    };
+    let (speed, accel) = (norm(&trajectory.velocity), norm(&trajectory.acceleration));
+    atomic_png(out, (1200, 420), |root| {
+        let areas = root.split_evenly((1, 3));
+        let panel = Panel {
+            title: format!("path [{u}]"),
+            curves: vec![Curve { label: "pen".into(), points: path, color: (31, 119, 180), mark_start: true }],
+        };
+        draw_paths(&areas[0], &panel)?;
+        for (area, series, title) in
+            [(&areas[1], &speed, format!("speed [{u}/s]")), (&areas[2], &accel, format!("acceleration [{u}/s^2]"))]
+        {
+            let t_max = trajectory.duration().max(1e-9);
+            let y_max = series.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-12) * 1.05;
+            let mut chart = ChartBuilder::on(area)
+                .caption(title, ("sans-serif", 16))
+                .margin(8)
+                .x_label_area_size(22)
+                .y_label_area_size(48)
+                .build_cartesian_2d(0.0..t_max, 0.0..y_max)
+                .map_err(plot_err)?;
+            chart.configure_mesh().x_desc("t [s]").label_style(("sans-serif", 11)).draw().map_err(plot_err)?;
+            chart.draw_series(LineSeries::new(series.iter().copied(), RED.stroke_width(2))).map_err(plot_err)?;
+        }
+        Ok(())
+    })
+}

@@ -1,0 +1,231 @@
+//! The robot crate against analytic schedules, direct integration and finite differences.
+
+use dmp::{AlDmp, Config, Solver, shapes::Shape};
+use robot::{Custom, Limits, Quintic, Schedule, Warped, WritingPlane, export, reencode, sample, shortest_duration, ticks};
+
+fn setup(shape: Shape) -> (Solver, AlDmp) {
+    let solver = Solver::new(Config::default()).unwrap();
+    let p = AlDmp::fit_path_optimal(&solver, &shape.sample(0.2)).unwrap();
+    (solver, p)
+}
+
+/// Central-difference derivatives of `f` at `t`.
+fn fd(f: impl Fn(f64) -> f64, t: f64, h: f64) -> (f64, f64) {
+    ((f(t + h) - f(t - h)) / (2.0 * h), (f(t + h) - 2.0 * f(t) + f(t - h)) / (h * h))
+}
+
+#[test]
+fn quintic_meets_all_six_boundary_conditions() {
+    let q = Quintic::new(2.5).unwrap();
+    assert_eq!(q.eval(0.0), (0.0, 0.0, 0.0));
+    let (s, ds, dds) = q.eval(2.5);
+    assert!((s - 1.0).abs() < 1e-15 && ds.abs() < 1e-12 && dds.abs() < 1e-12, "{s} {ds} {dds}");
+    for i in 1..1000 {
+        let t = 2.5 * i as f64 / 1000.0;
+        let (_, ds, dds) = q.eval(t);
+        assert!(ds > 0.0, "ṡ({t}) = {ds}");
+        let (fd1, fd2) = fd(|t| q.eval(t).0, t, 1e-5);
+        assert!((fd1 - ds).abs() < 1e-6 && (fd2 - dds).abs() < 1e-3);
+    }
+    assert!(Quintic::new(0.0).is_err() && Quintic::new(f64::NAN).is_err());
+}
+
+#[test]
+fn warped_schedules_are_increasing_with_exact_derivatives() {
+    for a in [-1.0, -0.4, 0.0, 0.6, 1.0] {
+        let w = Warped::new(Quintic::new(3.0).unwrap(), a).unwrap();
+        robot::validate(&w, 5000).unwrap();
+        for i in 1..100 {
+            let t = 3.0 * i as f64 / 100.0;
+            let (_, ds, dds) = w.eval(t);
+            let (fd1, fd2) = fd(|t| w.eval(t).0, t, 1e-5);
+            assert!((fd1 - ds).abs() < 1e-6 && (fd2 - dds).abs() < 1e-3, "a = {a}, t = {t}");
+        }
+    }
+    assert!(Warped::new(Quintic::new(1.0).unwrap(), 1.5).is_err());
+}
+
+#[test]
+fn non_increasing_schedules_are_rejected() {
+    // Goes back between t = 0.5 and t = 0.75.
+    let bad = Custom::new(1.0, |t: f64| t + 0.3 * (4.0 * std::f64::consts::PI * t).sin()).unwrap();
+    let err = robot::validate(&bad, 1000).unwrap_err().to_string();
+    assert!(err.contains("not strictly increasing at t = "), "{err}");
+    let (solver, p) = setup(Shape::Zero);
+    assert!(sample(&solver, &p, &bad, 0.01).is_err());
+    let not_normalized = Custom::new(1.0, |t: f64| 2.0 * t).unwrap();
+    assert!(robot::validate(&not_normalized, 10).is_err());
+}
+
+#[test]
+fn sampled_positions_are_the_aldmp_at_the_visited_s() {
+    let (solver, p) = setup(Shape::Six);
+    let schedule = Warped::new(Quintic::new(1.7).unwrap(), 0.5).unwrap();
+    let tr = sample(&solver, &p, &schedule, 0.01).unwrap();
+    // 1.7 s is 170 steps of 0.01 s only up to rounding; `ticks` puts the last one on T.
+    assert_eq!(tr.duration(), 1.7);
+    let direct = p.integrate(&solver, &tr.s).unwrap();
+    assert!((direct.y - &tr.position).abs().max() < 1e-12);
+    for (i, &t) in tr.t.iter().enumerate() {
+        assert!((schedule.eval(t).0.clamp(0.0, 1.0) - tr.s[i]).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn ticks_end_exactly_at_t() {
+    let t = ticks(1.005, 0.01).unwrap();
+    assert_eq!((t.len(), t[100], *t.last().unwrap()), (102, 1.0, 1.005));
+    let t = ticks(2.0, 0.01).unwrap();
+    assert_eq!((t.len(), *t.last().unwrap()), (201, 2.0));
+}
+
+#[test]
+fn finite_differences_of_positions_reproduce_eqs_40_and_41() {
+    let (solver, p) = setup(Shape::Eight);
+    let schedule = Warped::new(Quintic::new(2.0).unwrap(), -0.6).unwrap();
+    // Max error of central differences against eqs 40-41 at a given controller step.
+    let error = |dt: f64| {
+        let tr = sample(&solver, &p, &schedule, dt).unwrap();
+        let (mut ev, mut ea) = (0.0f64, 0.0f64);
+        for i in 1..tr.len() - 1 {
+            for l in 0..2 {
+                let y = |k: usize| tr.position[(k, l)];
+                let v = (y(i + 1) - y(i - 1)) / (2.0 * dt);
+                let a = (y(i + 1) - 2.0 * y(i) + y(i - 1)) / (dt * dt);
+                ev = ev.max((v - tr.velocity[(i, l)]).abs());
+                ea = ea.max((a - tr.acceleration[(i, l)]).abs());
+            }
+        }
+        (ev, ea)
+    };
+    let (v1, a1) = error(0.004);
+    let (v2, a2) = error(0.002);
+    println!("central-difference error: dt 0.004: v {v1:.3e} a {a1:.3e}; dt 0.002: v {v2:.3e} a {a2:.3e}");
+    // Second order: halving the step divides the error by about four.
+    assert!(v1 / v2 > 3.5 && v1 / v2 < 4.5, "velocity ratio {}", v1 / v2);
+    assert!(a1 / a2 > 3.5 && a1 / a2 < 4.5, "acceleration ratio {}", a1 / a2);
+}
+
+#[test]
+fn timing_does_not_change_the_spatial_path() {
+    let (solver, p) = setup(Shape::Zero);
+    let dense = p.integrate(&solver, &dmp::path::uniform_grid(20_001)).unwrap().y;
+    let schedules: Vec<Box<dyn Schedule>> = vec![
+        Box::new(Quintic::new(1.0).unwrap()),
+        Box::new(Quintic::new(7.0).unwrap()),
+        Box::new(Warped::new(Quintic::new(3.0).unwrap(), 0.9).unwrap()),
+        Box::new(Custom::new(2.0, |t: f64| (t / 2.0).powf(1.5)).unwrap()),
+    ];
+    for schedule in &schedules {
+        let tr = sample(&solver, &p, schedule.as_ref(), 0.01).unwrap();
+        // Every sample lies on the one dense path (within the polyline's chord error).
+        for i in 0..tr.len() {
+            let q = tr.position.row(i);
+            let d = (0..dense.nrows() - 1)
+                .map(|k| segment_distance(q[0], q[1], [dense[(k, 0)], dense[(k, 1)]], [dense[(k + 1, 0)], dense[(k + 1, 1)]]))
+                .fold(f64::INFINITY, f64::min);
+            assert!(d < 1e-4, "sample {i} is {d} px off the path");
+        }
+    }
+}
+
+fn segment_distance(x: f64, y: f64, a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 { (((x - a[0]) * dx + (y - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    ((x - a[0] - t * dx).powi(2) + (y - a[1] - t * dy).powi(2)).sqrt()
+}
+
+#[test]
+fn shortest_duration_respects_the_limits_and_one_is_tight() {
+    let (solver, p) = setup(Shape::Six);
+    for limits in [Limits { max_speed: 40.0, max_acceleration: 400.0 }, Limits { max_speed: 400.0, max_acceleration: 50.0 }] {
+        let t = shortest_duration(&solver, &p, limits).unwrap();
+        let tr = sample(&solver, &p, &Quintic::new(t).unwrap(), t / 4000.0).unwrap();
+        let peak = |m: &nalgebra::DMatrix<f64>| (0..m.nrows()).map(|i| m.row(i).norm()).fold(0.0, f64::max);
+        let (v, a) = (peak(&tr.velocity), peak(&tr.acceleration));
+        println!("limits {limits:?}: T = {t:.4} s, peak speed {v:.3}, peak acceleration {a:.3}");
+        assert!(v <= limits.max_speed * 1.001 && a <= limits.max_acceleration * 1.001);
+        assert!(v >= limits.max_speed * 0.99 || a >= limits.max_acceleration * 0.99);
+    }
+    let metres = Limits::from_metres(0.1, 1.0, 0.002);
+    assert_eq!((metres.max_speed, metres.max_acceleration), (50.0, 500.0));
+}
+
+#[test]
+fn reencoded_time_dmp_reproduces_the_trajectory() {
+    let (solver, p) = setup(Shape::Zero);
+    let schedule = Quintic::new(2.0).unwrap();
+    let (config, time_dmp) = reencode(&solver, &p, &schedule, 0.01).unwrap();
+    assert_eq!((config.tau, config.time_samples()), (2.0, 201));
+    let tr = sample(&solver, &p, &schedule, config.dt).unwrap();
+    let time_solver = Solver::new(config.clone()).unwrap();
+    let back = time_dmp.integrate(&time_solver, &tr.t).unwrap();
+    let err = (back.y - &tr.position).abs().max();
+    println!("re-encoded time DMP: max position error {err:.4} px over {} samples", tr.len());
+    // This printed 0.070 px when written: N = 25 time-basis functions spread evenly in
+    // phase cannot follow the zero as closely as the AL-DMP does (the paper's Table I
+    // shows the same gap). The bound leaves room, not slack for regressions of 10×.
+    assert!(err < 0.15, "max error {err}");
+}
+
+#[test]
+fn writing_plane_maps_and_composes_segments() {
+    let (solver, p) = setup(Shape::Six);
+    let tr = sample(&solver, &p, &Quintic::new(1.0).unwrap(), 0.01).unwrap();
+    let plane = WritingPlane { origin: [0.5, 0.1, 0.3], ..WritingPlane::default() };
+    let m = plane.map(&tr).unwrap();
+    assert_eq!(m.unit, "m");
+    let (u, v) = (tr.position[(10, 0)], tr.position[(10, 1)]);
+    assert!((m.position[(10, 0)] - (0.5 + 0.002 * u)).abs() < 1e-15);
+    assert!((m.position[(10, 1)] - (0.1 - 0.002 * v)).abs() < 1e-15);
+    assert_eq!(m.position[(10, 2)], 0.3);
+    // Two segments: the second shifted 10 px right.
+    let mut second = tr.clone();
+    second.position.column_mut(0).add_scalar_mut(10.0);
+    let both = plane.compose(&[tr.clone(), second], 0.6, 0.01).unwrap();
+    assert!(both.pen_down[0] && *both.pen_down.last().unwrap());
+    assert!(both.pen_down.iter().any(|d| !d));
+    let top = (0..both.len()).map(|i| both.position[(i, 2)]).fold(f64::NEG_INFINITY, f64::max);
+    assert!((top - (0.3 + plane.approach_height)).abs() < 1e-12, "pen lifts along +z by the approach height");
+    for i in 1..both.len() {
+        assert!(both.t[i] > both.t[i - 1]);
+        assert!((both.position.row(i) - both.position.row(i - 1)).norm() < 0.01, "no jumps at {i}");
+    }
+    assert!((both.duration() - (1.0 + 0.6 + 1.0)).abs() < 1e-12);
+    let parallel = WritingPlane { y_axis: [2.0, 0.0, 0.0], ..WritingPlane::default() };
+    assert!(parallel.map(&tr).is_err());
+}
+
+#[test]
+fn export_round_trips() {
+    let (solver, p) = setup(Shape::Zero);
+    let tr = sample(&solver, &p, &Quintic::new(0.5).unwrap(), 0.01).unwrap();
+    let mut csv = Vec::new();
+    export::write_csv(&tr, &mut csv).unwrap();
+    let text = String::from_utf8(csv).unwrap();
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().starts_with("# units: t [s], position [px]"));
+    assert_eq!(lines.next().unwrap(), "t,x,y,vx,vy,ax,ay,pen_down");
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), tr.len());
+    assert_eq!(rows[7][1], tr.position[(7, 0)]);
+    assert_eq!(rows[7][6], tr.acceleration[(7, 1)]);
+    let json = export::to_json(&tr);
+    assert_eq!(json["units"]["velocity"], "px/s");
+    assert_eq!(json["position"][7][0].as_f64().unwrap(), tr.position[(7, 0)]);
+}
+
+#[test]
+fn trajectory_plot_is_written_atomically() {
+    let (solver, p) = setup(Shape::Eight);
+    let tr = sample(&solver, &p, &Quintic::new(1.0).unwrap(), 0.01).unwrap();
+    let dir = std::env::temp_dir().join(format!("im2path-robot-plot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("profiles.png");
+    robot::plot::trajectory_png(&out, &tr).unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary file left behind");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
