@@ -1,1 +1,88 @@
-fn main() {}
+//! The project's one runner, `cargo xtask <command>` (alias in `.cargo/config.toml`).
+//!
+//! The command tree is declared here, one module per command; modules are thin: parse,
+//! call library crates, report. Logic a user of a single crate would want lives in that
+//! crate, not here.
+
+mod bench;
+mod demo;
+mod fsutil;
+#[cfg(test)]
+mod tidy;
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+use clap::{Parser, Subcommand};
+
+/// im2path: one image of a handwritten digit → AL-DMP → robot trajectory.
+#[derive(Debug, Parser)]
+#[command(name = "cargo xtask", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the pipeline on built-in examples and write figures and trajectories.
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "target/demo")]
+        out: PathBuf,
+    },
+    /// Run the criterion benchmarks and record them in docs/results/.
+    Bench {
+        /// Where the JSON and Markdown results go.
+        #[arg(long, default_value = "docs/results")]
+        out: PathBuf,
+    },
+    /// Generate a dataset (not implemented yet: issue 3).
+    #[command(disable_help_flag = false)]
+    GenData {
+        /// Arguments, once implemented.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Train a network (not implemented yet: issue 5).
+    Train {
+        /// Arguments, once implemented.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Evaluate a trained network (not implemented yet: issue 5).
+    Eval {
+        /// Arguments, once implemented.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Predict a path from an image (not implemented yet: needs issue 5).
+    Predict {
+        /// Arguments, once implemented.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Reproduce the paper's tables (not implemented yet: needs issues 3 and 5).
+    Reproduce {
+        /// Arguments, once implemented.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Demo { out } => demo::run(&out),
+        Command::Bench { out } => bench::run(&out),
+        Command::GenData { .. } => not_yet("gen-data", "the synth crate (issue 3)"),
+        Command::Train { .. } => not_yet("train", "the nets crate (issue 5)"),
+        Command::Eval { .. } => not_yet("eval", "the nets crate (issue 5)"),
+        Command::Predict { .. } => not_yet("predict", "a trained network (issue 5)"),
+        Command::Reproduce { .. } => not_yet("reproduce", "datasets and networks (issues 3 and 5)"),
+    }
+}
+
+fn not_yet(command: &str, needs: &str) -> anyhow::Result<()> {
+    bail!("`cargo xtask {command}` is not implemented yet: it needs {needs}")
+}

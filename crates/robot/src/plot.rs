@@ -42,6 +42,8 @@ pub struct Panel {
     pub title: String,
     /// Curves, drawn in order.
     pub curves: Vec<Curve>,
+    /// Draw y growing downwards, as in images (false for plane coordinates).
+    pub y_down: bool,
 }
 
 fn plot_err(e: impl std::fmt::Display) -> Error {
@@ -87,16 +89,24 @@ fn draw_paths(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, pan
         (lo, hi) = ([0.0; 2], [1.0; 2]);
     }
     // Equal axes: a square window around the data.
-    let half = 0.5 * (hi[0] - lo[0]).max(hi[1] - lo[1]) * 1.1 + 0.5;
+    let half = (0.55 * (hi[0] - lo[0]).max(hi[1] - lo[1])).max(1e-9);
     let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+    let y_range = if panel.y_down { (c[1] + half)..(c[1] - half) } else { (c[1] - half)..(c[1] + half) };
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 16))
         .margin(8)
         .x_label_area_size(22)
-        .y_label_area_size(32)
-        .build_cartesian_2d(c[0] - half..c[0] + half, (c[1] + half)..(c[1] - half))
+        .y_label_area_size(40)
+        .build_cartesian_2d(c[0] - half..c[0] + half, y_range)
         .map_err(plot_err)?;
-    chart.configure_mesh().light_line_style(WHITE).label_style(("sans-serif", 11)).draw().map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .light_line_style(WHITE)
+        .label_style(("sans-serif", 11))
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
+        .draw()
+        .map_err(plot_err)?;
     for curve in &panel.curves {
         let color = RGBColor(curve.color.0, curve.color.1, curve.color.2);
         chart
@@ -118,14 +128,23 @@ fn draw_paths(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, pan
     Ok(())
 }
 
+/// Tick labels with as few digits as the value needs (plotters' default of one decimal
+/// more than the step is noisy at pixel scale).
+fn tick(v: f64) -> String {
+    let s = format!("{v:.3}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.to_string() }
+}
+
 /// Writes the path, the speed `‖ẏ‖` and the acceleration `‖ÿ‖` over time of a
 /// trajectory (2-D or 3-D; a 3-D path is drawn in its first two coordinates).
+/// Trajectories in metres are drawn in millimetres.
 pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> {
-    let u = trajectory.unit.clone();
+    let (u, k) = if trajectory.unit == "m" { ("mm".to_string(), 1000.0) } else { (trajectory.unit.clone(), 1.0) };
     let path: Vec<[f64; 2]> =
-        (0..trajectory.len()).map(|i| [trajectory.position[(i, 0)], trajectory.position[(i, 1)]]).collect();
+        (0..trajectory.len()).map(|i| [k * trajectory.position[(i, 0)], k * trajectory.position[(i, 1)]]).collect();
     let norm = |m: &nalgebra::DMatrix<f64>| -> Vec<(f64, f64)> {
-        (0..m.nrows()).map(|i| (trajectory.t[i], m.row(i).norm())).collect()
+        (0..m.nrows()).map(|i| (trajectory.t[i], k * m.row(i).norm())).collect()
     };
     let (speed, accel) = (norm(&trajectory.velocity), norm(&trajectory.acceleration));
     atomic_png(out, (1200, 420), |root| {
@@ -133,6 +152,7 @@ pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> 
         let panel = Panel {
             title: format!("path [{u}]"),
             curves: vec![Curve { label: "pen".into(), points: path, color: (31, 119, 180), mark_start: true }],
+            y_down: trajectory.unit == "px",
         };
         draw_paths(&areas[0], &panel)?;
         for (area, series, title) in
@@ -147,7 +167,15 @@ pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> 
                 .y_label_area_size(48)
                 .build_cartesian_2d(0.0..t_max, 0.0..y_max)
                 .map_err(plot_err)?;
-            chart.configure_mesh().x_desc("t [s]").label_style(("sans-serif", 11)).draw().map_err(plot_err)?;
+            chart
+                .configure_mesh()
+                .light_line_style(WHITE)
+                .x_desc("t [s]")
+                .label_style(("sans-serif", 11))
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v))
+                .draw()
+                .map_err(plot_err)?;
             chart.draw_series(LineSeries::new(series.iter().copied(), RED.stroke_width(2))).map_err(plot_err)?;
         }
         Ok(())

@@ -1,0 +1,65 @@
+//! Repository rules as tests (rust-analyzer's "tidy"): every `.rs` file opens with a `//!`
+//! doc, library crates deny missing docs, no test is ignored or expected to panic, no
+//! trailing whitespace.
+
+use std::path::{Path, PathBuf};
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask sits in the workspace root").to_path_buf()
+}
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap().flatten() {
+        let path = entry.path();
+        let name = entry.file_name();
+        if path.is_dir() {
+            if name != "target" && !name.to_string_lossy().starts_with('.') {
+                rust_files(&path, out);
+            }
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(path);
+        }
+    }
+}
+
+fn all_rust_files() -> Vec<PathBuf> {
+    let root = workspace_root();
+    let mut files = Vec::new();
+    for dir in ["crates", "xtask"] {
+        rust_files(&root.join(dir), &mut files);
+    }
+    assert!(files.len() > 10, "found only {} .rs files", files.len());
+    files
+}
+
+#[test]
+fn every_file_starts_with_a_module_doc() {
+    for file in all_rust_files() {
+        let text = std::fs::read_to_string(&file).unwrap();
+        assert!(text.starts_with("//!"), "{} must start with a `//!` module doc", file.display());
+    }
+}
+
+#[test]
+fn library_crates_deny_missing_docs() {
+    for entry in std::fs::read_dir(workspace_root().join("crates")).unwrap().flatten() {
+        let lib = entry.path().join("src/lib.rs");
+        let text = std::fs::read_to_string(&lib).unwrap();
+        assert!(text.contains("#![deny(missing_docs)]"), "{} must `#![deny(missing_docs)]`", lib.display());
+    }
+}
+
+#[test]
+fn no_ignored_or_should_panic_tests_and_no_trailing_whitespace() {
+    // Spelled in two pieces so this file does not trip its own rule.
+    let banned = [concat!("#[", "ignore"), concat!("#[", "should_panic")];
+    for file in all_rust_files() {
+        let text = std::fs::read_to_string(&file).unwrap();
+        for (i, line) in text.lines().enumerate() {
+            for b in banned {
+                assert!(!line.trim_start().starts_with(b), "{}:{}: {b} is not allowed", file.display(), i + 1);
+            }
+            assert!(!line.ends_with(' ') && !line.ends_with('\t'), "{}:{}: trailing whitespace", file.display(), i + 1);
+        }
+    }
+}
