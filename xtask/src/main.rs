@@ -7,6 +7,7 @@
 mod bench;
 mod demo;
 mod fsutil;
+mod gen_data;
 #[cfg(test)]
 mod tidy;
 
@@ -37,13 +38,8 @@ enum Command {
         #[arg(long, default_value = "docs/results")]
         out: PathBuf,
     },
-    /// Generate a dataset (not implemented yet: issue 3).
-    #[command(disable_help_flag = false)]
-    GenData {
-        /// Arguments, once implemented.
-        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-        args: Vec<String>,
-    },
+    /// Generate the paper's datasets (s-MNIST and variants) into datasets/.
+    GenData(gen_data::Args),
     /// Train a network (not implemented yet: issue 5).
     Train {
         /// Arguments, once implemented.
@@ -75,7 +71,7 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Demo { out } => demo::run(&out),
         Command::Bench { out } => bench::run(&out),
-        Command::GenData { .. } => not_yet("gen-data", "the synth crate (issue 3)"),
+        Command::GenData(args) => gen_data::run(&args),
         Command::Train { .. } => not_yet("train", "the nets crate (issue 5)"),
         Command::Eval { .. } => not_yet("eval", "the nets crate (issue 5)"),
         Command::Predict { .. } => not_yet("predict", "a trained network (issue 5)"),

@@ -1,5 +1,6 @@
 //! The one integrator behind every rollout and every sensitivity: classical RK4 on a
-//! fixed lattice of the unit phase interval, plus one partial RK4 step to each query point.
+//! fixed lattice of the unit phase interval, and cubic Hermite interpolation of the state
+//! between lattice points.
 //!
 //! Both the normalized AL-DMP (eqs 12–14, over normalized arc length `s`) and the time
 //! DMP (over `u = t/τ`, where `τż = …, τẏ = z` becomes `dz/du = …, dy/du = z`) are, per
@@ -16,10 +17,13 @@
 //!   against both time scales of the system: the transformation system's double pole at
 //!   `−αz/2 = −24` (h·24 ≈ 3e-3) and the narrowest basis function (σ ≈ 0.009 in s, ~75
 //!   steps). The `dmp` tests bound the truncation error by halving h.
-//! - A query point is reached by one partial step from the lattice point below it, so the
-//!   value at `s` does not depend on which other points the grid holds, and the lattice
-//!   work (phase, basis values at every RK4 stage, the unit responses that make up Φ) is
-//!   done once per [`Config`] and cached.
+//! - Between lattice points `y` is interpolated from `(y, y')` and `y'` from `(y', y'')` at
+//!   both ends (cubic Hermite, error ≤ h⁴/384·max|y⁗| ≈ 1e-10 px here): still linear in the
+//!   parameters, so `Φ p` stays exact; the value at `s` does not depend on which other
+//!   points the grid holds; and a query costs no basis evaluation, so Φ on any grid is
+//!   cheap once the lattice work (phase, basis values at every RK4 stage, the unit
+//!   responses that make up Φ) is done — once per [`Config`], cached. `y''` at a query
+//!   point comes from the ODE itself, with the forcing term evaluated there.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
@@ -68,8 +72,13 @@ pub(crate) struct Lattice {
     x: Vec<f64>,
     /// φk at the four RK4 stages of every lattice step: `[(j·4 + stage)·n + k]`.
     stage_basis: Vec<f64>,
-    /// Unit responses at lattice points for each [`Unit`] system, `[u·(steps+1) + j]`.
-    unit: Vec<(f64, f64)>,
+    /// φk at lattice points 0..=steps: `[j·n + k]`.
+    point_basis: Vec<f64>,
+    /// Unit responses `(y, y', y'')` at lattice points for each [`Unit`] system,
+    /// point-major (`[j·(n+3) + u]`) so that one query reads one contiguous block.
+    unit: Vec<[f64; 3]>,
+    /// The factored weight fit on the time grid (`TimeDmp::fit`), built on first use.
+    time_fit: OnceLock<Result<crate::lstsq::Prepared, Error>>,
 }
 
 /// The systems whose responses are the columns of Φ, in the per-dimension parameter order
@@ -122,13 +131,13 @@ impl Unit {
     }
 }
 
-/// Where each query point sits on the lattice, with the basis values its partial step needs.
+/// Where each query point sits on the lattice.
 #[derive(Debug)]
 pub(crate) struct Plan {
-    /// Lattice index below the point and the partial step from it.
+    /// Lattice interval `[j, j + 1]` holding the point and the fraction θ ∈ [0, 1] into it.
     points: Vec<(usize, f64)>,
-    /// φk at the four stages of each partial step and at the point itself: `[(i·5 + stage)·n + k]`.
-    basis: Vec<f64>,
+    /// Phase at each point (RK4 of eq 14 from the lattice point below, a partial step).
+    phase: Vec<f64>,
 }
 
 impl Plan {
@@ -175,21 +184,23 @@ impl Solver {
         Ok(rk4_phase_stages(self.lattice.x[j], hq, self.config.alpha_x).1)
     }
 
+    /// The weight fit of `TimeDmp::fit`, whose regressors depend only on the time grid.
+    pub(crate) fn time_fit(&self, build: impl FnOnce() -> Result<crate::lstsq::Prepared, Error>) -> Result<&crate::lstsq::Prepared, Error> {
+        self.lattice.time_fit.get_or_init(build).as_ref().map_err(Clone::clone)
+    }
+
     pub(crate) fn plan(&self, grid: &[f64]) -> Result<Plan, Error> {
         check_grid(grid)?;
-        let n = self.config.n_basis;
+        let lat = &*self.lattice;
         let mut points = Vec::with_capacity(grid.len());
-        let mut basis = vec![0.0; grid.len() * 5 * n];
-        for (i, &s) in grid.iter().enumerate() {
-            let (j, hq) = self.lattice.locate(s);
-            points.push((j, hq));
-            let (stages, end) = rk4_phase_stages(self.lattice.x[j], hq, self.config.alpha_x);
-            let b = &mut basis[i * 5 * n..(i + 1) * 5 * n];
-            for (stage, x) in stages.into_iter().chain([end]).enumerate() {
-                self.config.forcing_basis(x, &mut b[stage * n..(stage + 1) * n]);
-            }
+        let mut phase = Vec::with_capacity(grid.len());
+        for &s in grid {
+            let (j, hq) = lat.locate(s);
+            phase.push(rk4_phase_stages(lat.x[j], hq, self.config.alpha_x).1);
+            // The last lattice point is reached as the end of the last interval.
+            points.push(if j == lat.steps { (j - 1, 1.0) } else { (j, hq / lat.h) });
         }
-        Ok(Plan { points, basis })
+        Ok(Plan { points, phase })
     }
 
     /// Integrates one scalar system and samples it at the plan's points.
@@ -202,19 +213,26 @@ impl Solver {
             Forcing::Basis(k) => basis[k],
             Forcing::None => 0.0,
         };
+        let state = |j: usize, y: f64, z: f64| [y, z, acceleration(cfg, sys.goal, y, z, forcing(lat.point_basis(j)))];
         let mut out = Vec::with_capacity(plan.len());
-        let (mut j, mut y, mut z) = (0usize, sys.start, sys.start_velocity);
-        for (i, &(target, hq)) in plan.points.iter().enumerate() {
+        let mut j = 0usize;
+        let mut left = state(0, sys.start, sys.start_velocity);
+        let step = |j: usize, s: &[f64; 3]| {
+            let f: [f64; 4] = std::array::from_fn(|st| forcing(lat.stage_basis(j, st)));
+            let (y, z) = rk4_step(cfg, sys.goal, s[0], s[1], lat.h, f);
+            state(j + 1, y, z)
+        };
+        let mut right = step(0, &left);
+        let mut basis = vec![0.0; n];
+        for (i, &(target, theta)) in plan.points.iter().enumerate() {
             while j < target {
-                let f: [f64; 4] = std::array::from_fn(|s| forcing(lat.stage_basis(j, s)));
-                (y, z) = rk4_step(cfg, sys.goal, y, z, lat.h, f);
+                left = right;
                 j += 1;
+                right = step(j, &left);
             }
-            let b = &plan.basis[i * 5 * n..(i + 1) * 5 * n];
-            let f: [f64; 4] = std::array::from_fn(|s| forcing(&b[s * n..(s + 1) * n]));
-            let (yq, zq) = if hq > 0.0 { rk4_step(cfg, sys.goal, y, z, hq, f) } else { (y, z) };
-            let f_end = forcing(&b[4 * n..]);
-            out.push(Sample { y: yq, dy: zq, ddy: acceleration(cfg, sys.goal, yq, zq, f_end) });
+            let (y, dy) = hermite(&left, &right, theta, lat.h);
+            cfg.forcing_basis(plan.phase[i], &mut basis);
+            out.push(Sample { y, dy, ddy: acceleration(cfg, sys.goal, y, dy, forcing(&basis)) });
         }
         out
     }
@@ -223,26 +241,31 @@ impl Solver {
     /// `Unit::index`, holding `∂y(s_i)/∂p` for that parameter.
     pub(crate) fn unit_responses(&self, plan: &Plan) -> nalgebra::DMatrix<f64> {
         let lat = &*self.lattice;
-        let n = lat.n;
-        let cols = n + 3;
+        let cols = lat.n + 3;
         let mut phi = nalgebra::DMatrix::zeros(plan.len(), cols);
-        for (i, &(j, hq)) in plan.points.iter().enumerate() {
-            let b = &plan.basis[i * 5 * n..(i + 1) * 5 * n];
-            for unit in Unit::all(n) {
+        for (i, &(j, theta)) in plan.points.iter().enumerate() {
+            let (a, b) = (&lat.unit[j * cols..(j + 1) * cols], &lat.unit[(j + 1) * cols..(j + 2) * cols]);
+            for unit in Unit::all(lat.n) {
                 let c = unit.index();
-                let (y, z) = lat.unit[c * (lat.steps + 1) + j];
-                let y = if hq > 0.0 {
-                    let (goal, _, _, driver) = unit.system();
-                    let f: [f64; 4] = std::array::from_fn(|s| driver.map_or(0.0, |k| b[s * n + k]));
-                    rk4_step(&self.config, goal, y, z, hq, f).0
-                } else {
-                    y
-                };
-                phi[(i, c)] = y;
+                phi[(i, c)] = hermite(&a[c], &b[c], theta, lat.h).0;
             }
         }
         phi
     }
+}
+
+/// Cubic Hermite interpolation of `y` from `(y, y')` and of `y'` from `(y', y'')` at both
+/// ends of a lattice interval of length `h`, at fraction `theta`.
+fn hermite(a: &[f64; 3], b: &[f64; 3], theta: f64, h: f64) -> (f64, f64) {
+    let (t2, t3) = (theta * theta, theta * theta * theta);
+    let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
+    let h10 = t3 - 2.0 * t2 + theta;
+    let h01 = -2.0 * t3 + 3.0 * t2;
+    let h11 = t3 - t2;
+    (
+        h00 * a[0] + h10 * h * a[1] + h01 * b[0] + h11 * h * b[1],
+        h00 * a[1] + h10 * h * a[2] + h01 * b[1] + h11 * h * b[2],
+    )
 }
 
 impl Lattice {
@@ -252,6 +275,7 @@ impl Lattice {
         let h = 1.0 / steps as f64;
         let mut x = Vec::with_capacity(steps + 1);
         let mut stage_basis = vec![0.0; steps * 4 * n];
+        let mut point_basis = vec![0.0; (steps + 1) * n];
         x.push(1.0);
         for j in 0..steps {
             let (stages, next) = rk4_phase_stages(x[j], h, cfg.alpha_x);
@@ -260,20 +284,29 @@ impl Lattice {
             }
             x.push(next);
         }
-        let mut lattice = Lattice { steps, h, n, x, stage_basis, unit: Vec::new() };
-        let mut unit = Vec::with_capacity((n + 3) * (steps + 1));
+        for (j, &xj) in x.iter().enumerate() {
+            cfg.forcing_basis(xj, &mut point_basis[j * n..(j + 1) * n]);
+        }
+        let mut lattice = Lattice { steps, h, n, x, stage_basis, point_basis, unit: Vec::new(), time_fit: OnceLock::new() };
+        let cols = n + 3;
+        let mut unit = vec![[0.0; 3]; cols * (steps + 1)];
         for u in Unit::all(n) {
+            let c = u.index();
             let (goal, mut y, mut z, driver) = u.system();
-            unit.push((y, z));
+            let drive = |basis: &[f64]| driver.map_or(0.0, |k| basis[k]);
+            unit[c] = [y, z, acceleration(cfg, goal, y, z, drive(lattice.point_basis(0)))];
             for j in 0..steps {
-                let f: [f64; 4] =
-                    std::array::from_fn(|s| driver.map_or(0.0, |k| lattice.stage_basis(j, s)[k]));
+                let f: [f64; 4] = std::array::from_fn(|s| drive(lattice.stage_basis(j, s)));
                 (y, z) = rk4_step(cfg, goal, y, z, h, f);
-                unit.push((y, z));
+                unit[(j + 1) * cols + c] = [y, z, acceleration(cfg, goal, y, z, drive(lattice.point_basis(j + 1)))];
             }
         }
         lattice.unit = unit;
         lattice
+    }
+
+    fn point_basis(&self, j: usize) -> &[f64] {
+        &self.point_basis[j * self.n..(j + 1) * self.n]
     }
 
     fn stage_basis(&self, j: usize, stage: usize) -> &[f64] {

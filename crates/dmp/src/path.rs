@@ -54,7 +54,8 @@ pub fn arc_length_parameters(points: &DMatrix<f64>) -> (f64, Vec<f64>) {
     let mut total = 0.0;
     cumulative.push(0.0);
     for i in 1..points.nrows() {
-        total += (points.row(i) - points.row(i - 1)).norm();
+        let d2: f64 = (0..points.ncols()).map(|l| (points[(i, l)] - points[(i - 1, l)]).powi(2)).sum();
+        total += d2.sqrt();
         cumulative.push(total);
     }
     let last = cumulative.len() - 1;

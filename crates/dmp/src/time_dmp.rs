@@ -80,8 +80,11 @@ impl TimeDmp {
             tau * tau * acc[(i, l)]
                 - cfg.alpha_z * (cfg.beta_z * (goal[l] - trajectory[(i, l)]) - tau * vel[(i, l)])
         });
-        let u: Vec<f64> = cfg.time_grid().iter().map(|t| t / tau).collect();
-        let weights = lstsq::ridge_solve(&forcing_regressors(solver, &u), &target, FIT_RIDGE)?;
+        let fit = solver.time_fit(|| {
+            let u: Vec<f64> = cfg.time_grid().iter().map(|t| t / tau).collect();
+            lstsq::Prepared::new(&forcing_regressors(solver, &u), FIT_RIDGE)
+        })?;
+        let weights = fit.solve(&target)?;
         Ok(TimeDmp { start: trajectory.row(0).transpose(), goal, weights })
     }
 

@@ -1,6 +1,185 @@
-//! Synthetic handwritten-digit datasets (s-MNIST and its variants) — not built yet.
+//! Synthetic handwritten-digit datasets: s-MNIST and its variants (paper section VI-A).
 //!
-//! Will own: digit paths for all ten digits from lines and elliptic arcs, rendering
-//! (binary, grayscale, stroke width), temporal schedules including the TS warp,
-//! backgrounds, and the dataset folder format. Will not own DMP math (that is `dmp`).
+//! This crate owns the ten digits (lines and elliptic arcs with the original generator's
+//! shapes and random ranges, `digits.rs`), turning them into pixel paths sampled every
+//! ~0.2 px and split at sharp corners (`geometry.rs`), rendering (binary disc stamp,
+//! antialiased grayscale, compositing, `render.rs`), cluttered backgrounds (`background.rs`),
+//! every per-sample target — resampled path, quintic and TS trajectories, AL-DMP and time-DMP
+//! parameters fitted with `dmp` (`sample.rs`) — and the dataset folder format
+//! (`dataset.rs`: `manifest.json`, `data.safetensors`, `preview.png`).
+//!
+//! It does not own DMP math (`dmp`), schedules (`robot`), networks or metrics. Generation is
+//! deterministic: every sample draws from its own RNG stream keyed by (seed, index), so the
+//! bytes written do not depend on the number of threads.
+//!
+//! ```
+//! use synth::{DatasetKind, GenOptions};
+//!
+//! let opts = GenOptions { per_digit: 2, digits: vec![0, 8], ..GenOptions::new(DatasetKind::Smnist) };
+//! let dataset = synth::generate(&opts, &|_| {})?;
+//! assert_eq!(dataset.len(), 4);
+//! let images = dataset.u8("images")?;               // 4 × 40 × 40, values 0/1
+//! assert!(images.iter().all(|&v| v <= 1));
+//! let targets = dataset.f64("aldmp_optimal")?;      // 4 × 56, flat layout of dmp::Layout
+//! assert_eq!(targets.len(), 4 * 56);
+//! # Ok::<(), synth::Error>(())
+//! ```
 #![deny(missing_docs)]
+
+mod background;
+mod dataset;
+mod digits;
+mod geometry;
+mod pchip;
+mod render;
+mod sample;
+
+use std::path::PathBuf;
+
+pub use background::{BackgroundSource, Photo, load_photos};
+pub use dataset::{Dataset, Manifest, Tensor, generate};
+pub use digits::has_corners;
+pub use geometry::{DigitPath, PATCH, PATH_STEP};
+
+/// The datasets of the paper (section VI-A).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DatasetKind {
+    /// 40×40 binary images, quintic schedule.
+    Smnist,
+    /// s-MNIST with the temporally scaled schedule as primary target (s-MNIST-TS).
+    SmnistTs,
+    /// Binary digit pasted onto an 80×80 cluttered background.
+    SmnistBg,
+    /// s-MNIST-TS with background.
+    SmnistTsBg,
+    /// Grayscale, antialiased digit of varying stroke width (radius 0.5–1.5 px) on background.
+    GrayBg,
+}
+
+impl DatasetKind {
+    /// All kinds, in the order `--dataset all` writes them.
+    pub const ALL: [DatasetKind; 5] =
+        [DatasetKind::Smnist, DatasetKind::SmnistTs, DatasetKind::SmnistBg, DatasetKind::SmnistTsBg, DatasetKind::GrayBg];
+
+    /// The command-line and folder name (`smnist`, `smnist-ts`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            DatasetKind::Smnist => "smnist",
+            DatasetKind::SmnistTs => "smnist-ts",
+            DatasetKind::SmnistBg => "smnist-bg",
+            DatasetKind::SmnistTsBg => "smnist-ts-bg",
+            DatasetKind::GrayBg => "gray-bg",
+        }
+    }
+
+    /// Parses [`DatasetKind::name`].
+    pub fn from_name(name: &str) -> Option<DatasetKind> {
+        DatasetKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// Whether the digit sits on a cluttered background.
+    pub fn background(self) -> bool {
+        matches!(self, DatasetKind::SmnistBg | DatasetKind::SmnistTsBg | DatasetKind::GrayBg)
+    }
+
+    /// Whether the primary trajectory targets use the TS warp.
+    pub fn temporally_scaled(self) -> bool {
+        matches!(self, DatasetKind::SmnistTs | DatasetKind::SmnistTsBg)
+    }
+
+    /// Whether the stroke is antialiased grayscale of varying width.
+    pub fn grayscale(self) -> bool {
+        self == DatasetKind::GrayBg
+    }
+
+    /// Largest pixel value: 1 for plain binary images, 255 otherwise.
+    pub fn pixel_max(self) -> u8 {
+        if self.background() || self.grayscale() { 255 } else { 1 }
+    }
+}
+
+/// What to generate.
+#[derive(Clone, Debug)]
+pub struct GenOptions {
+    /// Which dataset.
+    pub kind: DatasetKind,
+    /// Samples per digit (the paper: 5000).
+    pub per_digit: usize,
+    /// Digits to include (the paper: 0, 6, 8, 9).
+    pub digits: Vec<u8>,
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// Side of background images (the paper: 80).
+    pub image_size: usize,
+    /// Extra square sizes of the test split's images (the paper: 60, 80, 120, 200, 360, 680).
+    pub sizes: Vec<usize>,
+    /// Background source.
+    pub backgrounds: BackgroundSource,
+    /// Points of the uniformly resampled path used by the path loss (default 200).
+    pub resample_points: usize,
+    /// DMP constants for the fitted targets.
+    pub dmp: dmp::Config,
+}
+
+impl GenOptions {
+    /// The paper's defaults for `kind`: 5000 per digit of 0, 6, 8, 9, seed 1.
+    pub fn new(kind: DatasetKind) -> GenOptions {
+        GenOptions {
+            kind,
+            per_digit: 5000,
+            digits: vec![0, 6, 8, 9],
+            seed: 1,
+            image_size: 80,
+            sizes: Vec::new(),
+            backgrounds: BackgroundSource::default(),
+            resample_points: 200,
+            dmp: dmp::Config::default(),
+        }
+    }
+}
+
+/// What can go wrong while generating, writing or reading a dataset.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// An option is out of range.
+    #[error("invalid option: {0}")]
+    Options(String),
+    /// The background folder is unusable.
+    #[error("backgrounds: {0}")]
+    Backgrounds(String),
+    /// Reading or writing a file failed.
+    #[error("{}: {message}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// What happened.
+        message: String,
+    },
+    /// A dataset file is malformed or does not match its manifest.
+    #[error("{}: {message}", path.display())]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The dataset folder exists and `force` was not given.
+    #[error("{} already exists (pass --force to replace it)", .0.display())]
+    Exists(PathBuf),
+    /// An array asked for is not in the dataset or has another type.
+    #[error("dataset has no {dtype} array named {name:?}")]
+    MissingArray {
+        /// Array name.
+        name: String,
+        /// Expected element type.
+        dtype: &'static str,
+    },
+    /// DMP fitting failed on a generated path (a generator bug).
+    #[error(transparent)]
+    Dmp(#[from] dmp::Error),
+    /// Any other invariant broke (a generator bug).
+    #[error("internal error: {0}")]
+    Internal(String),
+}

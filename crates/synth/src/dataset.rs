@@ -1,0 +1,582 @@
+//! The dataset folder: generation of all samples, and the on-disk format.
+//!
+//! A dataset is a folder holding
+//! - `manifest.json` ([`Manifest`]): generator version, seed, options, DMP constants, counts
+//!   per digit, the 70/15/15 split indices, background set ids, and a description of every
+//!   array;
+//! - `data.safetensors`: the arrays (one row per sample unless noted; `n` samples):
+//!
+//! | name | dtype | shape | content |
+//! |---|---|---|---|
+//! | `digit` | u8 | n | the digit |
+//! | `split` | u8 | n | 0 train, 1 validation, 2 test |
+//! | `images` | u8 | n × S × S | the input images (S = 40, or `image_size` with background); values up to `pixel_max` |
+//! | `offsets` | i32 | n × 2 | (x, y) of the 40×40 patch in the image (0, 0 without background) |
+//! | `background_id` | i32 | n | background (or photo) index, −1 without background |
+//! | `path_points` | f32 | P × 2 | all paths concatenated, patch pixels (x right, y down), ~0.2 px steps |
+//! | `path_offsets` | i64 | n + 1 | sample i's path is rows `path_offsets[i]..path_offsets[i+1]` |
+//! | `corner_indices` | i64 | C | corner points, as indices into the sample's own path |
+//! | `corner_offsets` | i64 | n + 1 | sample i's corners are `corner_indices[corner_offsets[i]..corner_offsets[i+1]]` |
+//! | `paths_resampled` | f32 | n × M × 2 | the path at M points of uniform normalized arc length (M = 200) |
+//! | `trajectories` | f32 | n × T × 2 | positions at `t = i·dt` under the quintic schedule (T = 301) |
+//! | `trajectories_ts` | f32 | n × T × 2 | the same under the TS warp `g(s) = a s² + (1 − a) s` |
+//! | `ts_a` | f64 | n | the warp parameter a, uniform in [−1, 1] |
+//! | `aldmp_fit` | f64 | n × 56 | AL-DMP by eqs 16–20 (layout of `dmp::Layout`) |
+//! | `aldmp_optimal` | f64 | n × 56 | AL-DMP by the path-optimal fit |
+//! | `segment_aldmp_optimal` | f64 | G × 56 | path-optimal AL-DMP of every smooth segment |
+//! | `segment_offsets` | i64 | n + 1 | sample i's segments are rows `segment_offsets[i]..segment_offsets[i+1]` |
+//! | `dmp_fit` | f64 | n × 54 | time DMP fitted to `trajectories` |
+//! | `dmp_fit_ts` | f64 | n × 54 | time DMP fitted to `trajectories_ts` |
+//! | `images_{N}`, `offsets_{N}` | u8, i32 | t × N × N, t × 2 | test images at extra size N |
+//! | `sized_index` | i64 | t | the sample index of each row of `images_{N}` (the test split) |
+//!
+//! - `preview.png`: a grid of samples with their paths drawn over the images, start in green.
+//!
+//! Writing goes to a temporary folder that is renamed into place, so a dataset folder is
+//! either complete or absent.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use rayon::prelude::*;
+use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+use serde::{Deserialize, Serialize};
+
+use crate::background::{BackgroundSource, procedural};
+use crate::geometry::{PATCH, PATH_STEP};
+use crate::render::Canvas;
+use crate::sample::{self, Context, Sample, rng_for};
+use crate::{DatasetKind, Error, GenOptions};
+
+/// Version of this generator, recorded in every manifest.
+pub const GENERATOR_VERSION: &str = concat!("im2path-synth ", env!("CARGO_PKG_VERSION"));
+/// Version of the folder format.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// `manifest.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// Always "im2path-dataset".
+    pub format: String,
+    /// [`FORMAT_VERSION`].
+    pub format_version: u32,
+    /// [`GENERATOR_VERSION`].
+    pub generator_version: String,
+    /// The dataset kind.
+    pub kind: DatasetKind,
+    /// Seed of the generator.
+    pub seed: u64,
+    /// Digits included.
+    pub digits: Vec<u8>,
+    /// Samples per digit.
+    pub per_digit: usize,
+    /// Total samples n.
+    pub samples: usize,
+    /// Count of each digit.
+    pub counts_per_digit: BTreeMap<String, usize>,
+    /// Side of `images`.
+    pub image_size: usize,
+    /// Largest pixel value (1 for binary images).
+    pub pixel_max: u8,
+    /// Side of the digit patch (40).
+    pub patch_size: usize,
+    /// Nominal arc-length step of stored paths (px).
+    pub path_step_px: f64,
+    /// Points M of `paths_resampled`.
+    pub resample_points: usize,
+    /// Whether the primary trajectory target is `trajectories_ts` (s-MNIST-TS).
+    pub temporally_scaled: bool,
+    /// DMP constants of the fitted targets and of the trajectory time grid.
+    pub dmp_config: dmp::Config,
+    /// Sample indices of the 70/15/15 split.
+    pub splits: Splits,
+    /// Background source and the disjoint id sets of train/validation and test.
+    pub backgrounds: BackgroundInfo,
+    /// Extra test image sizes (`images_{N}`).
+    pub sizes: Vec<usize>,
+    /// Shape and element type of every array in `data.safetensors`.
+    pub arrays: BTreeMap<String, ArrayInfo>,
+}
+
+/// The split indices.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Splits {
+    /// 70 %.
+    pub train: Vec<usize>,
+    /// 15 %.
+    pub validation: Vec<usize>,
+    /// 15 %.
+    pub test: Vec<usize>,
+}
+
+/// Which backgrounds each part of the split uses.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BackgroundInfo {
+    /// "none", "procedural" or "photos".
+    pub source: String,
+    /// Ids used by training and validation samples.
+    pub train_ids: Vec<usize>,
+    /// Ids used by test samples (disjoint from `train_ids`).
+    pub test_ids: Vec<usize>,
+    /// Photo files, for the "photos" source.
+    pub photos: Vec<String>,
+}
+
+/// One array's element type and shape.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ArrayInfo {
+    /// "u8", "i32", "i64", "f32" or "f64".
+    pub dtype: String,
+    /// Shape.
+    pub shape: Vec<usize>,
+}
+
+/// An array as stored: element type, shape and little-endian bytes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tensor {
+    /// Element type.
+    pub dtype: Dtype,
+    /// Shape.
+    pub shape: Vec<usize>,
+    /// Little-endian bytes.
+    pub bytes: Vec<u8>,
+}
+
+/// A dataset in memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dataset {
+    /// The manifest.
+    pub manifest: Manifest,
+    /// The arrays by name.
+    pub arrays: BTreeMap<String, Tensor>,
+}
+
+macro_rules! typed_accessor {
+    ($name:ident, $t:ty, $dtype:expr, $label:literal) => {
+        #[doc = concat!("The `", $label, "` array `name`, flattened.")]
+        pub fn $name(&self, name: &str) -> Result<Vec<$t>, Error> {
+            let t = self.tensor(name, $dtype, $label)?;
+            Ok(t.bytes.chunks_exact(size_of::<$t>()).map(|c| <$t>::from_le_bytes(c.try_into().expect("exact chunks"))).collect())
+        }
+    };
+}
+
+impl Dataset {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.manifest.samples
+    }
+
+    /// True for a dataset of no samples (never generated).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The shape of array `name`.
+    pub fn shape(&self, name: &str) -> Option<&[usize]> {
+        self.arrays.get(name).map(|t| t.shape.as_slice())
+    }
+
+    fn tensor(&self, name: &str, dtype: Dtype, label: &'static str) -> Result<&Tensor, Error> {
+        match self.arrays.get(name) {
+            Some(t) if t.dtype == dtype => Ok(t),
+            _ => Err(Error::MissingArray { name: name.into(), dtype: label }),
+        }
+    }
+
+    typed_accessor!(u8, u8, Dtype::U8, "u8");
+    typed_accessor!(i32, i32, Dtype::I32, "i32");
+    typed_accessor!(i64, i64, Dtype::I64, "i64");
+    typed_accessor!(f32, f32, Dtype::F32, "f32");
+    typed_accessor!(f64, f64, Dtype::F64, "f64");
+
+    /// Writes the dataset folder `dir` atomically; an existing folder is replaced only with `force`.
+    pub fn write(&self, dir: &Path, force: bool) -> Result<(), Error> {
+        if dir.exists() && !force {
+            return Err(Error::Exists(dir.to_path_buf()));
+        }
+        let io = |path: &Path| {
+            let path = path.to_path_buf();
+            move |e: std::io::Error| Error::Io { path, message: e.to_string() }
+        };
+        let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        std::fs::create_dir_all(parent).map_err(io(parent))?;
+        let name = dir.file_name().ok_or_else(|| Error::Options(format!("{} has no folder name", dir.display())))?;
+        let tmp = parent.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
+        if tmp.exists() {
+            std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
+        }
+        std::fs::create_dir(&tmp).map_err(io(&tmp))?;
+        let result = (|| {
+            let manifest = serde_json::to_string_pretty(&self.manifest).map_err(|e| Error::Internal(e.to_string()))?;
+            std::fs::write(tmp.join("manifest.json"), manifest + "\n").map_err(io(&tmp.join("manifest.json")))?;
+            let views: Vec<(String, TensorView<'_>)> = self
+                .arrays
+                .iter()
+                .map(|(k, t)| TensorView::new(t.dtype, t.shape.clone(), &t.bytes).map(|v| (k.clone(), v)))
+                .collect::<Result<_, _>>()
+                .map_err(|e| Error::Internal(e.to_string()))?;
+            let bytes = safetensors::serialize(views, None).map_err(|e| Error::Internal(e.to_string()))?;
+            std::fs::write(tmp.join("data.safetensors"), bytes).map_err(io(&tmp.join("data.safetensors")))?;
+            std::fs::write(tmp.join("preview.png"), self.preview_png()?).map_err(io(&tmp.join("preview.png")))?;
+            Ok(())
+        })();
+        if let Err(e) = result {
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(e);
+        }
+        if dir.exists() {
+            let old = parent.join(format!(".{}.old-{}", name.to_string_lossy(), std::process::id()));
+            std::fs::rename(dir, &old).map_err(io(dir))?;
+            std::fs::rename(&tmp, dir).map_err(io(dir))?;
+            std::fs::remove_dir_all(&old).map_err(io(&old))?;
+        } else {
+            std::fs::rename(&tmp, dir).map_err(io(dir))?;
+        }
+        Ok(())
+    }
+
+    /// Reads a dataset folder, checking every array against the manifest.
+    pub fn read(dir: &Path) -> Result<Dataset, Error> {
+        let manifest_path = dir.join("manifest.json");
+        let text = std::fs::read_to_string(&manifest_path)
+            .map_err(|e| Error::Io { path: manifest_path.clone(), message: e.to_string() })?;
+        let manifest: Manifest = serde_json::from_str(&text)
+            .map_err(|e| Error::Format { path: manifest_path.clone(), message: e.to_string() })?;
+        if manifest.format != "im2path-dataset" || manifest.format_version != FORMAT_VERSION {
+            return Err(Error::Format {
+                path: manifest_path,
+                message: format!("not an im2path dataset of format version {FORMAT_VERSION}"),
+            });
+        }
+        let data_path = dir.join("data.safetensors");
+        let bytes = std::fs::read(&data_path).map_err(|e| Error::Io { path: data_path.clone(), message: e.to_string() })?;
+        let st = SafeTensors::deserialize(&bytes).map_err(|e| Error::Format { path: data_path.clone(), message: e.to_string() })?;
+        let mut arrays = BTreeMap::new();
+        for (name, info) in &manifest.arrays {
+            let view = st.tensor(name).map_err(|e| Error::Format { path: data_path.clone(), message: format!("array {name:?}: {e}") })?;
+            let dtype = view.dtype();
+            if dtype_name(dtype) != info.dtype || view.shape() != info.shape.as_slice() {
+                return Err(Error::Format {
+                    path: data_path.clone(),
+                    message: format!(
+                        "array {name:?} is {} {:?}, the manifest says {} {:?}",
+                        dtype_name(dtype),
+                        view.shape(),
+                        info.dtype,
+                        info.shape
+                    ),
+                });
+            }
+            arrays.insert(name.clone(), Tensor { dtype, shape: view.shape().to_vec(), bytes: view.data().to_vec() });
+        }
+        Ok(Dataset { manifest, arrays })
+    }
+
+    /// Sample `i`'s path as an n × 2 matrix (f64 of the stored f32).
+    pub fn path(&self, i: usize) -> Result<nalgebra::DMatrix<f64>, Error> {
+        let offsets = self.i64("path_offsets")?;
+        let points = self.f32("path_points")?;
+        let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
+        Ok(nalgebra::DMatrix::from_fn(b - a, 2, |r, c| points[(a + r) * 2 + c] as f64))
+    }
+
+    /// A PNG grid of up to 32 samples (evenly spread), 3× magnified, paths drawn over images.
+    pub fn preview_png(&self) -> Result<Vec<u8>, Error> {
+        const ZOOM: usize = 3;
+        const COLS: usize = 8;
+        let n = self.len();
+        let shown: Vec<usize> = (0..n.min(32)).map(|k| k * n / n.min(32)).collect();
+        let size = self.manifest.image_size;
+        let images = self.u8("images")?;
+        let offsets = self.i32("offsets")?;
+        let cell = size * ZOOM + 4;
+        let rows = shown.len().div_ceil(COLS).max(1);
+        let (w, h) = (cell * COLS.min(shown.len().max(1)), cell * rows);
+        let mut rgb = vec![40u8; w * h * 3];
+        let scale = 255.0 / self.manifest.pixel_max as f32;
+        for (k, &i) in shown.iter().enumerate() {
+            let (ox, oy) = ((k % COLS) * cell + 2, (k / COLS) * cell + 2);
+            for y in 0..size * ZOOM {
+                for x in 0..size * ZOOM {
+                    let v = (images[i * size * size + (y / ZOOM) * size + x / ZOOM] as f32 * scale) as u8;
+                    let at = ((oy + y) * w + ox + x) * 3;
+                    rgb[at..at + 3].copy_from_slice(&[v, v, v]);
+                }
+            }
+            let path = self.path(i)?;
+            let (dx, dy) = (offsets[2 * i] as f64, offsets[2 * i + 1] as f64);
+            let mut plot = |px: f64, py: f64, color: [u8; 3], r: isize| {
+                let (cx, cy) = (((px + dx) * ZOOM as f64) as isize, ((py + dy) * ZOOM as f64) as isize);
+                for yy in cy - r..=cy + r {
+                    for xx in cx - r..=cx + r {
+                        if xx >= 0 && yy >= 0 && (xx as usize) < size * ZOOM && (yy as usize) < size * ZOOM {
+                            let at = ((oy + yy as usize) * w + ox + xx as usize) * 3;
+                            rgb[at..at + 3].copy_from_slice(&color);
+                        }
+                    }
+                }
+            };
+            for r in 0..path.nrows() {
+                plot(path[(r, 0)], path[(r, 1)], [230, 40, 40], 0);
+            }
+            plot(path[(0, 0)], path[(0, 1)], [40, 220, 60], 2);
+        }
+        let mut out = Vec::new();
+        image::write_buffer_with_format(
+            &mut std::io::Cursor::new(&mut out),
+            &rgb,
+            w as u32,
+            h as u32,
+            image::ExtendedColorType::Rgb8,
+            image::ImageFormat::Png,
+        )
+        .map_err(|e| Error::Internal(e.to_string()))?;
+        Ok(out)
+    }
+}
+
+fn dtype_name(d: Dtype) -> &'static str {
+    match d {
+        Dtype::U8 => "u8",
+        Dtype::I32 => "i32",
+        Dtype::I64 => "i64",
+        Dtype::F32 => "f32",
+        Dtype::F64 => "f64",
+        _ => "other",
+    }
+}
+
+/// Builders of little-endian tensors.
+trait Le: Copy {
+    const DTYPE: Dtype;
+    fn put(self, out: &mut Vec<u8>);
+}
+
+macro_rules! le {
+    ($t:ty, $d:expr) => {
+        impl Le for $t {
+            const DTYPE: Dtype = $d;
+            fn put(self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_le_bytes());
+            }
+        }
+    };
+}
+le!(u8, Dtype::U8);
+le!(i32, Dtype::I32);
+le!(i64, Dtype::I64);
+le!(f32, Dtype::F32);
+le!(f64, Dtype::F64);
+
+fn tensor<T: Le>(values: impl IntoIterator<Item = T>, shape: Vec<usize>) -> Tensor {
+    let mut bytes = Vec::new();
+    for v in values {
+        v.put(&mut bytes);
+    }
+    debug_assert_eq!(bytes.len(), shape.iter().product::<usize>() * size_of::<T>());
+    Tensor { dtype: T::DTYPE, shape, bytes }
+}
+
+fn validate(opts: &GenOptions) -> Result<(), Error> {
+    let bad = |m: String| Err(Error::Options(m));
+    if opts.per_digit == 0 {
+        return bad("--per-digit must be at least 1".into());
+    }
+    if opts.digits.is_empty() {
+        return bad("--digits must name at least one digit".into());
+    }
+    if let Some(d) = opts.digits.iter().find(|&&d| d > 9) {
+        return bad(format!("unknown digit {d}: digits are 0-9"));
+    }
+    if opts.kind.background() && opts.image_size < PATCH {
+        return bad(format!("image size {} is smaller than the {PATCH}-px digit patch", opts.image_size));
+    }
+    if let Some(s) = opts.sizes.iter().find(|&&s| s < PATCH) {
+        return bad(format!("size {s} is smaller than the {PATCH}-px digit patch"));
+    }
+    if !opts.sizes.is_empty() && !opts.kind.background() {
+        return bad("--sizes needs a dataset with background".into());
+    }
+    if opts.resample_points < 2 {
+        return bad("resample_points must be at least 2".into());
+    }
+    if let BackgroundSource::Procedural { count } = opts.backgrounds
+        && count < 2
+    {
+        return bad("at least 2 procedural backgrounds are needed".into());
+    }
+    Ok(())
+}
+
+/// The 70/15/15 split: a seeded permutation cut at 70 % and 85 %.
+fn split(n: usize, seed: u64) -> Splits {
+    use rand::RngExt;
+    let mut rng = rng_for(seed, 2, 0);
+    let mut order: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        order.swap(i, rng.random_range(0..=i));
+    }
+    let (a, b) = ((n * 70).div_ceil(100), (n * 85).div_ceil(100));
+    let mut parts = [order[..a].to_vec(), order[a..b].to_vec(), order[b..].to_vec()];
+    for p in &mut parts {
+        p.sort_unstable();
+    }
+    let [train, validation, test] = parts;
+    Splits { train, validation, test }
+}
+
+/// Generates a dataset in memory; `progress` is called with the number of samples finished.
+pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Dataset, Error> {
+    validate(opts)?;
+    let solver = dmp::Solver::new(opts.dmp.clone())?;
+    let n = opts.per_digit * opts.digits.len();
+    let splits = split(n, opts.seed);
+    let mut split_of = vec![0u8; n];
+    for &i in &splits.validation {
+        split_of[i] = 1;
+    }
+    for &i in &splits.test {
+        split_of[i] = 2;
+    }
+    let kind = opts.kind;
+    let image_size = if kind.background() { opts.image_size } else { PATCH };
+
+    // Background sets: the first three quarters for training and validation, the rest for test.
+    let (source_name, pool_len, photos) = match (&opts.backgrounds, kind.background()) {
+        (_, false) => ("none", 0, Vec::new()),
+        (BackgroundSource::Procedural { count }, true) => ("procedural", *count, Vec::new()),
+        (BackgroundSource::Photos(p), true) => ("photos", p.len(), p.iter().map(|p| p.path.display().to_string()).collect()),
+    };
+    let cut = (pool_len * 3).div_ceil(4).min(pool_len.saturating_sub(1));
+    let train_ids: Vec<usize> = (0..cut).collect();
+    let test_ids: Vec<usize> = (cut..pool_len).collect();
+    let mut pool: Vec<(usize, Vec<Canvas>)> = Vec::new();
+    if source_name == "procedural" {
+        let mut sizes = vec![image_size];
+        sizes.extend(opts.sizes.iter().filter(|&&s| s != image_size));
+        for size in sizes {
+            let needed = |id: usize| size == image_size || id >= cut;
+            let canvases: Vec<Canvas> = (0..pool_len)
+                .into_par_iter()
+                .map(|id| {
+                    if needed(id) {
+                        procedural(size, &mut rng_for(opts.seed, 3, (size as u64) << 32 | id as u64))
+                    } else {
+                        Canvas::new(0, 0)
+                    }
+                })
+                .collect();
+            pool.push((size, canvases));
+        }
+    }
+    let ctx = Context {
+        kind,
+        seed: opts.seed,
+        solver: &solver,
+        resample_points: opts.resample_points,
+        image_size,
+        sizes: &opts.sizes,
+        source: &opts.backgrounds,
+        pool: &pool,
+        train_ids: &train_ids,
+        test_ids: &test_ids,
+    };
+    let done = AtomicU64::new(0);
+    let samples: Vec<Sample> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let s = sample::generate(&ctx, i, opts.digits[i % opts.digits.len()], split_of[i] == 2);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+            s
+        })
+        .collect::<Result<_, _>>()?;
+
+    let mut arrays = BTreeMap::new();
+    let mut put = |name: &str, t: Tensor| {
+        arrays.insert(name.to_string(), t);
+    };
+    put("digit", tensor(samples.iter().map(|s| s.digit), vec![n]));
+    put("split", tensor(split_of.iter().copied(), vec![n]));
+    put("images", tensor(samples.iter().flat_map(|s| s.image.iter().copied()), vec![n, image_size, image_size]));
+    put("offsets", tensor(samples.iter().flat_map(|s| s.offset), vec![n, 2]));
+    put("background_id", tensor(samples.iter().map(|s| s.background), vec![n]));
+    let offsets_of = |lens: Vec<usize>| {
+        let mut acc = vec![0i64];
+        for l in lens {
+            acc.push(acc.last().unwrap() + l as i64);
+        }
+        acc
+    };
+    let path_offsets = offsets_of(samples.iter().map(|s| s.path.points.nrows()).collect());
+    let total = *path_offsets.last().unwrap() as usize;
+    put("path_points", tensor(samples.iter().flat_map(|s| rows_f32(&s.path.points)), vec![total, 2]));
+    put("path_offsets", tensor(path_offsets, vec![n + 1]));
+    let corners: Vec<i64> = samples.iter().flat_map(|s| s.path.corners.iter().map(|&c| c as i64)).collect();
+    put("corner_offsets", tensor(offsets_of(samples.iter().map(|s| s.path.corners.len()).collect()), vec![n + 1]));
+    put("corner_indices", tensor(corners.iter().copied(), vec![corners.len()]));
+    let m = opts.resample_points;
+    let t = opts.dmp.time_samples();
+    put("paths_resampled", tensor(samples.iter().flat_map(|s| rows_f32(&s.resampled)), vec![n, m, 2]));
+    put("trajectories", tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory)), vec![n, t, 2]));
+    put("trajectories_ts", tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory_ts)), vec![n, t, 2]));
+    put("ts_a", tensor(samples.iter().map(|s| s.ts_a), vec![n]));
+    let p_al = samples[0].aldmp_fit.len();
+    let p_t = samples[0].dmp_fit.len();
+    put("aldmp_fit", tensor(samples.iter().flat_map(|s| s.aldmp_fit.iter().copied()), vec![n, p_al]));
+    put("aldmp_optimal", tensor(samples.iter().flat_map(|s| s.aldmp_optimal.iter().copied()), vec![n, p_al]));
+    let segments = offsets_of(samples.iter().map(|s| s.segment_aldmp_optimal.len()).collect());
+    let g = *segments.last().unwrap() as usize;
+    put(
+        "segment_aldmp_optimal",
+        tensor(samples.iter().flat_map(|s| s.segment_aldmp_optimal.iter().flatten().copied()), vec![g, p_al]),
+    );
+    put("segment_offsets", tensor(segments, vec![n + 1]));
+    put("dmp_fit", tensor(samples.iter().flat_map(|s| s.dmp_fit.iter().copied()), vec![n, p_t]));
+    put("dmp_fit_ts", tensor(samples.iter().flat_map(|s| s.dmp_fit_ts.iter().copied()), vec![n, p_t]));
+    if !opts.sizes.is_empty() {
+        let test = &splits.test;
+        put("sized_index", tensor(test.iter().map(|&i| i as i64), vec![test.len()]));
+        for (k, &size) in opts.sizes.iter().enumerate() {
+            let images = test.iter().flat_map(|&i| samples[i].sized[k].1.iter().copied());
+            put(&format!("images_{size}"), tensor(images, vec![test.len(), size, size]));
+            put(&format!("offsets_{size}"), tensor(test.iter().flat_map(|&i| samples[i].sized[k].2), vec![test.len(), 2]));
+        }
+    }
+
+    let mut counts_per_digit = BTreeMap::new();
+    for s in &samples {
+        *counts_per_digit.entry(s.digit.to_string()).or_insert(0) += 1;
+    }
+    let manifest = Manifest {
+        format: "im2path-dataset".into(),
+        format_version: FORMAT_VERSION,
+        generator_version: GENERATOR_VERSION.into(),
+        kind,
+        seed: opts.seed,
+        digits: opts.digits.clone(),
+        per_digit: opts.per_digit,
+        samples: n,
+        counts_per_digit,
+        image_size,
+        pixel_max: kind.pixel_max(),
+        patch_size: PATCH,
+        path_step_px: PATH_STEP,
+        resample_points: m,
+        temporally_scaled: kind.temporally_scaled(),
+        dmp_config: opts.dmp.clone(),
+        splits,
+        backgrounds: BackgroundInfo { source: source_name.into(), train_ids, test_ids, photos },
+        sizes: opts.sizes.clone(),
+        arrays: arrays
+            .iter()
+            .map(|(k, t)| (k.clone(), ArrayInfo { dtype: dtype_name(t.dtype).into(), shape: t.shape.clone() }))
+            .collect(),
+    };
+    Ok(Dataset { manifest, arrays })
+}
+
+fn rows_f32(m: &nalgebra::DMatrix<f64>) -> impl Iterator<Item = f32> + '_ {
+    (0..m.nrows()).flat_map(move |i| (0..m.ncols()).map(move |j| m[(i, j)] as f32))
+}

@@ -1,0 +1,147 @@
+//! One sample: a random digit path with every image and target the datasets store.
+
+use dmp::{AlDmp, Solver, TimeDmp, path};
+use nalgebra::DMatrix;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robot::{Quintic, Schedule, Warped};
+
+use crate::background::{BackgroundSource, photo_crop};
+use crate::geometry::{Affine, DigitPath, PATCH, digit_path};
+use crate::render::{self, Canvas};
+use crate::{DatasetKind, Error, digits};
+
+/// Everything generated for one sample.
+#[derive(Clone, Debug)]
+pub(crate) struct Sample {
+    pub digit: u8,
+    pub path: DigitPath,
+    pub image: Vec<u8>,
+    pub offset: [i32; 2],
+    pub background: i32,
+    /// (size, image, offset) for the variable-size test sets.
+    pub sized: Vec<(usize, Vec<u8>, [i32; 2])>,
+    pub resampled: DMatrix<f64>,
+    pub trajectory: DMatrix<f64>,
+    pub trajectory_ts: DMatrix<f64>,
+    pub ts_a: f64,
+    pub aldmp_fit: Vec<f64>,
+    pub aldmp_optimal: Vec<f64>,
+    pub segment_aldmp_optimal: Vec<Vec<f64>>,
+    pub dmp_fit: Vec<f64>,
+    pub dmp_fit_ts: Vec<f64>,
+}
+
+/// What a sample needs from the dataset being generated.
+pub(crate) struct Context<'a> {
+    pub kind: DatasetKind,
+    pub seed: u64,
+    pub solver: &'a Solver,
+    pub resample_points: usize,
+    pub image_size: usize,
+    pub sizes: &'a [usize],
+    pub source: &'a BackgroundSource,
+    /// Procedural backgrounds per size (index = background id), empty for photos.
+    pub pool: &'a [(usize, Vec<Canvas>)],
+    /// Background ids (or photo indices) this sample's split may use.
+    pub train_ids: &'a [usize],
+    pub test_ids: &'a [usize],
+}
+
+/// SplitMix64: decorrelates (seed, index) pairs into RNG seeds.
+pub(crate) fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+pub(crate) fn rng_for(seed: u64, stream: u64, index: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(mix(seed ^ mix(stream ^ mix(index))))
+}
+
+/// Generates sample `index` (its own RNG stream, so the result does not depend on threads).
+pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool) -> Result<Sample, Error> {
+    let mut rng = rng_for(ctx.seed, 1, index as u64);
+    let layout = digits::layout(digit, &mut rng);
+    let affine = Affine::random(&mut rng);
+    let digit_path = digit_path(&layout, &affine);
+    let points = &digit_path.points;
+
+    // Images.
+    let patch = if ctx.kind.grayscale() {
+        render::grayscale(points, PATCH, 0.5 + rng.random::<f64>())
+    } else {
+        render::binary(points, PATCH, 1.0)
+    };
+    let (mut image, mut offset, mut background) = (render::to_u8(&patch, ctx.kind.pixel_max()), [0, 0], -1);
+    let mut sized = Vec::new();
+    if ctx.kind.background() {
+        let ids = if is_test { ctx.test_ids } else { ctx.train_ids };
+        let id = ids[rng.random_range(0..ids.len())];
+        background = id as i32;
+        let place = |size: usize, rng: &mut ChaCha8Rng| -> (Vec<u8>, [i32; 2]) {
+            let bg = match ctx.source {
+                BackgroundSource::Procedural { .. } => {
+                    let pool = &ctx.pool.iter().find(|(s, _)| *s == size).expect("pool holds every size").1;
+                    pool[id].clone()
+                }
+                BackgroundSource::Photos(photos) => photo_crop(&photos[id], size, rng),
+            };
+            let o = [rng.random_range(0..=size - PATCH), rng.random_range(0..=size - PATCH)];
+            (render::to_u8(&render::composite(&bg, &patch, o), 255), [o[0] as i32, o[1] as i32])
+        };
+        (image, offset) = place(ctx.image_size, &mut rng);
+        if is_test {
+            for &size in ctx.sizes {
+                let (img, o) = place(size, &mut rng);
+                sized.push((size, img, o));
+            }
+        }
+    }
+
+    // Targets.
+    let clean = path::dedup_consecutive(points)?;
+    let (_, s) = path::arc_length_parameters(&clean);
+    let resampled = path::interpolate_at(&clean, &s, &path::uniform_grid(ctx.resample_points));
+    let cfg = ctx.solver.config();
+    let times = cfg.time_grid();
+    let quintic = Quintic::new(cfg.tau).map_err(|e| Error::Internal(e.to_string()))?;
+    let ts_a = 2.0 * rng.random::<f64>() - 1.0;
+    let warped = Warped::new(quintic, ts_a).map_err(|e| Error::Internal(e.to_string()))?;
+    let along = |schedule: &dyn Schedule| {
+        let sv: Vec<f64> = times.iter().map(|&t| schedule.eval(t).0.clamp(0.0, 1.0)).collect();
+        path::interpolate_at(&clean, &s, &sv)
+    };
+    let (trajectory, trajectory_ts) = (along(&quintic), along(&warped));
+    let aldmp_fit = AlDmp::fit(ctx.solver, &clean)?.to_vec();
+    let aldmp_optimal = AlDmp::fit_path_optimal(ctx.solver, &clean)?.to_vec();
+    let segment_aldmp_optimal = if digit_path.corners.is_empty() {
+        vec![aldmp_optimal.clone()]
+    } else {
+        digit_path
+            .segments()
+            .into_iter()
+            .map(|r| AlDmp::fit_path_optimal(ctx.solver, &digit_path.segment_points(r)).map(|p| p.to_vec()))
+            .collect::<Result<_, _>>()?
+    };
+    let dmp_fit = TimeDmp::fit(ctx.solver, &trajectory)?.to_vec();
+    let dmp_fit_ts = TimeDmp::fit(ctx.solver, &trajectory_ts)?.to_vec();
+    Ok(Sample {
+        digit,
+        path: digit_path,
+        image,
+        offset,
+        background,
+        sized,
+        resampled,
+        trajectory,
+        trajectory_ts,
+        ts_a,
+        aldmp_fit,
+        aldmp_optimal,
+        segment_aldmp_optimal,
+        dmp_fit,
+        dmp_fit_ts,
+    })
+}

@@ -1,0 +1,239 @@
+//! The generator against its own promises: geometry, rendering, targets, determinism,
+//! the file format and error handling.
+
+use std::path::PathBuf;
+
+use dmp::{AlDmp, Config, Solver, path};
+use synth::{BackgroundSource, Dataset, DatasetKind, Error, GenOptions};
+
+fn opts(kind: DatasetKind, per_digit: usize, digits: &[u8]) -> GenOptions {
+    GenOptions { per_digit, digits: digits.to_vec(), seed: 7, ..GenOptions::new(kind) }
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("im2path-synth-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> f64 {
+    let (fa, fb) = (a.transpose(), b.transpose());
+    metrics::dtw(metrics::Points::new(fa.as_slice(), 2).unwrap(), metrics::Points::new(fb.as_slice(), 2).unwrap(), &Default::default())
+        .unwrap()
+        .px()
+}
+
+const ALL_DIGITS: [u8; 10] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9];
+
+#[test]
+fn paths_are_smooth_inside_the_patch_and_covered_by_the_stroke() {
+    let ds = synth::generate(&opts(DatasetKind::Smnist, 6, &ALL_DIGITS), &|_| {}).unwrap();
+    let images = ds.u8("images").unwrap();
+    assert!(images.iter().all(|&v| v <= 1), "binary images are exactly 0/1");
+    let corner_offsets = ds.i64("corner_offsets").unwrap();
+    let corners = ds.i64("corner_indices").unwrap();
+    let digits = ds.u8("digit").unwrap();
+    let mut worst_turn = 0.0f64;
+    for i in 0..ds.len() {
+        let p = ds.path(i).unwrap();
+        let cs: Vec<usize> = corners[corner_offsets[i] as usize..corner_offsets[i + 1] as usize].iter().map(|&c| c as usize).collect();
+        assert_eq!(cs.is_empty(), !synth::has_corners(digits[i]), "digit {} corners {cs:?}", digits[i]);
+        for r in 0..p.nrows() {
+            let (x, y) = (p[(r, 0)], p[(r, 1)]);
+            assert!(x > 1.0 && x < 39.0 && y > 1.0 && y < 39.0, "sample {i} point {r} ({x}, {y}) leaves the patch");
+            assert_eq!(images[i * 1600 + y as usize * 40 + x as usize], 1, "sample {i}: the stroke must cover point {r}");
+        }
+        for r in 1..p.nrows() - 1 {
+            let a = [p[(r, 0)] - p[(r - 1, 0)], p[(r, 1)] - p[(r - 1, 1)]];
+            let b = [p[(r + 1, 0)] - p[(r, 0)], p[(r + 1, 1)] - p[(r, 1)]];
+            let (na, nb) = ((a[0] * a[0] + a[1] * a[1]).sqrt(), (b[0] * b[0] + b[1] * b[1]).sqrt());
+            assert!((0.1..0.3).contains(&na), "step {na} px is not about 0.2 px");
+            let turn = ((a[0] * b[0] + a[1] * b[1]) / (na * nb)).clamp(-1.0, 1.0).acos().to_degrees();
+            if cs.contains(&r) {
+                continue;
+            }
+            worst_turn = worst_turn.max(turn);
+            // A sharp corner turns by 60°–180° in one step. The sharpest smooth bend, where
+            // the pchip flattens an arc at a control point, turned 12.4° when this was
+            // written (a radius of curvature of about 1 px).
+            assert!(turn < 15.0, "sample {i} (digit {}) turns {turn:.1}° at point {r}", digits[i]);
+        }
+    }
+    println!("sharpest turn between 0.2-px steps inside a segment: {worst_turn:.2}°");
+}
+
+#[test]
+fn aldmp_targets_reproduce_the_path() {
+    let ds = synth::generate(&opts(DatasetKind::Smnist, 5, &[0, 6, 8, 9]), &|_| {}).unwrap();
+    let solver = Solver::new(Config::default()).unwrap();
+    let (fit, optimal) = (ds.f64("aldmp_fit").unwrap(), ds.f64("aldmp_optimal").unwrap());
+    let (mut worst_fit, mut worst_opt) = (0.0f64, 0.0f64);
+    for i in 0..ds.len() {
+        let truth = ds.path(i).unwrap();
+        let (_, s) = path::arc_length_parameters(&truth);
+        let err = |v: &[f64]| dtw_px(&AlDmp::from_vec(v, 2, 25).unwrap().integrate(&solver, &s).unwrap().y, &truth);
+        worst_fit = worst_fit.max(err(&fit[i * 56..(i + 1) * 56]));
+        worst_opt = worst_opt.max(err(&optimal[i * 56..(i + 1) * 56]));
+    }
+    println!("worst fit-then-integrate dtw_px over 20 digits: eqs 16-20 {worst_fit:.4}, path-optimal {worst_opt:.4}");
+    assert!(worst_opt < 0.02, "path-optimal targets: {worst_opt} px");
+    assert!(worst_fit < 0.1, "eqs 16-20 targets: {worst_fit} px");
+}
+
+#[test]
+fn segment_targets_reproduce_corner_digits_segment_by_segment() {
+    let ds = synth::generate(&opts(DatasetKind::Smnist, 2, &[1, 2, 3, 4, 5, 7]), &|_| {}).unwrap();
+    let solver = Solver::new(Config::default()).unwrap();
+    let seg = ds.f64("segment_aldmp_optimal").unwrap();
+    let seg_offsets = ds.i64("segment_offsets").unwrap();
+    let (co, ci) = (ds.i64("corner_offsets").unwrap(), ds.i64("corner_indices").unwrap());
+    for i in 0..ds.len() {
+        let p = ds.path(i).unwrap();
+        let mut bounds = vec![0usize];
+        bounds.extend(ci[co[i] as usize..co[i + 1] as usize].iter().map(|&c| c as usize));
+        bounds.push(p.nrows() - 1);
+        assert_eq!(bounds.len() - 1, (seg_offsets[i + 1] - seg_offsets[i]) as usize);
+        for (k, w) in bounds.windows(2).enumerate() {
+            let truth = p.rows(w[0], w[1] - w[0] + 1).into_owned();
+            let (_, s) = path::arc_length_parameters(&truth);
+            let row = seg_offsets[i] as usize + k;
+            let y = AlDmp::from_vec(&seg[row * 56..(row + 1) * 56], 2, 25).unwrap().integrate(&solver, &s).unwrap().y;
+            let e = dtw_px(&y, &truth);
+            assert!(e < 0.02, "sample {i} segment {k}: {e} px");
+        }
+    }
+}
+
+#[test]
+fn temporal_scaling_changes_time_dmps_but_not_aldmps() {
+    let plain = synth::generate(&opts(DatasetKind::Smnist, 3, &[0, 6, 8, 9]), &|_| {}).unwrap();
+    let ts = synth::generate(&opts(DatasetKind::SmnistTs, 3, &[0, 6, 8, 9]), &|_| {}).unwrap();
+    assert!(ts.manifest.temporally_scaled && !plain.manifest.temporally_scaled);
+    for name in ["path_points", "aldmp_fit", "aldmp_optimal", "images"] {
+        assert_eq!(plain.arrays[name], ts.arrays[name], "{name} must not depend on the schedule");
+    }
+    let (a, b) = (ts.f64("dmp_fit").unwrap(), ts.f64("dmp_fit_ts").unwrap());
+    let ts_a = ts.f64("ts_a").unwrap();
+    let solver = Solver::new(Config::default()).unwrap();
+    let times = solver.config().time_grid();
+    for i in 0..ts.len() {
+        let wa: f64 = (4..54).map(|k| (a[i * 54 + k] - b[i * 54 + k]).abs()).sum();
+        assert!(wa > 1.0 || ts_a[i].abs() < 0.05, "sample {i}: time-DMP weights barely changed under a = {}", ts_a[i]);
+        // Both time DMPs still trace the same path, only with different timing.
+        let truth = ts.path(i).unwrap();
+        for v in [&a[i * 54..(i + 1) * 54], &b[i * 54..(i + 1) * 54]] {
+            let y = dmp::TimeDmp::from_vec(v, 2, 25).unwrap().integrate(&solver, &times).unwrap().y;
+            assert!(dtw_px(&y, &truth) < 0.5);
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_bytes_whatever_the_thread_count() {
+    let o = opts(DatasetKind::SmnistBg, 3, &[0, 1, 8]);
+    let dirs = [temp_dir("det1"), temp_dir("det2")];
+    for (threads, dir) in [1, 2].iter().zip(&dirs) {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(*threads).build().unwrap();
+        let ds = pool.install(|| synth::generate(&o, &|_| {})).unwrap();
+        ds.write(&dir.join("ds"), false).unwrap();
+    }
+    for file in ["manifest.json", "data.safetensors", "preview.png"] {
+        let a = std::fs::read(dirs[0].join("ds").join(file)).unwrap();
+        let b = std::fs::read(dirs[1].join("ds").join(file)).unwrap();
+        assert!(a == b, "{file} differs between 1 and 2 threads");
+    }
+    let other = synth::generate(&GenOptions { seed: 8, ..o }, &|_| {}).unwrap();
+    assert_ne!(other.arrays["path_points"], Dataset::read(&dirs[0].join("ds")).unwrap().arrays["path_points"]);
+    for d in dirs {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+#[test]
+fn write_read_round_trip_and_format_errors() {
+    let dir = temp_dir("roundtrip");
+    let ds = synth::generate(&GenOptions { sizes: vec![60, 120], ..opts(DatasetKind::GrayBg, 4, &[0, 5, 9]) }, &|_| {}).unwrap();
+    let out = dir.join("gray");
+    ds.write(&out, false).unwrap();
+    let back = Dataset::read(&out).unwrap();
+    assert_eq!(back, ds);
+    assert!(matches!(ds.write(&out, false), Err(Error::Exists(_))), "no silent overwrite");
+    ds.write(&out, true).unwrap();
+    let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.file_name()).collect();
+    assert_eq!(leftovers.len(), 1, "no temporary folders left: {leftovers:?}");
+    assert_eq!(&std::fs::read(out.join("preview.png")).unwrap()[..4], b"\x89PNG");
+
+    // A truncated data file is an error naming it.
+    let data = out.join("data.safetensors");
+    let bytes = std::fs::read(&data).unwrap();
+    std::fs::write(&data, &bytes[..bytes.len() / 2]).unwrap();
+    let err = Dataset::read(&out).unwrap_err().to_string();
+    assert!(err.contains("data.safetensors"), "{err}");
+    std::fs::remove_file(out.join("manifest.json")).unwrap();
+    assert!(Dataset::read(&out).unwrap_err().to_string().contains("manifest.json"));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn backgrounds_split_disjointly_and_sizes_hold_the_patch() {
+    let o = GenOptions { sizes: vec![60, 200], ..opts(DatasetKind::SmnistBg, 25, &[0, 6, 8, 9]) };
+    let ds = synth::generate(&o, &|_| {}).unwrap();
+    let m = &ds.manifest;
+    assert!(m.backgrounds.train_ids.len() + m.backgrounds.test_ids.len() >= 300);
+    assert!(m.backgrounds.train_ids.iter().all(|id| !m.backgrounds.test_ids.contains(id)));
+    let ids = ds.i32("background_id").unwrap();
+    let split = ds.u8("split").unwrap();
+    for i in 0..ds.len() {
+        let id = ids[i] as usize;
+        let pool = if split[i] == 2 { &m.backgrounds.test_ids } else { &m.backgrounds.train_ids };
+        assert!(pool.contains(&id), "sample {i} (split {}) uses background {id}", split[i]);
+    }
+    assert_eq!((m.splits.train.len(), m.splits.validation.len(), m.splits.test.len()), (70, 15, 15));
+    assert_eq!(ds.shape("images"), Some(&[100, 80, 80][..]));
+    assert_eq!(ds.shape("images_200"), Some(&[15, 200, 200][..]));
+    let index = ds.i64("sized_index").unwrap();
+    let (img, off) = (ds.u8("images_200").unwrap(), ds.i32("offsets_200").unwrap());
+    for (row, &i) in index.iter().enumerate() {
+        let p = ds.path(i as usize).unwrap();
+        for r in (0..p.nrows()).step_by(10) {
+            let (x, y) = (p[(r, 0)] + off[2 * row] as f64, p[(r, 1)] + off[2 * row + 1] as f64);
+            // The stroke is the brightest thing: full white where the path passes.
+            assert!(img[row * 40000 + y as usize * 200 + x as usize] >= 250);
+        }
+    }
+}
+
+#[test]
+fn photo_backgrounds_are_used() {
+    let dir = temp_dir("photos");
+    for k in 0..3u32 {
+        let img = image::GrayImage::from_fn(64, 48, |x, y| image::Luma([((x * 3 + y * 5 + k * 40) % 256) as u8]));
+        img.save(dir.join(format!("p{k}.png"))).unwrap();
+    }
+    std::fs::write(dir.join("notes.txt"), "not an image").unwrap();
+    let photos = synth::load_photos(&dir).unwrap();
+    assert_eq!(photos.len(), 3);
+    let ds = synth::generate(&GenOptions { backgrounds: BackgroundSource::Photos(photos), ..opts(DatasetKind::SmnistBg, 3, &[0]) }, &|_| {})
+        .unwrap();
+    assert_eq!(ds.manifest.backgrounds.source, "photos");
+    assert_eq!(ds.manifest.backgrounds.photos.len(), 3);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_options_are_errors() {
+    for (o, needle) in [
+        (opts(DatasetKind::Smnist, 0, &[0]), "per-digit"),
+        (opts(DatasetKind::Smnist, 1, &[12]), "unknown digit 12"),
+        (opts(DatasetKind::Smnist, 1, &[]), "at least one digit"),
+        (GenOptions { sizes: vec![30], ..opts(DatasetKind::SmnistBg, 1, &[0]) }, "smaller than"),
+    ] {
+        let err = synth::generate(&o, &|_| {}).unwrap_err().to_string();
+        assert!(err.contains(needle), "{err}");
+    }
+    let empty = temp_dir("empty");
+    assert!(synth::load_photos(&empty).unwrap_err().to_string().contains("at least 2"));
+    assert!(matches!(synth::load_photos(&empty.join("missing")), Err(Error::Io { .. })));
+    std::fs::remove_dir_all(empty).unwrap();
+}

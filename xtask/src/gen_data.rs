@@ -1,0 +1,120 @@
+//! `cargo xtask gen-data`: generate the paper's datasets with `synth`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use synth::{BackgroundSource, DatasetKind, GenOptions};
+
+/// Flags of `gen-data` (declared in main.rs).
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// smnist, smnist-ts, smnist-bg, smnist-ts-bg, gray-bg, or all.
+    #[arg(long, default_value = "smnist")]
+    pub dataset: String,
+    /// Samples per digit.
+    #[arg(long, default_value_t = 5000)]
+    pub per_digit: usize,
+    /// Comma-separated digits.
+    #[arg(long, default_value = "0,6,8,9")]
+    pub digits: String,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder (default datasets/NAME; with --dataset all, a folder holding one per kind).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Side of background images.
+    #[arg(long, default_value_t = 80)]
+    pub image_size: usize,
+    /// Extra test-image sizes, comma-separated (e.g. 60,80,120,200,360,680).
+    #[arg(long, default_value = "")]
+    pub sizes: String,
+    /// Folder of PNG/JPEG photos to crop backgrounds from (default: procedural clutter).
+    #[arg(long)]
+    pub backgrounds: Option<PathBuf>,
+    /// Replace existing dataset folders.
+    #[arg(long)]
+    pub force: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+fn parse_list<T: std::str::FromStr>(text: &str, what: &str) -> anyhow::Result<Vec<T>> {
+    text.split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse::<T>().map_err(|_| anyhow::anyhow!("--{what}: {s:?} is not a valid number")))
+        .collect()
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    // Everything is checked before anything is generated or written.
+    let kinds: Vec<DatasetKind> = match args.dataset.as_str() {
+        "all" => DatasetKind::ALL.to_vec(),
+        name => vec![DatasetKind::from_name(name).with_context(|| {
+            format!("--dataset: unknown dataset {name:?} (smnist, smnist-ts, smnist-bg, smnist-ts-bg, gray-bg, all)")
+        })?],
+    };
+    let digits: Vec<u8> = parse_list(&args.digits, "digits")?;
+    if let Some(d) = digits.iter().find(|&&d| d > 9) {
+        bail!("--digits: unknown digit {d} (digits are 0-9)");
+    }
+    if args.per_digit == 0 {
+        bail!("--per-digit must be at least 1");
+    }
+    let sizes: Vec<usize> = parse_list(&args.sizes, "sizes")?;
+    let backgrounds = match &args.backgrounds {
+        Some(dir) => BackgroundSource::Photos(synth::load_photos(dir)?),
+        None => BackgroundSource::default(),
+    };
+    let root = args.out.clone();
+    let folder = |kind: DatasetKind| match (&root, kinds.len()) {
+        (Some(out), 1) => out.clone(),
+        (Some(out), _) => out.join(kind.name()),
+        (None, _) => PathBuf::from("datasets").join(kind.name()),
+    };
+    for &kind in &kinds {
+        if folder(kind).exists() && !args.force {
+            bail!("{} already exists (pass --force to replace it)", folder(kind).display());
+        }
+    }
+    if let Some(t) = args.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("setting --threads")?;
+    }
+    for kind in kinds.iter().copied() {
+        let opts = GenOptions {
+            per_digit: args.per_digit,
+            digits: digits.clone(),
+            seed: args.seed,
+            image_size: args.image_size,
+            sizes: if kind.background() { sizes.clone() } else { Vec::new() },
+            backgrounds: backgrounds.clone(),
+            ..GenOptions::new(kind)
+        };
+        let n = (args.per_digit * digits.len()) as u64;
+        let bar = ProgressBar::new(n).with_style(
+            ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} samples, {per_sec}, eta {eta}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_message(kind.name());
+        let start = Instant::now();
+        let dataset = synth::generate(&opts, &|done| bar.set_position(done))?;
+        let generated = start.elapsed().as_secs_f64();
+        bar.finish_and_clear();
+        let out = folder(kind);
+        dataset.write(&out, args.force)?;
+        let total = start.elapsed().as_secs_f64();
+        println!(
+            "wrote {} ({} samples) in {total:.2} s: generated in {generated:.2} s ({:.0} samples/s), written in {:.2} s",
+            out.display(),
+            n,
+            n as f64 / generated,
+            total - generated
+        );
+    }
+    Ok(())
+}
