@@ -32,11 +32,14 @@ enum Command {
         #[arg(long, default_value = "target/demo")]
         out: PathBuf,
     },
-    /// Run the criterion benchmarks and record them in docs/results/.
+    /// Run the benchmarks and record them in docs/results/.
     Bench {
         /// Where the JSON and Markdown results go.
         #[arg(long, default_value = "docs/results")]
         out: PathBuf,
+        /// Which: micro (criterion), gen-data (full s-MNIST generation), or all.
+        #[arg(long, default_value = "all")]
+        suite: String,
     },
     /// Generate the paper's datasets (s-MNIST and variants) into datasets/.
     GenData(gen_data::Args),
@@ -66,11 +69,22 @@ enum Command {
     },
 }
 
-fn main() -> anyhow::Result<()> {
-    let cli = Cli::parse();
+fn main() -> std::process::ExitCode {
+    // One line, cause chain included, whatever RUST_BACKTRACE says: errors here are for
+    // users (a bad flag, a missing folder), not for debugging.
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Demo { out } => demo::run(&out),
-        Command::Bench { out } => bench::run(&out),
+        Command::Bench { out, suite } => bench::run(&out, &suite),
         Command::GenData(args) => gen_data::run(&args),
         Command::Train { .. } => not_yet("train", "the nets crate (issue 5)"),
         Command::Eval { .. } => not_yet("eval", "the nets crate (issue 5)"),
