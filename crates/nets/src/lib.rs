@@ -1,5 +1,87 @@
-//! Image-to-motion networks (IMEDNet, CIMEDNet, VIMEDNet) — not built yet.
+//! Image-to-motion networks: IMEDNet, CIMEDNet and VIMEDNet with DMP or AL-DMP heads
+//! (paper sections III–IV), their losses, training and evaluation.
 //!
-//! Will own: the candle models, output standardization, the losses as tensors, the
-//! training loop and checkpoints. Will not own DMP math (that is `dmp`) or metrics.
+//! This crate owns the layer tables (`layers.rs`, the one place the sizes live), the candle
+//! models (`model.rs`), a CPU convolution kernel (`conv.rs`: im2col + GEMM as a candle
+//! `CustomOp2`), output standardization and the losses as batched tensors (`loss.rs`:
+//! eq 24, and eq 25 as `Φ·p` with Φ from `dmp`), Adam with checkpointable state
+//! (`optim.rs`), checkpoints (`checkpoint.rs`), the training loop with early stopping and
+//! exact resume (`train.rs`), and evaluation by DTW (`eval.rs`).
+//!
+//! It does not own DMP math (`dmp`), the dataset format (`synth`), the metric (`metrics`),
+//! plots or the command line (`xtask`). Everything runs on candle's CPU device; the `cuda`
+//! feature switches candle's CUDA backend on (the custom convolution is CPU-only and falls
+//! back to candle's own there).
 #![deny(missing_docs)]
+
+mod checkpoint;
+mod conv;
+mod data;
+mod eval;
+mod layers;
+mod loss;
+mod model;
+mod optim;
+mod train;
+
+pub use conv::{Conv2d, conv2d};
+pub use data::{Data, sized_images};
+pub use eval::{Model, Report, SampleError, evaluate};
+pub use layers::{Arch, Layer, parameter_count, table};
+pub use loss::{PathLoss, Standardizer, parameter_loss};
+pub use model::{Net, NetConfig};
+pub use optim::{Adam, AdamConfig};
+pub use train::{EpochLog, Event, LossKind, Summary, TrainConfig, dataset_hash, train};
+
+use std::path::PathBuf;
+
+/// What can go wrong in the networks.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A tensor operation failed.
+    #[error("tensor error: {0}")]
+    Candle(#[from] candle_core::Error),
+    /// Inconsistent settings (network, dataset, loss).
+    #[error("{0}")]
+    Config(String),
+    /// An input of the wrong shape.
+    #[error("bad input: {0}")]
+    Input(String),
+    /// An image smaller than the network's receptive field.
+    #[error("{arch} needs inputs of at least {min}×{min} pixels, got {side}×{side}")]
+    InputTooSmall {
+        /// The architecture.
+        arch: &'static str,
+        /// The input side given.
+        side: usize,
+        /// The smallest it accepts.
+        min: usize,
+    },
+    /// A checkpoint is missing, truncated or for another network.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+    /// Training diverged.
+    #[error("{0}")]
+    NonFinite(String),
+    /// The dataset lacks what is asked of it.
+    #[error("dataset: {0}")]
+    Data(String),
+    /// Reading or writing a file failed.
+    #[error("{}: {message}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What happened.
+        message: String,
+    },
+    /// A dataset array is missing.
+    #[error(transparent)]
+    Synth(#[from] synth::Error),
+    /// DMP integration failed.
+    #[error(transparent)]
+    Dmp(#[from] dmp::Error),
+    /// DTW failed.
+    #[error(transparent)]
+    Metrics(#[from] metrics::Error),
+}

@@ -1,0 +1,61 @@
+//! Checkpoint files: named f32 tensors plus a JSON document, in one safetensors file
+//! (the JSON in its `__metadata__`), written atomically.
+//!
+//! One file per checkpoint means a run killed at any moment leaves either the previous or
+//! the new checkpoint, never a mix of new weights and old training state.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use candle_core::{Device, Tensor};
+use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+
+use crate::Error;
+
+/// Writes `tensors` and `meta` to `path` through a temporary file and a rename.
+pub fn save(path: &Path, tensors: &[(String, Tensor)], meta: &serde_json::Value) -> Result<(), Error> {
+    let mut bytes: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::with_capacity(tensors.len());
+    for (name, t) in tensors {
+        let values: Vec<f32> = t.flatten_all()?.to_vec1::<f32>()?;
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite(format!("tensor {name:?} holds non-finite values; not writing {}", path.display())));
+        }
+        bytes.push((name.clone(), values.iter().flat_map(|v| v.to_le_bytes()).collect(), t.dims().to_vec()));
+    }
+    let views: Vec<(String, TensorView<'_>)> = bytes
+        .iter()
+        .map(|(n, b, s)| TensorView::new(Dtype::F32, s.clone(), b).map(|v| (n.clone(), v)))
+        .collect::<Result<_, _>>()
+        .map_err(|e| Error::Checkpoint(e.to_string()))?;
+    let metadata = HashMap::from([("im2path".to_string(), meta.to_string())]);
+    let data = safetensors::serialize(views, Some(metadata)).map_err(|e| Error::Checkpoint(e.to_string()))?;
+    let tmp = path.with_extension("safetensors.tmp");
+    std::fs::write(&tmp, data).map_err(|e| Error::Io { path: tmp.clone(), message: e.to_string() })?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::Io { path: path.to_path_buf(), message: e.to_string() })
+}
+
+/// Reads a checkpoint written by [`save`]; errors name the file.
+pub fn load(path: &Path, device: &Device) -> Result<(Vec<(String, Tensor)>, serde_json::Value), Error> {
+    let bad = |m: String| Error::Checkpoint(format!("{}: {m}", path.display()));
+    let data = std::fs::read(path).map_err(|e| Error::Io { path: path.to_path_buf(), message: e.to_string() })?;
+    let (_, metadata) = SafeTensors::read_metadata(&data).map_err(|e| bad(e.to_string()))?;
+    let st = SafeTensors::deserialize(&data).map_err(|e| bad(e.to_string()))?;
+    let meta_text = metadata
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get("im2path").cloned())
+        .ok_or_else(|| bad("not an im2path checkpoint (no metadata)".into()))?;
+    let meta: serde_json::Value = serde_json::from_str(&meta_text).map_err(|e| bad(e.to_string()))?;
+    let mut names: Vec<String> = st.names().into_iter().map(String::from).collect();
+    names.sort();
+    let mut tensors = Vec::with_capacity(names.len());
+    for name in names {
+        let view = st.tensor(&name).map_err(|e| bad(e.to_string()))?;
+        if view.dtype() != Dtype::F32 {
+            return Err(bad(format!("tensor {name:?} is not f32")));
+        }
+        let values: Vec<f32> = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        tensors.push((name, Tensor::from_vec(values, view.shape(), device)?));
+    }
+    Ok((tensors, meta))
+}

@@ -1,0 +1,84 @@
+//! Datasets (`synth` folders) as tensors for training and evaluation.
+
+use candle_core::{Device, Tensor};
+use dmp::Kind;
+use synth::Dataset;
+
+use crate::Error;
+
+/// A dataset's inputs and targets for one head.
+#[derive(Debug)]
+pub struct Data {
+    /// Images `(n, 1, S, S)`, values in [0, 1].
+    pub images: Tensor,
+    /// Raw parameter targets, `n × P` flat (eqs 16–20 AL-DMPs, or time DMPs).
+    pub params: Vec<f64>,
+    /// Parameters per sample.
+    pub p: usize,
+    /// Path (AL-DMP: the path at M uniform normalized arc-length points) or trajectory
+    /// (time DMP: T time samples) targets, `(n, M·2)` point-major.
+    pub paths: Tensor,
+    /// The grid of `paths`: normalized arc length (AL-DMP) or time in seconds (time DMP).
+    pub grid: Vec<f64>,
+    /// Digit of each sample.
+    pub digits: Vec<u8>,
+    /// The dataset's DMP constants.
+    pub dmp: dmp::Config,
+}
+
+impl Data {
+    /// Loads what the `head` trains on. Time-DMP targets follow the dataset's schedule
+    /// (the TS warp for s-MNIST-TS).
+    pub fn load(ds: &Dataset, head: Kind, device: &Device) -> Result<Data, Error> {
+        let m = &ds.manifest;
+        let n = ds.len();
+        let s = m.image_size;
+        let scale = 1.0 / m.pixel_max as f32;
+        let images: Vec<f32> = ds.u8("images")?.into_iter().map(|v| v as f32 * scale).collect();
+        let images = Tensor::from_vec(images, (n, 1, s, s), device)?;
+        let ts = if m.temporally_scaled { "_ts" } else { "" };
+        let (param_name, path_name, grid) = match head {
+            Kind::ArcLength => ("aldmp_fit".to_string(), "paths_resampled".to_string(), dmp::path::uniform_grid(m.resample_points)),
+            Kind::Time => (format!("dmp_fit{ts}"), format!("trajectories{ts}"), m.dmp_config.time_grid()),
+        };
+        let params = ds.f64(&param_name)?;
+        let p = params.len() / n.max(1);
+        let path_values: Vec<f32> = ds.f32(&path_name)?;
+        let per = path_values.len() / n.max(1);
+        if per != grid.len() * 2 {
+            return Err(Error::Data(format!("{path_name} has {per} values per sample, expected {}", grid.len() * 2)));
+        }
+        let paths = Tensor::from_vec(path_values, (n, per), device)?;
+        Ok(Data { images, params, p, paths, grid, digits: ds.u8("digit")?, dmp: m.dmp_config.clone() })
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.digits.len()
+    }
+
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.digits.is_empty()
+    }
+
+    /// Side of the images.
+    pub fn image_size(&self) -> usize {
+        self.images.dim(3).unwrap_or(0)
+    }
+}
+
+/// The test images at an extra size `N` (`images_{N}`) with the sample index of each row.
+pub fn sized_images(ds: &Dataset, size: usize, device: &Device) -> Result<(Tensor, Vec<usize>), Error> {
+    let name = format!("images_{size}");
+    if ds.shape(&name).is_none() {
+        return Err(Error::Data(format!(
+            "the dataset has no {size}×{size} test images (generate it with --sizes {size}); it has {:?}",
+            ds.manifest.sizes
+        )));
+    }
+    let index: Vec<usize> = ds.i64("sized_index")?.into_iter().map(|i| i as usize).collect();
+    let scale = 1.0 / ds.manifest.pixel_max as f32;
+    let values: Vec<f32> = ds.u8(&name)?.into_iter().map(|v| v as f32 * scale).collect();
+    Ok((Tensor::from_vec(values, (index.len(), 1, size, size), device)?, index))
+}

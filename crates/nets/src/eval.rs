@@ -1,0 +1,146 @@
+//! Loading a trained run and measuring it: predicted paths against the ground truth by DTW
+//! (DESIGN.md section 5), overall and per digit.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use candle_core::{Device, Tensor};
+use dmp::{AlDmp, Kind, Solver, TimeDmp};
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+use synth::Dataset;
+
+use crate::loss::Standardizer;
+use crate::model::Net;
+use crate::train::TrainConfig;
+use crate::{Error, checkpoint};
+
+/// A trained network with what it needs to turn outputs into primitives.
+#[derive(Debug)]
+pub struct Model {
+    /// The network.
+    pub net: Net,
+    /// How it was trained.
+    pub train: TrainConfig,
+    /// Output standardization.
+    pub standardizer: Standardizer,
+    /// DMP constants of its training data.
+    pub dmp: dmp::Config,
+}
+
+impl Model {
+    /// Loads `best.safetensors` (or `last.safetensors` with `last`) of a run folder.
+    pub fn load(run: &Path, last: bool, device: &Device) -> Result<Model, Error> {
+        let file = run.join(if last { "last.safetensors" } else { "best.safetensors" });
+        let (tensors, meta) = checkpoint::load(&file, device)?;
+        let bad = |m: String| Error::Checkpoint(format!("{}: {m}", file.display()));
+        let r = &meta["run"];
+        let train: TrainConfig = serde_json::from_value(r["train"].clone()).map_err(|e| bad(e.to_string()))?;
+        let standardizer: Standardizer = serde_json::from_value(r["standardizer"].clone()).map_err(|e| bad(e.to_string()))?;
+        let dmp: dmp::Config = serde_json::from_value(r["dmp_config"].clone()).map_err(|e| bad(e.to_string()))?;
+        let weights = tensors.into_iter().filter(|(n, _)| !n.starts_with("adam.")).collect();
+        let net = Net::from_tensors(train.net.clone(), weights).map_err(|e| bad(e.to_string()))?;
+        if standardizer.mean.len() != train.net.layout().len() {
+            return Err(bad("standardization does not match the head".into()));
+        }
+        Ok(Model { net, train, standardizer, dmp })
+    }
+
+    /// Raw parameters (`n × P`, f64) for images `(n, 1, H, W)`, in batches.
+    pub fn predict(&self, images: &Tensor, batch: usize) -> Result<Vec<f64>, Error> {
+        let n = images.dim(0)?;
+        let mut out = Vec::with_capacity(n * self.train.net.layout().len());
+        for start in (0..n).step_by(batch.max(1)) {
+            let len = batch.min(n - start);
+            let x = images.narrow(0, start, len)?;
+            let raw = self.standardizer.raw(&self.net.forward(&x)?.detach())?;
+            out.extend(raw.flatten_all()?.to_vec1::<f32>()?.into_iter().map(f64::from));
+        }
+        Ok(out)
+    }
+
+    /// The path of one predicted parameter vector, integrated at `points` samples: uniform
+    /// normalized arc length for an AL-DMP, uniform time on [0, τ] for a time DMP.
+    pub fn path(&self, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
+        let layout = self.train.net.layout();
+        let grid = dmp::path::uniform_grid(points);
+        Ok(match layout.kind {
+            Kind::ArcLength => AlDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &grid)?.y,
+            Kind::Time => {
+                let t: Vec<f64> = grid.iter().map(|u| u * self.dmp.tau).collect();
+                TimeDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &t)?.y
+            }
+        })
+    }
+}
+
+/// One sample's error.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SampleError {
+    /// Index in the dataset.
+    pub index: usize,
+    /// Its digit.
+    pub digit: u8,
+    /// DTW cost / (n + m), px.
+    pub dtw_px: f64,
+    /// Mean distance over aligned pairs, px.
+    pub dtw_mean_aligned_px: f64,
+}
+
+/// The result of evaluating a model on a dataset split.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Split name.
+    pub split: String,
+    /// Input image side.
+    pub image_size: usize,
+    /// Both figures over all evaluated samples.
+    pub overall: metrics::DtwSummary,
+    /// Both figures per digit.
+    pub per_digit: BTreeMap<String, metrics::DtwSummary>,
+    /// Every sample.
+    pub samples: Vec<SampleError>,
+}
+
+/// Predicts the samples `indices` from `images` (rows in the same order) and measures them
+/// against the dataset's ground-truth paths. Returns the report and the predicted paths.
+pub fn evaluate(model: &Model, ds: &Dataset, images: &Tensor, indices: &[usize], split: &str) -> Result<(Report, Vec<DMatrix<f64>>), Error> {
+    model.dmp.ensure_same(&ds.manifest.dmp_config, "the dataset").map_err(|e| Error::Config(e.to_string()))?;
+    let side = images.dim(3)?;
+    let arch = model.train.net.arch;
+    if arch != crate::Arch::Vimednet && side != model.train.net.input {
+        return Err(Error::Input(format!("{} was trained on {1}×{1} images; these are {side}×{side}", arch.name(), model.train.net.input)));
+    }
+    let solver = Solver::new(model.dmp.clone())?;
+    let p = model.train.net.layout().len();
+    let params = model.predict(images, 256)?;
+    let digits = ds.u8("digit")?;
+    let truths: Vec<DMatrix<f64>> = indices.iter().map(|&i| ds.path(i)).collect::<Result<_, _>>()?;
+    let predicted: Vec<DMatrix<f64>> = truths
+        .iter()
+        .enumerate()
+        .map(|(k, truth)| model.path(&solver, &params[k * p..(k + 1) * p], truth.nrows()))
+        .collect::<Result<_, _>>()?;
+    let flat = |m: &DMatrix<f64>| m.transpose().as_slice().to_vec();
+    let (pf, tf): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (predicted.iter().map(flat).collect(), truths.iter().map(flat).collect());
+    let pairs: Vec<_> = pf
+        .iter()
+        .zip(&tf)
+        .map(|(a, b)| Ok((metrics::Points::new(a, 2)?, metrics::Points::new(b, 2)?)))
+        .collect::<Result<_, metrics::Error>>()?;
+    let results = metrics::evaluate_pairs(&pairs, &Default::default())?;
+    let samples: Vec<SampleError> = indices
+        .iter()
+        .zip(&results)
+        .map(|(&index, r)| SampleError { index, digit: digits[index], dtw_px: r.px(), dtw_mean_aligned_px: r.mean_aligned_px() })
+        .collect();
+    let overall = metrics::summarize_dtw(&results)?;
+    let mut per_digit = BTreeMap::new();
+    for d in ds.manifest.digits.iter() {
+        let of: Vec<metrics::Dtw> = samples.iter().zip(&results).filter(|(s, _)| s.digit == *d).map(|(_, r)| r.clone()).collect();
+        if !of.is_empty() {
+            per_digit.insert(d.to_string(), metrics::summarize_dtw(&of)?);
+        }
+    }
+    Ok((Report { split: split.into(), image_size: side, overall, per_digit, samples }, predicted))
+}

@@ -1,0 +1,143 @@
+//! The layer tables of IMEDNet, CIMEDNet and VIMEDNet: the one place their sizes live.
+//!
+//! Sizes of the original implementation (DESIGN.md section 4, tanh hidden layers, linear
+//! output, Xavier-uniform weights):
+//! - IMEDNet: fully connected 1600-1500-1300-1000-600-200-**20**-35-P.
+//! - CIMEDNet: conv 1→10 (5×5), conv 10→20 (5×5), flatten (20·32·32 = 20480 at 40×40),
+//!   FC 600-200-**20**-35-P. The original pre-trained the convolutions on MNIST and froze
+//!   them, with no nonlinearity between them; we train end to end with tanh after each.
+//! - VIMEDNet: CIMEDNet's two convolutions, two more conv + max-pool stages, global max
+//!   pooling to a bottleneck of **35**, and a decoder one layer deeper than CIMEDNet's
+//!   (35-200-35-P against 20-35-P). Our choice for speed (DESIGN.md leaves it open; the
+//!   issue asks that a full 80×80 training fit in about an hour on 2 cores): a 2×2 max pool
+//!   also follows each of CIMEDNet's convolutions, and the two extra convolutions are 3×3
+//!   with padding 1 (20→35, 35→35). Any input of at least 20×20 works.
+//!
+//! P = 56 for an AL-DMP head and 54 for a time-DMP head (N = 25, d = 2).
+
+use serde::{Deserialize, Serialize};
+
+/// Which network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Arch {
+    /// Fully connected (fixed 40×40 input).
+    Imednet,
+    /// Convolutional encoder + FC decoder (input size fixed at construction).
+    Cimednet,
+    /// Convolutions + global max pooling (any input ≥ 20×20).
+    Vimednet,
+}
+
+impl Arch {
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Arch::Imednet => "imednet",
+            Arch::Cimednet => "cimednet",
+            Arch::Vimednet => "vimednet",
+        }
+    }
+
+    /// Parses [`Arch::name`].
+    pub fn from_name(s: &str) -> Option<Arch> {
+        [Arch::Imednet, Arch::Cimednet, Arch::Vimednet].into_iter().find(|a| a.name() == s)
+    }
+
+    /// Smallest input side the network accepts.
+    pub fn min_input(self) -> usize {
+        match self {
+            Arch::Imednet | Arch::Cimednet => 9,
+            Arch::Vimednet => 20,
+        }
+    }
+}
+
+/// One layer of a table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Layer {
+    /// Convolution `in → out` channels, `k × k`, zero padding, stride 1.
+    Conv {
+        /// Input channels.
+        cin: usize,
+        /// Output channels.
+        cout: usize,
+        /// Kernel size.
+        k: usize,
+        /// Zero padding.
+        pad: usize,
+    },
+    /// 2×2 max pooling, stride 2.
+    MaxPool2,
+    /// Maximum over the spatial dimensions.
+    GlobalMaxPool,
+    /// `(B, C, H, W)` → `(B, C·H·W)`.
+    Flatten,
+    /// Fully connected `in → out`.
+    Linear {
+        /// Inputs.
+        fin: usize,
+        /// Outputs.
+        fout: usize,
+    },
+    /// Elementwise tanh.
+    Tanh,
+}
+
+/// The layer table of `arch` for square inputs of side `input` and `outputs` parameters.
+pub fn table(arch: Arch, input: usize, outputs: usize) -> Vec<Layer> {
+    use Layer::*;
+    let fc = |sizes: &[usize]| -> Vec<Layer> {
+        let mut v = Vec::new();
+        for (i, w) in sizes.windows(2).enumerate() {
+            v.push(Linear { fin: w[0], fout: w[1] });
+            if i + 2 < sizes.len() {
+                v.push(Tanh);
+            }
+        }
+        v
+    };
+    match arch {
+        Arch::Imednet => {
+            let mut v = vec![Flatten];
+            v.extend(fc(&[input * input, 1500, 1300, 1000, 600, 200, 20, 35, outputs]));
+            v
+        }
+        Arch::Cimednet => {
+            let side = input - 8;
+            let mut v = vec![Conv { cin: 1, cout: 10, k: 5, pad: 0 }, Tanh, Conv { cin: 10, cout: 20, k: 5, pad: 0 }, Tanh, Flatten];
+            v.extend(fc(&[20 * side * side, 600, 200, 20, 35, outputs]));
+            v
+        }
+        Arch::Vimednet => {
+            let mut v = vec![
+                Conv { cin: 1, cout: 10, k: 5, pad: 0 },
+                Tanh,
+                MaxPool2,
+                Conv { cin: 10, cout: 20, k: 5, pad: 0 },
+                Tanh,
+                MaxPool2,
+                Conv { cin: 20, cout: 35, k: 3, pad: 1 },
+                Tanh,
+                MaxPool2,
+                Conv { cin: 35, cout: 35, k: 3, pad: 1 },
+                Tanh,
+                GlobalMaxPool,
+            ];
+            v.extend(fc(&[35, 200, 35, outputs]));
+            v
+        }
+    }
+}
+
+/// Parameter count of a table (weights and biases).
+pub fn parameter_count(layers: &[Layer]) -> usize {
+    layers
+        .iter()
+        .map(|l| match *l {
+            Layer::Conv { cin, cout, k, .. } => cout * cin * k * k + cout,
+            Layer::Linear { fin, fout } => fin * fout + fout,
+            _ => 0,
+        })
+        .sum()
+}

@@ -1,0 +1,193 @@
+//! The networks, built from the layer table (`layers.rs`) with candle.
+//!
+//! Parameters are named `layers.{i}.weight` / `layers.{i}.bias` after their row in the
+//! table, so checkpoints have stable safetensors keys.
+
+use candle_core::{DType, Device, Module, Tensor, Var};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::conv::Conv2d;
+use crate::layers::{Arch, Layer, parameter_count, table};
+use crate::Error;
+
+/// What a network is: architecture, output head and input size.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetConfig {
+    /// The architecture.
+    pub arch: Arch,
+    /// The output head: AL-DMP (P = 56) or time DMP (P = 54).
+    pub head: dmp::Kind,
+    /// Side of the (square) training input; fixed for IMEDNet and CIMEDNet.
+    pub input: usize,
+    /// Basis functions per dimension of the head's primitive.
+    pub n_basis: usize,
+    /// Path dimension (2 for digits).
+    pub dim: usize,
+}
+
+impl NetConfig {
+    /// The flat parameter layout the head outputs.
+    pub fn layout(&self) -> dmp::Layout {
+        dmp::Layout { kind: self.head, dim: self.dim, n_basis: self.n_basis }
+    }
+
+    /// The layer table.
+    pub fn layers(&self) -> Vec<Layer> {
+        table(self.arch, self.input, self.layout().len())
+    }
+
+    /// Checks that the input size suits the architecture.
+    pub fn validate(&self) -> Result<(), Error> {
+        if self.arch == Arch::Imednet && self.input != 40 {
+            return Err(Error::Config(format!("IMEDNet takes 40×40 inputs (its first layer is 1600 wide), not {0}×{0}", self.input)));
+        }
+        if self.input < self.arch.min_input() {
+            return Err(Error::InputTooSmall { arch: self.arch.name(), side: self.input, min: self.arch.min_input() });
+        }
+        Ok(())
+    }
+}
+
+enum Block {
+    Conv(Conv2d),
+    MaxPool2,
+    GlobalMaxPool,
+    Flatten,
+    Linear(candle_nn::Linear),
+    Tanh,
+}
+
+/// A network with its parameters.
+pub struct Net {
+    config: NetConfig,
+    blocks: Vec<Block>,
+    params: Vec<(String, Var)>,
+}
+
+impl std::fmt::Debug for Net {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Net").field("config", &self.config).field("parameters", &self.parameter_count()).finish()
+    }
+}
+
+impl Net {
+    /// A freshly initialized network: Xavier-uniform weights drawn from `seed`, zero biases.
+    pub fn new(config: NetConfig, seed: u64, device: &Device) -> Result<Net, Error> {
+        config.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut tensors = Vec::new();
+        for (i, layer) in config.layers().iter().enumerate() {
+            let (shape, fan_in, fan_out): (Vec<usize>, usize, usize) = match *layer {
+                Layer::Conv { cin, cout, k, .. } => (vec![cout, cin, k, k], cin * k * k, cout * k * k),
+                Layer::Linear { fin, fout } => (vec![fout, fin], fin, fout),
+                _ => continue,
+            };
+            let bound = (6.0 / (fan_in + fan_out) as f64).sqrt();
+            let n: usize = shape.iter().product();
+            let w: Vec<f32> = (0..n).map(|_| ((2.0 * rng.random::<f64>() - 1.0) * bound) as f32).collect();
+            tensors.push((format!("layers.{i}.weight"), Tensor::from_vec(w, shape, device)?));
+            tensors.push((format!("layers.{i}.bias"), Tensor::zeros(shape_out(layer), DType::F32, device)?));
+        }
+        Net::from_tensors(config, tensors)
+    }
+
+    /// A network from named tensors (a checkpoint); every name and shape must match.
+    pub fn from_tensors(config: NetConfig, tensors: Vec<(String, Tensor)>) -> Result<Net, Error> {
+        config.validate()?;
+        let mut map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
+        let mut take = |name: String, shape: &[usize]| -> Result<Var, Error> {
+            let t = map.remove(&name).ok_or_else(|| Error::Checkpoint(format!("missing tensor {name:?}")))?;
+            if t.dims() != shape {
+                return Err(Error::Checkpoint(format!("tensor {name:?} has shape {:?}, the network needs {shape:?}", t.dims())));
+            }
+            Ok(Var::from_tensor(&t.to_dtype(DType::F32)?)?)
+        };
+        let mut blocks = Vec::new();
+        let mut params = Vec::new();
+        for (i, layer) in config.layers().iter().enumerate() {
+            match *layer {
+                Layer::Conv { cin, cout, k, pad } => {
+                    let w = take(format!("layers.{i}.weight"), &[cout, cin, k, k])?;
+                    let b = take(format!("layers.{i}.bias"), &[cout])?;
+                    blocks.push(Block::Conv(Conv2d::new(w.as_tensor().clone(), b.as_tensor().clone(), pad)));
+                    params.push((format!("layers.{i}.weight"), w));
+                    params.push((format!("layers.{i}.bias"), b));
+                }
+                Layer::Linear { fin, fout } => {
+                    let w = take(format!("layers.{i}.weight"), &[fout, fin])?;
+                    let b = take(format!("layers.{i}.bias"), &[fout])?;
+                    blocks.push(Block::Linear(candle_nn::Linear::new(w.as_tensor().clone(), Some(b.as_tensor().clone()))));
+                    params.push((format!("layers.{i}.weight"), w));
+                    params.push((format!("layers.{i}.bias"), b));
+                }
+                Layer::MaxPool2 => blocks.push(Block::MaxPool2),
+                Layer::GlobalMaxPool => blocks.push(Block::GlobalMaxPool),
+                Layer::Flatten => blocks.push(Block::Flatten),
+                Layer::Tanh => blocks.push(Block::Tanh),
+            }
+        }
+        if let Some(extra) = map.keys().next() {
+            return Err(Error::Checkpoint(format!("unexpected tensor {extra:?} for a {}", config.arch.name())));
+        }
+        Ok(Net { config, blocks, params })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &NetConfig {
+        &self.config
+    }
+
+    /// Trainable parameters, in table order.
+    pub fn params(&self) -> &[(String, Var)] {
+        &self.params
+    }
+
+    /// Total number of scalar parameters.
+    pub fn parameter_count(&self) -> usize {
+        parameter_count(&self.config.layers())
+    }
+
+    /// Standardized parameters `(B, P)` for images `(B, 1, H, W)` with values in [0, 1].
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor, Error> {
+        let dims = x.dims();
+        let &[_, 1, h, w] = dims else {
+            return Err(Error::Input(format!("expected images of shape (B, 1, H, W), got {dims:?}")));
+        };
+        match self.config.arch {
+            Arch::Vimednet if h.min(w) < Arch::Vimednet.min_input() => {
+                return Err(Error::InputTooSmall { arch: "vimednet", side: h.min(w), min: Arch::Vimednet.min_input() });
+            }
+            Arch::Vimednet => {}
+            _ if h != self.config.input || w != self.config.input => {
+                return Err(Error::Input(format!(
+                    "{} was built for {s}×{s} inputs, got {h}×{w}",
+                    self.config.arch.name(),
+                    s = self.config.input
+                )));
+            }
+            _ => {}
+        }
+        let mut x = x.clone();
+        for block in &self.blocks {
+            x = match block {
+                Block::Conv(c) => c.forward(&x)?,
+                Block::MaxPool2 => x.max_pool2d(2)?,
+                Block::GlobalMaxPool => x.max_keepdim(3)?.max_keepdim(2)?.flatten_from(1)?,
+                Block::Flatten => x.flatten_from(1)?,
+                Block::Linear(l) => l.forward(&x)?,
+                Block::Tanh => x.tanh()?,
+            };
+        }
+        Ok(x)
+    }
+}
+
+fn shape_out(layer: &Layer) -> usize {
+    match *layer {
+        Layer::Conv { cout, .. } => cout,
+        Layer::Linear { fout, .. } => fout,
+        _ => 0,
+    }
+}

@@ -1,0 +1,215 @@
+//! The networks against independent references: candle's own convolution, the `dmp`
+//! crate's f64 losses, an optimisation that must succeed, and exact checkpoints.
+
+use candle_core::{DType, Device, Tensor, Var};
+use dmp::{Kind, Solver};
+use nets::{AdamConfig, Arch, LossKind, Model, Net, NetConfig, PathLoss, TrainConfig};
+use synth::{DatasetKind, GenOptions};
+
+fn cpu() -> Device {
+    Device::Cpu
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("im2path-nets-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
+    (a - b).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap()
+}
+
+fn net(arch: Arch, head: Kind, input: usize) -> NetConfig {
+    NetConfig { arch, head, input, n_basis: 25, dim: 2 }
+}
+
+#[test]
+fn custom_convolution_matches_candle_forward_and_backward() {
+    let dev = cpu();
+    for (pad, k, c, o, hw) in [(0, 5, 1, 10, 12), (1, 3, 3, 4, 9), (0, 3, 2, 5, 7)] {
+        let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (3, c, hw, hw + 1), &dev).unwrap()).unwrap();
+        let w = Var::from_tensor(&Tensor::randn(0f32, 1.0, (o, c, k, k), &dev).unwrap()).unwrap();
+        let ours = nets::conv2d(x.as_tensor(), w.as_tensor(), pad).unwrap();
+        let reference = x.as_tensor().conv2d(w.as_tensor(), pad, 1, 1, 1).unwrap();
+        assert_eq!(ours.dims(), reference.dims());
+        assert!(max_diff(&ours, &reference) < 1e-4);
+        // Gradients of the same scalar function of the output.
+        let probe = Tensor::randn(0f32, 1.0, ours.dims(), &dev).unwrap();
+        let g1 = (ours * &probe).unwrap().sum_all().unwrap().backward().unwrap();
+        let g2 = (reference * &probe).unwrap().sum_all().unwrap().backward().unwrap();
+        for v in [&x, &w] {
+            let (a, b) = (g1.get(v.as_tensor()).unwrap(), g2.get(v.as_tensor()).unwrap());
+            assert!(max_diff(a, b) < 1e-3, "pad {pad} k {k}: gradient differs by {}", max_diff(a, b));
+        }
+    }
+}
+
+#[test]
+fn every_net_and_head_runs_forward_and_backward() {
+    let dev = cpu();
+    for arch in [Arch::Imednet, Arch::Cimednet, Arch::Vimednet] {
+        for head in [Kind::ArcLength, Kind::Time] {
+            let n = Net::new(net(arch, head, 40), 1, &dev).unwrap();
+            let x = Tensor::rand(0f32, 1.0, (3, 1, 40, 40), &dev).unwrap();
+            let y = n.forward(&x).unwrap();
+            let p = if head == Kind::ArcLength { 56 } else { 54 };
+            assert_eq!(y.dims(), &[3, p]);
+            let grads = y.sqr().unwrap().sum_all().unwrap().backward().unwrap();
+            assert!(n.params().iter().all(|(_, v)| grads.get(v.as_tensor()).is_some()), "{arch:?}: every parameter gets a gradient");
+        }
+    }
+    let v = Net::new(net(Arch::Vimednet, Kind::ArcLength, 80), 1, &dev).unwrap();
+    for side in [40, 60, 80] {
+        let y = v.forward(&Tensor::rand(0f32, 1.0, (2, 1, side, side), &dev).unwrap()).unwrap();
+        assert_eq!(y.dims(), &[2, 56], "VIMEDNet on {side}×{side}");
+    }
+    let err = v.forward(&Tensor::zeros((1, 1, 16, 16), DType::F32, &dev).unwrap()).unwrap_err().to_string();
+    assert!(err.contains("at least 20×20"), "{err}");
+    let c = Net::new(net(Arch::Cimednet, Kind::ArcLength, 40), 1, &dev).unwrap();
+    assert!(c.forward(&Tensor::zeros((1, 1, 60, 60), DType::F32, &dev).unwrap()).unwrap_err().to_string().contains("40×40"));
+    // The original's sizes (DESIGN.md section 4): CIMEDNet flattens 20·32·32 = 20480 values.
+    assert!(nets::table(Arch::Cimednet, 40, 56).contains(&nets::Layer::Linear { fin: 20480, fout: 600 }));
+}
+
+#[test]
+fn path_loss_gradient_equals_eq26_and_paths_equal_integration() {
+    let dev = cpu();
+    let solver = Solver::new(dmp::Config::default()).unwrap();
+    let grid = dmp::path::uniform_grid(50);
+    let phi = solver.sensitivities(Kind::ArcLength, &grid, 2).unwrap();
+    let loss = PathLoss::new(&phi, &dev).unwrap();
+    // Three AL-DMPs fitted to the built-in curves, targets from perturbed ones.
+    let shapes = dmp::shapes::Shape::ALL;
+    let params: Vec<Vec<f64>> = shapes.iter().map(|s| dmp::AlDmp::fit(&solver, &s.sample(0.5)).unwrap().to_vec()).collect();
+    let targets: Vec<nalgebra::DMatrix<f64>> = params
+        .iter()
+        .map(|p| {
+            let mut q = p.clone();
+            q[5] += 3.0;
+            q[20] -= 200.0;
+            dmp::AlDmp::from_vec(&q, 2, 25).unwrap().integrate(&solver, &grid).unwrap().y
+        })
+        .collect();
+    let p = Var::from_tensor(&Tensor::from_vec(params.concat().iter().map(|&v| v as f32).collect::<Vec<_>>(), (3, 56), &dev).unwrap()).unwrap();
+    let t: Vec<f32> = targets.iter().flat_map(|m| m.transpose().as_slice().iter().map(|&v| v as f32).collect::<Vec<_>>()).collect();
+    let t = Tensor::from_vec(t, (3, 100), &dev).unwrap();
+    // The paths computed in the loss are the dmp integration of the same parameters.
+    let paths = loss.paths(p.as_tensor()).unwrap().to_vec2::<f32>().unwrap();
+    for (k, prm) in params.iter().enumerate() {
+        let y = dmp::AlDmp::from_vec(prm, 2, 25).unwrap().integrate(&solver, &grid).unwrap().y;
+        for i in 0..50 {
+            for l in 0..2 {
+                assert!((paths[k][i * 2 + l] as f64 - y[(i, l)]).abs() < 1e-3);
+            }
+        }
+    }
+    let value = loss.loss(p.as_tensor(), &t).unwrap();
+    let grad = value.backward().unwrap().get(p.as_tensor()).unwrap().to_vec2::<f32>().unwrap();
+    let mut reference_loss = 0.0;
+    for k in 0..3 {
+        let (l, g) = dmp::loss::path_loss_and_gradient(&phi, &params[k], &targets[k]).unwrap();
+        reference_loss += l / 3.0;
+        for a in 0..56 {
+            let expected = g[a] / 3.0; // the batch loss is the mean over samples
+            assert!((grad[k][a] as f64 - expected).abs() < 1e-3 * (1.0 + expected.abs()), "sample {k} param {a}: {} vs {expected}", grad[k][a]);
+        }
+    }
+    let v = value.to_scalar::<f32>().unwrap() as f64;
+    assert!((v - reference_loss).abs() < 1e-3 * reference_loss, "{v} vs {reference_loss}");
+}
+
+fn tiny_dataset(kind: DatasetKind) -> synth::Dataset {
+    synth::generate(&GenOptions { per_digit: 16, digits: vec![0, 6, 8, 9], seed: 3, ..GenOptions::new(kind) }, &|_| {}).unwrap()
+}
+
+fn train_config(arch: Arch, loss: LossKind, epochs: usize) -> TrainConfig {
+    TrainConfig {
+        net: net(arch, Kind::ArcLength, 40),
+        loss,
+        epochs,
+        patience: 1000,
+        batch: 16,
+        adam: AdamConfig { lr: 2e-3, ..AdamConfig::default() },
+        seed: 5,
+    }
+}
+
+#[test]
+fn a_small_model_overfits_its_training_set() {
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let dir = temp_dir("overfit");
+    let cfg = train_config(Arch::Vimednet, LossKind::Path, 60);
+    let summary = nets::train(&dir, &cfg, &ds, false, &cpu(), &mut |_| {}).unwrap();
+    let (first, last) = (summary.history[0].train_loss, summary.history.last().unwrap().train_loss);
+    println!("path loss on 45 training samples: {first:.3} → {last:.3} px² after {} epochs", summary.epochs);
+    assert!(first / last >= 10.0, "path loss fell only {first} → {last}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let dev = cpu();
+    let (a, b) = (temp_dir("straight"), temp_dir("resumed"));
+    let cfg = train_config(Arch::Cimednet, LossKind::Path, 3);
+    nets::train(&a, &cfg, &ds, false, &dev, &mut |_| {}).unwrap();
+    // "Killed" after epoch 2: a run with a smaller budget, then resumed to 3.
+    nets::train(&b, &TrainConfig { epochs: 2, ..cfg.clone() }, &ds, false, &dev, &mut |_| {}).unwrap();
+    let err = nets::train(&b, &cfg, &ds, false, &dev, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains("--resume"), "{err}");
+    nets::train(&b, &cfg, &ds, true, &dev, &mut |_| {}).unwrap();
+    let (ma, mb) = (Model::load(&a, true, &dev).unwrap(), Model::load(&b, true, &dev).unwrap());
+    for ((na, va), (nb, vb)) in ma.net.params().iter().zip(mb.net.params()) {
+        assert_eq!(na, nb);
+        assert_eq!(max_diff(va.as_tensor(), vb.as_tensor()), 0.0, "{na} differs after resume");
+    }
+    assert_eq!(std::fs::read(a.join("log.jsonl")).unwrap().len() > 0, true);
+
+    // The loaded model gives exactly the outputs of the checkpointed weights.
+    let x = Tensor::rand(0f32, 1.0, (4, 1, 40, 40), &dev).unwrap();
+    let again = Model::load(&a, true, &dev).unwrap();
+    assert_eq!(ma.predict(&x, 4).unwrap(), again.predict(&x, 4).unwrap());
+
+    // Resuming with other settings is refused.
+    let other = TrainConfig { seed: 6, ..cfg.clone() };
+    assert!(nets::train(&b, &other, &ds, true, &dev, &mut |_| {}).unwrap_err().to_string().contains("refusing to resume"));
+
+    // A truncated checkpoint is an error naming the file.
+    let file = a.join("best.safetensors");
+    let bytes = std::fs::read(&file).unwrap();
+    std::fs::write(&file, &bytes[..bytes.len() / 3]).unwrap();
+    let err = Model::load(&a, false, &dev).unwrap_err().to_string();
+    assert!(err.contains("best.safetensors"), "{err}");
+    // Weights of one network do not load into another.
+    let (tensors, _) = (ma.net.params().iter().map(|(n, v)| (n.clone(), v.as_tensor().clone())).collect::<Vec<_>>(), ());
+    let wrong = Net::from_tensors(net(Arch::Cimednet, Kind::Time, 40), tensors).unwrap_err().to_string();
+    assert!(wrong.contains("shape"), "{wrong}");
+    for d in [a, b] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+#[test]
+fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let dev = cpu();
+    let dir = temp_dir("eval");
+    nets::train(&dir, &train_config(Arch::Vimednet, LossKind::Path, 2), &ds, false, &dev, &mut |_| {}).unwrap();
+    let model = Model::load(&dir, false, &dev).unwrap();
+    let data = nets::Data::load(&ds, Kind::ArcLength, &dev).unwrap();
+    let test = &ds.manifest.splits.test;
+    let idx = Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &dev).unwrap();
+    let (report, paths) = nets::evaluate(&model, &ds, &data.images.index_select(&idx, 0).unwrap(), test, "test").unwrap();
+    assert_eq!(report.samples.len(), test.len());
+    assert_eq!(paths[0].nrows(), ds.path(test[0]).unwrap().nrows(), "predictions are integrated at the truth's sample count");
+    assert!(report.overall.dtw_px.mean.is_finite() && report.per_digit.len() == 4);
+    // A dataset made with other DMP constants is refused.
+    let mut other = ds.clone();
+    other.manifest.dmp_config = dmp::Config::with_basis(20);
+    assert!(nets::evaluate(&model, &other, &data.images.index_select(&idx, 0).unwrap(), test, "test").is_err());
+    // A missing dataset file is a typed error.
+    assert!(synth::Dataset::read(&dir.join("nope")).is_err());
+    std::fs::remove_dir_all(dir).unwrap();
+}
