@@ -19,11 +19,13 @@ pub fn run(out: &Path, suite: &str) -> anyhow::Result<()> {
     match suite {
         "micro" => micro(out),
         "gen-data" => gen_data(out),
+        "train" => train_speed(out),
         "all" => {
             micro(out)?;
-            gen_data(out)
+            gen_data(out)?;
+            train_speed(out)
         }
-        other => bail!("--suite: unknown suite {other:?} (micro, gen-data, all)"),
+        other => bail!("--suite: unknown suite {other:?} (micro, gen-data, train, all)"),
     }
 }
 
@@ -69,6 +71,61 @@ fn gen_data(out: &Path) -> anyhow::Result<()> {
         n as f64 / best.0
     );
     write_atomic(&out.join("gen_data.md"), md.as_bytes())?;
+    println!("{md}");
+    Ok(())
+}
+
+/// Training throughput: samples/s of forward + backward + Adam with the path loss (Φ·p),
+/// batch 140, per network and input size, on random images (speed does not depend on them).
+fn train_speed(out: &Path) -> anyhow::Result<()> {
+    use candle_core::{Device, Tensor};
+    use nets::{Adam, AdamConfig, Arch, Net, NetConfig, PathLoss};
+    let dev = Device::Cpu;
+    let solver = dmp::Solver::new(dmp::Config::default())?;
+    let grid = dmp::path::uniform_grid(200);
+    let loss = PathLoss::new(&solver.sensitivities(dmp::Kind::ArcLength, &grid, 2)?, &dev)?;
+    let cases = [(Arch::Imednet, 40), (Arch::Cimednet, 40), (Arch::Vimednet, 40), (Arch::Vimednet, 80)];
+    let batch = 140;
+    let mut rows = Vec::new();
+    for (arch, side) in cases {
+        let net = Net::new(NetConfig { arch, head: dmp::Kind::ArcLength, input: side, n_basis: 25, dim: 2 }, 1, &dev)?;
+        let mut adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), AdamConfig::default())?;
+        let x = Tensor::rand(0f32, 1.0, (batch, 1, side, side), &dev)?;
+        let target = Tensor::rand(0f32, 40.0, (batch, 400), &dev)?;
+        let mut step = || -> anyhow::Result<()> {
+            let l = loss.loss(&net.forward(&x)?, &target)?;
+            adam.step(&l.backward()?)?;
+            Ok(())
+        };
+        step()?;
+        let steps = 5;
+        let start = std::time::Instant::now();
+        for _ in 0..steps {
+            step()?;
+        }
+        let per_step = start.elapsed().as_secs_f64() / steps as f64;
+        let sps = batch as f64 / per_step;
+        println!("{} {side}×{side}: {per_step:.3} s per step of {batch}, {sps:.0} samples/s", arch.name());
+        rows.push(json!({"net": arch.name(), "input": side, "parameters": net.parameter_count(), "seconds_per_step": per_step, "samples_per_second": sps}));
+    }
+    let machine = machine();
+    let doc = json!({ "command": "cargo xtask bench --suite train", "machine": machine, "batch": batch, "loss": "path (Φ·p, 200 points)", "optimizer": "Adam", "results": rows });
+    write_atomic(&out.join("train_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    let mut md = format!(
+        "# Training throughput\n\nProduced by `cargo xtask bench --suite train` on {machine}: forward + backward + Adam, path loss as Φ·p, batch {batch}, mean of 5 steps after one warm-up.\n\n| net | input | parameters | s / step | samples/s |\n|---|---|---|---|---|\n"
+    );
+    for r in &rows {
+        md += &format!(
+            "| {} | {}×{} | {} | {:.3} | {:.0} |\n",
+            r["net"].as_str().unwrap_or(""),
+            r["input"],
+            r["input"],
+            r["parameters"],
+            r["seconds_per_step"].as_f64().unwrap_or(f64::NAN),
+            r["samples_per_second"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    write_atomic(&out.join("train_speed.md"), md.as_bytes())?;
     println!("{md}");
     Ok(())
 }

@@ -7,7 +7,9 @@
 mod bench;
 mod demo;
 mod fsutil;
+mod eval;
 mod gen_data;
+mod train;
 #[cfg(test)]
 mod tidy;
 
@@ -43,18 +45,10 @@ enum Command {
     },
     /// Generate the paper's datasets (s-MNIST and variants) into datasets/.
     GenData(gen_data::Args),
-    /// Train a network (not implemented yet: issue 5).
-    Train {
-        /// Arguments, once implemented.
-        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-        args: Vec<String>,
-    },
-    /// Evaluate a trained network (not implemented yet: issue 5).
-    Eval {
-        /// Arguments, once implemented.
-        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-        args: Vec<String>,
-    },
+    /// Train IMEDNet, CIMEDNet or VIMEDNet with a DMP or AL-DMP head.
+    Train(train::Args),
+    /// Evaluate a trained run by DTW on a dataset split.
+    Eval(eval::Args),
     /// Predict a path from an image (not implemented yet: needs issue 5).
     Predict {
         /// Arguments, once implemented.
@@ -86,8 +80,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo { out } => demo::run(&out),
         Command::Bench { out, suite } => bench::run(&out, &suite),
         Command::GenData(args) => gen_data::run(&args),
-        Command::Train { .. } => not_yet("train", "the nets crate (issue 5)"),
-        Command::Eval { .. } => not_yet("eval", "the nets crate (issue 5)"),
+        Command::Train(args) => train::run(&args),
+        Command::Eval(args) => eval::run(&args),
         Command::Predict { .. } => not_yet("predict", "a trained network (issue 5)"),
         Command::Reproduce { .. } => not_yet("reproduce", "datasets and networks (issues 3 and 5)"),
     }

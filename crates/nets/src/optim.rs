@@ -54,19 +54,39 @@ impl Adam {
     }
 
     /// One update from the gradients of a loss.
+    ///
+    /// Computed in one fused pass over plain slices (in f32, as the tensors are): a chain of
+    /// candle ops would allocate about ten full-size temporaries per parameter, which costs
+    /// more than the update itself for CIMEDNet's 12M parameters.
     pub fn step(&mut self, grads: &GradStore) -> Result<(), Error> {
+        use rayon::prelude::*;
         self.step += 1;
         let c = self.config;
         let (bc1, bc2) = (1.0 - c.beta1.powi(self.step as i32), 1.0 - c.beta2.powi(self.step as i32));
+        let (b1, b2, wd, eps) = (c.beta1 as f32, c.beta2 as f32, c.weight_decay as f32, c.eps as f32);
+        let (step_size, inv_bc2) = ((c.lr / bc1) as f32, (1.0 / bc2) as f32);
         for (i, var) in self.vars.iter().enumerate() {
             let Some(g) = grads.get(var.as_tensor()) else { continue };
-            let g = if c.weight_decay > 0.0 { (g + (var.as_tensor() * c.weight_decay)?)? } else { g.clone() };
-            let m = ((&self.m[i] * c.beta1)? + (&g * (1.0 - c.beta1))?)?;
-            let v = ((&self.v[i] * c.beta2)? + (g.sqr()? * (1.0 - c.beta2))?)?;
-            let update = ((&m * (c.lr / bc1))? / ((&v * (1.0 / bc2))?.sqrt()? + c.eps)?)?;
-            var.set(&var.as_tensor().sub(&update)?)?;
-            self.m[i] = m;
-            self.v[i] = v;
+            let shape = var.as_tensor().shape().clone();
+            let device = var.device().clone();
+            let g = g.flatten_all()?.to_vec1::<f32>()?;
+            let mut theta = var.as_tensor().flatten_all()?.to_vec1::<f32>()?;
+            let mut m = self.m[i].flatten_all()?.to_vec1::<f32>()?;
+            let mut v = self.v[i].flatten_all()?.to_vec1::<f32>()?;
+            theta.par_chunks_mut(4096).zip(m.par_chunks_mut(4096)).zip(v.par_chunks_mut(4096)).enumerate().for_each(
+                |(chunk, ((t, m), v))| {
+                    let g = &g[chunk * 4096..];
+                    for j in 0..t.len() {
+                        let gj = g[j] + wd * t[j];
+                        m[j] = b1 * m[j] + (1.0 - b1) * gj;
+                        v[j] = b2 * v[j] + (1.0 - b2) * gj * gj;
+                        t[j] -= step_size * m[j] / ((v[j] * inv_bc2).sqrt() + eps);
+                    }
+                },
+            );
+            var.set(&Tensor::from_vec(theta, shape.clone(), &device)?)?;
+            self.m[i] = Tensor::from_vec(m, shape.clone(), &device)?;
+            self.v[i] = Tensor::from_vec(v, shape, &device)?;
         }
         Ok(())
     }

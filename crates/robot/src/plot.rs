@@ -181,3 +181,62 @@ pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> 
         Ok(())
     })
 }
+
+/// One named series of a line chart.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+    /// RGB colour.
+    pub color: (u8, u8, u8),
+}
+
+/// A generic line chart (used for training loss curves), y on a log scale when `log_y`.
+pub fn line_chart_png(out: &Path, title: &str, x_label: &str, series: &[Series], log_y: bool) -> Result<(), Error> {
+    let pts = || series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite() && (!log_y || p.1 > 0.0));
+    let x_max = pts().map(|p| p.0).fold(1.0, f64::max);
+    let x_min = pts().map(|p| p.0).fold(x_max, f64::min).min(x_max - 1e-9);
+    let y_max = pts().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    let y_min = pts().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let (y_min, y_max) = if y_min.is_finite() { (y_min, y_max.max(y_min * 1.0001 + 1e-12)) } else { (0.1, 1.0) };
+    atomic_png(out, (800, 480), |root| {
+        let mut builder = ChartBuilder::on(root);
+        builder.caption(title, ("sans-serif", 18)).margin(12).x_label_area_size(36).y_label_area_size(64);
+        macro_rules! draw {
+            ($chart:expr) => {{
+                let mut chart = $chart;
+                chart
+                    .configure_mesh()
+                    .light_line_style(WHITE)
+                    .x_desc(x_label)
+                    .label_style(("sans-serif", 12))
+                    .x_label_formatter(&|v| tick(*v))
+                    .draw()
+                    .map_err(plot_err)?;
+                for s in series {
+                    let color = RGBColor(s.color.0, s.color.1, s.color.2);
+                    chart
+                        .draw_series(LineSeries::new(s.points.iter().copied().filter(|p| !log_y || p.1 > 0.0), color.stroke_width(2)))
+                        .map_err(plot_err)?
+                        .label(s.label.clone())
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+                }
+                chart
+                    .configure_series_labels()
+                    .label_font(("sans-serif", 12))
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(plot_err)?;
+            }};
+        }
+        if log_y {
+            draw!(builder.build_cartesian_2d(x_min..x_max, (y_min * 0.9..y_max * 1.1).log_scale()).map_err(plot_err)?);
+        } else {
+            draw!(builder.build_cartesian_2d(x_min..x_max, y_min..y_max).map_err(plot_err)?);
+        }
+        Ok(())
+    })
+}

@@ -1,0 +1,132 @@
+//! `cargo xtask eval`: DTW of a trained run on a dataset split (and at extra image sizes),
+//! written as JSON and Markdown into the run folder, with a PNG of the best, median and
+//! worst examples.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use candle_core::Tensor;
+use nets::Model;
+use robot::plot::{Curve, Panel};
+
+use crate::fsutil::write_atomic;
+
+/// Flags of `eval`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Run folder (from train).
+    #[arg(long)]
+    pub run: PathBuf,
+    /// Dataset folder.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// train, validation or test.
+    #[arg(long, default_value = "test")]
+    pub split: String,
+    /// Extra image sizes of the test split to evaluate, comma-separated (needs a dataset
+    /// generated with the same --sizes).
+    #[arg(long, default_value = "")]
+    pub sizes: String,
+    /// Use the last checkpoint instead of the best.
+    #[arg(long)]
+    pub last: bool,
+    /// cpu or cuda.
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let device = crate::train::device(&args.device)?;
+    let model = Model::load(&args.run, args.last, &device)?;
+    let ds = synth::Dataset::read(&args.dataset)?;
+    let sizes: Vec<usize> = args
+        .sizes
+        .split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| s.trim().parse().map_err(|_| anyhow::anyhow!("--sizes: {s:?} is not a number")))
+        .collect::<Result<_, _>>()?;
+    let mut jobs: Vec<(String, Tensor, Vec<usize>)> = Vec::new();
+    if sizes.is_empty() {
+        let indices = match args.split.as_str() {
+            "train" => ds.manifest.splits.train.clone(),
+            "validation" => ds.manifest.splits.validation.clone(),
+            "test" => ds.manifest.splits.test.clone(),
+            other => bail!("--split: unknown split {other:?} (train, validation, test)"),
+        };
+        let data = nets::Data::load(&ds, model.train.net.head, &device)?;
+        let idx = Tensor::from_vec(indices.iter().map(|&i| i as u32).collect::<Vec<_>>(), indices.len(), &device)?;
+        jobs.push((format!("eval_{}", args.split), data.images.index_select(&idx, 0)?, indices));
+    } else {
+        if args.split != "test" {
+            bail!("--sizes evaluates the test split only");
+        }
+        for size in sizes {
+            let (images, indices) = nets::sized_images(&ds, size, &device)?;
+            jobs.push((format!("eval_test_{size}"), images, indices));
+        }
+    }
+    println!("| images | samples | dtw_px (mean ± std) | dtw_mean_aligned_px (mean ± std) |\n|---|---|---|---|");
+    for (name, images, indices) in jobs {
+        let (report, predicted) = nets::evaluate(&model, &ds, &images, &indices, &args.split)?;
+        write_report(&args.run, &name, &report, &model, &args.dataset)?;
+        examples_png(&args.run.join(format!("{name}.png")), &ds, &report, &predicted)?;
+        let (a, b) = (&report.overall.dtw_px, &report.overall.dtw_mean_aligned_px);
+        println!("| {0}×{0} | {1} | {2:.4} ± {3:.4} | {4:.4} ± {5:.4} |", report.image_size, report.samples.len(), a.mean, a.std, b.mean, b.std);
+    }
+    println!("reports in {}", args.run.display());
+    Ok(())
+}
+
+fn write_report(run: &Path, name: &str, report: &nets::Report, model: &Model, dataset: &Path) -> anyhow::Result<()> {
+    let t = &model.train;
+    let doc = serde_json::json!({
+        "command": format!("cargo xtask eval --run {} --dataset {}", run.display(), dataset.display()),
+        "net": t.net.arch.name(), "head": t.net.head, "loss": t.loss,
+        "report": report,
+    });
+    write_atomic(&run.join(format!("{name}.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    let mut md = format!(
+        "# {} ({:?} head, {:?} loss) on {} — {} split, {}×{} images\n\n| digit | samples | dtw_px | dtw_mean_aligned_px |\n|---|---|---|---|\n",
+        t.net.arch.name(),
+        t.net.head,
+        t.loss,
+        dataset.display(),
+        report.split,
+        report.image_size,
+        report.image_size
+    );
+    let row = |label: &str, s: &metrics::DtwSummary| {
+        format!("| {label} | {} | {:.4} ± {:.4} | {:.4} ± {:.4} |\n", s.dtw_px.count, s.dtw_px.mean, s.dtw_px.std, s.dtw_mean_aligned_px.mean, s.dtw_mean_aligned_px.std)
+    };
+    for (digit, s) in &report.per_digit {
+        md += &row(digit, s);
+    }
+    md += &row("**all**", &report.overall);
+    write_atomic(&run.join(format!("{name}.md")), md.as_bytes())?;
+    Ok(())
+}
+
+fn examples_png(out: &Path, ds: &synth::Dataset, report: &nets::Report, predicted: &[nalgebra::DMatrix<f64>]) -> anyhow::Result<()> {
+    let mut order: Vec<usize> = (0..report.samples.len()).collect();
+    order.sort_by(|&a, &b| report.samples[a].dtw_px.total_cmp(&report.samples[b].dtw_px));
+    let picks = [("best", order[0]), ("median", order[order.len() / 2]), ("worst", order[order.len() - 1])];
+    let points = |m: &nalgebra::DMatrix<f64>| (0..m.nrows()).map(|i| [m[(i, 0)], m[(i, 1)]]).collect::<Vec<_>>();
+    let panels: Vec<Panel> = picks
+        .iter()
+        .map(|&(label, k)| {
+            let s = &report.samples[k];
+            let truth = ds.path(s.index)?;
+            Ok(Panel {
+                title: format!("{label}: digit {} #{}, {:.3} px", s.digit, s.index, s.dtw_px),
+                curves: vec![
+                    Curve { label: "ground truth".into(), points: points(&truth), color: (150, 150, 150), mark_start: true },
+                    Curve { label: "prediction".into(), points: points(&predicted[k]), color: (214, 39, 40), mark_start: false },
+                ],
+                y_down: true,
+            })
+        })
+        .collect::<anyhow::Result<_>>()
+        .context("drawing examples")?;
+    robot::plot::paths_png(out, &panels, 360)?;
+    Ok(())
+}

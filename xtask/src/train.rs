@@ -1,0 +1,208 @@
+//! `cargo xtask train`: train a network on a dataset folder (the `nets` crate), with a
+//! progress bar, a per-epoch log and a loss-curve PNG in the run folder.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use candle_core::Device;
+use indicatif::{ProgressBar, ProgressStyle};
+use nets::{AdamConfig, Arch, Event, LossKind, NetConfig, TrainConfig};
+
+/// Flags of `train`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// imednet, cimednet or vimednet.
+    #[arg(long, default_value = "cimednet")]
+    pub net: String,
+    /// aldmp (normalized arc-length DMP, P = 56) or dmp (time DMP, P = 54).
+    #[arg(long, default_value = "aldmp")]
+    pub head: String,
+    /// param (eq 24) or path (eq 25; the trajectory loss for dmp).
+    #[arg(long, default_value = "path")]
+    pub loss: String,
+    /// Dataset folder (from gen-data).
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
+    /// Run folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Largest number of epochs.
+    #[arg(long, default_value_t = 1000)]
+    pub epochs: usize,
+    /// Early-stopping patience in epochs (the original: 60).
+    #[arg(long, default_value_t = 60)]
+    pub patience: usize,
+    /// Mini-batch size (the original: 140).
+    #[arg(long, default_value_t = 140)]
+    pub batch: usize,
+    /// Adam learning rate (the original: 5e-4).
+    #[arg(long, default_value_t = 5e-4)]
+    pub lr: f64,
+    /// L2 weight decay (the original: 2.5e-5).
+    #[arg(long, default_value_t = 2.5e-5)]
+    pub weight_decay: f64,
+    /// Seed of the initialization and shuffles.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Print the layer table and parameter counts, then exit.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Input side for --dry-run without a dataset.
+    #[arg(long, default_value_t = 40)]
+    pub input: usize,
+    /// cpu (the default; cuda needs building nets with its `cuda` feature).
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+}
+
+pub fn device(name: &str) -> anyhow::Result<Device> {
+    match name {
+        "cpu" => Ok(Device::Cpu),
+        "cuda" => Device::new_cuda(0).context("--device cuda (build with `--features nets/cuda`)"),
+        other => bail!("--device: unknown device {other:?} (cpu, cuda)"),
+    }
+}
+
+pub fn parse_head(s: &str) -> anyhow::Result<dmp::Kind> {
+    match s {
+        "aldmp" => Ok(dmp::Kind::ArcLength),
+        "dmp" => Ok(dmp::Kind::Time),
+        other => bail!("--head: unknown head {other:?} (aldmp, dmp)"),
+    }
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let arch = Arch::from_name(&args.net).with_context(|| format!("--net: unknown network {:?} (imednet, cimednet, vimednet)", args.net))?;
+    let head = parse_head(&args.head)?;
+    let loss = match args.loss.as_str() {
+        "param" => LossKind::Param,
+        "path" => LossKind::Path,
+        other => bail!("--loss: unknown loss {other:?} (param, path)"),
+    };
+    let dataset = match &args.dataset {
+        Some(dir) => Some(synth::Dataset::read(dir)?),
+        None if args.dry_run => None,
+        None => bail!("--dataset DIR is required (make one with `cargo xtask gen-data`)"),
+    };
+    let (input, n_basis) = dataset.as_ref().map_or((args.input, 25), |d| (d.manifest.image_size, d.manifest.dmp_config.n_basis));
+    let net = NetConfig { arch, head, input, n_basis, dim: 2 };
+    net.validate()?;
+    if args.dry_run {
+        print_table(&net);
+        return Ok(());
+    }
+    let dataset = dataset.expect("checked above");
+    let out = args.out.clone().context("--out DIR is required")?;
+    if let Some(t) = args.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("setting --threads")?;
+    }
+    let cfg = TrainConfig {
+        net,
+        loss,
+        epochs: args.epochs,
+        patience: args.patience,
+        batch: args.batch,
+        adam: AdamConfig { lr: args.lr, weight_decay: args.weight_decay, ..AdamConfig::default() },
+        seed: args.seed,
+    };
+    let device = device(&args.device)?;
+    println!(
+        "training {} ({} parameters) with a {} head and the {} loss on {} ({} train / {} validation samples)",
+        arch.name(),
+        nets::parameter_count(&cfg.net.layers()),
+        args.head,
+        args.loss,
+        args.dataset.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+        dataset.manifest.splits.train.len(),
+        dataset.manifest.splits.validation.len()
+    );
+    let bar = ProgressBar::new(0).with_style(
+        ProgressStyle::with_template("epoch {prefix:>4} [{bar:30}] {pos}/{len} {msg} eta {eta}").expect("valid template").progress_chars("=> "),
+    );
+    let mut last_epoch_msg = String::new();
+    let plot = |out: &std::path::Path, history: &[nets::EpochLog]| -> anyhow::Result<()> {
+        let series = |label: &str, f: fn(&nets::EpochLog) -> f64, color| robot::plot::Series {
+            label: label.into(),
+            points: history.iter().map(|l| (l.epoch as f64, f(l))).collect(),
+            color,
+        };
+        robot::plot::line_chart_png(
+            &out.join("loss.png"),
+            &format!("{} / {} / {} loss", args.net, args.head, args.loss),
+            "epoch",
+            &[series("train", |l| l.train_loss, (31, 119, 180)), series("validation", |l| l.val_loss, (214, 39, 40))],
+            true,
+        )?;
+        Ok(())
+    };
+    let mut history = Vec::new();
+    let summary = nets::train(&out, &cfg, &dataset, args.resume, &device, &mut |event| match event {
+        Event::EpochStart { epoch, batches } => {
+            bar.reset();
+            bar.set_length(batches as u64);
+            bar.set_prefix(epoch.to_string());
+            bar.set_message(last_epoch_msg.clone());
+        }
+        Event::Batch { done, loss } => {
+            bar.set_position(done as u64);
+            bar.set_message(format!("loss {loss:.4} {last_epoch_msg}"));
+        }
+        Event::EpochEnd(log) => {
+            last_epoch_msg = format!("| last: train {:.4} val {:.4}{} {:.0} samples/s", log.train_loss, log.val_loss, if log.best { " *" } else { "" }, log.samples_per_second);
+            bar.println(format!(
+                "epoch {:>4}: train {:.5}  val {:.5}{}  {:.1} s  {:.0} samples/s",
+                log.epoch,
+                log.train_loss,
+                log.val_loss,
+                if log.best { "  (best)" } else { "" },
+                log.seconds,
+                log.samples_per_second
+            ));
+            history.push(log.clone());
+            if let Err(e) = plot(&out, &history) {
+                bar.println(format!("warning: loss curve not drawn: {e:#}"));
+            }
+        }
+    });
+    bar.finish_and_clear();
+    let summary = summary?;
+    plot(&out, &summary.history)?;
+    println!(
+        "{} after {} epochs: best validation loss {:.5} at epoch {}; run in {} (best.safetensors, last.safetensors, log.jsonl, loss.png)",
+        if summary.early_stopped { "stopped early" } else { "finished" },
+        summary.epochs,
+        summary.best_val,
+        summary.best_epoch,
+        out.display()
+    );
+    Ok(())
+}
+
+fn print_table(net: &NetConfig) {
+    println!("{} with a {:?} head, {}×{} input:", net.arch.name(), net.head, net.input, net.input);
+    let (mut c, mut h) = (1usize, net.input);
+    for (i, layer) in net.layers().iter().enumerate() {
+        let (shape, params) = match *layer {
+            nets::Layer::Conv { cin, cout, k, pad } => {
+                (c, h) = (cout, h + 2 * pad - k + 1);
+                (format!("{c}×{h}×{h}"), cout * cin * k * k + cout)
+            }
+            nets::Layer::MaxPool2 => {
+                h /= 2;
+                (format!("{c}×{h}×{h}"), 0)
+            }
+            nets::Layer::GlobalMaxPool => (format!("{c}"), 0),
+            nets::Layer::Flatten => (format!("{}", c * h * h), 0),
+            nets::Layer::Linear { fin, fout } => (format!("{fout}"), fin * fout + fout),
+            nets::Layer::Tanh => (String::from("same"), 0),
+        };
+        println!("  {i:>2}  {:<44} → {:<12} {:>10} params", format!("{layer:?}"), shape, params);
+    }
+    println!("  total {} parameters", nets::parameter_count(&net.layers()));
+}
