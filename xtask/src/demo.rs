@@ -1,22 +1,28 @@
-//! `cargo xtask demo`: the pipeline on small built-in inputs, end to end as far as it
-//! exists — curves → AL-DMP (eqs 16–20 and the path-optimal fit) → DTW error → quintic
-//! robot trajectory on a writing plane → CSV/JSON and figures.
+//! `cargo xtask demo`: the whole pipeline on a small built-in default, in about a minute on
+//! two cores —
+//! 1. built-in curves → AL-DMP (eqs 16–20 and the path-optimal fit) → DTW error;
+//! 2. a small s-MNIST (100 each of 0, 6, 8, 9) → VIMEDNet with an AL-DMP head trained briefly
+//!    with the path loss → DTW on its test split;
+//! 3. one test image written as a PNG → the trained network → AL-DMP → quintic robot
+//!    trajectory on a writing plane → CSV/JSON and figures.
 
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
-use dmp::{AlDmp, Config, Solver, path, shapes::Shape};
+use candle_core::{Device, Tensor};
+use dmp::{AlDmp, Config, Kind, Solver, path, shapes::Shape};
+use indicatif::{ProgressBar, ProgressStyle};
+use nets::{AdamConfig, Arch, Event, LossKind, Model, NetConfig, TrainConfig};
+use robot::Limits;
 use robot::plot::{Curve, Panel};
-use robot::{Limits, Quintic, WritingPlane};
-
-use crate::fsutil::write_atomic;
+use synth::{DatasetKind, GenOptions};
 
 pub fn run(out: &Path) -> anyhow::Result<()> {
     let start = Instant::now();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let solver = Solver::new(Config::default())?;
-    println!("built-in curves sampled at 0.2 px, fitted and integrated at their own s-values:");
+    println!("1. built-in curves sampled at 0.2 px, fitted and integrated at their own s-values:");
     println!("{:<6} {:>6} {:>8} {:>18} {:>18}", "shape", "points", "L [px]", "dtw_px eqs 16-20", "dtw_px optimal");
     let mut panels = Vec::new();
     let mut fitted = Vec::new();
@@ -43,31 +49,80 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let figure = out.join("paths.png");
     robot::plot::paths_png(&figure, &panels, 380)?;
 
-    // Execute the zero on a robot: shortest quintic within 5 cm/s and 50 cm/s² on a plane
-    // of 2 mm per pixel, sampled at a 100 Hz controller.
-    let plane = WritingPlane::default();
-    let limits = Limits::from_metres(0.05, 0.5, plane.scale);
-    let (shape, zero) = &fitted[0];
-    let duration = robot::shortest_duration(&solver, zero, limits)?;
-    let trajectory = robot::sample(&solver, zero, &Quintic::new(duration)?, 0.01)?;
-    let on_plane = plane.map(&trajectory)?;
-    let mut csv = Vec::new();
-    robot::export::write_csv(&on_plane, &mut csv)?;
-    let csv_path = out.join(format!("trajectory_{}.csv", shape.name()));
-    write_atomic(&csv_path, &csv)?;
-    let json_path = out.join(format!("trajectory_{}.json", shape.name()));
-    write_atomic(&json_path, serde_json::to_string_pretty(&robot::export::to_json(&on_plane))?.as_bytes())?;
-    let profile = out.join("trajectory.png");
-    robot::plot::trajectory_png(&profile, &on_plane)?;
-    println!(
-        "robot: {} in T = {duration:.3} s ({} samples at 100 Hz, max 5 cm/s, 50 cm/s², 2 mm/px)",
-        shape.name(),
-        on_plane.len()
-    );
-    for p in [&figure, &csv_path, &json_path, &profile] {
-        println!("wrote {}", p.display());
+    println!("wrote {}", figure.display());
+    drop(fitted);
+
+    // 2. A small dataset and a briefly trained network.
+    let dataset_dir = out.join("dataset");
+    let opts = GenOptions { per_digit: 100, ..GenOptions::new(DatasetKind::Smnist) };
+    let dataset = synth::generate(&opts, &|_| {})?;
+    dataset.write(&dataset_dir, true)?;
+    println!("\ngenerated {} s-MNIST samples into {}", dataset.len(), dataset_dir.display());
+    let run_dir = out.join("run");
+    if run_dir.exists() {
+        std::fs::remove_dir_all(&run_dir).with_context(|| format!("removing the previous {}", run_dir.display()))?;
     }
-    println!("done in {:.2} s", start.elapsed().as_secs_f64());
+    let cfg = TrainConfig {
+        net: NetConfig { arch: Arch::Vimednet, head: Kind::ArcLength, input: 40, n_basis: 25, dim: 2 },
+        loss: LossKind::Path,
+        epochs: 40,
+        patience: 40,
+        batch: 35,
+        // Higher than the original's 5e-4 so that a demo-sized run gets somewhere in 40 epochs.
+        adam: AdamConfig { lr: 3e-3, ..AdamConfig::default() },
+        seed: 1,
+    };
+    let bar = ProgressBar::new(cfg.epochs as u64)
+        .with_style(ProgressStyle::with_template("training VIMEDNet [{bar:30}] epoch {pos}/{len} {msg}").expect("valid template").progress_chars("=> "));
+    let summary = nets::train(&run_dir, &cfg, &dataset, false, &Device::Cpu, &mut |e| {
+        if let Event::EpochEnd(log) = e {
+            bar.set_position(log.epoch as u64);
+            bar.set_message(format!("path loss {:.3} px² (validation {:.3})", log.train_loss, log.val_loss));
+        }
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "trained VIMEDNet for {} epochs: validation path loss {:.3} → {:.3} px²",
+        summary.epochs,
+        summary.history[0].val_loss,
+        summary.best_val
+    );
+    let model = Model::load(&run_dir, false, &Device::Cpu)?;
+    let data = nets::Data::load(&dataset, Kind::ArcLength, &Device::Cpu)?;
+    let test = dataset.manifest.splits.test.clone();
+    let idx = Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &Device::Cpu)?;
+    let (report, predicted) = nets::evaluate(&model, &dataset, &data.images.index_select(&idx, 0)?, &test, "test")?;
+    crate::eval::write_report(&run_dir, "eval_test", &report, &model, &dataset_dir)?;
+    crate::eval::examples_png(&run_dir.join("eval_test.png"), &dataset, &report, &predicted)?;
+    println!(
+        "test split ({} images): dtw_px {:.3} ± {:.3}, dtw_mean_aligned_px {:.3} ± {:.3}",
+        report.samples.len(),
+        report.overall.dtw_px.mean,
+        report.overall.dtw_px.std,
+        report.overall.dtw_mean_aligned_px.mean,
+        report.overall.dtw_mean_aligned_px.std
+    );
+
+    // 3. One image → network → AL-DMP → robot trajectory.
+    let input = out.join("input.png");
+    let pixels: Vec<u8> = dataset.u8("images")?[test[0] * 1600..(test[0] + 1) * 1600].iter().map(|&v| v * 255).collect();
+    let png = image::GrayImage::from_raw(40, 40, pixels).context("building the input image")?;
+    png.save(&input).with_context(|| format!("writing {}", input.display()))?;
+    let (params, path) = crate::predict::predict(&model, &crate::predict::load_image(&input, false)?)?;
+    let truth = dataset.path(test[0])?;
+    let panel = Panel {
+        title: format!("{}: network prediction vs ground truth", input.display()),
+        curves: vec![
+            curve("ground truth", &truth, (160, 160, 160), true),
+            curve("VIMEDNet → AL-DMP", &path, (214, 39, 40), false),
+        ],
+        y_down: true,
+    };
+    robot::plot::paths_png(&out.join("prediction.png"), &[panel], 480)?;
+    let aldmp = AlDmp::from_vec(&params, 2, 25)?;
+    crate::predict::write_trajectory(&solver, &aldmp, out, None, Limits::from_metres(0.05, 0.5, 0.002), 0.01, 0.002)?;
+    println!("wrote {} and {}", out.join("prediction.png").display(), run_dir.join("eval_test.png").display());
+    println!("done in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
 }
 

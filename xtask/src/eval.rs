@@ -77,7 +77,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn write_report(run: &Path, name: &str, report: &nets::Report, model: &Model, dataset: &Path) -> anyhow::Result<()> {
+pub(crate) fn write_report(run: &Path, name: &str, report: &nets::Report, model: &Model, dataset: &Path) -> anyhow::Result<()> {
     let t = &model.train;
     let doc = serde_json::json!({
         "command": format!("cargo xtask eval --run {} --dataset {}", run.display(), dataset.display()),
@@ -106,7 +106,7 @@ fn write_report(run: &Path, name: &str, report: &nets::Report, model: &Model, da
     Ok(())
 }
 
-fn examples_png(out: &Path, ds: &synth::Dataset, report: &nets::Report, predicted: &[nalgebra::DMatrix<f64>]) -> anyhow::Result<()> {
+pub(crate) fn examples_png(out: &Path, ds: &synth::Dataset, report: &nets::Report, predicted: &[nalgebra::DMatrix<f64>]) -> anyhow::Result<()> {
     let mut order: Vec<usize> = (0..report.samples.len()).collect();
     order.sort_by(|&a, &b| report.samples[a].dtw_px.total_cmp(&report.samples[b].dtw_px));
     let picks = [("best", order[0]), ("median", order[order.len() / 2]), ("worst", order[order.len() - 1])];

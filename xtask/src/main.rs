@@ -9,6 +9,7 @@ mod demo;
 mod fsutil;
 mod eval;
 mod gen_data;
+mod predict;
 mod train;
 #[cfg(test)]
 mod tidy;
@@ -49,12 +50,8 @@ enum Command {
     Train(train::Args),
     /// Evaluate a trained run by DTW on a dataset split.
     Eval(eval::Args),
-    /// Predict a path from an image (not implemented yet: needs issue 5).
-    Predict {
-        /// Arguments, once implemented.
-        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-        args: Vec<String>,
-    },
+    /// Predict a path (and with --trajectory a robot trajectory) from one image.
+    Predict(predict::Args),
     /// Reproduce the paper's tables (not implemented yet: needs issues 3 and 5).
     Reproduce {
         /// Arguments, once implemented.
@@ -82,7 +79,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::GenData(args) => gen_data::run(&args),
         Command::Train(args) => train::run(&args),
         Command::Eval(args) => eval::run(&args),
-        Command::Predict { .. } => not_yet("predict", "a trained network (issue 5)"),
+        Command::Predict(args) => predict::run(&args),
         Command::Reproduce { .. } => not_yet("reproduce", "datasets and networks (issues 3 and 5)"),
     }
 }

@@ -40,7 +40,7 @@ fn gen_data_rejects_bad_arguments_without_writing() {
 #[test]
 fn unbuilt_commands_say_so_and_fail() {
     let dir = std::env::temp_dir();
-    for cmd in ["predict", "reproduce"] {
+    for cmd in ["reproduce"] {
         let (ok, _, stderr) = xtask(&[cmd], &dir);
         assert!(!ok && stderr.contains("not implemented yet"), "{cmd}: {stderr}");
     }
