@@ -139,13 +139,7 @@ impl AlDmp {
         let phi = solver.sensitivities(Kind::ArcLength, &s, 1)?;
         let per_dim = lstsq::ridge_solve(phi.per_dimension(), &y, PATH_OPTIMAL_RIDGE)?;
         let layout = Layout { kind: Kind::ArcLength, dim: y.ncols(), n_basis: solver.config().n_basis };
-        let mut flat = vec![0.0; layout.len()];
-        for l in 0..layout.dim {
-            for c in 0..per_dim.nrows() {
-                flat[layout.flat_index(c, l)] = per_dim[(c, l)];
-            }
-        }
-        AlDmp::from_vec(&flat, layout.dim, layout.n_basis)
+        AlDmp::from_vec(&layout.flatten(&per_dim), layout.dim, layout.n_basis)
     }
 
     /// Integrates eqs 12–14 from `y(0) = y0, y'(0) = y0'` and samples at the normalized

@@ -73,6 +73,19 @@ impl Layout {
         self.vector_params() * self.dim + l * self.n_basis + k
     }
 
+    /// The flat vector of a per-dimension parameter matrix (rows: the scalar parameters of
+    /// one dimension in order `y0, [y0',] g, w1..wN`; columns: dimensions), as least-squares
+    /// fits on Φ's per-dimension block produce it.
+    pub fn flatten(&self, per_dim: &nalgebra::DMatrix<f64>) -> Vec<f64> {
+        let mut flat = vec![0.0; self.len()];
+        for l in 0..self.dim {
+            for c in 0..per_dim.nrows() {
+                flat[self.flat_index(c, l)] = per_dim[(c, l)];
+            }
+        }
+        flat
+    }
+
     /// Flat index of per-dimension parameter `c` of dimension `l`, where `c` counts
     /// the scalar parameters of one dimension in order (y0, [y0',] g, w1..wN).
     pub fn flat_index(&self, c: usize, l: usize) -> usize {

@@ -67,11 +67,8 @@ impl TimeDmp {
     /// `g = y(τ)`.
     pub fn fit(solver: &Solver, trajectory: &DMatrix<f64>) -> Result<TimeDmp, Error> {
         let cfg = solver.config();
-        path::validate(trajectory)?;
+        check_trajectory(cfg, trajectory)?;
         let (n, d) = (trajectory.nrows(), trajectory.ncols());
-        if n != cfg.time_samples() {
-            return Err(Error::TrajectoryLength { expected: cfg.time_samples(), found: n });
-        }
         let vel = gradient(trajectory, cfg.dt);
         let acc = gradient(&vel, cfg.dt);
         let goal = trajectory.row(n - 1).transpose();
@@ -93,20 +90,11 @@ impl TimeDmp {
     /// does for the AL-DMP. Beyond the paper; used to re-encode sampled AL-DMPs.
     pub fn fit_trajectory_optimal(solver: &Solver, trajectory: &DMatrix<f64>) -> Result<TimeDmp, Error> {
         let cfg = solver.config();
-        path::validate(trajectory)?;
-        if trajectory.nrows() != cfg.time_samples() {
-            return Err(Error::TrajectoryLength { expected: cfg.time_samples(), found: trajectory.nrows() });
-        }
+        check_trajectory(cfg, trajectory)?;
         let phi = solver.sensitivities(Kind::Time, &cfg.time_grid(), 1)?;
         let per_dim = lstsq::ridge_solve(phi.per_dimension(), trajectory, OPTIMAL_RIDGE)?;
         let layout = Layout { kind: Kind::Time, dim: trajectory.ncols(), n_basis: cfg.n_basis };
-        let mut flat = vec![0.0; layout.len()];
-        for l in 0..layout.dim {
-            for c in 0..per_dim.nrows() {
-                flat[layout.flat_index(c, l)] = per_dim[(c, l)];
-            }
-        }
-        TimeDmp::from_vec(&flat, layout.dim, layout.n_basis)
+        TimeDmp::from_vec(&layout.flatten(&per_dim), layout.dim, layout.n_basis)
     }
 
     /// Integrates from rest at y0 and samples at `times` (seconds, non-decreasing, in [0, τ]);
@@ -120,6 +108,15 @@ impl TimeDmp {
         r.ddy /= tau * tau;
         Ok(r)
     }
+}
+
+/// Finite coordinates and one sample per `dt` on `[0, τ]`.
+fn check_trajectory(cfg: &crate::Config, trajectory: &DMatrix<f64>) -> Result<(), Error> {
+    path::validate(trajectory)?;
+    if trajectory.nrows() != cfg.time_samples() {
+        return Err(Error::TrajectoryLength { expected: cfg.time_samples(), found: trajectory.nrows() });
+    }
+    Ok(())
 }
 
 /// Second-order central differences, first-order at the ends (numpy's `gradient`).

@@ -213,3 +213,22 @@ fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
     assert!(synth::Dataset::read(&dir.join("nope")).is_err());
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_non_finite_loss_stops_training_and_keeps_the_last_good_checkpoint() {
+    let mut ds = tiny_dataset(DatasetKind::Smnist);
+    let dev = cpu();
+    let dir = temp_dir("nonfinite");
+    let cfg = train_config(Arch::Vimednet, LossKind::Path, 1);
+    nets::train(&dir, &cfg, &ds, false, &dev, &mut |_| {}).unwrap();
+    let good = std::fs::read(dir.join("last.safetensors")).unwrap();
+    // Corrupt every target path (the manifest, and so the dataset hash, stays the same).
+    let t = ds.arrays.get_mut("paths_resampled").unwrap();
+    for chunk in t.bytes.chunks_exact_mut(4) {
+        chunk.copy_from_slice(&f32::NAN.to_le_bytes());
+    }
+    let err = nets::train(&dir, &TrainConfig { epochs: 2, ..cfg }, &ds, true, &dev, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains("epoch 2") && err.contains("last good checkpoint") && err.contains("last.safetensors"), "{err}");
+    assert_eq!(std::fs::read(dir.join("last.safetensors")).unwrap(), good, "the last good checkpoint is untouched");
+    std::fs::remove_dir_all(dir).unwrap();
+}
