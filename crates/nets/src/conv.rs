@@ -190,3 +190,78 @@ impl CustomOp1 for Col2Im {
         Ok((CpuStorage::F32(gx), Shape::from(self.input.clone())))
     }
 }
+
+/// 2×2 max pooling with stride 2 (odd trailing rows and columns dropped), as one pass
+/// forward and one pass backward; candle's own backward takes about ten full-size passes
+/// (upsample, compare, average, multiply, …), which showed in VIMEDNet's 80×80 steps.
+pub fn max_pool2(x: &Tensor) -> Result<Tensor> {
+    if !x.device().is_cpu() {
+        return x.max_pool2d(2);
+    }
+    x.contiguous()?.apply_op1(MaxPool2)
+}
+
+struct MaxPool2;
+
+/// The flat input index of the maximum of output cell `(plane, oy, ox)`; ties go to the
+/// first in row-major order, as in candle and PyTorch.
+fn argmax2(x: &[f32], w: usize, base: usize, oy: usize, ox: usize) -> usize {
+    let i = base + 2 * oy * w + 2 * ox;
+    let mut best = i;
+    for j in [i + 1, i + w, i + w + 1] {
+        if x[j] > x[best] {
+            best = j;
+        }
+    }
+    best
+}
+
+impl CustomOp1 for MaxPool2 {
+    fn name(&self) -> &'static str {
+        "im2path-max-pool2"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let &[b, c, h, w] = l.dims() else { candle_core::bail!("max_pool2 expects (B, C, H, W), got {:?}", l.dims()) };
+        let x = slice(s, l)?;
+        let (ho, wo) = (h / 2, w / 2);
+        let mut y = vec![0f32; b * c * ho * wo];
+        y.par_chunks_mut((ho * wo).max(1)).enumerate().for_each(|(p, yp)| {
+            for oy in 0..ho {
+                for ox in 0..wo {
+                    yp[oy * wo + ox] = x[argmax2(x, w, p * h * w, oy, ox)];
+                }
+            }
+        });
+        Ok((CpuStorage::F32(y), Shape::from((b, c, ho, wo))))
+    }
+
+    fn bwd(&self, x: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
+        Ok(Some(x.apply_op2_no_bwd(&grad.contiguous()?, &MaxPool2Grad)?))
+    }
+}
+
+/// Routes each output gradient to its window's maximum.
+struct MaxPool2Grad;
+
+impl candle_core::CustomOp2 for MaxPool2Grad {
+    fn name(&self) -> &'static str {
+        "im2path-max-pool2-grad"
+    }
+
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+        let &[b, c, h, w] = l1.dims() else { candle_core::bail!("max_pool2 grad expects (B, C, H, W)") };
+        let (x, gy) = (slice(s1, l1)?, slice(s2, l2)?);
+        let (ho, wo) = (h / 2, w / 2);
+        let mut gx = vec![0f32; b * c * h * w];
+        gx.par_chunks_mut(h * w).enumerate().for_each(|(p, gxp)| {
+            for oy in 0..ho {
+                for ox in 0..wo {
+                    let at = argmax2(x, w, p * h * w, oy, ox) - p * h * w;
+                    gxp[at] += gy[p * ho * wo + oy * wo + ox];
+                }
+            }
+        });
+        Ok((CpuStorage::F32(gx), Shape::from((b, c, h, w))))
+    }
+}

@@ -110,19 +110,21 @@ pub fn table(arch: Arch, input: usize, outputs: usize) -> Vec<Layer> {
             v
         }
         Arch::Vimednet => {
+            // Pooling before tanh is the same function as after it (tanh is increasing, so
+            // max∘tanh = tanh∘max) and applies tanh to a quarter of the values.
             let mut v = vec![
                 Conv { cin: 1, cout: 10, k: 5, pad: 0 },
-                Tanh,
                 MaxPool2,
+                Tanh,
                 Conv { cin: 10, cout: 20, k: 5, pad: 0 },
-                Tanh,
                 MaxPool2,
+                Tanh,
                 Conv { cin: 20, cout: 35, k: 3, pad: 1 },
-                Tanh,
                 MaxPool2,
-                Conv { cin: 35, cout: 35, k: 3, pad: 1 },
                 Tanh,
+                Conv { cin: 35, cout: 35, k: 3, pad: 1 },
                 GlobalMaxPool,
+                Tanh,
             ];
             v.extend(fc(&[35, 200, 35, outputs]));
             v

@@ -24,7 +24,7 @@ mod model;
 mod optim;
 mod train;
 
-pub use conv::{Conv2d, conv2d};
+pub use conv::{Conv2d, conv2d, max_pool2};
 pub use data::{Data, sized_images};
 pub use eval::{Model, Report, SampleError, evaluate};
 pub use layers::{Arch, Layer, parameter_count, table};

@@ -173,7 +173,7 @@ impl Net {
         for block in &self.blocks {
             x = match block {
                 Block::Conv(c) => c.forward(&x)?,
-                Block::MaxPool2 => x.max_pool2d(2)?,
+                Block::MaxPool2 => crate::conv::max_pool2(&x)?,
                 Block::GlobalMaxPool => x.max_keepdim(3)?.max_keepdim(2)?.flatten_from(1)?,
                 Block::Flatten => x.flatten_from(1)?,
                 Block::Linear(l) => l.forward(&x)?,

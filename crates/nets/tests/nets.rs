@@ -232,3 +232,63 @@ fn a_non_finite_loss_stops_training_and_keeps_the_last_good_checkpoint() {
     assert_eq!(std::fs::read(dir.join("last.safetensors")).unwrap(), good, "the last good checkpoint is untouched");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn max_pool_matches_candle_forward_and_finite_differences_backward() {
+    // Backward is checked against finite differences, not candle: candle 0.11's
+    // `max_pool2d` backward scales gradients by 1/4 (found while writing this test).
+    let dev = cpu();
+    for (h, w) in [(8, 8), (7, 9)] {
+        let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (2, 3, h, w), &dev).unwrap()).unwrap();
+        let ours = nets::max_pool2(x.as_tensor()).unwrap();
+        assert_eq!(max_diff(&ours, &x.as_tensor().max_pool2d(2).unwrap()), 0.0);
+        let probe = Tensor::randn(0f32, 1.0, ours.dims(), &dev).unwrap();
+        let f = |t: &Tensor| (nets::max_pool2(t).unwrap() * &probe).unwrap().sum_all().unwrap();
+        let grad = f(x.as_tensor()).backward().unwrap().get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let xv = x.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        for i in 0..xv.len() {
+            let at = |d: f32| {
+                let mut v = xv.clone();
+                v[i] += d;
+                f(&Tensor::from_vec(v, (2, 3, h, w), &dev).unwrap()).to_scalar::<f32>().unwrap()
+            };
+            let fd = (at(1e-3) - at(-1e-3)) / 2e-3;
+            assert!((fd - grad[i]).abs() < 1e-2, "{h}×{w} element {i}: {} vs finite difference {fd}", grad[i]);
+        }
+    }
+}
+
+#[test]
+fn vimednet_gradients_match_finite_differences() {
+    // The whole chain — custom convolution and pooling, global max pool, tanh, linear —
+    // against central differences of the network's own output, one weight at a time.
+    let dev = cpu();
+    let cfg = net(Arch::Vimednet, Kind::ArcLength, 24);
+    let base = Net::new(cfg.clone(), 3, &dev).unwrap();
+    let x = Tensor::rand(0f32, 1.0, (2, 1, 24, 24), &dev).unwrap();
+    let probe = Tensor::randn(0f32, 1.0, (2, 56), &dev).unwrap();
+    let objective = |n: &Net| (n.forward(&x).unwrap() * &probe).unwrap().sum_all().unwrap();
+    let grads = objective(&base).backward().unwrap();
+    let tensors: Vec<(String, Tensor)> = base.params().iter().map(|(k, v)| (k.clone(), v.as_tensor().copy().unwrap())).collect();
+    for (name, index) in [("layers.0.weight", 7), ("layers.3.weight", 101), ("layers.9.weight", 333), ("layers.12.weight", 50)] {
+        let g = grads.get(base.params().iter().find(|(k, _)| k == name).unwrap().1.as_tensor()).unwrap();
+        let analytic = g.flatten_all().unwrap().to_vec1::<f32>().unwrap()[index] as f64;
+        let at = |d: f64| {
+            let moved: Vec<(String, Tensor)> = tensors
+                .iter()
+                .map(|(k, t)| {
+                    if k != name {
+                        return (k.clone(), t.clone());
+                    }
+                    let mut v = t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+                    v[index] += d as f32;
+                    (k.clone(), Tensor::from_vec(v, t.dims(), &dev).unwrap())
+                })
+                .collect();
+            objective(&Net::from_tensors(cfg.clone(), moved).unwrap()).to_scalar::<f32>().unwrap() as f64
+        };
+        // A small step: max pooling is piecewise linear and a larger one can switch maxima.
+        let fd = (at(1e-3) - at(-1e-3)) / 2e-3;
+        assert!((fd - analytic).abs() < 0.02 * (analytic.abs() + 0.05), "{name}[{index}]: autograd {analytic} vs finite difference {fd}");
+    }
+}
