@@ -82,26 +82,36 @@ impl Geometry {
         self.ho * self.wo
     }
 
+    /// The output columns `ox` whose input column `ox + kj − pad` lies inside the image.
+    fn valid_columns(&self, kj: usize) -> (usize, usize) {
+        let shift = kj as isize - self.pad as isize;
+        let lo = (-shift).max(0) as usize;
+        let hi = ((self.w as isize - shift).min(self.wo as isize)).max(lo as isize) as usize;
+        (lo, hi)
+    }
+
     /// One row `(c, ki, kj)` of the im2col matrix, for every sample: `row` holds
-    /// `B·Ho·Wo` values, sample `b` at `b·Ho·Wo`.
+    /// `B·Ho·Wo` values, sample `b` at `b·Ho·Wo`. Each output row is one slice copy.
     fn im2col_row(&self, x: &[f32], r: usize, row: &mut [f32]) {
         let (k, pad, ho, wo) = (self.k, self.pad as isize, self.ho, self.wo);
         let (c, ki, kj) = (r / (k * k), (r / k) % k, r % k);
+        let (lo, hi) = self.valid_columns(kj);
+        let shift = kj as isize - pad;
         for b in 0..self.b {
             let plane = &x[(b * self.c + c) * self.h * self.w..][..self.h * self.w];
             let row = &mut row[b * ho * wo..(b + 1) * ho * wo];
             for oy in 0..ho {
                 let iy = oy as isize + ki as isize - pad;
                 let dst = &mut row[oy * wo..(oy + 1) * wo];
-                if iy < 0 || iy >= self.h as isize {
+                if iy < 0 || iy >= self.h as isize || lo >= hi {
                     dst.fill(0.0);
                     continue;
                 }
                 let src = &plane[iy as usize * self.w..(iy as usize + 1) * self.w];
-                for (ox, d) in dst.iter_mut().enumerate() {
-                    let ix = ox as isize + kj as isize - pad;
-                    *d = if ix >= 0 && ix < self.w as isize { src[ix as usize] } else { 0.0 };
-                }
+                dst[..lo].fill(0.0);
+                dst[hi..].fill(0.0);
+                let s0 = (lo as isize + shift) as usize;
+                dst[lo..hi].copy_from_slice(&src[s0..s0 + (hi - lo)]);
             }
         }
     }
@@ -116,17 +126,16 @@ impl Geometry {
             for ki in 0..k {
                 for kj in 0..k {
                     let row = &cols[((c * k + ki) * k + kj) * n + b * ho * wo..][..ho * wo];
+                    let (lo, hi) = self.valid_columns(kj);
+                    let s0 = lo as isize + kj as isize - pad;
                     for oy in 0..ho {
                         let iy = oy as isize + ki as isize - pad;
-                        if iy < 0 || iy >= self.h as isize {
+                        if iy < 0 || iy >= self.h as isize || lo >= hi {
                             continue;
                         }
-                        let dst = &mut plane[iy as usize * self.w..(iy as usize + 1) * self.w];
-                        for (ox, v) in row[oy * wo..(oy + 1) * wo].iter().enumerate() {
-                            let ix = ox as isize + kj as isize - pad;
-                            if ix >= 0 && ix < self.w as isize {
-                                dst[ix as usize] += v;
-                            }
+                        let dst = &mut plane[iy as usize * self.w + s0 as usize..][..hi - lo];
+                        for (d, v) in dst.iter_mut().zip(&row[oy * wo + lo..oy * wo + hi]) {
+                            *d += v;
                         }
                     }
                 }
