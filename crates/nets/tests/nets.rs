@@ -28,8 +28,9 @@ fn net(arch: Arch, head: Kind, input: usize) -> NetConfig {
 #[test]
 fn custom_convolution_matches_candle_forward_and_backward() {
     let dev = cpu();
-    for (pad, k, c, o, hw) in [(0, 5, 1, 10, 12), (1, 3, 3, 4, 9), (0, 3, 2, 5, 7)] {
-        let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (3, c, hw, hw + 1), &dev).unwrap()).unwrap();
+    // The last case has more output columns (40·14·15) than one parallel block holds.
+    for (pad, k, c, o, hw, b) in [(0, 5, 1, 10, 12, 3), (1, 3, 3, 4, 9, 3), (0, 3, 2, 5, 7, 3), (0, 3, 2, 6, 16, 40)] {
+        let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (b, c, hw, hw + 1), &dev).unwrap()).unwrap();
         let w = Var::from_tensor(&Tensor::randn(0f32, 1.0, (o, c, k, k), &dev).unwrap()).unwrap();
         let ours = nets::conv2d(x.as_tensor(), w.as_tensor(), pad).unwrap();
         let reference = x.as_tensor().conv2d(w.as_tensor(), pad, 1, 1, 1).unwrap();
