@@ -52,7 +52,7 @@ enum Command {
     Eval(eval::Args),
     /// Predict a path (and with --trajectory a robot trajectory) from one image.
     Predict(predict::Args),
-    /// Reproduce the paper's tables (not implemented yet: needs issues 3 and 5).
+    /// Reproduce the paper's tables (not implemented yet).
     Reproduce {
         /// Arguments, once implemented.
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
@@ -80,7 +80,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(args) => train::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Predict(args) => predict::run(&args),
-        Command::Reproduce { .. } => not_yet("reproduce", "datasets and networks (issues 3 and 5)"),
+        Command::Reproduce { .. } => not_yet(
+            "reproduce",
+            "a command per table row; until then run gen-data, train and eval as in docs/nets.md (each row is hours of training on 2 cores)",
+        ),
     }
 }
 

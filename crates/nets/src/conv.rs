@@ -1,5 +1,5 @@
-//! 2-D convolution on the CPU: an im2col `CustomOp1` (col2im backward) feeding one big
-//! candle matmul per layer.
+//! CPU kernels: 2-D convolution as an im2col `CustomOp1` (col2im backward) feeding one big
+//! candle matmul per layer, and 2×2 max pooling.
 //!
 //! `x: (B, C, H, W)`, `w: (O, C, K, K)` → `y: (B, O, H + 2p − K + 1, W + 2p − K + 1)`, stride 1.
 //! Why our own: candle 0.11's CPU `conv2d` trains CIMEDNet 7–9× slower than PyTorch on this

@@ -2,9 +2,9 @@
 //! (paper sections III–IV), their losses, training and evaluation.
 //!
 //! This crate owns the layer tables (`layers.rs`, the one place the sizes live), the candle
-//! models (`model.rs`), a CPU convolution kernel (`conv.rs`: im2col + GEMM as a candle
-//! `CustomOp2`), output standardization and the losses as batched tensors (`loss.rs`:
-//! eq 24, and eq 25 as `Φ·p` with Φ from `dmp`), Adam with checkpointable state
+//! models (`model.rs`), CPU kernels (`conv.rs`: im2col as a candle `CustomOp1` feeding
+//! candle's GEMM, and one-pass 2×2 max pooling), output standardization and the losses as
+//! batched tensors (`loss.rs`: eq 24, and eq 25 as `Φ·p` with Φ from `dmp`), Adam with checkpointable state
 //! (`optim.rs`), checkpoints (`checkpoint.rs`), the training loop with early stopping and
 //! exact resume (`train.rs`), and evaluation by DTW (`eval.rs`).
 //!
