@@ -113,7 +113,9 @@ pub fn evaluate(model: &Model, ds: &Dataset, images: &Tensor, indices: &[usize],
     }
     let solver = Solver::new(model.dmp.clone())?;
     let p = model.train.net.layout().len();
-    let params = model.predict(images, 256)?;
+    // Batches hold about 256 images' worth of 40×40 pixels, so a 680×680 set does not unfold
+    // into tens of gigabytes in the first convolution.
+    let params = model.predict(images, (256 * 1600 / (side * side).max(1)).clamp(1, 256))?;
     let digits = ds.u8("digit")?;
     let truths: Vec<DMatrix<f64>> = indices.iter().map(|&i| ds.path(i)).collect::<Result<_, _>>()?;
     let predicted: Vec<DMatrix<f64>> = truths
