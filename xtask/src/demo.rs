@@ -25,7 +25,6 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     println!("1. built-in curves sampled at 0.2 px, fitted and integrated at their own s-values:");
     println!("{:<6} {:>6} {:>8} {:>18} {:>18}", "shape", "points", "L [px]", "dtw_px eqs 16-20", "dtw_px optimal");
     let mut panels = Vec::new();
-    let mut fitted = Vec::new();
     for shape in Shape::ALL {
         let points = shape.sample(0.2);
         let (length, s) = path::arc_length_parameters(&points);
@@ -44,13 +43,11 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
             ],
             y_down: true,
         });
-        fitted.push((shape, optimal));
     }
     let figure = out.join("paths.png");
     robot::plot::paths_png(&figure, &panels, 380)?;
 
     println!("wrote {}", figure.display());
-    drop(fitted);
 
     // 2. A small dataset and a briefly trained network.
     let dataset_dir = out.join("dataset");
@@ -127,7 +124,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
 }
 
 fn curve(label: &str, m: &nalgebra::DMatrix<f64>, color: (u8, u8, u8), mark_start: bool) -> Curve {
-    Curve { label: label.into(), points: (0..m.nrows()).map(|i| [m[(i, 0)], m[(i, 1)]]).collect(), color, mark_start }
+    Curve { label: label.into(), points: robot::plot::xy_points(m), color, mark_start }
 }
 
 fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> anyhow::Result<f64> {

@@ -110,7 +110,6 @@ pub(crate) fn examples_png(out: &Path, ds: &synth::Dataset, report: &nets::Repor
     let mut order: Vec<usize> = (0..report.samples.len()).collect();
     order.sort_by(|&a, &b| report.samples[a].dtw_px.total_cmp(&report.samples[b].dtw_px));
     let picks = [("best", order[0]), ("median", order[order.len() / 2]), ("worst", order[order.len() - 1])];
-    let points = |m: &nalgebra::DMatrix<f64>| (0..m.nrows()).map(|i| [m[(i, 0)], m[(i, 1)]]).collect::<Vec<_>>();
     let panels: Vec<Panel> = picks
         .iter()
         .map(|&(label, k)| {
@@ -119,8 +118,8 @@ pub(crate) fn examples_png(out: &Path, ds: &synth::Dataset, report: &nets::Repor
             Ok(Panel {
                 title: format!("{label}: digit {} #{}, {:.3} px", s.digit, s.index, s.dtw_px),
                 curves: vec![
-                    Curve { label: "ground truth".into(), points: points(&truth), color: (150, 150, 150), mark_start: true },
-                    Curve { label: "prediction".into(), points: points(&predicted[k]), color: (214, 39, 40), mark_start: false },
+                    Curve { label: "ground truth".into(), points: robot::plot::xy_points(&truth), color: (150, 150, 150), mark_start: true },
+                    Curve { label: "prediction".into(), points: robot::plot::xy_points(&predicted[k]), color: (214, 39, 40), mark_start: false },
                 ],
                 y_down: true,
             })

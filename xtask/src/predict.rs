@@ -68,7 +68,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let image = load_image(&args.image, args.invert)?;
     let (params, path) = predict(&model, &image)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let points: Vec<[f64; 2]> = (0..path.nrows()).map(|i| [path[(i, 0)], path[(i, 1)]]).collect();
+    let points = robot::plot::xy_points(&path);
     let doc = serde_json::json!({
         "run": args.run, "image": args.image, "head": model.train.net.head,
         "layout": "dmp::Layout (AL-DMP: y0, y0', g, w column-major; time DMP: y0, g, w)",

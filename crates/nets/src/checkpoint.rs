@@ -29,8 +29,13 @@ pub fn save(path: &Path, tensors: &[(String, Tensor)], meta: &serde_json::Value)
         .map_err(|e| Error::Checkpoint(e.to_string()))?;
     let metadata = HashMap::from([("im2path".to_string(), meta.to_string())]);
     let data = safetensors::serialize(views, Some(metadata)).map_err(|e| Error::Checkpoint(e.to_string()))?;
-    let tmp = path.with_extension("safetensors.tmp");
-    std::fs::write(&tmp, data).map_err(|e| Error::Io { path: tmp.clone(), message: e.to_string() })?;
+    write_atomic(path, &data)
+}
+
+/// Writes `bytes` to `path` through a temporary file beside it and a rename.
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).map_err(|e| Error::Io { path: tmp.clone(), message: e.to_string() })?;
     std::fs::rename(&tmp, path).map_err(|e| Error::Io { path: path.to_path_buf(), message: e.to_string() })
 }
 

@@ -20,7 +20,8 @@ use synth::Dataset;
 use crate::loss::{PathLoss, Standardizer, parameter_loss};
 use crate::model::{Net, NetConfig};
 use crate::optim::{Adam, AdamConfig};
-use crate::{Data, Error, checkpoint};
+use crate::checkpoint::{self, write_atomic};
+use crate::{Data, Error};
 
 /// Which loss to train with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -333,10 +334,4 @@ pub fn train(
         early_stopped: early_stopped || state.stale_epochs >= cfg.patience,
         history: state.history,
     })
-}
-
-pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(|e| Error::Io { path: tmp.clone(), message: e.to_string() })?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::Io { path: path.to_path_buf(), message: e.to_string() })
 }

@@ -35,6 +35,11 @@ pub struct Curve {
     pub mark_start: bool,
 }
 
+/// The first two coordinates of each row of an n × d point matrix, for a [`Curve`].
+pub fn xy_points(m: &nalgebra::DMatrix<f64>) -> Vec<[f64; 2]> {
+    (0..m.nrows()).map(|i| [m[(i, 0)], m[(i, 1)]]).collect()
+}
+
 /// A titled panel of curves drawn in image coordinates (y down, equal axes).
 #[derive(Clone, Debug)]
 pub struct Panel {
