@@ -1,15 +1,19 @@
-//! CPU kernels: 2-D convolution as an im2col `CustomOp1` (col2im backward) feeding one big
-//! candle matmul per layer, and 2×2 max pooling.
+//! CPU kernels: 2-D convolution with bias (forward and backward as whole-batch candle
+//! `CustomOp`s) and 2×2 max pooling.
 //!
-//! `x: (B, C, H, W)`, `w: (O, C, K, K)` → `y: (B, O, H + 2p − K + 1, W + 2p − K + 1)`, stride 1.
-//! Why our own: candle 0.11's CPU `conv2d` trains CIMEDNet 7–9× slower than PyTorch on this
-//! machine (the issue measured ~1.3–1.6 s of a ~2 s step in the two convolutions). Here the
-//! whole batch is unfolded into one `(C·K·K) × (B·Ho·Wo)` matrix, so the products are a single
-//! large, multi-threaded GEMM (candle's), and autograd handles the weight gradient; only the
-//! unfolding and its adjoint are custom.
+//! `x: (B, C, H, W)`, `w: (O, C, K, K)`, `b: (O)` → `y: (B, O, H + 2p − K + 1, W + 2p − K + 1)`,
+//! stride 1. Why our own: candle 0.11's CPU `conv2d` trains CIMEDNet 7–9× slower than
+//! PyTorch on this machine, and unfolding the whole batch into one im2col matrix (our first
+//! kernel) moved ~140 MB per layer and step through memory and left the weight gradient, a
+//! product reducing over ~143k columns, on one thread. Here each sample is unfolded into a
+//! cache-sized scratch matrix and multiplied there (`matmul.rs`), samples in parallel; the
+//! weight gradient is summed per fixed chunk of samples and the chunks added in order, so
+//! the result does not depend on the number of threads.
 
-use candle_core::{CpuStorage, CustomOp1, Layout, Module, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp1, CustomOp3, Layout, Module, Result, Shape, Tensor};
 use rayon::prelude::*;
+
+use crate::matmul::{Mat, Threads, matmul};
 
 /// A convolution layer (weight `(O, C, K, K)`, bias `(O)`), zero padding `padding`, stride 1.
 #[derive(Clone, Debug)]
@@ -28,25 +32,23 @@ impl Conv2d {
 
 impl Module for Conv2d {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let y = conv2d(x, &self.weight, self.padding)?;
-        let o = self.bias.dim(0)?;
-        y.broadcast_add(&self.bias.reshape((1, o, 1, 1))?)
+        conv2d(x, &self.weight, &self.bias, self.padding)
     }
 }
 
-/// `x ⋆ w` with zero padding (differentiable in both arguments). On other devices than the
+/// `x ⋆ w + b` with zero padding (differentiable in all three). On other devices than the
 /// CPU it is candle's own `conv2d`.
-pub fn conv2d(x: &Tensor, w: &Tensor, padding: usize) -> Result<Tensor> {
+pub fn conv2d(x: &Tensor, w: &Tensor, b: &Tensor, padding: usize) -> Result<Tensor> {
     if !x.device().is_cpu() {
-        return x.conv2d(w, padding, 1, 1, 1);
+        let o = b.dim(0)?;
+        return x.conv2d(w, padding, 1, 1, 1)?.broadcast_add(&b.reshape((1, o, 1, 1))?);
     }
-    let b = x.dim(0)?;
-    let (o, c, k, _) = w.dims4()?;
-    let g = Geometry::new(x.dims(), w.dims(), padding)?;
-    let cols = x.contiguous()?.apply_op1(Im2Col { padding, k })?; // (C·K·K, B·Ho·Wo)
-    let y = w.reshape((o, c * k * k))?.matmul(&cols)?; // (O, B·Ho·Wo)
-    y.reshape((o, b, g.ho, g.wo))?.permute((1, 0, 2, 3))?.contiguous()
+    x.contiguous()?.apply_op3(&w.contiguous()?, &b.contiguous()?, Conv { padding })
 }
+
+/// Samples per partial weight gradient: fixed, so the summation order (and every bit of
+/// the result) is the same on any number of threads.
+const GRAD_CHUNK: usize = 4;
 
 #[derive(Clone, Copy, Debug)]
 struct Geometry {
@@ -54,6 +56,7 @@ struct Geometry {
     c: usize,
     h: usize,
     w: usize,
+    o: usize,
     k: usize,
     pad: usize,
     ho: usize,
@@ -62,7 +65,7 @@ struct Geometry {
 
 impl Geometry {
     fn new(x: &[usize], w: &[usize], pad: usize) -> Result<Geometry> {
-        let (&[b, c, h, wd], &[_, c2, k, k2]) = (x, w) else {
+        let (&[b, c, h, wd], &[o, c2, k, k2]) = (x, w) else {
             candle_core::bail!("conv2d expects (B, C, H, W) and (O, C, K, K), got {x:?} and {w:?}")
         };
         if c != c2 || k != k2 {
@@ -71,7 +74,7 @@ impl Geometry {
         if h + 2 * pad < k || wd + 2 * pad < k {
             candle_core::bail!("conv2d: input {h}×{wd} (padding {pad}) is smaller than the {k}×{k} kernel");
         }
-        Ok(Geometry { b, c, h, w: wd, k, pad, ho: h + 2 * pad - k + 1, wo: wd + 2 * pad - k + 1 })
+        Ok(Geometry { b, c, h, w: wd, o, k, pad, ho: h + 2 * pad - k + 1, wo: wd + 2 * pad - k + 1 })
     }
 
     fn ckk(&self) -> usize {
@@ -82,6 +85,10 @@ impl Geometry {
         self.ho * self.wo
     }
 
+    fn in_len(&self) -> usize {
+        self.c * self.h * self.w
+    }
+
     /// The output columns `ox` whose input column `ox + kj − pad` lies inside the image.
     fn valid_columns(&self, kj: usize) -> (usize, usize) {
         let shift = kj as isize - self.pad as isize;
@@ -90,54 +97,52 @@ impl Geometry {
         (lo, hi)
     }
 
-    /// One row `(c, ki, kj)` of the im2col matrix, for every sample: `row` holds
-    /// `B·Ho·Wo` values, sample `b` at `b·Ho·Wo`. Each output row is one slice copy.
-    fn im2col_row(&self, x: &[f32], r: usize, row: &mut [f32]) {
-        let (k, pad, ho, wo) = (self.k, self.pad as isize, self.ho, self.wo);
-        let (c, ki, kj) = (r / (k * k), (r / k) % k, r % k);
-        let (lo, hi) = self.valid_columns(kj);
-        let shift = kj as isize - pad;
-        for b in 0..self.b {
-            let plane = &x[(b * self.c + c) * self.h * self.w..][..self.h * self.w];
-            let row = &mut row[b * ho * wo..(b + 1) * ho * wo];
+    /// The input row of output row `oy` under kernel row `ki`, if inside the image.
+    fn input_row(&self, oy: usize, ki: usize) -> Option<usize> {
+        let iy = oy as isize + ki as isize - self.pad as isize;
+        (iy >= 0 && iy < self.h as isize).then_some(iy as usize)
+    }
+
+    /// The im2col matrix `(C·K·K) × (Ho·Wo)` of one sample `x: (C, H, W)`; row `(c, ki, kj)`
+    /// holds the input under kernel tap `(ki, kj)` of channel `c` for every output cell.
+    fn im2col(&self, x: &[f32], cols: &mut [f32]) {
+        let (k, ho, wo) = (self.k, self.ho, self.wo);
+        for (r, row) in cols.chunks_exact_mut(ho * wo).enumerate() {
+            let (c, ki, kj) = (r / (k * k), (r / k) % k, r % k);
+            let plane = &x[c * self.h * self.w..][..self.h * self.w];
+            let (lo, hi) = self.valid_columns(kj);
+            let s0 = (lo + kj).wrapping_sub(self.pad);
             for oy in 0..ho {
-                let iy = oy as isize + ki as isize - pad;
                 let dst = &mut row[oy * wo..(oy + 1) * wo];
-                if iy < 0 || iy >= self.h as isize || lo >= hi {
-                    dst.fill(0.0);
-                    continue;
+                match self.input_row(oy, ki) {
+                    Some(iy) if lo < hi => {
+                        dst[..lo].fill(0.0);
+                        dst[hi..].fill(0.0);
+                        dst[lo..hi].copy_from_slice(&plane[iy * self.w + s0..][..hi - lo]);
+                    }
+                    _ => dst.fill(0.0),
                 }
-                let src = &plane[iy as usize * self.w..(iy as usize + 1) * self.w];
-                dst[..lo].fill(0.0);
-                dst[hi..].fill(0.0);
-                let s0 = (lo as isize + shift) as usize;
-                dst[lo..hi].copy_from_slice(&src[s0..s0 + (hi - lo)]);
             }
         }
     }
 
-    /// Adds the im2col matrix back onto the input gradient of sample `b` (the adjoint of
-    /// im2col): `cols` is the whole `(C·K·K) × (B·Ho·Wo)` matrix, `gx` that sample's `(C, H, W)`.
-    fn col2im_sample(&self, cols: &[f32], b: usize, gx: &mut [f32]) {
-        let (k, pad, ho, wo) = (self.k, self.pad as isize, self.ho, self.wo);
-        let n = self.b * ho * wo;
-        for c in 0..self.c {
-            let plane = &mut gx[c * self.h * self.w..(c + 1) * self.h * self.w];
-            for ki in 0..k {
-                for kj in 0..k {
-                    let row = &cols[((c * k + ki) * k + kj) * n + b * ho * wo..][..ho * wo];
-                    let (lo, hi) = self.valid_columns(kj);
-                    let s0 = lo as isize + kj as isize - pad;
-                    for oy in 0..ho {
-                        let iy = oy as isize + ki as isize - pad;
-                        if iy < 0 || iy >= self.h as isize || lo >= hi {
-                            continue;
-                        }
-                        let dst = &mut plane[iy as usize * self.w + s0 as usize..][..hi - lo];
-                        for (d, v) in dst.iter_mut().zip(&row[oy * wo + lo..oy * wo + hi]) {
-                            *d += v;
-                        }
-                    }
+    /// The adjoint of [`Geometry::im2col`]: adds `cols` back onto one sample's input
+    /// gradient `gx: (C, H, W)`, overlapping windows summed.
+    fn col2im(&self, cols: &[f32], gx: &mut [f32]) {
+        let (k, ho, wo) = (self.k, self.ho, self.wo);
+        for (r, row) in cols.chunks_exact(ho * wo).enumerate() {
+            let (c, ki, kj) = (r / (k * k), (r / k) % k, r % k);
+            let plane = &mut gx[c * self.h * self.w..][..self.h * self.w];
+            let (lo, hi) = self.valid_columns(kj);
+            if lo >= hi {
+                continue;
+            }
+            let s0 = (lo + kj).wrapping_sub(self.pad);
+            for oy in 0..ho {
+                let Some(iy) = self.input_row(oy, ki) else { continue };
+                let dst = &mut plane[iy * self.w + s0..][..hi - lo];
+                for (d, v) in dst.iter_mut().zip(&row[oy * wo + lo..oy * wo + hi]) {
+                    *d += v;
                 }
             }
         }
@@ -145,58 +150,121 @@ impl Geometry {
 }
 
 fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {
-    let CpuStorage::F32(v) = s else { candle_core::bail!("conv2d supports f32 only") };
+    let CpuStorage::F32(v) = s else { candle_core::bail!("the CPU kernels support f32 only") };
     match l.contiguous_offsets() {
         Some((a, b)) => Ok(&v[a..b]),
-        None => candle_core::bail!("conv2d needs contiguous inputs"),
+        None => candle_core::bail!("the CPU kernels need contiguous inputs"),
     }
 }
 
-/// `(B, C, H, W)` → `(C·K·K, B·Ho·Wo)`.
-struct Im2Col {
+/// `y = x ⋆ w + b`.
+struct Conv {
     padding: usize,
-    k: usize,
 }
 
-impl CustomOp1 for Im2Col {
+impl CustomOp3 for Conv {
     fn name(&self) -> &'static str {
-        "im2path-im2col"
+        "im2path-conv2d"
     }
 
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        let dims = l.dims();
-        let g = Geometry::new(dims, &[1, *dims.get(1).unwrap_or(&1), self.k, self.k], self.padding)?;
-        let x = slice(s, l)?;
-        let n = g.b * g.out_len();
-        let mut cols = vec![0f32; g.ckk() * n];
-        cols.par_chunks_mut(n).enumerate().for_each(|(r, row)| g.im2col_row(x, r, row));
-        Ok((CpuStorage::F32(cols), Shape::from((g.ckk(), n))))
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+        let g = Geometry::new(l1.dims(), l2.dims(), self.padding)?;
+        let (x, w, bias) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        if bias.len() != g.o {
+            candle_core::bail!("conv2d: bias has {} values for {} output channels", bias.len(), g.o);
+        }
+        let (ckk, n) = (g.ckk(), g.out_len());
+        let mut y = vec![0f32; g.b * g.o * n];
+        let sample = |cols: &mut Vec<f32>, (i, yb): (usize, &mut [f32]), threads: Threads| -> Result<()> {
+            g.im2col(&x[i * g.in_len()..][..g.in_len()], cols);
+            matmul(yb, Mat::row_major(g.o, n), w, Mat::row_major(g.o, ckk), cols, Mat::row_major(ckk, n), false, threads)?;
+            for (row, &bo) in yb.chunks_exact_mut(n).zip(bias) {
+                row.iter_mut().for_each(|v| *v += bo);
+            }
+            Ok(())
+        };
+        let chunk = (g.o * n).max(1);
+        if g.b >= rayon::current_num_threads() {
+            y.par_chunks_mut(chunk).enumerate().try_for_each_init(|| vec![0f32; ckk * n], |cols, job| sample(cols, job, Threads::One))?;
+        } else {
+            // Few large images (inference): parallel inside the product instead.
+            let mut cols = vec![0f32; ckk * n];
+            y.chunks_mut(chunk).enumerate().try_for_each(|job| sample(&mut cols, job, Threads::All))?;
+        }
+        Ok((CpuStorage::F32(y), Shape::from((g.b, g.o, g.ho, g.wo))))
     }
 
-    fn bwd(&self, x: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
-        let grad = grad.contiguous()?;
-        Ok(Some(grad.apply_op1_no_bwd(&Col2Im { padding: self.padding, k: self.k, input: x.dims().to_vec() })?))
+    fn bwd(&self, x: &Tensor, w: &Tensor, b: &Tensor, _res: &Tensor, gy: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let need_x = x.track_op();
+        let flat = x.apply_op3_no_bwd(w, &gy.contiguous()?, &ConvGrad { padding: self.padding, need_x })?;
+        let (nw, nb) = (w.elem_count(), b.elem_count());
+        let gw = flat.narrow(0, 0, nw)?.reshape(w.shape())?;
+        let gb = flat.narrow(0, nw, nb)?.reshape(b.shape())?;
+        let gx = if need_x { Some(flat.narrow(0, nw + nb, x.elem_count())?.reshape(x.shape())?) } else { None };
+        Ok((gx, Some(gw), Some(gb)))
     }
 }
 
-/// The adjoint of [`Im2Col`]: `(C·K·K, B·Ho·Wo)` → `(B, C, H, W)`, overlapping windows summed.
-struct Col2Im {
+/// The gradients of [`Conv`] from `(x, w, ∂L/∂y)`, packed flat as `[∂w | ∂b | ∂x]` (`∂x`
+/// only when the input needs it: not for images).
+struct ConvGrad {
     padding: usize,
-    k: usize,
-    input: Vec<usize>,
+    need_x: bool,
 }
 
-impl CustomOp1 for Col2Im {
+impl CustomOp3 for ConvGrad {
     fn name(&self) -> &'static str {
-        "im2path-col2im"
+        "im2path-conv2d-grad"
     }
 
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        let g = Geometry::new(&self.input, &[1, self.input[1], self.k, self.k], self.padding)?;
-        let cols = slice(s, l)?;
-        let mut gx = vec![0f32; g.b * g.c * g.h * g.w];
-        gx.par_chunks_mut(g.c * g.h * g.w).enumerate().for_each(|(b, gxb)| g.col2im_sample(cols, b, gxb));
-        Ok((CpuStorage::F32(gx), Shape::from(self.input.clone())))
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+        let g = Geometry::new(l1.dims(), l2.dims(), self.padding)?;
+        let (x, w, gy) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        let (ckk, n, o) = (g.ckk(), g.out_len(), g.o);
+        if gy.len() != g.b * o * n {
+            candle_core::bail!("conv2d backward: output gradient has {} values, expected {}", gy.len(), g.b * o * n);
+        }
+        let chunks: Vec<usize> = (0..g.b.div_ceil(GRAD_CHUNK)).collect();
+        // Per chunk: (∂w partial, ∂b partial, ∂x of its samples).
+        let partials = chunks
+            .par_iter()
+            .map_init(
+                || (vec![0f32; ckk * n], vec![0f32; ckk * n]),
+                |(cols, gcols), &ci| -> Result<(Vec<f32>, Vec<f32>, Vec<f32>)> {
+                    let samples = ci * GRAD_CHUNK..((ci + 1) * GRAD_CHUNK).min(g.b);
+                    let mut gw = vec![0f32; o * ckk];
+                    let mut gb = vec![0f32; o];
+                    let mut gx = vec![0f32; if self.need_x { samples.len() * g.in_len() } else { 0 }];
+                    for (j, i) in samples.enumerate() {
+                        let gyi = &gy[i * o * n..][..o * n];
+                        g.im2col(&x[i * g.in_len()..][..g.in_len()], cols);
+                        let rows = Mat::row_major(o, n);
+                        matmul(&mut gw, Mat::row_major(o, ckk), gyi, rows, cols, Mat::row_major(ckk, n).t(), j > 0, Threads::One)?;
+                        for (acc, row) in gb.iter_mut().zip(gyi.chunks_exact(n)) {
+                            *acc += row.iter().sum::<f32>();
+                        }
+                        if self.need_x {
+                            matmul(gcols, Mat::row_major(ckk, n), w, Mat::row_major(o, ckk).t(), gyi, rows, false, Threads::One)?;
+                            g.col2im(gcols, &mut gx[j * g.in_len()..][..g.in_len()]);
+                        }
+                    }
+                    Ok((gw, gb, gx))
+                },
+            )
+            .collect::<Result<Vec<_>>>()?;
+        let mut gw = vec![0f32; o * ckk];
+        let mut gb = vec![0f32; o];
+        let mut gx = Vec::with_capacity(if self.need_x { g.b * g.in_len() } else { 0 });
+        for (pw, pb, px) in partials {
+            gw.iter_mut().zip(&pw).for_each(|(a, v)| *a += v);
+            gb.iter_mut().zip(&pb).for_each(|(a, v)| *a += v);
+            gx.extend_from_slice(&px);
+        }
+        let mut flat = gw;
+        flat.extend_from_slice(&gb);
+        flat.extend_from_slice(&gx);
+        let len = flat.len();
+        Ok((CpuStorage::F32(flat), Shape::from(len)))
     }
 }
 

@@ -2,8 +2,9 @@
 //! (paper sections III–IV), their losses, training and evaluation.
 //!
 //! This crate owns the layer tables (`layers.rs`, the one place the sizes live), the candle
-//! models (`model.rs`), CPU kernels (`conv.rs`: im2col as a candle `CustomOp1` feeding
-//! candle's GEMM, and one-pass 2×2 max pooling), output standardization and the losses as
+//! models (`model.rs`), CPU kernels as candle `CustomOp`s (`conv.rs`: convolution by
+//! per-sample im2col + GEMM, one-pass 2×2 max pooling; `linear.rs`: fully connected
+//! layers; both multiply through faer in `matmul.rs`; `activation.rs`: vectorized tanh), output standardization and the losses as
 //! batched tensors (`loss.rs`: eq 24, and eq 25 as `Φ·p` with Φ from `dmp`), Adam with checkpointable state
 //! (`optim.rs`), checkpoints (`checkpoint.rs`), the training loop with early stopping and
 //! exact resume (`train.rs`), and evaluation by DTW (`eval.rs`).
@@ -26,20 +27,25 @@
 //! ```
 #![deny(missing_docs)]
 
+mod activation;
 mod checkpoint;
 mod conv;
 mod data;
 mod eval;
 mod layers;
+mod linear;
 mod loss;
+mod matmul;
 mod model;
 mod optim;
 mod train;
 
+pub use activation::tanh;
 pub use conv::{Conv2d, conv2d, max_pool2};
 pub use data::{Data, sized_images};
 pub use eval::{Model, Report, SampleError, evaluate};
 pub use layers::{Arch, Layer, parameter_count, table};
+pub use linear::Linear;
 pub use loss::{PathLoss, Standardizer, parameter_loss};
 pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};

@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::conv::Conv2d;
+use crate::linear::Linear;
 use crate::layers::{Arch, Layer, parameter_count, table};
 use crate::Error;
 
@@ -55,7 +56,7 @@ enum Block {
     MaxPool2,
     GlobalMaxPool,
     Flatten,
-    Linear(candle_nn::Linear),
+    Linear(Linear),
     Tanh,
 }
 
@@ -118,7 +119,7 @@ impl Net {
                 Layer::Linear { fin, fout } => {
                     let w = take(format!("layers.{i}.weight"), &[fout, fin])?;
                     let b = take(format!("layers.{i}.bias"), &[fout])?;
-                    blocks.push(Block::Linear(candle_nn::Linear::new(w.as_tensor().clone(), Some(b.as_tensor().clone()))));
+                    blocks.push(Block::Linear(Linear::new(w.as_tensor().clone(), b.as_tensor().clone())));
                     params.push((format!("layers.{i}.weight"), w));
                     params.push((format!("layers.{i}.bias"), b));
                 }
@@ -177,7 +178,7 @@ impl Net {
                 Block::GlobalMaxPool => x.max_keepdim(3)?.max_keepdim(2)?.flatten_from(1)?,
                 Block::Flatten => x.flatten_from(1)?,
                 Block::Linear(l) => l.forward(&x)?,
-                Block::Tanh => x.tanh()?,
+                Block::Tanh => crate::activation::tanh(&x)?,
             };
         }
         Ok(x)

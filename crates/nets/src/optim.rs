@@ -4,7 +4,8 @@
 //! This is PyTorch's `torch.optim.Adam` (what the original used: lr 5e-4, eps 1e-3,
 //! weight decay 2.5e-5 added to the gradient, L2 style), with bias correction.
 
-use candle_core::{Tensor, Var, backprop::GradStore};
+use candle_core::{CpuStorage, InplaceOp3, Layout, Tensor, Var, backprop::GradStore};
+use rayon::prelude::*;
 
 use crate::Error;
 
@@ -43,8 +44,9 @@ pub struct Adam {
 impl Adam {
     /// Zero moments for `vars`.
     pub fn new(vars: Vec<Var>, config: AdamConfig) -> Result<Adam, Error> {
+        // Separate storage for each: the update writes the moments in place.
         let m = vars.iter().map(|v| v.zeros_like()).collect::<Result<Vec<_>, _>>()?;
-        let v = m.clone();
+        let v = vars.iter().map(|v| v.zeros_like()).collect::<Result<Vec<_>, _>>()?;
         Ok(Adam { config, vars, m, v, step: 0 })
     }
 
@@ -55,38 +57,29 @@ impl Adam {
 
     /// One update from the gradients of a loss.
     ///
-    /// Computed in one fused pass over plain slices (in f32, as the tensors are): a chain of
-    /// candle ops would allocate about ten full-size temporaries per parameter, which costs
-    /// more than the update itself for CIMEDNet's 12M parameters.
+    /// Updates the moments and the parameters in place, in three fused passes over their
+    /// storage (m, then v, then θ): a chain of candle ops would allocate about ten
+    /// full-size temporaries per parameter, which for CIMEDNet's 12M parameters cost more
+    /// than the update itself.
     pub fn step(&mut self, grads: &GradStore) -> Result<(), Error> {
-        use rayon::prelude::*;
         self.step += 1;
         let c = self.config;
         let (bc1, bc2) = (1.0 - c.beta1.powi(self.step as i32), 1.0 - c.beta2.powi(self.step as i32));
-        let (b1, b2, wd, eps) = (c.beta1 as f32, c.beta2 as f32, c.weight_decay as f32, c.eps as f32);
-        let (step_size, inv_bc2) = ((c.lr / bc1) as f32, (1.0 / bc2) as f32);
+        let update = Update {
+            beta1: c.beta1 as f32,
+            beta2: c.beta2 as f32,
+            weight_decay: c.weight_decay as f32,
+            eps: c.eps as f32,
+            step_size: (c.lr / bc1) as f32,
+            inv_bc2: (1.0 / bc2) as f32,
+        };
         for (i, var) in self.vars.iter().enumerate() {
             let Some(g) = grads.get(var.as_tensor()) else { continue };
-            let shape = var.as_tensor().shape().clone();
-            let device = var.device().clone();
-            let g = g.flatten_all()?.to_vec1::<f32>()?;
-            let mut theta = var.as_tensor().flatten_all()?.to_vec1::<f32>()?;
-            let mut m = self.m[i].flatten_all()?.to_vec1::<f32>()?;
-            let mut v = self.v[i].flatten_all()?.to_vec1::<f32>()?;
-            theta.par_chunks_mut(4096).zip(m.par_chunks_mut(4096)).zip(v.par_chunks_mut(4096)).enumerate().for_each(
-                |(chunk, ((t, m), v))| {
-                    let g = &g[chunk * 4096..];
-                    for j in 0..t.len() {
-                        let gj = g[j] + wd * t[j];
-                        m[j] = b1 * m[j] + (1.0 - b1) * gj;
-                        v[j] = b2 * v[j] + (1.0 - b2) * gj * gj;
-                        t[j] -= step_size * m[j] / ((v[j] * inv_bc2).sqrt() + eps);
-                    }
-                },
-            );
-            var.set(&Tensor::from_vec(theta, shape.clone(), &device)?)?;
-            self.m[i] = Tensor::from_vec(m, shape.clone(), &device)?;
-            self.v[i] = Tensor::from_vec(v, shape, &device)?;
+            let g = g.contiguous()?;
+            let theta = var.as_tensor();
+            self.m[i].inplace_op3(&g, theta, &Moment { update, second: false })?;
+            self.v[i].inplace_op3(&g, theta, &Moment { update, second: true })?;
+            theta.inplace_op3(&self.m[i], &self.v[i], &Descend(update))?;
         }
         Ok(())
     }
@@ -106,7 +99,79 @@ impl Adam {
                 return Err(Error::Checkpoint(format!("optimizer state {i} has the wrong shape")));
             }
         }
-        (self.m, self.v, self.step) = (m, v, step);
+        // Copies, so that updating in place never writes into the caller's tensors.
+        let copy = |t: Vec<Tensor>| t.iter().map(|t| t.copy()).collect::<Result<Vec<_>, _>>();
+        (self.m, self.v, self.step) = (copy(m)?, copy(v)?, step);
+        Ok(())
+    }
+}
+
+/// The scalars of one Adam step.
+#[derive(Clone, Copy, Debug)]
+struct Update {
+    beta1: f32,
+    beta2: f32,
+    weight_decay: f32,
+    eps: f32,
+    step_size: f32,
+    inv_bc2: f32,
+}
+
+/// Elements per parallel job: large enough to amortize scheduling, small enough to share.
+const CHUNK: usize = 1 << 14;
+
+fn slices<'a>(dst: &'a mut CpuStorage, l: &Layout, a: &'a CpuStorage, la: &Layout, b: &'a CpuStorage, lb: &Layout) -> candle_core::Result<(&'a mut [f32], &'a [f32], &'a [f32])> {
+    let (CpuStorage::F32(d), CpuStorage::F32(a), CpuStorage::F32(b)) = (dst, a, b) else { candle_core::bail!("Adam supports f32 only") };
+    let (Some((d0, d1)), Some((a0, a1)), Some((b0, b1))) = (l.contiguous_offsets(), la.contiguous_offsets(), lb.contiguous_offsets()) else {
+        candle_core::bail!("Adam needs contiguous tensors")
+    };
+    if d1 - d0 != a1 - a0 || d1 - d0 != b1 - b0 {
+        candle_core::bail!("Adam: tensors of different sizes")
+    }
+    Ok((&mut d[d0..d1], &a[a0..a1], &b[b0..b1]))
+}
+
+/// `m ← β1·m + (1 − β1)·ĝ` (or `v ← β2·v + (1 − β2)·ĝ²`) with `ĝ = g + λθ`, from `(g, θ)`.
+struct Moment {
+    update: Update,
+    second: bool,
+}
+
+impl InplaceOp3 for Moment {
+    fn name(&self) -> &'static str {
+        "im2path-adam-moment"
+    }
+
+    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<()> {
+        let (m, g, theta) = slices(s1, l1, s2, l2, s3, l3)?;
+        let u = self.update;
+        let (beta, second) = (if self.second { u.beta2 } else { u.beta1 }, self.second);
+        m.par_chunks_mut(CHUNK).zip(g.par_chunks(CHUNK).zip(theta.par_chunks(CHUNK))).for_each(|(m, (g, t))| {
+            for ((m, g), t) in m.iter_mut().zip(g).zip(t) {
+                let gj = g + u.weight_decay * t;
+                *m = beta * *m + if second { (1.0 - beta) * gj * gj } else { (1.0 - beta) * gj };
+            }
+        });
+        Ok(())
+    }
+}
+
+/// `θ ← θ − α/(1 − β1ᵗ) · m / (√(v/(1 − β2ᵗ)) + ε)`, from `(m, v)`.
+struct Descend(Update);
+
+impl InplaceOp3 for Descend {
+    fn name(&self) -> &'static str {
+        "im2path-adam-descend"
+    }
+
+    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<()> {
+        let (theta, m, v) = slices(s1, l1, s2, l2, s3, l3)?;
+        let u = self.0;
+        theta.par_chunks_mut(CHUNK).zip(m.par_chunks(CHUNK).zip(v.par_chunks(CHUNK))).for_each(|(t, (m, v))| {
+            for ((t, m), v) in t.iter_mut().zip(m).zip(v) {
+                *t -= u.step_size * m / ((v * u.inv_bc2).sqrt() + u.eps);
+            }
+        });
         Ok(())
     }
 }

@@ -21,6 +21,15 @@ fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
     (a - b).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap()
 }
 
+/// Uniform values in `[lo, hi)` from a fixed seed, so every run tests the same numbers.
+fn noise<S: Into<candle_core::Shape>>(shape: S, lo: f32, hi: f32, seed: u64) -> Result<Tensor, candle_core::Error> {
+    use rand::{RngExt, SeedableRng};
+    let shape = shape.into();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let v: Vec<f32> = (0..shape.elem_count()).map(|_| lo + (hi - lo) * rng.random::<f32>()).collect();
+    Tensor::from_vec(v, shape, &Device::Cpu)
+}
+
 fn net(arch: Arch, head: Kind, input: usize) -> NetConfig {
     NetConfig { arch, head, input, n_basis: 25, dim: 2 }
 }
@@ -28,23 +37,72 @@ fn net(arch: Arch, head: Kind, input: usize) -> NetConfig {
 #[test]
 fn custom_convolution_matches_candle_forward_and_backward() {
     let dev = cpu();
-    // The last case has more output columns (40·14·15) than one parallel block holds.
-    for (pad, k, c, o, hw, b) in [(0, 5, 1, 10, 12, 3), (1, 3, 3, 4, 9, 3), (0, 3, 2, 5, 7, 3), (0, 3, 2, 6, 16, 40)] {
-        let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (b, c, hw, hw + 1), &dev).unwrap()).unwrap();
-        let w = Var::from_tensor(&Tensor::randn(0f32, 1.0, (o, c, k, k), &dev).unwrap()).unwrap();
-        let ours = nets::conv2d(x.as_tensor(), w.as_tensor(), pad).unwrap();
-        let reference = x.as_tensor().conv2d(w.as_tensor(), pad, 1, 1, 1).unwrap();
+    // The last case has more samples than one gradient chunk and than the pool has threads.
+    for (pad, k, c, o, hw, b) in [(0, 5, 1, 10, 12, 3), (1, 3, 3, 4, 9, 3), (0, 3, 2, 5, 7, 1), (0, 3, 2, 6, 16, 40)] {
+        let x = Var::from_tensor(&noise((b, c, hw, hw + 1), -1.0, 1.0, 1).unwrap()).unwrap();
+        let w = Var::from_tensor(&noise((o, c, k, k), -1.0, 1.0, 2).unwrap()).unwrap();
+        let bias = Var::from_tensor(&noise(o, -1.0, 1.0, 3).unwrap()).unwrap();
+        let ours = nets::conv2d(x.as_tensor(), w.as_tensor(), bias.as_tensor(), pad).unwrap();
+        let reference = x.as_tensor().conv2d(w.as_tensor(), pad, 1, 1, 1).unwrap().broadcast_add(&bias.as_tensor().reshape((1, o, 1, 1)).unwrap()).unwrap();
         assert_eq!(ours.dims(), reference.dims());
         assert!(max_diff(&ours, &reference) < 1e-4);
         // Gradients of the same scalar function of the output.
-        let probe = Tensor::randn(0f32, 1.0, ours.dims(), &dev).unwrap();
+        let probe = noise(ours.dims(), -1.0, 1.0, 4).unwrap();
         let g1 = (ours * &probe).unwrap().sum_all().unwrap().backward().unwrap();
         let g2 = (reference * &probe).unwrap().sum_all().unwrap().backward().unwrap();
-        for v in [&x, &w] {
+        for v in [&x, &w, &bias] {
             let (a, b) = (g1.get(v.as_tensor()).unwrap(), g2.get(v.as_tensor()).unwrap());
             assert!(max_diff(a, b) < 1e-3, "pad {pad} k {k}: gradient differs by {}", max_diff(a, b));
         }
     }
+    // An input that is data, not a variable, gets no gradient (and costs none).
+    let w = Var::from_tensor(&noise((2, 1, 3, 3), -1.0, 1.0, 5).unwrap()).unwrap();
+    let image = noise((2, 1, 6, 6), -1.0, 1.0, 6).unwrap();
+    let bias = Var::zeros(2, DType::F32, &dev).unwrap();
+    let g = nets::conv2d(&image, w.as_tensor(), bias.as_tensor(), 0).unwrap().sum_all().unwrap().backward().unwrap();
+    assert!(g.get(&image).is_none() && g.get(w.as_tensor()).is_some());
+}
+
+#[test]
+fn linear_layer_matches_the_textbook_product_and_its_gradients() {
+    let (b, fin, fout) = (7, 33, 5);
+    let x = Var::from_tensor(&noise((b, fin), -1.0, 1.0, 7).unwrap()).unwrap();
+    let w = Var::from_tensor(&noise((fout, fin), -1.0, 1.0, 8).unwrap()).unwrap();
+    let bias = Var::from_tensor(&noise(fout, -1.0, 1.0, 9).unwrap()).unwrap();
+    let layer = nets::Linear::new(w.as_tensor().clone(), bias.as_tensor().clone());
+    let ours = candle_core::Module::forward(&layer, x.as_tensor()).unwrap();
+    // candle's own ops as the reference: x·wᵀ + b.
+    let reference = x.as_tensor().matmul(&w.as_tensor().t().unwrap()).unwrap().broadcast_add(bias.as_tensor()).unwrap();
+    assert!(max_diff(&ours, &reference) < 1e-5);
+    let probe = noise((b, fout), -1.0, 1.0, 10).unwrap();
+    let g1 = (ours * &probe).unwrap().sum_all().unwrap().backward().unwrap();
+    let g2 = (reference * &probe).unwrap().sum_all().unwrap().backward().unwrap();
+    for v in [&x, &w, &bias] {
+        let (a, r) = (g1.get(v.as_tensor()).unwrap(), g2.get(v.as_tensor()).unwrap());
+        assert_eq!(a.dims(), r.dims());
+        assert!(max_diff(a, r) < 1e-4, "gradient differs by {}", max_diff(a, r));
+    }
+}
+
+#[test]
+fn a_training_step_gives_the_same_bytes_on_one_and_two_threads() {
+    // Same seed, same bytes: the kernels must not let the thread count change rounding.
+    let step = |threads: usize| -> Vec<f32> {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let dev = cpu();
+            let n = Net::new(net(Arch::Cimednet, Kind::ArcLength, 20), 3, &dev).unwrap();
+            let mut adam = nets::Adam::new(n.params().iter().map(|(_, v)| v.clone()).collect(), AdamConfig::default()).unwrap();
+            let images = Tensor::from_vec((0..9 * 400).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect::<Vec<_>>(), (9, 1, 20, 20), &dev).unwrap();
+            for _ in 0..2 {
+                let loss = n.forward(&images).unwrap().sqr().unwrap().mean_all().unwrap();
+                adam.step(&loss.backward().unwrap()).unwrap();
+            }
+            n.params().iter().flat_map(|(_, v)| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect()
+        })
+    };
+    let (one, two) = (step(1), step(2));
+    assert!(one.iter().zip(&two).all(|(a, b)| a.to_bits() == b.to_bits()), "weights differ between 1 and 2 threads");
 }
 
 #[test]
@@ -53,7 +111,7 @@ fn every_net_and_head_runs_forward_and_backward() {
     for arch in [Arch::Imednet, Arch::Cimednet, Arch::Vimednet] {
         for head in [Kind::ArcLength, Kind::Time] {
             let n = Net::new(net(arch, head, 40), 1, &dev).unwrap();
-            let x = Tensor::rand(0f32, 1.0, (3, 1, 40, 40), &dev).unwrap();
+            let x = noise((3, 1, 40, 40), 0.0, 1.0, 11).unwrap();
             let y = n.forward(&x).unwrap();
             let p = if head == Kind::ArcLength { 56 } else { 54 };
             assert_eq!(y.dims(), &[3, p]);
@@ -63,7 +121,7 @@ fn every_net_and_head_runs_forward_and_backward() {
     }
     let v = Net::new(net(Arch::Vimednet, Kind::ArcLength, 80), 1, &dev).unwrap();
     for side in [40, 60, 80] {
-        let y = v.forward(&Tensor::rand(0f32, 1.0, (2, 1, side, side), &dev).unwrap()).unwrap();
+        let y = v.forward(&noise((2, 1, side, side), 0.0, 1.0, 12).unwrap()).unwrap();
         assert_eq!(y.dims(), &[2, 56], "VIMEDNet on {side}×{side}");
     }
     let err = v.forward(&Tensor::zeros((1, 1, 16, 16), DType::F32, &dev).unwrap()).unwrap_err().to_string();
@@ -169,7 +227,7 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
     assert_eq!(std::fs::read(a.join("log.jsonl")).unwrap().len() > 0, true);
 
     // The loaded model gives exactly the outputs of the checkpointed weights.
-    let x = Tensor::rand(0f32, 1.0, (4, 1, 40, 40), &dev).unwrap();
+    let x = noise((4, 1, 40, 40), 0.0, 1.0, 13).unwrap();
     let again = Model::load(&a, true, &dev).unwrap();
     assert_eq!(ma.predict(&x, 4).unwrap(), again.predict(&x, 4).unwrap());
 
@@ -240,10 +298,10 @@ fn max_pool_matches_candle_forward_and_finite_differences_backward() {
     // `max_pool2d` backward scales gradients by 1/4 (found while writing this test).
     let dev = cpu();
     for (h, w) in [(8, 8), (7, 9)] {
-        let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (2, 3, h, w), &dev).unwrap()).unwrap();
+        let x = Var::from_tensor(&noise((2, 3, h, w), -1.0, 1.0, 14).unwrap()).unwrap();
         let ours = nets::max_pool2(x.as_tensor()).unwrap();
         assert_eq!(max_diff(&ours, &x.as_tensor().max_pool2d(2).unwrap()), 0.0);
-        let probe = Tensor::randn(0f32, 1.0, ours.dims(), &dev).unwrap();
+        let probe = noise(ours.dims(), -1.0, 1.0, 15).unwrap();
         let f = |t: &Tensor| (nets::max_pool2(t).unwrap() * &probe).unwrap().sum_all().unwrap();
         let grad = f(x.as_tensor()).backward().unwrap().get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
         let xv = x.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
@@ -266,8 +324,8 @@ fn vimednet_gradients_match_finite_differences() {
     let dev = cpu();
     let cfg = net(Arch::Vimednet, Kind::ArcLength, 24);
     let base = Net::new(cfg.clone(), 3, &dev).unwrap();
-    let x = Tensor::rand(0f32, 1.0, (2, 1, 24, 24), &dev).unwrap();
-    let probe = Tensor::randn(0f32, 1.0, (2, 56), &dev).unwrap();
+    let x = noise((2, 1, 24, 24), 0.0, 1.0, 16).unwrap();
+    let probe = noise((2, 56), -1.0, 1.0, 17).unwrap();
     let objective = |n: &Net| (n.forward(&x).unwrap() * &probe).unwrap().sum_all().unwrap();
     let grads = objective(&base).backward().unwrap();
     let tensors: Vec<(String, Tensor)> = base.params().iter().map(|(k, v)| (k.clone(), v.as_tensor().copy().unwrap())).collect();
@@ -288,8 +346,13 @@ fn vimednet_gradients_match_finite_differences() {
                 .collect();
             objective(&Net::from_tensors(cfg.clone(), moved).unwrap()).to_scalar::<f32>().unwrap() as f64
         };
-        // A small step: max pooling is piecewise linear and a larger one can switch maxima.
-        let fd = (at(1e-3) - at(-1e-3)) / 2e-3;
-        assert!((fd - analytic).abs() < 0.02 * (analytic.abs() + 0.05), "{name}[{index}]: autograd {analytic} vs finite difference {fd}");
+        // Max pooling makes the output piecewise smooth: where a step crosses a switch of
+        // maxima the central difference mixes two pieces, but the gradient (that of the
+        // piece we are on) still equals the one-sided slope on that side.
+        let d = 1e-3;
+        let (plus, zero, minus) = (at(d), at(0.0), at(-d));
+        let slopes = [(plus - minus) / (2.0 * d), (plus - zero) / d, (zero - minus) / d];
+        let close = |fd: f64| (fd - analytic).abs() < 0.02 * (analytic.abs() + 0.05);
+        assert!(slopes.iter().any(|&fd| close(fd)), "{name}[{index}]: autograd {analytic} vs finite differences {slopes:?}");
     }
 }

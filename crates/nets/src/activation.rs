@@ -1,0 +1,124 @@
+//! tanh as one forward and one backward pass on the CPU.
+//!
+//! Why our own: candle's CPU tanh calls libm's scalar `tanhf` per element (11 ns each here:
+//! 25–33 ms for one CIMEDNet conv output of 2.9M values, more than that layer's GEMM), and
+//! its backward is three more full-size passes (`y²`, `1 − y²`, `· ∂y`). This tanh is
+//! written branch-free so the compiler vectorizes it; its worst relative error is
+//! 2.1e-7, about 3.5 f32 ulps (tested against f64 over [−20, 20]).
+
+use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor};
+use rayon::prelude::*;
+
+/// Elementwise tanh (differentiable). Other devices than the CPU use candle's.
+pub fn tanh(x: &Tensor) -> Result<Tensor> {
+    if !x.device().is_cpu() {
+        return x.tanh();
+    }
+    x.contiguous()?.apply_op1(Tanh)
+}
+
+/// Elements per parallel job.
+const CHUNK: usize = 1 << 14;
+
+/// tanh in f32, without branches: `(e − 1)/(e + 1)` with `e = exp(2|x|)` from a degree-6
+/// polynomial for `2^f` on `|f| ≤ ½`, and the Taylor series near 0, where that quotient
+/// would cancel.
+#[inline(always)]
+fn tanh_f32(x: f32) -> f32 {
+    let a = x.abs().min(9.0); // tanh(9) rounds to 1 in f32
+    let t = 2.0 * std::f32::consts::LOG2_E * a;
+    // Round to nearest by the 1.5·2²³ trick (vectorizes; `round` is a libm call on SSE2).
+    const MAGIC: f32 = 12_582_912.0;
+    let n = (t + MAGIC) - MAGIC;
+    let f = t - n;
+    // 2^f = Σ (f ln 2)^k / k!, k ≤ 6: relative error < 2e-7 on |f| ≤ ½.
+    let l = std::f32::consts::LN_2 * f;
+    let p = 1.0 + l * (1.0 + l * (0.5 + l * (1.0 / 6.0 + l * (1.0 / 24.0 + l * (1.0 / 120.0 + l * (1.0 / 720.0))))));
+    let e = p * f32::from_bits(((n as i32 + 127) as u32) << 23);
+    let big = (e - 1.0) / (e + 1.0);
+    let a2 = a * a;
+    // Through x¹¹: the first term left out is below 1e-9 relative at the switch, 0.3.
+    let small = a * (1.0 + a2 * (-1.0 / 3.0 + a2 * (2.0 / 15.0 + a2 * (-17.0 / 315.0 + a2 * (62.0 / 2835.0 + a2 * (-1382.0 / 155_925.0))))));
+    let r = if a < 0.3 { small } else { big };
+    // `min` above maps NaN to 9; give it back, so a diverging run still shows NaN.
+    if x.is_nan() { x } else { r.copysign(x) }
+}
+
+fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {
+    let CpuStorage::F32(v) = s else { candle_core::bail!("tanh supports f32 only") };
+    match l.contiguous_offsets() {
+        Some((a, b)) => Ok(&v[a..b]),
+        None => candle_core::bail!("tanh needs contiguous inputs"),
+    }
+}
+
+struct Tanh;
+
+impl CustomOp1 for Tanh {
+    fn name(&self) -> &'static str {
+        "im2path-tanh"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let x = slice(s, l)?;
+        let mut y = vec![0f32; x.len()];
+        y.par_chunks_mut(CHUNK).zip(x.par_chunks(CHUNK)).for_each(|(y, x)| {
+            for (y, &x) in y.iter_mut().zip(x) {
+                *y = tanh_f32(x);
+            }
+        });
+        Ok((CpuStorage::F32(y), l.shape().clone()))
+    }
+
+    fn bwd(&self, _x: &Tensor, y: &Tensor, gy: &Tensor) -> Result<Option<Tensor>> {
+        Ok(Some(y.apply_op2_no_bwd(&gy.contiguous()?, &TanhGrad)?))
+    }
+}
+
+/// `∂x = ∂y · (1 − y²)` from `(y, ∂y)`.
+struct TanhGrad;
+
+impl CustomOp2 for TanhGrad {
+    fn name(&self) -> &'static str {
+        "im2path-tanh-grad"
+    }
+
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (y, gy) = (slice(s1, l1)?, slice(s2, l2)?);
+        if y.len() != gy.len() {
+            candle_core::bail!("tanh backward: {} values and {} gradients", y.len(), gy.len());
+        }
+        let mut gx = vec![0f32; y.len()];
+        gx.par_chunks_mut(CHUNK).zip(y.par_chunks(CHUNK).zip(gy.par_chunks(CHUNK))).for_each(|(gx, (y, gy))| {
+            for ((gx, &y), &g) in gx.iter_mut().zip(y).zip(gy) {
+                *gx = g * (1.0 - y * y);
+            }
+        });
+        Ok((CpuStorage::F32(gx), l1.shape().clone()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tanh_is_within_a_few_ulps_of_f64_everywhere() {
+        let mut worst = 0f64;
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 1e-4; // [−20, 20], dense near 0 and across the switch at 0.3
+            let exact = (x as f64).tanh();
+            let err = (tanh_f32(x) as f64 - exact).abs() / exact.abs().max(1e-30);
+            worst = worst.max(if x == 0.0 { (tanh_f32(x) as f64).abs() } else { err });
+        }
+        for x in [1e-30f32, 1e-10, -3e-6, 0.2999, 0.3001, 8.99, 9.01, 50.0, -1e4] {
+            let exact = (x as f64).tanh();
+            worst = worst.max((tanh_f32(x) as f64 - exact).abs() / exact.abs());
+        }
+        println!("tanh: worst relative error {worst:.2e} (f32 ulp 6e-8)");
+        assert!(worst < 3e-7, "relative error {worst}");
+        assert_eq!(tanh_f32(f32::INFINITY), 1.0);
+        assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
+        assert!(tanh_f32(f32::NAN).is_nan(), "NaN must propagate so training can stop on it");
+    }
+}

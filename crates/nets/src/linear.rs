@@ -1,0 +1,115 @@
+//! Fully connected layers, `y = x·wᵀ + b` with `w: (out, in)` as in PyTorch and candle-nn,
+//! forward and backward as candle `CustomOp`s on the CPU.
+//!
+//! Why our own: candle-nn's `Linear` multiplies by the transposed view `wᵀ`, so autograd
+//! hands back `∂w` transposed and adds it into the gradient store element by element
+//! through strides, which for CIMEDNet's 20480 × 600 first layer cost about as much as
+//! the products themselves. Here `∂w = ∂yᵀ·x` is produced in `w`'s own layout, and `∂x`
+//! is skipped when the input is data (IMEDNet's images).
+
+use candle_core::{CpuStorage, CustomOp3, Layout, Module, Result, Shape, Tensor};
+
+use crate::matmul::{Mat, Threads, matmul};
+
+/// A fully connected layer.
+#[derive(Clone, Debug)]
+pub struct Linear {
+    weight: Tensor,
+    bias: Tensor,
+}
+
+impl Linear {
+    /// Wraps existing parameters: `weight: (out, in)`, `bias: (out)`.
+    pub fn new(weight: Tensor, bias: Tensor) -> Linear {
+        Linear { weight, bias }
+    }
+}
+
+impl Module for Linear {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        if !x.device().is_cpu() {
+            return x.matmul(&self.weight.t()?)?.broadcast_add(&self.bias);
+        }
+        x.contiguous()?.apply_op3(&self.weight, &self.bias, Dense)
+    }
+}
+
+fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {
+    let CpuStorage::F32(v) = s else { candle_core::bail!("linear supports f32 only") };
+    match l.contiguous_offsets() {
+        Some((a, b)) => Ok(&v[a..b]),
+        None => candle_core::bail!("linear needs contiguous inputs"),
+    }
+}
+
+fn sizes(x: &Layout, w: &Layout) -> Result<(usize, usize, usize)> {
+    match (x.dims(), w.dims()) {
+        (&[b, fin], &[fout, fin2]) if fin == fin2 => Ok((b, fin, fout)),
+        (xd, wd) => candle_core::bail!("linear: input {xd:?} does not fit weight {wd:?}"),
+    }
+}
+
+struct Dense;
+
+impl CustomOp3 for Dense {
+    fn name(&self) -> &'static str {
+        "im2path-linear"
+    }
+
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (b, fin, fout) = sizes(l1, l2)?;
+        let (x, w, bias) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        if bias.len() != fout {
+            candle_core::bail!("linear: bias has {} values for {fout} outputs", bias.len());
+        }
+        let mut y = vec![0f32; b * fout];
+        for row in y.chunks_exact_mut(fout) {
+            row.copy_from_slice(bias);
+        }
+        matmul(&mut y, Mat::row_major(b, fout), x, Mat::row_major(b, fin), w, Mat::row_major(fout, fin).t(), true, Threads::All)?;
+        Ok((CpuStorage::F32(y), Shape::from((b, fout))))
+    }
+
+    fn bwd(&self, x: &Tensor, w: &Tensor, b: &Tensor, _res: &Tensor, gy: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let need_x = x.track_op();
+        let flat = x.apply_op3_no_bwd(w, &gy.contiguous()?, &DenseGrad { need_x })?;
+        let (nw, nb) = (w.elem_count(), b.elem_count());
+        let gw = flat.narrow(0, 0, nw)?.reshape(w.shape())?;
+        let gb = flat.narrow(0, nw, nb)?.reshape(b.shape())?;
+        let gx = if need_x { Some(flat.narrow(0, nw + nb, x.elem_count())?.reshape(x.shape())?) } else { None };
+        Ok((gx, Some(gw), Some(gb)))
+    }
+}
+
+/// `[∂w | ∂b | ∂x]` from `(x, w, ∂L/∂y)`, flat.
+struct DenseGrad {
+    need_x: bool,
+}
+
+impl CustomOp3 for DenseGrad {
+    fn name(&self) -> &'static str {
+        "im2path-linear-grad"
+    }
+
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (b, fin, fout) = sizes(l1, l2)?;
+        let (x, w, gy) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        if gy.len() != b * fout {
+            candle_core::bail!("linear backward: output gradient has {} values, expected {}", gy.len(), b * fout);
+        }
+        let (nw, nx) = (fout * fin, if self.need_x { b * fin } else { 0 });
+        let mut flat = vec![0f32; nw + fout + nx];
+        let (gw, rest) = flat.split_at_mut(nw);
+        let (gb, gx) = rest.split_at_mut(fout);
+        let gyv = Mat::row_major(b, fout);
+        matmul(gw, Mat::row_major(fout, fin), gy, gyv.t(), x, Mat::row_major(b, fin), false, Threads::All)?;
+        for row in gy.chunks_exact(fout) {
+            gb.iter_mut().zip(row).for_each(|(a, v)| *a += v);
+        }
+        if self.need_x {
+            matmul(gx, Mat::row_major(b, fin), gy, gyv, w, Mat::row_major(fout, fin), false, Threads::All)?;
+        }
+        let len = flat.len();
+        Ok((CpuStorage::F32(flat), Shape::from(len)))
+    }
+}
