@@ -92,35 +92,46 @@ fn train_speed(out: &Path) -> anyhow::Result<()> {
         let mut adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), AdamConfig::default())?;
         let x = Tensor::rand(0f32, 1.0, (batch, 1, side, side), &dev)?;
         let target = Tensor::rand(0f32, 40.0, (batch, 400), &dev)?;
-        let mut step = || -> anyhow::Result<()> {
+        // One step in its three phases, timed separately so the table shows where time goes.
+        let mut step = || -> anyhow::Result<[f64; 3]> {
+            let t0 = std::time::Instant::now();
             let l = loss.loss(&net.forward(&x)?, &target)?;
-            adam.step(&l.backward()?)?;
-            Ok(())
+            let t1 = std::time::Instant::now();
+            let grads = l.backward()?;
+            let t2 = std::time::Instant::now();
+            adam.step(&grads)?;
+            let t3 = std::time::Instant::now();
+            Ok([(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()])
         };
         step()?;
-        let steps = 5;
-        let start = std::time::Instant::now();
+        let steps = 8;
+        let mut phases = [0f64; 3];
         for _ in 0..steps {
-            step()?;
+            let t = step()?;
+            (0..3).for_each(|i| phases[i] += t[i] / steps as f64);
         }
-        let per_step = start.elapsed().as_secs_f64() / steps as f64;
+        let per_step: f64 = phases.iter().sum();
         let sps = batch as f64 / per_step;
-        println!("{} {side}×{side}: {per_step:.3} s per step of {batch}, {sps:.0} samples/s", arch.name());
-        rows.push(json!({"net": arch.name(), "input": side, "parameters": net.parameter_count(), "seconds_per_step": per_step, "samples_per_second": sps}));
+        println!("{} {side}×{side}: {per_step:.3} s per step of {batch} (forward {:.3}, backward {:.3}, Adam {:.3}), {sps:.0} samples/s", arch.name(), phases[0], phases[1], phases[2]);
+        rows.push(json!({"net": arch.name(), "input": side, "parameters": net.parameter_count(), "seconds_per_step": per_step,
+            "forward_s": phases[0], "backward_s": phases[1], "adam_s": phases[2], "samples_per_second": sps}));
     }
     let machine = machine();
     let doc = json!({ "command": "cargo xtask bench --suite train", "machine": machine, "batch": batch, "loss": "path (Φ·p, 200 points)", "optimizer": "Adam", "results": rows });
     write_atomic(&out.join("train_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     let mut md = format!(
-        "# Training throughput\n\nProduced by `cargo xtask bench --suite train` on {machine}: forward + backward + Adam, path loss as Φ·p, batch {batch}, mean of 5 steps after one warm-up.\n\n| net | input | parameters | s / step | samples/s |\n|---|---|---|---|---|\n"
+        "# Training throughput\n\nProduced by `cargo xtask bench --suite train` on {machine}: forward + backward + Adam, path loss as Φ·p, batch {batch}, mean of 8 steps after one warm-up.\n\n| net | input | parameters | forward s | backward s | Adam s | s / step | samples/s |\n|---|---|---|---|---|---|---|---|\n"
     );
     for r in &rows {
         md += &format!(
-            "| {} | {}×{} | {} | {:.3} | {:.0} |\n",
+            "| {} | {}×{} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.0} |\n",
             r["net"].as_str().unwrap_or(""),
             r["input"],
             r["input"],
             r["parameters"],
+            r["forward_s"].as_f64().unwrap_or(f64::NAN),
+            r["backward_s"].as_f64().unwrap_or(f64::NAN),
+            r["adam_s"].as_f64().unwrap_or(f64::NAN),
             r["seconds_per_step"].as_f64().unwrap_or(f64::NAN),
             r["samples_per_second"].as_f64().unwrap_or(f64::NAN)
         );

@@ -19,6 +19,9 @@ use std::path::PathBuf;
 use anyhow::bail;
 use clap::{Parser, Subcommand};
 
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// im2path: one image of a handwritten digit → AL-DMP → robot trajectory.
 #[derive(Debug, Parser)]
 #[command(name = "cargo xtask", version, about)]
@@ -40,7 +43,7 @@ enum Command {
         /// Where the JSON and Markdown results go.
         #[arg(long, default_value = "docs/results")]
         out: PathBuf,
-        /// Which: micro (criterion), gen-data (full s-MNIST generation), or all.
+        /// Which: micro (criterion), gen-data (full s-MNIST generation), train (training steps per net), or all.
         #[arg(long, default_value = "all")]
         suite: String,
     },
