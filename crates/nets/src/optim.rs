@@ -77,6 +77,12 @@ impl Adam {
             let Some(g) = grads.get(var.as_tensor()) else { continue };
             let g = g.contiguous()?;
             let theta = var.as_tensor();
+            if !theta.device().is_cpu() {
+                let (m, v, next) = update.with_tensor_ops(&g, theta, &self.m[i], &self.v[i])?;
+                (self.m[i], self.v[i]) = (m, v);
+                var.set(&next)?;
+                continue;
+            }
             self.m[i].inplace_op3(&g, theta, &Moment { update, second: false })?;
             self.v[i].inplace_op3(&g, theta, &Moment { update, second: true })?;
             theta.inplace_op3(&self.m[i], &self.v[i], &Descend(update))?;
@@ -115,6 +121,19 @@ struct Update {
     eps: f32,
     step_size: f32,
     inv_bc2: f32,
+}
+
+impl Update {
+    /// The same update as (allocating) tensor ops, for candle's other backends: `(m, v, θ)`.
+    fn with_tensor_ops(&self, g: &Tensor, theta: &Tensor, m: &Tensor, v: &Tensor) -> candle_core::Result<(Tensor, Tensor, Tensor)> {
+        let f = |x: f32| x as f64;
+        let gj = (g + (theta * f(self.weight_decay))?)?;
+        let m = ((m * f(self.beta1))? + (&gj * (1.0 - f(self.beta1)))?)?;
+        let v = ((v * f(self.beta2))? + (gj.sqr()? * (1.0 - f(self.beta2)))?)?;
+        let denom = ((&v * f(self.inv_bc2))?.sqrt()? + f(self.eps))?;
+        let next = (theta - ((&m / denom)? * f(self.step_size))?)?;
+        Ok((m, v, next))
+    }
 }
 
 /// Elements per parallel job: large enough to amortize scheduling, small enough to share.
@@ -173,5 +192,26 @@ impl InplaceOp3 for Descend {
             }
         });
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Device;
+
+    #[test]
+    fn the_in_place_update_equals_the_tensor_op_update() {
+        let u = Update { beta1: 0.9, beta2: 0.999, weight_decay: 2.5e-5, eps: 1e-3, step_size: 5e-4 / 0.1, inv_bc2: 1.0 / 0.001 };
+        let make = |k: usize| Tensor::from_vec((0..50_000).map(|i| (((i * 7919 + k * 104_729) % 2001) as f32 - 1000.0) / 500.0).collect::<Vec<_>>(), 50_000, &Device::Cpu).unwrap();
+        let (g, theta, m, v) = (make(1), make(2), make(3), make(4).abs().unwrap());
+        let (m2, v2, theta2) = u.with_tensor_ops(&g, &theta, &m, &v).unwrap();
+        m.inplace_op3(&g, &theta, &Moment { update: u, second: false }).unwrap();
+        v.inplace_op3(&g, &theta, &Moment { update: u, second: true }).unwrap();
+        theta.inplace_op3(&m, &v, &Descend(u)).unwrap();
+        for (a, b) in [(&m, &m2), (&v, &v2), (&theta, &theta2)] {
+            let d = (a - b).unwrap().abs().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap();
+            assert!(d < 1e-5, "paths differ by {d}");
+        }
     }
 }
