@@ -9,6 +9,8 @@
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
+use crate::cpu::slice;
+
 /// Elementwise tanh (differentiable). Other devices than the CPU use candle's.
 pub fn tanh(x: &Tensor) -> Result<Tensor> {
     if !x.device().is_cpu() {
@@ -44,14 +46,6 @@ fn tanh_f32(x: f32) -> f32 {
     if x.is_nan() { x } else { r.copysign(x) }
 }
 
-fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {
-    let CpuStorage::F32(v) = s else { candle_core::bail!("tanh supports f32 only") };
-    match l.contiguous_offsets() {
-        Some((a, b)) => Ok(&v[a..b]),
-        None => candle_core::bail!("tanh needs contiguous inputs"),
-    }
-}
-
 struct Tanh;
 
 impl CustomOp1 for Tanh {
@@ -60,7 +54,7 @@ impl CustomOp1 for Tanh {
     }
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        let x = slice(s, l)?;
+        let x = slice("tanh", s, l)?;
         let mut y = vec![0f32; x.len()];
         y.par_chunks_mut(CHUNK).zip(x.par_chunks(CHUNK)).for_each(|(y, x)| {
             for (y, &x) in y.iter_mut().zip(x) {
@@ -84,7 +78,7 @@ impl CustomOp2 for TanhGrad {
     }
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
-        let (y, gy) = (slice(s1, l1)?, slice(s2, l2)?);
+        let (y, gy) = (slice("tanh", s1, l1)?, slice("tanh", s2, l2)?);
         if y.len() != gy.len() {
             candle_core::bail!("tanh backward: {} values and {} gradients", y.len(), gy.len());
         }

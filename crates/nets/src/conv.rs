@@ -13,6 +13,7 @@
 use candle_core::{CpuStorage, CustomOp1, CustomOp3, Layout, Module, Result, Shape, Tensor};
 use rayon::prelude::*;
 
+use crate::cpu::slice;
 use crate::matmul::{Mat, Threads, matmul};
 
 /// A convolution layer (weight `(O, C, K, K)`, bias `(O)`), zero padding `padding`, stride 1.
@@ -149,14 +150,6 @@ impl Geometry {
     }
 }
 
-fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {
-    let CpuStorage::F32(v) = s else { candle_core::bail!("the CPU kernels support f32 only") };
-    match l.contiguous_offsets() {
-        Some((a, b)) => Ok(&v[a..b]),
-        None => candle_core::bail!("the CPU kernels need contiguous inputs"),
-    }
-}
-
 /// `y = x ⋆ w + b`.
 struct Conv {
     padding: usize,
@@ -169,7 +162,7 @@ impl CustomOp3 for Conv {
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
         let g = Geometry::new(l1.dims(), l2.dims(), self.padding)?;
-        let (x, w, bias) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        let (x, w, bias) = (slice("conv2d", s1, l1)?, slice("conv2d", s2, l2)?, slice("conv2d", s3, l3)?);
         if bias.len() != g.o {
             candle_core::bail!("conv2d: bias has {} values for {} output channels", bias.len(), g.o);
         }
@@ -197,11 +190,7 @@ impl CustomOp3 for Conv {
     fn bwd(&self, x: &Tensor, w: &Tensor, b: &Tensor, _res: &Tensor, gy: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let need_x = x.track_op();
         let flat = x.apply_op3_no_bwd(w, &gy.contiguous()?, &ConvGrad { padding: self.padding, need_x })?;
-        let (nw, nb) = (w.elem_count(), b.elem_count());
-        let gw = flat.narrow(0, 0, nw)?.reshape(w.shape())?;
-        let gb = flat.narrow(0, nw, nb)?.reshape(b.shape())?;
-        let gx = if need_x { Some(flat.narrow(0, nw + nb, x.elem_count())?.reshape(x.shape())?) } else { None };
-        Ok((gx, Some(gw), Some(gb)))
+        crate::cpu::unpack_grads(&flat, x, w, b, need_x)
     }
 }
 
@@ -219,7 +208,7 @@ impl CustomOp3 for ConvGrad {
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
         let g = Geometry::new(l1.dims(), l2.dims(), self.padding)?;
-        let (x, w, gy) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        let (x, w, gy) = (slice("conv2d", s1, l1)?, slice("conv2d", s2, l2)?, slice("conv2d", s3, l3)?);
         let (ckk, n, o) = (g.ckk(), g.out_len(), g.o);
         if gy.len() != g.b * o * n {
             candle_core::bail!("conv2d backward: output gradient has {} values, expected {}", gy.len(), g.b * o * n);
@@ -300,7 +289,7 @@ impl CustomOp1 for MaxPool2 {
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let &[b, c, h, w] = l.dims() else { candle_core::bail!("max_pool2 expects (B, C, H, W), got {:?}", l.dims()) };
-        let x = slice(s, l)?;
+        let x = slice("max_pool2", s, l)?;
         let (ho, wo) = (h / 2, w / 2);
         let mut y = vec![0f32; b * c * ho * wo];
         y.par_chunks_mut((ho * wo).max(1)).enumerate().for_each(|(p, yp)| {
@@ -328,7 +317,7 @@ impl candle_core::CustomOp2 for MaxPool2Grad {
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
         let &[b, c, h, w] = l1.dims() else { candle_core::bail!("max_pool2 grad expects (B, C, H, W)") };
-        let (x, gy) = (slice(s1, l1)?, slice(s2, l2)?);
+        let (x, gy) = (slice("max_pool2", s1, l1)?, slice("max_pool2", s2, l2)?);
         let (ho, wo) = (h / 2, w / 2);
         let mut gx = vec![0f32; b * c * h * w];
         gx.par_chunks_mut(h * w).enumerate().for_each(|(p, gxp)| {

@@ -4,15 +4,16 @@
 //! This crate owns the layer tables (`layers.rs`, the one place the sizes live), the candle
 //! models (`model.rs`), CPU kernels as candle `CustomOp`s (`conv.rs`: convolution by
 //! per-sample im2col + GEMM, one-pass 2×2 max pooling; `linear.rs`: fully connected
-//! layers; both multiply through faer in `matmul.rs`; `activation.rs`: vectorized tanh), output standardization and the losses as
+//! layers; both multiply through faer in `matmul.rs`; `activation.rs`: vectorized tanh; `cpu.rs`:
+//! what the kernels share), output standardization and the losses as
 //! batched tensors (`loss.rs`: eq 24, and eq 25 as `Φ·p` with Φ from `dmp`), Adam with checkpointable state
 //! (`optim.rs`), checkpoints (`checkpoint.rs`), the training loop with early stopping and
 //! exact resume (`train.rs`), and evaluation by DTW (`eval.rs`).
 //!
 //! It does not own DMP math (`dmp`), the dataset format (`synth`), the metric (`metrics`),
 //! plots or the command line (`xtask`). Everything runs on candle's CPU device; the `cuda`
-//! feature switches candle's CUDA backend on (the custom convolution is CPU-only and falls
-//! back to candle's own there).
+//! feature switches candle's CUDA backend on (the custom kernels are CPU-only; other
+//! devices use candle's own ops).
 //!
 //! ```
 //! use candle_core::{Device, Tensor};
@@ -30,6 +31,7 @@
 mod activation;
 mod checkpoint;
 mod conv;
+mod cpu;
 mod data;
 mod eval;
 mod layers;

@@ -9,6 +9,7 @@
 
 use candle_core::{CpuStorage, CustomOp3, Layout, Module, Result, Shape, Tensor};
 
+use crate::cpu::slice;
 use crate::matmul::{Mat, Threads, matmul};
 
 /// A fully connected layer.
@@ -34,14 +35,6 @@ impl Module for Linear {
     }
 }
 
-fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {
-    let CpuStorage::F32(v) = s else { candle_core::bail!("linear supports f32 only") };
-    match l.contiguous_offsets() {
-        Some((a, b)) => Ok(&v[a..b]),
-        None => candle_core::bail!("linear needs contiguous inputs"),
-    }
-}
-
 fn sizes(x: &Layout, w: &Layout) -> Result<(usize, usize, usize)> {
     match (x.dims(), w.dims()) {
         (&[b, fin], &[fout, fin2]) if fin == fin2 => Ok((b, fin, fout)),
@@ -58,7 +51,7 @@ impl CustomOp3 for Dense {
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
         let (b, fin, fout) = sizes(l1, l2)?;
-        let (x, w, bias) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        let (x, w, bias) = (slice("linear", s1, l1)?, slice("linear", s2, l2)?, slice("linear", s3, l3)?);
         if bias.len() != fout {
             candle_core::bail!("linear: bias has {} values for {fout} outputs", bias.len());
         }
@@ -73,11 +66,7 @@ impl CustomOp3 for Dense {
     fn bwd(&self, x: &Tensor, w: &Tensor, b: &Tensor, _res: &Tensor, gy: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let need_x = x.track_op();
         let flat = x.apply_op3_no_bwd(w, &gy.contiguous()?, &DenseGrad { need_x })?;
-        let (nw, nb) = (w.elem_count(), b.elem_count());
-        let gw = flat.narrow(0, 0, nw)?.reshape(w.shape())?;
-        let gb = flat.narrow(0, nw, nb)?.reshape(b.shape())?;
-        let gx = if need_x { Some(flat.narrow(0, nw + nb, x.elem_count())?.reshape(x.shape())?) } else { None };
-        Ok((gx, Some(gw), Some(gb)))
+        crate::cpu::unpack_grads(&flat, x, w, b, need_x)
     }
 }
 
@@ -93,7 +82,7 @@ impl CustomOp3 for DenseGrad {
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
         let (b, fin, fout) = sizes(l1, l2)?;
-        let (x, w, gy) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        let (x, w, gy) = (slice("linear", s1, l1)?, slice("linear", s2, l2)?, slice("linear", s3, l3)?);
         if gy.len() != b * fout {
             candle_core::bail!("linear backward: output gradient has {} values, expected {}", gy.len(), b * fout);
         }

@@ -140,14 +140,11 @@ impl Update {
 const CHUNK: usize = 1 << 14;
 
 fn slices<'a>(dst: &'a mut CpuStorage, l: &Layout, a: &'a CpuStorage, la: &Layout, b: &'a CpuStorage, lb: &Layout) -> candle_core::Result<(&'a mut [f32], &'a [f32], &'a [f32])> {
-    let (CpuStorage::F32(d), CpuStorage::F32(a), CpuStorage::F32(b)) = (dst, a, b) else { candle_core::bail!("Adam supports f32 only") };
-    let (Some((d0, d1)), Some((a0, a1)), Some((b0, b1))) = (l.contiguous_offsets(), la.contiguous_offsets(), lb.contiguous_offsets()) else {
-        candle_core::bail!("Adam needs contiguous tensors")
-    };
-    if d1 - d0 != a1 - a0 || d1 - d0 != b1 - b0 {
+    let (d, a, b) = (crate::cpu::slice_mut("Adam", dst, l)?, crate::cpu::slice("Adam", a, la)?, crate::cpu::slice("Adam", b, lb)?);
+    if d.len() != a.len() || d.len() != b.len() {
         candle_core::bail!("Adam: tensors of different sizes")
     }
-    Ok((&mut d[d0..d1], &a[a0..a1], &b[b0..b1]))
+    Ok((d, a, b))
 }
 
 /// `m ← β1·m + (1 − β1)·ĝ` (or `v ← β2·v + (1 − β2)·ĝ²`) with `ĝ = g + λθ`, from `(g, θ)`.

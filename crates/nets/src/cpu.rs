@@ -1,0 +1,33 @@
+//! What our CPU kernels share: turning candle's storage and layout into a plain `f32` slice
+//! (or saying why it cannot), and unpacking a backward kernel's packed gradients.
+
+use candle_core::{CpuStorage, Layout, Result, Tensor};
+
+/// The contiguous `f32` values of a tensor's storage; `op` names the kernel in the error.
+pub(crate) fn slice<'a>(op: &str, s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {
+    let CpuStorage::F32(v) = s else { candle_core::bail!("{op} supports f32 only") };
+    match l.contiguous_offsets() {
+        Some((a, b)) => Ok(&v[a..b]),
+        None => candle_core::bail!("{op} needs contiguous tensors"),
+    }
+}
+
+/// [`slice`], writable (for in-place kernels).
+pub(crate) fn slice_mut<'a>(op: &str, s: &'a mut CpuStorage, l: &Layout) -> Result<&'a mut [f32]> {
+    let CpuStorage::F32(v) = s else { candle_core::bail!("{op} supports f32 only") };
+    match l.contiguous_offsets() {
+        Some((a, b)) => Ok(&mut v[a..b]),
+        None => candle_core::bail!("{op} needs contiguous tensors"),
+    }
+}
+
+/// Splits the flat `[∂w | ∂b | ∂x]` a layer's backward kernel returns (one tensor, as a
+/// `CustomOp` must) into views shaped like `(x, w, b)`, in the order candle's `bwd` wants;
+/// `∂x` is absent when the input needs no gradient.
+pub(crate) fn unpack_grads(flat: &Tensor, x: &Tensor, w: &Tensor, b: &Tensor, with_x: bool) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    let (nw, nb) = (w.elem_count(), b.elem_count());
+    let gw = flat.narrow(0, 0, nw)?.reshape(w.shape())?;
+    let gb = flat.narrow(0, nw, nb)?.reshape(b.shape())?;
+    let gx = if with_x { Some(flat.narrow(0, nw + nb, x.elem_count())?.reshape(x.shape())?) } else { None };
+    Ok((gx, Some(gw), Some(gb)))
+}
