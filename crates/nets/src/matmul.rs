@@ -59,6 +59,8 @@ pub(crate) enum Threads {
 }
 
 /// `dst = a·b`, or `dst += a·b` with `accumulate`.
+// BLAS's shape: each slice beside its matrix description, read as one unit at call sites.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn matmul(dst: &mut [f32], d: Mat, a: &[f32], av: Mat, b: &[f32], bv: Mat, accumulate: bool, threads: Threads) -> candle_core::Result<()> {
     if d.rows != av.rows || av.cols != bv.rows || d.cols != bv.cols {
         candle_core::bail!("matmul: shapes {}×{} = {}×{} · {}×{} do not agree", d.rows, d.cols, av.rows, av.cols, bv.rows, bv.cols);

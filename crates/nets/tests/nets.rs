@@ -224,7 +224,7 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
         assert_eq!(na, nb);
         assert_eq!(max_diff(va.as_tensor(), vb.as_tensor()), 0.0, "{na} differs after resume");
     }
-    assert_eq!(std::fs::read(a.join("log.jsonl")).unwrap().len() > 0, true);
+    assert!(!std::fs::read(a.join("log.jsonl")).unwrap().is_empty());
 
     // The loaded model gives exactly the outputs of the checkpointed weights.
     let x = noise((4, 1, 40, 40), 0.0, 1.0, 13).unwrap();
