@@ -3,8 +3,7 @@
 //!
 //! Why our own: candle-nn's `Linear` multiplies by the transposed view `wᵀ`, so autograd
 //! hands back `∂w` transposed and adds it into the gradient store element by element
-//! through strides, which for CIMEDNet's 20480 × 600 first layer cost about as much as
-//! the products themselves. Here `∂w = ∂yᵀ·x` is produced in `w`'s own layout, and `∂x`
+//! through strides, every step, for all 12M weights of CIMEDNet's 20480 × 600 layer. Here `∂w = ∂yᵀ·x` is produced in `w`'s own layout, and `∂x`
 //! is skipped when the input is data (IMEDNet's images).
 
 use candle_core::{CpuStorage, CustomOp3, Layout, Module, Result, Shape, Tensor};
