@@ -9,7 +9,7 @@
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
-use crate::cpu::slice;
+use crate::cpu::{PAR_CHUNK, slice};
 
 /// Elementwise tanh (differentiable). Other devices than the CPU use candle's.
 pub fn tanh(x: &Tensor) -> Result<Tensor> {
@@ -18,9 +18,6 @@ pub fn tanh(x: &Tensor) -> Result<Tensor> {
     }
     x.contiguous()?.apply_op1(Tanh)
 }
-
-/// Elements per parallel job.
-const CHUNK: usize = 1 << 14;
 
 /// tanh in f32, without branches: `(e − 1)/(e + 1)` with `e = exp(2|x|)` from a degree-6
 /// polynomial for `2^f` on `|f| ≤ ½`, and the Taylor series near 0, where that quotient
@@ -56,7 +53,7 @@ impl CustomOp1 for Tanh {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let x = slice("tanh", s, l)?;
         let mut y = vec![0f32; x.len()];
-        y.par_chunks_mut(CHUNK).zip(x.par_chunks(CHUNK)).for_each(|(y, x)| {
+        y.par_chunks_mut(PAR_CHUNK).zip(x.par_chunks(PAR_CHUNK)).for_each(|(y, x)| {
             for (y, &x) in y.iter_mut().zip(x) {
                 *y = tanh_f32(x);
             }
@@ -83,7 +80,7 @@ impl CustomOp2 for TanhGrad {
             candle_core::bail!("tanh backward: {} values and {} gradients", y.len(), gy.len());
         }
         let mut gx = vec![0f32; y.len()];
-        gx.par_chunks_mut(CHUNK).zip(y.par_chunks(CHUNK).zip(gy.par_chunks(CHUNK))).for_each(|(gx, (y, gy))| {
+        gx.par_chunks_mut(PAR_CHUNK).zip(y.par_chunks(PAR_CHUNK).zip(gy.par_chunks(PAR_CHUNK))).for_each(|(gx, (y, gy))| {
             for ((gx, &y), &g) in gx.iter_mut().zip(y).zip(gy) {
                 *gx = g * (1.0 - y * y);
             }

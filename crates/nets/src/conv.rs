@@ -241,17 +241,17 @@ impl CustomOp3 for ConvGrad {
                 },
             )
             .collect::<Result<Vec<_>>>()?;
-        let mut gw = vec![0f32; o * ckk];
-        let mut gb = vec![0f32; o];
-        let mut gx = Vec::with_capacity(if self.need_x { g.b * g.in_len() } else { 0 });
-        for (pw, pb, px) in partials {
-            gw.iter_mut().zip(&pw).for_each(|(a, v)| *a += v);
-            gb.iter_mut().zip(&pb).for_each(|(a, v)| *a += v);
-            gx.extend_from_slice(&px);
+        // [∂w | ∂b | ∂x]: the partial sums added in chunk order, then ∂x copied once.
+        let mut flat = vec![0f32; o * ckk + o];
+        flat.reserve(if self.need_x { g.b * g.in_len() } else { 0 });
+        let (gw, gb) = flat.split_at_mut(o * ckk);
+        for (pw, pb, _) in &partials {
+            gw.iter_mut().zip(pw).for_each(|(a, v)| *a += v);
+            gb.iter_mut().zip(pb).for_each(|(a, v)| *a += v);
         }
-        let mut flat = gw;
-        flat.extend_from_slice(&gb);
-        flat.extend_from_slice(&gx);
+        for (_, _, px) in &partials {
+            flat.extend_from_slice(px);
+        }
         let len = flat.len();
         Ok((CpuStorage::F32(flat), Shape::from(len)))
     }

@@ -1,7 +1,12 @@
-//! What our CPU kernels share: turning candle's storage and layout into a plain `f32` slice
-//! (or saying why it cannot), and unpacking a backward kernel's packed gradients.
+//! What our CPU kernels share: the parallel job size of the elementwise kernels, turning
+//! candle's storage and layout into a plain `f32` slice (or saying why it cannot), and
+//! unpacking a backward kernel's packed gradients.
 
 use candle_core::{CpuStorage, Layout, Result, Tensor};
+
+/// Elements per parallel job of the elementwise kernels (tanh, Adam): large enough to
+/// amortize scheduling, small enough to share among threads.
+pub(crate) const PAR_CHUNK: usize = 1 << 14;
 
 /// The contiguous `f32` values of a tensor's storage; `op` names the kernel in the error.
 pub(crate) fn slice<'a>(op: &str, s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {

@@ -8,6 +8,7 @@ use candle_core::{CpuStorage, InplaceOp3, Layout, Tensor, Var, backprop::GradSto
 use rayon::prelude::*;
 
 use crate::Error;
+use crate::cpu::PAR_CHUNK;
 
 /// Hyper-parameters.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -136,9 +137,6 @@ impl Update {
     }
 }
 
-/// Elements per parallel job: large enough to amortize scheduling, small enough to share.
-const CHUNK: usize = 1 << 14;
-
 fn slices<'a>(dst: &'a mut CpuStorage, l: &Layout, a: &'a CpuStorage, la: &Layout, b: &'a CpuStorage, lb: &Layout) -> candle_core::Result<(&'a mut [f32], &'a [f32], &'a [f32])> {
     let (d, a, b) = (crate::cpu::slice_mut("Adam", dst, l)?, crate::cpu::slice("Adam", a, la)?, crate::cpu::slice("Adam", b, lb)?);
     if d.len() != a.len() || d.len() != b.len() {
@@ -162,7 +160,7 @@ impl InplaceOp3 for Moment {
         let (m, g, theta) = slices(s1, l1, s2, l2, s3, l3)?;
         let u = self.update;
         let (beta, second) = (if self.second { u.beta2 } else { u.beta1 }, self.second);
-        m.par_chunks_mut(CHUNK).zip(g.par_chunks(CHUNK).zip(theta.par_chunks(CHUNK))).for_each(|(m, (g, t))| {
+        m.par_chunks_mut(PAR_CHUNK).zip(g.par_chunks(PAR_CHUNK).zip(theta.par_chunks(PAR_CHUNK))).for_each(|(m, (g, t))| {
             for ((m, g), t) in m.iter_mut().zip(g).zip(t) {
                 let gj = g + u.weight_decay * t;
                 *m = beta * *m + if second { (1.0 - beta) * gj * gj } else { (1.0 - beta) * gj };
@@ -183,7 +181,7 @@ impl InplaceOp3 for Descend {
     fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<()> {
         let (theta, m, v) = slices(s1, l1, s2, l2, s3, l3)?;
         let u = self.0;
-        theta.par_chunks_mut(CHUNK).zip(m.par_chunks(CHUNK).zip(v.par_chunks(CHUNK))).for_each(|(t, (m, v))| {
+        theta.par_chunks_mut(PAR_CHUNK).zip(m.par_chunks(PAR_CHUNK).zip(v.par_chunks(PAR_CHUNK))).for_each(|(t, (m, v))| {
             for ((t, m), v) in t.iter_mut().zip(m).zip(v) {
                 *t -= u.step_size * m / ((v * u.inv_bc2).sqrt() + u.eps);
             }
