@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use synth::{BackgroundSource, DatasetKind, GenOptions};
+use synth::{BackgroundSource, Composite, DatasetKind, GenOptions};
 
 /// Flags of `gen-data` (declared in main.rs).
 #[derive(Debug, clap::Args)]
@@ -34,6 +34,11 @@ pub struct Args {
     /// Folder of PNG/JPEG photos to crop backgrounds from (default: procedural clutter).
     #[arg(long)]
     pub backgrounds: Option<PathBuf>,
+    /// How the digit goes onto a background: patch (the whole 40×40 digit image, opaquely,
+    /// as the paper pastes s-MNIST images) or strokes (only the strokes blended in; the
+    /// patch-coordinate targets are then not observable from the image).
+    #[arg(long, default_value = "patch")]
+    pub composite: String,
     /// Replace existing dataset folders.
     #[arg(long)]
     pub force: bool,
@@ -66,6 +71,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         bail!("--per-digit must be at least 1");
     }
     let sizes: Vec<usize> = parse_list(&args.sizes, "sizes")?;
+    let composite = Composite::from_name(&args.composite)
+        .with_context(|| format!("--composite: unknown value {:?} (patch, strokes)", args.composite))?;
     let backgrounds = match &args.backgrounds {
         Some(dir) => BackgroundSource::Photos(synth::load_photos(dir)?),
         None => BackgroundSource::default(),
@@ -92,6 +99,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             image_size: args.image_size,
             sizes: if kind.background() { sizes.clone() } else { Vec::new() },
             backgrounds: backgrounds.clone(),
+            composite,
             ..GenOptions::new(kind)
         };
         let n = (args.per_digit * digits.len()) as u64;

@@ -10,13 +10,13 @@ mod fsutil;
 mod eval;
 mod gen_data;
 mod predict;
+mod reproduce;
 mod train;
 #[cfg(test)]
 mod tidy;
 
 use std::path::PathBuf;
 
-use anyhow::bail;
 use clap::{Parser, Subcommand};
 
 #[global_allocator]
@@ -55,12 +55,8 @@ enum Command {
     Eval(eval::Args),
     /// Predict a path (and with --trajectory a robot trajectory) from one image.
     Predict(predict::Args),
-    /// Reproduce the paper's tables (not implemented yet).
-    Reproduce {
-        /// Arguments, once implemented.
-        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-        args: Vec<String>,
-    },
+    /// Reproduce the paper's Tables I and II and Fig. 3, one resumable folder per row.
+    Reproduce(reproduce::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -83,13 +79,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(args) => train::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Predict(args) => predict::run(&args),
-        Command::Reproduce { .. } => not_yet(
-            "reproduce",
-            "a command per table row; until then run gen-data, train and eval as in docs/nets.md (each row is hours of training on 2 cores)",
-        ),
+        Command::Reproduce(args) => reproduce::run(&args),
     }
-}
-
-fn not_yet(command: &str, needs: &str) -> anyhow::Result<()> {
-    bail!("`cargo xtask {command}` is not implemented yet: it needs {needs}")
 }

@@ -155,15 +155,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
         Event::EpochEnd(log) => {
             last_epoch_msg = format!("| last: train {:.4} val {:.4}{} {:.0} samples/s", log.train_loss, log.val_loss, if log.best { " *" } else { "" }, log.samples_per_second);
-            bar.println(format!(
-                "epoch {:>4}: train {:.5}  val {:.5}{}  {:.1} s  {:.0} samples/s",
+            let line = format!(
+                "epoch {:>4}: train {:.5}  val {:.5}{}{}  {:.1} s  {:.0} samples/s",
                 log.epoch,
                 log.train_loss,
                 log.val_loss,
+                log.val_param_raw.map_or(String::new(), |r| format!(" (eq 24 raw {r:.3})")),
                 if log.best { "  (best)" } else { "" },
                 log.seconds,
                 log.samples_per_second
-            ));
+            );
+            // The bar prints nothing when output is not a terminal (a log file, nohup).
+            if bar.is_hidden() { println!("{line}") } else { bar.println(line) }
             history.push(log.clone());
             if let Err(e) = plot(&out, &history) {
                 bar.println(format!("warning: loss curve not drawn: {e:#}"));

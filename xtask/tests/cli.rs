@@ -37,11 +37,79 @@ fn gen_data_rejects_bad_arguments_without_writing() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The table file with the wall times taken out (the only field that differs between runs).
+fn table_without_times(path: &std::path::Path) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    for row in v["rows"].as_array_mut().unwrap() {
+        row.as_object_mut().unwrap().remove("train_seconds");
+    }
+    v
+}
+
+const TINY_ROWS: &str = "t1-imednet-aldmp-path,t1-cimednet-dmp-param,t2-vimednet-80-aldmp-path-ts";
+
 #[test]
-fn unbuilt_commands_say_so_and_fail() {
+fn reproduce_writes_both_tables_and_a_killed_run_resumes_to_the_same_tables() {
+    let dir = std::env::temp_dir().join(format!("im2path-reproduce-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let args = |root: &str, results: &str| -> Vec<String> {
+        ["reproduce", "--scale", "tiny", "--only", TINY_ROWS, "--root", root, "--results", results].map(String::from).to_vec()
+    };
+    let (ok, stdout, stderr) = xtask(&args("a", "res-a").iter().map(String::as_str).collect::<Vec<_>>(), &dir);
+    assert!(ok, "{stdout}\n{stderr}");
+    for table in [1, 2] {
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join(format!("res-a/table{table}.json"))).unwrap()).unwrap();
+        assert!(v["command"].as_str().unwrap().contains("cargo xtask reproduce"));
+        assert!(v["machine"].as_str().unwrap().contains("cores"));
+        let rows = v["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), if table == 1 { 2 } else { 6 }, "table {table}: {rows:?}");
+        for r in rows {
+            for key in ["id", "table", "net", "head", "loss", "ts", "train_size", "test_size", "scale", "recipe", "epochs", "train_seconds", "dtw_px", "paper"] {
+                assert!(r.get(key).is_some(), "table {table} row lacks {key}: {r}");
+            }
+            assert!(r["dtw_px"]["mean"].as_f64().unwrap().is_finite() && r["dtw_px"]["n"].as_u64().unwrap() > 0);
+            assert_eq!(r["scale"], "tiny");
+        }
+        assert!(std::fs::read_to_string(dir.join(format!("res-a/table{table}.md"))).unwrap().contains("| paper |") || table == 2);
+    }
+    let t1: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("res-a/table1.json")).unwrap()).unwrap();
+    let param = t1["rows"].as_array().unwrap().iter().find(|r| r["loss"] == "param").unwrap();
+    assert!(param["eq24"]["raw"].as_f64().unwrap() > param["eq24"]["standardized"].as_f64().unwrap(), "raw eq 24 is on unscaled weights: {param}");
+    assert_eq!(t1["rows"][0]["paper"]["mean"], 0.059);
+    assert!(dir.join("res-a/fig3_tiny.png").exists());
+
+    // The same rows again, killed as soon as the first checkpoint exists, then rerun.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(args("b", "res-b"))
+        .current_dir(&dir)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let first = dir.join("b/tiny/t1-imednet-aldmp-path/last.safetensors");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    while !first.exists() && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let (ok, stdout, stderr) = xtask(&args("b", "res-b").iter().map(String::as_str).collect::<Vec<_>>(), &dir);
+    assert!(ok, "{stdout}\n{stderr}");
+    for table in [1, 2] {
+        let name = format!("table{table}.json");
+        assert_eq!(table_without_times(&dir.join("res-a").join(&name)), table_without_times(&dir.join("res-b").join(&name)), "{name}");
+    }
+    // A finished reproduction reruns in no time: every row is skipped.
+    let (ok, stdout, _) = xtask(&args("b", "res-b").iter().map(String::as_str).collect::<Vec<_>>(), &dir);
+    assert!(ok && !stdout.contains("epoch"), "{stdout}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn reproduce_rejects_unknown_rows_and_scales() {
     let dir = std::env::temp_dir();
-    for cmd in ["reproduce"] {
-        let (ok, _, stderr) = xtask(&[cmd], &dir);
-        assert!(!ok && stderr.contains("not implemented yet"), "{cmd}: {stderr}");
+    for (args, needle) in [(&["reproduce", "--only", "t9-nothing"][..], "no row"), (&["reproduce", "--scale", "huge"][..], "unknown scale")] {
+        let (ok, _, stderr) = xtask(args, &dir);
+        assert!(!ok && stderr.contains(needle), "{args:?}: {stderr}");
     }
 }

@@ -62,16 +62,21 @@ impl Model {
     /// The path of one predicted parameter vector, integrated at `points` samples: uniform
     /// normalized arc length for an AL-DMP, uniform time on [0, τ] for a time DMP.
     pub fn path(&self, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
-        let layout = self.train.net.layout();
-        let grid = dmp::path::uniform_grid(points);
-        Ok(match layout.kind {
-            Kind::ArcLength => AlDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &grid)?.y,
-            Kind::Time => {
-                let t: Vec<f64> = grid.iter().map(|u| u * self.dmp.tau).collect();
-                TimeDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &t)?.y
-            }
-        })
+        path_of(self.train.net.layout(), solver, params, points)
     }
+}
+
+/// The path of parameters `params` of `layout`, integrated at `points` samples (see
+/// [`Model::path`]).
+pub fn path_of(layout: dmp::Layout, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
+    let grid = dmp::path::uniform_grid(points);
+    Ok(match layout.kind {
+        Kind::ArcLength => AlDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &grid)?.y,
+        Kind::Time => {
+            let t: Vec<f64> = grid.iter().map(|u| u * solver.config().tau).collect();
+            TimeDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &t)?.y
+        }
+    })
 }
 
 /// One sample's error.
@@ -111,17 +116,30 @@ pub fn evaluate(model: &Model, ds: &Dataset, images: &Tensor, indices: &[usize],
     if arch != crate::Arch::Vimednet && side != model.train.net.input {
         return Err(Error::Input(format!("{} was trained on {1}×{1} images; these are {side}×{side}", arch.name(), model.train.net.input)));
     }
-    let solver = Solver::new(model.dmp.clone())?;
-    let p = model.train.net.layout().len();
     // Batches hold about 256 images' worth of 40×40 pixels, so a 680×680 set does not unfold
     // into tens of gigabytes in the first convolution.
     let params = model.predict(images, (256 * 1600 / (side * side).max(1)).clamp(1, 256))?;
+    score(ds, model.train.net.layout(), &params, indices, split, side)
+}
+
+/// Measures parameter vectors (`indices.len() × P`, raw, of `layout`) against the dataset's
+/// ground-truth paths of samples `indices`: each is integrated at its truth's point count and
+/// compared by DTW (DESIGN.md section 5). `image_size` is only recorded in the report.
+pub fn score(ds: &Dataset, layout: dmp::Layout, params: &[f64], indices: &[usize], split: &str, image_size: usize) -> Result<(Report, Vec<DMatrix<f64>>), Error> {
+    let p = layout.len();
+    if params.len() != indices.len() * p {
+        return Err(Error::Input(format!("{} parameters for {} samples of {p}", params.len(), indices.len())));
+    }
+    let solver = Solver::new(ds.manifest.dmp_config.clone())?;
     let digits = ds.u8("digit")?;
+    if let Some(&bad) = indices.iter().find(|&&i| i >= digits.len()) {
+        return Err(Error::Data(format!("sample {bad} is out of range ({} samples)", digits.len())));
+    }
     let truths: Vec<DMatrix<f64>> = indices.iter().map(|&i| ds.path(i)).collect::<Result<_, _>>()?;
     let predicted: Vec<DMatrix<f64>> = truths
         .iter()
         .enumerate()
-        .map(|(k, truth)| model.path(&solver, &params[k * p..(k + 1) * p], truth.nrows()))
+        .map(|(k, truth)| path_of(layout, &solver, &params[k * p..(k + 1) * p], truth.nrows()))
         .collect::<Result<_, _>>()?;
     let flat = |m: &DMatrix<f64>| m.transpose().as_slice().to_vec();
     let (pf, tf): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (predicted.iter().map(flat).collect(), truths.iter().map(flat).collect());
@@ -144,5 +162,5 @@ pub fn evaluate(model: &Model, ds: &Dataset, images: &Tensor, indices: &[usize],
             per_digit.insert(d.to_string(), metrics::summarize_dtw(&of)?);
         }
     }
-    Ok((Report { split: split.into(), image_size: side, overall, per_digit, samples }, predicted))
+    Ok((Report { split: split.into(), image_size, overall, per_digit, samples }, predicted))
 }

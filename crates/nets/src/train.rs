@@ -61,6 +61,10 @@ pub struct EpochLog {
     pub train_loss: f64,
     /// Validation loss.
     pub val_loss: f64,
+    /// With the parameter loss: eq 24 on the validation split on raw (not standardized)
+    /// parameters, the paper's figure; `val_loss` is eq 24 on standardized ones.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_param_raw: Option<f64>,
     /// Whether this epoch improved on the best validation loss.
     pub best: bool,
     /// Wall time of the epoch (training and validation), seconds.
@@ -130,7 +134,8 @@ pub fn dataset_hash(ds: &Dataset) -> String {
 
 /// What the loss compares the network's output with.
 enum Objective {
-    Param(Tensor),
+    /// Standardized and raw targets.
+    Param(Tensor, Tensor),
     Path(PathLoss),
 }
 
@@ -177,7 +182,7 @@ pub fn train(
     let objective = match cfg.loss {
         LossKind::Param => {
             let raw = Tensor::from_vec(data.params.iter().map(|&v| v as f32).collect::<Vec<_>>(), (data.len(), data.p), device)?;
-            Objective::Param(standardizer.standardize(&raw)?)
+            Objective::Param(standardizer.standardize(&raw)?, raw)
         }
         LossKind::Path => {
             let solver = dmp::Solver::new(data.dmp.clone())?;
@@ -241,7 +246,7 @@ pub fn train(
 
     let loss_of = |pred: &Tensor, idx: &Tensor| -> Result<Tensor, Error> {
         match &objective {
-            Objective::Param(targets) => parameter_loss(pred, &targets.index_select(idx, 0)?),
+            Objective::Param(targets, _) => parameter_loss(pred, &targets.index_select(idx, 0)?),
             Objective::Path(pl) => pl.loss(&standardizer.raw(pred)?, &data.paths.index_select(idx, 0)?),
         }
     };
@@ -281,13 +286,18 @@ pub fn train(
         }
         let train_loss = total / order.len().max(1) as f64;
         let train_seconds = start.elapsed().as_secs_f64();
-        let mut val_total = 0.0;
+        let (mut val_total, mut val_raw) = (0.0, 0.0);
         for rows in splits.validation.chunks(cfg.batch.max(256)) {
             let idx = index_tensor(rows)?;
             let pred = net.forward(&data.images.index_select(&idx, 0)?)?.detach();
             val_total += loss_of(&pred, &idx)?.to_scalar::<f32>()? as f64 * rows.len() as f64;
+            if let Objective::Param(_, raw) = &objective {
+                let loss = parameter_loss(&standardizer.raw(&pred)?, &raw.index_select(&idx, 0)?)?;
+                val_raw += loss.to_scalar::<f32>()? as f64 * rows.len() as f64;
+            }
         }
         let val_loss = val_total / splits.validation.len().max(1) as f64;
+        let val_param_raw = matches!(objective, Objective::Param(..)).then(|| val_raw / splits.validation.len().max(1) as f64);
         if !val_loss.is_finite() {
             return Err(Error::NonFinite(format!("validation loss became {val_loss} at epoch {epoch}; last good checkpoint {}", last_path.display())));
         }
@@ -303,6 +313,7 @@ pub fn train(
             epoch,
             train_loss,
             val_loss,
+            val_param_raw,
             best,
             seconds: start.elapsed().as_secs_f64(),
             samples_per_second: order.len() as f64 / train_seconds.max(1e-9),

@@ -356,3 +356,65 @@ fn vimednet_gradients_match_finite_differences() {
         assert!(slopes.iter().any(|&fd| close(fd)), "{name}[{index}]: autograd {analytic} vs finite differences {slopes:?}");
     }
 }
+
+/// Evaluation against known answers: the ground truth's own fitted parameters score at the
+/// representation's floor, a translated prediction scores by the translation (an n-point
+/// path against its copy moved by d aligns pairwise at distance d, so `dtw_px` ≤ d·n/(2n)
+/// = d/2), and swapped axes are caught.
+#[test]
+fn scoring_known_parameters_gives_the_floor_the_shift_and_catches_swapped_axes() {
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: 25 };
+    let p = layout.len();
+    let test = ds.manifest.splits.test.clone();
+    let rows = |name: &str| -> Vec<f64> {
+        let all = ds.f64(name).unwrap();
+        test.iter().flat_map(|&i| all[i * p..(i + 1) * p].to_vec()).collect()
+    };
+    let score = |params: &[f64]| nets::score(&ds, layout, params, &test, "test", 40).unwrap().0.overall;
+    let optimal = rows("aldmp_optimal");
+    let floor = score(&optimal);
+    // The path-optimal fit, scored against the stored (f32) path at its own point count:
+    // mean 0.0055, worst 0.0081 px on this set when written.
+    assert!(floor.dtw_px.mean < 0.01 && floor.dtw_px.max < 0.016, "path-optimal fit floor {:?}", floor.dtw_px);
+    let eqs = score(&rows("aldmp_fit"));
+    assert!(eqs.dtw_px.mean < 0.05 && eqs.dtw_px.mean > floor.dtw_px.mean, "eqs 16–20 fit {:?}", eqs.dtw_px);
+
+    // y0 and g are the first and third blocks of 2 (dmp::Layout); moving both by d moves the
+    // whole AL-DMP path by d (the system only sees g − y).
+    let shift = |d: [f64; 2]| -> Vec<f64> {
+        let mut v = optimal.clone();
+        for k in 0..test.len() {
+            for (block, axis) in [(0, 0), (0, 1), (2, 0), (2, 1)] {
+                v[k * p + block * 2 + axis] += d[axis];
+            }
+        }
+        v
+    };
+    for d in [1.0, 3.0] {
+        for dir in [[d, 0.0], [0.0, d]] {
+            let s = score(&shift(dir));
+            assert!(s.dtw_px.max <= d / 2.0 + 0.01, "shift {dir:?}: {:?}", s.dtw_px);
+            // Alignment along strokes parallel to the shift hides part of it, but digits run
+            // in every direction (measured when written: dtw_px 0.27–0.43 d, mean aligned
+            // distance 0.51–0.76 d, the vertical shifts lower).
+            assert!(s.dtw_px.mean > 0.2 * d, "shift {dir:?}: {:?}", s.dtw_px);
+            assert!(s.dtw_mean_aligned_px.mean > 0.4 * d && s.dtw_mean_aligned_px.mean <= d + 0.01, "shift {dir:?}: {:?}", s.dtw_mean_aligned_px);
+        }
+    }
+    // Swapping x and y of every parameter block draws the digit mirrored about the diagonal.
+    let mut swapped = optimal.clone();
+    for k in 0..test.len() {
+        for j in 0..p / 2 {
+            swapped.swap(k * p + 2 * j, k * p + 2 * j + 1);
+        }
+    }
+    assert!(score(&swapped).dtw_px.mean > 1.0, "swapped axes must be far off");
+    // A time DMP fitted to the quintic trajectory, integrated over time, traces the path too.
+    let time = dmp::Layout { kind: Kind::Time, ..layout };
+    let all = ds.f64("dmp_fit").unwrap();
+    let tp: Vec<f64> = test.iter().flat_map(|&i| all[i * time.len()..(i + 1) * time.len()].to_vec()).collect();
+    let t = nets::score(&ds, time, &tp, &test, "test", 40).unwrap().0.overall;
+    assert!(t.dtw_px.mean < 0.1, "time-DMP fit {:?}", t.dtw_px);
+    assert!(nets::score(&ds, layout, &optimal[..p], &test, "test", 40).is_err(), "a parameter count mismatch is an error");
+}

@@ -133,6 +133,70 @@ fn draw_paths(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, pan
     Ok(())
 }
 
+/// A grayscale image with curves drawn over it in its pixel coordinates (x right, y down,
+/// origin at the top-left corner of the top-left pixel).
+#[derive(Clone, Debug)]
+pub struct ImagePanel {
+    /// Title above the panel.
+    pub title: String,
+    /// Image width in pixels.
+    pub width: usize,
+    /// Image height in pixels.
+    pub height: usize,
+    /// Row-major gray values, `width × height`.
+    pub pixels: Vec<u8>,
+    /// Curves, drawn in order over the image.
+    pub curves: Vec<Curve>,
+}
+
+/// Draws `panels` in a grid of `cols` columns, each `cell` pixels square, into the PNG `out`.
+/// Images larger than the cell are drawn at one value per block of pixels (their maximum, so
+/// thin bright strokes survive the reduction).
+pub fn image_grid_png(out: &Path, panels: &[ImagePanel], cols: usize, cell: u32) -> Result<(), Error> {
+    let cols = cols.clamp(1, panels.len().max(1));
+    let rows = panels.len().div_ceil(cols).max(1);
+    atomic_png(out, (cell * cols as u32, (cell + 24) * rows as u32), |root| {
+        for (panel, area) in panels.iter().zip(root.split_evenly((rows, cols))) {
+            draw_image_panel(&area, panel, cell)?;
+        }
+        Ok(())
+    })
+}
+
+fn draw_image_panel(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, panel: &ImagePanel, cell: u32) -> Result<(), Error> {
+    let (w, h) = (panel.width, panel.height);
+    if panel.pixels.len() != w * h {
+        return Err(plot_err(format!("panel {:?}: {} pixels for a {w}×{h} image", panel.title, panel.pixels.len())));
+    }
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 14))
+        .margin(4)
+        .build_cartesian_2d(0.0..w as f64, h as f64..0.0)
+        .map_err(plot_err)?;
+    let block = w.max(h).div_ceil(cell as usize).max(1);
+    let cells = (0..h.div_ceil(block)).flat_map(|by| (0..w.div_ceil(block)).map(move |bx| (bx * block, by * block)));
+    chart
+        .draw_series(cells.map(|(x0, y0)| {
+            let mut v = 0u8;
+            for y in y0..(y0 + block).min(h) {
+                for x in x0..(x0 + block).min(w) {
+                    v = v.max(panel.pixels[y * w + x]);
+                }
+            }
+            let (x1, y1) = ((x0 + block).min(w), (y0 + block).min(h));
+            Rectangle::new([(x0 as f64, y0 as f64), (x1 as f64, y1 as f64)], RGBColor(v, v, v).filled())
+        }))
+        .map_err(plot_err)?;
+    for curve in &panel.curves {
+        let color = RGBColor(curve.color.0, curve.color.1, curve.color.2);
+        chart.draw_series(LineSeries::new(curve.points.iter().map(|p| (p[0], p[1])), color.stroke_width(2))).map_err(plot_err)?;
+        if let (true, Some(p)) = (curve.mark_start, curve.points.first()) {
+            chart.draw_series(std::iter::once(Circle::new((p[0], p[1]), 4, color.filled()))).map_err(plot_err)?;
+        }
+    }
+    Ok(())
+}
+
 /// Tick labels with as few digits as the value needs (plotters' default of one decimal
 /// more than the step is noisy at pixel scale).
 fn tick(v: f64) -> String {

@@ -47,12 +47,15 @@ use crate::background::{BackgroundSource, procedural};
 use crate::geometry::{PATCH, PATH_STEP};
 use crate::render::Canvas;
 use crate::sample::{self, Context, Sample, rng_for};
-use crate::{DatasetKind, Error, GenOptions};
+use crate::{Composite, DatasetKind, Error, GenOptions};
 
 /// Version of this generator, recorded in every manifest.
 pub const GENERATOR_VERSION: &str = concat!("im2path-synth ", env!("CARGO_PKG_VERSION"));
 /// Version of the folder format.
-pub const FORMAT_VERSION: u32 = 1;
+///
+/// 2: the manifest records `composite`; with-background images paste the whole patch
+/// (version 1 folders blended only the strokes, so their targets were not observable).
+pub const FORMAT_VERSION: u32 = 2;
 
 /// `manifest.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -95,6 +98,8 @@ pub struct Manifest {
     pub backgrounds: BackgroundInfo,
     /// Extra test image sizes (`images_{N}`).
     pub sizes: Vec<usize>,
+    /// How the digit was put onto the background (meaningful with background only).
+    pub composite: Composite,
     /// Shape and element type of every array in `data.safetensors`.
     pub arrays: BTreeMap<String, ArrayInfo>,
 }
@@ -275,11 +280,26 @@ impl Dataset {
     }
 
     /// Sample `i`'s path as an n × 2 matrix (f64 of the stored f32).
+    ///
+    /// Reads only sample `i`'s rows: evaluation calls this once per test sample, so decoding
+    /// the whole points array here would make it quadratic in the dataset size.
     pub fn path(&self, i: usize) -> Result<nalgebra::DMatrix<f64>, Error> {
-        let offsets = self.i64("path_offsets")?;
-        let points = self.f32("path_points")?;
-        let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
-        Ok(nalgebra::DMatrix::from_fn(b - a, 2, |r, c| points[(a + r) * 2 + c] as f64))
+        let offsets = self.tensor("path_offsets", Dtype::I64, "i64")?;
+        let points = self.tensor("path_points", Dtype::F32, "f32")?;
+        let bad = |message: String| Error::Format { path: "data.safetensors".into(), message };
+        let at = |k: usize| -> Option<i64> {
+            offsets.bytes.get(k * 8..k * 8 + 8).map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes")))
+        };
+        let (Some(a), Some(b)) = (at(i), at(i + 1)) else {
+            return Err(bad(format!("path_offsets has no entries {i} and {} ({} samples)", i + 1, self.len())));
+        };
+        let rows = points.bytes.len() / 8;
+        if a < 0 || b < a || b as usize > rows {
+            return Err(bad(format!("path_offsets[{i}..={}] = {a}..{b} is not a range of the {rows} path points", i + 1)));
+        }
+        let (a, b) = (a as usize, b as usize);
+        let value = |k: usize| f32::from_le_bytes(points.bytes[k * 4..k * 4 + 4].try_into().expect("4 bytes")) as f64;
+        Ok(nalgebra::DMatrix::from_fn(b - a, 2, |r, c| value((a + r) * 2 + c)))
     }
 
     /// A PNG grid of up to 32 samples (evenly spread), 3× magnified, paths drawn over images.
@@ -473,6 +493,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
     }
     let ctx = Context {
         kind,
+        composite: opts.composite,
         seed: opts.seed,
         solver: &solver,
         resample_points: opts.resample_points,
@@ -569,6 +590,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         splits,
         backgrounds: BackgroundInfo { source: source_name.into(), train_ids, test_ids, photos },
         sizes: opts.sizes.clone(),
+        composite: opts.composite,
         arrays: arrays
             .iter()
             .map(|(k, t)| (k.clone(), ArrayInfo { dtype: dtype_name(t.dtype).into(), shape: t.shape.clone() }))

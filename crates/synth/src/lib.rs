@@ -37,7 +37,7 @@ mod sample;
 use std::path::PathBuf;
 
 pub use background::{BackgroundSource, Photo, load_photos};
-pub use dataset::{Dataset, Manifest, Tensor, generate};
+pub use dataset::{Dataset, FORMAT_VERSION, Manifest, Tensor, generate};
 pub use digits::has_corners;
 pub use geometry::{DigitPath, PATCH, PATH_STEP};
 
@@ -120,6 +120,42 @@ pub struct GenOptions {
     pub resample_points: usize,
     /// DMP constants for the fitted targets.
     pub dmp: dmp::Config,
+    /// How the digit goes onto a background (the paper: the whole patch, opaquely).
+    pub composite: Composite,
+}
+
+/// How a digit patch is put onto a background.
+///
+/// The targets are in the 40×40 patch's coordinates, so the patch's frame must be visible
+/// for them to be observable: [`Composite::Patch`] pastes the whole rendered digit image,
+/// its own black background included, as the paper pastes s-MNIST images (section VI-A).
+/// [`Composite::Strokes`] blends only the strokes in (`out = α + (1 − α)·background`); the
+/// digit's place inside its invisible patch is then not in the image, which costs a
+/// patch-coordinate target an irreducible path loss of about 3 px² (the variance of the
+/// ±3 px translation). It is meant for targets in image coordinates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Composite {
+    /// The 40×40 digit image pasted opaquely.
+    #[default]
+    Patch,
+    /// Only the strokes, alpha-blended over the background.
+    Strokes,
+}
+
+impl Composite {
+    /// The command-line name (`patch`, `strokes`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Composite::Patch => "patch",
+            Composite::Strokes => "strokes",
+        }
+    }
+
+    /// Parses [`Composite::name`].
+    pub fn from_name(name: &str) -> Option<Composite> {
+        [Composite::Patch, Composite::Strokes].into_iter().find(|c| c.name() == name)
+    }
 }
 
 impl GenOptions {
@@ -135,6 +171,7 @@ impl GenOptions {
             backgrounds: BackgroundSource::default(),
             resample_points: 200,
             dmp: dmp::Config::default(),
+            composite: Composite::Patch,
         }
     }
 }

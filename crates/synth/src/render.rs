@@ -3,6 +3,8 @@
 
 use nalgebra::DMatrix;
 
+use crate::Composite;
+
 /// A single-channel image, row-major, `width × height` values in [0, 1].
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Canvas {
@@ -64,14 +66,19 @@ fn stamp(points: &DMatrix<f64>, radius: f64, size: usize, mut hit: impl FnMut(us
     }
 }
 
-/// Pastes a stroke patch onto a background at `offset`: `out = α + (1 − α)·background`.
-pub(crate) fn composite(background: &Canvas, patch: &Canvas, offset: [usize; 2]) -> Canvas {
+/// Puts a digit patch onto a background at `offset`: the whole patch opaquely
+/// ([`Composite::Patch`]) or only its strokes, `out = α + (1 − α)·background`
+/// ([`Composite::Strokes`]).
+pub(crate) fn composite(background: &Canvas, patch: &Canvas, offset: [usize; 2], how: Composite) -> Canvas {
     let mut out = background.clone();
     for y in 0..patch.height {
         for x in 0..patch.width {
             let a = patch.data[y * patch.width + x];
             let o = &mut out.data[(y + offset[1]) * out.width + x + offset[0]];
-            *o = a + (1.0 - a) * *o;
+            *o = match how {
+                Composite::Patch => a,
+                Composite::Strokes => a + (1.0 - a) * *o,
+            };
         }
     }
     out

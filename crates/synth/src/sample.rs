@@ -9,7 +9,7 @@ use robot::{Quintic, Schedule, Warped};
 use crate::background::{BackgroundSource, photo_crop};
 use crate::geometry::{Affine, DigitPath, PATCH, digit_path};
 use crate::render::{self, Canvas};
-use crate::{DatasetKind, Error, digits};
+use crate::{Composite, DatasetKind, Error, digits};
 
 /// Everything generated for one sample.
 #[derive(Clone, Debug)]
@@ -35,6 +35,7 @@ pub(crate) struct Sample {
 /// What a sample needs from the dataset being generated.
 pub(crate) struct Context<'a> {
     pub kind: DatasetKind,
+    pub composite: Composite,
     pub seed: u64,
     pub solver: &'a Solver,
     pub resample_points: usize,
@@ -89,7 +90,7 @@ pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool
                 BackgroundSource::Photos(photos) => photo_crop(&photos[id], size, rng),
             };
             let o = [rng.random_range(0..=size - PATCH), rng.random_range(0..=size - PATCH)];
-            (render::to_u8(&render::composite(&bg, &patch, o), 255), [o[0] as i32, o[1] as i32])
+            (render::to_u8(&render::composite(&bg, &patch, o, ctx.composite), 255), [o[0] as i32, o[1] as i32])
         };
         (image, offset) = place(ctx.image_size, &mut rng);
         if is_test {

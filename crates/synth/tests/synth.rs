@@ -237,3 +237,82 @@ fn bad_options_are_errors() {
     assert!(matches!(synth::load_photos(&empty.join("missing")), Err(Error::Io { .. })));
     std::fs::remove_dir_all(empty).unwrap();
 }
+
+/// The with-background images paste the whole rendered 40×40 digit image, so the patch's
+/// frame, in which the target path is measured, is visible. The plain datasets of the same
+/// seed draw the same paths and render the same binary patch, which is the independent truth.
+#[test]
+fn background_images_hold_the_digit_patch_exactly() {
+    for (plain, with_bg) in [(DatasetKind::Smnist, DatasetKind::SmnistBg), (DatasetKind::SmnistTs, DatasetKind::SmnistTsBg)] {
+        let o = GenOptions { sizes: vec![60, 200], ..opts(with_bg, 6, &[0, 6, 8, 9]) };
+        let (a, b) = (synth::generate(&opts(plain, 6, &[0, 6, 8, 9]), &|_| {}).unwrap(), synth::generate(&o, &|_| {}).unwrap());
+        assert_eq!(b.manifest.composite, synth::Composite::Patch);
+        let patches = a.u8("images").unwrap();
+        let check = |images: &[u8], offsets: &[i32], size: usize, rows: &mut dyn Iterator<Item = (usize, usize)>| {
+            for (row, i) in rows {
+                let (ox, oy) = (offsets[2 * row] as usize, offsets[2 * row + 1] as usize);
+                assert!(ox + 40 <= size && oy + 40 <= size);
+                for y in 0..40 {
+                    for x in 0..40 {
+                        let want = patches[i * 1600 + y * 40 + x] * 255;
+                        assert_eq!(images[row * size * size + (oy + y) * size + ox + x], want, "{with_bg:?} sample {i} at ({x}, {y}), {size} px");
+                    }
+                }
+            }
+        };
+        check(&b.u8("images").unwrap(), &b.i32("offsets").unwrap(), 80, &mut (0..b.len()).map(|i| (i, i)));
+        let index = b.i64("sized_index").unwrap();
+        for size in [60, 200] {
+            let (img, off) = (b.u8(&format!("images_{size}")).unwrap(), b.i32(&format!("offsets_{size}")).unwrap());
+            check(&img, &off, size, &mut index.iter().enumerate().map(|(row, &i)| (row, i as usize)));
+        }
+    }
+}
+
+/// Grayscale strokes on a pasted patch: every patch pixel farther from the path than the
+/// widest stroke (radius 1.5 px, plus half a pixel diagonal) is exactly black, so no
+/// background shows through the patch; the stroke-only composite leaves it showing.
+#[test]
+fn grayscale_patch_is_opaque_and_strokes_composite_is_not() {
+    let far_from_path = |ds: &Dataset, i: usize, x: usize, y: usize| {
+        let p = ds.path(i).unwrap();
+        let (cx, cy) = (x as f64 + 0.5, y as f64 + 0.5);
+        (0..p.nrows()).all(|r| (p[(r, 0)] - cx).hypot(p[(r, 1)] - cy) > 1.5 + std::f64::consts::FRAC_1_SQRT_2 + 0.01)
+    };
+    for (composite, opaque) in [(synth::Composite::Patch, true), (synth::Composite::Strokes, false)] {
+        let ds = synth::generate(&GenOptions { composite, ..opts(DatasetKind::GrayBg, 3, &[0, 8]) }, &|_| {}).unwrap();
+        let (images, offsets) = (ds.u8("images").unwrap(), ds.i32("offsets").unwrap());
+        let mut nonzero = 0;
+        for i in 0..ds.len() {
+            let (ox, oy) = (offsets[2 * i] as usize, offsets[2 * i + 1] as usize);
+            for y in (0..40).step_by(3) {
+                for x in (0..40).step_by(3) {
+                    if far_from_path(&ds, i, x, y) && images[i * 6400 + (oy + y) * 80 + ox + x] != 0 {
+                        nonzero += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(nonzero == 0, opaque, "{composite:?}: {nonzero} background pixels inside the patch");
+    }
+}
+
+#[test]
+fn path_slices_match_the_decoded_arrays_and_bad_offsets_are_errors() {
+    let mut ds = synth::generate(&opts(DatasetKind::Smnist, 3, &[0, 6]), &|_| {}).unwrap();
+    let (offsets, points) = (ds.i64("path_offsets").unwrap(), ds.f32("path_points").unwrap());
+    for i in 0..ds.len() {
+        let p = ds.path(i).unwrap();
+        let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
+        assert_eq!(p.nrows(), b - a);
+        for r in 0..p.nrows() {
+            assert_eq!((p[(r, 0)], p[(r, 1)]), (points[2 * (a + r)] as f64, points[2 * (a + r) + 1] as f64));
+        }
+    }
+    assert!(ds.path(ds.len()).unwrap_err().to_string().contains("path_offsets"));
+    // A decreasing offset is an error, not a subtraction overflow.
+    let t = ds.arrays.get_mut("path_offsets").unwrap();
+    t.bytes[8..16].copy_from_slice(&(offsets[2] + 5).to_le_bytes());
+    let err = ds.path(1).unwrap_err().to_string();
+    assert!(err.contains("path_offsets[1..=2]"), "{err}");
+}

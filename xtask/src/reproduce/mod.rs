@@ -1,0 +1,335 @@
+//! `cargo xtask reproduce`: the paper's Tables I and II, one folder per row, resumable.
+//!
+//! Every row (one training; `rows.rs`) lives in `ROOT/SCALE/ROW_ID/`: the `nets` run folder
+//! (checkpoints, log) and, once evaluated, `result.json` with the row's cells. Datasets are
+//! shared by the rows of a scale under `ROOT/SCALE/datasets/`. A rerun skips rows with a
+//! `result.json`, resumes rows with a checkpoint (bit for bit, see `nets::train`) and starts
+//! the others, so a run killed at any moment and rerun gives the same tables. The tables
+//! (`tables.rs`) are rebuilt from every finished row of the scale and merged with the cells
+//! of other scales already in the results files.
+
+mod figures;
+mod rows;
+mod tables;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use candle_core::{Device, Tensor};
+use nets::{AdamConfig, Arch, LossKind, Model, NetConfig, TrainConfig};
+use serde::{Deserialize, Serialize};
+use synth::{Dataset, GenOptions};
+
+pub use rows::Row;
+
+use crate::fsutil::write_atomic;
+
+/// Flags of `reproduce`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Which table: 1, 2 or all.
+    #[arg(long, default_value = "all")]
+    pub table: String,
+    /// quick (small datasets, capped epochs: minutes per row) or full (the paper's protocol:
+    /// 5000 per digit, patience 60; an hour or more per row on 2 cores).
+    #[arg(long, default_value = "quick")]
+    pub scale: String,
+    /// Only these row ids, comma-separated (see `--list`).
+    #[arg(long, value_delimiter = ',')]
+    pub only: Vec<String>,
+    /// Print the rows with their ids and exit.
+    #[arg(long)]
+    pub list: bool,
+    /// Where the rows' folders go.
+    #[arg(long, default_value = "runs/reproduce")]
+    pub root: PathBuf,
+    /// Where table{1,2}.{json,md} and the figures go.
+    #[arg(long, default_value = "docs/results")]
+    pub results: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// The size of a reproduction.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scale {
+    /// quick, full or tiny.
+    pub name: &'static str,
+    /// Samples per digit of Table I's datasets.
+    pub t1_per_digit: usize,
+    /// Samples per digit of Table II's datasets.
+    pub t2_per_digit: usize,
+    /// Epoch cap of Table I rows.
+    pub t1_epochs: usize,
+    /// Epoch cap of Table II rows.
+    pub t2_epochs: usize,
+    /// Epoch cap of the 120-px CIMEDNet rows (~150 M parameters).
+    pub large_epochs: usize,
+    /// Early-stopping patience.
+    pub patience: usize,
+}
+
+impl Scale {
+    /// `quick`, `full`, or `tiny` (a few samples and one epoch, for the test suite).
+    pub fn from_name(name: &str) -> Option<Scale> {
+        Some(match name {
+            "quick" => Scale { name: "quick", t1_per_digit: 500, t2_per_digit: 150, t1_epochs: 50, t2_epochs: 30, large_epochs: 10, patience: 60 },
+            "full" => Scale { name: "full", t1_per_digit: 5000, t2_per_digit: 5000, t1_epochs: 1000, t2_epochs: 1000, large_epochs: 30, patience: 60 },
+            "tiny" => Scale { name: "tiny", t1_per_digit: 4, t2_per_digit: 4, t1_epochs: 2, t2_epochs: 1, large_epochs: 1, patience: 60 },
+            _ => return None,
+        })
+    }
+
+    fn per_digit(&self, row: &Row) -> usize {
+        if row.table == 1 { self.t1_per_digit } else { self.t2_per_digit }
+    }
+
+    /// The epoch cap of `row`.
+    pub fn epochs(&self, row: &Row) -> usize {
+        match (row.table, row.net, row.train_size) {
+            (1, _, _) => self.t1_epochs,
+            (_, Arch::Cimednet, s) if s >= 120 => self.large_epochs,
+            _ => self.t2_epochs,
+        }
+    }
+}
+
+/// One cell of a table, the layout of `docs/results/table{1,2}.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    pub id: String,
+    pub table: u8,
+    pub net: String,
+    pub head: String,
+    /// `path` is the trajectory loss for the DMP head.
+    pub loss: String,
+    pub ts: bool,
+    pub train_size: usize,
+    pub test_size: usize,
+    pub scale: String,
+    pub recipe: String,
+    /// Epochs trained.
+    pub epochs: usize,
+    /// The epoch cap of this scale.
+    pub epoch_cap: usize,
+    /// Epoch of the best validation loss (the weights evaluated).
+    pub best_epoch: usize,
+    pub early_stopped: bool,
+    pub train_samples: usize,
+    /// Sum of the epochs' wall times (training and validation), s.
+    pub train_seconds: f64,
+    pub dtw_px: Stat,
+    pub dtw_mean_aligned_px: Stat,
+    /// Eq 24 on the test split, raw (the paper's figure) and on standardized parameters
+    /// (what the network is trained on); parameter-loss rows only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eq24: Option<Eq24>,
+    pub paper: Option<Stat>,
+}
+
+/// Mean ± std over n samples.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Stat {
+    pub mean: f64,
+    pub std: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n: Option<usize>,
+}
+
+/// Eq 24 on the test split.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Eq24 {
+    pub raw: f64,
+    pub standardized: f64,
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let scale = Scale::from_name(&args.scale).with_context(|| format!("--scale: unknown scale {:?} (quick, full)", args.scale))?;
+    let tables: Vec<u8> = match args.table.as_str() {
+        "1" => vec![1],
+        "2" => vec![2],
+        "all" => vec![1, 2],
+        other => bail!("--table: unknown table {other:?} (1, 2, all)"),
+    };
+    let all = rows::all();
+    if let Some(bad) = args.only.iter().find(|id| !all.iter().any(|r| &r.id == *id)) {
+        bail!("--only: no row {bad:?} (`cargo xtask reproduce --list` prints the ids)");
+    }
+    let selected: Vec<&Row> =
+        all.iter().filter(|r| tables.contains(&r.table) && (args.only.is_empty() || args.only.contains(&r.id))).collect();
+    if args.list {
+        for r in &selected {
+            println!("{:<32} table {}  {:<8} {:<40} train {} px, epochs ≤ {}", r.id, r.table, r.net.name(), r.label(), r.train_size, scale.epochs(r));
+        }
+        return Ok(());
+    }
+    if selected.is_empty() {
+        bail!("--only names no row of table {}", args.table);
+    }
+    if let Some(t) = args.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("setting --threads")?;
+    }
+    let dir = args.root.join(scale.name);
+    let start = Instant::now();
+    for (k, row) in selected.iter().enumerate() {
+        let tag = format!("[{}/{} {}]", k + 1, selected.len(), row.id);
+        let row_start = Instant::now();
+        let cells = run_row(row, &scale, &dir, &tag)?;
+        let summary: Vec<String> = cells.iter().map(|c| format!("{} px: {:.4} ± {:.4}", c.test_size, c.dtw_px.mean, c.dtw_px.std)).collect();
+        println!("{tag} done in {:.0} s: dtw_px {}", row_start.elapsed().as_secs_f64(), summary.join(", "));
+        // Tables after every row, so an interrupted reproduction still leaves what it has.
+        tables::write(&args.results, &dir, &all)?;
+    }
+    figures::write(&args.results, &dir, &scale)?;
+    println!(
+        "reproduce --scale {} finished {} row(s) in {:.0} s; tables in {}",
+        scale.name,
+        selected.len(),
+        start.elapsed().as_secs_f64(),
+        args.results.display()
+    );
+    Ok(())
+}
+
+/// The options of `row`'s dataset: the paper's defaults at this scale's size, with every
+/// extra test size of the rows that share it (one dataset per kind and training size).
+fn dataset_options(row: &Row, scale: &Scale) -> GenOptions {
+    let mut sizes: Vec<usize> = rows::all()
+        .iter()
+        .filter(|r| r.kind() == row.kind() && r.train_size == row.train_size)
+        .flat_map(|r| r.cells.iter().map(|&(s, _)| s))
+        .filter(|&s| s != row.train_size)
+        .collect();
+    sizes.sort_unstable();
+    sizes.dedup();
+    let mut o = GenOptions { per_digit: scale.per_digit(row), sizes, ..GenOptions::new(row.kind()) };
+    if row.kind().background() {
+        o.image_size = row.train_size;
+    }
+    o
+}
+
+/// Reads `row`'s dataset, generating it first when absent. A folder made with other options
+/// (another scale's, or by hand) is an error rather than silently used.
+fn ensure_dataset(scale_dir: &Path, row: &Row, scale: &Scale, tag: &str) -> anyhow::Result<Dataset> {
+    let dir = scale_dir.join("datasets").join(format!("{}-{}", row.kind().name(), row.train_size));
+    let want = dataset_options(row, scale);
+    if !dir.join("manifest.json").exists() {
+        println!("{tag} generating {} ({} per digit, test sizes {:?})", dir.display(), want.per_digit, want.sizes);
+        let ds = synth::generate(&want, &|_| {})?;
+        match ds.write(&dir, false) {
+            // Another reproduce process may have written it first: theirs is checked below.
+            Ok(()) | Err(synth::Error::Exists(_)) => {}
+            Err(e) => return Err(e.into()),
+        }
+    }
+    let ds = Dataset::read(&dir)?;
+    let m = &ds.manifest;
+    let image_size = if want.kind.background() { want.image_size } else { synth::PATCH };
+    if m.kind != want.kind || m.per_digit != want.per_digit || m.image_size != image_size || m.sizes != want.sizes || m.seed != want.seed {
+        bail!("{} is not the dataset of row {} at scale {} ({} per digit); remove it to regenerate", dir.display(), row.id, scale.name, want.per_digit);
+    }
+    Ok(ds)
+}
+
+/// Trains (or resumes) and evaluates one row, or reads its finished result.
+fn run_row(row: &Row, scale: &Scale, scale_dir: &Path, tag: &str) -> anyhow::Result<Vec<Cell>> {
+    let out = scale_dir.join(&row.id);
+    let result = out.join("result.json");
+    if result.exists() {
+        let text = std::fs::read_to_string(&result).with_context(|| format!("reading {}", result.display()))?;
+        return serde_json::from_str(&text).with_context(|| format!("{}: not a row result; remove it to re-evaluate", result.display()));
+    }
+    let ds = ensure_dataset(scale_dir, row, scale, tag)?;
+    let device = Device::Cpu;
+    let cfg = TrainConfig {
+        net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2 },
+        loss: row.loss,
+        epochs: scale.epochs(row),
+        patience: scale.patience,
+        batch: 140,
+        adam: AdamConfig::default(),
+        seed: 1,
+    };
+    let resume = out.join("last.safetensors").exists();
+    if resume {
+        println!("{tag} resuming from {}", out.join("last.safetensors").display());
+    }
+    let started = Instant::now();
+    let mut done_before: Option<usize> = None;
+    let summary = nets::train(&out, &cfg, &ds, resume, &device, &mut |event| {
+        if let nets::Event::EpochEnd(log) = event {
+            let first = *done_before.get_or_insert(log.epoch - 1);
+            let per_epoch = started.elapsed().as_secs_f64() / (log.epoch - first) as f64;
+            println!(
+                "{tag} epoch {}/{}: train {:.5} val {:.5}{} {:.1} s, eta ≤ {:.0} s",
+                log.epoch,
+                cfg.epochs,
+                log.train_loss,
+                log.val_loss,
+                if log.best { " (best)" } else { "" },
+                log.seconds,
+                per_epoch * (cfg.epochs - log.epoch) as f64
+            );
+        }
+    })?;
+    let model = Model::load(&out, false, &device)?;
+    let data = nets::Data::load(&ds, row.head, &device)?;
+    let test = &ds.manifest.splits.test;
+    let mut cells = Vec::new();
+    for &(size, paper) in &row.cells {
+        let (images, indices) = if size == row.train_size {
+            let idx = Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &device)?;
+            (data.images.index_select(&idx, 0)?, test.clone())
+        } else {
+            nets::sized_images(&ds, size, &device)?
+        };
+        let (report, _) = nets::evaluate(&model, &ds, &images, &indices, "test")?;
+        let eq24 = if row.loss == LossKind::Param { Some(eq24(&model, &images, &data, &indices)?) } else { None };
+        let stat = |s: &metrics::Summary| Stat { mean: s.mean, std: s.std, n: Some(s.count) };
+        cells.push(Cell {
+            id: row.cell_id(size),
+            table: row.table,
+            net: row.net.name().into(),
+            head: rows::head_name(row.head).into(),
+            loss: rows::loss_name(row.loss).into(),
+            ts: row.ts,
+            train_size: row.train_size,
+            test_size: size,
+            scale: scale.name.into(),
+            recipe: "paper".into(),
+            epochs: summary.epochs,
+            epoch_cap: cfg.epochs,
+            best_epoch: summary.best_epoch,
+            early_stopped: summary.early_stopped,
+            train_samples: ds.manifest.splits.train.len(),
+            train_seconds: summary.history.iter().map(|l| l.seconds).sum(),
+            dtw_px: stat(&report.overall.dtw_px),
+            dtw_mean_aligned_px: stat(&report.overall.dtw_mean_aligned_px),
+            eq24,
+            paper: paper.map(|(mean, std)| Stat { mean, std, n: None }),
+        });
+    }
+    write_atomic(&result, (serde_json::to_string_pretty(&cells)? + "\n").as_bytes())?;
+    Ok(cells)
+}
+
+/// Eq 24, `mean_b ½ Σ_a (p_ba − p*_ba)²`, of the model's predictions for `images` against
+/// the targets of samples `indices`, raw and standardized.
+fn eq24(model: &Model, images: &Tensor, data: &nets::Data, indices: &[usize]) -> anyhow::Result<Eq24> {
+    let p = data.p;
+    let predicted = model.predict(images, 256)?;
+    let std = &model.standardizer.std;
+    let (mut raw, mut standardized) = (0.0, 0.0);
+    for (k, &i) in indices.iter().enumerate() {
+        for a in 0..p {
+            let d = predicted[k * p + a] - data.params[i * p + a];
+            raw += 0.5 * d * d;
+            standardized += 0.5 * (d / std[a]).powi(2);
+        }
+    }
+    let n = indices.len().max(1) as f64;
+    Ok(Eq24 { raw: raw / n, standardized: standardized / n })
+}

@@ -1,0 +1,178 @@
+//! `table{1,2}.{json,md}`: the finished cells of every scale, merged, laid out like the
+//! paper's tables with the paper's figure beside ours.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+
+use super::{Cell, Row, Stat};
+use crate::fsutil::write_atomic;
+
+/// A results file: `{"command", "machine", "rows": [...]}`.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct TableFile {
+    pub command: String,
+    pub machine: String,
+    pub rows: Vec<Cell>,
+}
+
+const COMMAND: &str = "cargo xtask reproduce --table all --scale SCALE (each cell's `scale`; a row alone: --only ROW_ID)";
+const SCALES: [&str; 3] = ["full", "quick", "tiny"];
+
+/// The finished cells of the rows of `scale_dir`, in the paper's order.
+fn finished(scale_dir: &Path, all: &[Row]) -> anyhow::Result<Vec<Cell>> {
+    let mut cells = Vec::new();
+    for row in all {
+        let path = scale_dir.join(&row.id).join("result.json");
+        if path.exists() {
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+            let row_cells: Vec<Cell> = serde_json::from_str(&text).with_context(|| format!("{}: not a row result", path.display()))?;
+            cells.extend(row_cells);
+        }
+    }
+    Ok(cells)
+}
+
+/// "N cores, CPU model", from the running machine.
+pub fn machine() -> String {
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| t.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string()))
+        .unwrap_or_else(|| "unknown CPU".into());
+    format!("{cores} cores, {model}, no GPU")
+}
+
+/// Rewrites both tables with this scale's finished cells replacing the same cells already
+/// there (cells of other scales stay).
+pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()> {
+    let fresh = finished(scale_dir, all)?;
+    let order = |c: &Cell| {
+        let row = all.iter().position(|r| c.id == r.id || c.id.starts_with(&format!("{}@", r.id))).unwrap_or(usize::MAX);
+        (row, c.test_size, SCALES.iter().position(|s| *s == c.scale).unwrap_or(9), c.recipe.clone())
+    };
+    for table in [1u8, 2] {
+        let path = results.join(format!("table{table}.json"));
+        let mut cells: Vec<Cell> = if path.exists() {
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+            let file: TableFile = serde_json::from_str(&text).with_context(|| format!("{}: not a table file (move it away to start anew)", path.display()))?;
+            file.rows
+        } else {
+            Vec::new()
+        };
+        let mine: Vec<&Cell> = fresh.iter().filter(|c| c.table == table).collect();
+        cells.retain(|c| !mine.iter().any(|m| m.id == c.id && m.scale == c.scale && m.recipe == c.recipe));
+        cells.extend(mine.into_iter().cloned());
+        if cells.is_empty() {
+            continue;
+        }
+        cells.sort_by_key(order);
+        let file = TableFile { command: COMMAND.into(), machine: machine(), rows: cells };
+        write_atomic(&path, (serde_json::to_string_pretty(&file)? + "\n").as_bytes())?;
+        let md = if table == 1 { table1_md(&file, all) } else { table2_md(&file, all) };
+        write_atomic(&results.join(format!("table{table}.md")), md.as_bytes())?;
+    }
+    Ok(())
+}
+
+fn stat(s: &Stat) -> String {
+    format!("{:.3} ± {:.3}", s.mean, s.std)
+}
+
+fn find<'a>(file: &'a TableFile, id: &str, scale: &str) -> Option<&'a Cell> {
+    file.rows.iter().find(|c| c.id == id && c.scale == scale && c.recipe == "paper")
+}
+
+fn ours(file: &TableFile, id: &str, scale: &str) -> String {
+    find(file, id, scale).map_or("—".into(), |c| stat(&c.dtw_px))
+}
+
+fn paper(row: &Row, size: usize) -> String {
+    row.cells.iter().find(|(s, _)| *s == size).and_then(|(_, p)| *p).map_or("—".into(), |(m, s)| format!("{m:.3} ± {s:.3}"))
+}
+
+/// How each cell was trained, and which cells of the paper's protocol are still missing.
+fn details(file: &TableFile, all: &[Row], table: u8) -> String {
+    let mut md = String::from(
+        "\n## How each cell was trained\n\n| cell | scale | epochs (cap) | best epoch | early stop | train samples | train s | dtw_mean_aligned_px | eq 24 raw / standardized |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for c in &file.rows {
+        let eq24 = c.eq24.map_or("—".into(), |e| format!("{:.3} / {:.3}", e.raw, e.standardized));
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} ({}) | {} | {} | {} | {:.0} | {} | {} |",
+            c.id,
+            c.scale,
+            c.epochs,
+            c.epoch_cap,
+            c.best_epoch,
+            if c.early_stopped { "yes" } else { "no" },
+            c.train_samples,
+            c.train_seconds,
+            stat(&c.dtw_mean_aligned_px),
+            eq24
+        );
+    }
+    let missing: Vec<String> = all
+        .iter()
+        .filter(|r| r.table == table)
+        .flat_map(|r| r.cells.iter().map(move |&(s, _)| r.cell_id(s)))
+        .filter(|id| find(file, id, "full").is_none())
+        .collect();
+    if !missing.is_empty() {
+        let _ = write!(md, "\nCells not yet measured at full scale: {}.\n", missing.join(", "));
+    }
+    md
+}
+
+fn header(file: &TableFile, title: &str) -> String {
+    format!(
+        "# {title}\n\nWritten by `{}` on {}. `dtw_px` (DTW cost / (n + m), px) over the test split, mean ± std. \
+         `full` is the paper's protocol (5000 per digit, 70/15/15, Adam with the original settings, patience 60); \
+         `quick` is a small version (fewer samples, capped epochs; see the table below). \
+         Differences from the paper and what they do: [README.md](README.md).\n\n",
+        file.command, file.machine
+    )
+}
+
+fn table1_md(file: &TableFile, all: &[Row]) -> String {
+    let mut md = header(file, "Table I — DMP and AL-DMP heads, four losses, s-MNIST digits 0, 6, 8, 9 (40×40)");
+    md += "| network | row | paper | ours, full | ours, quick |\n|---|---|---|---|---|\n";
+    for r in all.iter().filter(|r| r.table == 1) {
+        let _ = writeln!(md, "| {} | {} | {} | {} | {} |", r.net.name(), r.label(), paper(r, 40), ours(file, &r.id, "full"), ours(file, &r.id, "quick"));
+    }
+    md + &details(file, all, 1)
+}
+
+fn table2_md(file: &TableFile, all: &[Row]) -> String {
+    let mut md = header(file, "Table II — input images of different sizes, with background");
+    md += "CIMEDNet is trained at each size; VIMEDNet once at 80×80 and tested at every size.\n\n";
+    md += "| network | test size | TS DMP traj.: paper | full | quick | DMP traj.: paper | full | quick | TS AL-DMP path: paper | full | quick |\n";
+    md += "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    let t2: Vec<&Row> = all.iter().filter(|r| r.table == 2).collect();
+    let mut lines: Vec<(String, usize)> = Vec::new();
+    for r in &t2 {
+        for &(s, _) in &r.cells {
+            if !lines.contains(&(r.net.name().to_string(), s)) {
+                lines.push((r.net.name().to_string(), s));
+            }
+        }
+    }
+    for (net, size) in lines {
+        let mut line = format!("| {net} | {size}×{size} |");
+        for (head, ts) in [(dmp::Kind::Time, true), (dmp::Kind::Time, false), (dmp::Kind::ArcLength, true)] {
+            match t2.iter().find(|r| r.net.name() == net && r.head == head && r.ts == ts && r.cells.iter().any(|(s, _)| *s == size)) {
+                Some(r) => {
+                    let id = r.cell_id(size);
+                    let _ = write!(line, " {} | {} | {} |", paper(r, size), ours(file, &id, "full"), ours(file, &id, "quick"));
+                }
+                None => line += " — | — | — |",
+            }
+        }
+        md += &line;
+        md.push('\n');
+    }
+    md + &details(file, all, 2)
+}
