@@ -18,7 +18,7 @@ pub struct TableFile {
     pub rows: Vec<Cell>,
 }
 
-const COMMAND: &str = "cargo xtask reproduce --table all --scale SCALE (each cell's `scale`; a row alone: --only ROW_ID)";
+const COMMAND: &str = "cargo xtask reproduce --table all --scale SCALE, SCALE being each cell's scale (one row alone: --only ROW_ID)";
 const SCALES: [&str; 3] = ["full", "quick", "tiny"];
 
 /// The finished cells of the rows of `scale_dir`, in the paper's order.
