@@ -88,9 +88,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             bail!("{} already exists (pass --force to replace it)", folder(kind).display());
         }
     }
-    if let Some(t) = args.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("setting --threads")?;
-    }
+    crate::set_threads(args.threads)?;
     for kind in kinds.iter().copied() {
         let opts = GenOptions {
             per_digit: args.per_digit,

@@ -71,6 +71,17 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// Sizes rayon's global pool from `--threads` (default: all cores). More than four threads a
+/// core only adds switching, and a huge count can stall the machine, so it is refused.
+pub(crate) fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    let Some(t) = threads else { return Ok(()) };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if t == 0 || t > 4 * cores {
+        anyhow::bail!("--threads {t}: give 1 to {} (four per core; this machine has {cores})", 4 * cores);
+    }
+    rayon::ThreadPoolBuilder::new().num_threads(t).build_global().map_err(|e| anyhow::anyhow!("setting --threads: {e}"))
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Demo { out } => demo::run(&out),

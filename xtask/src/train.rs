@@ -99,9 +99,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let dataset = dataset.expect("checked above");
     let out = args.out.clone().context("--out DIR is required")?;
-    if let Some(t) = args.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("setting --threads")?;
-    }
+    crate::set_threads(args.threads)?;
     let cfg = TrainConfig {
         net,
         loss,

@@ -12,7 +12,9 @@ fn gen_data_rejects_bad_arguments_without_writing() {
     let dir = std::env::temp_dir().join(format!("im2path-cli-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(dir.join("empty")).unwrap();
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 7] = [
+        (&["gen-data", "--threads", "100000"], "four per core"),
+        (&["gen-data", "--threads", "0"], "--threads 0"),
         (&["gen-data", "--digits", "0,12"], "unknown digit 12"),
         (&["gen-data", "--per-digit", "0"], "--per-digit"),
         (&["gen-data", "--dataset", "mnist"], "unknown dataset"),

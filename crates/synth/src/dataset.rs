@@ -197,9 +197,18 @@ impl Dataset {
     typed_accessor!(f64, f64, Dtype::F64, "f64");
 
     /// Writes the dataset folder `dir` atomically; an existing folder is replaced only with `force`.
+    ///
+    /// `force` replaces only a folder that is a dataset (its `manifest.json` says so, of any
+    /// format version): anything else at `dir`, a user's folder or a file, is refused.
     pub fn write(&self, dir: &Path, force: bool) -> Result<(), Error> {
         if dir.exists() && !force {
             return Err(Error::Exists(dir.to_path_buf()));
+        }
+        if dir.exists() && !is_dataset_folder(dir) {
+            return Err(Error::Options(format!(
+                "{} is not a dataset folder (no im2path manifest.json in it); --force replaces only datasets",
+                dir.display()
+            )));
         }
         let io = |path: &Path| {
             let path = path.to_path_buf();
@@ -355,6 +364,15 @@ impl Dataset {
         .map_err(|e| Error::Internal(e.to_string()))?;
         Ok(out)
     }
+}
+
+/// Whether `dir` is a folder holding an im2path `manifest.json` (any format version).
+fn is_dataset_folder(dir: &Path) -> bool {
+    dir.is_dir()
+        && std::fs::read_to_string(dir.join("manifest.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .is_some_and(|v| v["format"] == "im2path-dataset")
 }
 
 fn dtype_name(d: Dtype) -> &'static str {

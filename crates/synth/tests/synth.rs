@@ -160,6 +160,20 @@ fn write_read_round_trip_and_format_errors() {
     assert_eq!(back, ds);
     assert!(matches!(ds.write(&out, false), Err(Error::Exists(_))), "no silent overwrite");
     ds.write(&out, true).unwrap();
+    // --force replaces datasets only: a user's folder and a file stay untouched.
+    let mine = dir.join("mine");
+    std::fs::create_dir_all(&mine).unwrap();
+    std::fs::write(mine.join("notes.txt"), "keep").unwrap();
+    let file = dir.join("file.txt");
+    std::fs::write(&file, "keep").unwrap();
+    for target in [&mine, &file] {
+        let err = ds.write(target, true).unwrap_err().to_string();
+        assert!(err.contains("not a dataset folder"), "{err}");
+    }
+    assert_eq!(std::fs::read_to_string(mine.join("notes.txt")).unwrap(), "keep");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep");
+    std::fs::remove_dir_all(&mine).unwrap();
+    std::fs::remove_file(&file).unwrap();
     let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.file_name()).collect();
     assert_eq!(leftovers.len(), 1, "no temporary folders left: {leftovers:?}");
     assert_eq!(&std::fs::read(out.join("preview.png")).unwrap()[..4], b"\x89PNG");

@@ -168,21 +168,32 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if selected.is_empty() {
         bail!("--only names no row of table {}", args.table);
     }
-    if let Some(t) = args.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("setting --threads")?;
-    }
+    crate::set_threads(args.threads)?;
     let dir = args.root.join(scale.name);
     let start = Instant::now();
+    let mut failed = Vec::new();
     for (k, row) in selected.iter().enumerate() {
         let tag = format!("[{}/{} {}]", k + 1, selected.len(), row.id);
         let row_start = Instant::now();
-        let cells = run_row(row, &scale, &dir, &tag)?;
+        // A row that fails (a diverged training, a full disk) is reported and the others go
+        // on: a reproduction runs unattended for hours.
+        let cells = match run_row(row, &scale, &dir, &tag) {
+            Ok(cells) => cells,
+            Err(e) => {
+                eprintln!("{tag} failed: {e:#}");
+                failed.push(row.id.clone());
+                continue;
+            }
+        };
         let summary: Vec<String> = cells.iter().map(|c| format!("{} px: {:.4} ± {:.4}", c.test_size, c.dtw_px.mean, c.dtw_px.std)).collect();
         println!("{tag} done in {:.0} s: dtw_px {}", row_start.elapsed().as_secs_f64(), summary.join(", "));
         // Tables after every row, so an interrupted reproduction still leaves what it has.
         tables::write(&args.results, &dir, &all)?;
     }
     figures::write(&args.results, &dir, &scale)?;
+    if !failed.is_empty() {
+        bail!("{} row(s) failed: {} (rerun to retry them; finished rows are kept)", failed.len(), failed.join(", "));
+    }
     println!(
         "reproduce --scale {} finished {} row(s) in {:.0} s; tables in {}",
         scale.name,
