@@ -68,6 +68,8 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
         // Higher than the original's 5e-4 so that a demo-sized run gets somewhere in 40 epochs.
         adam: AdamConfig { lr: 3e-3, ..AdamConfig::default() },
         seed: 1,
+        schedule: nets::LrSchedule::Constant,
+        fresh: None,
     };
     let bar = ProgressBar::new(cfg.epochs as u64)
         .with_style(ProgressStyle::with_template("training VIMEDNet [{bar:30}] epoch {pos}/{len} {msg}").expect("valid template").progress_chars("=> "));

@@ -6,7 +6,11 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use candle_core::Device;
 use indicatif::{ProgressBar, ProgressStyle};
-use nets::{AdamConfig, Arch, Event, LossKind, NetConfig, TrainConfig};
+use nets::{AdamConfig, Arch, Event, FreshData, LossKind, LrSchedule, NetConfig, TrainConfig};
+
+/// Mixed into the training seed for the fresh samples' seed, so that they never repeat the
+/// dataset's own samples (generated from small seeds such as 1).
+pub const FRESH_SEED: u64 = 0x5EED_F4E5_0000_0000;
 
 /// Flags of `train`.
 #[derive(Debug, clap::Args)]
@@ -47,6 +51,17 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Learning-rate schedule: constant (the original) or warmup-cosine (linear warm-up over
+    /// --warmup epochs, then a cosine decay to 1 % at --epochs).
+    #[arg(long, default_value = "constant")]
+    pub lr_schedule: String,
+    /// Warm-up epochs of --lr-schedule warmup-cosine.
+    #[arg(long, default_value_t = 3)]
+    pub warmup: usize,
+    /// Train on this many fresh samples per digit every epoch, drawn from the dataset's
+    /// generator, instead of its fixed training split (path loss only).
+    #[arg(long)]
+    pub fresh_per_digit: Option<usize>,
     /// Continue the run in --out from its last checkpoint.
     #[arg(long)]
     pub resume: bool,
@@ -108,6 +123,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         batch: args.batch,
         adam: AdamConfig { lr: args.lr, weight_decay: args.weight_decay, ..AdamConfig::default() },
         seed: args.seed,
+        schedule: match args.lr_schedule.as_str() {
+            "constant" => LrSchedule::Constant,
+            "warmup-cosine" => LrSchedule::WarmupCosine { warmup: args.warmup, floor: 0.01 },
+            other => bail!("--lr-schedule: unknown schedule {other:?} (constant, warmup-cosine)"),
+        },
+        fresh: args.fresh_per_digit.map(|per_digit| FreshData { per_digit, seed: args.seed ^ FRESH_SEED }),
     };
     let device = device(&args.device)?;
     println!(

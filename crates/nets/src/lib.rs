@@ -51,7 +51,7 @@ pub use linear::Linear;
 pub use loss::{PathLoss, Standardizer, parameter_loss};
 pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};
-pub use train::{EpochLog, Event, LossKind, Summary, TrainConfig, dataset_hash, train};
+pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, Summary, TrainConfig, dataset_hash, train};
 
 use std::path::PathBuf;
 

@@ -56,6 +56,12 @@ impl Adam {
         self.step
     }
 
+    /// Sets the learning rate of the following steps (a schedule's job; the rest of the
+    /// configuration stays).
+    pub fn set_lr(&mut self, lr: f64) {
+        self.config.lr = lr;
+    }
+
     /// One update from the gradients of a loss.
     ///
     /// Updates the moments and the parameters in place, in three fused passes over their

@@ -33,6 +33,55 @@ pub enum LossKind {
     Path,
 }
 
+/// How the learning rate moves over a run, epoch by epoch (so a resumed run follows it
+/// exactly).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum LrSchedule {
+    /// The configured rate throughout (the original).
+    #[default]
+    Constant,
+    /// A linear warm-up over the first `warmup` epochs, then a cosine decay to `floor` × the
+    /// configured rate at the last epoch of the budget (`TrainConfig::epochs`).
+    WarmupCosine {
+        /// Warm-up epochs.
+        warmup: usize,
+        /// Final rate as a fraction of the configured one.
+        floor: f64,
+    },
+}
+
+impl LrSchedule {
+    /// The factor on the configured rate in `epoch` (from 1) of `epochs`.
+    pub fn factor(&self, epoch: usize, epochs: usize) -> f64 {
+        match *self {
+            LrSchedule::Constant => 1.0,
+            LrSchedule::WarmupCosine { warmup, floor } => {
+                if epoch <= warmup {
+                    return epoch as f64 / (warmup + 1) as f64;
+                }
+                let span = epochs.saturating_sub(warmup).max(1) as f64;
+                let t = ((epoch - warmup - 1) as f64 / (span - 1.0).max(1.0)).min(1.0);
+                floor + (1.0 - floor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos())
+            }
+        }
+    }
+}
+
+/// Fresh training samples every epoch, drawn from the generator that made the dataset
+/// (same kind, digits, image size, DMP constants, composite, procedural backgrounds), instead
+/// of the dataset's fixed training split; path loss only. Epoch `e`'s samples come from the
+/// seed `(seed, e)`, so a resumed run sees the same data. The validation split (the model
+/// selection) and the test split stay the dataset's own. Procedural backgrounds are drawn
+/// from each epoch's seed too, so they are new images, never the dataset's test backgrounds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FreshData {
+    /// Samples per digit generated for each epoch (all of them are trained on).
+    pub per_digit: usize,
+    /// Seed of the epochs' samples (disjoint from the dataset's own seed by construction).
+    pub seed: u64,
+}
+
 /// Everything that defines a training run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
@@ -50,6 +99,12 @@ pub struct TrainConfig {
     pub adam: AdamConfig,
     /// Seed of the initialization and of every shuffle.
     pub seed: u64,
+    /// Learning-rate schedule (default: constant, the original).
+    #[serde(default)]
+    pub schedule: LrSchedule,
+    /// Fresh samples every epoch instead of the fixed training split (default: none).
+    #[serde(default)]
+    pub fresh: Option<FreshData>,
 }
 
 /// One finished epoch.
@@ -151,6 +206,29 @@ pub(crate) fn run_meta(cfg: &TrainConfig, standardizer: &Standardizer, ds: &Data
     })
 }
 
+/// Epoch `epoch`'s fresh samples (see [`FreshData`]).
+fn fresh_dataset(ds: &Dataset, fresh: FreshData, epoch: usize) -> Result<Dataset, Error> {
+    let m = &ds.manifest;
+    let backgrounds = match m.backgrounds.source.as_str() {
+        "none" => synth::BackgroundSource::default(),
+        "procedural" => synth::BackgroundSource::Procedural { count: m.backgrounds.train_ids.len() + m.backgrounds.test_ids.len() },
+        other => return Err(Error::Config(format!("fresh samples need procedural backgrounds; this dataset's are {other}"))),
+    };
+    let opts = synth::GenOptions {
+        kind: m.kind,
+        per_digit: fresh.per_digit,
+        digits: m.digits.clone(),
+        seed: fresh.seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+        image_size: m.image_size,
+        sizes: Vec::new(),
+        backgrounds,
+        resample_points: m.resample_points,
+        dmp: m.dmp_config.clone(),
+        composite: m.composite,
+    };
+    Ok(synth::generate(&opts, &|_| {})?)
+}
+
 /// Trains (or, with `resume`, continues) a run in `dir`.
 pub fn train(
     dir: &Path,
@@ -172,6 +250,14 @@ pub fn train(
     }
     if cfg.net.n_basis != ds.manifest.dmp_config.n_basis {
         return Err(Error::Config("the network's basis size differs from the dataset's DMP constants".into()));
+    }
+    if let Some(f) = cfg.fresh {
+        if cfg.loss != LossKind::Path {
+            return Err(Error::Config("fresh samples every epoch are for the path loss only".into()));
+        }
+        if f.per_digit == 0 {
+            return Err(Error::Config("fresh samples: per_digit must be at least 1".into()));
+        }
     }
     let data = Data::load(ds, cfg.net.head, device)?;
     if data.p != cfg.net.layout().len() {
@@ -197,13 +283,22 @@ pub fn train(
         let (tensors, saved) = checkpoint::load(&last_path, device)?;
         let mut saved_run = saved["run"].clone();
         let mut expected = meta.clone();
-        // The epoch budget may change between sessions; nothing else may.
-        saved_run["train"]["epochs"] = json!(cfg.epochs);
-        expected["train"]["epochs"] = json!(cfg.epochs);
+        // The epoch budget may change between sessions (unless a schedule depends on it);
+        // nothing else may.
+        if cfg.schedule == LrSchedule::Constant {
+            saved_run["train"]["epochs"] = json!(cfg.epochs);
+            expected["train"]["epochs"] = json!(cfg.epochs);
+        }
         if saved_run != expected {
+            let differs: Vec<String> = ["train", "standardizer", "dmp_config", "dataset_hash", "dataset_kind", "image_size"]
+                .iter()
+                .filter(|k| saved_run[**k] != expected[**k])
+                .map(|k| k.to_string())
+                .collect();
             return Err(Error::Checkpoint(format!(
-                "{} was trained with other settings or another dataset; refusing to resume",
-                last_path.display()
+                "{} was trained with other settings ({} differ); refusing to resume",
+                last_path.display(),
+                differs.join(", ")
             )));
         }
         let (mut weights, mut m, mut v) = (Vec::new(), Vec::new(), Vec::new());
@@ -244,10 +339,12 @@ pub fn train(
     };
     write_atomic(&dir.join("config.json"), serde_json::to_string_pretty(&meta).unwrap_or_default().as_bytes())?;
 
-    let loss_of = |pred: &Tensor, idx: &Tensor| -> Result<Tensor, Error> {
+    // `paths` are the path targets of the rows `idx` index (the dataset's, or an epoch's
+    // fresh samples'); parameter targets are always the dataset's.
+    let loss_of = |pred: &Tensor, paths: &Tensor, idx: &Tensor| -> Result<Tensor, Error> {
         match &objective {
             Objective::Param(targets, _) => parameter_loss(pred, &targets.index_select(idx, 0)?),
-            Objective::Path(pl) => pl.loss(&standardizer.raw(pred)?, &data.paths.index_select(idx, 0)?),
+            Objective::Path(pl) => pl.loss(&standardizer.raw(pred)?, &paths.index_select(idx, 0)?),
         }
     };
     let index_tensor = |rows: &[usize]| Tensor::from_vec(rows.iter().map(|&r| r as u32).collect::<Vec<_>>(), rows.len(), device);
@@ -259,7 +356,19 @@ pub fn train(
         }
         let epoch = state.epoch + 1;
         let start = Instant::now();
-        let mut order = splits.train.clone();
+        adam.set_lr(cfg.adam.lr * cfg.schedule.factor(epoch, cfg.epochs));
+        let fresh = match cfg.fresh {
+            Some(f) => {
+                let d = Data::load(&fresh_dataset(ds, f, epoch)?, cfg.net.head, device)?;
+                let rows: Vec<usize> = (0..d.len()).collect();
+                Some((d, rows))
+            }
+            None => None,
+        };
+        let (train_images, train_paths, mut order) = match &fresh {
+            Some((d, rows)) => (&d.images, &d.paths, rows.clone()),
+            None => (&data.images, &data.paths, splits.train.clone()),
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         for i in (1..order.len()).rev() {
             order.swap(i, rng.random_range(0..=i));
@@ -269,8 +378,8 @@ pub fn train(
         let mut total = 0.0;
         for (b, rows) in batches.iter().enumerate() {
             let idx = index_tensor(rows)?;
-            let x = data.images.index_select(&idx, 0)?;
-            let loss = loss_of(&net.forward(&x)?, &idx)?;
+            let x = train_images.index_select(&idx, 0)?;
+            let loss = loss_of(&net.forward(&x)?, train_paths, &idx)?;
             let value = loss.to_scalar::<f32>()? as f64;
             if !value.is_finite() {
                 return Err(Error::NonFinite(format!(
@@ -290,7 +399,7 @@ pub fn train(
         for rows in splits.validation.chunks(cfg.batch.max(256)) {
             let idx = index_tensor(rows)?;
             let pred = net.forward(&data.images.index_select(&idx, 0)?)?.detach();
-            val_total += loss_of(&pred, &idx)?.to_scalar::<f32>()? as f64 * rows.len() as f64;
+            val_total += loss_of(&pred, &data.paths, &idx)?.to_scalar::<f32>()? as f64 * rows.len() as f64;
             if let Objective::Param(_, raw) = &objective {
                 let loss = parameter_loss(&standardizer.raw(&pred)?, &raw.index_select(&idx, 0)?)?;
                 val_raw += loss.to_scalar::<f32>()? as f64 * rows.len() as f64;

@@ -192,6 +192,8 @@ fn train_config(arch: Arch, loss: LossKind, epochs: usize) -> TrainConfig {
         batch: 16,
         adam: AdamConfig { lr: 2e-3, ..AdamConfig::default() },
         seed: 5,
+        schedule: nets::LrSchedule::Constant,
+        fresh: None,
     }
 }
 
@@ -417,4 +419,60 @@ fn scoring_known_parameters_gives_the_floor_the_shift_and_catches_swapped_axes()
     let t = nets::score(&ds, time, &tp, &test, "test", 40).unwrap().0.overall;
     assert!(t.dtw_px.mean < 0.1, "time-DMP fit {:?}", t.dtw_px);
     assert!(nets::score(&ds, layout, &optimal[..p], &test, "test", 40).is_err(), "a parameter count mismatch is an error");
+}
+
+#[test]
+fn warmup_cosine_schedule_has_the_hand_computed_factors() {
+    let s = nets::LrSchedule::WarmupCosine { warmup: 3, floor: 0.01 };
+    // Warm-up: e/(w+1); then the cosine from 1 at epoch w+1 to the floor at the last epoch.
+    for (epoch, want) in [(1, 0.25), (2, 0.5), (3, 0.75), (4, 1.0), (7, 0.01 + 0.99 * 0.5), (10, 0.01)] {
+        assert!((s.factor(epoch, 10) - want).abs() < 1e-12, "epoch {epoch}: {} vs {want}", s.factor(epoch, 10));
+    }
+    assert_eq!(nets::LrSchedule::Constant.factor(5, 10), 1.0);
+}
+
+/// Fresh samples every epoch and a schedule that depends on the epoch budget: a run killed
+/// right after a checkpoint and resumed ends with the same bytes as an uninterrupted one.
+#[test]
+fn fresh_samples_and_a_schedule_resume_exactly_after_a_kill() {
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let dev = cpu();
+    let cfg = TrainConfig {
+        schedule: nets::LrSchedule::WarmupCosine { warmup: 1, floor: 0.01 },
+        fresh: Some(nets::FreshData { per_digit: 12, seed: 99 }),
+        ..train_config(Arch::Vimednet, LossKind::Path, 3)
+    };
+    let (a, b) = (temp_dir("fresh-straight"), temp_dir("fresh-killed"));
+    let straight = nets::train(&a, &cfg, &ds, false, &dev, &mut |_| {}).unwrap();
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        nets::train(&b, &cfg, &ds, false, &dev, &mut |e| {
+            if let nets::Event::EpochEnd(log) = e
+                && log.epoch == 2
+            {
+                panic!("killed after epoch 2's checkpoint");
+            }
+        })
+    }));
+    assert!(killed.is_err());
+    let resumed = nets::train(&b, &cfg, &ds, true, &dev, &mut |_| {}).unwrap();
+    let (ma, mb) = (Model::load(&a, true, &dev).unwrap(), Model::load(&b, true, &dev).unwrap());
+    for ((name, va), (_, vb)) in ma.net.params().iter().zip(mb.net.params()) {
+        assert_eq!(max_diff(va.as_tensor(), vb.as_tensor()), 0.0, "{name} differs after resume");
+    }
+    let losses = |s: &nets::Summary| s.history.iter().map(|l| (l.train_loss, l.val_loss)).collect::<Vec<_>>();
+    assert_eq!(losses(&straight), losses(&resumed));
+    // The fresh samples are not the dataset's: the same run on the fixed split differs.
+    let fixed = temp_dir("fresh-fixed");
+    let plain = nets::train(&fixed, &TrainConfig { fresh: None, ..cfg.clone() }, &ds, false, &dev, &mut |_| {}).unwrap();
+    assert_ne!(plain.history[0].train_loss, straight.history[0].train_loss);
+    // A changed epoch budget would change the schedule, so it is refused on resume.
+    let err = nets::train(&b, &TrainConfig { epochs: 5, ..cfg.clone() }, &ds, true, &dev, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains("train differ"), "{err}");
+    // Fresh samples are for the path loss.
+    let param = temp_dir("fresh-param");
+    let err = nets::train(&param, &TrainConfig { loss: LossKind::Param, ..cfg }, &ds, false, &dev, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("path loss only"), "{err}");
+    for d in [a, b, fixed, param] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
 }

@@ -35,6 +35,11 @@ pub struct Args {
     /// 5000 per digit, patience 60; an hour or more per row on 2 cores).
     #[arg(long, default_value = "quick")]
     pub scale: String,
+    /// paper (the paper's protocol), or a recipe of ours for the AL-DMP path-loss rows:
+    /// fresh (fresh samples every epoch), cosine (lr 1e-3 with warm-up and cosine decay), or
+    /// ours (both).
+    #[arg(long, default_value = "paper")]
+    pub recipe: String,
     /// Only these row ids, comma-separated (see `--list`).
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
@@ -69,15 +74,19 @@ pub struct Scale {
     pub large_epochs: usize,
     /// Early-stopping patience.
     pub patience: usize,
+    /// Epoch budget of our recipes in Table I (no early stop: the schedule runs out).
+    pub recipe_t1_epochs: usize,
+    /// Epoch budget of our recipes in Table II.
+    pub recipe_t2_epochs: usize,
 }
 
 impl Scale {
     /// `quick`, `full`, or `tiny` (a few samples and one epoch, for the test suite).
     pub fn from_name(name: &str) -> Option<Scale> {
         Some(match name {
-            "quick" => Scale { name: "quick", t1_per_digit: 500, t2_per_digit: 150, t1_epochs: 50, t2_epochs: 30, large_epochs: 10, patience: 60 },
-            "full" => Scale { name: "full", t1_per_digit: 5000, t2_per_digit: 5000, t1_epochs: 1000, t2_epochs: 1000, large_epochs: 30, patience: 60 },
-            "tiny" => Scale { name: "tiny", t1_per_digit: 4, t2_per_digit: 4, t1_epochs: 2, t2_epochs: 1, large_epochs: 1, patience: 60 },
+            "quick" => Scale { name: "quick", t1_per_digit: 500, t2_per_digit: 150, t1_epochs: 50, t2_epochs: 30, large_epochs: 10, patience: 60, recipe_t1_epochs: 50, recipe_t2_epochs: 30 },
+            "full" => Scale { name: "full", t1_per_digit: 5000, t2_per_digit: 5000, t1_epochs: 1000, t2_epochs: 1000, large_epochs: 30, patience: 60, recipe_t1_epochs: 150, recipe_t2_epochs: 100 },
+            "tiny" => Scale { name: "tiny", t1_per_digit: 4, t2_per_digit: 4, t1_epochs: 2, t2_epochs: 1, large_epochs: 1, patience: 60, recipe_t1_epochs: 2, recipe_t2_epochs: 1 },
             _ => return None,
         })
     }
@@ -93,6 +102,68 @@ impl Scale {
             (_, Arch::Cimednet, s) if s >= 120 => self.large_epochs,
             _ => self.t2_epochs,
         }
+    }
+}
+
+/// How a row is trained: the paper's protocol, or one of our levers (`docs/results/recipe.md`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Recipe {
+    /// The original settings: the dataset's fixed training split, constant lr 5e-4, patience 60.
+    Paper,
+    /// Fresh samples from the generator every epoch (as many as the training split holds).
+    Fresh,
+    /// lr 1e-3 with a 3-epoch warm-up and a cosine decay to 1 % over the epoch budget.
+    Cosine,
+    /// Both levers.
+    Ours,
+}
+
+impl Recipe {
+    /// All, in the order the ablation table lists them.
+    pub const ALL: [Recipe; 4] = [Recipe::Paper, Recipe::Fresh, Recipe::Cosine, Recipe::Ours];
+
+    /// The name in flags, folders and results files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Recipe::Paper => "paper",
+            Recipe::Fresh => "fresh",
+            Recipe::Cosine => "cosine",
+            Recipe::Ours => "ours",
+        }
+    }
+
+    /// Parses [`Recipe::name`].
+    pub fn from_name(name: &str) -> Option<Recipe> {
+        Recipe::ALL.into_iter().find(|r| r.name() == name)
+    }
+
+    /// Whether the recipe is defined for `row`: ours are for the AL-DMP path-loss rows.
+    pub fn applies(self, row: &Row) -> bool {
+        self == Recipe::Paper || (row.head == dmp::Kind::ArcLength && row.loss == LossKind::Path)
+    }
+
+    /// The row's folder name.
+    pub fn folder(self, row: &Row) -> String {
+        if self == Recipe::Paper { row.id.clone() } else { format!("{}-{}", row.id, self.name()) }
+    }
+
+    /// `cfg` (the paper's settings for this row) changed by the recipe; `train_samples` is
+    /// the size of the dataset's training split (each epoch draws as many fresh ones).
+    fn apply(self, mut cfg: TrainConfig, row: &Row, scale: &Scale, train_samples: usize, digits: usize) -> TrainConfig {
+        if self == Recipe::Paper {
+            return cfg;
+        }
+        cfg.epochs = if row.table == 1 { scale.recipe_t1_epochs } else { scale.recipe_t2_epochs };
+        // The schedule runs to its end; the best validation epoch is kept.
+        cfg.patience = cfg.epochs;
+        if matches!(self, Recipe::Fresh | Recipe::Ours) {
+            cfg.fresh = Some(nets::FreshData { per_digit: train_samples.div_ceil(digits.max(1)), seed: cfg.seed ^ crate::train::FRESH_SEED });
+        }
+        if matches!(self, Recipe::Cosine | Recipe::Ours) {
+            cfg.adam.lr = 1e-3;
+            cfg.schedule = nets::LrSchedule::WarmupCosine { warmup: 3, floor: 0.01 };
+        }
+        cfg
     }
 }
 
@@ -153,12 +224,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "all" => vec![1, 2],
         other => bail!("--table: unknown table {other:?} (1, 2, all)"),
     };
+    let recipe = Recipe::from_name(&args.recipe).with_context(|| format!("--recipe: unknown recipe {:?} (paper, fresh, cosine, ours)", args.recipe))?;
     let all = rows::all();
     if let Some(bad) = args.only.iter().find(|id| !all.iter().any(|r| &r.id == *id)) {
         bail!("--only: no row {bad:?} (`cargo xtask reproduce --list` prints the ids)");
     }
-    let selected: Vec<&Row> =
-        all.iter().filter(|r| tables.contains(&r.table) && (args.only.is_empty() || args.only.contains(&r.id))).collect();
+    if let Some(bad) = all.iter().find(|r| args.only.contains(&r.id) && !recipe.applies(r)) {
+        bail!("--recipe {} is for the AL-DMP path-loss rows; {} is not one", recipe.name(), bad.id);
+    }
+    let selected: Vec<&Row> = all
+        .iter()
+        .filter(|r| tables.contains(&r.table) && (args.only.is_empty() || args.only.contains(&r.id)) && recipe.applies(r))
+        .collect();
     if args.list {
         for r in &selected {
             println!("{:<32} table {}  {:<8} {:<40} train {} px, epochs ≤ {}", r.id, r.table, r.net.name(), r.label(), r.train_size, scale.epochs(r));
@@ -177,7 +254,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let row_start = Instant::now();
         // A row that fails (a diverged training, a full disk) is reported and the others go
         // on: a reproduction runs unattended for hours.
-        let cells = match run_row(row, &scale, &dir, &tag) {
+        let cells = match run_row(row, recipe, &scale, &dir, &tag) {
             Ok(cells) => cells,
             Err(e) => {
                 eprintln!("{tag} failed: {e:#}");
@@ -246,8 +323,8 @@ fn ensure_dataset(scale_dir: &Path, row: &Row, scale: &Scale, tag: &str) -> anyh
 }
 
 /// Trains (or resumes) and evaluates one row, or reads its finished result.
-fn run_row(row: &Row, scale: &Scale, scale_dir: &Path, tag: &str) -> anyhow::Result<Vec<Cell>> {
-    let out = scale_dir.join(&row.id);
+fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str) -> anyhow::Result<Vec<Cell>> {
+    let out = scale_dir.join(recipe.folder(row));
     let result = out.join("result.json");
     if result.exists() {
         let text = std::fs::read_to_string(&result).with_context(|| format!("reading {}", result.display()))?;
@@ -263,7 +340,10 @@ fn run_row(row: &Row, scale: &Scale, scale_dir: &Path, tag: &str) -> anyhow::Res
         batch: 140,
         adam: AdamConfig::default(),
         seed: 1,
+        schedule: nets::LrSchedule::Constant,
+        fresh: None,
     };
+    let cfg = recipe.apply(cfg, row, scale, ds.manifest.splits.train.len(), ds.manifest.digits.len());
     let resume = out.join("last.safetensors").exists();
     if resume {
         println!("{tag} resuming from {}", out.join("last.safetensors").display());
@@ -310,7 +390,7 @@ fn run_row(row: &Row, scale: &Scale, scale_dir: &Path, tag: &str) -> anyhow::Res
             train_size: row.train_size,
             test_size: size,
             scale: scale.name.into(),
-            recipe: "paper".into(),
+            recipe: recipe.name().into(),
             epochs: summary.epochs,
             epoch_cap: cfg.epochs,
             best_epoch: summary.best_epoch,

@@ -25,8 +25,11 @@ const SCALES: [&str; 3] = ["full", "quick", "tiny"];
 fn finished(scale_dir: &Path, all: &[Row]) -> anyhow::Result<Vec<Cell>> {
     let mut cells = Vec::new();
     for row in all {
-        let path = scale_dir.join(&row.id).join("result.json");
-        if path.exists() {
+        for recipe in super::Recipe::ALL {
+            let path = scale_dir.join(recipe.folder(row)).join("result.json");
+            if !path.exists() {
+                continue;
+            }
             let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
             let row_cells: Vec<Cell> = serde_json::from_str(&text).with_context(|| format!("{}: not a row result", path.display()))?;
             cells.extend(row_cells);
@@ -53,6 +56,7 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
         let row = all.iter().position(|r| c.id == r.id || c.id.starts_with(&format!("{}@", r.id))).unwrap_or(usize::MAX);
         (row, c.test_size, SCALES.iter().position(|s| *s == c.scale).unwrap_or(9), c.recipe.clone())
     };
+    let mut recipe_cells = Vec::new();
     for table in [1u8, 2] {
         let path = results.join(format!("table{table}.json"));
         let mut cells: Vec<Cell> = if path.exists() {
@@ -73,20 +77,55 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
         write_atomic(&path, (serde_json::to_string_pretty(&file)? + "\n").as_bytes())?;
         let md = if table == 1 { table1_md(&file, all) } else { table2_md(&file, all) };
         write_atomic(&results.join(format!("table{table}.md")), md.as_bytes())?;
+        recipe_cells.extend(file.rows.iter().filter(|c| c.head == "aldmp" && c.loss == "path").cloned());
+    }
+    let md = recipe_md(&recipe_cells);
+    if !md.is_empty() {
+        write_atomic(&results.join("recipe.md"), md.as_bytes())?;
     }
     Ok(())
+}
+
+/// The ablation of our levers: every AL-DMP path-loss cell measured under more than one recipe.
+fn recipe_md(cells: &[Cell]) -> String {
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for c in cells {
+        let key = (c.id.clone(), c.scale.clone());
+        if c.recipe != "paper" && !keys.contains(&key) {
+            keys.push(key);
+        }
+    }
+    if keys.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from(
+        "# Our recipe, lever by lever\n\nWritten by `cargo xtask reproduce --recipe RECIPE --scale SCALE --only ROW_ID`. \
+         `paper`: the dataset's fixed training split, constant lr 5e-4, early stopping (patience 60). \
+         `fresh`: fresh samples from the generator every epoch, as many as the training split holds (seed of epoch e from (seed, e)). \
+         `cosine`: lr 1e-3, 3 warm-up epochs, cosine decay to 1 % at the epoch budget. `ours`: both. \
+         Our recipes run their whole epoch budget and keep the best validation epoch; validation and test splits are the dataset's own.\n\n\
+         | cell | scale | recipe | dtw_px | epochs (best) | train s |\n|---|---|---|---|---|---|\n",
+    );
+    for (id, scale) in keys {
+        for recipe in super::Recipe::ALL {
+            if let Some(c) = cells.iter().find(|c| c.id == id && c.scale == scale && c.recipe == recipe.name()) {
+                let _ = writeln!(md, "| {id} | {scale} | {} | {} | {} ({}) | {:.0} |", c.recipe, stat(&c.dtw_px), c.epochs, c.best_epoch, c.train_seconds);
+            }
+        }
+    }
+    md
 }
 
 fn stat(s: &Stat) -> String {
     format!("{:.3} ± {:.3}", s.mean, s.std)
 }
 
-fn find<'a>(file: &'a TableFile, id: &str, scale: &str) -> Option<&'a Cell> {
-    file.rows.iter().find(|c| c.id == id && c.scale == scale && c.recipe == "paper")
+fn find<'a>(file: &'a TableFile, id: &str, scale: &str, recipe: &str) -> Option<&'a Cell> {
+    file.rows.iter().find(|c| c.id == id && c.scale == scale && c.recipe == recipe)
 }
 
-fn ours(file: &TableFile, id: &str, scale: &str) -> String {
-    find(file, id, scale).map_or("—".into(), |c| stat(&c.dtw_px))
+fn ours(file: &TableFile, id: &str, scale: &str, recipe: &str) -> String {
+    find(file, id, scale, recipe).map_or("—".into(), |c| stat(&c.dtw_px))
 }
 
 fn paper(row: &Row, size: usize) -> String {
@@ -96,15 +135,16 @@ fn paper(row: &Row, size: usize) -> String {
 /// How each cell was trained, and which cells of the paper's protocol are still missing.
 fn details(file: &TableFile, all: &[Row], table: u8) -> String {
     let mut md = String::from(
-        "\n## How each cell was trained\n\n| cell | scale | epochs (cap) | best epoch | early stop | train samples | train s | dtw_mean_aligned_px | eq 24 raw / standardized |\n|---|---|---|---|---|---|---|---|---|\n",
+        "\n## How each cell was trained\n\n| cell | scale | recipe | epochs (cap) | best epoch | early stop | train samples | train s | dtw_mean_aligned_px | eq 24 raw / standardized |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for c in &file.rows {
         let eq24 = c.eq24.map_or("—".into(), |e| format!("{:.3} / {:.3}", e.raw, e.standardized));
         let _ = writeln!(
             md,
-            "| {} | {} | {} ({}) | {} | {} | {} | {:.0} | {} | {} |",
+            "| {} | {} | {} | {} ({}) | {} | {} | {} | {:.0} | {} | {} |",
             c.id,
             c.scale,
+            c.recipe,
             c.epochs,
             c.epoch_cap,
             c.best_epoch,
@@ -119,7 +159,7 @@ fn details(file: &TableFile, all: &[Row], table: u8) -> String {
         .iter()
         .filter(|r| r.table == table)
         .flat_map(|r| r.cells.iter().map(move |&(s, _)| r.cell_id(s)))
-        .filter(|id| find(file, id, "full").is_none())
+        .filter(|id| find(file, id, "full", "paper").is_none())
         .collect();
     if !missing.is_empty() {
         let _ = write!(md, "\nCells not yet measured at full scale: {}.\n", missing.join(", "));
@@ -139,9 +179,21 @@ fn header(file: &TableFile, title: &str) -> String {
 
 fn table1_md(file: &TableFile, all: &[Row]) -> String {
     let mut md = header(file, "Table I — DMP and AL-DMP heads, four losses, s-MNIST digits 0, 6, 8, 9 (40×40)");
-    md += "| network | row | paper | ours, full | ours, quick |\n|---|---|---|---|---|\n";
+    md += "Ours under the paper's protocol (`full`, `quick`), and under our recipe (fresh samples every epoch, \
+           lr 1e-3 with warm-up and cosine decay; AL-DMP path-loss rows only; levers in [recipe.md](recipe.md)).\n\n";
+    md += "| network | row | paper | full | quick | our recipe, full | our recipe, quick |\n|---|---|---|---|---|---|---|\n";
     for r in all.iter().filter(|r| r.table == 1) {
-        let _ = writeln!(md, "| {} | {} | {} | {} | {} |", r.net.name(), r.label(), paper(r, 40), ours(file, &r.id, "full"), ours(file, &r.id, "quick"));
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            r.net.name(),
+            r.label(),
+            paper(r, 40),
+            ours(file, &r.id, "full", "paper"),
+            ours(file, &r.id, "quick", "paper"),
+            ours(file, &r.id, "full", "ours"),
+            ours(file, &r.id, "quick", "ours")
+        );
     }
     md + &details(file, all, 1)
 }
@@ -149,8 +201,8 @@ fn table1_md(file: &TableFile, all: &[Row]) -> String {
 fn table2_md(file: &TableFile, all: &[Row]) -> String {
     let mut md = header(file, "Table II — input images of different sizes, with background");
     md += "CIMEDNet is trained at each size; VIMEDNet once at 80×80 and tested at every size.\n\n";
-    md += "| network | test size | TS DMP traj.: paper | full | quick | DMP traj.: paper | full | quick | TS AL-DMP path: paper | full | quick |\n";
-    md += "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    md += "| network | test size | TS DMP traj.: paper | full | quick | DMP traj.: paper | full | quick | TS AL-DMP path: paper | full | quick | our recipe, full | our recipe, quick |\n";
+    md += "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let t2: Vec<&Row> = all.iter().filter(|r| r.table == 2).collect();
     let mut lines: Vec<(String, usize)> = Vec::new();
     for r in &t2 {
@@ -166,8 +218,12 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
             match t2.iter().find(|r| r.net.name() == net && r.head == head && r.ts == ts && r.cells.iter().any(|(s, _)| *s == size)) {
                 Some(r) => {
                     let id = r.cell_id(size);
-                    let _ = write!(line, " {} | {} | {} |", paper(r, size), ours(file, &id, "full"), ours(file, &id, "quick"));
+                    let _ = write!(line, " {} | {} | {} |", paper(r, size), ours(file, &id, "full", "paper"), ours(file, &id, "quick", "paper"));
+                    if head == dmp::Kind::ArcLength {
+                        let _ = write!(line, " {} | {} |", ours(file, &id, "full", "ours"), ours(file, &id, "quick", "ours"));
+                    }
                 }
+                None if head == dmp::Kind::ArcLength => line += " — | — | — | — | — |",
                 None => line += " — | — | — |",
             }
         }
