@@ -285,7 +285,71 @@ impl Dataset {
             }
             arrays.insert(name.clone(), Tensor { dtype, shape: view.shape().to_vec(), bytes: view.data().to_vec() });
         }
-        Ok(Dataset { manifest, arrays })
+        let ds = Dataset { manifest, arrays };
+        ds.validate().map_err(|message| Error::Format { path: dir.to_path_buf(), message })?;
+        Ok(ds)
+    }
+
+    /// Checks what every reader relies on, so that a corrupt or hand-edited folder is one
+    /// error naming the array and the index, never a panic later: the arrays every sample
+    /// has, with one row per sample; the splits in range, disjoint, covering every sample
+    /// and matching `split`; `path_offsets` starting at 0, never decreasing and ending at
+    /// the number of path points; the per-digit counts adding up.
+    pub fn validate(&self) -> Result<(), String> {
+        let m = &self.manifest;
+        let n = m.samples;
+        let s = m.image_size;
+        if m.digits.is_empty() || m.per_digit.checked_mul(m.digits.len()) != Some(n) {
+            return Err(format!("samples = {n} is not per_digit ({}) × {} digits", m.per_digit, m.digits.len()));
+        }
+        if m.counts_per_digit.values().sum::<usize>() != n {
+            return Err(format!("counts_per_digit add up to {}, not {n} samples", m.counts_per_digit.values().sum::<usize>()));
+        }
+        let rows = |name: &str, rest: &[usize]| -> Result<(), String> {
+            let want: Vec<usize> = std::iter::once(n).chain(rest.iter().copied()).collect();
+            match self.shape(name) {
+                Some(shape) if shape == want.as_slice() => Ok(()),
+                Some(shape) => Err(format!("array {name:?} has shape {shape:?}, expected {want:?}")),
+                None => Err(format!("array {name:?} is missing")),
+            }
+        };
+        rows("digit", &[])?;
+        rows("split", &[])?;
+        rows("images", &[s, s])?;
+        rows("offsets", &[2])?;
+        if self.shape("path_offsets") != Some(&[n + 1][..]) {
+            return Err(format!("array \"path_offsets\" has shape {:?}, expected [{}]", self.shape("path_offsets"), n + 1));
+        }
+        let sp = &m.splits;
+        let mut seen = vec![u8::MAX; n];
+        for (part, indices) in [(0u8, &sp.train), (1, &sp.validation), (2, &sp.test)] {
+            for &i in indices {
+                let slot = seen.get_mut(i).ok_or_else(|| format!("split {part} holds sample {i}, out of range ({n} samples)"))?;
+                if *slot != u8::MAX {
+                    return Err(format!("sample {i} is in two splits ({} and {part})", *slot));
+                }
+                *slot = part;
+            }
+        }
+        if let Some(i) = seen.iter().position(|&p| p == u8::MAX) {
+            return Err(format!("sample {i} is in no split"));
+        }
+        let split = self.u8("split").map_err(|e| e.to_string())?;
+        if let Some(i) = (0..n).find(|&i| split[i] != seen[i]) {
+            return Err(format!("split[{i}] = {} but the manifest puts sample {i} in split {}", split[i], seen[i]));
+        }
+        let offsets = self.i64("path_offsets").map_err(|e| e.to_string())?;
+        let points = match self.shape("path_points") {
+            Some([p, 2]) => *p as i64,
+            other => return Err(format!("array \"path_points\" has shape {other:?}, expected [P, 2]")),
+        };
+        if offsets.first() != Some(&0) || offsets.last() != Some(&points) {
+            return Err(format!("path_offsets must run from 0 to {points} (the path points), got {:?}..{:?}", offsets.first(), offsets.last()));
+        }
+        if let Some(i) = (0..n).find(|&i| offsets[i + 1] < offsets[i] + 2) {
+            return Err(format!("path_offsets[{i}..={}] = {}..{}: sample {i}'s path has fewer than 2 points", i + 1, offsets[i], offsets[i + 1]));
+        }
+        Ok(())
     }
 
     /// Sample `i`'s path as an n × 2 matrix (f64 of the stored f32).

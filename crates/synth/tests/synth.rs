@@ -330,3 +330,63 @@ fn path_slices_match_the_decoded_arrays_and_bad_offsets_are_errors() {
     let err = ds.path(1).unwrap_err().to_string();
     assert!(err.contains("path_offsets[1..=2]"), "{err}");
 }
+
+/// Corruptions a reader would otherwise trip over, each named in one error line.
+#[test]
+fn corrupt_datasets_are_refused_with_the_array_and_index() {
+    let good = synth::generate(&opts(DatasetKind::Smnist, 10, &[0, 6]), &|_| {}).unwrap();
+    good.validate().unwrap();
+    let n = good.len();
+    let mut cases: Vec<(Dataset, &str)> = Vec::new();
+    let mut d = good.clone();
+    d.manifest.splits.train.push(n + 5);
+    cases.push((d, "out of range"));
+    let mut d = good.clone();
+    let i = d.manifest.splits.test[0];
+    d.manifest.splits.train.push(i);
+    cases.push((d, "in two splits"));
+    let mut d = good.clone();
+    d.manifest.splits.validation.pop();
+    cases.push((d, "in no split"));
+    let mut d = good.clone();
+    d.arrays.get_mut("path_offsets").unwrap().bytes[8..16].copy_from_slice(&(-4i64).to_le_bytes());
+    cases.push((d, "path_offsets[0..=1]"));
+    let mut d = good.clone();
+    d.manifest.samples += 1;
+    cases.push((d, "per_digit"));
+    let mut d = good.clone();
+    d.arrays.remove("images");
+    cases.push((d, "\"images\" is missing"));
+    for (d, needle) in cases {
+        let err = d.validate().unwrap_err();
+        assert!(err.contains(needle), "{needle}: {err}");
+    }
+    // Through the folder reader: one error naming the folder.
+    let dir = temp_dir("corrupt");
+    let mut d = good.clone();
+    d.manifest.splits.train.push(n + 5);
+    d.write(&dir.join("ds"), false).unwrap();
+    let err = Dataset::read(&dir.join("ds")).unwrap_err().to_string();
+    assert!(err.contains("ds") && err.contains("out of range"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 64, ..Default::default() })]
+    /// Arbitrary corruptions of the path offsets and the splits never panic: either the
+    /// validator refuses them, or every sample's path reads.
+    #[test]
+    fn corrupted_offsets_and_splits_never_panic(
+        at in 0usize..21, value in -50i64..5000, split_at in 0usize..3, index in 0usize..40,
+    ) {
+        let mut d = synth::generate(&opts(DatasetKind::Smnist, 10, &[0, 6]), &|_| {}).unwrap();
+        d.arrays.get_mut("path_offsets").unwrap().bytes[at * 8..at * 8 + 8].copy_from_slice(&value.to_le_bytes());
+        let sp = &mut d.manifest.splits;
+        [&mut sp.train, &mut sp.validation, &mut sp.test][split_at].push(index);
+        if d.validate().is_ok() {
+            for i in 0..d.len() {
+                proptest::prop_assert!(d.path(i).is_ok());
+            }
+        }
+    }
+}

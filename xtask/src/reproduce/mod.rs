@@ -85,7 +85,7 @@ impl Scale {
     pub fn from_name(name: &str) -> Option<Scale> {
         Some(match name {
             "quick" => Scale { name: "quick", t1_per_digit: 500, t2_per_digit: 150, t1_epochs: 50, t2_epochs: 30, large_epochs: 10, patience: 60, recipe_t1_epochs: 50, recipe_t2_epochs: 30 },
-            "full" => Scale { name: "full", t1_per_digit: 5000, t2_per_digit: 5000, t1_epochs: 1000, t2_epochs: 1000, large_epochs: 30, patience: 60, recipe_t1_epochs: 150, recipe_t2_epochs: 100 },
+            "full" => Scale { name: "full", t1_per_digit: 5000, t2_per_digit: 5000, t1_epochs: 1000, t2_epochs: 120, large_epochs: 30, patience: 60, recipe_t1_epochs: 150, recipe_t2_epochs: 100 },
             "tiny" => Scale { name: "tiny", t1_per_digit: 4, t2_per_digit: 4, t1_epochs: 2, t2_epochs: 1, large_epochs: 1, patience: 60, recipe_t1_epochs: 2, recipe_t2_epochs: 1 },
             _ => return None,
         })
