@@ -119,7 +119,8 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     };
     robot::plot::paths_png(&out.join("prediction.png"), &[panel], 480)?;
     let aldmp = AlDmp::from_vec(&params, 2, 25)?;
-    crate::predict::write_trajectory(&solver, &aldmp, out, None, Limits::from_metres(0.05, 0.5, 0.002), 0.01, 0.002)?;
+    let (trajectory, t) = crate::predict::build_trajectory(&solver, &aldmp, None, Limits::from_metres(0.05, 0.5, 0.002), 0.01, 0.002)?;
+    crate::predict::write_trajectory_files(out, &trajectory, t, 0.01)?;
     println!("wrote {} and {}", out.join("prediction.png").display(), run_dir.join("eval_test.png").display());
     println!("done in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())

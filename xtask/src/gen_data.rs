@@ -25,9 +25,9 @@ pub struct Args {
     /// Output folder (default datasets/NAME; with --dataset all, a folder holding one per kind).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Side of background images.
-    #[arg(long, default_value_t = 80)]
-    pub image_size: usize,
+    /// Side of background images (default 80; background datasets only).
+    #[arg(long)]
+    pub image_size: Option<usize>,
     /// Extra test-image sizes, comma-separated (e.g. 60,80,120,200,360,680).
     #[arg(long, default_value = "")]
     pub sizes: String,
@@ -71,6 +71,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         bail!("--per-digit must be at least 1");
     }
     let sizes: Vec<usize> = parse_list(&args.sizes, "sizes")?;
+    // Flags that would do nothing are refused rather than ignored.
+    if !kinds.iter().any(|k| k.background()) {
+        if !sizes.is_empty() {
+            bail!("--sizes: {} has no background, so its images are always 40×40; use smnist-bg, smnist-ts-bg or gray-bg", args.dataset);
+        }
+        if args.image_size.is_some() {
+            bail!("--image-size: {} has no background, so its images are always 40×40; use smnist-bg, smnist-ts-bg or gray-bg", args.dataset);
+        }
+        if args.composite != "patch" {
+            bail!("--composite: {} has no background to composite onto", args.dataset);
+        }
+    }
     let composite = Composite::from_name(&args.composite)
         .with_context(|| format!("--composite: unknown value {:?} (patch, strokes)", args.composite))?;
     let backgrounds = match &args.backgrounds {
@@ -94,7 +106,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             per_digit: args.per_digit,
             digits: digits.clone(),
             seed: args.seed,
-            image_size: args.image_size,
+            image_size: args.image_size.unwrap_or(80),
             sizes: if kind.background() { sizes.clone() } else { Vec::new() },
             backgrounds: backgrounds.clone(),
             composite,

@@ -12,7 +12,11 @@ fn gen_data_rejects_bad_arguments_without_writing() {
     let dir = std::env::temp_dir().join(format!("im2path-cli-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(dir.join("empty")).unwrap();
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 11] = [
+        (&["gen-data", "--sizes", "60"], "always 40×40"),
+        (&["gen-data", "--image-size", "120"], "always 40×40"),
+        (&["gen-data", "--digits", "0,0"], "lists 0 twice"),
+        (&["gen-data", "--dataset", "smnist-bg", "--image-size", "100000"], "over the limit"),
         (&["gen-data", "--threads", "100000"], "four per core"),
         (&["gen-data", "--threads", "0"], "--threads 0"),
         (&["gen-data", "--digits", "0,12"], "unknown digit 12"),
@@ -114,4 +118,53 @@ fn reproduce_rejects_unknown_rows_and_scales() {
         let (ok, _, stderr) = xtask(args, &dir);
         assert!(!ok && stderr.contains(needle), "{args:?}: {stderr}");
     }
+}
+
+#[test]
+fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
+    let dir = std::env::temp_dir().join(format!("im2path-predict-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        let (ok, stdout, stderr) = xtask(args, &dir);
+        assert!(ok, "{args:?}: {stdout}\n{stderr}");
+    };
+    run(&["gen-data", "--per-digit", "6", "--out", "ds"]);
+    run(&["train", "--net", "vimednet", "--dataset", "ds", "--out", "run", "--epochs", "1"]);
+    // Inputs: a good image as PNG and as a JPEG named .png (the format is read from the
+    // content), an RGBA one, then the bad ones.
+    let digit = image::GrayImage::from_fn(60, 60, |x, y| image::Luma([if (x as i32 - 30).pow(2) + (y as i32 - 30).pow(2) < 100 { 255 } else { 0 }]));
+    digit.save(dir.join("good.png")).unwrap();
+    image::DynamicImage::ImageLuma8(digit.clone()).to_rgb8().save_with_format(dir.join("jpeg.png"), image::ImageFormat::Jpeg).unwrap();
+    image::DynamicImage::ImageLuma8(digit).to_rgba8().save(dir.join("rgba.png")).unwrap();
+    std::fs::write(dir.join("empty.png"), b"").unwrap();
+    std::fs::write(dir.join("text.png"), b"not an image at all").unwrap();
+    let good = std::fs::read(dir.join("good.png")).unwrap();
+    std::fs::write(dir.join("truncated.png"), &good[..good.len() / 2]).unwrap();
+    image::GrayImage::new(100, 10).save(dir.join("small.png")).unwrap();
+    image::GrayImage::new(3000, 3000).save(dir.join("huge.png")).unwrap();
+    for name in ["good.png", "jpeg.png", "rgba.png"] {
+        run(&["predict", "--run", "run", "--image", name, "--out", &format!("out-{name}")]);
+        assert!(dir.join(format!("out-{name}/prediction.json")).exists());
+    }
+    let cases: [(&[&str], &str); 9] = [
+        (&["--image", "empty.png"], "the file is empty"),
+        (&["--image", "text.png"], "not a PNG or JPEG image"),
+        (&["--image", "truncated.png"], "truncated or corrupt"),
+        (&["--image", "small.png"], "got 100×10"),
+        (&["--image", "huge.png"], "megapixel limit"),
+        (&["--image", "missing.png"], "missing.png"),
+        (&["--image", "good.png", "--trajectory", "--max-speed=-1"], "--max-speed must be finite and positive, got -1 m/s"),
+        (&["--image", "good.png", "--trajectory", "--scale", "0"], "--scale must be finite and positive"),
+        (&["--image", "good.png", "--trajectory", "--dt", "1e-9"], "over the limit"),
+    ];
+    for (extra, needle) in cases {
+        let mut args = vec!["predict", "--run", "run", "--out", "bad-out"];
+        args.extend_from_slice(extra);
+        let (ok, _, stderr) = xtask(&args, &dir);
+        let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert!(!ok && lines.len() == 1 && lines[0].contains(needle), "{extra:?}: {stderr:?}");
+        assert!(!dir.join("bad-out").exists(), "{extra:?}: nothing may be written");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -69,12 +69,14 @@ pub enum Error {
     #[error("bad input: {0}")]
     Input(String),
     /// An image smaller than the network's receptive field.
-    #[error("{arch} needs inputs of at least {min}×{min} pixels, got {side}×{side}")]
+    #[error("{arch} needs inputs of at least {min}×{min} pixels, got {width}×{height}")]
     InputTooSmall {
         /// The architecture.
         arch: &'static str,
-        /// The input side given.
-        side: usize,
+        /// The input's width.
+        width: usize,
+        /// The input's height.
+        height: usize,
         /// The smallest it accepts.
         min: usize,
     },

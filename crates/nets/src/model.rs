@@ -45,7 +45,7 @@ impl NetConfig {
             return Err(Error::Config(format!("IMEDNet takes 40×40 inputs (its first layer is 1600 wide), not {0}×{0}", self.input)));
         }
         if self.input < self.arch.min_input() {
-            return Err(Error::InputTooSmall { arch: self.arch.name(), side: self.input, min: self.arch.min_input() });
+            return Err(Error::InputTooSmall { arch: self.arch.name(), width: self.input, height: self.input, min: self.arch.min_input() });
         }
         Ok(())
     }
@@ -158,7 +158,7 @@ impl Net {
         };
         match self.config.arch {
             Arch::Vimednet if h.min(w) < Arch::Vimednet.min_input() => {
-                return Err(Error::InputTooSmall { arch: "vimednet", side: h.min(w), min: Arch::Vimednet.min_input() });
+                return Err(Error::InputTooSmall { arch: "vimednet", width: w, height: h, min: Arch::Vimednet.min_input() });
             }
             Arch::Vimednet => {}
             _ if h != self.config.input || w != self.config.input => {

@@ -239,8 +239,22 @@ pub fn train(
     observe: &mut dyn FnMut(Event<'_>),
 ) -> Result<Summary, Error> {
     cfg.net.validate()?;
-    if cfg.batch == 0 || cfg.epochs == 0 {
-        return Err(Error::Config("--batch and --epochs must be at least 1".into()));
+    if cfg.batch == 0 || cfg.epochs == 0 || cfg.patience == 0 {
+        return Err(Error::Config("--batch, --epochs and --patience must be at least 1".into()));
+    }
+    let a = &cfg.adam;
+    if !(a.lr.is_finite() && a.lr > 0.0) {
+        return Err(Error::Config(format!("--lr must be finite and positive, got {}", a.lr)));
+    }
+    if !(a.weight_decay.is_finite() && a.weight_decay >= 0.0) {
+        return Err(Error::Config(format!("--weight-decay must be finite and at least 0, got {}", a.weight_decay)));
+    }
+    if ds.manifest.splits.train.is_empty() || ds.manifest.splits.validation.is_empty() {
+        return Err(Error::Config(format!(
+            "the dataset's training and validation splits must both hold samples (they hold {} and {}); generate more per digit",
+            ds.manifest.splits.train.len(),
+            ds.manifest.splits.validation.len()
+        )));
     }
     if cfg.net.input != ds.manifest.image_size {
         return Err(Error::Config(format!(
@@ -280,6 +294,9 @@ pub fn train(
     let best_path = dir.join("best.safetensors");
 
     let (net, mut adam, mut state) = if resume {
+        if !last_path.exists() {
+            return Err(Error::Checkpoint(format!("nothing to resume: {} does not exist (start without --resume)", last_path.display())));
+        }
         let (tensors, saved) = checkpoint::load(&last_path, device)?;
         let mut saved_run = saved["run"].clone();
         let mut expected = meta.clone();
@@ -382,12 +399,12 @@ pub fn train(
             let loss = loss_of(&net.forward(&x)?, train_paths, &idx)?;
             let value = loss.to_scalar::<f32>()? as f64;
             if !value.is_finite() {
-                return Err(Error::NonFinite(format!(
-                    "training loss became {value} at epoch {epoch}, batch {}; stopped. The last good checkpoint is {} (epoch {})",
-                    b + 1,
-                    last_path.display(),
-                    state.epoch
-                )));
+                let last = if state.epoch == 0 {
+                    "no checkpoint was written yet".to_string()
+                } else {
+                    format!("the last good checkpoint is {} (epoch {})", last_path.display(), state.epoch)
+                };
+                return Err(Error::NonFinite(format!("training loss became {value} at epoch {epoch}, batch {}; stopped: {last}", b + 1)));
             }
             adam.step(&loss.backward()?)?;
             total += value * rows.len() as f64;

@@ -476,3 +476,31 @@ fn fresh_samples_and_a_schedule_resume_exactly_after_a_kill() {
         std::fs::remove_dir_all(d).unwrap();
     }
 }
+
+#[test]
+fn meaningless_training_settings_are_refused_before_anything_is_written() {
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let dev = cpu();
+    let base = train_config(Arch::Imednet, LossKind::Path, 1);
+    let mut no_validation = ds.clone();
+    let moved = std::mem::take(&mut no_validation.manifest.splits.validation);
+    no_validation.manifest.splits.train.extend(moved);
+    let cases: [(TrainConfig, &synth::Dataset, &str); 5] = [
+        (TrainConfig { adam: AdamConfig { lr: 0.0, ..base.adam }, ..base.clone() }, &ds, "--lr must be finite and positive"),
+        (TrainConfig { adam: AdamConfig { lr: f64::NAN, ..base.adam }, ..base.clone() }, &ds, "--lr"),
+        (TrainConfig { adam: AdamConfig { weight_decay: -1e-3, ..base.adam }, ..base.clone() }, &ds, "--weight-decay"),
+        (TrainConfig { patience: 0, ..base.clone() }, &ds, "--patience"),
+        (base.clone(), &no_validation, "validation splits must both hold samples"),
+    ];
+    for (cfg, data, needle) in cases {
+        let dir = temp_dir("refused");
+        std::fs::remove_dir_all(&dir).unwrap();
+        let err = nets::train(&dir, &cfg, data, false, &dev, &mut |_| {}).unwrap_err().to_string();
+        assert!(err.contains(needle), "{needle}: {err}");
+        assert!(!dir.exists(), "{needle}: nothing may be written");
+    }
+    let dir = temp_dir("no-checkpoint");
+    let err = nets::train(&dir, &base, &ds, true, &dev, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains("nothing to resume") && err.contains("last.safetensors"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -52,11 +52,25 @@ impl Trajectory {
     }
 }
 
+/// Most samples one trajectory may have.
+pub const MAX_TICKS: usize = 1_000_000;
+
 /// The controller ticks `0, Δt, 2Δt, …` on `[0, T]`, with `T` appended when it is not a
 /// whole number of steps (a tick within `1e-9·Δt` of T is moved onto T).
 pub fn ticks(duration: f64, dt: f64) -> Result<Vec<f64>, Error> {
     if !(dt.is_finite() && dt > 0.0) {
         return Err(Error::Schedule(format!("controller step must be finite and positive, got {dt}")));
+    }
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(Error::Schedule(format!("duration must be finite and positive, got {duration} s")));
+    }
+    // Checked before anything is allocated: each sample holds about ten f64 values plus the
+    // integrator's work, so a typo like dt = 1e-9 would otherwise ask for tens of gigabytes.
+    let count = duration / dt;
+    if count > MAX_TICKS as f64 {
+        return Err(Error::Schedule(format!(
+            "{duration} s at a step of {dt} s is {count:.3e} samples, over the limit of {MAX_TICKS} (e.g. 1000 s at 1 kHz)"
+        )));
     }
     let whole = (duration / dt + 1e-9).floor() as usize;
     let mut t: Vec<f64> = (0..=whole).map(|i| i as f64 * dt).collect();

@@ -77,6 +77,12 @@ fn ticks_end_exactly_at_t() {
     assert_eq!((t.len(), t[100], *t.last().unwrap()), (102, 1.0, 1.005));
     let t = ticks(2.0, 0.01).unwrap();
     assert_eq!((t.len(), *t.last().unwrap()), (201, 2.0));
+    // Sample counts are bounded before anything is allocated; the bound itself is allowed.
+    assert_eq!(ticks(robot::MAX_TICKS as f64 * 1e-3, 1e-3).unwrap().len(), robot::MAX_TICKS + 1);
+    for (duration, dt, needle) in [(1e9, 0.01, "over the limit"), (1.0, 1e-9, "over the limit"), (f64::NAN, 0.01, "duration"), (-1.0, 0.01, "duration")] {
+        let err = ticks(duration, dt).unwrap_err().to_string();
+        assert!(err.contains(needle), "{duration} s / {dt} s: {err}");
+    }
 }
 
 #[test]

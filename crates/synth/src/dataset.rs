@@ -481,10 +481,44 @@ fn tensor<T: Le>(values: impl IntoIterator<Item = T>, shape: Vec<usize>) -> Tens
     Tensor { dtype: T::DTYPE, shape, bytes }
 }
 
+/// Largest `per_digit` (the paper uses 5000).
+pub const MAX_PER_DIGIT: usize = 100_000;
+/// Largest side of background images and of the extra test sizes (the paper's largest: 680).
+pub const MAX_IMAGE_SIDE: usize = 2048;
+/// Largest memory a generation may plan to hold, bytes: half of a 24 GiB machine.
+pub const MAX_GENERATION_BYTES: u64 = 12 << 30;
+
+/// What generating `opts` holds in memory at its peak, roughly: every sample's images and
+/// targets (twice: as generated, then as arrays), and the procedural backgrounds of every
+/// size (f32).
+pub fn estimated_bytes(opts: &GenOptions) -> u64 {
+    // In u128, so that absurd options give a large number rather than an overflow.
+    let n = opts.per_digit as u128 * opts.digits.len() as u128;
+    let side = if opts.kind.background() { opts.image_size as u128 } else { PATCH as u128 };
+    let extra: u128 = opts.sizes.iter().map(|&s| s as u128 * s as u128).sum();
+    let test = n.div_ceil(100) * 15;
+    // Paths (~600 points), resampled paths, two trajectories and five fitted vectors, in f64.
+    let targets = 30_000;
+    let pool = match opts.backgrounds {
+        BackgroundSource::Procedural { count } if opts.kind.background() => count as u128 * (side * side + extra) * 4,
+        _ => 0,
+    };
+    u64::try_from(2 * (n * (side * side + targets) + test * extra) + pool).unwrap_or(u64::MAX)
+}
+
 fn validate(opts: &GenOptions) -> Result<(), Error> {
     let bad = |m: String| Err(Error::Options(m));
-    if opts.per_digit == 0 {
-        return bad("--per-digit must be at least 1".into());
+    if opts.per_digit == 0 || opts.per_digit > MAX_PER_DIGIT {
+        return bad(format!("--per-digit {} is out of range: 1 to {MAX_PER_DIGIT} (the paper uses 5000)", opts.per_digit));
+    }
+    if let Some((k, d)) = opts.digits.iter().enumerate().find(|(k, d)| opts.digits[..*k].contains(d)) {
+        return bad(format!("--digits lists {d} twice (at positions {} and {})", opts.digits.iter().position(|x| x == d).unwrap_or(0) + 1, k + 1));
+    }
+    if let Some((k, s)) = opts.sizes.iter().enumerate().find(|(k, s)| opts.sizes[..*k].contains(s)) {
+        return bad(format!("--sizes lists {s} twice (entry {})", k + 1));
+    }
+    if let Some(&s) = opts.sizes.iter().chain(opts.kind.background().then_some(&opts.image_size)).find(|&&s| s > MAX_IMAGE_SIDE) {
+        return bad(format!("image size {s} is over the limit of {MAX_IMAGE_SIDE} px (the paper's largest test size is 680)"));
     }
     if opts.digits.is_empty() {
         return bad("--digits must name at least one digit".into());
@@ -508,6 +542,14 @@ fn validate(opts: &GenOptions) -> Result<(), Error> {
         && count < 2
     {
         return bad("at least 2 procedural backgrounds are needed".into());
+    }
+    let bytes = estimated_bytes(opts);
+    if bytes > MAX_GENERATION_BYTES {
+        return bad(format!(
+            "this dataset would hold about {:.1} GiB in memory while generating, over the limit of {} GiB; use fewer samples or smaller images",
+            bytes as f64 / (1u64 << 30) as f64,
+            MAX_GENERATION_BYTES >> 30
+        ));
     }
     Ok(())
 }

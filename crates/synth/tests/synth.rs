@@ -236,12 +236,30 @@ fn photo_backgrounds_are_used() {
 }
 
 #[test]
+fn the_memory_estimate_counts_images_backgrounds_and_targets() {
+    // 20,000 80×80 samples with the six test sizes: images 2 × 20,000 × 6400 B, test images
+    // 2 × 3000 × Σ s², targets 2 × 20,000 × 30 kB, backgrounds 400 × (6400 + Σ s²) × 4 B.
+    let o = GenOptions { sizes: vec![60, 120, 200, 360, 680], ..opts(DatasetKind::SmnistBg, 5000, &[0, 6, 8, 9]) };
+    let extra: u64 = [60u64, 120, 200, 360, 680].iter().map(|s| s * s).sum();
+    let want = 2 * (20_000 * (6400 + 30_000) + 3000 * extra) + 400 * (6400 + extra) * 4;
+    assert_eq!(synth::estimated_bytes(&o), want);
+    assert!(want < synth::MAX_GENERATION_BYTES, "the paper's largest dataset must stay possible");
+}
+
+#[test]
 fn bad_options_are_errors() {
     for (o, needle) in [
         (opts(DatasetKind::Smnist, 0, &[0]), "per-digit"),
         (opts(DatasetKind::Smnist, 1, &[12]), "unknown digit 12"),
         (opts(DatasetKind::Smnist, 1, &[]), "at least one digit"),
         (GenOptions { sizes: vec![30], ..opts(DatasetKind::SmnistBg, 1, &[0]) }, "smaller than"),
+        (opts(DatasetKind::Smnist, 4_000_000_000, &[0]), "out of range"),
+        (opts(DatasetKind::Smnist, 1, &[0, 6, 0]), "lists 0 twice"),
+        (GenOptions { sizes: vec![60, 60], ..opts(DatasetKind::SmnistBg, 1, &[0]) }, "lists 60 twice"),
+        (GenOptions { image_size: 100_000, ..opts(DatasetKind::SmnistBg, 1, &[0]) }, "over the limit of 2048"),
+        (GenOptions { sizes: vec![100_000], ..opts(DatasetKind::SmnistBg, 1, &[0]) }, "over the limit"),
+        // 100,000 per digit of 2048² images: ~3 TB, refused before anything is allocated.
+        (GenOptions { image_size: 2048, ..opts(DatasetKind::SmnistBg, 100_000, &[0, 6, 8, 9]) }, "GiB in memory"),
     ] {
         let err = synth::generate(&o, &|_| {}).unwrap_err().to_string();
         assert!(err.contains(needle), "{err}");
