@@ -95,23 +95,33 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         (Some(out), _) => out.join(kind.name()),
         (None, _) => PathBuf::from("datasets").join(kind.name()),
     };
+    let jobs: Vec<(DatasetKind, GenOptions)> = kinds
+        .iter()
+        .map(|&kind| {
+            let opts = GenOptions {
+                per_digit: args.per_digit,
+                digits: digits.clone(),
+                seed: args.seed,
+                image_size: args.image_size.unwrap_or(80),
+                sizes: if kind.background() { sizes.clone() } else { Vec::new() },
+                backgrounds: backgrounds.clone(),
+                composite,
+                ..GenOptions::new(kind)
+            };
+            (kind, opts)
+        })
+        .collect();
+    for (_, opts) in &jobs {
+        synth::check_options(opts)?;
+    }
+    crate::set_threads(args.threads)?;
+    let _locks: Vec<crate::fsutil::DirLock> = kinds.iter().map(|&k| crate::fsutil::DirLock::acquire(&folder(k))).collect::<anyhow::Result<_>>()?;
     for &kind in &kinds {
         if folder(kind).exists() && !args.force {
             bail!("{} already exists (pass --force to replace it)", folder(kind).display());
         }
     }
-    crate::set_threads(args.threads)?;
-    for kind in kinds.iter().copied() {
-        let opts = GenOptions {
-            per_digit: args.per_digit,
-            digits: digits.clone(),
-            seed: args.seed,
-            image_size: args.image_size.unwrap_or(80),
-            sizes: if kind.background() { sizes.clone() } else { Vec::new() },
-            backgrounds: backgrounds.clone(),
-            composite,
-            ..GenOptions::new(kind)
-        };
+    for (kind, opts) in jobs {
         let n = (args.per_digit * digits.len()) as u64;
         let bar = ProgressBar::new(n).with_style(
             ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} samples, {per_sec}, eta {eta}")

@@ -120,6 +120,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     } else {
         None
     };
+    let _lock = crate::fsutil::DirLock::acquire(&args.out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let points = robot::plot::xy_points(&path);
     let doc = serde_json::json!({

@@ -114,6 +114,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let dataset = dataset.expect("checked above");
     let out = args.out.clone().context("--out DIR is required")?;
+    let _lock = crate::fsutil::DirLock::acquire(&out)?;
     crate::set_threads(args.threads)?;
     let cfg = TrainConfig {
         net,

@@ -166,5 +166,14 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
         assert!(!ok && lines.len() == 1 && lines[0].contains(needle), "{extra:?}: {stderr:?}");
         assert!(!dir.join("bad-out").exists(), "{extra:?}: nothing may be written");
     }
+    // An output folder in use by a live process is refused; a dead owner's lock is taken over.
+    std::fs::write(dir.join(".busy.lock"), format!("{}\n", std::process::id())).unwrap();
+    let (ok, _, stderr) = xtask(&["predict", "--run", "run", "--image", "good.png", "--out", "busy"], &dir);
+    assert!(!ok && stderr.contains("in use by process"), "{stderr}");
+    assert!(!dir.join("busy").exists());
+    std::fs::write(dir.join(".stale.lock"), "4000000000\n").unwrap();
+    let (ok, _, stderr) = xtask(&["predict", "--run", "run", "--image", "good.png", "--out", "stale"], &dir);
+    assert!(ok && stderr.contains("taking over the lock"), "{stderr}");
+    assert!(!dir.join(".stale.lock").exists(), "the lock is released at exit");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -217,6 +217,7 @@ impl Dataset {
         let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         std::fs::create_dir_all(parent).map_err(io(parent))?;
         let name = dir.file_name().ok_or_else(|| Error::Options(format!("{} has no folder name", dir.display())))?;
+        remove_stale_temporaries(parent, &name.to_string_lossy());
         let tmp = parent.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
         if tmp.exists() {
             std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
@@ -430,6 +431,24 @@ impl Dataset {
     }
 }
 
+/// Removes `.NAME.tmp-PID` and `.NAME.old-PID` folders in `parent` left by writers that were
+/// killed (their process no longer runs). Where `/proc` is not available nothing is removed.
+fn remove_stale_temporaries(parent: &Path, name: &str) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(parent) else { return };
+    for entry in entries.flatten() {
+        let file = entry.file_name().to_string_lossy().to_string();
+        let pid = [".tmp-", ".old-"].iter().find_map(|tag| file.strip_prefix(&format!(".{name}{tag}")));
+        if let Some(pid) = pid.and_then(|p| p.parse::<u32>().ok())
+            && !Path::new(&format!("/proc/{pid}")).exists()
+        {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
+}
+
 /// Whether `dir` is a folder holding an im2path `manifest.json` (any format version).
 fn is_dataset_folder(dir: &Path) -> bool {
     dir.is_dir()
@@ -506,7 +525,9 @@ pub fn estimated_bytes(opts: &GenOptions) -> u64 {
     u64::try_from(2 * (n * (side * side + targets) + test * extra) + pool).unwrap_or(u64::MAX)
 }
 
-fn validate(opts: &GenOptions) -> Result<(), Error> {
+/// Checks generation options without generating anything (what [`generate`] checks first):
+/// ranges, duplicates, sizes, and the memory the generation would need.
+pub fn check_options(opts: &GenOptions) -> Result<(), Error> {
     let bad = |m: String| Err(Error::Options(m));
     if opts.per_digit == 0 || opts.per_digit > MAX_PER_DIGIT {
         return bad(format!("--per-digit {} is out of range: 1 to {MAX_PER_DIGIT} (the paper uses 5000)", opts.per_digit));
@@ -573,7 +594,7 @@ fn split(n: usize, seed: u64) -> Splits {
 
 /// Generates a dataset in memory; `progress` is called with the number of samples finished.
 pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Dataset, Error> {
-    validate(opts)?;
+    check_options(opts)?;
     let solver = dmp::Solver::new(opts.dmp.clone())?;
     let n = opts.per_digit * opts.digits.len();
     let splits = split(n, opts.seed);

@@ -37,7 +37,7 @@ mod sample;
 use std::path::PathBuf;
 
 pub use background::{BackgroundSource, Photo, load_photos};
-pub use dataset::{Dataset, FORMAT_VERSION, MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, Manifest, Tensor, estimated_bytes, generate};
+pub use dataset::{Dataset, FORMAT_VERSION, MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, Manifest, Tensor, check_options, estimated_bytes, generate};
 pub use digits::has_corners;
 pub use geometry::{DigitPath, PATCH, PATH_STEP};
 

@@ -159,7 +159,11 @@ fn write_read_round_trip_and_format_errors() {
     let back = Dataset::read(&out).unwrap();
     assert_eq!(back, ds);
     assert!(matches!(ds.write(&out, false), Err(Error::Exists(_))), "no silent overwrite");
+    // A killed writer's temporary folder (its process is gone) is cleaned up by the next write.
+    let stale = dir.join(".gray.tmp-4000000000");
+    std::fs::create_dir_all(&stale).unwrap();
     ds.write(&out, true).unwrap();
+    assert!(!stale.exists(), "stale temporary folder left behind");
     // --force replaces datasets only: a user's folder and a file stay untouched.
     let mine = dir.join("mine");
     std::fs::create_dir_all(&mine).unwrap();

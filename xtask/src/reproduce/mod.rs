@@ -23,7 +23,7 @@ use synth::{Dataset, GenOptions};
 
 pub use rows::Row;
 
-use crate::fsutil::write_atomic;
+use crate::fsutil::{DirLock, write_atomic};
 
 /// Flags of `reproduce`.
 #[derive(Debug, clap::Args)]
@@ -85,7 +85,7 @@ impl Scale {
     pub fn from_name(name: &str) -> Option<Scale> {
         Some(match name {
             "quick" => Scale { name: "quick", t1_per_digit: 500, t2_per_digit: 150, t1_epochs: 50, t2_epochs: 30, large_epochs: 10, patience: 60, recipe_t1_epochs: 50, recipe_t2_epochs: 30 },
-            "full" => Scale { name: "full", t1_per_digit: 5000, t2_per_digit: 5000, t1_epochs: 1000, t2_epochs: 120, large_epochs: 30, patience: 60, recipe_t1_epochs: 150, recipe_t2_epochs: 100 },
+            "full" => Scale { name: "full", t1_per_digit: 5000, t2_per_digit: 5000, t1_epochs: 1000, t2_epochs: 100, large_epochs: 30, patience: 60, recipe_t1_epochs: 100, recipe_t2_epochs: 100 },
             "tiny" => Scale { name: "tiny", t1_per_digit: 4, t2_per_digit: 4, t1_epochs: 2, t2_epochs: 1, large_epochs: 1, patience: 60, recipe_t1_epochs: 2, recipe_t2_epochs: 1 },
             _ => return None,
         })
@@ -304,6 +304,7 @@ fn dataset_options(row: &Row, scale: &Scale) -> GenOptions {
 fn ensure_dataset(scale_dir: &Path, row: &Row, scale: &Scale, tag: &str) -> anyhow::Result<Dataset> {
     let dir = scale_dir.join("datasets").join(format!("{}-{}", row.kind().name(), row.train_size));
     let want = dataset_options(row, scale);
+    let lock = DirLock::acquire(&dir)?;
     if !dir.join("manifest.json").exists() {
         println!("{tag} generating {} ({} per digit, test sizes {:?})", dir.display(), want.per_digit, want.sizes);
         let ds = synth::generate(&want, &|_| {})?;
@@ -313,6 +314,7 @@ fn ensure_dataset(scale_dir: &Path, row: &Row, scale: &Scale, tag: &str) -> anyh
             Err(e) => return Err(e.into()),
         }
     }
+    drop(lock);
     let ds = Dataset::read(&dir)?;
     let m = &ds.manifest;
     let image_size = if want.kind.background() { want.image_size } else { synth::PATCH };
@@ -325,6 +327,7 @@ fn ensure_dataset(scale_dir: &Path, row: &Row, scale: &Scale, tag: &str) -> anyh
 /// Trains (or resumes) and evaluates one row, or reads its finished result.
 fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str) -> anyhow::Result<Vec<Cell>> {
     let out = scale_dir.join(recipe.folder(row));
+    let _lock = DirLock::acquire(&out)?;
     let result = out.join("result.json");
     if result.exists() {
         let text = std::fs::read_to_string(&result).with_context(|| format!("reading {}", result.display()))?;
