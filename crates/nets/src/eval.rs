@@ -127,6 +127,9 @@ pub fn evaluate(model: &Model, ds: &Dataset, images: &Tensor, indices: &[usize],
 /// compared by DTW (DESIGN.md section 5). `image_size` is only recorded in the report.
 pub fn score(ds: &Dataset, layout: dmp::Layout, params: &[f64], indices: &[usize], split: &str, image_size: usize) -> Result<(Report, Vec<DMatrix<f64>>), Error> {
     let p = layout.len();
+    if indices.is_empty() {
+        return Err(Error::Data(format!("the {split} split holds no samples to evaluate")));
+    }
     if params.len() != indices.len() * p {
         return Err(Error::Input(format!("{} parameters for {} samples of {p}", params.len(), indices.len())));
     }
