@@ -112,7 +112,13 @@ fn train_speed(out: &Path) -> anyhow::Result<()> {
         }
         let per_step: f64 = phases.iter().sum();
         let sps = batch as f64 / per_step;
-        println!("{} {side}×{side}: {per_step:.3} s per step of {batch} (forward {:.3}, backward {:.3}, Adam {:.3}), {sps:.0} samples/s", arch.name(), phases[0], phases[1], phases[2]);
+        println!(
+            "{} {side}×{side}: {per_step:.3} s per step of {batch} (forward {:.3}, backward {:.3}, Adam {:.3}), {sps:.0} samples/s",
+            arch.name(),
+            phases[0],
+            phases[1],
+            phases[2]
+        );
         rows.push(json!({"net": arch.name(), "input": side, "parameters": net.parameter_count(), "seconds_per_step": per_step,
             "forward_s": phases[0], "backward_s": phases[1], "adam_s": phases[2], "samples_per_second": sps}));
     }

@@ -80,12 +80,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
         }
     })?;
     bar.finish_and_clear();
-    println!(
-        "trained VIMEDNet for {} epochs: validation path loss {:.3} → {:.3} px²",
-        summary.epochs,
-        summary.history[0].val_loss,
-        summary.best_val
-    );
+    println!("trained VIMEDNet for {} epochs: validation path loss {:.3} → {:.3} px²", summary.epochs, summary.history[0].val_loss, summary.best_val);
     let model = Model::load(&run_dir, false, &Device::Cpu)?;
     let data = nets::Data::load(&dataset, Kind::ArcLength, &Device::Cpu)?;
     let test = dataset.manifest.splits.test.clone();
@@ -111,10 +106,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let truth = dataset.path(test[0])?;
     let panel = Panel {
         title: format!("{}: network prediction vs ground truth", input.display()),
-        curves: vec![
-            curve("ground truth", &truth, (160, 160, 160), true),
-            curve("VIMEDNet → AL-DMP", &path, (214, 39, 40), false),
-        ],
+        curves: vec![curve("ground truth", &truth, (160, 160, 160), true), curve("VIMEDNet → AL-DMP", &path, (214, 39, 40), false)],
         y_down: true,
     };
     robot::plot::paths_png(&out.join("prediction.png"), &[panel], 480)?;
@@ -132,10 +124,6 @@ fn curve(label: &str, m: &nalgebra::DMatrix<f64>, color: (u8, u8, u8), mark_star
 
 fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> anyhow::Result<f64> {
     let (fa, fb) = (a.transpose(), b.transpose());
-    let r = metrics::dtw(
-        metrics::Points::new(fa.as_slice(), a.ncols())?,
-        metrics::Points::new(fb.as_slice(), b.ncols())?,
-        &Default::default(),
-    )?;
+    let r = metrics::dtw(metrics::Points::new(fa.as_slice(), a.ncols())?, metrics::Points::new(fb.as_slice(), b.ncols())?, &Default::default())?;
     Ok(r.px())
 }

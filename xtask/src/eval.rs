@@ -96,7 +96,10 @@ pub(crate) fn write_report(run: &Path, name: &str, report: &nets::Report, model:
         report.image_size
     );
     let row = |label: &str, s: &metrics::DtwSummary| {
-        format!("| {label} | {} | {:.4} ± {:.4} | {:.4} ± {:.4} |\n", s.dtw_px.count, s.dtw_px.mean, s.dtw_px.std, s.dtw_mean_aligned_px.mean, s.dtw_mean_aligned_px.std)
+        format!(
+            "| {label} | {} | {:.4} ± {:.4} | {:.4} ± {:.4} |\n",
+            s.dtw_px.count, s.dtw_px.mean, s.dtw_px.std, s.dtw_mean_aligned_px.mean, s.dtw_mean_aligned_px.std
+        )
     };
     for (digit, s) in &report.per_digit {
         md += &row(digit, s);

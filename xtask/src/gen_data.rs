@@ -59,9 +59,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     // Everything is checked before anything is generated or written.
     let kinds: Vec<DatasetKind> = match args.dataset.as_str() {
         "all" => DatasetKind::ALL.to_vec(),
-        name => vec![DatasetKind::from_name(name).with_context(|| {
-            format!("--dataset: unknown dataset {name:?} (smnist, smnist-ts, smnist-bg, smnist-ts-bg, gray-bg, all)")
-        })?],
+        name => vec![
+            DatasetKind::from_name(name)
+                .with_context(|| format!("--dataset: unknown dataset {name:?} (smnist, smnist-ts, smnist-bg, smnist-ts-bg, gray-bg, all)"))?,
+        ],
     };
     let digits: Vec<u8> = parse_list(&args.digits, "digits")?;
     if let Some(d) = digits.iter().find(|&&d| d > 9) {
@@ -83,8 +84,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             bail!("--composite: {} has no background to composite onto", args.dataset);
         }
     }
-    let composite = Composite::from_name(&args.composite)
-        .with_context(|| format!("--composite: unknown value {:?} (patch, strokes)", args.composite))?;
+    let composite = Composite::from_name(&args.composite).with_context(|| format!("--composite: unknown value {:?} (patch, strokes)", args.composite))?;
     let backgrounds = match &args.backgrounds {
         Some(dir) => BackgroundSource::Photos(synth::load_photos(dir)?),
         None => BackgroundSource::default(),
@@ -124,9 +124,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for (kind, opts) in jobs {
         let n = (args.per_digit * digits.len()) as u64;
         let bar = ProgressBar::new(n).with_style(
-            ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} samples, {per_sec}, eta {eta}")
-                .expect("valid template")
-                .progress_chars("=> "),
+            ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} samples, {per_sec}, eta {eta}").expect("valid template").progress_chars("=> "),
         );
         bar.set_message(kind.name());
         let start = Instant::now();

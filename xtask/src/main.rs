@@ -6,14 +6,14 @@
 
 mod bench;
 mod demo;
-mod fsutil;
 mod eval;
+mod fsutil;
 mod gen_data;
 mod predict;
 mod reproduce;
-mod train;
 #[cfg(test)]
 mod tidy;
+mod train;
 
 use std::path::PathBuf;
 

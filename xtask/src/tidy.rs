@@ -1,6 +1,6 @@
 //! Repository rules as tests (rust-analyzer's "tidy"): every `.rs` file opens with a `//!`
 //! doc, library crates deny missing docs, no test is ignored or expected to panic, no
-//! trailing whitespace.
+//! trailing whitespace, and the workspace is `cargo fmt`-clean (settings in `rustfmt.toml`).
 
 use std::path::{Path, PathBuf};
 
@@ -62,4 +62,17 @@ fn no_ignored_or_should_panic_tests_and_no_trailing_whitespace() {
             assert!(!line.ends_with(' ') && !line.ends_with('\t'), "{}:{}: trailing whitespace", file.display(), i + 1);
         }
     }
+}
+
+#[test]
+fn the_workspace_is_formatted() {
+    // rustfmt.toml at the root holds the settings; `cargo fmt --all` fixes what this finds.
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = std::process::Command::new(cargo)
+        .args(["fmt", "--all", "--", "--check"])
+        .current_dir(workspace_root())
+        .output()
+        .expect("running cargo fmt (install it with `rustup component add rustfmt`)");
+    let diff = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "not formatted; run `cargo fmt --all`:\n{}{}", &diff[..diff.len().min(4000)], String::from_utf8_lossy(&out.stderr));
 }

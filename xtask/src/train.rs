@@ -142,9 +142,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         dataset.manifest.splits.train.len(),
         dataset.manifest.splits.validation.len()
     );
-    let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template("epoch {prefix:>4} [{bar:30}] {pos}/{len} {msg} eta {eta}").expect("valid template").progress_chars("=> "),
-    );
+    let bar = ProgressBar::new(0)
+        .with_style(ProgressStyle::with_template("epoch {prefix:>4} [{bar:30}] {pos}/{len} {msg} eta {eta}").expect("valid template").progress_chars("=> "));
     let mut last_epoch_msg = String::new();
     let plot = |out: &std::path::Path, history: &[nets::EpochLog]| -> anyhow::Result<()> {
         let series = |label: &str, f: fn(&nets::EpochLog) -> f64, color| robot::plot::Series {
@@ -174,7 +173,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             bar.set_message(format!("loss {loss:.4} {last_epoch_msg}"));
         }
         Event::EpochEnd(log) => {
-            last_epoch_msg = format!("| last: train {:.4} val {:.4}{} {:.0} samples/s", log.train_loss, log.val_loss, if log.best { " *" } else { "" }, log.samples_per_second);
+            last_epoch_msg = format!(
+                "| last: train {:.4} val {:.4}{} {:.0} samples/s",
+                log.train_loss,
+                log.val_loss,
+                if log.best { " *" } else { "" },
+                log.samples_per_second
+            );
             let line = format!(
                 "epoch {:>4}: train {:.5}  val {:.5}{}{}  {:.1} s  {:.0} samples/s",
                 log.epoch,
@@ -186,7 +191,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 log.samples_per_second
             );
             // The bar prints nothing when output is not a terminal (a log file, nohup).
-            if bar.is_hidden() { println!("{line}") } else { bar.println(line) }
+            if bar.is_hidden() {
+                println!("{line}")
+            } else {
+                bar.println(line)
+            }
             history.push(log.clone());
             if let Err(e) = plot(&out, &history) {
                 bar.println(format!("warning: loss curve not drawn: {e:#}"));

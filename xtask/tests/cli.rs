@@ -71,7 +71,8 @@ fn reproduce_writes_both_tables_and_a_killed_run_resumes_to_the_same_tables() {
         let rows = v["rows"].as_array().unwrap();
         assert_eq!(rows.len(), if table == 1 { 2 } else { 6 }, "table {table}: {rows:?}");
         for r in rows {
-            for key in ["id", "table", "net", "head", "loss", "ts", "train_size", "test_size", "scale", "recipe", "epochs", "train_seconds", "dtw_px", "paper"] {
+            for key in ["id", "table", "net", "head", "loss", "ts", "train_size", "test_size", "scale", "recipe", "epochs", "train_seconds", "dtw_px", "paper"]
+            {
                 assert!(r.get(key).is_some(), "table {table} row lacks {key}: {r}");
             }
             assert!(r["dtw_px"]["mean"].as_f64().unwrap().is_finite() && r["dtw_px"]["n"].as_u64().unwrap() > 0);
@@ -86,12 +87,8 @@ fn reproduce_writes_both_tables_and_a_killed_run_resumes_to_the_same_tables() {
     assert!(dir.join("res-a/fig3_tiny.png").exists());
 
     // The same rows again, killed as soon as the first checkpoint exists, then rerun.
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(args("b", "res-b"))
-        .current_dir(&dir)
-        .stdout(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child =
+        std::process::Command::new(env!("CARGO_BIN_EXE_xtask")).args(args("b", "res-b")).current_dir(&dir).stdout(std::process::Stdio::null()).spawn().unwrap();
     let first = dir.join("b/tiny/t1-imednet-aldmp-path/last.safetensors");
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
     while !first.exists() && std::time::Instant::now() < deadline {

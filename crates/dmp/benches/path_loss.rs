@@ -21,9 +21,7 @@ fn batch() -> (Solver, Vec<AlDmp>, Vec<DMatrix<f64>>) {
             p
         })
         .collect();
-    let targets = (0..BATCH)
-        .map(|i| AlDmp::fit_path_optimal(&solver, &shapes[i % 3].sample(0.2)).unwrap().integrate(&solver, &grid).unwrap().y)
-        .collect();
+    let targets = (0..BATCH).map(|i| AlDmp::fit_path_optimal(&solver, &shapes[i % 3].sample(0.2)).unwrap().integrate(&solver, &grid).unwrap().y).collect();
     (solver, params, targets)
 }
 

@@ -114,17 +114,10 @@ impl AlDmp {
         }
         let goal = y.row(n - 1).transpose();
         // Eq 20: y'' − αz(βz(g − y) − y') = Σ wk φk(x).
-        let target = DMatrix::from_fn(n, d, |i, l| {
-            ddy[(i, l)] - cfg.alpha_z * (cfg.beta_z * (goal[l] - y[(i, l)]) - dy[(i, l)])
-        });
+        let target = DMatrix::from_fn(n, d, |i, l| ddy[(i, l)] - cfg.alpha_z * (cfg.beta_z * (goal[l] - y[(i, l)]) - dy[(i, l)]));
         let regressors = forcing_regressors(solver, &s);
         let weights = lstsq::ridge_solve(&regressors, &target, FIT_RIDGE)?;
-        Ok(AlDmp {
-            start: y.row(0).transpose(),
-            start_velocity: dy.row(0).transpose(),
-            goal,
-            weights,
-        })
+        Ok(AlDmp { start: y.row(0).transpose(), start_velocity: dy.row(0).transpose(), goal, weights })
     }
 
     /// The parameters that minimize the path loss (eq 25) on the path's own points.
@@ -195,8 +188,7 @@ pub(crate) fn rollout(
 ) -> Result<Rollout, Error> {
     let plan = solver.plan(grid)?;
     let (m, d) = (grid.len(), start.len());
-    let mut out =
-        Rollout { y: DMatrix::zeros(m, d), dy: DMatrix::zeros(m, d), ddy: DMatrix::zeros(m, d) };
+    let mut out = Rollout { y: DMatrix::zeros(m, d), dy: DMatrix::zeros(m, d), ddy: DMatrix::zeros(m, d) };
     for l in 0..d {
         let samples = solver.rollout(
             &plan,

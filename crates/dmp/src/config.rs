@@ -53,22 +53,11 @@ impl Config {
                 (-alpha_x * u).exp()
             })
             .collect();
-        let mut sigma2: Vec<f64> =
-            centers.windows(2).map(|c| ((c[1] - c[0]) / 2.0).powi(2)).collect();
+        let mut sigma2: Vec<f64> = centers.windows(2).map(|c| ((c[1] - c[0]) / 2.0).powi(2)).collect();
         let last = sigma2.last().copied().unwrap_or(0.25);
         sigma2.push(last);
         let widths = sigma2.iter().map(|s2| 1.0 / (2.0 * s2)).collect();
-        Config {
-            n_basis,
-            alpha_z,
-            beta_z: alpha_z / 4.0,
-            alpha_x,
-            centers,
-            widths,
-            tau: 3.0,
-            dt: 0.01,
-            integration_steps: 8192,
-        }
+        Config { n_basis, alpha_z, beta_z: alpha_z / 4.0, alpha_x, centers, widths, tau: 3.0, dt: 0.01, integration_steps: 8192 }
     }
 
     /// Number of samples of a time-DMP trajectory on `[0, τ]` with step `dt` (301 by default).
@@ -89,27 +78,14 @@ impl Config {
             return bad("n_basis must be at least 1".into());
         }
         if self.centers.len() != self.n_basis || self.widths.len() != self.n_basis {
-            return bad(format!(
-                "n_basis is {} but there are {} centres and {} widths",
-                self.n_basis,
-                self.centers.len(),
-                self.widths.len()
-            ));
+            return bad(format!("n_basis is {} but there are {} centres and {} widths", self.n_basis, self.centers.len(), self.widths.len()));
         }
-        for (name, v) in [
-            ("alpha_z", self.alpha_z),
-            ("beta_z", self.beta_z),
-            ("alpha_x", self.alpha_x),
-            ("tau", self.tau),
-            ("dt", self.dt),
-        ] {
+        for (name, v) in [("alpha_z", self.alpha_z), ("beta_z", self.beta_z), ("alpha_x", self.alpha_x), ("tau", self.tau), ("dt", self.dt)] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{name} must be finite and positive, got {v}"));
             }
         }
-        if self.centers.iter().chain(&self.widths).any(|v| !v.is_finite())
-            || self.widths.iter().any(|&h| h <= 0.0)
-        {
+        if self.centers.iter().chain(&self.widths).any(|v| !v.is_finite()) || self.widths.iter().any(|&h| h <= 0.0) {
             return bad("centres must be finite and widths finite and positive".into());
         }
         if self.integration_steps < 16 {
@@ -125,11 +101,7 @@ impl Config {
     /// Errors unless `other` holds the same constants; `what` names the other side
     /// (a dataset, a checkpoint) in the message.
     pub fn ensure_same(&self, other: &Config, what: &str) -> Result<(), Error> {
-        if self == other {
-            Ok(())
-        } else {
-            Err(Error::ConfigMismatch { what: what.to_string() })
-        }
+        if self == other { Ok(()) } else { Err(Error::ConfigMismatch { what: what.to_string() }) }
     }
 
     /// Phase `x(s) = exp(−αx s)`, the analytic solution of eq 14 with `x(0) = 1`.

@@ -262,10 +262,7 @@ fn hermite(a: &[f64; 3], b: &[f64; 3], theta: f64, h: f64) -> (f64, f64) {
     let h10 = t3 - 2.0 * t2 + theta;
     let h01 = -2.0 * t3 + 3.0 * t2;
     let h11 = t3 - t2;
-    (
-        h00 * a[0] + h10 * h * a[1] + h01 * b[0] + h11 * h * b[1],
-        h00 * a[1] + h10 * h * a[2] + h01 * b[1] + h11 * h * b[2],
-    )
+    (h00 * a[0] + h10 * h * a[1] + h01 * b[0] + h11 * h * b[1], h00 * a[1] + h10 * h * a[2] + h01 * b[1] + h11 * h * b[2])
 }
 
 impl Lattice {
@@ -359,10 +356,7 @@ fn rk4_step(cfg: &Config, goal: f64, y: f64, z: f64, h: f64, f: [f64; 4]) -> (f6
     let k3 = (z3, acceleration(cfg, goal, y3, z3, f[2]));
     let (y4, z4) = (y + h * k3.0, z + h * k3.1);
     let k4 = (z4, acceleration(cfg, goal, y4, z4, f[3]));
-    (
-        y + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0),
-        z + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1),
-    )
+    (y + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0), z + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1))
 }
 
 /// The phase at the four RK4 stages of a step of length `h` from `x`, and at its end.

@@ -29,11 +29,7 @@ pub fn path_loss(path: &DMatrix<f64>, target: &DMatrix<f64>) -> Result<f64, Erro
 /// Path loss (eq 25) with `y = Φ p`, and its gradient, eq 26:
 /// `∂E/∂p_a = 1/M Σi (y_i − y*_i)ᵀ ∂y/∂p_a (s_i)`, the columns of Φ being the integrated
 /// forward sensitivities (eqs 27–38).
-pub fn path_loss_and_gradient(
-    phi: &SensitivityMatrix,
-    p: &[f64],
-    target: &DMatrix<f64>,
-) -> Result<(f64, Vec<f64>), Error> {
+pub fn path_loss_and_gradient(phi: &SensitivityMatrix, p: &[f64], target: &DMatrix<f64>) -> Result<(f64, Vec<f64>), Error> {
     let path = phi.apply(p)?;
     let loss = path_loss(&path, target)?;
     let m = target.nrows() as f64;

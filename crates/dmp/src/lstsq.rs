@@ -30,8 +30,7 @@ impl Prepared {
                 if n > 0.0 { 1.0 / n } else { 1.0 }
             })
             .collect();
-        let columns: Vec<Vec<f64>> =
-            columns.into_iter().zip(&scale).map(|(c, s)| c.into_iter().map(|v| v * s).collect()).collect();
+        let columns: Vec<Vec<f64>> = columns.into_iter().zip(&scale).map(|(c, s)| c.into_iter().map(|v| v * s).collect()).collect();
         let mut normal = DMatrix::zeros(cols, cols);
         for i in 0..cols {
             for j in 0..=i {

@@ -59,11 +59,7 @@ pub fn arc_length_parameters(points: &DMatrix<f64>) -> (f64, Vec<f64>) {
         cumulative.push(total);
     }
     let last = cumulative.len() - 1;
-    let s = cumulative
-        .iter()
-        .enumerate()
-        .map(|(i, c)| if i == last { 1.0 } else { c / total })
-        .collect();
+    let s = cumulative.iter().enumerate().map(|(i, c)| if i == last { 1.0 } else { c / total }).collect();
     (total, s)
 }
 

@@ -56,9 +56,7 @@ impl SensitivityMatrix {
         if p.len() != layout.len() {
             return Err(Error::ParameterLength { expected: layout.len(), found: p.len() });
         }
-        let per_dim_params = DMatrix::from_fn(self.per_dim.ncols(), layout.dim, |c, l| {
-            p[layout.flat_index(c, l)]
-        });
+        let per_dim_params = DMatrix::from_fn(self.per_dim.ncols(), layout.dim, |c, l| p[layout.flat_index(c, l)]);
         Ok(&self.per_dim * per_dim_params)
     }
 
@@ -106,12 +104,7 @@ impl Solver {
     /// the paper's way, without the cached lattice responses [`Solver::sensitivities`]
     /// uses. Same numbers (the tests check), hundreds of times slower; it exists as the
     /// independent reference and the baseline of `benches/path_loss.rs`.
-    pub fn sensitivities_by_integration(
-        &self,
-        kind: Kind,
-        grid: &[f64],
-        dim: usize,
-    ) -> Result<SensitivityMatrix, Error> {
+    pub fn sensitivities_by_integration(&self, kind: Kind, grid: &[f64], dim: usize) -> Result<SensitivityMatrix, Error> {
         if dim == 0 {
             return Err(Error::ZeroDimension);
         }
@@ -165,12 +158,7 @@ impl PhiCache {
 
     /// Φ for these arguments, computed on first use.
     pub fn get(&self, solver: &Solver, kind: Kind, grid: &[f64], dim: usize) -> Result<Arc<SensitivityMatrix>, Error> {
-        let key = (
-            solver.config().cache_key(),
-            kind,
-            dim,
-            grid.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-        );
+        let key = (solver.config().cache_key(), kind, dim, grid.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
         if let Some(phi) = self.lock().get(&key) {
             return Ok(phi.clone());
         }

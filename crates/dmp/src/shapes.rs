@@ -56,7 +56,6 @@ impl Shape {
     pub fn sample(self, step: f64) -> DMatrix<f64> {
         const DENSE: usize = 20_000;
         let dense: Vec<[f64; 2]> = (0..=DENSE).map(|i| self.at(i as f64 / DENSE as f64)).collect();
-        path::resample_step(&path::points_from_rows(&dense), step)
-            .expect("built-in shapes are finite and non-degenerate")
+        path::resample_step(&path::points_from_rows(&dense), step).expect("built-in shapes are finite and non-degenerate")
     }
 }

@@ -73,10 +73,7 @@ impl TimeDmp {
         let acc = gradient(&vel, cfg.dt);
         let goal = trajectory.row(n - 1).transpose();
         let tau = cfg.tau;
-        let target = DMatrix::from_fn(n, d, |i, l| {
-            tau * tau * acc[(i, l)]
-                - cfg.alpha_z * (cfg.beta_z * (goal[l] - trajectory[(i, l)]) - tau * vel[(i, l)])
-        });
+        let target = DMatrix::from_fn(n, d, |i, l| tau * tau * acc[(i, l)] - cfg.alpha_z * (cfg.beta_z * (goal[l] - trajectory[(i, l)]) - tau * vel[(i, l)]));
         let fit = solver.time_fit(|| {
             let u: Vec<f64> = cfg.time_grid().iter().map(|t| t / tau).collect();
             lstsq::Prepared::new(&forcing_regressors(solver, &u), FIT_RIDGE)

@@ -16,15 +16,9 @@ fn bench(c: &mut Criterion) {
     let (a, b) = (path(500, 0.0), path(500, 0.05));
     let (pa, pb) = (Points::new(&a, 2).unwrap(), Points::new(&b, 2).unwrap());
     let mut group = c.benchmark_group("dtw_500x500_2d");
-    group.bench_function("cost_only", |bench| {
-        bench.iter(|| dtw(pa, pb, &DtwOptions::default()).unwrap().cost)
-    });
-    group.bench_function("with_path", |bench| {
-        bench.iter(|| dtw(pa, pb, &DtwOptions { with_path: true, band: None }).unwrap().cost)
-    });
-    group.bench_function("band_50", |bench| {
-        bench.iter(|| dtw(pa, pb, &DtwOptions { with_path: false, band: Some(50) }).unwrap().cost)
-    });
+    group.bench_function("cost_only", |bench| bench.iter(|| dtw(pa, pb, &DtwOptions::default()).unwrap().cost));
+    group.bench_function("with_path", |bench| bench.iter(|| dtw(pa, pb, &DtwOptions { with_path: true, band: None }).unwrap().cost));
+    group.bench_function("band_50", |bench| bench.iter(|| dtw(pa, pb, &DtwOptions { with_path: false, band: Some(50) }).unwrap().cost));
     group.finish();
 }
 

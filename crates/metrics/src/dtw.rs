@@ -101,11 +101,7 @@ pub fn dtw(a: Points<'_>, b: Points<'_>, options: &DtwOptions) -> Result<Dtw, Er
     // The inner loop runs over the shorter sequence so the rolling rows are short.
     let swapped = b.len() > a.len();
     let (long, short) = if swapped { (b, a) } else { (a, b) };
-    let mut result = if options.with_path {
-        full_matrix(long, short, options.band)?
-    } else {
-        rolling(long, short, options.band)?
-    };
+    let mut result = if options.with_path { full_matrix(long, short, options.band)? } else { rolling(long, short, options.band)? };
     if swapped {
         std::mem::swap(&mut result.n, &mut result.m);
         if let Some(path) = &mut result.path {

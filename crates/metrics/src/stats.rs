@@ -38,11 +38,7 @@ pub fn summarize(values: &[f64]) -> Result<Summary, Error> {
     let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / count as f64;
     let mut sorted = values.to_vec();
     sorted.sort_by(f64::total_cmp);
-    let median = if count % 2 == 1 {
-        sorted[count / 2]
-    } else {
-        0.5 * (sorted[count / 2 - 1] + sorted[count / 2])
-    };
+    let median = if count % 2 == 1 { sorted[count / 2] } else { 0.5 * (sorted[count / 2 - 1] + sorted[count / 2]) };
     Ok(Summary { count, mean, std: var.sqrt(), median, min: sorted[0], max: sorted[count - 1] })
 }
 

@@ -11,9 +11,7 @@ fn run(a: &[f64], b: &[f64], dim: usize, options: DtwOptions) -> metrics::Dtw {
 /// only for tiny inputs): the definition of DTW, with no dynamic programming.
 fn brute_force(a: &[f64], b: &[f64], dim: usize) -> f64 {
     let (n, m) = (a.len() / dim, b.len() / dim);
-    let d = |i: usize, j: usize| {
-        (0..dim).map(|k| (a[i * dim + k] - b[j * dim + k]).powi(2)).sum::<f64>().sqrt()
-    };
+    let d = |i: usize, j: usize| (0..dim).map(|k| (a[i * dim + k] - b[j * dim + k]).powi(2)).sum::<f64>().sqrt();
     fn walk(i: usize, j: usize, n: usize, m: usize, d: &dyn Fn(usize, usize) -> f64) -> f64 {
         let here = d(i, j);
         if i == n - 1 && j == m - 1 {
@@ -126,11 +124,10 @@ fn parallel_evaluation_matches_serial() {
 }
 
 fn points(max: usize) -> impl Strategy<Value = (Vec<f64>, usize)> {
-    (1usize..3).prop_flat_map(move |dim| (proptest::collection::vec(-10.0f64..10.0, dim..=dim * max), Just(dim)))
-        .prop_map(|(mut v, dim)| {
-            v.truncate(v.len() / dim * dim);
-            (v, dim)
-        })
+    (1usize..3).prop_flat_map(move |dim| (proptest::collection::vec(-10.0f64..10.0, dim..=dim * max), Just(dim))).prop_map(|(mut v, dim)| {
+        v.truncate(v.len() / dim * dim);
+        (v, dim)
+    })
 }
 
 proptest! {

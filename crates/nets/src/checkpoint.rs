@@ -54,11 +54,8 @@ pub fn load(path: &Path, device: &Device) -> Result<(Vec<(String, Tensor)>, serd
     let data = std::fs::read(path).map_err(|e| Error::Io { path: path.to_path_buf(), message: e.to_string() })?;
     let (_, metadata) = SafeTensors::read_metadata(&data).map_err(|e| bad(e.to_string()))?;
     let st = SafeTensors::deserialize(&data).map_err(|e| bad(e.to_string()))?;
-    let meta_text = metadata
-        .metadata()
-        .as_ref()
-        .and_then(|m| m.get("im2path").cloned())
-        .ok_or_else(|| bad("not an im2path checkpoint (no metadata)".into()))?;
+    let meta_text =
+        metadata.metadata().as_ref().and_then(|m| m.get("im2path").cloned()).ok_or_else(|| bad("not an im2path checkpoint (no metadata)".into()))?;
     let meta: serde_json::Value = serde_json::from_str(&meta_text).map_err(|e| bad(e.to_string()))?;
     let mut names: Vec<String> = st.names().into_iter().map(String::from).collect();
     names.sort();

@@ -66,9 +66,7 @@ struct Geometry {
 
 impl Geometry {
     fn new(x: &[usize], w: &[usize], pad: usize) -> Result<Geometry> {
-        let (&[b, c, h, wd], &[o, c2, k, k2]) = (x, w) else {
-            candle_core::bail!("conv2d expects (B, C, H, W) and (O, C, K, K), got {x:?} and {w:?}")
-        };
+        let (&[b, c, h, wd], &[o, c2, k, k2]) = (x, w) else { candle_core::bail!("conv2d expects (B, C, H, W) and (O, C, K, K), got {x:?} and {w:?}") };
         if c != c2 || k != k2 {
             candle_core::bail!("conv2d: input {x:?} and kernel {w:?} do not match");
         }

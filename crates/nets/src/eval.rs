@@ -125,7 +125,14 @@ pub fn evaluate(model: &Model, ds: &Dataset, images: &Tensor, indices: &[usize],
 /// Measures parameter vectors (`indices.len() × P`, raw, of `layout`) against the dataset's
 /// ground-truth paths of samples `indices`: each is integrated at its truth's point count and
 /// compared by DTW (DESIGN.md section 5). `image_size` is only recorded in the report.
-pub fn score(ds: &Dataset, layout: dmp::Layout, params: &[f64], indices: &[usize], split: &str, image_size: usize) -> Result<(Report, Vec<DMatrix<f64>>), Error> {
+pub fn score(
+    ds: &Dataset,
+    layout: dmp::Layout,
+    params: &[f64],
+    indices: &[usize],
+    split: &str,
+    image_size: usize,
+) -> Result<(Report, Vec<DMatrix<f64>>), Error> {
     let p = layout.len();
     if indices.is_empty() {
         return Err(Error::Data(format!("the {split} split holds no samples to evaluate")));
@@ -139,18 +146,12 @@ pub fn score(ds: &Dataset, layout: dmp::Layout, params: &[f64], indices: &[usize
         return Err(Error::Data(format!("sample {bad} is out of range ({} samples)", digits.len())));
     }
     let truths: Vec<DMatrix<f64>> = indices.iter().map(|&i| ds.path(i)).collect::<Result<_, _>>()?;
-    let predicted: Vec<DMatrix<f64>> = truths
-        .iter()
-        .enumerate()
-        .map(|(k, truth)| path_of(layout, &solver, &params[k * p..(k + 1) * p], truth.nrows()))
-        .collect::<Result<_, _>>()?;
+    let predicted: Vec<DMatrix<f64>> =
+        truths.iter().enumerate().map(|(k, truth)| path_of(layout, &solver, &params[k * p..(k + 1) * p], truth.nrows())).collect::<Result<_, _>>()?;
     let flat = |m: &DMatrix<f64>| m.transpose().as_slice().to_vec();
     let (pf, tf): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (predicted.iter().map(flat).collect(), truths.iter().map(flat).collect());
-    let pairs: Vec<_> = pf
-        .iter()
-        .zip(&tf)
-        .map(|(a, b)| Ok((metrics::Points::new(a, 2)?, metrics::Points::new(b, 2)?)))
-        .collect::<Result<_, metrics::Error>>()?;
+    let pairs: Vec<_> =
+        pf.iter().zip(&tf).map(|(a, b)| Ok((metrics::Points::new(a, 2)?, metrics::Points::new(b, 2)?))).collect::<Result<_, metrics::Error>>()?;
     let results = metrics::evaluate_pairs(&pairs, &Default::default())?;
     let samples: Vec<SampleError> = indices
         .iter()

@@ -8,10 +8,10 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::conv::Conv2d;
-use crate::linear::Linear;
-use crate::layers::{Arch, Layer, parameter_count, table};
 use crate::Error;
+use crate::conv::Conv2d;
+use crate::layers::{Arch, Layer, parameter_count, table};
+use crate::linear::Linear;
 
 /// What a network is: architecture, output head and input size.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -162,11 +162,7 @@ impl Net {
             }
             Arch::Vimednet => {}
             _ if h != self.config.input || w != self.config.input => {
-                return Err(Error::Input(format!(
-                    "{} was built for {s}×{s} inputs, got {h}×{w}",
-                    self.config.arch.name(),
-                    s = self.config.input
-                )));
+                return Err(Error::Input(format!("{} was built for {s}×{s} inputs, got {h}×{w}", self.config.arch.name(), s = self.config.input)));
             }
             _ => {}
         }

@@ -143,7 +143,14 @@ impl Update {
     }
 }
 
-fn slices<'a>(dst: &'a mut CpuStorage, l: &Layout, a: &'a CpuStorage, la: &Layout, b: &'a CpuStorage, lb: &Layout) -> candle_core::Result<(&'a mut [f32], &'a [f32], &'a [f32])> {
+fn slices<'a>(
+    dst: &'a mut CpuStorage,
+    l: &Layout,
+    a: &'a CpuStorage,
+    la: &Layout,
+    b: &'a CpuStorage,
+    lb: &Layout,
+) -> candle_core::Result<(&'a mut [f32], &'a [f32], &'a [f32])> {
     let (d, a, b) = (crate::cpu::slice_mut("Adam", dst, l)?, crate::cpu::slice("Adam", a, la)?, crate::cpu::slice("Adam", b, lb)?);
     if d.len() != a.len() || d.len() != b.len() {
         candle_core::bail!("Adam: tensors of different sizes")
@@ -204,7 +211,10 @@ mod tests {
     #[test]
     fn the_in_place_update_equals_the_tensor_op_update() {
         let u = Update { beta1: 0.9, beta2: 0.999, weight_decay: 2.5e-5, eps: 1e-3, step_size: 5e-4 / 0.1, inv_bc2: 1.0 / 0.001 };
-        let make = |k: usize| Tensor::from_vec((0..50_000).map(|i| (((i * 7919 + k * 104_729) % 2001) as f32 - 1000.0) / 500.0).collect::<Vec<_>>(), 50_000, &Device::Cpu).unwrap();
+        let make = |k: usize| {
+            Tensor::from_vec((0..50_000).map(|i| (((i * 7919 + k * 104_729) % 2001) as f32 - 1000.0) / 500.0).collect::<Vec<_>>(), 50_000, &Device::Cpu)
+                .unwrap()
+        };
         let (g, theta, m, v) = (make(1), make(2), make(3), make(4).abs().unwrap());
         let (m2, v2, theta2) = u.with_tensor_ops(&g, &theta, &m, &v).unwrap();
         m.inplace_op3(&g, &theta, &Moment { update: u, second: false }).unwrap();

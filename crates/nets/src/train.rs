@@ -17,10 +17,10 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 use synth::Dataset;
 
+use crate::checkpoint::{self, write_atomic};
 use crate::loss::{PathLoss, Standardizer, parameter_loss};
 use crate::model::{Net, NetConfig};
 use crate::optim::{Adam, AdamConfig};
-use crate::checkpoint::{self, write_atomic};
 use crate::{Data, Error};
 
 /// Which loss to train with.
@@ -230,14 +230,7 @@ fn fresh_dataset(ds: &Dataset, fresh: FreshData, epoch: usize) -> Result<Dataset
 }
 
 /// Trains (or, with `resume`, continues) a run in `dir`.
-pub fn train(
-    dir: &Path,
-    cfg: &TrainConfig,
-    ds: &Dataset,
-    resume: bool,
-    device: &Device,
-    observe: &mut dyn FnMut(Event<'_>),
-) -> Result<Summary, Error> {
+pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, resume: bool, device: &Device, observe: &mut dyn FnMut(Event<'_>)) -> Result<Summary, Error> {
     cfg.net.validate()?;
     if cfg.batch == 0 || cfg.epochs == 0 || cfg.patience == 0 {
         return Err(Error::Config("--batch, --epochs and --patience must be at least 1".into()));
@@ -334,10 +327,7 @@ pub fn train(
             net.params()
                 .iter()
                 .map(|(name, _)| {
-                    list.iter()
-                        .find(|(n, _)| n == name)
-                        .map(|(_, t)| t.clone())
-                        .ok_or_else(|| Error::Checkpoint(format!("no optimizer state for {name}")))
+                    list.iter().find(|(n, _)| n == name).map(|(_, t)| t.clone()).ok_or_else(|| Error::Checkpoint(format!("no optimizer state for {name}")))
                 })
                 .collect()
         };

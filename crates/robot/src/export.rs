@@ -35,9 +35,7 @@ pub fn write_csv(trajectory: &Trajectory, out: &mut impl Write) -> std::io::Resu
 /// The trajectory as a JSON document: `units`, `t`, `s`, and per-sample rows of
 /// `position`, `velocity`, `acceleration`, plus `pen_down`.
 pub fn to_json(trajectory: &Trajectory) -> serde_json::Value {
-    let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
-        (0..m.nrows()).map(|i| m.row(i).iter().copied().collect()).collect()
-    };
+    let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> { (0..m.nrows()).map(|i| m.row(i).iter().copied().collect()).collect() };
     let u = &trajectory.unit;
     serde_json::json!({
         "units": { "t": "s", "position": u, "velocity": format!("{u}/s"), "acceleration": format!("{u}/s^2") },

@@ -28,13 +28,7 @@ pub struct WritingPlane {
 impl Default for WritingPlane {
     /// A table plane at the origin, digit upright seen from above, 40 px = 8 cm, 2 cm lift.
     fn default() -> Self {
-        WritingPlane {
-            origin: [0.0; 3],
-            x_axis: [1.0, 0.0, 0.0],
-            y_axis: [0.0, -1.0, 0.0],
-            scale: 0.002,
-            approach_height: 0.02,
-        }
+        WritingPlane { origin: [0.0; 3], x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, -1.0, 0.0], scale: 0.002, approach_height: 0.02 }
     }
 }
 
@@ -138,9 +132,7 @@ fn line(a: Vector3<f64>, b: Vector3<f64>, duration: f64, dt: f64, s: f64) -> Res
 fn append(out: &mut Trajectory, next: &Trajectory) {
     let t0 = out.duration();
     let (n0, n1) = (out.len(), next.len() - 1);
-    let grow = |a: &DMatrix<f64>, b: &DMatrix<f64>| {
-        DMatrix::from_fn(n0 + n1, a.ncols(), |i, c| if i < n0 { a[(i, c)] } else { b[(i - n0 + 1, c)] })
-    };
+    let grow = |a: &DMatrix<f64>, b: &DMatrix<f64>| DMatrix::from_fn(n0 + n1, a.ncols(), |i, c| if i < n0 { a[(i, c)] } else { b[(i - n0 + 1, c)] });
     out.position = grow(&out.position, &next.position);
     out.velocity = grow(&out.velocity, &next.velocity);
     out.acceleration = grow(&out.acceleration, &next.acceleration);

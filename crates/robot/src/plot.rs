@@ -56,7 +56,11 @@ fn plot_err(e: impl std::fmt::Display) -> Error {
 }
 
 /// Renders through a temporary file beside `out`, then renames it into place.
-fn atomic_png(out: &Path, size: (u32, u32), draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<(), Error>) -> Result<(), Error> {
+fn atomic_png(
+    out: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<(), Error>,
+) -> Result<(), Error> {
     register_font();
     let name = out.file_name().ok_or_else(|| plot_err(format!("{} has no file name", out.display())))?;
     let tmp: PathBuf = out.with_file_name(format!(".{}.tmp.png", name.to_string_lossy()));
@@ -123,13 +127,7 @@ fn draw_paths(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, pan
             chart.draw_series(std::iter::once(Circle::new((p[0], p[1]), 4, color.filled()))).map_err(plot_err)?;
         }
     }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", 11))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(plot_err)?;
+    chart.configure_series_labels().label_font(("sans-serif", 11)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(plot_err)?;
     Ok(())
 }
 
@@ -168,11 +166,8 @@ fn draw_image_panel(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift
     if panel.pixels.len() != w * h {
         return Err(plot_err(format!("panel {:?}: {} pixels for a {w}×{h} image", panel.title, panel.pixels.len())));
     }
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, ("sans-serif", 14))
-        .margin(4)
-        .build_cartesian_2d(0.0..w as f64, h as f64..0.0)
-        .map_err(plot_err)?;
+    let mut chart =
+        ChartBuilder::on(area).caption(&panel.title, ("sans-serif", 14)).margin(4).build_cartesian_2d(0.0..w as f64, h as f64..0.0).map_err(plot_err)?;
     let block = w.max(h).div_ceil(cell as usize).max(1);
     let cells = (0..h.div_ceil(block)).flat_map(|by| (0..w.div_ceil(block)).map(move |bx| (bx * block, by * block)));
     chart
@@ -210,11 +205,8 @@ fn tick(v: f64) -> String {
 /// Trajectories in metres are drawn in millimetres.
 pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> {
     let (u, k) = if trajectory.unit == "m" { ("mm".to_string(), 1000.0) } else { (trajectory.unit.clone(), 1.0) };
-    let path: Vec<[f64; 2]> =
-        (0..trajectory.len()).map(|i| [k * trajectory.position[(i, 0)], k * trajectory.position[(i, 1)]]).collect();
-    let norm = |m: &nalgebra::DMatrix<f64>| -> Vec<(f64, f64)> {
-        (0..m.nrows()).map(|i| (trajectory.t[i], k * m.row(i).norm())).collect()
-    };
+    let path: Vec<[f64; 2]> = (0..trajectory.len()).map(|i| [k * trajectory.position[(i, 0)], k * trajectory.position[(i, 1)]]).collect();
+    let norm = |m: &nalgebra::DMatrix<f64>| -> Vec<(f64, f64)> { (0..m.nrows()).map(|i| (trajectory.t[i], k * m.row(i).norm())).collect() };
     let (speed, accel) = (norm(&trajectory.velocity), norm(&trajectory.acceleration));
     atomic_png(out, (1200, 420), |root| {
         let areas = root.split_evenly((1, 3));
@@ -224,9 +216,7 @@ pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> 
             y_down: trajectory.unit == "px",
         };
         draw_paths(&areas[0], &panel)?;
-        for (area, series, title) in
-            [(&areas[1], &speed, format!("speed [{u}/s]")), (&areas[2], &accel, format!("acceleration [{u}/s^2]"))]
-        {
+        for (area, series, title) in [(&areas[1], &speed, format!("speed [{u}/s]")), (&areas[2], &accel, format!("acceleration [{u}/s^2]"))] {
             let t_max = trajectory.duration().max(1e-9);
             let y_max = series.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-12) * 1.05;
             let mut chart = ChartBuilder::on(area)
@@ -292,13 +282,7 @@ pub fn line_chart_png(out: &Path, title: &str, x_label: &str, series: &[Series],
                         .label(s.label.clone())
                         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
                 }
-                chart
-                    .configure_series_labels()
-                    .label_font(("sans-serif", 12))
-                    .background_style(WHITE.mix(0.8))
-                    .border_style(BLACK)
-                    .draw()
-                    .map_err(plot_err)?;
+                chart.configure_series_labels().label_font(("sans-serif", 12)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(plot_err)?;
             }};
         }
         if log_y {

@@ -4,8 +4,8 @@ use dmp::{AlDmp, Solver};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::schedule::{Quintic, Schedule, validate};
 use crate::Error;
+use crate::schedule::{Quintic, Schedule, validate};
 
 /// Samples per unit duration at which schedules are validated and limits are searched.
 const PROFILE_SAMPLES: usize = 2000;
@@ -68,9 +68,7 @@ pub fn ticks(duration: f64, dt: f64) -> Result<Vec<f64>, Error> {
     // integrator's work, so a typo like dt = 1e-9 would otherwise ask for tens of gigabytes.
     let count = duration / dt;
     if count > MAX_TICKS as f64 {
-        return Err(Error::Schedule(format!(
-            "{duration} s at a step of {dt} s is {count:.3e} samples, over the limit of {MAX_TICKS} (e.g. 1000 s at 1 kHz)"
-        )));
+        return Err(Error::Schedule(format!("{duration} s at a step of {dt} s is {count:.3e} samples, over the limit of {MAX_TICKS} (e.g. 1000 s at 1 kHz)")));
     }
     let whole = (duration / dt + 1e-9).floor() as usize;
     let mut t: Vec<f64> = (0..=whole).map(|i| i as f64 * dt).collect();
@@ -105,15 +103,7 @@ pub fn sample(solver: &Solver, aldmp: &AlDmp, schedule: &dyn Schedule, dt: f64) 
             acceleration[(i, l)] = rollout.ddy[(i, l)] * ds * ds + rollout.dy[(i, l)] * dds;
         }
     }
-    Ok(Trajectory {
-        unit: "px".into(),
-        t,
-        s,
-        position: rollout.y,
-        velocity,
-        acceleration,
-        pen_down: vec![true; n],
-    })
+    Ok(Trajectory { unit: "px".into(), t, s, position: rollout.y, velocity, acceleration, pen_down: vec![true; n] })
 }
 
 /// Speed and acceleration limits, in path units (px) per second and per second².

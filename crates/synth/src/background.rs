@@ -49,9 +49,7 @@ pub fn load_photos(dir: &Path) -> Result<Vec<Photo>, Error> {
     let entries = std::fs::read_dir(dir).map_err(|e| Error::Io { path: dir.to_path_buf(), message: e.to_string() })?;
     let mut paths: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"))
-        })
+        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg")))
         .collect();
     paths.sort();
     if paths.len() < 2 {
@@ -65,11 +63,7 @@ pub fn load_photos(dir: &Path) -> Result<Vec<Photo>, Error> {
         .into_iter()
         .map(|path| {
             let img = image::open(&path).map_err(|e| Error::Io { path: path.clone(), message: e.to_string() })?.to_luma8();
-            let canvas = Canvas {
-                width: img.width() as usize,
-                height: img.height() as usize,
-                data: img.as_raw().iter().map(|&v| v as f32 / 255.0).collect(),
-            };
+            let canvas = Canvas { width: img.width() as usize, height: img.height() as usize, data: img.as_raw().iter().map(|&v| v as f32 / 255.0).collect() };
             if canvas.width < 8 || canvas.height < 8 {
                 return Err(Error::Backgrounds(format!("{} is smaller than 8×8 pixels", path.display())));
             }
@@ -141,8 +135,7 @@ pub(crate) fn procedural(size: usize, rng: &mut impl Rng) -> Canvas {
         }
     }
     // Fine texture: two gratings and pixel noise.
-    let waves: Vec<(f32, f32, f32, f32)> =
-        (0..2).map(|_| (u() * 0.8 + 0.2, u() * std::f32::consts::TAU, u() * 6.3, 0.05 * u())).collect();
+    let waves: Vec<(f32, f32, f32, f32)> = (0..2).map(|_| (u() * 0.8 + 0.2, u() * std::f32::consts::TAU, u() * 6.3, 0.05 * u())).collect();
     for y in 0..size {
         for x in 0..size {
             let mut t = 0.0;

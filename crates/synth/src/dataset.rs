@@ -205,10 +205,7 @@ impl Dataset {
             return Err(Error::Exists(dir.to_path_buf()));
         }
         if dir.exists() && !is_dataset_folder(dir) {
-            return Err(Error::Options(format!(
-                "{} is not a dataset folder (no im2path manifest.json in it); --force replaces only datasets",
-                dir.display()
-            )));
+            return Err(Error::Options(format!("{} is not a dataset folder (no im2path manifest.json in it); --force replaces only datasets", dir.display())));
         }
         let io = |path: &Path| {
             let path = path.to_path_buf();
@@ -255,15 +252,10 @@ impl Dataset {
     /// Reads a dataset folder, checking every array against the manifest.
     pub fn read(dir: &Path) -> Result<Dataset, Error> {
         let manifest_path = dir.join("manifest.json");
-        let text = std::fs::read_to_string(&manifest_path)
-            .map_err(|e| Error::Io { path: manifest_path.clone(), message: e.to_string() })?;
-        let manifest: Manifest = serde_json::from_str(&text)
-            .map_err(|e| Error::Format { path: manifest_path.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(&manifest_path).map_err(|e| Error::Io { path: manifest_path.clone(), message: e.to_string() })?;
+        let manifest: Manifest = serde_json::from_str(&text).map_err(|e| Error::Format { path: manifest_path.clone(), message: e.to_string() })?;
         if manifest.format != "im2path-dataset" || manifest.format_version != FORMAT_VERSION {
-            return Err(Error::Format {
-                path: manifest_path,
-                message: format!("not an im2path dataset of format version {FORMAT_VERSION}"),
-            });
+            return Err(Error::Format { path: manifest_path, message: format!("not an im2path dataset of format version {FORMAT_VERSION}") });
         }
         let data_path = dir.join("data.safetensors");
         let bytes = std::fs::read(&data_path).map_err(|e| Error::Io { path: data_path.clone(), message: e.to_string() })?;
@@ -275,13 +267,7 @@ impl Dataset {
             if dtype_name(dtype) != info.dtype || view.shape() != info.shape.as_slice() {
                 return Err(Error::Format {
                     path: data_path.clone(),
-                    message: format!(
-                        "array {name:?} is {} {:?}, the manifest says {} {:?}",
-                        dtype_name(dtype),
-                        view.shape(),
-                        info.dtype,
-                        info.shape
-                    ),
+                    message: format!("array {name:?} is {} {:?}, the manifest says {} {:?}", dtype_name(dtype), view.shape(), info.dtype, info.shape),
                 });
             }
             arrays.insert(name.clone(), Tensor { dtype, shape: view.shape().to_vec(), bytes: view.data().to_vec() });
@@ -361,9 +347,7 @@ impl Dataset {
         let offsets = self.tensor("path_offsets", Dtype::I64, "i64")?;
         let points = self.tensor("path_points", Dtype::F32, "f32")?;
         let bad = |message: String| Error::Format { path: "data.safetensors".into(), message };
-        let at = |k: usize| -> Option<i64> {
-            offsets.bytes.get(k * 8..k * 8 + 8).map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes")))
-        };
+        let at = |k: usize| -> Option<i64> { offsets.bytes.get(k * 8..k * 8 + 8).map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes"))) };
         let (Some(a), Some(b)) = (at(i), at(i + 1)) else {
             return Err(bad(format!("path_offsets has no entries {i} and {} ({} samples)", i + 1, self.len())));
         };
@@ -418,15 +402,8 @@ impl Dataset {
             plot(path[(0, 0)], path[(0, 1)], [40, 220, 60], 2);
         }
         let mut out = Vec::new();
-        image::write_buffer_with_format(
-            &mut std::io::Cursor::new(&mut out),
-            &rgb,
-            w as u32,
-            h as u32,
-            image::ExtendedColorType::Rgb8,
-            image::ImageFormat::Png,
-        )
-        .map_err(|e| Error::Internal(e.to_string()))?;
+        image::write_buffer_with_format(&mut std::io::Cursor::new(&mut out), &rgb, w as u32, h as u32, image::ExtendedColorType::Rgb8, image::ImageFormat::Png)
+            .map_err(|e| Error::Internal(e.to_string()))?;
         Ok(out)
     }
 }
@@ -625,13 +602,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
             let needed = |id: usize| size == image_size || id >= cut;
             let canvases: Vec<Canvas> = (0..pool_len)
                 .into_par_iter()
-                .map(|id| {
-                    if needed(id) {
-                        procedural(size, &mut rng_for(opts.seed, 3, (size as u64) << 32 | id as u64))
-                    } else {
-                        Canvas::new(0, 0)
-                    }
-                })
+                .map(|id| if needed(id) { procedural(size, &mut rng_for(opts.seed, 3, (size as u64) << 32 | id as u64)) } else { Canvas::new(0, 0) })
                 .collect();
             pool.push((size, canvases));
         }
@@ -694,10 +665,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
     put("aldmp_optimal", tensor(samples.iter().flat_map(|s| s.aldmp_optimal.iter().copied()), vec![n, p_al]));
     let segments = offsets_of(samples.iter().map(|s| s.segment_aldmp_optimal.len()).collect());
     let g = *segments.last().unwrap() as usize;
-    put(
-        "segment_aldmp_optimal",
-        tensor(samples.iter().flat_map(|s| s.segment_aldmp_optimal.iter().flatten().copied()), vec![g, p_al]),
-    );
+    put("segment_aldmp_optimal", tensor(samples.iter().flat_map(|s| s.segment_aldmp_optimal.iter().flatten().copied()), vec![g, p_al]));
     put("segment_offsets", tensor(segments, vec![n + 1]));
     put("dmp_fit", tensor(samples.iter().flat_map(|s| s.dmp_fit.iter().copied()), vec![n, p_t]));
     put("dmp_fit_ts", tensor(samples.iter().flat_map(|s| s.dmp_fit_ts.iter().copied()), vec![n, p_t]));
@@ -736,10 +704,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         backgrounds: BackgroundInfo { source: source_name.into(), train_ids, test_ids, photos },
         sizes: opts.sizes.clone(),
         composite: opts.composite,
-        arrays: arrays
-            .iter()
-            .map(|(k, t)| (k.clone(), ArrayInfo { dtype: dtype_name(t.dtype).into(), shape: t.shape.clone() }))
-            .collect(),
+        arrays: arrays.iter().map(|(k, t)| (k.clone(), ArrayInfo { dtype: dtype_name(t.dtype).into(), shape: t.shape.clone() })).collect(),
     };
     Ok(Dataset { manifest, arrays })
 }

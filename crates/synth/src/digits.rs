@@ -81,10 +81,12 @@ pub(crate) fn layout(digit: u8, rng: &mut impl Rng) -> Layout {
         0 => {
             let rx = pen.around(W / 2.0, 0.2);
             let ry = pen.around(H / 2.0, 0.1);
-            pen.points = (0..=16).map(|i| {
-                let a = 2.0 * PI * i as f64 / 16.0;
-                [rx * a.cos(), ry * a.sin()]
-            }).collect();
+            pen.points = (0..=16)
+                .map(|i| {
+                    let a = 2.0 * PI * i as f64 / 16.0;
+                    [rx * a.cos(), ry * a.sin()]
+                })
+                .collect();
         }
         1 => {
             let stem = pen.around(H, 0.3);

@@ -60,10 +60,7 @@ impl Affine {
         let (c, s) = (theta.cos(), theta.sin());
         // R · S · Sh with Sh = [[1, 0], [shear, 1]] (y picks up shear·x).
         let rs = [[c * sx, -s * sy], [s * sx, c * sy]];
-        let m = [
-            [rs[0][0] + rs[0][1] * shear, rs[0][1]],
-            [rs[1][0] + rs[1][1] * shear, rs[1][1]],
-        ];
+        let m = [[rs[0][0] + rs[0][1] * shear, rs[0][1]], [rs[1][0] + rs[1][1] * shear, rs[1][1]]];
         Affine { m, t: [tx, ty] }
     }
 
@@ -126,7 +123,6 @@ fn smooth_segment(control: &[[f64; 2]], affine: &Affine) -> Vec<[f64; 2]> {
             affine.apply(to_pixels([px.eval(t), py.eval(t)]))
         })
         .collect();
-    let resampled = dmp::path::resample_step(&dmp::path::points_from_rows(&dense), PATH_STEP)
-        .expect("digit segments have distinct, finite points");
+    let resampled = dmp::path::resample_step(&dmp::path::points_from_rows(&dense), PATH_STEP).expect("digit segments have distinct, finite points");
     (0..resampled.nrows()).map(|i| [resampled[(i, 0)], resampled[(i, 1)]]).collect()
 }

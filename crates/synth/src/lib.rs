@@ -59,8 +59,7 @@ pub enum DatasetKind {
 
 impl DatasetKind {
     /// All kinds, in the order `--dataset all` writes them.
-    pub const ALL: [DatasetKind; 5] =
-        [DatasetKind::Smnist, DatasetKind::SmnistTs, DatasetKind::SmnistBg, DatasetKind::SmnistTsBg, DatasetKind::GrayBg];
+    pub const ALL: [DatasetKind; 5] = [DatasetKind::Smnist, DatasetKind::SmnistTs, DatasetKind::SmnistBg, DatasetKind::SmnistTsBg, DatasetKind::GrayBg];
 
     /// The command-line and folder name (`smnist`, `smnist-ts`, …).
     pub fn name(self) -> &'static str {

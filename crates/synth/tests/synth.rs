@@ -19,9 +19,7 @@ fn temp_dir(name: &str) -> PathBuf {
 
 fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> f64 {
     let (fa, fb) = (a.transpose(), b.transpose());
-    metrics::dtw(metrics::Points::new(fa.as_slice(), 2).unwrap(), metrics::Points::new(fb.as_slice(), 2).unwrap(), &Default::default())
-        .unwrap()
-        .px()
+    metrics::dtw(metrics::Points::new(fa.as_slice(), 2).unwrap(), metrics::Points::new(fb.as_slice(), 2).unwrap(), &Default::default()).unwrap().px()
 }
 
 const ALL_DIGITS: [u8; 10] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9];
@@ -232,8 +230,7 @@ fn photo_backgrounds_are_used() {
     std::fs::write(dir.join("notes.txt"), "not an image").unwrap();
     let photos = synth::load_photos(&dir).unwrap();
     assert_eq!(photos.len(), 3);
-    let ds = synth::generate(&GenOptions { backgrounds: BackgroundSource::Photos(photos), ..opts(DatasetKind::SmnistBg, 3, &[0]) }, &|_| {})
-        .unwrap();
+    let ds = synth::generate(&GenOptions { backgrounds: BackgroundSource::Photos(photos), ..opts(DatasetKind::SmnistBg, 3, &[0]) }, &|_| {}).unwrap();
     assert_eq!(ds.manifest.backgrounds.source, "photos");
     assert_eq!(ds.manifest.backgrounds.photos.len(), 3);
     std::fs::remove_dir_all(&dir).unwrap();

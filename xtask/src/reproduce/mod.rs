@@ -84,9 +84,39 @@ impl Scale {
     /// `quick`, `full`, or `tiny` (a few samples and one epoch, for the test suite).
     pub fn from_name(name: &str) -> Option<Scale> {
         Some(match name {
-            "quick" => Scale { name: "quick", t1_per_digit: 500, t2_per_digit: 150, t1_epochs: 50, t2_epochs: 30, large_epochs: 10, patience: 60, recipe_t1_epochs: 50, recipe_t2_epochs: 30 },
-            "full" => Scale { name: "full", t1_per_digit: 5000, t2_per_digit: 5000, t1_epochs: 1000, t2_epochs: 100, large_epochs: 30, patience: 60, recipe_t1_epochs: 100, recipe_t2_epochs: 100 },
-            "tiny" => Scale { name: "tiny", t1_per_digit: 4, t2_per_digit: 4, t1_epochs: 2, t2_epochs: 1, large_epochs: 1, patience: 60, recipe_t1_epochs: 2, recipe_t2_epochs: 1 },
+            "quick" => Scale {
+                name: "quick",
+                t1_per_digit: 500,
+                t2_per_digit: 150,
+                t1_epochs: 50,
+                t2_epochs: 30,
+                large_epochs: 10,
+                patience: 60,
+                recipe_t1_epochs: 50,
+                recipe_t2_epochs: 30,
+            },
+            "full" => Scale {
+                name: "full",
+                t1_per_digit: 5000,
+                t2_per_digit: 5000,
+                t1_epochs: 1000,
+                t2_epochs: 100,
+                large_epochs: 30,
+                patience: 60,
+                recipe_t1_epochs: 100,
+                recipe_t2_epochs: 100,
+            },
+            "tiny" => Scale {
+                name: "tiny",
+                t1_per_digit: 4,
+                t2_per_digit: 4,
+                t1_epochs: 2,
+                t2_epochs: 1,
+                large_epochs: 1,
+                patience: 60,
+                recipe_t1_epochs: 2,
+                recipe_t2_epochs: 1,
+            },
             _ => return None,
         })
     }
@@ -232,10 +262,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if let Some(bad) = all.iter().find(|r| args.only.contains(&r.id) && !recipe.applies(r)) {
         bail!("--recipe {} is for the AL-DMP path-loss rows; {} is not one", recipe.name(), bad.id);
     }
-    let selected: Vec<&Row> = all
-        .iter()
-        .filter(|r| tables.contains(&r.table) && (args.only.is_empty() || args.only.contains(&r.id)) && recipe.applies(r))
-        .collect();
+    let selected: Vec<&Row> =
+        all.iter().filter(|r| tables.contains(&r.table) && (args.only.is_empty() || args.only.contains(&r.id)) && recipe.applies(r)).collect();
     if args.list {
         for r in &selected {
             println!("{:<32} table {}  {:<8} {:<40} train {} px, epochs ≤ {}", r.id, r.table, r.net.name(), r.label(), r.train_size, scale.epochs(r));

@@ -104,9 +104,7 @@ pub fn all() -> Vec<Row> {
         [(2.324, 0.475), (0.166, 0.162), (0.138, 0.050)],
         [(2.317, 0.474), (0.199, 0.215), (0.139, 0.049)],
     ];
-    let t2_id = |net: Arch, size: usize, head: Kind, ts: bool| {
-        format!("t2-{}-{size}-{}-path{}", net.name(), head_name(head), if ts { "-ts" } else { "" })
-    };
+    let t2_id = |net: Arch, size: usize, head: Kind, ts: bool| format!("t2-{}-{size}-{}-path{}", net.name(), head_name(head), if ts { "-ts" } else { "" });
     for (size, paper) in cimednet {
         for (c, &(head, ts)) in columns.iter().enumerate() {
             let id = t2_id(Arch::Cimednet, size, head, ts);

@@ -18,9 +18,7 @@ fn both_fits_reproduce_smooth_curves() {
     // a few times above what `cargo test -p dmp --test it -- --nocapture aldmp` printed
     // when written (eqs 16-20: 0.022 / 0.036 / 0.024 px; path-optimal: 0.0012 / 0.0138 /
     // 0.0009 px for zero / eight / six).
-    for (shape, eq20_bound, optimal_bound) in
-        [(Shape::Zero, 0.1, 0.01), (Shape::Eight, 0.1, 0.03), (Shape::Six, 0.1, 0.005)]
-    {
+    for (shape, eq20_bound, optimal_bound) in [(Shape::Zero, 0.1, 0.01), (Shape::Eight, 0.1, 0.03), (Shape::Six, 0.1, 0.005)] {
         let points = shape.sample(0.2);
         let (eq20, optimal) = (fit_error(&points, false), fit_error(&points, true));
         println!("{:6} {} points: eqs 16-20 {eq20:.5} px, path-optimal {optimal:.5} px, ratio {:.1}", shape.name(), points.nrows(), eq20 / optimal);

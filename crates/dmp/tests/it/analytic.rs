@@ -86,8 +86,7 @@ fn integration_error_is_far_below_a_thousandth_of_a_pixel() {
     // Halving the RK4 step changes a fitted digit path by the scheme's truncation error
     // (RK4: the error of the coarse solution is ~16/15 of the difference).
     let coarse = solver();
-    let fine = Solver::new(Config { integration_steps: 2 * Config::default().integration_steps, ..Config::default() })
-        .unwrap();
+    let fine = Solver::new(Config { integration_steps: 2 * Config::default().integration_steps, ..Config::default() }).unwrap();
     let grid = path::uniform_grid(400);
     for shape in dmp::shapes::Shape::ALL {
         let p = AlDmp::fit_path_optimal(&coarse, &shape.sample(0.2)).unwrap();

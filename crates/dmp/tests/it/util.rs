@@ -32,9 +32,7 @@ pub fn random_aldmp(rng: &mut impl Rng, dim: usize) -> AlDmp {
 
 pub fn random_time_dmp(rng: &mut impl Rng, dim: usize) -> TimeDmp {
     let n = Config::default().n_basis;
-    let v: Vec<f64> = (0..2 * dim + n * dim)
-        .map(|i| if i < 2 * dim { 40.0 * rng.random::<f64>() } else { 6000.0 * (rng.random::<f64>() - 0.5) })
-        .collect();
+    let v: Vec<f64> = (0..2 * dim + n * dim).map(|i| if i < 2 * dim { 40.0 * rng.random::<f64>() } else { 6000.0 * (rng.random::<f64>() - 0.5) }).collect();
     TimeDmp::from_vec(&v, dim, n).unwrap()
 }
 
@@ -42,13 +40,7 @@ pub fn random_time_dmp(rng: &mut impl Rng, dim: usize) -> TimeDmp {
 pub fn dtw_px(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     let flat = |m: &DMatrix<f64>| m.transpose().as_slice().to_vec();
     let (fa, fb) = (flat(a), flat(b));
-    metrics::dtw(
-        metrics::Points::new(&fa, a.ncols()).unwrap(),
-        metrics::Points::new(&fb, b.ncols()).unwrap(),
-        &Default::default(),
-    )
-    .unwrap()
-    .px()
+    metrics::dtw(metrics::Points::new(&fa, a.ncols()).unwrap(), metrics::Points::new(&fb, b.ncols()).unwrap(), &Default::default()).unwrap().px()
 }
 
 pub fn max_abs_diff(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
