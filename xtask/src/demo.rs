@@ -102,7 +102,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let pixels: Vec<u8> = dataset.u8("images")?[test[0] * 1600..(test[0] + 1) * 1600].iter().map(|&v| v * 255).collect();
     let png = image::GrayImage::from_raw(40, 40, pixels).context("building the input image")?;
     png.save(&input).with_context(|| format!("writing {}", input.display()))?;
-    let (params, path) = crate::predict::predict(&model, &crate::predict::load_image(&input, false)?)?;
+    let (params, path) = crate::predict::predict(&model, &crate::predict::load_image(&input, crate::predict::Polarity::Keep)?.0)?;
     let truth = dataset.path(test[0])?;
     let panel = Panel {
         title: format!("{}: network prediction vs ground truth", input.display()),
@@ -112,7 +112,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     robot::plot::paths_png(&out.join("prediction.png"), &[panel], 480)?;
     let aldmp = AlDmp::from_vec(&params, 2, 25)?;
     let (trajectory, t) = crate::predict::build_trajectory(&solver, &aldmp, None, Limits::from_metres(0.05, 0.5, 0.002), 0.01, 0.002)?;
-    crate::predict::write_trajectory_files(out, &trajectory, t, 0.01)?;
+    crate::predict::write_trajectory_files(out, "demo", &trajectory, t, 0.01, "base_link")?;
     println!("wrote {} and {}", out.join("prediction.png").display(), run_dir.join("eval_test.png").display());
     println!("done in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())

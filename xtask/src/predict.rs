@@ -1,13 +1,16 @@
-//! `cargo xtask predict`: one image → trained network → AL-DMP (or DMP) → path, and with
-//! `--trajectory` a robot trajectory (quintic schedule, writing plane, CSV/JSON, profile plot).
+//! `cargo xtask predict`: images (files or folders) → trained network → AL-DMP (or DMP) →
+//! path, and with `--trajectory` a robot trajectory (quintic schedule, writing plane,
+//! CSV/JSON, profile plot). One bad image is one line and does not stop the others.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, bail};
 use candle_core::Tensor;
 use dmp::{AlDmp, Kind, Solver};
 use nets::Model;
-use robot::plot::{Curve, Panel};
+use rayon::prelude::*;
+use robot::plot::{Curve, ImagePanel};
 use robot::{Limits, Quintic, WritingPlane};
 
 use crate::fsutil::write_atomic;
@@ -15,22 +18,30 @@ use crate::fsutil::write_atomic;
 /// Flags of `predict`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// Images (PNG or JPEG, any size VIMEDNet accepts; colour is converted to gray) or
+    /// folders of them.
+    pub inputs: Vec<PathBuf>,
+    /// One more input image (the same as a positional one).
+    #[arg(long)]
+    pub image: Vec<PathBuf>,
     /// Run folder (from train).
     #[arg(long)]
     pub run: PathBuf,
-    /// Input image (PNG or JPEG; converted to grayscale).
-    #[arg(long)]
-    pub image: PathBuf,
-    /// Output folder.
+    /// Output folder: NAME.path.json and NAME.overlay.png (and NAME.trajectory.*) per image.
     #[arg(long, default_value = "target/predict")]
     pub out: PathBuf,
-    /// Dark ink on light paper: invert the image first (the networks see light strokes).
-    #[arg(long)]
+    /// Dark ink on light paper: invert every image (the networks see light strokes). By
+    /// default the polarity is detected per image.
+    #[arg(long, conflicts_with = "no_invert")]
     pub invert: bool,
+    /// Never invert (light strokes on a dark background), whatever the detection says.
+    #[arg(long)]
+    pub no_invert: bool,
     /// Also write a robot trajectory (AL-DMP heads only).
     #[arg(long)]
     pub trajectory: bool,
-    /// Trajectory duration in seconds (default: the shortest within --max-speed/--max-accel).
+    /// Trajectory duration in seconds (default: the shortest within --max-speed/--max-accel),
+    /// rounded up to a whole number of --dt steps.
     #[arg(long)]
     pub duration: Option<f64>,
     /// Speed limit on the writing plane, m/s.
@@ -45,6 +56,20 @@ pub struct Args {
     /// Metres per pixel on the writing plane.
     #[arg(long, default_value_t = 0.002)]
     pub scale: f64,
+    /// Frame id written into the trajectory JSON (the frame the writing plane is given in).
+    #[arg(long, default_value = "base_link")]
+    pub frame_id: String,
+}
+
+/// How an image's gray values become the light strokes on dark that the networks see.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Polarity {
+    /// Invert when the image is mostly light (its median above one half): dark ink on paper.
+    Auto,
+    /// Always invert.
+    Invert,
+    /// Never invert.
+    Keep,
 }
 
 /// Largest input predict accepts, in pixels: VIMEDNet's activations at 2048×2048 take about
@@ -52,10 +77,11 @@ pub struct Args {
 /// them around the digit: the network expects digits of about 40 px anyway).
 pub const MAX_PIXELS: u64 = 2048 * 2048;
 
-/// Reads an image as a `(1, 1, H, W)` tensor with values in [0, 1]. The format comes from
-/// the content, not the extension; the size is checked from the header before decoding; an
-/// alpha channel is composited onto white (paper), and `invert` turns dark ink light.
-pub fn load_image(path: &Path, invert: bool) -> anyhow::Result<Tensor> {
+/// Reads an image as a `(1, 1, H, W)` tensor with values in [0, 1], light strokes on dark,
+/// and whether it was inverted. The format comes from the content, not the extension; the
+/// size is checked from the header before decoding; an alpha channel is composited onto
+/// white (paper).
+pub fn load_image(path: &Path, polarity: Polarity) -> anyhow::Result<(Tensor, bool)> {
     let open = || -> anyhow::Result<image::ImageReader<std::io::BufReader<std::fs::File>>> {
         let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
         if file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
@@ -85,8 +111,19 @@ pub fn load_image(path: &Path, invert: bool) -> anyhow::Result<Tensor> {
     } else {
         img.to_luma32f().into_raw()
     };
+    let invert = match polarity {
+        Polarity::Invert => true,
+        Polarity::Keep => false,
+        // Strokes cover a small part of a digit image, so the median is the background's.
+        Polarity::Auto => {
+            let mut sorted = values.clone();
+            let mid = sorted.len() / 2;
+            sorted.select_nth_unstable_by(mid, f32::total_cmp);
+            sorted[mid] > 0.5
+        }
+    };
     let values = values.into_iter().map(|v| if invert { 1.0 - v } else { v }).collect();
-    Ok(Tensor::from_vec(values, (1, 1, h as usize, w as usize), &candle_core::Device::Cpu)?)
+    Ok((Tensor::from_vec(values, (1, 1, h as usize, w as usize), &candle_core::Device::Cpu)?, invert))
 }
 
 /// The predicted parameters and the path integrated at 400 points.
@@ -100,9 +137,46 @@ pub fn predict(model: &Model, image: &Tensor) -> anyhow::Result<(Vec<f64>, nalge
     Ok((params, path))
 }
 
+/// The image files of `inputs`: files as given, and the PNG/JPEG files of folders (by
+/// extension, sorted by name; their content is checked when read).
+fn expand(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    for input in inputs {
+        if input.is_dir() {
+            let is_image = |p: &Path| p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"));
+            let mut found: Vec<PathBuf> = std::fs::read_dir(input)
+                .with_context(|| format!("reading {}", input.display()))?
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| p.is_file() && is_image(p))
+                .collect();
+            found.sort();
+            if found.is_empty() {
+                bail!("{} holds no PNG or JPEG file", input.display());
+            }
+            files.extend(found);
+        } else {
+            files.push(input.clone());
+        }
+    }
+    if files.is_empty() {
+        bail!("no input image: give image files or folders (cargo xtask predict --run RUN IMAGE...)");
+    }
+    let mut stems: Vec<String> = files.iter().map(|f| stem(f)).collect();
+    stems.sort();
+    if let Some(w) = stems.windows(2).find(|w| w[0] == w[1]) {
+        bail!("two inputs are named {:?}; their outputs would overwrite each other", w[0]);
+    }
+    Ok(files)
+}
+
+fn stem(path: &Path) -> String {
+    path.file_stem().map_or_else(|| "image".into(), |s| s.to_string_lossy().to_string())
+}
+
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    // Every option is checked, and everything computed, before the first file is written:
-    // a failure leaves the output folder as it was.
+    // Every option is checked before the first image is read, and each image's files are
+    // written only once its prediction (and trajectory) has been computed.
     let model = Model::load(&args.run, false, &candle_core::Device::Cpu)?;
     if args.trajectory {
         if model.train.net.head != Kind::ArcLength {
@@ -110,34 +184,82 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
         check_trajectory_flags(args)?;
     }
-    let image = load_image(&args.image, args.invert)?;
-    let (params, path) = predict(&model, &image)?;
+    let inputs: Vec<PathBuf> = args.inputs.iter().chain(&args.image).cloned().collect();
+    let files = expand(&inputs)?;
+    let polarity = match (args.invert, args.no_invert) {
+        (true, _) => Polarity::Invert,
+        (_, true) => Polarity::Keep,
+        _ => Polarity::Auto,
+    };
+    let _lock = crate::fsutil::DirLock::acquire(&args.out)?;
+    let bar = indicatif::ProgressBar::new(files.len() as u64);
+    if files.len() == 1 {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let done = AtomicU64::new(0);
+    let failures: Vec<String> = files
+        .par_iter()
+        .filter_map(|file| {
+            let result = predict_file(&model, file, polarity, args);
+            bar.set_position(done.fetch_add(1, Ordering::Relaxed) + 1);
+            result.err().map(|e| format!("{e:#}"))
+        })
+        .collect();
+    bar.finish_and_clear();
+    match (failures.len(), files.len()) {
+        (0, 1) => Ok(()),
+        (0, n) => {
+            println!("predicted {n} images into {}", args.out.display());
+            Ok(())
+        }
+        // One image: its error is the one line.
+        (_, 1) => bail!("{}", failures[0]),
+        (k, n) => {
+            for f in &failures {
+                eprintln!("error: {f}");
+            }
+            bail!("{k} of {n} images failed (each named above); the others' outputs are in {}", args.out.display())
+        }
+    }
+}
+
+/// One image: the prediction (and trajectory), then its files, named after the image.
+fn predict_file(model: &Model, file: &Path, polarity: Polarity, args: &Args) -> anyhow::Result<()> {
+    let (image, inverted) = load_image(file, polarity)?;
+    let (params, path) = predict(model, &image).with_context(|| file.display().to_string())?;
     let trajectory = if args.trajectory {
         let solver = Solver::new(model.dmp.clone())?;
         let aldmp = AlDmp::from_vec(&params, 2, model.dmp.n_basis)?;
         let limits = Limits::from_metres(args.max_speed, args.max_accel, args.scale);
-        Some(build_trajectory(&solver, &aldmp, args.duration, limits, args.dt, args.scale)?)
+        Some(build_trajectory(&solver, &aldmp, args.duration, limits, args.dt, args.scale).with_context(|| file.display().to_string())?)
     } else {
         None
     };
-    let _lock = crate::fsutil::DirLock::acquire(&args.out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let name = stem(file);
     let points = robot::plot::xy_points(&path);
+    let (w, h) = (image.dim(3)?, image.dim(2)?);
     let doc = serde_json::json!({
-        "run": args.run, "image": args.image, "head": model.train.net.head,
+        "image": file, "image_size": [w, h], "inverted": inverted,
+        "run": args.run, "net": model.train.net.arch.name(), "head": model.train.net.head,
+        "frame": "pixels of the 40×40 digit patch (x right, y down, origin at its top-left corner); the network does not locate the patch in a larger image",
         "layout": "dmp::Layout (AL-DMP: y0, y0', g, w column-major; time DMP: y0, g, w)",
+        "dmp_config": model.dmp,
         "parameters": params, "path_px": points,
     });
-    write_atomic(&args.out.join("prediction.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    let panel = Panel {
-        title: format!("{} prediction for {}", model.train.net.arch.name(), args.image.display()),
+    write_atomic(&args.out.join(format!("{name}.path.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    let gray: Vec<u8> = image.flatten_all()?.to_vec1::<f32>()?.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+    let panel = ImagePanel {
+        title: format!("{} ({w}×{h}{})", file.display(), if inverted { ", inverted" } else { "" }),
+        width: w,
+        height: h,
+        pixels: gray,
         curves: vec![Curve { label: "predicted path".into(), points, color: (214, 39, 40), mark_start: true }],
-        y_down: true,
     };
-    robot::plot::paths_png(&args.out.join("path.png"), &[panel], 480)?;
-    println!("wrote {} and {}", args.out.join("prediction.json").display(), args.out.join("path.png").display());
-    if let Some((trajectory, t)) = trajectory {
-        write_trajectory_files(&args.out, &trajectory, t, args.dt)?;
+    robot::plot::image_grid_png(&args.out.join(format!("{name}.overlay.png")), &[panel], 1, 480)?;
+    match trajectory {
+        Some((trajectory, t)) => write_trajectory_files(&args.out, &name, &trajectory, t, args.dt, &args.frame_id)?,
+        None => println!("{}: wrote {name}.path.json and {name}.overlay.png in {}", file.display(), args.out.display()),
     }
     Ok(())
 }
@@ -163,16 +285,9 @@ fn check_trajectory_flags(args: &Args) -> anyhow::Result<()> {
 /// Samples `aldmp` on a quintic schedule at `dt` (duration `duration`, or the shortest within
 /// `limits`) and maps it to the default writing plane at `scale` m/px. An explicit duration
 /// shorter than the limits allow is kept, with a warning naming the limit it breaks.
-pub fn build_trajectory(
-    solver: &Solver,
-    aldmp: &AlDmp,
-    duration: Option<f64>,
-    limits: Limits,
-    dt: f64,
-    scale: f64,
-) -> anyhow::Result<(robot::Trajectory, f64)> {
+pub fn build_trajectory(solver: &Solver, aldmp: &AlDmp, duration: Option<f64>, limits: Limits, dt: f64, scale: f64) -> anyhow::Result<(robot::Trajectory, f64)> {
     let shortest = robot::shortest_duration(solver, aldmp, limits)?;
-    let t = match duration {
+    let requested = match duration {
         Some(t) => {
             if t < shortest {
                 eprintln!(
@@ -183,22 +298,22 @@ pub fn build_trajectory(
         }
         None => shortest,
     };
+    // Rounded up to whole controller steps, so that the last sample lies on the dt grid
+    // (a duration already on the grid, within rounding, stays as it is).
+    let t = (requested / dt - 1e-9).ceil().max(1.0) * dt;
     robot::ticks(t, dt)?;
     let plane = WritingPlane { scale, ..WritingPlane::default() };
     Ok((plane.map(&robot::sample(solver, aldmp, &Quintic::new(t)?, dt)?)?, t))
 }
 
-/// Writes `trajectory.{csv,json,png}` into `out`.
-pub fn write_trajectory_files(out: &Path, trajectory: &robot::Trajectory, t: f64, dt: f64) -> anyhow::Result<()> {
+/// Writes `NAME.trajectory.{csv,json,png}` into `out`.
+pub fn write_trajectory_files(out: &Path, name: &str, trajectory: &robot::Trajectory, t: f64, dt: f64, frame_id: &str) -> anyhow::Result<()> {
     let mut csv = Vec::new();
     robot::export::write_csv(trajectory, &mut csv)?;
-    write_atomic(&out.join("trajectory.csv"), &csv)?;
-    write_atomic(&out.join("trajectory.json"), serde_json::to_string_pretty(&robot::export::to_json(trajectory))?.as_bytes())?;
-    robot::plot::trajectory_png(&out.join("trajectory.png"), trajectory)?;
-    println!(
-        "trajectory: T = {t:.3} s, {} samples at {dt} s → {}",
-        trajectory.len(),
-        ["trajectory.csv", "trajectory.json", "trajectory.png"].map(|f| out.join(f).display().to_string()).join(", ")
-    );
+    let files = ["csv", "json", "png"].map(|ext| out.join(format!("{name}.trajectory.{ext}")));
+    write_atomic(&files[0], &csv)?;
+    write_atomic(&files[1], serde_json::to_string_pretty(&robot::export::to_json(trajectory, frame_id))?.as_bytes())?;
+    robot::plot::trajectory_png(&files[2], trajectory)?;
+    println!("trajectory: T = {t:.3} s, {} samples at {dt} s → {}", trajectory.len(), files.map(|f| f.display().to_string()).join(", "));
     Ok(())
 }

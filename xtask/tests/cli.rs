@@ -142,8 +142,38 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
     image::GrayImage::new(3000, 3000).save(dir.join("huge.png")).unwrap();
     for name in ["good.png", "jpeg.png", "rgba.png"] {
         run(&["predict", "--run", "run", "--image", name, "--out", &format!("out-{name}")]);
-        assert!(dir.join(format!("out-{name}/prediction.json")).exists());
+        let stem = name.trim_end_matches(".png");
+        assert!(dir.join(format!("out-{name}/{stem}.path.json")).exists() && dir.join(format!("out-{name}/{stem}.overlay.png")).exists());
     }
+    // Dark ink on white paper is detected and inverted: the same path as the original.
+    let light = image::open(dir.join("good.png")).unwrap().to_luma8();
+    let mut dark = light.clone();
+    image::imageops::invert(&mut dark);
+    dark.save(dir.join("dark.png")).unwrap();
+    run(&["predict", "--run", "run", "dark.png", "good.png", "--out", "polarity"]);
+    let path_of = |name: &str| -> (Vec<Vec<f64>>, bool) {
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join(format!("polarity/{name}.path.json"))).unwrap()).unwrap();
+        (serde_json::from_value(v["path_px"].clone()).unwrap(), v["inverted"].as_bool().unwrap())
+    };
+    let ((a, inv_a), (b, inv_b)) = (path_of("dark"), path_of("good"));
+    assert!(inv_a && !inv_b, "dark ink is inverted, light strokes are not");
+    let worst = a.iter().zip(&b).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max);
+    assert!(worst < 1e-3, "inverted polarity moved the path by {worst} px");
+    // A folder with good and bad images: the good ones are written, each bad one is named,
+    // and the exit code says that some failed.
+    std::fs::create_dir_all(dir.join("mixed")).unwrap();
+    for name in ["good.png", "empty.png", "text.png"] {
+        std::fs::copy(dir.join(name), dir.join("mixed").join(name)).unwrap();
+    }
+    let (ok, _, stderr) = xtask(&["predict", "--run", "run", "mixed", "--out", "mixed-out"], &dir);
+    assert!(!ok && stderr.contains("empty.png: the file is empty") && stderr.contains("text.png: not a PNG") && stderr.contains("2 of 3 images failed"), "{stderr}");
+    assert!(dir.join("mixed-out/good.path.json").exists());
+    // A trajectory ends on the dt grid and its CSV's first line is the header.
+    run(&["predict", "--run", "run", "good.png", "--out", "traj", "--trajectory", "--dt", "0.004"]);
+    let csv = std::fs::read_to_string(dir.join("traj/good.trajectory.csv")).unwrap();
+    assert!(csv.starts_with("t_s,x_m,y_m,z_m,vx_m_s,"), "{}", &csv[..80]);
+    let last: f64 = csv.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
+    assert!(((last / 0.004) - (last / 0.004).round()).abs() < 1e-6, "last sample at {last} s is off the 4 ms grid");
     let cases: [(&[&str], &str); 9] = [
         (&["--image", "empty.png"], "the file is empty"),
         (&["--image", "text.png"], "not a PNG or JPEG image"),

@@ -210,16 +210,27 @@ fn export_round_trips() {
     let mut csv = Vec::new();
     export::write_csv(&tr, &mut csv).unwrap();
     let text = String::from_utf8(csv).unwrap();
+    // The first line is the header (units in the names, no comment line), so a plain
+    // CSV reader takes it as is.
     let mut lines = text.lines();
-    assert!(lines.next().unwrap().starts_with("# units: t [s], position [px]"));
-    assert_eq!(lines.next().unwrap(), "t,x,y,vx,vy,ax,ay,pen_down");
+    assert_eq!(lines.next().unwrap(), "t_s,x_px,y_px,vx_px_s,vy_px_s,ax_px_s2,ay_px_s2,pen_down");
     let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
     assert_eq!(rows.len(), tr.len());
     assert_eq!(rows[7][1], tr.position[(7, 0)]);
     assert_eq!(rows[7][6], tr.acceleration[(7, 1)]);
-    let json = export::to_json(&tr);
+    assert_eq!(rows[tr.len() - 1][0], 0.5, "the last sample is at T");
+    let json = export::to_json(&tr, "writing_plane");
+    assert_eq!(json["header"]["frame_id"], "writing_plane");
     assert_eq!(json["units"]["velocity"], "px/s");
-    assert_eq!(json["position"][7][0].as_f64().unwrap(), tr.position[(7, 0)]);
+    let pose = &json["poses"][7];
+    assert_eq!(pose["pose"]["position"]["x"].as_f64().unwrap(), tr.position[(7, 0)]);
+    assert_eq!(pose["pose"]["position"]["z"].as_f64().unwrap(), 0.0, "2-D paths lie in z = 0");
+    assert_eq!(pose["time_from_start"].as_f64().unwrap(), tr.t[7]);
+    assert_eq!(pose["acceleration"]["y"].as_f64().unwrap(), tr.acceleration[(7, 1)]);
+    assert_eq!(pose["pen_down"], true);
+    // Serialized and parsed back: the same document.
+    let back: serde_json::Value = serde_json::from_str(&serde_json::to_string(&json).unwrap()).unwrap();
+    assert_eq!(back, json);
 }
 
 #[test]
