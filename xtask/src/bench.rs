@@ -2,6 +2,8 @@
 //! the machine they ran on, to `docs/results/bench.json` and `bench.md`.
 
 use std::path::Path;
+
+use crate::flags::Suite;
 use std::process::Command;
 
 use anyhow::{Context, bail};
@@ -15,17 +17,16 @@ const BENCHES: &[(&str, &str, &str, &[&str])] = &[
     ("dmp", "path_loss", "path_loss_batch128_grid200", &["phi_matmul", "per_sample_sensitivity_odes"]),
 ];
 
-pub fn run(out: &Path, suite: &str) -> anyhow::Result<()> {
+pub fn run(out: &Path, suite: Suite) -> anyhow::Result<()> {
     match suite {
-        "micro" => micro(out),
-        "gen-data" => gen_data(out),
-        "train" => train_speed(out),
-        "all" => {
+        Suite::Micro => micro(out),
+        Suite::GenData => gen_data(out),
+        Suite::Train => train_speed(out),
+        Suite::All => {
             micro(out)?;
             gen_data(out)?;
             train_speed(out)
         }
-        other => bail!("--suite: unknown suite {other:?} (micro, gen-data, train, all)"),
     }
 }
 

@@ -9,6 +9,7 @@ use candle_core::Tensor;
 use nets::Model;
 use robot::plot::{Curve, Panel};
 
+use crate::flags::{Device, Split};
 use crate::fsutil::write_atomic;
 
 /// Flags of `eval`.
@@ -20,9 +21,9 @@ pub struct Args {
     /// Dataset folder.
     #[arg(long)]
     pub dataset: PathBuf,
-    /// train, validation or test.
-    #[arg(long, default_value = "test")]
-    pub split: String,
+    /// Which split.
+    #[arg(long, value_enum, default_value_t = Split::Test)]
+    pub split: Split,
     /// Extra image sizes of the test split to evaluate, comma-separated (needs a dataset
     /// generated with the same --sizes).
     #[arg(long, default_value = "")]
@@ -31,12 +32,12 @@ pub struct Args {
     #[arg(long)]
     pub last: bool,
     /// cpu or cuda.
-    #[arg(long, default_value = "cpu")]
-    pub device: String,
+    #[arg(long, value_enum, default_value_t = Device::Cpu)]
+    pub device: Device,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let device = crate::train::device(&args.device)?;
+    let device = args.device.open()?;
     let model = Model::load(&args.run, args.last, &device)?;
     let ds = synth::Dataset::read(&args.dataset)?;
     let sizes: Vec<usize> = args
@@ -47,17 +48,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .collect::<Result<_, _>>()?;
     let mut jobs: Vec<(String, Tensor, Vec<usize>)> = Vec::new();
     if sizes.is_empty() {
-        let indices = match args.split.as_str() {
-            "train" => ds.manifest.splits.train.clone(),
-            "validation" => ds.manifest.splits.validation.clone(),
-            "test" => ds.manifest.splits.test.clone(),
-            other => bail!("--split: unknown split {other:?} (train, validation, test)"),
+        let indices = match args.split {
+            Split::Train => ds.manifest.splits.train.clone(),
+            Split::Validation => ds.manifest.splits.validation.clone(),
+            Split::Test => ds.manifest.splits.test.clone(),
         };
         let data = nets::Data::load(&ds, model.train.net.head, &device)?;
         let idx = Tensor::from_vec(indices.iter().map(|&i| i as u32).collect::<Vec<_>>(), indices.len(), &device)?;
-        jobs.push((format!("eval_{}", args.split), data.images.index_select(&idx, 0)?, indices));
+        jobs.push((format!("eval_{}", args.split.name()), data.images.index_select(&idx, 0)?, indices));
     } else {
-        if args.split != "test" {
+        if args.split != Split::Test {
             bail!("--sizes evaluates the test split only");
         }
         for size in sizes {
@@ -67,7 +67,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     println!("| images | samples | dtw_px (mean ± std) | dtw_mean_aligned_px (mean ± std) |\n|---|---|---|---|");
     for (name, images, indices) in jobs {
-        let (report, predicted) = nets::evaluate(&model, &ds, &images, &indices, &args.split)?;
+        let (report, predicted) = nets::evaluate(&model, &ds, &images, &indices, args.split.name())?;
         write_report(&args.run, &name, &report, &model, &args.dataset)?;
         examples_png(&args.run.join(format!("{name}.png")), &ds, &report, &predicted)?;
         let (a, b) = (&report.overall.dtw_px, &report.overall.dtw_mean_aligned_px);

@@ -7,6 +7,7 @@
 mod bench;
 mod demo;
 mod eval;
+mod flags;
 mod fsutil;
 mod gen_data;
 mod predict;
@@ -44,8 +45,8 @@ enum Command {
         #[arg(long, default_value = "docs/results")]
         out: PathBuf,
         /// Which: micro (criterion), gen-data (full s-MNIST generation), train (training steps per net), or all.
-        #[arg(long, default_value = "all")]
-        suite: String,
+        #[arg(long, value_enum, default_value_t = flags::Suite::All)]
+        suite: flags::Suite,
     },
     /// Generate the paper's datasets (s-MNIST and variants) into datasets/.
     GenData(gen_data::Args),
@@ -85,7 +86,7 @@ pub(crate) fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Demo { out } => demo::run(&out),
-        Command::Bench { out, suite } => bench::run(&out, &suite),
+        Command::Bench { out, suite } => bench::run(&out, suite),
         Command::GenData(args) => gen_data::run(&args),
         Command::Train(args) => train::run(&args),
         Command::Eval(args) => eval::run(&args),

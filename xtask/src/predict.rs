@@ -285,7 +285,14 @@ fn check_trajectory_flags(args: &Args) -> anyhow::Result<()> {
 /// Samples `aldmp` on a quintic schedule at `dt` (duration `duration`, or the shortest within
 /// `limits`) and maps it to the default writing plane at `scale` m/px. An explicit duration
 /// shorter than the limits allow is kept, with a warning naming the limit it breaks.
-pub fn build_trajectory(solver: &Solver, aldmp: &AlDmp, duration: Option<f64>, limits: Limits, dt: f64, scale: f64) -> anyhow::Result<(robot::Trajectory, f64)> {
+pub fn build_trajectory(
+    solver: &Solver,
+    aldmp: &AlDmp,
+    duration: Option<f64>,
+    limits: Limits,
+    dt: f64,
+    scale: f64,
+) -> anyhow::Result<(robot::Trajectory, f64)> {
     let shortest = robot::shortest_duration(solver, aldmp, limits)?;
     let requested = match duration {
         Some(t) => {

@@ -4,9 +4,10 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
-use candle_core::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use nets::{AdamConfig, Arch, Event, FreshData, LossKind, LrSchedule, NetConfig, TrainConfig};
+
+use crate::flags::{Device, Head, Loss, Net, Schedule};
 
 /// Mixed into the training seed for the fresh samples' seed, so that they never repeat the
 /// dataset's own samples (generated from small seeds such as 1).
@@ -15,15 +16,15 @@ pub const FRESH_SEED: u64 = 0x5EED_F4E5_0000_0000;
 /// Flags of `train`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// imednet, cimednet or vimednet.
-    #[arg(long, default_value = "cimednet")]
-    pub net: String,
-    /// aldmp (normalized arc-length DMP, P = 56) or dmp (time DMP, P = 54).
-    #[arg(long, default_value = "aldmp")]
-    pub head: String,
-    /// param (eq 24) or path (eq 25; the trajectory loss for dmp).
-    #[arg(long, default_value = "path")]
-    pub loss: String,
+    /// The network.
+    #[arg(long, value_enum, default_value_t = Net::Cimednet)]
+    pub net: Net,
+    /// The output head: aldmp (normalized arc-length DMP, P = 56) or dmp (time DMP, P = 54).
+    #[arg(long, value_enum, default_value_t = Head::Aldmp)]
+    pub head: Head,
+    /// The loss: param (eq 24) or path (eq 25; the trajectory loss for dmp).
+    #[arg(long, value_enum, default_value_t = Loss::Path)]
+    pub loss: Loss,
     /// Dataset folder (from gen-data).
     #[arg(long)]
     pub dataset: Option<PathBuf>,
@@ -53,8 +54,8 @@ pub struct Args {
     pub threads: Option<usize>,
     /// Learning-rate schedule: constant (the original) or warmup-cosine (linear warm-up over
     /// --warmup epochs, then a cosine decay to 1 % at --epochs).
-    #[arg(long, default_value = "constant")]
-    pub lr_schedule: String,
+    #[arg(long, value_enum, default_value_t = Schedule::Constant)]
+    pub lr_schedule: Schedule,
     /// Warm-up epochs of --lr-schedule warmup-cosine.
     #[arg(long, default_value_t = 3)]
     pub warmup: usize,
@@ -72,34 +73,12 @@ pub struct Args {
     #[arg(long, default_value_t = 40)]
     pub input: usize,
     /// cpu (the default; cuda needs building nets with its `cuda` feature).
-    #[arg(long, default_value = "cpu")]
-    pub device: String,
-}
-
-pub fn device(name: &str) -> anyhow::Result<Device> {
-    match name {
-        "cpu" => Ok(Device::Cpu),
-        "cuda" => Device::new_cuda(0).context("--device cuda (build with `--features nets/cuda`)"),
-        other => bail!("--device: unknown device {other:?} (cpu, cuda)"),
-    }
-}
-
-pub fn parse_head(s: &str) -> anyhow::Result<dmp::Kind> {
-    match s {
-        "aldmp" => Ok(dmp::Kind::ArcLength),
-        "dmp" => Ok(dmp::Kind::Time),
-        other => bail!("--head: unknown head {other:?} (aldmp, dmp)"),
-    }
+    #[arg(long, value_enum, default_value_t = Device::Cpu)]
+    pub device: Device,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let arch = Arch::from_name(&args.net).with_context(|| format!("--net: unknown network {:?} (imednet, cimednet, vimednet)", args.net))?;
-    let head = parse_head(&args.head)?;
-    let loss = match args.loss.as_str() {
-        "param" => LossKind::Param,
-        "path" => LossKind::Path,
-        other => bail!("--loss: unknown loss {other:?} (param, path)"),
-    };
+    let (arch, head, loss) = (Arch::from(args.net), dmp::Kind::from(args.head), LossKind::from(args.loss));
     let dataset = match &args.dataset {
         Some(dir) => Some(synth::Dataset::read(dir)?),
         None if args.dry_run => None,
@@ -124,20 +103,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         batch: args.batch,
         adam: AdamConfig { lr: args.lr, weight_decay: args.weight_decay, ..AdamConfig::default() },
         seed: args.seed,
-        schedule: match args.lr_schedule.as_str() {
-            "constant" => LrSchedule::Constant,
-            "warmup-cosine" => LrSchedule::WarmupCosine { warmup: args.warmup, floor: 0.01 },
-            other => bail!("--lr-schedule: unknown schedule {other:?} (constant, warmup-cosine)"),
+        schedule: match args.lr_schedule {
+            Schedule::Constant => LrSchedule::Constant,
+            Schedule::WarmupCosine => LrSchedule::WarmupCosine { warmup: args.warmup, floor: 0.01 },
         },
         fresh: args.fresh_per_digit.map(|per_digit| FreshData { per_digit, seed: args.seed ^ FRESH_SEED }),
     };
-    let device = device(&args.device)?;
+    let device = args.device.open()?;
     println!(
         "training {} ({} parameters) with a {} head and the {} loss on {} ({} train / {} validation samples)",
         arch.name(),
         nets::parameter_count(&cfg.net.layers()),
-        args.head,
-        args.loss,
+        rows_name(args.head),
+        rows_name(args.loss),
         args.dataset.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
         dataset.manifest.splits.train.len(),
         dataset.manifest.splits.validation.len()
@@ -153,7 +131,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         };
         robot::plot::line_chart_png(
             &out.join("loss.png"),
-            &format!("{} / {} / {} loss", args.net, args.head, args.loss),
+            &format!("{} / {} / {} loss", arch.name(), rows_name(args.head), rows_name(args.loss)),
             "epoch",
             &[series("train", |l| l.train_loss, (31, 119, 180)), series("validation", |l| l.val_loss, (214, 39, 40))],
             true,
@@ -214,6 +192,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         out.display()
     );
     Ok(())
+}
+
+/// The command-line spelling of a flag value (`aldmp`, `path`, …).
+fn rows_name(v: impl clap::ValueEnum) -> String {
+    v.to_possible_value().map_or_else(String::new, |p| p.get_name().to_string())
 }
 
 fn print_table(net: &NetConfig) {

@@ -166,7 +166,10 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
         std::fs::copy(dir.join(name), dir.join("mixed").join(name)).unwrap();
     }
     let (ok, _, stderr) = xtask(&["predict", "--run", "run", "mixed", "--out", "mixed-out"], &dir);
-    assert!(!ok && stderr.contains("empty.png: the file is empty") && stderr.contains("text.png: not a PNG") && stderr.contains("2 of 3 images failed"), "{stderr}");
+    assert!(
+        !ok && stderr.contains("empty.png: the file is empty") && stderr.contains("text.png: not a PNG") && stderr.contains("2 of 3 images failed"),
+        "{stderr}"
+    );
     assert!(dir.join("mixed-out/good.path.json").exists());
     // A trajectory ends on the dt grid and its CSV's first line is the header.
     run(&["predict", "--run", "run", "good.png", "--out", "traj", "--trajectory", "--dt", "0.004"]);

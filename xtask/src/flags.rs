@@ -1,0 +1,126 @@
+//! Typed command-line values shared by several commands: clap lists the possible values in
+//! `--help` and refuses others with its usual exit code 2. Each maps onto a library type.
+
+use dmp::Kind;
+use nets::{Arch, LossKind};
+
+/// `--net`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Net {
+    /// Fully connected (40×40 inputs only).
+    Imednet,
+    /// Two convolutions, then fully connected (one input size).
+    Cimednet,
+    /// Convolutions and global max pooling (any input size).
+    Vimednet,
+}
+
+impl From<Net> for Arch {
+    fn from(n: Net) -> Arch {
+        match n {
+            Net::Imednet => Arch::Imednet,
+            Net::Cimednet => Arch::Cimednet,
+            Net::Vimednet => Arch::Vimednet,
+        }
+    }
+}
+
+/// `--head`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Head {
+    /// Normalized arc-length DMP, P = 56.
+    Aldmp,
+    /// Time DMP, P = 54.
+    Dmp,
+}
+
+impl From<Head> for Kind {
+    fn from(h: Head) -> Kind {
+        match h {
+            Head::Aldmp => Kind::ArcLength,
+            Head::Dmp => Kind::Time,
+        }
+    }
+}
+
+/// `--loss`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Loss {
+    /// Eq 24 on standardized parameters.
+    Param,
+    /// Eq 25 (the trajectory loss for the DMP head).
+    Path,
+}
+
+impl From<Loss> for LossKind {
+    fn from(l: Loss) -> LossKind {
+        match l {
+            Loss::Param => LossKind::Param,
+            Loss::Path => LossKind::Path,
+        }
+    }
+}
+
+/// `--device`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Device {
+    /// The CPU (built and tested).
+    Cpu,
+    /// CUDA device 0 (needs building nets with its `cuda` feature).
+    Cuda,
+}
+
+impl Device {
+    /// The candle device.
+    pub fn open(self) -> anyhow::Result<candle_core::Device> {
+        use anyhow::Context;
+        match self {
+            Device::Cpu => Ok(candle_core::Device::Cpu),
+            Device::Cuda => candle_core::Device::new_cuda(0).context("--device cuda (build with `--features nets/cuda`)"),
+        }
+    }
+}
+
+/// `--split`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Split {
+    /// 70 %.
+    Train,
+    /// 15 %.
+    Validation,
+    /// 15 %.
+    Test,
+}
+
+impl Split {
+    /// The lowercase name, as in report file names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Validation => "validation",
+            Split::Test => "test",
+        }
+    }
+}
+
+/// `--lr-schedule`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Schedule {
+    /// The configured rate throughout (the original).
+    Constant,
+    /// Linear warm-up, then a cosine decay to 1 % at the last epoch.
+    WarmupCosine,
+}
+
+/// `bench --suite`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Suite {
+    /// Criterion micro-benchmarks.
+    Micro,
+    /// Full s-MNIST generation.
+    GenData,
+    /// Training steps per network.
+    Train,
+    /// All of them.
+    All,
+}
