@@ -57,18 +57,34 @@ fn non_increasing_schedules_are_rejected() {
     assert!(robot::validate(&not_normalized, 10).is_err());
 }
 
+/// The visited path parameter against the schedule written out here from its definition
+/// (the quintic `10r³ − 15r⁴ + 6r⁵`, r = t/T, warped by `g(s) = a s² + (1 − a) s`), at the
+/// ticks `i·Δt` written out here too; positions are the AL-DMP there (the AL-DMP's own
+/// integration is checked against a naive RK4 in the dmp crate).
 #[test]
-fn sampled_positions_are_the_aldmp_at_the_visited_s() {
+fn sampling_visits_the_closed_form_schedule_at_the_controller_ticks() {
     let (solver, p) = setup(Shape::Six);
-    let schedule = Warped::new(Quintic::new(1.7).unwrap(), 0.5).unwrap();
-    let tr = sample(&solver, &p, &schedule, 0.01).unwrap();
-    // 1.7 s is 170 steps of 0.01 s only up to rounding; `ticks` puts the last one on T.
-    assert_eq!(tr.duration(), 1.7);
-    let direct = p.integrate(&solver, &tr.s).unwrap();
-    assert!((direct.y - &tr.position).abs().max() < 1e-12);
+    let (duration, a, dt) = (1.7, 0.5, 0.01);
+    let tr = sample(&solver, &p, &Warped::new(Quintic::new(duration).unwrap(), a).unwrap(), dt).unwrap();
+    // 1.7 s is 170 steps of 0.01 s only up to rounding; the last tick is put on T.
+    assert_eq!(tr.len(), 171);
+    assert_eq!(tr.duration(), duration);
+    let s_of = |t: f64| {
+        let r = t / duration;
+        let q = 10.0 * r.powi(3) - 15.0 * r.powi(4) + 6.0 * r.powi(5);
+        a * q * q + (1.0 - a) * q
+    };
     for (i, &t) in tr.t.iter().enumerate() {
-        assert!((schedule.eval(t).0.clamp(0.0, 1.0) - tr.s[i]).abs() < 1e-15);
+        let want_t = if i == 170 { duration } else { i as f64 * dt };
+        assert!((t - want_t).abs() < 1e-12, "tick {i} at {t}");
+        assert!((tr.s[i] - s_of(want_t).clamp(0.0, 1.0)).abs() < 1e-12, "s at tick {i}: {} vs {}", tr.s[i], s_of(want_t));
     }
+    let s_closed: Vec<f64> = tr.t.iter().map(|&t| s_of(t).clamp(0.0, 1.0)).collect();
+    let at = p.integrate(&solver, &s_closed).unwrap();
+    assert!((at.y - &tr.position).abs().max() < 1e-9);
+    // Pen down throughout, at rest at both ends (ṡ = 0 there).
+    assert!(tr.pen_down.iter().all(|&d| d));
+    assert!(tr.velocity.row(0).norm() < 1e-12 && tr.velocity.row(170).norm() < 1e-9);
 }
 
 #[test]

@@ -3,6 +3,7 @@
 mod aldmp;
 mod analytic;
 mod errors;
+mod independent;
 mod props;
 mod sensitivity;
 mod time_dmp;

@@ -26,12 +26,20 @@ fn fit_then_integrate_reproduces_minimum_jerk() {
     let p = TimeDmp::fit(&solver, &trajectory).unwrap();
     let r = p.integrate(&solver, &times).unwrap();
     let err = max_abs_diff(&r.y, &trajectory);
-    println!("time DMP fit of minimum jerk: max error {err:.5} px");
-    // A few times the error printed when this test was written.
-    assert!(err < 0.05, "max error {err}");
-    // Starts at rest at y0 and ends near g.
-    assert_eq!(r.dy.row(0).norm(), 0.0);
-    assert!((r.y.row(times.len() - 1) - trajectory.row(times.len() - 1)).norm() < 0.05);
+    // The velocity against the analytic derivative of the trajectory (chain rule through
+    // s(r) = 10r³ − 15r⁴ + 6r⁵, r = t/τ).
+    let mut verr = 0.0f64;
+    for (i, &t) in times.iter().enumerate() {
+        let (r_, tau) = (t / cfg.tau, cfg.tau);
+        let s = 10.0 * r_.powi(3) - 15.0 * r_.powi(4) + 6.0 * r_.powi(5);
+        let ds = (30.0 * r_.powi(2) - 60.0 * r_.powi(3) + 30.0 * r_.powi(4)) / tau;
+        let v = [27.0 * ds, (-22.0 + 6.0 * std::f64::consts::PI * (std::f64::consts::PI * s).cos()) * ds];
+        verr = verr.max((r.dy[(i, 0)] - v[0]).abs().max((r.dy[(i, 1)] - v[1]).abs()));
+    }
+    println!("time DMP fit of minimum jerk: max error {err:.5} px, velocity {verr:.5} px/s");
+    // About 2–3× the errors printed when this test was written (0.0032 px, 0.092 px/s).
+    assert!(err < 0.01, "max error {err}");
+    assert!(verr < 0.25, "max velocity error {verr}");
 }
 
 #[test]
