@@ -228,10 +228,16 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
     }
     assert!(!std::fs::read(a.join("log.jsonl")).unwrap().is_empty());
 
-    // The loaded model gives exactly the outputs of the checkpointed weights.
-    let x = noise((4, 1, 40, 40), 0.0, 1.0, 13).unwrap();
-    let again = Model::load(&a, true, &dev).unwrap();
-    assert_eq!(ma.predict(&x, 4).unwrap(), again.predict(&x, 4).unwrap());
+    // The loaded weights are the bytes in the file, read here with the safetensors crate
+    // alone (not through nets' checkpoint reader).
+    let bytes = std::fs::read(a.join("last.safetensors")).unwrap();
+    let raw = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    for (name, var) in ma.net.params() {
+        let view = raw.tensor(name).unwrap();
+        let stored: Vec<f32> = view.data().chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+        assert_eq!(view.shape(), var.as_tensor().dims(), "{name}");
+        assert_eq!(stored, var.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap(), "{name} differs from the file");
+    }
 
     // Resuming with other settings is refused.
     let other = TrainConfig { seed: 6, ..cfg.clone() };
