@@ -409,3 +409,19 @@ proptest::proptest! {
         }
     }
 }
+
+/// The bytes of a small dataset with a fixed seed, as a hash: a dependency update that changes
+/// a random stream, the rasterizer or a fit shows up here first. If a change is intended,
+/// regenerate with `cargo test -p synth golden -- --nocapture` and update the value.
+#[test]
+fn golden_bytes_of_a_small_dataset() {
+    let ds = synth::generate(&GenOptions { sizes: vec![60], ..opts(DatasetKind::GrayBg, 2, &[0, 8]) }, &|_| {}).unwrap();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for (name, t) in &ds.arrays {
+        for b in name.bytes().chain(t.bytes.iter().copied()) {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    println!("golden hash {h:016x}");
+    assert_eq!(format!("{h:016x}"), "0b9a48a222e0a70c");
+}
