@@ -71,7 +71,19 @@ pub enum Device {
 }
 
 impl Device {
-    /// The candle device.
+    /// The candle device for training. CUDA is refused: there max pooling falls back to
+    /// candle's `max_pool2d`, whose backward scales gradients by 1/4 (VIMEDNet's three pools
+    /// would get gradients up to 64× too small), and our kernels are CPU-only.
+    pub fn open_for_training(self) -> anyhow::Result<candle_core::Device> {
+        if self == Device::Cuda {
+            anyhow::bail!(
+                "--device cuda is refused for training: candle's max-pool backward on CUDA scales gradients by 1/4, and the fixed kernels run on the CPU only"
+            );
+        }
+        self.open()
+    }
+
+    /// The candle device (inference only needs the forward pass, which is correct everywhere).
     pub fn open(self) -> anyhow::Result<candle_core::Device> {
         use anyhow::Context;
         match self {

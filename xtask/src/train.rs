@@ -78,6 +78,7 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    let device = args.device.open_for_training()?;
     let (arch, head, loss) = (Arch::from(args.net), dmp::Kind::from(args.head), LossKind::from(args.loss));
     let dataset = match &args.dataset {
         Some(dir) => Some(synth::Dataset::read(dir)?),
@@ -109,7 +110,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         },
         fresh: args.fresh_per_digit.map(|per_digit| FreshData { per_digit, seed: args.seed ^ FRESH_SEED }),
     };
-    let device = args.device.open()?;
     println!(
         "training {} ({} parameters) with a {} head and the {} loss on {} ({} train / {} validation samples)",
         arch.name(),
