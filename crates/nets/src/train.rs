@@ -292,6 +292,11 @@ pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, resume: bool, device: 
         }
         let (tensors, saved) = checkpoint::load(&last_path, device)?;
         let mut saved_run = saved["run"].clone();
+        // Read back through the current type, so that settings added since (with defaults,
+        // such as the schedule) compare equal to what older checkpoints meant.
+        if let Ok(saved_train) = serde_json::from_value::<TrainConfig>(saved_run["train"].clone()) {
+            saved_run["train"] = json!(saved_train);
+        }
         let mut expected = meta.clone();
         // The epoch budget may change between sessions (unless a schedule depends on it);
         // nothing else may.

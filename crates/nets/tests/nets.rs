@@ -510,3 +510,27 @@ fn meaningless_training_settings_are_refused_before_anything_is_written() {
     assert!(err.contains("nothing to resume") && err.contains("last.safetensors"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// A checkpoint written before a setting existed (here: no `schedule` and `fresh` in its
+/// run description) resumes as that setting's default instead of being refused.
+#[test]
+fn checkpoints_from_before_a_new_setting_still_resume() {
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let dev = cpu();
+    let dir = temp_dir("older");
+    let cfg = train_config(Arch::Vimednet, LossKind::Path, 2);
+    nets::train(&dir, &TrainConfig { epochs: 1, ..cfg.clone() }, &ds, false, &dev, &mut |_| {}).unwrap();
+    let file = dir.join("last.safetensors");
+    let bytes = std::fs::read(&file).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_str(&meta.metadata().as_ref().unwrap()["im2path"]).unwrap();
+    let train = doc["run"]["train"].as_object_mut().unwrap();
+    assert!(train.remove("schedule").is_some() && train.remove("fresh").is_some());
+    let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = st.tensors();
+    let metadata = std::collections::HashMap::from([("im2path".to_string(), doc.to_string())]);
+    std::fs::write(&file, safetensors::serialize(views, Some(metadata)).unwrap()).unwrap();
+    let summary = nets::train(&dir, &cfg, &ds, true, &dev, &mut |_| {}).unwrap();
+    assert_eq!(summary.epochs, 2);
+    std::fs::remove_dir_all(dir).unwrap();
+}
