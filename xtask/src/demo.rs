@@ -102,7 +102,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let pixels: Vec<u8> = dataset.u8("images")?[test[0] * 1600..(test[0] + 1) * 1600].iter().map(|&v| v * 255).collect();
     let png = image::GrayImage::from_raw(40, 40, pixels).context("building the input image")?;
     png.save(&input).with_context(|| format!("writing {}", input.display()))?;
-    let (params, path) = crate::predict::predict(&model, &crate::predict::load_image(&input, crate::predict::Polarity::Keep)?.0)?;
+    let (params, path) = crate::predict::predict(&model, &crate::predict::load_image(&input, crate::predict::Polarity::Keep)?.tensor)?;
     let truth = dataset.path(test[0])?;
     let panel = Panel {
         title: format!("{}: network prediction vs ground truth", input.display()),

@@ -38,6 +38,8 @@ pub struct Args {
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let device = args.device.open()?;
+    // Reports go into the run folder: not while a training writes its checkpoints there.
+    let _lock = crate::fsutil::DirLock::acquire(&args.run)?;
     let model = Model::load(&args.run, args.last, &device)?;
     let ds = synth::Dataset::read(&args.dataset)?;
     let sizes: Vec<usize> = args

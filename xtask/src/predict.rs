@@ -72,16 +72,28 @@ pub enum Polarity {
     Keep,
 }
 
-/// Largest input predict accepts, in pixels: VIMEDNet's activations at 2048×2048 take about
-/// 1.6 GB; a 4000×4000 photo took 6.3 GB. Larger photos are refused with a message (crop
-/// them around the digit: the network expects digits of about 40 px anyway).
+/// Largest input the network is run on, in pixels: VIMEDNet's activations at 2048×2048 take
+/// about 1.6 GB (a 4000×4000 photo took 6.3 GB). Larger images are downscaled to this size,
+/// with a note.
 pub const MAX_PIXELS: u64 = 2048 * 2048;
+/// Largest image decoded at all (64 megapixels, 256 MB as gray f32); larger ones are refused.
+pub const MAX_DECODE_PIXELS: u64 = 64_000_000;
 
-/// Reads an image as a `(1, 1, H, W)` tensor with values in [0, 1], light strokes on dark,
-/// and whether it was inverted. The format comes from the content, not the extension; the
-/// size is checked from the header before decoding; an alpha channel is composited onto
-/// white (paper).
-pub fn load_image(path: &Path, polarity: Polarity) -> anyhow::Result<(Tensor, bool)> {
+/// An input image as the networks see it.
+#[derive(Debug)]
+pub struct Loaded {
+    /// `(1, 1, H, W)`, values in [0, 1], light strokes on dark.
+    pub tensor: Tensor,
+    /// Whether the gray values were inverted (dark ink on paper).
+    pub inverted: bool,
+    /// Network pixels per input pixel: 1, or less when the image was downscaled.
+    pub scale: f64,
+}
+
+/// Reads an image for the networks. The format comes from the content, not the extension;
+/// the size is checked from the header before decoding (refused over [`MAX_DECODE_PIXELS`],
+/// downscaled over [`MAX_PIXELS`]); an alpha channel is composited onto white (paper).
+pub fn load_image(path: &Path, polarity: Polarity) -> anyhow::Result<Loaded> {
     let open = || -> anyhow::Result<image::ImageReader<std::io::BufReader<std::fs::File>>> {
         let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
         if file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
@@ -96,21 +108,33 @@ pub fn load_image(path: &Path, polarity: Polarity) -> anyhow::Result<(Tensor, bo
         Ok(reader)
     };
     let (w, h) = open()?.into_dimensions().with_context(|| format!("{}: unreadable image header", path.display()))?;
-    if w as u64 * h as u64 > MAX_PIXELS {
-        bail!("{}: {w}×{h} is larger than the {} megapixel limit; crop it around the digit", path.display(), MAX_PIXELS / 1_000_000);
+    if w as u64 * h as u64 > MAX_DECODE_PIXELS {
+        bail!("{}: {w}×{h} is larger than the {} megapixel limit; crop it around the digit", path.display(), MAX_DECODE_PIXELS / 1_000_000);
     }
     let img = open()?.decode().with_context(|| format!("{}: cannot decode the image (truncated or corrupt?)", path.display()))?;
-    let values: Vec<f32> = if img.color().has_alpha() {
-        img.to_luma_alpha32f()
-            .pixels()
-            .map(|p| {
-                let [v, a] = p.0;
-                a * v + (1.0 - a)
-            })
-            .collect()
+    let mut gray: image::ImageBuffer<image::Luma<f32>, Vec<f32>> = if img.color().has_alpha() {
+        let la = img.to_luma_alpha32f();
+        image::ImageBuffer::from_fn(w, h, |x, y| {
+            let [v, a] = la.get_pixel(x, y).0;
+            image::Luma([a * v + (1.0 - a)])
+        })
     } else {
-        img.to_luma32f().into_raw()
+        img.to_luma32f()
     };
+    drop(img);
+    let mut scale = 1.0;
+    if w as u64 * h as u64 > MAX_PIXELS {
+        scale = (MAX_PIXELS as f64 / (w as f64 * h as f64)).sqrt();
+        let (nw, nh) = (((w as f64 * scale).floor() as u32).max(1), ((h as f64 * scale).floor() as u32).max(1));
+        eprintln!(
+            "note: {}: {w}×{h} downscaled to {nw}×{nh} (×{scale:.3}) to bound memory; the digit shrinks by the same factor, and the path is given back in input pixels",
+            path.display()
+        );
+        gray = image::imageops::resize(&gray, nw, nh, image::imageops::FilterType::Triangle);
+        scale = nw as f64 / w as f64;
+    }
+    let (w, h) = gray.dimensions();
+    let values = gray.into_raw();
     let invert = match polarity {
         Polarity::Invert => true,
         Polarity::Keep => false,
@@ -123,7 +147,8 @@ pub fn load_image(path: &Path, polarity: Polarity) -> anyhow::Result<(Tensor, bo
         }
     };
     let values = values.into_iter().map(|v| if invert { 1.0 - v } else { v }).collect();
-    Ok((Tensor::from_vec(values, (1, 1, h as usize, w as usize), &candle_core::Device::Cpu)?, invert))
+    let tensor = Tensor::from_vec(values, (1, 1, h as usize, w as usize), &candle_core::Device::Cpu)?;
+    Ok(Loaded { tensor, inverted: invert, scale })
 }
 
 /// The predicted parameters and the path integrated at 400 points.
@@ -225,27 +250,32 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
 /// One image: the prediction (and trajectory), then its files, named after the image.
 fn predict_file(model: &Model, file: &Path, polarity: Polarity, args: &Args) -> anyhow::Result<()> {
-    let (image, inverted) = load_image(file, polarity)?;
+    let Loaded { tensor: image, inverted, scale } = load_image(file, polarity)?;
     let (params, path) = predict(model, &image).with_context(|| file.display().to_string())?;
+    // The network works in the pixels of its (possibly downscaled) input; a metre on the
+    // writing plane stays `--scale` per input pixel.
+    let metres_per_px = args.scale / scale;
     let trajectory = if args.trajectory {
         let solver = Solver::new(model.dmp.clone())?;
         let aldmp = AlDmp::from_vec(&params, 2, model.dmp.n_basis)?;
-        let limits = Limits::from_metres(args.max_speed, args.max_accel, args.scale);
-        Some(build_trajectory(&solver, &aldmp, args.duration, limits, args.dt, args.scale).with_context(|| file.display().to_string())?)
+        let limits = Limits::from_metres(args.max_speed, args.max_accel, metres_per_px);
+        Some(build_trajectory(&solver, &aldmp, args.duration, limits, args.dt, metres_per_px).with_context(|| file.display().to_string())?)
     } else {
         None
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let name = stem(file);
     let points = robot::plot::xy_points(&path);
+    let input_points = robot::plot::xy_points(&(&path / scale));
     let (w, h) = (image.dim(3)?, image.dim(2)?);
     let doc = serde_json::json!({
-        "image": file, "image_size": [w, h], "inverted": inverted,
+        "image": file, "network_input_size": [w, h], "downscale": scale, "inverted": inverted,
         "run": args.run, "net": model.train.net.arch.name(), "head": model.train.net.head,
         "frame": "pixels of the 40×40 digit patch (x right, y down, origin at its top-left corner); the network does not locate the patch in a larger image",
         "layout": "dmp::Layout (AL-DMP: y0, y0', g, w column-major; time DMP: y0, g, w)",
         "dmp_config": model.dmp,
-        "parameters": params, "path_px": points,
+        "parameters": params, "parameters_frame": "network-input pixels (input pixels × downscale)",
+        "path_px": input_points,
     });
     write_atomic(&args.out.join(format!("{name}.path.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     let gray: Vec<u8> = image.flatten_all()?.to_vec1::<f32>()?.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();

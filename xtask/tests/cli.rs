@@ -139,12 +139,19 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
     let good = std::fs::read(dir.join("good.png")).unwrap();
     std::fs::write(dir.join("truncated.png"), &good[..good.len() / 2]).unwrap();
     image::GrayImage::new(100, 10).save(dir.join("small.png")).unwrap();
-    image::GrayImage::new(3000, 3000).save(dir.join("huge.png")).unwrap();
+    image::GrayImage::new(3000, 3000).save(dir.join("large.png")).unwrap();
+    std::fs::write(dir.join("huge.png"), png_header_only(100_000, 100_000)).unwrap();
     for name in ["good.png", "jpeg.png", "rgba.png"] {
         run(&["predict", "--run", "run", "--image", name, "--out", &format!("out-{name}")]);
         let stem = name.trim_end_matches(".png");
         assert!(dir.join(format!("out-{name}/{stem}.path.json")).exists() && dir.join(format!("out-{name}/{stem}.overlay.png")).exists());
     }
+    // A 9-megapixel photo is downscaled to bound memory, with a note; the path comes back in
+    // its own pixels.
+    let (ok, _, stderr) = xtask(&["predict", "--run", "run", "large.png", "--out", "large"], &dir);
+    assert!(ok && stderr.contains("downscaled to 2048×2048"), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("large/large.path.json")).unwrap()).unwrap();
+    assert!((v["downscale"].as_f64().unwrap() - 2048.0 / 3000.0).abs() < 1e-12);
     // Dark ink on white paper is detected and inverted: the same path as the original.
     let light = image::open(dir.join("good.png")).unwrap().to_luma8();
     let mut dark = light.clone();
@@ -182,7 +189,7 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
         (&["--image", "text.png"], "not a PNG or JPEG image"),
         (&["--image", "truncated.png"], "truncated or corrupt"),
         (&["--image", "small.png"], "got 100×10"),
-        (&["--image", "huge.png"], "megapixel limit"),
+        (&["--image", "huge.png"], "100000×100000 is larger than the 64 megapixel limit"),
         (&["--image", "missing.png"], "missing.png"),
         (&["--image", "good.png", "--trajectory", "--max-speed=-1"], "--max-speed must be finite and positive, got -1 m/s"),
         (&["--image", "good.png", "--trajectory", "--scale", "0"], "--scale must be finite and positive"),
@@ -206,4 +213,34 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
     assert!(ok && stderr.contains("taking over the lock"), "{stderr}");
     assert!(!dir.join(".stale.lock").exists(), "the lock is released at exit");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A PNG of only a signature and an IHDR chunk claiming `w × h` gray pixels: readers learn the
+/// size from it, and a size check must refuse before any pixel is decoded.
+fn png_header_only(w: u32, h: u32) -> Vec<u8> {
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = 0xFFFF_FFFFu32;
+        for &b in bytes {
+            c ^= b as u32;
+            for _ in 0..8 {
+                c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            }
+        }
+        !c
+    }
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend(w.to_be_bytes());
+    ihdr.extend(h.to_be_bytes());
+    ihdr.extend([8, 0, 0, 0, 0]);
+    // The start of the pixel data (a zlib stream of a few zero bytes), then the end: far
+    // too little for the size claimed.
+    let mut idat = b"IDAT".to_vec();
+    idat.extend([0x78, 0x9c, 0x63, 0x00, 0x00, 0x00, 0x01, 0x00, 0x01]);
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    for chunk in [ihdr, idat, b"IEND".to_vec()] {
+        png.extend(((chunk.len() - 4) as u32).to_be_bytes());
+        png.extend(&chunk);
+        png.extend(crc32(&chunk).to_be_bytes());
+    }
+    png
 }
