@@ -184,6 +184,9 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
     assert!(csv.starts_with("t_s,x_m,y_m,z_m,vx_m_s,"), "{}", &csv[..80]);
     let last: f64 = csv.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
     assert!(((last / 0.004) - (last / 0.004).round()).abs() < 1e-6, "last sample at {last} s is off the 4 ms grid");
+    // An explicit duration too short for the limits is kept, with a warning that says so.
+    let (ok, _, stderr) = xtask(&["predict", "--run", "run", "good.png", "--out", "fast", "--trajectory", "--duration", "0.05"], &dir);
+    assert!(ok && stderr.contains("warning: --duration 0.05 s is shorter than"), "{stderr}");
     let cases: [(&[&str], &str); 9] = [
         (&["--image", "empty.png"], "the file is empty"),
         (&["--image", "text.png"], "not a PNG or JPEG image"),
