@@ -23,6 +23,9 @@ use crate::model::{Net, NetConfig};
 use crate::optim::{Adam, AdamConfig};
 use crate::{Data, Error};
 
+/// Largest mini-batch a training accepts.
+pub const MAX_BATCH: usize = 4096;
+
 /// Which loss to train with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -234,6 +237,11 @@ pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, resume: bool, device: 
     cfg.net.validate()?;
     if cfg.batch == 0 || cfg.epochs == 0 || cfg.patience == 0 {
         return Err(Error::Config("--batch, --epochs and --patience must be at least 1".into()));
+    }
+    // A batch's activations grow with its size (CIMEDNet at 120 px holds ~20 MB per sample):
+    // checked here rather than found out by the out-of-memory killer.
+    if cfg.batch > MAX_BATCH {
+        return Err(Error::Config(format!("--batch {} is over the limit of {MAX_BATCH} (the original uses 140)", cfg.batch)));
     }
     let a = &cfg.adam;
     if !(a.lr.is_finite() && a.lr > 0.0) {

@@ -491,11 +491,12 @@ fn meaningless_training_settings_are_refused_before_anything_is_written() {
     let mut no_validation = ds.clone();
     let moved = std::mem::take(&mut no_validation.manifest.splits.validation);
     no_validation.manifest.splits.train.extend(moved);
-    let cases: [(TrainConfig, &synth::Dataset, &str); 5] = [
+    let cases: [(TrainConfig, &synth::Dataset, &str); 6] = [
         (TrainConfig { adam: AdamConfig { lr: 0.0, ..base.adam }, ..base.clone() }, &ds, "--lr must be finite and positive"),
         (TrainConfig { adam: AdamConfig { lr: f64::NAN, ..base.adam }, ..base.clone() }, &ds, "--lr"),
         (TrainConfig { adam: AdamConfig { weight_decay: -1e-3, ..base.adam }, ..base.clone() }, &ds, "--weight-decay"),
         (TrainConfig { patience: 0, ..base.clone() }, &ds, "--patience"),
+        (TrainConfig { batch: 1_000_000, ..base.clone() }, &ds, "--batch 1000000 is over the limit"),
         (base.clone(), &no_validation, "validation splits must both hold samples"),
     ];
     for (cfg, data, needle) in cases {
