@@ -62,8 +62,14 @@ pub fn load_photos(dir: &Path) -> Result<Vec<Photo>, Error> {
     paths
         .into_iter()
         .map(|path| {
-            let img = image::open(&path).map_err(|e| Error::Io { path: path.clone(), message: e.to_string() })?.to_luma8();
-            let canvas = Canvas { width: img.width() as usize, height: img.height() as usize, data: img.as_raw().iter().map(|&v| v as f32 / 255.0).collect() };
+            // The format comes from the content (a JPEG named .png is read as JPEG); an alpha
+            // channel is composited onto white.
+            let io = |e: &dyn std::fmt::Display| Error::Io { path: path.clone(), message: e.to_string() };
+            let file = std::fs::File::open(&path).map_err(|e| io(&e))?;
+            let img = image::ImageReader::new(std::io::BufReader::new(file)).with_guessed_format().map_err(|e| io(&e))?.decode().map_err(|e| io(&e))?;
+            let la = img.to_luma_alpha32f();
+            let canvas =
+                Canvas { width: la.width() as usize, height: la.height() as usize, data: la.pixels().map(|p| p.0[1] * p.0[0] + (1.0 - p.0[1])).collect() };
             if canvas.width < 8 || canvas.height < 8 {
                 return Err(Error::Backgrounds(format!("{} is smaller than 8×8 pixels", path.display())));
             }

@@ -228,11 +228,14 @@ fn photo_backgrounds_are_used() {
         img.save(dir.join(format!("p{k}.png"))).unwrap();
     }
     std::fs::write(dir.join("notes.txt"), "not an image").unwrap();
+    // A JPEG named .png is read by its content.
+    let jpeg = image::GrayImage::from_fn(32, 32, |x, y| image::Luma([((x * 7 + y) % 256) as u8]));
+    image::DynamicImage::ImageLuma8(jpeg).to_rgb8().save_with_format(dir.join("p3.png"), image::ImageFormat::Jpeg).unwrap();
     let photos = synth::load_photos(&dir).unwrap();
-    assert_eq!(photos.len(), 3);
+    assert_eq!(photos.len(), 4);
     let ds = synth::generate(&GenOptions { backgrounds: BackgroundSource::Photos(photos), ..opts(DatasetKind::SmnistBg, 3, &[0]) }, &|_| {}).unwrap();
     assert_eq!(ds.manifest.backgrounds.source, "photos");
-    assert_eq!(ds.manifest.backgrounds.photos.len(), 3);
+    assert_eq!(ds.manifest.backgrounds.photos.len(), 4);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
