@@ -64,13 +64,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 .with_context(|| format!("--dataset: unknown dataset {name:?} (smnist, smnist-ts, smnist-bg, smnist-ts-bg, gray-bg, all)"))?,
         ],
     };
+    // Ranges, duplicates and sizes are `synth::check_options`'s, below.
     let digits: Vec<u8> = parse_list(&args.digits, "digits")?;
-    if let Some(d) = digits.iter().find(|&&d| d > 9) {
-        bail!("--digits: unknown digit {d} (digits are 0-9)");
-    }
-    if args.per_digit == 0 {
-        bail!("--per-digit must be at least 1");
-    }
     let sizes: Vec<usize> = parse_list(&args.sizes, "sizes")?;
     // Flags that would do nothing are refused rather than ignored.
     if !kinds.iter().any(|k| k.background()) {

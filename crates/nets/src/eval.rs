@@ -110,6 +110,14 @@ pub struct Report {
 /// Predicts the samples `indices` from `images` (rows in the same order) and measures them
 /// against the dataset's ground-truth paths. Returns the report and the predicted paths.
 pub fn evaluate(model: &Model, ds: &Dataset, images: &Tensor, indices: &[usize], split: &str) -> Result<(Report, Vec<DMatrix<f64>>), Error> {
+    let params = predict_for(model, ds, images)?;
+    score(ds, model.train.net.layout(), &params, indices, split, images.dim(3)?)
+}
+
+/// The raw parameters (`n × P`) `model` predicts for `images` of `ds`, after checking that
+/// the two belong together (DMP constants, input size): what [`evaluate`] scores, for callers
+/// that need the parameters themselves too.
+pub fn predict_for(model: &Model, ds: &Dataset, images: &Tensor) -> Result<Vec<f64>, Error> {
     model.dmp.ensure_same(&ds.manifest.dmp_config, "the dataset").map_err(|e| Error::Config(e.to_string()))?;
     let side = images.dim(3)?;
     let arch = model.train.net.arch;
@@ -118,8 +126,7 @@ pub fn evaluate(model: &Model, ds: &Dataset, images: &Tensor, indices: &[usize],
     }
     // Batches hold about 256 images' worth of 40×40 pixels, so a 680×680 set does not unfold
     // into tens of gigabytes in the first convolution.
-    let params = model.predict(images, (256 * 1600 / (side * side).max(1)).clamp(1, 256))?;
-    score(ds, model.train.net.layout(), &params, indices, split, side)
+    model.predict(images, (256 * 1600 / (side * side).max(1)).clamp(1, 256))
 }
 
 /// Measures parameter vectors (`indices.len() × P`, raw, of `layout`) against the dataset's

@@ -209,6 +209,12 @@ pub(crate) fn run_meta(cfg: &TrainConfig, standardizer: &Standardizer, ds: &Data
     })
 }
 
+/// The seed of epoch `epoch`'s random choices (its shuffle, its fresh samples): the whole RNG
+/// state of a run is its seeds and the epoch number, which is what makes resume exact.
+fn epoch_seed(seed: u64, epoch: usize) -> u64 {
+    seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+}
+
 /// Epoch `epoch`'s fresh samples (see [`FreshData`]).
 fn fresh_dataset(ds: &Dataset, fresh: FreshData, epoch: usize) -> Result<Dataset, Error> {
     let m = &ds.manifest;
@@ -221,7 +227,7 @@ fn fresh_dataset(ds: &Dataset, fresh: FreshData, epoch: usize) -> Result<Dataset
         kind: m.kind,
         per_digit: fresh.per_digit,
         digits: m.digits.clone(),
-        seed: fresh.seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+        seed: epoch_seed(fresh.seed, epoch),
         image_size: m.image_size,
         sizes: Vec::new(),
         backgrounds,
@@ -389,7 +395,7 @@ pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, resume: bool, device: 
             Some((d, rows)) => (&d.images, &d.paths, rows.clone()),
             None => (&data.images, &data.paths, splits.train.clone()),
         };
-        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut rng = ChaCha8Rng::seed_from_u64(epoch_seed(cfg.seed, epoch));
         for i in (1..order.len()).rev() {
             order.swap(i, rng.random_range(0..=i));
         }

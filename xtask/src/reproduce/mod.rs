@@ -408,8 +408,9 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str
         } else {
             nets::sized_images(&ds, size, &device)?
         };
-        let (report, _) = nets::evaluate(&model, &ds, &images, &indices, "test")?;
-        let eq24 = if row.loss == LossKind::Param { Some(eq24(&model, &images, &data, &indices)?) } else { None };
+        let params = nets::predict_for(&model, &ds, &images)?;
+        let (report, _) = nets::score(&ds, model.train.net.layout(), &params, &indices, "test", size)?;
+        let eq24 = if row.loss == LossKind::Param { Some(eq24(&model, &params, &data, &indices)) } else { None };
         let stat = |s: &metrics::Summary| Stat { mean: s.mean, std: s.std, n: Some(s.count) };
         cells.push(Cell {
             id: row.cell_id(size),
@@ -438,11 +439,10 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str
     Ok(cells)
 }
 
-/// Eq 24, `mean_b ½ Σ_a (p_ba − p*_ba)²`, of the model's predictions for `images` against
-/// the targets of samples `indices`, raw and standardized.
-fn eq24(model: &Model, images: &Tensor, data: &nets::Data, indices: &[usize]) -> anyhow::Result<Eq24> {
+/// Eq 24, `mean_b ½ Σ_a (p_ba − p*_ba)²`, of predicted raw parameters (rows in the order of
+/// `indices`) against the targets of samples `indices`, raw and standardized.
+fn eq24(model: &Model, predicted: &[f64], data: &nets::Data, indices: &[usize]) -> Eq24 {
     let p = data.p;
-    let predicted = model.predict(images, 256)?;
     let std = &model.standardizer.std;
     let (mut raw, mut standardized) = (0.0, 0.0);
     for (k, &i) in indices.iter().enumerate() {
@@ -453,5 +453,5 @@ fn eq24(model: &Model, images: &Tensor, data: &nets::Data, indices: &[usize]) ->
         }
     }
     let n = indices.len().max(1) as f64;
-    Ok(Eq24 { raw: raw / n, standardized: standardized / n })
+    Eq24 { raw: raw / n, standardized: standardized / n }
 }
