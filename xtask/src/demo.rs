@@ -4,7 +4,10 @@
 //! 2. a small s-MNIST (100 each of 0, 6, 8, 9) → VIMEDNet with an AL-DMP head trained briefly
 //!    with the path loss → DTW on its test split;
 //! 3. one test image written as a PNG → the trained network → AL-DMP → quintic robot
-//!    trajectory on a writing plane → CSV/JSON and figures.
+//!    trajectory on a writing plane → CSV/JSON and figures;
+//! 4. the shipped model (`models/vimednet-aldmp`) on built-in scenes — a digit of a few sizes
+//!    at unknown places, light on clutter and dark ink on a sheet — through `predict`:
+//!    overlays and robot trajectories.
 
 use std::path::Path;
 use std::time::Instant;
@@ -102,7 +105,8 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let pixels: Vec<u8> = dataset.u8("images")?[test[0] * 1600..(test[0] + 1) * 1600].iter().map(|&v| v * 255).collect();
     let png = image::GrayImage::from_raw(40, 40, pixels).context("building the input image")?;
     png.save(&input).with_context(|| format!("writing {}", input.display()))?;
-    let (params, path) = crate::predict::predict(&model, &crate::predict::load_image(&input, crate::predict::Polarity::Keep)?.tensor)?;
+    let traced = nets::trace(&model, &crate::predict::load_image(&input, crate::predict::Polarity::Keep)?.gray, 400)?;
+    let (params, path) = (traced.params, traced.path);
     let truth = dataset.path(test[0])?;
     let panel = Panel {
         title: format!("{}: network prediction vs ground truth", input.display()),
@@ -114,7 +118,53 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let (trajectory, t) = crate::predict::build_trajectory(&solver, &aldmp, None, Limits::from_metres(0.05, 0.5, 0.002), 0.01, 0.002)?;
     crate::predict::write_trajectory_files(out, "demo", &trajectory, t, 0.01, "base_link")?;
     println!("wrote {} and {}", out.join("prediction.png").display(), run_dir.join("eval_test.png").display());
+
+    // 4. The shipped model on built-in scenes: it finds the digit at any place and size.
+    scenes(&out.join("scenes"))?;
     println!("done in {:.1} s", start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// Built-in scenes (a digit of a few sizes at unknown places, light on clutter and dark ink on
+/// a sheet), written as PNGs and run through `predict` with the shipped model.
+fn scenes(dir: &Path) -> anyhow::Result<()> {
+    use synth::{Ink, SceneOptions};
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let made = [(0, 120, 1.0, Ink::LightOnClutter), (8, 200, 0.7, Ink::LightOnClutter), (6, 360, 2.0, Ink::LightOnClutter), (9, 480, 3.0, Ink::DarkOnSheet)];
+    let mut files = Vec::new();
+    for (digit, image_size, digit_scale, ink) in made {
+        let s = synth::scene(&SceneOptions { digit, image_size, digit_scale, ink, seed: 3 })?;
+        let px: Vec<u8> = s.image.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+        let file = dir.join(format!("scene-{digit}-{image_size}px.png"));
+        image::GrayImage::from_raw(image_size as u32, image_size as u32, px)
+            .context("building a scene")?
+            .save(&file)
+            .with_context(|| format!("writing {}", file.display()))?;
+        files.push(file);
+    }
+    println!(
+        "
+4. the shipped model ({}) on {} built-in scenes:",
+        crate::predict::default_model_dir().display(),
+        files.len()
+    );
+    let args = crate::predict::Args {
+        inputs: files,
+        image: Vec::new(),
+        model: None,
+        out: dir.join("predicted"),
+        invert: false,
+        no_invert: false,
+        trajectory: true,
+        duration: None,
+        max_speed: 0.05,
+        max_accel: 0.5,
+        dt: 0.01,
+        scale: 0.0005,
+        frame_id: "base_link".into(),
+    };
+    crate::predict::run(&args)?;
+    println!("look at {}/*.overlay.png (the path drawn on each scene) and *.trajectory.png", args.out.display());
     Ok(())
 }
 

@@ -15,12 +15,25 @@ use crate::fsutil::write_atomic;
 /// Flags of `eval`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Run folder (from train).
-    #[arg(long)]
-    pub run: PathBuf,
+    /// Run folder (from train) or model folder (models/…); with --real, default: the shipped
+    /// models/vimednet-aldmp.
+    #[arg(long, visible_alias = "model", required_unless_present_any = ["real", "scenes"])]
+    pub run: Option<PathBuf>,
     /// Dataset folder.
-    #[arg(long)]
-    pub dataset: PathBuf,
+    #[arg(long, required_unless_present_any = ["real", "scenes"])]
+    pub dataset: Option<PathBuf>,
+    /// Measure on real handwriting instead (MNIST digits on real photos, built from data/ in
+    /// the repository; path-to-ink precision and coverage) and write
+    /// docs/results/real_handwriting.{json,md,png}.
+    #[arg(long, conflicts_with_all = ["dataset", "sizes", "scenes"])]
+    pub real: bool,
+    /// Measure on generated scenes with a known answer instead (the digit at a random place
+    /// and size; DTW, locator error) and write docs/results/scenes.{json,md}.
+    #[arg(long, conflicts_with_all = ["dataset", "sizes"])]
+    pub scenes: bool,
+    /// Where --real and --scenes write their results.
+    #[arg(long, default_value = "docs/results")]
+    pub results: PathBuf,
     /// Which split.
     #[arg(long, value_enum, default_value_t = Split::Test)]
     pub split: Split,
@@ -38,10 +51,23 @@ pub struct Args {
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let device = args.device.open()?;
+    if args.real || args.scenes {
+        let dir = args.run.clone().unwrap_or_else(crate::predict::default_model_dir);
+        let model = Model::load(&dir, args.last, &device).with_context(|| format!("loading the model {}", dir.display()))?;
+        if model.dataset_kind != synth::DatasetKind::Handwriting {
+            bail!(
+                "{}: --real and --scenes need a model that finds the digit itself (trained on handwriting crops); this one was trained on {}",
+                dir.display(),
+                model.dataset_kind.name()
+            );
+        }
+        return if args.real { crate::real::run(&model, &dir, &args.results) } else { crate::scenes::run(&model, &dir, &args.results) };
+    }
+    let (Some(run_dir), Some(dataset)) = (&args.run, &args.dataset) else { bail!("--run and --dataset are needed (or --real)") };
     // Reports go into the run folder: not while a training writes its checkpoints there.
-    let _lock = crate::fsutil::DirLock::acquire(&args.run)?;
-    let model = Model::load(&args.run, args.last, &device)?;
-    let ds = synth::Dataset::read(&args.dataset)?;
+    let _lock = crate::fsutil::DirLock::acquire(run_dir)?;
+    let model = Model::load(run_dir, args.last, &device)?;
+    let ds = synth::Dataset::read(dataset)?;
     let sizes: Vec<usize> = args
         .sizes
         .split(',')
@@ -70,12 +96,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     println!("| images | samples | dtw_px (mean ± std) | dtw_mean_aligned_px (mean ± std) |\n|---|---|---|---|");
     for (name, images, indices) in jobs {
         let (report, predicted) = nets::evaluate(&model, &ds, &images, &indices, args.split.name())?;
-        write_report(&args.run, &name, &report, &model, &args.dataset)?;
-        examples_png(&args.run.join(format!("{name}.png")), &ds, &report, &predicted)?;
+        write_report(run_dir, &name, &report, &model, dataset)?;
+        examples_png(&run_dir.join(format!("{name}.png")), &ds, &report, &predicted)?;
         let (a, b) = (&report.overall.dtw_px, &report.overall.dtw_mean_aligned_px);
         println!("| {0}×{0} | {1} | {2:.4} ± {3:.4} | {4:.4} ± {5:.4} |", report.image_size, report.samples.len(), a.mean, a.std, b.mean, b.std);
     }
-    println!("reports in {}", args.run.display());
+    println!("reports in {}", run_dir.display());
     Ok(())
 }
 

@@ -10,7 +10,7 @@ use synth::{BackgroundSource, Composite, DatasetKind, GenOptions};
 /// Flags of `gen-data` (declared in main.rs).
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// smnist, smnist-ts, smnist-bg, smnist-ts-bg, gray-bg, or all.
+    /// smnist, smnist-ts, smnist-bg, smnist-ts-bg, gray-bg, all (those five), or handwriting (beyond the paper: the crops `predict` cuts from photos).
     #[arg(long, default_value = "smnist")]
     pub dataset: String,
     /// Samples per digit.

@@ -11,7 +11,10 @@ mod flags;
 mod fsutil;
 mod gen_data;
 mod predict;
+mod real;
 mod reproduce;
+mod scenes;
+mod ship;
 #[cfg(test)]
 mod tidy;
 mod train;
@@ -52,6 +55,8 @@ enum Command {
     GenData(gen_data::Args),
     /// Train IMEDNet, CIMEDNet or VIMEDNet with a DMP or AL-DMP head.
     Train(train::Args),
+    /// Turn a trained run into a model folder under models/ (weights, model.json).
+    Ship(ship::Args),
     /// Evaluate a trained run by DTW on a dataset split.
     Eval(eval::Args),
     /// Predict a path (and with --trajectory a robot trajectory) from one image.
@@ -91,6 +96,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(args) => train::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Predict(args) => predict::run(&args),
+        Command::Ship(args) => ship::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
     }
 }

@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, bail};
-use candle_core::Tensor;
 use dmp::{AlDmp, Kind, Solver};
 use nets::Model;
 use rayon::prelude::*;
@@ -24,9 +23,10 @@ pub struct Args {
     /// One more input image (the same as a positional one).
     #[arg(long)]
     pub image: Vec<PathBuf>,
-    /// Run folder (from train).
-    #[arg(long)]
-    pub run: PathBuf,
+    /// Model folder: a run folder from train, or a shipped model under models/ (default: the
+    /// shipped models/vimednet-aldmp, which finds the digit at any place and size).
+    #[arg(long, visible_alias = "run")]
+    pub model: Option<PathBuf>,
     /// Output folder: NAME.path.json and NAME.overlay.png (and NAME.trajectory.*) per image.
     #[arg(long, default_value = "target/predict")]
     pub out: PathBuf,
@@ -64,7 +64,8 @@ pub struct Args {
 /// How an image's gray values become the light strokes on dark that the networks see.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Polarity {
-    /// Invert when the image is mostly light (its median above one half): dark ink on paper.
+    /// Invert when thin dark structures stand out more than thin light ones (`locate::dark_ink`):
+    /// dark ink on paper.
     Auto,
     /// Always invert.
     Invert,
@@ -79,11 +80,16 @@ pub const MAX_PIXELS: u64 = 2048 * 2048;
 /// Largest image decoded at all (64 megapixels, 256 MB as gray f32); larger ones are refused.
 pub const MAX_DECODE_PIXELS: u64 = 64_000_000;
 
+/// The shipped model `predict` uses without `--model`.
+pub fn default_model_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/vimednet-aldmp")
+}
+
 /// An input image as the networks see it.
 #[derive(Debug)]
 pub struct Loaded {
-    /// `(1, 1, H, W)`, values in [0, 1], light strokes on dark.
-    pub tensor: Tensor,
+    /// Values in [0, 1], light strokes on dark.
+    pub gray: locate::Gray,
     /// Whether the gray values were inverted (dark ink on paper).
     pub inverted: bool,
     /// Network pixels per input pixel: 1, or less when the image was downscaled.
@@ -139,27 +145,11 @@ pub fn load_image(path: &Path, polarity: Polarity) -> anyhow::Result<Loaded> {
         Polarity::Invert => true,
         Polarity::Keep => false,
         // Strokes cover a small part of a digit image, so the median is the background's.
-        Polarity::Auto => {
-            let mut sorted = values.clone();
-            let mid = sorted.len() / 2;
-            sorted.select_nth_unstable_by(mid, f32::total_cmp);
-            sorted[mid] > 0.5
-        }
+        Polarity::Auto => locate::dark_ink(&locate::Gray { width: w as usize, height: h as usize, data: values.clone() }, &locate::LocateOptions::default()),
     };
     let values = values.into_iter().map(|v| if invert { 1.0 - v } else { v }).collect();
-    let tensor = Tensor::from_vec(values, (1, 1, h as usize, w as usize), &candle_core::Device::Cpu)?;
-    Ok(Loaded { tensor, inverted: invert, scale })
-}
-
-/// The predicted parameters and the path integrated at 400 points.
-pub fn predict(model: &Model, image: &Tensor) -> anyhow::Result<(Vec<f64>, nalgebra::DMatrix<f64>)> {
-    let solver = Solver::new(model.dmp.clone())?;
-    let params = model.predict(image, 1)?;
-    if params.iter().any(|v| !v.is_finite()) {
-        bail!("the network's output is not finite (are its weights?); nothing was written");
-    }
-    let path = model.path(&solver, &params, 400)?;
-    Ok((params, path))
+    let gray = locate::Gray::from_vec(w as usize, h as usize, values).with_context(|| path.display().to_string())?;
+    Ok(Loaded { gray, inverted: invert, scale })
 }
 
 /// The image files of `inputs`: files as given, and the PNG/JPEG files of folders (by
@@ -185,7 +175,7 @@ fn expand(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
         }
     }
     if files.is_empty() {
-        bail!("no input image: give image files or folders (cargo xtask predict --run RUN IMAGE...)");
+        bail!("no input image: give image files or folders (cargo xtask predict IMAGE...)");
     }
     let mut stems: Vec<String> = files.iter().map(|f| stem(f)).collect();
     stems.sort();
@@ -202,7 +192,14 @@ fn stem(path: &Path) -> String {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     // Every option is checked before the first image is read, and each image's files are
     // written only once its prediction (and trajectory) has been computed.
-    let model = Model::load(&args.run, false, &candle_core::Device::Cpu)?;
+    let dir = args.model.clone().unwrap_or_else(default_model_dir);
+    let model = Model::load(&dir, false, &candle_core::Device::Cpu).with_context(|| {
+        if args.model.is_none() {
+            format!("loading the shipped model {} (or give --model DIR)", dir.display())
+        } else {
+            format!("loading the model {}", dir.display())
+        }
+    })?;
     if args.trajectory {
         if model.train.net.head != Kind::ArcLength {
             bail!("--trajectory needs an AL-DMP head; this run predicts time DMPs");
@@ -225,7 +222,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let failures: Vec<String> = files
         .par_iter()
         .filter_map(|file| {
-            let result = predict_file(&model, file, polarity, args);
+            let result = predict_file(&model, &dir, file, polarity, args);
             bar.set_position(done.fetch_add(1, Ordering::Relaxed) + 1);
             result.err().map(|e| format!("{e:#}"))
         })
@@ -249,41 +246,56 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 }
 
 /// One image: the prediction (and trajectory), then its files, named after the image.
-fn predict_file(model: &Model, file: &Path, polarity: Polarity, args: &Args) -> anyhow::Result<()> {
-    let Loaded { tensor: image, inverted, scale } = load_image(file, polarity)?;
-    let (params, path) = predict(model, &image).with_context(|| file.display().to_string())?;
+fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args: &Args) -> anyhow::Result<()> {
+    let Loaded { gray, inverted, scale } = load_image(file, polarity)?;
+    let traced = nets::trace(model, &gray, 400).with_context(|| file.display().to_string())?;
     // The network works in the pixels of its (possibly downscaled) input; a metre on the
-    // writing plane stays `--scale` per input pixel.
-    let metres_per_px = args.scale / scale;
+    // writing plane stays `--scale` per input pixel, and the parameters are in the network's
+    // frame, whose unit is `traced.scale()` network-input pixels.
+    let metres_per_unit = args.scale * traced.scale() / scale;
     let trajectory = if args.trajectory {
         let solver = Solver::new(model.dmp.clone())?;
-        let aldmp = AlDmp::from_vec(&params, 2, model.dmp.n_basis)?;
-        let limits = Limits::from_metres(args.max_speed, args.max_accel, metres_per_px);
-        Some(build_trajectory(&solver, &aldmp, args.duration, limits, args.dt, metres_per_px).with_context(|| file.display().to_string())?)
+        let aldmp = AlDmp::from_vec(&traced.params, 2, model.dmp.n_basis)?;
+        let limits = Limits::from_metres(args.max_speed, args.max_accel, metres_per_unit);
+        Some(build_trajectory(&solver, &aldmp, args.duration, limits, args.dt, metres_per_unit).with_context(|| file.display().to_string())?)
     } else {
         None
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let name = stem(file);
-    let points = robot::plot::xy_points(&path);
-    let input_points = robot::plot::xy_points(&(&path / scale));
-    let (w, h) = (image.dim(3)?, image.dim(2)?);
+    let points = robot::plot::xy_points(&traced.path);
+    let input_points = robot::plot::xy_points(&(&traced.path / scale));
+    let (w, h) = (gray.width, gray.height);
+    let in_input = |p: [f64; 2]| [p[0] / scale, p[1] / scale];
+    let localization = traced.found.as_ref().zip(traced.crop).map(|(f, c)| {
+        serde_json::json!({
+            "bbox_px": [f.bbox[0] / scale, f.bbox[1] / scale, f.bbox[2] / scale, f.bbox[3] / scale],
+            "centre_px": in_input(f.centre()), "digit_size_px": f.size() / scale,
+            "crop": { "origin_px": in_input(c.origin), "side_px": c.side / scale, "grid": synth::PATCH },
+        })
+    });
+    let frame = match traced.frame {
+        nets::Frame::Crop => "input-image pixels (x right, y down, origin at the top-left corner of the top-left pixel; pixel centres at +0.5)",
+        nets::Frame::Patch => {
+            "pixels of the 40×40 digit patch (x right, y down, origin at its top-left corner); this model does not locate the patch in a larger image"
+        }
+    };
     let doc = serde_json::json!({
-        "image": file, "network_input_size": [w, h], "downscale": scale, "inverted": inverted,
-        "run": args.run, "net": model.train.net.arch.name(), "head": model.train.net.head,
-        "frame": "pixels of the 40×40 digit patch (x right, y down, origin at its top-left corner); the network does not locate the patch in a larger image",
+        "image": file, "image_size": [(w as f64 / scale).round(), (h as f64 / scale).round()], "downscale": scale, "inverted": inverted,
+        "model": dir, "net": model.train.net.arch.name(), "head": model.train.net.head, "trained_on": model.dataset_kind.name(),
+        "frame": frame, "path_px": input_points, "localization": localization,
         "layout": "dmp::Layout (AL-DMP: y0, y0', g, w column-major; time DMP: y0, g, w)",
         "dmp_config": model.dmp,
-        "parameters": params, "parameters_frame": "network-input pixels (input pixels × downscale)",
-        "path_px": input_points,
+        "parameters": traced.params,
+        "parameters_frame": "the network's frame: the crop's 40×40 grid (input pixels = crop origin + grid × side / 40), or the patch",
     });
     write_atomic(&args.out.join(format!("{name}.path.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    let gray: Vec<u8> = image.flatten_all()?.to_vec1::<f32>()?.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+    let pixels: Vec<u8> = gray.data.iter().map(|v| ((if inverted { 1.0 - v } else { *v }).clamp(0.0, 1.0) * 255.0).round() as u8).collect();
     let panel = ImagePanel {
-        title: format!("{} ({w}×{h}{})", file.display(), if inverted { ", inverted" } else { "" }),
+        title: format!("{} ({w}×{h}{})", file.display(), if inverted { ", dark ink" } else { "" }),
         width: w,
         height: h,
-        pixels: gray,
+        pixels,
         curves: vec![Curve { label: "predicted path".into(), points, color: (214, 39, 40), mark_start: true }],
     };
     robot::plot::image_grid_png(&args.out.join(format!("{name}.overlay.png")), &[panel], 1, 480)?;

@@ -3,7 +3,9 @@
 //! This crate owns the evaluation metric of DESIGN.md section 5: the DTW distance between
 //! a predicted and a ground-truth path, with Euclidean point cost, reported as
 //! [`Dtw::px`] (accumulated cost / (n + m), the figure of the paper's tables) and
-//! [`Dtw::mean_aligned_px`] (mean distance over the aligned pairs). It knows nothing of
+//! [`Dtw::mean_aligned_px`] (mean distance over the aligned pairs), and the mean
+//! nearest-point distance between point sets ([`mean_nearest`]: a path's precision against
+//! ink, the ink's coverage by the path). It knows nothing of
 //! DMPs, images or networks: points are plain `&[f64]` slices, `dim` coordinates each.
 //!
 //! ```
@@ -20,9 +22,11 @@
 #![deny(missing_docs)]
 
 mod dtw;
+mod nearest;
 mod stats;
 
 pub use dtw::{Dtw, DtwOptions, Points, dtw};
+pub use nearest::mean_nearest;
 pub use stats::{DtwSummary, Summary, evaluate_pairs, summarize, summarize_dtw};
 
 /// What can go wrong when measuring.

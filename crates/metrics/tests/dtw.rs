@@ -150,3 +150,18 @@ proptest! {
         prop_assert_eq!(run(&a, &a, dim, DtwOptions::default()).cost, 0.0);
     }
 }
+
+#[test]
+fn mean_nearest_against_hand_computed_sets() {
+    use metrics::{Points, mean_nearest};
+    // from: (0,0), (3,4); to: (0,1), (10,10). Nearest of (0,0) is (0,1): 1; of (3,4) is
+    // (0,1): √(9+9) = 4.2426…; mean (1 + √18)/2.
+    let from = [0.0, 0.0, 3.0, 4.0];
+    let to = [0.0, 1.0, 10.0, 10.0];
+    let got = mean_nearest(Points::new(&from, 2).unwrap(), Points::new(&to, 2).unwrap()).unwrap();
+    assert!((got - (1.0 + 18f64.sqrt()) / 2.0).abs() < 1e-12);
+    // The other way: (0,1) → (0,0): 1; (10,10) → (3,4): √(49+36).
+    let back = mean_nearest(Points::new(&to, 2).unwrap(), Points::new(&from, 2).unwrap()).unwrap();
+    assert!((back - (1.0 + 85f64.sqrt()) / 2.0).abs() < 1e-12);
+    assert!(mean_nearest(Points::new(&[], 2).unwrap(), Points::new(&to, 2).unwrap()).is_err());
+}

@@ -26,6 +26,11 @@ pub struct Model {
     pub standardizer: Standardizer,
     /// DMP constants of its training data.
     pub dmp: dmp::Config,
+    /// The dataset kind it was trained on: it says which frame its paths are in
+    /// ([`crate::Frame::of`]).
+    pub dataset_kind: synth::DatasetKind,
+    /// `dataset_hash` of its training data.
+    pub dataset_hash: String,
 }
 
 impl Model {
@@ -38,12 +43,22 @@ impl Model {
         let train: TrainConfig = serde_json::from_value(r["train"].clone()).map_err(|e| bad(e.to_string()))?;
         let standardizer: Standardizer = serde_json::from_value(r["standardizer"].clone()).map_err(|e| bad(e.to_string()))?;
         let dmp: dmp::Config = serde_json::from_value(r["dmp_config"].clone()).map_err(|e| bad(e.to_string()))?;
+        let dataset_kind: synth::DatasetKind = serde_json::from_value(r["dataset_kind"].clone()).map_err(|e| bad(format!("dataset_kind: {e}")))?;
+        let dataset_hash = r["dataset_hash"].as_str().unwrap_or_default().to_string();
         let weights = tensors.into_iter().filter(|(n, _)| !n.starts_with("adam.")).collect();
         let net = Net::from_tensors(train.net.clone(), weights).map_err(|e| bad(e.to_string()))?;
         if standardizer.mean.len() != train.net.layout().len() {
             return Err(bad("standardization does not match the head".into()));
         }
-        Ok(Model { net, train, standardizer, dmp })
+        Ok(Model { net, train, standardizer, dmp, dataset_kind, dataset_hash })
+    }
+
+    /// Writes the network's weights with its run metadata (no optimizer state) to `file`:
+    /// what a model folder under `models/` holds, loadable by [`Model::load`].
+    pub fn export(run: &Path, file: &Path) -> Result<(), Error> {
+        let (tensors, meta) = checkpoint::load(&run.join("best.safetensors"), &Device::Cpu)?;
+        let weights: Vec<(String, Tensor)> = tensors.into_iter().filter(|(n, _)| !n.starts_with("adam.")).collect();
+        checkpoint::save(file, &weights, &serde_json::json!({ "run": meta["run"] }))
     }
 
     /// Raw parameters (`n × P`, f64) for images `(n, 1, H, W)`, in batches.

@@ -8,7 +8,9 @@
 //! what the kernels share), output standardization and the losses as
 //! batched tensors (`loss.rs`: eq 24, and eq 25 as `Φ·p` with Φ from `dmp`), Adam with checkpointable state
 //! (`optim.rs`), checkpoints (`checkpoint.rs`), the training loop with early stopping and
-//! exact resume (`train.rs`), and evaluation by DTW (`eval.rs`).
+//! exact resume (`train.rs`), evaluation by DTW (`eval.rs`), and tracing one image into a
+//! path in its own pixels (`trace.rs`: `locate` finds and crops the digit for models trained
+//! on `handwriting` crops).
 //!
 //! It does not own DMP math (`dmp`), the dataset format (`synth`), the metric (`metrics`),
 //! plots or the command line (`xtask`). Everything runs on candle's CPU device; the `cuda`
@@ -40,6 +42,7 @@ mod loss;
 mod matmul;
 mod model;
 mod optim;
+mod trace;
 mod train;
 
 pub use activation::tanh;
@@ -51,6 +54,7 @@ pub use linear::Linear;
 pub use loss::{PathLoss, Standardizer, parameter_loss};
 pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};
+pub use trace::{Frame, Traced, trace};
 pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, Summary, TrainConfig, dataset_hash, train};
 
 use std::path::PathBuf;

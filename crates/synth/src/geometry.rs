@@ -42,8 +42,28 @@ impl DigitPath {
     }
 }
 
-/// The random affine jitter of DESIGN.md section 3, about the patch centre: shear ±0.1,
-/// scale 1 ± 0.1 per axis, rotation ±8°, translation ±3 px (the original's ranges).
+/// The ranges of the random affine jitter, about the patch centre; each is the half-width of
+/// a uniform draw.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Jitter {
+    pub rotation_deg: f64,
+    pub shift_px: f64,
+    /// Scale 1 ± this, per axis (x, y): unequal scales change the aspect.
+    pub scale: [f64; 2],
+    /// Shear (slant) ± this.
+    pub shear: f64,
+}
+
+impl Jitter {
+    /// The original's ranges (DESIGN.md section 3): rotation ±8°, translation ±3 px, scale
+    /// 1 ± 0.1 per axis, shear ±0.1.
+    pub const PAPER: Jitter = Jitter { rotation_deg: 8.0, shift_px: 3.0, scale: [0.1, 0.1], shear: 0.1 };
+    /// Wider, for real handwriting: rotation ±15°, width 0.75–1.25 and height 0.85–1.15
+    /// (wide round 0s, narrow 8s), slant ±0.35 (about ±19°).
+    pub const WIDE: Jitter = Jitter { rotation_deg: 15.0, shift_px: 3.0, scale: [0.25, 0.15], shear: 0.35 };
+}
+
+/// A random affine map of patch pixels about the patch centre.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Affine {
     m: [[f64; 2]; 2],
@@ -51,12 +71,14 @@ pub(crate) struct Affine {
 }
 
 impl Affine {
-    pub fn random(rng: &mut impl Rng) -> Affine {
+    /// Draws rotation, translation, scale and shear in that order (the order fixes the
+    /// random stream, which the golden-hash test pins).
+    pub fn random(rng: &mut impl Rng, j: &Jitter) -> Affine {
         let mut u = || 2.0 * rng.random::<f64>() - 1.0;
-        let theta = u() * 8f64.to_radians();
-        let (tx, ty) = (3.0 * u(), 3.0 * u());
-        let (sx, sy) = (1.0 + 0.1 * u(), 1.0 + 0.1 * u());
-        let shear = 0.1 * u();
+        let theta = u() * j.rotation_deg.to_radians();
+        let (tx, ty) = (j.shift_px * u(), j.shift_px * u());
+        let (sx, sy) = (1.0 + j.scale[0] * u(), 1.0 + j.scale[1] * u());
+        let shear = j.shear * u();
         let (c, s) = (theta.cos(), theta.sin());
         // R · S · Sh with Sh = [[1, 0], [shear, 1]] (y picks up shear·x).
         let rs = [[c * sx, -s * sy], [s * sx, c * sy]];

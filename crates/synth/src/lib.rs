@@ -6,7 +6,9 @@
 //! antialiased grayscale, compositing, `render.rs`), cluttered backgrounds (`background.rs`),
 //! every per-sample target — resampled path, quintic and TS trajectories, AL-DMP and time-DMP
 //! parameters fitted with `dmp` (`sample.rs`) — and the dataset folder format
-//! (`dataset.rs`: `manifest.json`, `data.safetensors`, `preview.png`).
+//! (`dataset.rs`: `manifest.json`, `data.safetensors`, `preview.png`). Beyond the paper it
+//! draws the `handwriting` crops that models for real photos train on (`handwriting.rs`) and
+//! test scenes with a known answer (`scene.rs`: a digit at a known place and size).
 //!
 //! It does not own DMP math (`dmp`), schedules (`robot`), networks or metrics. Generation is
 //! deterministic: every sample draws from its own RNG stream keyed by (seed, index), so the
@@ -30,9 +32,11 @@ mod background;
 mod dataset;
 mod digits;
 mod geometry;
+pub mod handwriting;
 mod pchip;
 mod render;
 mod sample;
+mod scene;
 
 use std::path::PathBuf;
 
@@ -40,6 +44,7 @@ pub use background::{BackgroundSource, Photo, load_photos};
 pub use dataset::{Dataset, FORMAT_VERSION, MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, Manifest, Tensor, check_options, estimated_bytes, generate};
 pub use digits::has_corners;
 pub use geometry::{DigitPath, PATCH, PATH_STEP};
+pub use scene::{Ink, Scene, SceneOptions, scene};
 
 /// The datasets of the paper (section VI-A).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -55,6 +60,11 @@ pub enum DatasetKind {
     SmnistTsBg,
     /// Grayscale, antialiased digit of varying stroke width (radius 0.5–1.5 px) on background.
     GrayBg,
+    /// Beyond the paper, for real photos: a digit drawn at 24–100 px with wider shape
+    /// ranges, 1–4 px strokes, blur, noise and uneven contrast, then found and cut out by
+    /// `locate` onto the 40×40 grid (targets in that crop's coordinates), exactly as
+    /// `predict` cuts a photo. See [`handwriting`](crate::handwriting).
+    Handwriting,
 }
 
 impl DatasetKind {
@@ -69,12 +79,13 @@ impl DatasetKind {
             DatasetKind::SmnistBg => "smnist-bg",
             DatasetKind::SmnistTsBg => "smnist-ts-bg",
             DatasetKind::GrayBg => "gray-bg",
+            DatasetKind::Handwriting => "handwriting",
         }
     }
 
     /// Parses [`DatasetKind::name`].
     pub fn from_name(name: &str) -> Option<DatasetKind> {
-        DatasetKind::ALL.into_iter().find(|k| k.name() == name)
+        DatasetKind::ALL.into_iter().chain([DatasetKind::Handwriting]).find(|k| k.name() == name)
     }
 
     /// Whether the digit sits on a cluttered background.
@@ -89,7 +100,7 @@ impl DatasetKind {
 
     /// Whether the stroke is antialiased grayscale of varying width.
     pub fn grayscale(self) -> bool {
-        self == DatasetKind::GrayBg
+        matches!(self, DatasetKind::GrayBg | DatasetKind::Handwriting)
     }
 
     /// Largest pixel value: 1 for plain binary images, 255 otherwise.

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use robot::{Quintic, Schedule, Warped};
 
 use crate::background::{BackgroundSource, photo_crop};
-use crate::geometry::{Affine, DigitPath, PATCH, digit_path};
+use crate::geometry::{Affine, DigitPath, Jitter, PATCH, digit_path};
 use crate::render::{self, Canvas};
 use crate::{Composite, DatasetKind, Error, digits};
 
@@ -65,11 +65,17 @@ pub(crate) fn rng_for(seed: u64, stream: u64, index: u64) -> ChaCha8Rng {
 pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool) -> Result<Sample, Error> {
     let mut rng = rng_for(ctx.seed, 1, index as u64);
     let layout = digits::layout(digit, &mut rng);
-    let affine = Affine::random(&mut rng);
-    let digit_path = digit_path(&layout, &affine);
-    let points = &digit_path.points;
+    let jitter = if ctx.kind == DatasetKind::Handwriting { Jitter::WIDE } else { Jitter::PAPER };
+    let affine = Affine::random(&mut rng, &jitter);
+    let mut digit_path = digit_path(&layout, &affine);
 
     // Images.
+    if ctx.kind == DatasetKind::Handwriting {
+        let (image, grid_points) = crate::handwriting::cut(&digit_path.points, &mut rng);
+        digit_path.points = grid_points;
+        return targets(ctx, digit, digit_path, image, [0, 0], -1, Vec::new(), &mut rng);
+    }
+    let points = &digit_path.points;
     let patch = if ctx.kind.grayscale() { render::grayscale(points, PATCH, 0.5 + rng.random::<f64>()) } else { render::binary(points, PATCH, 1.0) };
     let (mut image, mut offset, mut background) = (render::to_u8(&patch, ctx.kind.pixel_max()), [0, 0], -1);
     let mut sized = Vec::new();
@@ -97,7 +103,21 @@ pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool
         }
     }
 
-    // Targets.
+    targets(ctx, digit, digit_path, image, offset, background, sized, &mut rng)
+}
+
+/// Every target of a sample whose images are made: fits, schedules and resampled paths.
+fn targets(
+    ctx: &Context<'_>,
+    digit: u8,
+    digit_path: DigitPath,
+    image: Vec<u8>,
+    offset: [i32; 2],
+    background: i32,
+    sized: Vec<(usize, Vec<u8>, [i32; 2])>,
+    rng: &mut ChaCha8Rng,
+) -> Result<Sample, Error> {
+    let points = &digit_path.points;
     let clean = path::dedup_consecutive(points)?;
     let (_, s) = path::arc_length_parameters(&clean);
     let resampled = path::interpolate_at(&clean, &s, &path::uniform_grid(ctx.resample_points));

@@ -428,3 +428,53 @@ fn golden_bytes_of_a_small_dataset() {
     println!("golden hash {h:016x}");
     assert_eq!(format!("{h:016x}"), "0b9a48a222e0a70c");
 }
+
+/// The image value at a point (pixel centres at +0.5), nearest pixel.
+fn at(img: &[f32], side: usize, x: f64, y: f64) -> f32 {
+    let (i, j) = ((x.floor() as usize).min(side - 1), (y.floor() as usize).min(side - 1));
+    img[j * side + i]
+}
+
+#[test]
+fn handwriting_crops_hold_their_target_path_on_their_ink() {
+    // The target path is in the crop's grid coordinates: the image must be bright along it
+    // and the path must stay inside the crop (the crop was cut around the ink).
+    let ds = synth::generate(&opts(DatasetKind::Handwriting, 15, &[0, 6, 8, 9]), &|_| {}).unwrap();
+    assert_eq!(ds.manifest.image_size, 40);
+    let images = ds.u8("images").unwrap();
+    for i in 0..ds.len() {
+        let img: Vec<f32> = images[i * 1600..(i + 1) * 1600].iter().map(|&v| v as f32 / 255.0).collect();
+        let path = ds.path(i).unwrap();
+        let on_ink = (0..path.nrows()).map(|r| at(&img, 40, path[(r, 0)], path[(r, 1)])).sum::<f32>() / path.nrows() as f32;
+        let background = img.iter().sum::<f32>() / 1600.0;
+        assert!(on_ink > 0.6 && on_ink > background + 0.3, "sample {i}: {on_ink} on the path, {background} on average");
+        assert!(path.iter().all(|v| (0.0..=40.0).contains(v)), "sample {i} leaves its crop");
+    }
+}
+
+#[test]
+fn scenes_draw_the_path_where_they_say_and_refuse_what_does_not_fit() {
+    use synth::{Ink, SceneOptions, scene};
+    for (ink, size, scale) in [(Ink::LightOnClutter, 200, 1.0), (Ink::DarkOnSheet, 300, 2.5), (Ink::LightOnClutter, 60, 1.5)] {
+        for digit in [0, 6, 8, 9] {
+            let s = scene(&SceneOptions { digit, image_size: size, digit_scale: scale, ink, seed: 5 }).unwrap();
+            let on: Vec<f32> = (0..s.path.nrows()).map(|r| at(&s.image.data, size, s.path[(r, 0)], s.path[(r, 1)])).collect();
+            let mean = on.iter().sum::<f32>() / on.len() as f32;
+            match ink {
+                // Strokes are 1.0 at their centre, the clutter at most 0.8.
+                Ink::LightOnClutter => assert!(mean > 0.9, "{digit} at {size}: {mean}"),
+                // Ink darkens the sheet (≥ 0.7) to 15 % of its light.
+                Ink::DarkOnSheet => assert!(mean < 0.25, "{digit} at {size}: {mean}"),
+            }
+            // The path spans the scaled digit: its box is within the scaled patch.
+            let (xs, ys) = (s.path.column(0), s.path.column(1));
+            let side = 40.0 * scale;
+            assert!(
+                xs.min() >= s.patch_origin[0] && xs.max() <= s.patch_origin[0] + side && ys.min() >= s.patch_origin[1] && ys.max() <= s.patch_origin[1] + side
+            );
+            assert!(xs.max() - xs.min() > 0.3 * side || ys.max() - ys.min() > 0.5 * side);
+        }
+    }
+    assert!(scene(&SceneOptions { digit: 0, image_size: 60, digit_scale: 2.0, ink: Ink::DarkOnSheet, seed: 1 }).is_err());
+    assert!(scene(&SceneOptions { digit: 12, image_size: 60, digit_scale: 1.0, ink: Ink::DarkOnSheet, seed: 1 }).is_err());
+}

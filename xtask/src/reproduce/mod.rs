@@ -12,6 +12,8 @@ mod figures;
 mod rows;
 mod tables;
 
+pub(crate) use tables::machine;
+
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

@@ -1,0 +1,79 @@
+//! The square crop around a found digit, and resampling it onto a network's grid.
+
+use crate::gray::quantile;
+use crate::{Found, Gray};
+
+/// The fraction of the crop's side that the digit's longer side takes (MNIST's 20 px digit
+/// in its 28 px image is 0.71).
+pub const DIGIT_FILL: f64 = 0.7;
+
+/// A square window of the input image, in input-image pixels.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Crop {
+    /// Top-left corner.
+    pub origin: [f64; 2],
+    /// Side.
+    pub side: f64,
+}
+
+impl Crop {
+    /// The crop centred on the digit's box, its side the box's longer side / [`DIGIT_FILL`].
+    pub fn around(found: &Found) -> Crop {
+        let side = (found.size() / DIGIT_FILL).max(1.0);
+        let c = found.centre();
+        Crop { origin: [c[0] - side / 2.0, c[1] - side / 2.0], side }
+    }
+
+    /// A point of the `n × n` grid (same pixel convention) in input-image pixels.
+    pub fn to_image(&self, p: [f64; 2], n: usize) -> [f64; 2] {
+        let k = self.side / n as f64;
+        [self.origin[0] + k * p[0], self.origin[1] + k * p[1]]
+    }
+
+    /// An input-image point on the `n × n` grid: the inverse of [`Crop::to_image`].
+    pub fn to_grid(&self, p: [f64; 2], n: usize) -> [f64; 2] {
+        let k = n as f64 / self.side;
+        [k * (p[0] - self.origin[0]), k * (p[1] - self.origin[1])]
+    }
+
+    /// The crop resampled onto an `n × n` grid: each cell is the mean of a regular sub-grid
+    /// of bilinear samples over its area (enough of them to cover every input pixel when
+    /// shrinking). Parts outside the image take the image's median (its background).
+    pub fn sample(&self, img: &Gray, n: usize) -> Gray {
+        let outside = quantile(&img.data, 0.5);
+        let cell = self.side / n as f64;
+        let sub = (cell.ceil() as usize + 1).clamp(2, 16);
+        let mut out = Gray::new(n, n, 0.0);
+        for gy in 0..n {
+            for gx in 0..n {
+                let mut acc = 0.0;
+                for sy in 0..sub {
+                    for sx in 0..sub {
+                        let u = [gx as f64 + (sx as f64 + 0.5) / sub as f64, gy as f64 + (sy as f64 + 0.5) / sub as f64];
+                        acc += bilinear(img, self.to_image(u, n), outside);
+                    }
+                }
+                out.set(gx, gy, (acc / (sub * sub) as f64) as f32);
+            }
+        }
+        out
+    }
+}
+
+/// The image at a point (pixel centres at +0.5; the edge pixels extend to the image's edge),
+/// `outside` beyond the edge.
+fn bilinear(img: &Gray, p: [f64; 2], outside: f32) -> f64 {
+    if !(p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= img.width as f64 && p[1] <= img.height as f64) {
+        return outside as f64;
+    }
+    let (fx, fy) = (p[0] - 0.5, p[1] - 0.5);
+    let (x0, y0) = (fx.floor(), fy.floor());
+    let (ax, ay) = (fx - x0, fy - y0);
+    let at = |x: f64, y: f64| -> f64 {
+        let (x, y) = (x.clamp(0.0, img.width as f64 - 1.0), y.clamp(0.0, img.height as f64 - 1.0));
+        img.get(x as usize, y as usize) as f64
+    };
+    let top = at(x0, y0) * (1.0 - ax) + at(x0 + 1.0, y0) * ax;
+    let bottom = at(x0, y0 + 1.0) * (1.0 - ax) + at(x0 + 1.0, y0 + 1.0) * ax;
+    top * (1.0 - ay) + bottom * ay
+}

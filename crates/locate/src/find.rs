@@ -1,0 +1,256 @@
+//! The digit's bounding box: ink evidence against the local background, connected
+//! components, the most digit-like one and its nearby pieces.
+
+use crate::gray::quantile;
+use crate::{Error, Gray};
+
+/// How [`find`] separates ink from its surroundings.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LocateOptions {
+    /// Half-side of the square of the top-hat (structures narrower than it are ink), in
+    /// pixels; `None`:
+    /// a sixth of the image's shorter side, at least 8. Wider than a stroke, so strokes stand
+    /// out; narrower than regions of clutter, so their edges do not.
+    pub background_radius: Option<usize>,
+    /// A pixel is ink when its evidence reaches this fraction of the strongest evidence...
+    pub threshold: f32,
+    /// ...and its piece holds a pixel reaching this fraction (hysteresis: faint clutter that
+    /// never gets this strong is dropped, faint parts of a strong stroke are kept).
+    pub seed: f32,
+    /// The strongest evidence must reach this, or the image holds no ink.
+    pub min_contrast: f32,
+    /// Pieces whose box lies within this fraction of the digit's box side are merged in
+    /// (a broken stroke, the dot of an open loop).
+    pub merge_gap: f64,
+    /// Pieces of fewer pixels are noise.
+    pub min_pixels: usize,
+}
+
+impl LocateOptions {
+    /// The background box's half-side for `img`.
+    fn radius(&self, img: &Gray) -> usize {
+        self.background_radius.unwrap_or((img.width.min(img.height) / 6).max(8))
+    }
+}
+
+impl Default for LocateOptions {
+    fn default() -> Self {
+        LocateOptions { background_radius: None, threshold: 0.3, seed: 0.6, min_contrast: 0.1, merge_gap: 0.3, min_pixels: 4 }
+    }
+}
+
+/// Where the digit is.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Found {
+    /// `[x0, y0, x1, y1]`: the ink's bounding box in pixel-edge coordinates (a box of one
+    /// pixel at column i spans i..i+1).
+    pub bbox: [f64; 4],
+    /// Ink pixels inside the digit.
+    pub ink_pixels: usize,
+    /// Connected pieces merged into the digit.
+    pub pieces: usize,
+}
+
+impl Found {
+    /// The box's centre.
+    pub fn centre(&self) -> [f64; 2] {
+        let [x0, y0, x1, y1] = self.bbox;
+        [(x0 + x1) / 2.0, (y0 + y1) / 2.0]
+    }
+
+    /// The box's longer side, in pixels: the digit's size.
+    pub fn size(&self) -> f64 {
+        let [x0, y0, x1, y1] = self.bbox;
+        (x1 - x0).max(y1 - y0)
+    }
+}
+
+/// Finds the digit in `img` (light strokes on dark; invert dark ink first).
+///
+/// Evidence is the white top-hat (how much a pixel exceeds the opening of its surroundings:
+/// strokes stay, regions, their edges and lighting gradients go); ink is evidence above `threshold` × the strongest, in pieces that reach `seed` ×
+/// the strongest somewhere. Among the 8-connected ink pieces the digit is the one of
+/// the most Σ evidence², discounted when it is line-like (a clutter edge: see
+/// `Piece::roundness`); pieces near it are merged in until none is left within `merge_gap`.
+pub fn find(img: &Gray, opts: &LocateOptions) -> Result<Found, Error> {
+    if img.width == 0 || img.height == 0 || img.data.len() != img.width * img.height {
+        return Err(Error::BadImage(format!("{}×{} with {} values", img.width, img.height, img.data.len())));
+    }
+    let evidence = top_hat(img, opts.radius(img));
+    let peak = strongest(&evidence);
+    if !(peak >= opts.min_contrast) {
+        return Err(Error::NoInk { min_contrast: opts.min_contrast });
+    }
+    // Hysteresis: ink is evidence above `threshold` × peak, in pieces holding at least one
+    // pixel above `seed` × peak.
+    let mask: Vec<bool> = evidence.iter().map(|&e| e >= opts.threshold * peak).collect();
+    let pieces: Vec<Piece> = components(&mask, img.width, img.height)
+        .into_iter()
+        .filter(|p| p.pixels >= opts.min_pixels && p.members.iter().any(|&i| evidence[i] >= opts.seed * peak))
+        .collect();
+    let score = |p: &Piece| {
+        // Line-like pieces (clutter edges) and pieces spanning most of the image (the edges
+        // of large regions) are discounted.
+        let (w, h) = (p.bbox[2] - p.bbox[0], p.bbox[3] - p.bbox[1]);
+        let span = w.max(h) / img.width.min(img.height) as f64;
+        p.strength(&evidence, img) * (3.0 * p.roundness(img.width)).min(1.0) / (1.0 + (span / 0.75).powi(4))
+    };
+    let main = (0..pieces.len()).max_by(|&a, &b| score(&pieces[a]).total_cmp(&score(&pieces[b]))).ok_or(Error::NoInk { min_contrast: opts.min_contrast })?;
+    let mut taken = vec![false; pieces.len()];
+    taken[main] = true;
+    let mut bbox = pieces[main].bbox;
+    loop {
+        let side = (bbox[2] - bbox[0]).max(bbox[3] - bbox[1]);
+        let near = (0..pieces.len()).find(|&i| !taken[i] && gap(&bbox, &pieces[i].bbox) <= opts.merge_gap * side);
+        let Some(i) = near else { break };
+        taken[i] = true;
+        let b = pieces[i].bbox;
+        bbox = [bbox[0].min(b[0]), bbox[1].min(b[1]), bbox[2].max(b[2]), bbox[3].max(b[3])];
+    }
+    let chosen = pieces.iter().zip(&taken).filter(|(_, t)| **t);
+    let (ink_pixels, pieces) = chosen.fold((0, 0), |(n, k), (p, _)| (n + p.pixels, k + 1));
+    Ok(Found { bbox, ink_pixels, pieces })
+}
+
+/// Whether `img` shows dark ink (on a lighter sheet) rather than light strokes: thin dark
+/// structures stand out more than thin light ones. Strokes are thin, so they show in one of
+/// the two top-hats only, while the edges of large regions (a sheet, a shadow) show in
+/// neither: compared are the 50 strongest pixels of each (fewer in a small image).
+pub fn dark_ink(img: &Gray, opts: &LocateOptions) -> bool {
+    let r = opts.radius(img);
+    let mut inverted = img.clone();
+    inverted.invert();
+    let k = 50.min(img.data.len() / 20).max(1);
+    let top = |mut v: Vec<f32>| -> f32 {
+        let n = v.len();
+        v.select_nth_unstable_by(n - k, f32::total_cmp);
+        v[n - k..].iter().sum()
+    };
+    top(top_hat(&inverted, r)) > top(top_hat(img, r))
+}
+
+/// The tenth largest value (so a few hot pixels do not set the scale).
+fn strongest(evidence: &[f32]) -> f32 {
+    quantile(evidence, 1.0 - 10.0 / evidence.len() as f64)
+}
+
+/// The white top-hat: `v − opening(v)` with a (2r+1)² square, the opening being the largest
+/// of the smallest values around. It keeps bright structures narrower than the square
+/// (strokes) and removes what is wider (regions, their edges, lighting gradients), whatever
+/// the digit's own ink does to a local mean.
+fn top_hat(img: &Gray, r: usize) -> Vec<f32> {
+    let (w, h) = (img.width, img.height);
+    let eroded = filter2(&img.data, w, h, r, f32::min);
+    let opened = filter2(&eroded, w, h, r, f32::max);
+    img.data.iter().zip(&opened).map(|(v, o)| (v - o).max(0.0)).collect()
+}
+
+/// A separable (2r+1)² min or max filter, the window clipped at the edges.
+fn filter2(data: &[f32], w: usize, h: usize, r: usize, pick: fn(f32, f32) -> f32) -> Vec<f32> {
+    let mut rows = vec![0f32; w * h];
+    for y in 0..h {
+        sliding(&data[y * w..(y + 1) * w], r, pick, &mut rows[y * w..(y + 1) * w]);
+    }
+    let mut out = vec![0f32; w * h];
+    let (mut col, mut res) = (vec![0f32; h], vec![0f32; h]);
+    for x in 0..w {
+        for y in 0..h {
+            col[y] = rows[y * w + x];
+        }
+        sliding(&col, r, pick, &mut res);
+        for y in 0..h {
+            out[y * w + x] = res[y];
+        }
+    }
+    out
+}
+
+/// `out[i] = pick over v[i−r ..= i+r]` (clipped), by a monotonic deque: O(n) for any r.
+fn sliding(v: &[f32], r: usize, pick: fn(f32, f32) -> f32, out: &mut [f32]) {
+    let n = v.len();
+    let mut dq: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+    let mut next = 0;
+    for (i, o) in out.iter_mut().enumerate() {
+        while next < n && next <= i + r {
+            // Drop the back while the new value wins over it (or ties).
+            while dq.back().is_some_and(|&b| pick(v[b], v[next]) == v[next]) {
+                dq.pop_back();
+            }
+            dq.push_back(next);
+            next += 1;
+        }
+        while dq.front().is_some_and(|&f| f + r < i) {
+            dq.pop_front();
+        }
+        *o = v[*dq.front().expect("the window holds i")];
+    }
+}
+
+/// One 8-connected piece of the ink mask.
+struct Piece {
+    pixels: usize,
+    /// Pixel-edge bounding box.
+    bbox: [f64; 4],
+    members: Vec<usize>,
+}
+
+impl Piece {
+    /// Σ (evidence · value)²: strong contrast counts more than a large area of weak
+    /// contrast, and bright strokes more than the dimmer edges of clutter.
+    fn strength(&self, evidence: &[f32], img: &Gray) -> f64 {
+        self.members.iter().map(|&i| (evidence[i] as f64 * img.data[i] as f64).powi(2)).sum()
+    }
+
+    /// √(λmin / λmax) of the pixels' coordinate covariance: near 0 for a line (a clutter
+    /// edge), 0.3–1 for a digit.
+    fn roundness(&self, width: usize) -> f64 {
+        let n = self.members.len() as f64;
+        let (mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for &i in &self.members {
+            let (x, y) = ((i % width) as f64, (i / width) as f64);
+            (sx, sy, sxx, syy, sxy) = (sx + x, sy + y, sxx + x * x, syy + y * y, sxy + x * y);
+        }
+        let (mx, my) = (sx / n, sy / n);
+        let (a, b, c) = (sxx / n - mx * mx + 1.0 / 12.0, syy / n - my * my + 1.0 / 12.0, sxy / n - mx * my);
+        let (mean, diff) = ((a + b) / 2.0, (((a - b) / 2.0).powi(2) + c * c).sqrt());
+        ((mean - diff).max(0.0) / (mean + diff)).sqrt()
+    }
+}
+
+fn components(mask: &[bool], w: usize, h: usize) -> Vec<Piece> {
+    let mut seen = vec![false; mask.len()];
+    let mut pieces = Vec::new();
+    let mut stack = Vec::new();
+    for start in 0..mask.len() {
+        if !mask[start] || seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        stack.push(start);
+        let mut members = Vec::new();
+        let mut bbox = [f64::INFINITY, f64::INFINITY, 0.0, 0.0];
+        while let Some(i) = stack.pop() {
+            members.push(i);
+            let (x, y) = (i % w, i / w);
+            bbox = [bbox[0].min(x as f64), bbox[1].min(y as f64), bbox[2].max(x as f64 + 1.0), bbox[3].max(y as f64 + 1.0)];
+            for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                    let j = ny * w + nx;
+                    if mask[j] && !seen[j] {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        pieces.push(Piece { pixels: members.len(), bbox, members });
+    }
+    pieces
+}
+
+/// Distance between two boxes (0 when they overlap).
+fn gap(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    let dx = (b[0] - a[2]).max(a[0] - b[2]).max(0.0);
+    let dy = (b[1] - a[3]).max(a[1] - b[3]).max(0.0);
+    dx.hypot(dy)
+}

@@ -1,0 +1,66 @@
+//! `Crop`: its maps invert each other, and resampling preserves what it should.
+
+use locate::{Crop, DIGIT_FILL, Found, Gray};
+use proptest::prelude::*;
+
+proptest! {
+    #[test]
+    fn to_grid_inverts_to_image(ox in -50.0..50.0f64, oy in -50.0..50.0f64, side in 1.0..500.0f64, px in -10.0..50.0f64, py in -10.0..50.0f64) {
+        let crop = Crop { origin: [ox, oy], side };
+        let back = crop.to_grid(crop.to_image([px, py], 40), 40);
+        prop_assert!((back[0] - px).abs() < 1e-9 && (back[1] - py).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn the_crop_is_centred_on_the_box_and_sized_by_its_longer_side() {
+    let found = Found { bbox: [10.0, 20.0, 38.0, 34.0], ink_pixels: 0, pieces: 1 };
+    let crop = Crop::around(&found);
+    assert!((crop.side - 28.0 / DIGIT_FILL).abs() < 1e-12);
+    let c = crop.to_image([20.0, 20.0], 40);
+    assert!((c[0] - 24.0).abs() < 1e-12 && (c[1] - 27.0).abs() < 1e-12);
+}
+
+#[test]
+fn an_identity_crop_returns_the_image_and_a_shift_moves_it() {
+    // A 40 × 40 ramp, cropped with its own frame, comes back unchanged (bilinear at the
+    // sub-samples of a linear function is exact, away from the clamped edge pixels).
+    let mut img = Gray::new(40, 40, 0.0);
+    for y in 0..40 {
+        for x in 0..40 {
+            img.set(x, y, (x as f32 + 2.0 * y as f32) / 120.0);
+        }
+    }
+    let same = Crop { origin: [0.0, 0.0], side: 40.0 }.sample(&img, 40);
+    for y in 1..39 {
+        for x in 1..39 {
+            assert!((same.get(x, y) - img.get(x, y)).abs() < 1e-5, "({x}, {y})");
+        }
+    }
+    // Shifted by (3, 5) pixels: cell (x, y) reads pixel (x + 3, y + 5).
+    let shifted = Crop { origin: [3.0, 5.0], side: 40.0 }.sample(&img, 40);
+    for y in 1..30 {
+        for x in 1..30 {
+            assert!((shifted.get(x, y) - img.get(x + 3, y + 5)).abs() < 1e-5);
+        }
+    }
+}
+
+#[test]
+fn shrinking_averages_area_and_outside_is_the_median() {
+    // A 200 × 200 image of 0/1 stripes 1 px wide: shrunk 4× each cell covers two of each.
+    let mut img = Gray::new(200, 200, 0.0);
+    for y in 0..200 {
+        for x in (0..200).step_by(2) {
+            img.set(x, y, 1.0);
+        }
+    }
+    let small = Crop { origin: [0.0, 0.0], side: 200.0 }.sample(&img, 50);
+    for v in &small.data[51..99] {
+        assert!((v - 0.5).abs() < 0.06, "{v}");
+    }
+    // A crop entirely to the left of the image: the median everywhere.
+    let away = Crop { origin: [-500.0, 0.0], side: 100.0 }.sample(&img, 10);
+    // Half the pixels are 1; the nearest-rank median (index round(0.5 · (n − 1))) is a 1.
+    assert!(away.data.iter().all(|v| *v == 1.0), "{:?}", &away.data[..5]);
+}

@@ -1,0 +1,81 @@
+//! `find` against drawn shapes of known place and size, under lighting, clutter and noise.
+
+use locate::{Error, Gray, LocateOptions, find};
+
+/// Draws a ring (centre, radius, half stroke width) of value `ink` over `img`.
+fn ring(img: &mut Gray, c: [f64; 2], r: f64, half: f64, ink: f32) {
+    for y in 0..img.height {
+        for x in 0..img.width {
+            if ((x as f64 + 0.5 - c[0]).hypot(y as f64 + 0.5 - c[1]) - r).abs() < half {
+                img.set(x, y, ink);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_ring_on_a_lighting_gradient_is_found_where_it_is() {
+    // Background from 0.05 at the left to 0.6 at the right: brighter than the ink's
+    // surroundings on one side, so a global threshold would fail.
+    let mut img = Gray::new(200, 160, 0.0);
+    for y in 0..160 {
+        for x in 0..200 {
+            img.set(x, y, 0.05 + 0.55 * x as f32 / 199.0);
+        }
+    }
+    ring(&mut img, [60.0, 90.0], 20.0, 1.5, 0.5);
+    let f = find(&img, &LocateOptions::default()).unwrap();
+    let [x0, y0, x1, y1] = f.bbox;
+    // The ring's outer edge: centre ± (r + half) = ± 21.5, to the pixel.
+    for (got, want) in [(x0, 38.5), (y0, 68.5), (x1, 81.5), (y1, 111.5)] {
+        assert!((got - want).abs() <= 1.0, "bbox {:?}", f.bbox);
+    }
+    assert_eq!(f.pieces, 1);
+}
+
+#[test]
+fn a_long_thin_line_brighter_than_the_digit_does_not_win() {
+    let mut img = Gray::new(160, 160, 0.1);
+    for x in 5..155 {
+        img.set(x, 20, 0.9);
+        img.set(x, 21, 0.9);
+    }
+    ring(&mut img, [100.0, 100.0], 15.0, 1.5, 0.7);
+    let f = find(&img, &LocateOptions::default()).unwrap();
+    assert!((f.centre()[0] - 100.0).abs() < 1.0 && (f.centre()[1] - 100.0).abs() < 1.0, "{f:?}");
+}
+
+#[test]
+fn a_broken_stroke_is_merged_and_far_specks_are_not() {
+    let mut img = Gray::new(200, 200, 0.0);
+    ring(&mut img, [100.0, 100.0], 20.0, 1.5, 1.0);
+    // Cut the ring at the top (a gap of 4 px) and put a speck far away.
+    for y in 70..90 {
+        for x in 98..102 {
+            img.set(x, y, 0.0);
+        }
+    }
+    for (x, y) in [(10, 10), (11, 10), (10, 11), (11, 11), (12, 12)] {
+        img.set(x, y, 1.0);
+    }
+    let f = find(&img, &LocateOptions::default()).unwrap();
+    assert!((f.size() - 43.0).abs() <= 1.0, "{f:?}");
+    assert!((f.centre()[0] - 100.0).abs() < 1.0 && (f.centre()[1] - 100.0).abs() < 1.0, "{f:?}");
+}
+
+#[test]
+fn a_blank_image_has_no_ink() {
+    let img = Gray::new(64, 64, 0.3);
+    assert!(matches!(find(&img, &LocateOptions::default()), Err(Error::NoInk { .. })));
+}
+
+#[test]
+fn polarity_is_the_sheet_not_the_ink() {
+    let mut sheet = Gray::new(80, 80, 0.85);
+    ring(&mut sheet, [40.0, 40.0], 15.0, 1.5, 0.1);
+    assert!(sheet.is_dark_on_light());
+    sheet.invert();
+    assert!(!sheet.is_dark_on_light());
+    let f = find(&sheet, &LocateOptions::default()).unwrap();
+    assert!((f.size() - 33.0).abs() <= 1.0, "{f:?}");
+}

@@ -1,0 +1,283 @@
+//! `cargo xtask eval --real`: a model on real handwriting nothing was trained on.
+//!
+//! The check set is built here, deterministically, from files in the repository: MNIST
+//! digits (`data/mnist-check/digits.png`, 50 per class) pasted at random places onto crops of
+//! real photos (`data/photos/`), as light strokes at 40, 80 and 200 px, a large digit
+//! (100 px) in a 200 px photo, and as dark ink on a lit sheet of paper in a 320 px photo,
+//! JPEG-compressed. Each image goes through the same loading, polarity detection and
+//! [`nets::trace`] as `predict`. A real digit has no true path, so the path is measured
+//! against its ink (the pasted digit's own pixels of value ≥ 0.5, in image pixels):
+//! precision = mean distance from path points to the nearest ink pixel centre, coverage =
+//! mean distance from ink pixel centres to the nearest path point.
+
+use std::path::Path;
+
+use anyhow::Context;
+use locate::{Crop, Gray};
+use nets::Model;
+use robot::plot::{Curve, ImagePanel};
+use serde::Serialize;
+
+use crate::fsutil::write_atomic;
+
+/// The digits the paper's networks cover.
+const DIGITS: [u8; 4] = [0, 6, 8, 9];
+/// Examples per digit in `data/mnist-check/digits.png`.
+const PER_DIGIT: usize = 50;
+
+/// One way of showing a digit.
+#[derive(Clone, Copy, Debug, Serialize)]
+struct Subset {
+    name: &'static str,
+    /// Side of the (square) image.
+    image: usize,
+    /// Side the 28×28 MNIST image is resized to (its digit is about 0.7 of it).
+    digit: usize,
+    /// Dark ink on a light sheet (JPEG-compressed) instead of light strokes on a photo.
+    sheet: bool,
+}
+
+const SUBSETS: [Subset; 5] = [
+    Subset { name: "photo-40", image: 40, digit: 40, sheet: false },
+    Subset { name: "photo-80", image: 80, digit: 40, sheet: false },
+    Subset { name: "photo-200", image: 200, digit: 40, sheet: false },
+    Subset { name: "photo-200-large", image: 200, digit: 100, sheet: false },
+    Subset { name: "sheet-320", image: 320, digit: 60, sheet: true },
+];
+
+#[derive(Debug, Serialize)]
+struct Measured {
+    subset: &'static str,
+    digit: u8,
+    example: usize,
+    precision_px: f64,
+    coverage_px: f64,
+}
+
+/// Builds the check set, traces it with `model` and writes `real_handwriting.{json,md,png}`
+/// into `results`.
+pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let digits = read_gray(&root.join("data/mnist-check/digits.png"))?;
+    let photos: Vec<Gray> = ["camera", "brick", "gravel"].iter().map(|n| read_gray(&root.join(format!("data/photos/{n}.png")))).collect::<Result<_, _>>()?;
+    let mut rng = SplitMix(1);
+    let mut measured = Vec::new();
+    let mut examples: Vec<(Subset, f64, ImagePanel)> = Vec::new();
+    for subset in SUBSETS {
+        let jobs: Vec<(u8, usize, Gray, Vec<[f64; 2]>)> = DIGITS
+            .iter()
+            .flat_map(|&d| (0..PER_DIGIT).map(move |k| (d, k)))
+            .map(|(d, k)| {
+                let mnist = cell(&digits, d as usize, k);
+                let (img, ink) = scene(&mnist, &photos[(d as usize + k) % photos.len()], subset, &mut rng);
+                (d, k, img, ink)
+            })
+            .collect();
+        let traced: Vec<anyhow::Result<(f64, f64, ImagePanel)>> = {
+            use rayon::prelude::*;
+            jobs.par_iter().map(|(d, k, img, ink)| measure(model, img, ink, &format!("{} · {d} #{k}", subset.name))).collect()
+        };
+        for ((d, k, _, _), r) in jobs.iter().zip(traced) {
+            let (precision_px, coverage_px, panel) = r?;
+            measured.push(Measured { subset: subset.name, digit: *d, example: *k, precision_px, coverage_px });
+            examples.push((subset, precision_px.max(coverage_px), panel));
+        }
+    }
+    write_results(model, model_dir, results, &measured, examples)
+}
+
+/// Traces one image as `predict` does (polarity detected) and measures it against `ink`.
+fn measure(model: &Model, img: &Gray, ink: &[[f64; 2]], title: &str) -> anyhow::Result<(f64, f64, ImagePanel)> {
+    let mut seen = img.clone();
+    if locate::dark_ink(&seen, &locate::LocateOptions::default()) {
+        seen.invert();
+    }
+    let traced = nets::trace(model, &seen, 400).with_context(|| title.to_string())?;
+    let path = robot::plot::xy_points(&traced.path);
+    let (precision, coverage) = precision_coverage(&path, ink)?;
+    let pixels = img.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+    let panel = ImagePanel {
+        title: format!("{title}: {precision:.2} / {coverage:.2} px"),
+        width: img.width,
+        height: img.height,
+        pixels,
+        curves: vec![Curve { label: "path".into(), points: path, color: (214, 39, 40), mark_start: true }],
+    };
+    Ok((precision, coverage, panel))
+}
+
+/// Mean distance from `path` to the nearest of `ink`, and from `ink` to the nearest of `path`.
+pub fn precision_coverage(path: &[[f64; 2]], ink: &[[f64; 2]]) -> anyhow::Result<(f64, f64)> {
+    let (p, i) = (path.as_flattened(), ink.as_flattened());
+    let (p, i) = (metrics::Points::new(p, 2)?, metrics::Points::new(i, 2)?);
+    Ok((metrics::mean_nearest(p, i)?, metrics::mean_nearest(i, p)?))
+}
+
+/// The 28×28 MNIST image `k` of digit `d`, values in [0, 1].
+fn cell(digits: &Gray, d: usize, k: usize) -> Gray {
+    let mut g = Gray::new(28, 28, 0.0);
+    for y in 0..28 {
+        for x in 0..28 {
+            g.set(x, y, digits.get(k * 28 + x, d * 28 + y));
+        }
+    }
+    g
+}
+
+/// One check image and its ink pixel centres (image pixels).
+fn scene(mnist: &Gray, photo: &Gray, s: Subset, rng: &mut SplitMix) -> (Gray, Vec<[f64; 2]>) {
+    let alpha = Crop { origin: [0.0, 0.0], side: 28.0 }.sample(mnist, s.digit);
+    let origin = [rng.below(photo.width - s.image), rng.below(photo.height - s.image)];
+    let mut img = Gray::new(s.image, s.image, 0.0);
+    for y in 0..s.image {
+        for x in 0..s.image {
+            let v = photo.get(origin[0] + x, origin[1] + y);
+            // Photos dimmed below 0.6 under light strokes, so the strokes are the brightest
+            // thing, as on the paper's filtered backgrounds; full brightness around a sheet.
+            img.set(x, y, if s.sheet { v } else { 0.6 * v });
+        }
+    }
+    let at = if s.sheet {
+        let (sheet_w, sheet_h) = (s.digit * 2, s.digit * 5 / 3);
+        let sheet_at = [rng.below(s.image - sheet_w), rng.below(s.image - sheet_h)];
+        for y in 0..sheet_h {
+            for x in 0..sheet_w {
+                // Paper lit unevenly: 0.95 at one corner to 0.75 at the other.
+                let lit = 0.95 - 0.2 * (x + y) as f32 / (sheet_w + sheet_h) as f32;
+                img.set(sheet_at[0] + x, sheet_at[1] + y, lit);
+            }
+        }
+        [sheet_at[0] + rng.below(sheet_w - s.digit), sheet_at[1] + rng.below(sheet_h - s.digit)]
+    } else {
+        [rng.below(s.image - s.digit + 1), rng.below(s.image - s.digit + 1)]
+    };
+    let mut ink = Vec::new();
+    for y in 0..s.digit {
+        for x in 0..s.digit {
+            let a = alpha.get(x, y);
+            let (px, py) = (at[0] + x, at[1] + y);
+            let v = img.get(px, py);
+            // Light strokes blend over the photo; ink darkens the sheet to 15 % of its light.
+            img.set(px, py, if s.sheet { v * (1.0 - 0.85 * a) } else { a + (1.0 - a) * v });
+            if a >= 0.5 {
+                ink.push([px as f64 + 0.5, py as f64 + 0.5]);
+            }
+        }
+    }
+    if s.sheet {
+        img = jpeg_round_trip(&img, 75);
+    }
+    (img, ink)
+}
+
+fn jpeg_round_trip(img: &Gray, quality: u8) -> Gray {
+    let pixels: Vec<u8> = img.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+    let mut bytes = Vec::new();
+    let encoder = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality);
+    image::ImageEncoder::write_image(encoder, &pixels, img.width as u32, img.height as u32, image::ExtendedColorType::L8).expect("encoding to memory");
+    let decoded = image::load_from_memory(&bytes).expect("decoding our own JPEG").to_luma32f();
+    Gray { width: img.width, height: img.height, data: decoded.into_raw() }
+}
+
+fn read_gray(path: &Path) -> anyhow::Result<Gray> {
+    let img = image::open(path).with_context(|| format!("reading {}", path.display()))?.to_luma32f();
+    let (w, h) = img.dimensions();
+    Ok(Gray { width: w as usize, height: h as usize, data: img.into_raw() })
+}
+
+/// A small deterministic generator (SplitMix64): the check set must be the same bytes on
+/// every machine and for every model.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn below(&mut self, n: usize) -> usize {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) % n.max(1) as u64) as usize
+    }
+}
+
+#[derive(Serialize)]
+struct Figures {
+    n: usize,
+    precision_px: f64,
+    coverage_px: f64,
+    worst_digit_px: f64,
+}
+
+fn figures(of: &[&Measured]) -> Figures {
+    let mean = |f: &dyn Fn(&Measured) -> f64| of.iter().map(|m| f(m)).sum::<f64>() / of.len().max(1) as f64;
+    let worst = DIGITS
+        .iter()
+        .map(|&d| {
+            let mine: Vec<&&Measured> = of.iter().filter(|m| m.digit == d).collect();
+            let n = mine.len().max(1) as f64;
+            (mine.iter().map(|m| m.precision_px).sum::<f64>() / n).max(mine.iter().map(|m| m.coverage_px).sum::<f64>() / n)
+        })
+        .fold(0.0, f64::max);
+    Figures { n: of.len(), precision_px: mean(&|m| m.precision_px), coverage_px: mean(&|m| m.coverage_px), worst_digit_px: worst }
+}
+
+fn write_results(model: &Model, model_dir: &Path, results: &Path, measured: &[Measured], mut examples: Vec<(Subset, f64, ImagePanel)>) -> anyhow::Result<()> {
+    let mut md = String::from("# Real handwriting: MNIST digits on real photos\n\n");
+    md += "Written by `cargo xtask eval --real` (see `xtask/src/real.rs` for how the images are made). ";
+    md += "Precision = mean distance from path points to the nearest ink pixel; coverage = mean distance from ink pixels (≥ 0.5) to the nearest path point; both in input-image pixels. Goal: both under 1.5 px on every subset.\n\n";
+    md += &format!("Model: `{}` ({} trained on `{}`).\n\n", model_dir.display(), model.train.net.arch.name(), model.dataset_kind.name());
+    md += "| subset | image px | digit px | ink | n | precision px | coverage px | worst digit px |\n|---|---|---|---|---|---|---|---|\n";
+    let mut subsets = Vec::new();
+    for s in SUBSETS {
+        let of: Vec<&Measured> = measured.iter().filter(|m| m.subset == s.name).collect();
+        let f = figures(&of);
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |\n",
+            s.name,
+            s.image,
+            s.digit * 7 / 10,
+            if s.sheet { "dark on a sheet, JPEG" } else { "light on a photo" },
+            f.n,
+            f.precision_px,
+            f.coverage_px,
+            f.worst_digit_px
+        );
+        let per_digit: std::collections::BTreeMap<String, Figures> =
+            DIGITS.iter().map(|&d| (d.to_string(), figures(&of.iter().filter(|m| m.digit == d).copied().collect::<Vec<_>>()))).collect();
+        subsets.push(serde_json::json!({ "subset": s, "overall": f, "per_digit": per_digit }));
+    }
+    md += "\nPer digit (precision / coverage, px):\n\n| subset | 0 | 6 | 8 | 9 |\n|---|---|---|---|---|\n";
+    for s in SUBSETS {
+        let cells: Vec<String> = DIGITS
+            .iter()
+            .map(|&d| {
+                let of: Vec<&Measured> = measured.iter().filter(|m| m.subset == s.name && m.digit == d).collect();
+                let f = figures(&of);
+                format!("{:.2} / {:.2}", f.precision_px, f.coverage_px)
+            })
+            .collect();
+        md += &format!("| {} | {} |\n", s.name, cells.join(" | "));
+    }
+    md += "\n`real_handwriting.png`: per subset the best, median and worst example (by the larger of the two figures).\n";
+    let doc = serde_json::json!({
+        "command": "cargo xtask eval --real", "model": model_dir, "trained_on": model.dataset_kind.name(),
+        "machine": crate::reproduce::machine(), "subsets": subsets, "samples": measured,
+    });
+    std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
+    write_atomic(&results.join("real_handwriting.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    write_atomic(&results.join("real_handwriting.md"), md.as_bytes())?;
+    let mut panels = Vec::new();
+    for s in SUBSETS {
+        let mut of: Vec<(f64, ImagePanel)> = Vec::new();
+        for (sub, score, panel) in examples.drain(..).collect::<Vec<_>>() {
+            if sub.name == s.name { of.push((score, panel)) } else { examples.push((sub, score, panel)) }
+        }
+        of.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let n = of.len();
+        for i in [0, n / 2, n - 1] {
+            panels.push(of[i].1.clone());
+        }
+    }
+    robot::plot::image_grid_png(&results.join("real_handwriting.png"), &panels, 3, 300)?;
+    println!("wrote {} (and .json, .png)", results.join("real_handwriting.md").display());
+    Ok(())
+}
