@@ -82,7 +82,7 @@ pub const MAX_DECODE_PIXELS: u64 = 64_000_000;
 
 /// The shipped model `predict` uses without `--model`.
 pub fn default_model_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/vimednet-aldmp")
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map_or_else(|| PathBuf::from("models"), |root| root.join("models")).join("vimednet-aldmp")
 }
 
 /// An input image as the networks see it.
@@ -298,12 +298,28 @@ fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args
         pixels,
         curves: vec![Curve { label: "predicted path".into(), points, color: (214, 39, 40), mark_start: true }],
     };
-    robot::plot::image_grid_png(&args.out.join(format!("{name}.overlay.png")), &[panel], 1, 480)?;
+    let mut panels = vec![panel];
+    // A small digit in a large image: a second panel zoomed onto the square the network read.
+    if let Some(c) = traced.crop.filter(|c| c.side < 0.5 * w.min(h) as f64) {
+        panels.push(zoomed(&panels[0], c, &format!("zoom: the {:.0} px square around the digit", c.side / scale)));
+    }
+    robot::plot::image_grid_png(&args.out.join(format!("{name}.overlay.png")), &panels, panels.len(), 480)?;
     match trajectory {
         Some((trajectory, t)) => write_trajectory_files(&args.out, &name, &trajectory, t, args.dt, &args.frame_id)?,
         None => println!("{}: wrote {name}.path.json and {name}.overlay.png in {}", file.display(), args.out.display()),
     }
     Ok(())
+}
+
+/// The part of `panel` inside `crop` (clipped to the image), its curves shifted with it.
+fn zoomed(panel: &ImagePanel, crop: locate::Crop, title: &str) -> ImagePanel {
+    let x0 = crop.origin[0].floor().clamp(0.0, panel.width as f64 - 1.0) as usize;
+    let y0 = crop.origin[1].floor().clamp(0.0, panel.height as f64 - 1.0) as usize;
+    let x1 = ((crop.origin[0] + crop.side).ceil() as usize).clamp(x0 + 1, panel.width);
+    let y1 = ((crop.origin[1] + crop.side).ceil() as usize).clamp(y0 + 1, panel.height);
+    let pixels = (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y))).map(|(x, y)| panel.pixels[y * panel.width + x]).collect();
+    let curves = panel.curves.iter().map(|c| Curve { points: c.points.iter().map(|p| [p[0] - x0 as f64, p[1] - y0 as f64]).collect(), ..c.clone() }).collect();
+    ImagePanel { title: title.into(), width: x1 - x0, height: y1 - y0, pixels, curves }
 }
 
 /// The trajectory flags, each named in its own message and in the units it was given in.

@@ -110,11 +110,12 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
             Ink::DarkOnSheet => "dark on a sheet",
         };
         md += &format!(
-            "| {} | {:.0} | {ink} | {:.3} ± {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {} / {} |\n",
+            "| {} | {:.0} | {ink} | {:.3} ± {:.3} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {} / {} |\n",
             r.cell.image,
             40.0 * r.cell.scale,
             r.dtw_px.mean,
             r.dtw_px.std,
+            r.dtw_px.median,
             r.dtw_patch_px.mean,
             r.locator_px.mean,
             r.precision_px.mean,
@@ -129,4 +130,25 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
     write_atomic(&results.join("scenes.md"), md.as_bytes())?;
     print!("{md}");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_model_traces_scenes_at_80_and_200_px_within_a_pixel_and_a_half() {
+        let dir = crate::predict::default_model_dir();
+        let model = Model::load(&dir, false, &candle_core::Device::Cpu).unwrap();
+        for cell in [
+            Cell { image: 80, scale: 1.0, ink: Ink::LightOnClutter },
+            Cell { image: 80, scale: 1.0, ink: Ink::DarkOnSheet },
+            Cell { image: 200, scale: 1.0, ink: Ink::DarkOnSheet },
+            Cell { image: 200, scale: 2.5, ink: Ink::DarkOnSheet },
+        ] {
+            let r = measure(&model, cell, 3).unwrap();
+            assert!(r.precision_px.median < 1.5 && r.coverage_px.median < 1.5, "{cell:?}: {r:?}");
+            assert!(r.locator_px.median < 1.5, "{cell:?}: the digit's box is found to the pixel: {r:?}");
+        }
+    }
 }

@@ -62,6 +62,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         Vec::new()
     };
     let check = check_dtw(&model)?;
+    // The manifest without its split indices (tens of thousands of numbers; the dataset's
+    // own manifest has them).
+    let mut manifest = serde_json::to_value(&ds.manifest)?;
+    manifest.as_object_mut().map(|m| m.remove("splits"));
     let log: Vec<serde_json::Value> = std::fs::read_to_string(args.run.join("log.jsonl"))?.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
     let doc = serde_json::json!({
         "format": "im2path-model", "name": args.out.file_name().map(|n| n.to_string_lossy().to_string()),
@@ -70,7 +74,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "net": model.train.net, "parameters": model.net.parameter_count(), "layers": model.train.net.layers(),
         "dmp_config": model.dmp, "standardizer": model.standardizer,
         "train": model.train, "epochs_run": log.len(),
-        "dataset": { "manifest": ds.manifest, "hash": model.dataset_hash },
+        "dataset": { "manifest": manifest, "hash": model.dataset_hash, "folder": args.dataset },
         "test_split": { "dtw_px": report.overall, "per_digit": report.per_digit, "unit": "pixels of the 40×40 crop grid" },
         "scenes": scenes,
         "check": { "kind": "handwriting", "per_digit": CHECK_PER_DIGIT, "seed": CHECK_SEED, "dtw_px_mean": check.overall.dtw_px.mean },
@@ -88,4 +92,22 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         check.overall.dtw_px.mean
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_model_measures_what_its_metadata_says() {
+        let dir = crate::predict::default_model_dir();
+        let model = Model::load(&dir, false, &candle_core::Device::Cpu).unwrap();
+        let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("model.json")).unwrap()).unwrap();
+        assert_eq!(meta["dataset"]["hash"].as_str().unwrap(), model.dataset_hash, "model.json describes these weights");
+        let want = meta["check"]["dtw_px_mean"].as_f64().unwrap();
+        let got = check_dtw(&model).unwrap().overall.dtw_px.mean;
+        assert!((got - want).abs() <= 1e-6 * want, "the check set gives {got}, model.json says {want}");
+        // And the weights are the size the README promises (well under 20 MB).
+        assert!(std::fs::metadata(dir.join("best.safetensors")).unwrap().len() < 1_000_000);
+    }
 }

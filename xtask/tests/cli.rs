@@ -247,3 +247,50 @@ fn png_header_only(w: u32, h: u32) -> Vec<u8> {
     }
     png
 }
+
+#[test]
+fn predict_with_the_shipped_model_finds_a_drawn_zero_in_either_polarity() {
+    let dir = std::env::temp_dir().join(format!("im2path-shipped-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // A "0": an ellipse of semi-axes 9 × 14 px, stroke 3 px, centred at (130.5, 70.5), on a
+    // lighting gradient, with no model flag (the shipped model finds it).
+    let (cx, cy, a, b) = (130.5f64, 70.5f64, 9.0f64, 14.0f64);
+    let ring = |x: f64, y: f64| ((((x - cx) / a).powi(2) + ((y - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b) < 1.5;
+    let img = image::GrayImage::from_fn(200, 160, |x, y| {
+        let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
+        image::Luma([if ring(px, py) { 235 } else { (30.0 + 60.0 * px / 200.0) as u8 }])
+    });
+    img.save(dir.join("zero.png")).unwrap();
+    let mut dark = img.clone();
+    image::imageops::invert(&mut dark);
+    dark.save(dir.join("zero-dark.png")).unwrap();
+    let (ok, stdout, stderr) = xtask(&["predict", "zero.png", "zero-dark.png", "--out", "out"], &dir);
+    assert!(ok, "{stdout}\n{stderr}");
+    let read =
+        |name: &str| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(dir.join(format!("out/{name}.path.json"))).unwrap()).unwrap() };
+    let (light, darkv) = (read("zero"), read("zero-dark"));
+    assert!(light["frame"].as_str().unwrap().starts_with("input-image pixels"));
+    assert!(!light["inverted"].as_bool().unwrap() && darkv["inverted"].as_bool().unwrap());
+    let centre: Vec<f64> = serde_json::from_value(light["localization"]["centre_px"].clone()).unwrap();
+    assert!((centre[0] - cx).abs() < 1.0 && (centre[1] - cy).abs() < 1.0, "found at {centre:?}");
+    let path: Vec<Vec<f64>> = serde_json::from_value(light["path_px"].clone()).unwrap();
+    // Every point within 1.5 px of the ellipse's centre line (distance along the normal,
+    // approximated by the radial scale), and the path goes all the way round.
+    let off = |p: &[f64]| ((((p[0] - cx) / a).powi(2) + ((p[1] - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b);
+    let worst = path.iter().map(|p| off(p)).fold(0.0, f64::max);
+    assert!(worst < 1.5, "a path point is {worst} px off the drawn ring");
+    let turned: f64 = path
+        .windows(2)
+        .map(|w| {
+            let (a0, a1) = ((w[0][1] - cy).atan2(w[0][0] - cx), (w[1][1] - cy).atan2(w[1][0] - cx));
+            let d = a1 - a0;
+            d - (d / std::f64::consts::TAU).round() * std::f64::consts::TAU
+        })
+        .sum();
+    assert!(turned.abs() > 1.8 * std::f64::consts::PI, "the path turns {turned} rad around the centre, not a whole loop");
+    let other: Vec<Vec<f64>> = serde_json::from_value(darkv["path_px"].clone()).unwrap();
+    let moved = path.iter().zip(&other).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max);
+    assert!(moved < 1e-3, "dark ink moved the path by {moved} px");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

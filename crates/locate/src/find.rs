@@ -7,10 +7,9 @@ use crate::{Error, Gray};
 /// How [`find`] separates ink from its surroundings.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LocateOptions {
-    /// Half-side of the square of the top-hat (structures narrower than it are ink), in
-    /// pixels; `None`:
-    /// a sixth of the image's shorter side, at least 8. Wider than a stroke, so strokes stand
-    /// out; narrower than regions of clutter, so their edges do not.
+    /// Half-side of the box whose mean is a pixel's local background, in pixels; `None`:
+    /// a sixth of the image's shorter side, at least 8. Larger than a stroke is wide, so
+    /// strokes stand out; smaller than the lighting varies, so a gradient does not.
     pub background_radius: Option<usize>,
     /// A pixel is ink when its evidence reaches this fraction of the strongest evidence...
     pub threshold: f32,
@@ -67,8 +66,9 @@ impl Found {
 
 /// Finds the digit in `img` (light strokes on dark; invert dark ink first).
 ///
-/// Evidence is the white top-hat (how much a pixel exceeds the opening of its surroundings:
-/// strokes stay, regions, their edges and lighting gradients go); ink is evidence above `threshold` × the strongest, in pieces that reach `seed` ×
+/// Evidence is how much a pixel exceeds the mean of its surrounding box, the ink of a first
+/// pass left out of the mean (so uneven lighting cancels and a large digit does not hide
+/// itself); ink is evidence above `threshold` × the strongest, in pieces that reach `seed` ×
 /// the strongest somewhere. Among the 8-connected ink pieces the digit is the one of
 /// the most Σ evidence², discounted when it is line-like (a clutter edge: see
 /// `Piece::roundness`); pieces near it are merged in until none is left within `merge_gap`.
@@ -76,7 +76,16 @@ pub fn find(img: &Gray, opts: &LocateOptions) -> Result<Found, Error> {
     if img.width == 0 || img.height == 0 || img.data.len() != img.width * img.height {
         return Err(Error::BadImage(format!("{}×{} with {} values", img.width, img.height, img.data.len())));
     }
-    let evidence = top_hat(img, opts.radius(img));
+    let r = opts.radius(img);
+    // Two passes: a first guess at the ink, then each pixel's background as the mean of the
+    // box without that ink, so a digit filling its box does not raise its own background.
+    let rough: Vec<f32> = contrast(img, r, None).into_iter().map(|d| d.max(0.0)).collect();
+    let rough_peak = strongest(&rough);
+    if !(rough_peak >= opts.min_contrast) {
+        return Err(Error::NoInk { min_contrast: opts.min_contrast });
+    }
+    let guess: Vec<bool> = rough.iter().map(|&e| e >= opts.threshold * rough_peak).collect();
+    let evidence: Vec<f32> = contrast(img, r, Some(&guess)).into_iter().map(|d| d.max(0.0)).collect();
     let peak = strongest(&evidence);
     if !(peak >= opts.min_contrast) {
         return Err(Error::NoInk { min_contrast: opts.min_contrast });
@@ -112,21 +121,19 @@ pub fn find(img: &Gray, opts: &LocateOptions) -> Result<Found, Error> {
     Ok(Found { bbox, ink_pixels, pieces })
 }
 
-/// Whether `img` shows dark ink (on a lighter sheet) rather than light strokes: thin dark
-/// structures stand out more than thin light ones. Strokes are thin, so they show in one of
-/// the two top-hats only, while the edges of large regions (a sheet, a shadow) show in
-/// neither: compared are the 50 strongest pixels of each (fewer in a small image).
+/// Whether `img` shows dark ink (on a lighter sheet) rather than light strokes: the strongest
+/// local contrasts are darker than their surroundings. A stroke is thin, so it differs from
+/// its surroundings one way only, while the edges of large regions (a sheet, a shadow) differ
+/// both ways: compared are the 50 strongest pixels of each sign (fewer in a small image).
 pub fn dark_ink(img: &Gray, opts: &LocateOptions) -> bool {
-    let r = opts.radius(img);
-    let mut inverted = img.clone();
-    inverted.invert();
-    let k = 50.min(img.data.len() / 20).max(1);
+    let d = contrast(img, opts.radius(img), None);
+    let k = 50.min(d.len() / 20).max(1);
     let top = |mut v: Vec<f32>| -> f32 {
         let n = v.len();
         v.select_nth_unstable_by(n - k, f32::total_cmp);
         v[n - k..].iter().sum()
     };
-    top(top_hat(&inverted, r)) > top(top_hat(img, r))
+    top(d.iter().map(|x| -x).collect()) > top(d)
 }
 
 /// The tenth largest value (so a few hot pixels do not set the scale).
@@ -134,56 +141,40 @@ fn strongest(evidence: &[f32]) -> f32 {
     quantile(evidence, 1.0 - 10.0 / evidence.len() as f64)
 }
 
-/// The white top-hat: `v − opening(v)` with a (2r+1)² square, the opening being the largest
-/// of the smallest values around. It keeps bright structures narrower than the square
-/// (strokes) and removes what is wider (regions, their edges, lighting gradients), whatever
-/// the digit's own ink does to a local mean.
-fn top_hat(img: &Gray, r: usize) -> Vec<f32> {
+/// `v − mean of the (2r+1)² box around it`, the box clipped to the image and the pixels of
+/// `exclude` left out of the mean (a box of nothing but excluded pixels takes the mean of
+/// all pixels not excluded). Integral images make it O(1) per pixel.
+fn contrast(img: &Gray, r: usize, exclude: Option<&[bool]>) -> Vec<f32> {
     let (w, h) = (img.width, img.height);
-    let eroded = filter2(&img.data, w, h, r, f32::min);
-    let opened = filter2(&eroded, w, h, r, f32::max);
-    img.data.iter().zip(&opened).map(|(v, o)| (v - o).max(0.0)).collect()
-}
-
-/// A separable (2r+1)² min or max filter, the window clipped at the edges.
-fn filter2(data: &[f32], w: usize, h: usize, r: usize, pick: fn(f32, f32) -> f32) -> Vec<f32> {
-    let mut rows = vec![0f32; w * h];
+    let keep = |i: usize| exclude.is_none_or(|m| !m[i]);
+    let mut sum = vec![0f64; (w + 1) * (h + 1)];
+    let mut count = vec![0f64; (w + 1) * (h + 1)];
     for y in 0..h {
-        sliding(&data[y * w..(y + 1) * w], r, pick, &mut rows[y * w..(y + 1) * w]);
-    }
-    let mut out = vec![0f32; w * h];
-    let (mut col, mut res) = (vec![0f32; h], vec![0f32; h]);
-    for x in 0..w {
-        for y in 0..h {
-            col[y] = rows[y * w + x];
+        let (mut row, mut row_n) = (0f64, 0f64);
+        for x in 0..w {
+            if keep(y * w + x) {
+                row += img.get(x, y) as f64;
+                row_n += 1.0;
+            }
+            sum[(y + 1) * (w + 1) + x + 1] = sum[y * (w + 1) + x + 1] + row;
+            count[(y + 1) * (w + 1) + x + 1] = count[y * (w + 1) + x + 1] + row_n;
         }
-        sliding(&col, r, pick, &mut res);
-        for y in 0..h {
-            out[y * w + x] = res[y];
+    }
+    let total = (sum[(w + 1) * (h + 1) - 1], count[(w + 1) * (h + 1) - 1]);
+    let fallback = if total.1 > 0.0 { total.0 / total.1 } else { 0.0 };
+    let boxed =
+        |t: &[f64], x0: usize, y0: usize, x1: usize, y1: usize| t[y1 * (w + 1) + x1] - t[y0 * (w + 1) + x1] - t[y1 * (w + 1) + x0] + t[y0 * (w + 1) + x0];
+    let mut out = vec![0f32; w * h];
+    for y in 0..h {
+        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        for x in 0..w {
+            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+            let n = boxed(&count, x0, y0, x1, y1);
+            let mean = if n > 0.0 { boxed(&sum, x0, y0, x1, y1) / n } else { fallback };
+            out[y * w + x] = img.get(x, y) - mean as f32;
         }
     }
     out
-}
-
-/// `out[i] = pick over v[i−r ..= i+r]` (clipped), by a monotonic deque: O(n) for any r.
-fn sliding(v: &[f32], r: usize, pick: fn(f32, f32) -> f32, out: &mut [f32]) {
-    let n = v.len();
-    let mut dq: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
-    let mut next = 0;
-    for (i, o) in out.iter_mut().enumerate() {
-        while next < n && next <= i + r {
-            // Drop the back while the new value wins over it (or ties).
-            while dq.back().is_some_and(|&b| pick(v[b], v[next]) == v[next]) {
-                dq.pop_back();
-            }
-            dq.push_back(next);
-            next += 1;
-        }
-        while dq.front().is_some_and(|&f| f + r < i) {
-            dq.pop_front();
-        }
-        *o = v[*dq.front().expect("the window holds i")];
-    }
 }
 
 /// One 8-connected piece of the ink mask.

@@ -79,3 +79,24 @@ fn polarity_is_the_sheet_not_the_ink() {
     let f = find(&sheet, &LocateOptions::default()).unwrap();
     assert!((f.size() - 33.0).abs() <= 1.0, "{f:?}");
 }
+
+#[test]
+fn dark_ink_is_told_from_the_strokes_not_from_the_median() {
+    use locate::dark_ink;
+    // A light sheet covering a tenth of a dark photo, a dark ring on it: the median is dark,
+    // yet the ink is dark.
+    let mut img = Gray::new(300, 300, 0.2);
+    for y in 100..180 {
+        for x in 60..160 {
+            img.set(x, y, 0.9);
+        }
+    }
+    ring(&mut img, [110.0, 140.0], 15.0, 1.5, 0.15);
+    assert!(!img.is_dark_on_light() && dark_ink(&img, &LocateOptions::default()));
+    // Light strokes on a dark background: not dark ink, and inverted they are.
+    let mut light = Gray::new(120, 120, 0.1);
+    ring(&mut light, [60.0, 60.0], 20.0, 1.5, 0.9);
+    assert!(!dark_ink(&light, &LocateOptions::default()));
+    light.invert();
+    assert!(dark_ink(&light, &LocateOptions::default()));
+}
