@@ -84,7 +84,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     })?;
     bar.finish_and_clear();
     println!("trained VIMEDNet for {} epochs: validation path loss {:.3} → {:.3} px²", summary.epochs, summary.history[0].val_loss, summary.best_val);
-    let model = Model::load(&run_dir, false, &Device::Cpu)?;
+    let model = Model::load(&run_dir, nets::Checkpoint::Best, &Device::Cpu)?;
     let data = nets::Data::load(&dataset, Kind::ArcLength, &Device::Cpu)?;
     let test = dataset.manifest.splits.test.clone();
     let idx = Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &Device::Cpu)?;

@@ -49,11 +49,17 @@ pub struct Args {
     pub device: Device,
 }
 
+impl Args {
+    fn checkpoint(&self) -> nets::Checkpoint {
+        if self.last { nets::Checkpoint::Last } else { nets::Checkpoint::Best }
+    }
+}
+
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let device = args.device.open()?;
     if args.real || args.scenes {
         let dir = args.run.clone().unwrap_or_else(crate::predict::default_model_dir);
-        let model = Model::load(&dir, args.last, &device).with_context(|| format!("loading the model {}", dir.display()))?;
+        let model = Model::load(&dir, args.checkpoint(), &device).with_context(|| format!("loading the model {}", dir.display()))?;
         if model.dataset_kind != synth::DatasetKind::Handwriting {
             bail!(
                 "{}: --real and --scenes need a model that finds the digit itself (trained on handwriting crops); this one was trained on {}",
@@ -66,7 +72,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let (Some(run_dir), Some(dataset)) = (&args.run, &args.dataset) else { bail!("--run and --dataset are needed (or --real)") };
     // Reports go into the run folder: not while a training writes its checkpoints there.
     let _lock = crate::fsutil::DirLock::acquire(run_dir)?;
-    let model = Model::load(run_dir, args.last, &device)?;
+    let model = Model::load(run_dir, args.checkpoint(), &device)?;
     let ds = synth::Dataset::read(dataset)?;
     let sizes: Vec<usize> = args
         .sizes

@@ -193,7 +193,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     // Every option is checked before the first image is read, and each image's files are
     // written only once its prediction (and trajectory) has been computed.
     let dir = args.model.clone().unwrap_or_else(default_model_dir);
-    let model = Model::load(&dir, false, &candle_core::Device::Cpu).with_context(|| {
+    let model = Model::load(&dir, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| {
         if args.model.is_none() {
             format!("loading the shipped model {} (or give --model DIR)", dir.display())
         } else {

@@ -139,7 +139,7 @@ mod tests {
     #[test]
     fn the_shipped_model_traces_scenes_at_80_and_200_px_within_a_pixel_and_a_half() {
         let dir = crate::predict::default_model_dir();
-        let model = Model::load(&dir, false, &candle_core::Device::Cpu).unwrap();
+        let model = Model::load(&dir, nets::Checkpoint::Best, &candle_core::Device::Cpu).unwrap();
         for cell in [
             Cell { image: 80, scale: 1.0, ink: Ink::LightOnClutter },
             Cell { image: 80, scale: 1.0, ink: Ink::DarkOnSheet },

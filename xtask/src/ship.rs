@@ -44,14 +44,14 @@ pub fn check_dtw(model: &Model) -> anyhow::Result<nets::Report> {
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let ds = synth::Dataset::read(&args.dataset)?;
-    let run_model = Model::load(&args.run, false, &candle_core::Device::Cpu)?;
+    let run_model = Model::load(&args.run, nets::Checkpoint::Best, &candle_core::Device::Cpu)?;
     if run_model.dataset_hash != nets::dataset_hash(&ds) {
         bail!("{} was not trained on {} (dataset hashes differ)", args.run.display(), args.dataset.display());
     }
     let _lock = crate::fsutil::DirLock::acquire(&args.out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     Model::export(&args.run, &args.out.join("best.safetensors"))?;
-    let model = Model::load(&args.out, false, &candle_core::Device::Cpu)?;
+    let model = Model::load(&args.out, nets::Checkpoint::Best, &candle_core::Device::Cpu)?;
     let data = nets::Data::load(&ds, model.train.net.head, &candle_core::Device::Cpu)?;
     let test = ds.manifest.splits.test.clone();
     let idx = candle_core::Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &candle_core::Device::Cpu)?;
@@ -101,7 +101,7 @@ mod tests {
     #[test]
     fn the_shipped_model_measures_what_its_metadata_says() {
         let dir = crate::predict::default_model_dir();
-        let model = Model::load(&dir, false, &candle_core::Device::Cpu).unwrap();
+        let model = Model::load(&dir, nets::Checkpoint::Best, &candle_core::Device::Cpu).unwrap();
         let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("model.json")).unwrap()).unwrap();
         assert_eq!(meta["dataset"]["hash"].as_str().unwrap(), model.dataset_hash, "model.json describes these weights");
         let want = meta["check"]["dtw_px_mean"].as_f64().unwrap();

@@ -111,7 +111,11 @@ fn reproduce_writes_both_tables_and_a_killed_run_resumes_to_the_same_tables() {
 #[test]
 fn reproduce_rejects_unknown_rows_and_scales() {
     let dir = std::env::temp_dir();
-    for (args, needle) in [(&["reproduce", "--only", "t9-nothing"][..], "no row"), (&["reproduce", "--scale", "huge"][..], "unknown scale")] {
+    for (args, needle) in [
+        (&["reproduce", "--only", "t9-nothing"][..], "no row"),
+        (&["reproduce", "--scale", "huge"][..], "invalid value 'huge' for '--scale"),
+        (&["reproduce", "--table", "3"][..], "invalid value '3' for '--table"),
+    ] {
         let (ok, _, stderr) = xtask(args, &dir);
         assert!(!ok && stderr.contains(needle), "{args:?}: {stderr}");
     }

@@ -15,6 +15,15 @@ use crate::model::Net;
 use crate::train::TrainConfig;
 use crate::{Error, checkpoint};
 
+/// Which checkpoint of a run folder to load.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Checkpoint {
+    /// `best.safetensors`: the epoch of the lowest validation loss (what a model folder holds).
+    Best,
+    /// `last.safetensors`: the latest epoch (what a resumed training continues from).
+    Last,
+}
+
 /// A trained network with what it needs to turn outputs into primitives.
 #[derive(Debug)]
 pub struct Model {
@@ -34,9 +43,12 @@ pub struct Model {
 }
 
 impl Model {
-    /// Loads `best.safetensors` (or `last.safetensors` with `last`) of a run folder.
-    pub fn load(run: &Path, last: bool, device: &Device) -> Result<Model, Error> {
-        let file = run.join(if last { "last.safetensors" } else { "best.safetensors" });
+    /// Loads `which` checkpoint of a run or model folder.
+    pub fn load(run: &Path, which: Checkpoint, device: &Device) -> Result<Model, Error> {
+        let file = run.join(match which {
+            Checkpoint::Best => "best.safetensors",
+            Checkpoint::Last => "last.safetensors",
+        });
         let (tensors, meta) = checkpoint::load(&file, device)?;
         let bad = |m: String| Error::Checkpoint(format!("{}: {m}", file.display()));
         let r = &meta["run"];

@@ -48,7 +48,7 @@ mod train;
 pub use activation::tanh;
 pub use conv::{Conv2d, conv2d, max_pool2};
 pub use data::{Data, sized_images};
-pub use eval::{Model, Report, SampleError, evaluate, path_of, predict_for, score};
+pub use eval::{Checkpoint, Model, Report, SampleError, evaluate, path_of, predict_for, score};
 pub use layers::{Arch, Layer, parameter_count, table};
 pub use linear::Linear;
 pub use loss::{PathLoss, Standardizer, parameter_loss};

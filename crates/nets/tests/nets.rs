@@ -221,7 +221,7 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
     let err = nets::train(&b, &cfg, &ds, false, &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("--resume"), "{err}");
     nets::train(&b, &cfg, &ds, true, &dev, &mut |_| {}).unwrap();
-    let (ma, mb) = (Model::load(&a, true, &dev).unwrap(), Model::load(&b, true, &dev).unwrap());
+    let (ma, mb) = (Model::load(&a, nets::Checkpoint::Last, &dev).unwrap(), Model::load(&b, nets::Checkpoint::Last, &dev).unwrap());
     for ((na, va), (nb, vb)) in ma.net.params().iter().zip(mb.net.params()) {
         assert_eq!(na, nb);
         assert_eq!(max_diff(va.as_tensor(), vb.as_tensor()), 0.0, "{na} differs after resume");
@@ -247,7 +247,7 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
     let file = a.join("best.safetensors");
     let bytes = std::fs::read(&file).unwrap();
     std::fs::write(&file, &bytes[..bytes.len() / 3]).unwrap();
-    let err = Model::load(&a, false, &dev).unwrap_err().to_string();
+    let err = Model::load(&a, nets::Checkpoint::Best, &dev).unwrap_err().to_string();
     assert!(err.contains("best.safetensors"), "{err}");
     // Weights of one network do not load into another.
     let (tensors, _) = (ma.net.params().iter().map(|(n, v)| (n.clone(), v.as_tensor().clone())).collect::<Vec<_>>(), ());
@@ -264,7 +264,7 @@ fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
     let dev = cpu();
     let dir = temp_dir("eval");
     nets::train(&dir, &train_config(Arch::Vimednet, LossKind::Path, 2), &ds, false, &dev, &mut |_| {}).unwrap();
-    let model = Model::load(&dir, false, &dev).unwrap();
+    let model = Model::load(&dir, nets::Checkpoint::Best, &dev).unwrap();
     let data = nets::Data::load(&ds, Kind::ArcLength, &dev).unwrap();
     let test = &ds.manifest.splits.test;
     let idx = Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &dev).unwrap();
@@ -461,7 +461,7 @@ fn fresh_samples_and_a_schedule_resume_exactly_after_a_kill() {
     }));
     assert!(killed.is_err());
     let resumed = nets::train(&b, &cfg, &ds, true, &dev, &mut |_| {}).unwrap();
-    let (ma, mb) = (Model::load(&a, true, &dev).unwrap(), Model::load(&b, true, &dev).unwrap());
+    let (ma, mb) = (Model::load(&a, nets::Checkpoint::Last, &dev).unwrap(), Model::load(&b, nets::Checkpoint::Last, &dev).unwrap());
     for ((name, va), (_, vb)) in ma.net.params().iter().zip(mb.net.params()) {
         assert_eq!(max_diff(va.as_tensor(), vb.as_tensor()), 0.0, "{name} differs after resume");
     }

@@ -22,14 +22,14 @@ pub fn write(results: &Path, scale_dir: &Path, scale: &Scale) -> anyhow::Result<
     if vimednet.join("result.json").exists() {
         let ds = Dataset::read(&scale_dir.join("datasets").join("smnist-ts-bg-80"))?;
         let out = results.join(format!("fig3_{}.png", scale.name));
-        fig3(&out, &Model::load(&vimednet, false, &Device::Cpu)?, &ds).with_context(|| format!("drawing {}", out.display()))?;
+        fig3(&out, &Model::load(&vimednet, nets::Checkpoint::Best, &Device::Cpu)?, &ds).with_context(|| format!("drawing {}", out.display()))?;
         println!("wrote {}", out.display());
     }
     for net in ["imednet", "cimednet"] {
         let (dmp_run, aldmp_run) = (scale_dir.join(format!("t1-{net}-dmp-path-ts")), scale_dir.join(format!("t1-{net}-aldmp-path-ts")));
         if dmp_run.join("result.json").exists() && aldmp_run.join("result.json").exists() {
             let ds = Dataset::read(&scale_dir.join("datasets").join("smnist-ts-40"))?;
-            let models = [Model::load(&dmp_run, false, &Device::Cpu)?, Model::load(&aldmp_run, false, &Device::Cpu)?];
+            let models = [Model::load(&dmp_run, nets::Checkpoint::Best, &Device::Cpu)?, Model::load(&aldmp_run, nets::Checkpoint::Best, &Device::Cpu)?];
             let out = results.join(format!("fig1_{}.png", scale.name));
             fig1(&out, net, &models, &ds).with_context(|| format!("drawing {}", out.display()))?;
             println!("wrote {}", out.display());

@@ -30,18 +30,16 @@ use crate::fsutil::{DirLock, write_atomic};
 /// Flags of `reproduce`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Which table: 1, 2 or all.
-    #[arg(long, default_value = "all")]
-    pub table: String,
+    /// Which table.
+    #[arg(long, value_enum, default_value_t = TableArg::All)]
+    pub table: TableArg,
     /// quick (small datasets, capped epochs: minutes per row) or full (the paper's protocol:
     /// 5000 per digit, patience 60; an hour or more per row on 2 cores).
-    #[arg(long, default_value = "quick")]
-    pub scale: String,
-    /// paper (the paper's protocol), or a recipe of ours for the AL-DMP path-loss rows:
-    /// fresh (fresh samples every epoch), cosine (lr 1e-3 with warm-up and cosine decay), or
-    /// ours (both).
-    #[arg(long, default_value = "paper")]
-    pub recipe: String,
+    #[arg(long, value_enum, default_value_t = ScaleArg::Quick)]
+    pub scale: ScaleArg,
+    /// paper (the paper's protocol), or a recipe of ours for the AL-DMP path-loss rows.
+    #[arg(long, value_enum, default_value_t = Recipe::Paper)]
+    pub recipe: Recipe,
     /// Only these row ids, comma-separated (see `--list`).
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
@@ -57,6 +55,31 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+}
+
+/// `--table`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TableArg {
+    /// Table I.
+    #[value(name = "1")]
+    One,
+    /// Table II.
+    #[value(name = "2")]
+    Two,
+    /// Both.
+    All,
+}
+
+/// `--scale`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScaleArg {
+    /// Small datasets, capped epochs.
+    Quick,
+    /// The paper's protocol.
+    Full,
+    /// A few samples and one epoch (the test suite's).
+    #[value(hide = true)]
+    Tiny,
 }
 
 /// The size of a reproduction.
@@ -138,7 +161,7 @@ impl Scale {
 }
 
 /// How a row is trained: the paper's protocol, or one of our levers (`docs/results/recipe.md`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Recipe {
     /// The original settings: the dataset's fixed training split, constant lr 5e-4, patience 60.
     Paper,
@@ -162,11 +185,6 @@ impl Recipe {
             Recipe::Cosine => "cosine",
             Recipe::Ours => "ours",
         }
-    }
-
-    /// Parses [`Recipe::name`].
-    pub fn from_name(name: &str) -> Option<Recipe> {
-        Recipe::ALL.into_iter().find(|r| r.name() == name)
     }
 
     /// Whether the recipe is defined for `row`: ours are for the AL-DMP path-loss rows.
@@ -249,14 +267,18 @@ pub struct Eq24 {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let scale = Scale::from_name(&args.scale).with_context(|| format!("--scale: unknown scale {:?} (quick, full)", args.scale))?;
-    let tables: Vec<u8> = match args.table.as_str() {
-        "1" => vec![1],
-        "2" => vec![2],
-        "all" => vec![1, 2],
-        other => bail!("--table: unknown table {other:?} (1, 2, all)"),
+    let name = match args.scale {
+        ScaleArg::Quick => "quick",
+        ScaleArg::Full => "full",
+        ScaleArg::Tiny => "tiny",
     };
-    let recipe = Recipe::from_name(&args.recipe).with_context(|| format!("--recipe: unknown recipe {:?} (paper, fresh, cosine, ours)", args.recipe))?;
+    let scale = Scale::from_name(name).expect("every ScaleArg names a scale");
+    let tables: Vec<u8> = match args.table {
+        TableArg::One => vec![1],
+        TableArg::Two => vec![2],
+        TableArg::All => vec![1, 2],
+    };
+    let recipe = args.recipe;
     let all = rows::all();
     if let Some(bad) = args.only.iter().find(|id| !all.iter().any(|r| &r.id == *id)) {
         bail!("--only: no row {bad:?} (`cargo xtask reproduce --list` prints the ids)");
@@ -273,7 +295,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         return Ok(());
     }
     if selected.is_empty() {
-        bail!("--only names no row of table {}", args.table);
+        bail!("--only names no row of table {tables:?}");
     }
     crate::set_threads(args.threads)?;
     let dir = args.root.join(scale.name);
@@ -399,7 +421,7 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str
             );
         }
     })?;
-    let model = Model::load(&out, false, &device)?;
+    let model = Model::load(&out, nets::Checkpoint::Best, &device)?;
     let data = nets::Data::load(&ds, row.head, &device)?;
     let test = &ds.manifest.splits.test;
     let mut cells = Vec::new();
