@@ -296,5 +296,14 @@ fn predict_with_the_shipped_model_finds_a_drawn_zero_in_either_polarity() {
     let other: Vec<Vec<f64>> = serde_json::from_value(darkv["path_px"].clone()).unwrap();
     let moved = path.iter().zip(&other).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max);
     assert!(moved < 1e-3, "dark ink moved the path by {moved} px");
+    // A photo without a digit and one too small to hold one are one line each, naming them.
+    image::GrayImage::from_pixel(120, 90, image::Luma([128])).save(dir.join("blank.png")).unwrap();
+    image::GrayImage::from_pixel(12, 12, image::Luma([0])).save(dir.join("tiny.png")).unwrap();
+    for (name, needle) in [("blank.png", "no ink found"), ("tiny.png", "got 12×12")] {
+        let (ok, _, stderr) = xtask(&["predict", name, "--out", "bad"], &dir);
+        let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert!(!ok && lines.len() == 1 && lines[0].contains(name) && lines[0].contains(needle), "{name}: {stderr:?}");
+    }
+    assert!(!dir.join("bad").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
