@@ -415,7 +415,7 @@ proptest::proptest! {
 
 /// The bytes of a small dataset with a fixed seed, as a hash: a dependency update that changes
 /// a random stream, the rasterizer or a fit shows up here first. If a change is intended,
-/// regenerate with `cargo test -p synth golden -- --nocapture` and update the value.
+/// regenerate with `cargo test -p im2path-synth golden -- --nocapture` and update the value.
 #[test]
 fn golden_bytes_of_a_small_dataset() {
     let ds = synth::generate(&GenOptions { sizes: vec![60], ..opts(DatasetKind::GrayBg, 2, &[0, 8]) }, &|_| {}).unwrap();
