@@ -173,7 +173,7 @@ fn curve(label: &str, m: &nalgebra::DMatrix<f64>, color: (u8, u8, u8), mark_star
 }
 
 fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> anyhow::Result<f64> {
-    let (fa, fb) = (a.transpose(), b.transpose());
-    let r = metrics::dtw(metrics::Points::new(fa.as_slice(), a.ncols())?, metrics::Points::new(fb.as_slice(), b.ncols())?, &Default::default())?;
+    let (fa, fb) = (path::flat_rows(a), path::flat_rows(b));
+    let r = metrics::dtw(metrics::Points::new(&fa, a.ncols())?, metrics::Points::new(&fb, b.ncols())?, &Default::default())?;
     Ok(r.px())
 }

@@ -71,7 +71,7 @@ pub fn measure(model: &Model, cell: Cell, per_digit: usize) -> anyhow::Result<Ce
                 s.image.invert();
             }
             let traced = nets::trace(model, &s.image, s.path.nrows()).with_context(|| format!("scene {opts:?}"))?;
-            let flat = |m: &nalgebra::DMatrix<f64>| m.transpose().as_slice().to_vec();
+            let flat = dmp::path::flat_rows;
             let (p, t) = (flat(&traced.path), flat(&s.path));
             let (pp, tp) = (metrics::Points::new(&p, 2)?, metrics::Points::new(&t, 2)?);
             let dtw = metrics::dtw(pp, tp, &Default::default())?.px();

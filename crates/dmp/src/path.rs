@@ -11,6 +11,12 @@ pub fn points_from_rows<const D: usize>(rows: &[[f64; D]]) -> DMatrix<f64> {
     DMatrix::from_fn(rows.len(), D, |i, l| rows[i][l])
 }
 
+/// The points of an `n × D` matrix as one flat slice, point after point (`x0, y0, x1, y1, …`):
+/// the layout `metrics::Points` reads. The one adapter between the two crates.
+pub fn flat_rows(points: &DMatrix<f64>) -> Vec<f64> {
+    points.transpose().as_slice().to_vec()
+}
+
 /// Checks that every coordinate is finite and there is at least one point of dimension ≥ 1.
 pub fn validate(points: &DMatrix<f64>) -> Result<(), Error> {
     if points.nrows() == 0 {

@@ -182,7 +182,7 @@ pub fn score(
     let truths: Vec<DMatrix<f64>> = indices.iter().map(|&i| ds.path(i)).collect::<Result<_, _>>()?;
     let predicted: Vec<DMatrix<f64>> =
         truths.iter().enumerate().map(|(k, truth)| path_of(layout, &solver, &params[k * p..(k + 1) * p], truth.nrows())).collect::<Result<_, _>>()?;
-    let flat = |m: &DMatrix<f64>| m.transpose().as_slice().to_vec();
+    let flat = dmp::path::flat_rows;
     let (pf, tf): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (predicted.iter().map(flat).collect(), truths.iter().map(flat).collect());
     let pairs: Vec<_> =
         pf.iter().zip(&tf).map(|(a, b)| Ok((metrics::Points::new(a, 2)?, metrics::Points::new(b, 2)?))).collect::<Result<_, metrics::Error>>()?;

@@ -18,8 +18,8 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> f64 {
-    let (fa, fb) = (a.transpose(), b.transpose());
-    metrics::dtw(metrics::Points::new(fa.as_slice(), 2).unwrap(), metrics::Points::new(fb.as_slice(), 2).unwrap(), &Default::default()).unwrap().px()
+    let (fa, fb) = (path::flat_rows(a), path::flat_rows(b));
+    metrics::dtw(metrics::Points::new(&fa, 2).unwrap(), metrics::Points::new(&fb, 2).unwrap(), &Default::default()).unwrap().px()
 }
 
 const ALL_DIGITS: [u8; 10] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9];

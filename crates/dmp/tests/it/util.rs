@@ -38,7 +38,7 @@ pub fn random_time_dmp(rng: &mut impl Rng, dim: usize) -> TimeDmp {
 
 /// `dtw_px` (cost / (n + m)) between two point matrices.
 pub fn dtw_px(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
-    let flat = |m: &DMatrix<f64>| m.transpose().as_slice().to_vec();
+    let flat = dmp::path::flat_rows;
     let (fa, fb) = (flat(a), flat(b));
     metrics::dtw(metrics::Points::new(&fa, a.ncols()).unwrap(), metrics::Points::new(&fb, b.ncols()).unwrap(), &Default::default()).unwrap().px()
 }
