@@ -272,6 +272,7 @@ fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args
             "bbox_px": [f.bbox[0] / scale, f.bbox[1] / scale, f.bbox[2] / scale, f.bbox[3] / scale],
             "centre_px": in_input(f.centre()), "digit_size_px": f.size() / scale,
             "crop": { "origin_px": in_input(c.origin), "side_px": c.side / scale, "grid": synth::PATCH },
+            "agreement": traced.agreement,
         })
     });
     let frame = match traced.frame {

@@ -73,6 +73,14 @@ impl Found {
 /// the most Σ evidence², discounted when it is line-like (a clutter edge: see
 /// `Piece::roundness`); pieces near it are merged in until none is left within `merge_gap`.
 pub fn find(img: &Gray, opts: &LocateOptions) -> Result<Found, Error> {
+    Ok(find_all(img, opts, 1)?.remove(0))
+}
+
+/// The `k` most digit-like candidates, best first (see [`find`]; the first is what `find`
+/// returns): each the box of one strong piece with the pieces near it. Candidates whose box
+/// lies inside an earlier one's are skipped. For a caller that can check a candidate (a
+/// network tracing its crop) where clutter competes with the digit.
+pub fn find_all(img: &Gray, opts: &LocateOptions, k: usize) -> Result<Vec<Found>, Error> {
     if img.width == 0 || img.height == 0 || img.data.len() != img.width * img.height {
         return Err(Error::BadImage(format!("{}×{} with {} values", img.width, img.height, img.data.len())));
     }
@@ -97,6 +105,9 @@ pub fn find(img: &Gray, opts: &LocateOptions) -> Result<Found, Error> {
         .into_iter()
         .filter(|p| p.pixels >= opts.min_pixels && p.members.iter().any(|&i| evidence[i] >= opts.seed * peak))
         .collect();
+    if pieces.is_empty() {
+        return Err(Error::NoInk { min_contrast: opts.min_contrast });
+    }
     let score = |p: &Piece| {
         // Line-like pieces (clutter edges) and pieces spanning most of the image (the edges
         // of large regions) are discounted.
@@ -104,13 +115,34 @@ pub fn find(img: &Gray, opts: &LocateOptions) -> Result<Found, Error> {
         let span = w.max(h) / img.width.min(img.height) as f64;
         p.strength(&evidence, img) * (3.0 * p.roundness(img.width)).min(1.0) / (1.0 + (span / 0.75).powi(4))
     };
-    let main = (0..pieces.len()).max_by(|&a, &b| score(&pieces[a]).total_cmp(&score(&pieces[b]))).ok_or(Error::NoInk { min_contrast: opts.min_contrast })?;
+    let mut order: Vec<usize> = (0..pieces.len()).collect();
+    order.sort_by(|&a, &b| score(&pieces[b]).total_cmp(&score(&pieces[a])));
+    let mut found: Vec<Found> = Vec::new();
+    for &main in &order {
+        if found.len() == k {
+            break;
+        }
+        let inside = |f: &Found| {
+            let (b, q) = (pieces[main].bbox, f.bbox);
+            b[0] >= q[0] && b[1] >= q[1] && b[2] <= q[2] && b[3] <= q[3]
+        };
+        if found.iter().any(inside) {
+            continue;
+        }
+        found.push(grow(&pieces, main, opts.merge_gap));
+    }
+    Ok(found)
+}
+
+/// Piece `main` with the pieces near it merged in, until none is left within `merge_gap`
+/// × the box's side.
+fn grow(pieces: &[Piece], main: usize, merge_gap: f64) -> Found {
     let mut taken = vec![false; pieces.len()];
     taken[main] = true;
     let mut bbox = pieces[main].bbox;
     loop {
         let side = (bbox[2] - bbox[0]).max(bbox[3] - bbox[1]);
-        let near = (0..pieces.len()).find(|&i| !taken[i] && gap(&bbox, &pieces[i].bbox) <= opts.merge_gap * side);
+        let near = (0..pieces.len()).find(|&i| !taken[i] && gap(&bbox, &pieces[i].bbox) <= merge_gap * side);
         let Some(i) = near else { break };
         taken[i] = true;
         let b = pieces[i].bbox;
@@ -118,7 +150,7 @@ pub fn find(img: &Gray, opts: &LocateOptions) -> Result<Found, Error> {
     }
     let chosen = pieces.iter().zip(&taken).filter(|(_, t)| **t);
     let (ink_pixels, pieces) = chosen.fold((0, 0), |(n, k), (p, _)| (n + p.pixels, k + 1));
-    Ok(Found { bbox, ink_pixels, pieces })
+    Found { bbox, ink_pixels, pieces }
 }
 
 /// Whether `img` shows dark ink (on a lighter sheet) rather than light strokes: the strongest

@@ -45,6 +45,10 @@ pub struct Traced {
     pub found: Option<Found>,
     /// The square the network read ([`Frame::Crop`] only).
     pub crop: Option<Crop>,
+    /// How well the path and its crop's ink agree, 0–1 ([`Frame::Crop`] only): the mean crop
+    /// value along the path times the share of the crop's ink (≥ 0.5) within 1.5 grid pixels
+    /// of it. Low values (under about 0.3) mean the digit was probably not found.
+    pub agreement: Option<f64>,
 }
 
 impl Traced {
@@ -52,6 +56,32 @@ impl Traced {
     pub fn scale(&self) -> f64 {
         self.crop.map_or(1.0, |c| c.side / synth::PATCH as f64)
     }
+}
+
+/// Candidates of the locator traced per image.
+pub const CANDIDATES: usize = 4;
+/// How much better (in [`Traced::agreement`]) a later candidate must agree to replace an
+/// earlier one.
+pub const SWITCH_MARGIN: f64 = 0.3;
+
+/// The crop's grid as the network reads it: resampled, contrast-stretched, and quantized as the
+/// training images were stored (u8), so both see the same levels.
+fn cut(image: &Gray, crop: &Crop) -> Gray {
+    let mut grid = crop.sample(image, synth::PATCH);
+    grid.stretch(0.5, 0.99);
+    grid.data.iter_mut().for_each(|v| *v = (*v * 255.0).round() / 255.0);
+    grid
+}
+
+/// See [`Traced::agreement`].
+fn agreement(grid: &Gray, path: &DMatrix<f64>) -> f64 {
+    let n = grid.width;
+    let at = |x: f64, y: f64| if x < 0.0 || y < 0.0 || x >= n as f64 || y >= n as f64 { 0.0 } else { grid.get(x as usize, y as usize) as f64 };
+    let on = (0..path.nrows()).map(|i| at(path[(i, 0)], path[(i, 1)])).sum::<f64>() / path.nrows().max(1) as f64;
+    let ink: Vec<[f64; 2]> = (0..n * n).filter(|&i| grid.data[i] >= 0.5).map(|i| [(i % n) as f64 + 0.5, (i / n) as f64 + 0.5]).collect();
+    let near = |q: &[f64; 2]| (0..path.nrows()).any(|i| (path[(i, 0)] - q[0]).powi(2) + (path[(i, 1)] - q[1]).powi(2) <= 2.25);
+    let covered = if ink.is_empty() { 0.0 } else { ink.iter().filter(|q| near(q)).count() as f64 / ink.len() as f64 };
+    on * covered
 }
 
 /// The smallest image side a crop-frame model is run on: a digit in fewer pixels has no
@@ -63,32 +93,50 @@ pub const MIN_SIDE: usize = 16;
 pub fn trace(model: &Model, image: &Gray, points: usize) -> Result<Traced, Error> {
     let solver = Solver::new(model.dmp.clone())?;
     let frame = Frame::of(model.dataset_kind);
-    let (input, found, crop) = match frame {
-        Frame::Patch => (image.clone(), None, None),
+    let (params, mut path, found, crop, agreement) = match frame {
+        Frame::Patch => {
+            let tensor = Tensor::from_vec(image.data.clone(), (1, 1, image.height, image.width), &Device::Cpu)?;
+            let params = model.predict(&tensor, 1)?;
+            let path = model.path(&solver, &params, points)?;
+            (params, path, None, None, None)
+        }
         Frame::Crop => {
             if image.width.min(image.height) < MIN_SIDE {
                 return Err(Error::InputTooSmall { arch: "a digit finder", width: image.width, height: image.height, min: MIN_SIDE });
             }
-            let found = locate::find(image, &LocateOptions::default()).map_err(|e| Error::Input(e.to_string()))?;
-            let crop = Crop::around(&found);
-            let mut grid = crop.sample(image, synth::PATCH);
-            grid.stretch(0.5, 0.99);
-            // Quantized as the training images were stored (u8), so both see the same levels.
-            grid.data.iter_mut().for_each(|v| *v = (*v * 255.0).round() / 255.0);
-            (grid, Some(found), Some(crop))
+            // Where clutter competes with the digit, the locator's first guess can be a
+            // clutter edge: each of its best few candidates is traced, and the one whose path
+            // agrees best with its own crop's ink wins.
+            let candidates = locate::find_all(image, &LocateOptions::default(), CANDIDATES).map_err(|e| Error::Input(e.to_string()))?;
+            let crops: Vec<Crop> = candidates.iter().map(Crop::around).collect();
+            let grids: Vec<Gray> = crops.iter().map(|c| cut(image, c)).collect();
+            let n = synth::PATCH;
+            let stacked: Vec<f32> = grids.iter().flat_map(|g| g.data.iter().copied()).collect();
+            let tensor = Tensor::from_vec(stacked, (grids.len(), 1, n, n), &Device::Cpu)?;
+            let all = model.predict(&tensor, grids.len())?;
+            let p = all.len() / grids.len();
+            let mut best: Option<(f64, usize, DMatrix<f64>)> = None;
+            for (i, grid) in grids.iter().enumerate() {
+                let path = model.path(&solver, &all[i * p..(i + 1) * p], points)?;
+                let a = agreement(grid, &path);
+                // The locator's own ranking stands unless a later candidate agrees clearly
+                // better (by `SWITCH_MARGIN`).
+                if best.as_ref().is_none_or(|(b, _, _)| a > *b + SWITCH_MARGIN) {
+                    best = Some((a, i, path));
+                }
+            }
+            let (a, i, path) = best.expect("find_all returns at least one candidate");
+            (all[i * p..(i + 1) * p].to_vec(), path, Some(candidates[i].clone()), Some(crops[i]), Some(a))
         }
     };
-    let tensor = Tensor::from_vec(input.data, (1, 1, input.height, input.width), &Device::Cpu)?;
-    let params = model.predict(&tensor, 1)?;
     if params.iter().any(|v| !v.is_finite()) {
         return Err(Error::Input("the network's output is not finite (are its weights?)".into()));
     }
-    let mut path = model.path(&solver, &params, points)?;
     if let Some(c) = crop {
         for i in 0..path.nrows() {
             let p = c.to_image([path[(i, 0)], path[(i, 1)]], synth::PATCH);
             (path[(i, 0)], path[(i, 1)]) = (p[0], p[1]);
         }
     }
-    Ok(Traced { params, path, frame, found, crop })
+    Ok(Traced { params, path, frame, found, crop, agreement })
 }
