@@ -58,9 +58,9 @@ impl Jitter {
     /// The original's ranges (DESIGN.md section 3): rotation ±8°, translation ±3 px, scale
     /// 1 ± 0.1 per axis, shear ±0.1.
     pub const PAPER: Jitter = Jitter { rotation_deg: 8.0, shift_px: 3.0, scale: [0.1, 0.1], shear: 0.1 };
-    /// Wider, for real handwriting: rotation ±15°, width 0.75–1.25 and height 0.85–1.15
+    /// Wider, for real handwriting: rotation ±15°, width 0.65–1.35 and height 0.85–1.15
     /// (wide round 0s, narrow 8s), slant ±0.35 (about ±19°).
-    pub const WIDE: Jitter = Jitter { rotation_deg: 15.0, shift_px: 3.0, scale: [0.25, 0.15], shear: 0.35 };
+    pub const WIDE: Jitter = Jitter { rotation_deg: 15.0, shift_px: 3.0, scale: [0.35, 0.15], shear: 0.35 };
 }
 
 /// A random affine map of patch pixels about the patch centre.

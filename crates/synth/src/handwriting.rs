@@ -3,7 +3,7 @@
 //! A photo's digit can be any size, at any place, with thick or thin, blurred, faint ink on
 //! unevenly lit paper. `predict` finds it with `locate::find`, cuts the square
 //! `locate::Crop::around` it, resamples that onto 40×40 and stretches its contrast. This
-//! module draws such a digit — size 0.6–2.5× the patch (24–100 px), stroke 1.2–4 px wide at
+//! module draws such a digit — size 0.6–2.5× the patch (24–100 px), stroke 1.2–6 px wide at
 //! the patch's size (growing with the square root of the size), Gaussian blur σ up to 1 px,
 //! ink 0.3–0.9 brighter than a background of 0–0.3 with a lighting gradient of up to 0.2, sensor noise up to
 //! σ 0.05 — and cuts it with the very same calls, so the network trains on exactly what it
@@ -23,7 +23,7 @@ use crate::render::{self, Canvas};
 pub(crate) fn cut(points: &DMatrix<f64>, rng: &mut ChaCha8Rng) -> (Vec<u8>, DMatrix<f64>) {
     let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * rng.random::<f64>();
     let k = uniform(0.6f64.ln(), 2.5f64.ln()).exp();
-    let radius = uniform(0.6, 2.0) * k.sqrt();
+    let radius = uniform(0.6, 3.0) * k.sqrt();
     let sigma = uniform(0.0, 1.0) * k.sqrt();
     let (contrast, base, slope, angle, noise) =
         (uniform(0.3, 0.9), uniform(0.0, 0.3), uniform(0.0, 0.2), uniform(0.0, std::f64::consts::TAU), uniform(0.0, 0.05));
