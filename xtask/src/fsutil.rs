@@ -6,22 +6,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
-/// Writes `bytes` to `path` through a temporary file in the same folder, flushed to disk,
-/// and a rename; a failed write removes the temporary file.
+/// Writes `bytes` to `path` atomically (`files::write_atomic`), creating its folder first.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let name = path.file_name().with_context(|| format!("{} has no file name", path.display()))?;
-    let tmp = dir.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
-    let written = std::fs::File::create(&tmp).and_then(|mut f| {
-        f.write_all(bytes)?;
-        f.sync_all()
-    });
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e).with_context(|| format!("writing {}", tmp.display()));
-    }
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    Ok(files::write_atomic(path, bytes)?)
 }
 
 /// An exclusive claim on an output folder: the file `.NAME.lock` beside it holds the
@@ -74,7 +63,8 @@ impl Drop for DirLock {
     }
 }
 
-/// Whether process `pid` runs (Linux: it has a `/proc` entry).
+/// Whether process `pid` runs; where the system cannot tell (no `/proc`), it is taken to run,
+/// so a lock is never taken from a live owner (a stale one is then removed by hand).
 fn process_alive(pid: u32) -> bool {
-    Path::new(&format!("/proc/{pid}")).exists()
+    files::process_alive(pid).unwrap_or(true)
 }

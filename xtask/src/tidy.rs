@@ -76,3 +76,25 @@ fn the_workspace_is_formatted() {
     let diff = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "not formatted; run `cargo fmt --all`:\n{}{}", &diff[..diff.len().min(4000)], String::from_utf8_lossy(&out.stderr));
 }
+
+#[test]
+fn the_math_crates_use_neither_candle_nor_files() {
+    // dmp, metrics and locate are pure computation on values in memory: no network library
+    // and no file I/O, so they can be reused anywhere (and the Python module wraps them as is).
+    let root = workspace_root();
+    for krate in ["dmp", "metrics", "locate"] {
+        let manifest = std::fs::read_to_string(root.join(format!("crates/{krate}/Cargo.toml"))).unwrap();
+        let deps = manifest.split("[dependencies]").nth(1).unwrap_or("").split("\n[").next().unwrap_or("");
+        for banned in ["candle", "image", "files", "safetensors"] {
+            assert!(!deps.contains(banned), "crates/{krate} depends on {banned}");
+        }
+        let mut sources = Vec::new();
+        rust_files(&root.join(format!("crates/{krate}/src")), &mut sources);
+        for file in sources {
+            let text = std::fs::read_to_string(&file).unwrap();
+            for banned in ["std::fs", "File::", "std::io::Write"] {
+                assert!(!text.contains(banned), "{} uses {banned}", file.display());
+            }
+        }
+    }
+}

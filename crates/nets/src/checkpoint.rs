@@ -32,20 +32,9 @@ pub fn save(path: &Path, tensors: &[(String, Tensor)], meta: &serde_json::Value)
     write_atomic(path, &data)
 }
 
-/// Writes `bytes` to `path` through a temporary file beside it and a rename.
+/// Writes `bytes` to `path` atomically (`files::write_atomic`).
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    use std::io::Write as _;
-    let tmp = path.with_extension("tmp");
-    // Flushed to disk before the rename; a failed write (a full disk) leaves no partial file.
-    let written = std::fs::File::create(&tmp).and_then(|mut f| {
-        f.write_all(bytes)?;
-        f.sync_all()
-    });
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::Io { path: tmp, message: e.to_string() });
-    }
-    std::fs::rename(&tmp, path).map_err(|e| Error::Io { path: path.to_path_buf(), message: e.to_string() })
+    Ok(files::write_atomic(path, bytes)?)
 }
 
 /// Reads a checkpoint written by [`save`]; errors name the file.

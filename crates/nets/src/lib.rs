@@ -93,6 +93,9 @@ pub enum Error {
     /// The dataset lacks what is asked of it.
     #[error("dataset: {0}")]
     Data(String),
+    /// Writing a file failed.
+    #[error(transparent)]
+    File(#[from] files::Error),
     /// Reading or writing a file failed.
     #[error("{}: {message}", path.display())]
     Io {

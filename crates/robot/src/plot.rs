@@ -1,7 +1,7 @@
 //! Figures: paths in pixel coordinates, and a trajectory's path, speed and acceleration
 //! over time. PNG files are written atomically (temporary file, then rename).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::OnceLock;
 
 use plotters::prelude::*;
@@ -55,22 +55,25 @@ fn plot_err(e: impl std::fmt::Display) -> Error {
     Error::Plot(e.to_string())
 }
 
-/// Renders through a temporary file beside `out`, then renames it into place.
+/// Renders into memory, encodes the PNG with `image` (not plotters' own encoder, which would
+/// bring a second version of `image`) and writes it atomically (`files::write_atomic`).
 fn atomic_png(
     out: &Path,
     size: (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<(), Error>,
 ) -> Result<(), Error> {
     register_font();
-    let name = out.file_name().ok_or_else(|| plot_err(format!("{} has no file name", out.display())))?;
-    let tmp: PathBuf = out.with_file_name(format!(".{}.tmp.png", name.to_string_lossy()));
+    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
         draw(&root)?;
         root.present().map_err(|e| plot_err(format!("{}: {e}", out.display())))?;
     }
-    std::fs::rename(&tmp, out).map_err(|e| plot_err(format!("{}: {e}", out.display())))
+    let mut png = Vec::new();
+    let encoder = image::codecs::png::PngEncoder::new(&mut png);
+    image::ImageEncoder::write_image(encoder, &rgb, size.0, size.1, image::ExtendedColorType::Rgb8).map_err(|e| plot_err(format!("{}: {e}", out.display())))?;
+    files::write_atomic(out, &png).map_err(plot_err)
 }
 
 /// Draws `panels` side by side, each `cell` pixels square, into the PNG file `out`.

@@ -411,15 +411,12 @@ impl Dataset {
 /// Removes `.NAME.tmp-PID` and `.NAME.old-PID` folders in `parent` left by writers that were
 /// killed (their process no longer runs). Where `/proc` is not available nothing is removed.
 fn remove_stale_temporaries(parent: &Path, name: &str) {
-    if !Path::new("/proc/self").exists() {
-        return;
-    }
     let Ok(entries) = std::fs::read_dir(parent) else { return };
     for entry in entries.flatten() {
         let file = entry.file_name().to_string_lossy().to_string();
         let pid = [".tmp-", ".old-"].iter().find_map(|tag| file.strip_prefix(&format!(".{name}{tag}")));
         if let Some(pid) = pid.and_then(|p| p.parse::<u32>().ok())
-            && !Path::new(&format!("/proc/{pid}")).exists()
+            && files::process_alive(pid) == Some(false)
         {
             let _ = std::fs::remove_dir_all(entry.path());
         }
