@@ -98,3 +98,33 @@ fn the_math_crates_use_neither_candle_nor_files() {
         }
     }
 }
+
+#[test]
+fn docs_and_comments_cite_only_what_the_repository_holds() {
+    // The design notes and reference material the project started from are not in the
+    // repository; what a reader needs from them lives in docs/.
+    let root = workspace_root();
+    let mut files = all_rust_files();
+    for dir in ["docs", "models", "data"] {
+        collect(&root.join(dir), "md", &mut files);
+    }
+    files.push(root.join("README.md"));
+    let (design, style, shared) = (["DESIGN", ".md"].concat(), ["STYLE", ".md"].concat(), ["shared", "/"].concat());
+    for file in files {
+        let text = std::fs::read_to_string(&file).unwrap();
+        for banned in [&design, &style, &shared] {
+            assert!(!text.contains(banned.as_str()), "{} cites {banned}, which is not in the repository", file.display());
+        }
+    }
+}
+
+fn collect(dir: &Path, ext: &str, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let path = entry.path();
+        if path.is_dir() {
+            collect(&path, ext, out);
+        } else if path.extension().is_some_and(|e| e == ext) {
+            out.push(path);
+        }
+    }
+}

@@ -12,7 +12,7 @@
 //!
 //! Why this scheme:
 //! - RK4 with fixed steps is a linear map of the parameters, so the sampled path is exactly
-//!   `Φ p` (DESIGN.md, "The key fact") — up to rounding, not up to truncation error.
+//!   `Φ p` (docs/dmp.md, "The key fact") — up to rounding, not up to truncation error.
 //! - The lattice (`Config::integration_steps`, default 8192 steps, h ≈ 1.2e-4) is fine
 //!   against both time scales of the system: the transformation system's double pole at
 //!   `−αz/2 = −24` (h·24 ≈ 3e-3) and the narrowest basis function (σ ≈ 0.009 in s, ~75

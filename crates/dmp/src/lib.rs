@@ -10,7 +10,7 @@
 //! it is pure math on `nalgebra` matrices (f64), with no I/O and no candle.
 //!
 //! The fact everything leans on: for fixed constants and grid the sampled path is linear
-//! in the parameters, `Y = Φ p` (DESIGN.md, "The key fact").
+//! in the parameters, `Y = Φ p` (docs/dmp.md, "The key fact").
 //!
 //! ```
 //! use dmp::{AlDmp, Config, Kind, Solver, path};

@@ -1,4 +1,4 @@
-//! Φ, the sensitivity matrix: the sampled path is `Y = Φ p` (DESIGN.md, "The key fact").
+//! Φ, the sensitivity matrix: the sampled path is `Y = Φ p` (docs/dmp.md, "The key fact").
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};

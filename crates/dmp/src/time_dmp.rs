@@ -1,7 +1,7 @@
 //! The time DMP of the paper's ref. [3], its baseline: `τż = αz(βz(g − y) − z) + F(x)`,
 //! `τẏ = z`, `τẋ = −αx x` on `t ∈ [0, τ]`, starting at rest.
 //!
-//! The forcing term is unscaled (as in eq 8), as DESIGN.md asks. With `u = t/τ` the
+//! The forcing term is unscaled (as in eq 8), as the original implementation does (docs/dmp.md, "Systems"). With `u = t/τ` the
 //! system is exactly the AL-DMP system with `y0' = 0`, so it shares the integrator and
 //! the sensitivity matrix; `ẏ = z/τ` and `ÿ = (dz/du)/τ²`.
 

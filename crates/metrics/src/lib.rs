@@ -1,6 +1,6 @@
 //! Path error metrics: exact dynamic time warping (DTW) and summary statistics.
 //!
-//! This crate owns the evaluation metric of DESIGN.md section 5: the DTW distance between
+//! This crate owns the evaluation metric of docs/nets.md, "Evaluation": the DTW distance between
 //! a predicted and a ground-truth path, with Euclidean point cost, reported as
 //! [`Dtw::px`] (accumulated cost / (n + m), the figure of the paper's tables) and
 //! [`Dtw::mean_aligned_px`] (mean distance over the aligned pairs), and the mean

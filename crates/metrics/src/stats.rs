@@ -42,7 +42,7 @@ pub fn summarize(values: &[f64]) -> Result<Summary, Error> {
     Ok(Summary { count, mean, std: var.sqrt(), median, min: sorted[0], max: sorted[count - 1] })
 }
 
-/// Both DTW figures of DESIGN.md section 5, summarized over a set of pairs.
+/// Both DTW figures of docs/nets.md, "Evaluation", summarized over a set of pairs.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DtwSummary {
     /// Accumulated cost / (n + m), the paper's headline number.

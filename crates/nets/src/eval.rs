@@ -1,5 +1,5 @@
 //! Loading a trained run and measuring it: predicted paths against the ground truth by DTW
-//! (DESIGN.md section 5), overall and per digit.
+//! (docs/nets.md, "Evaluation"), overall and per digit.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -158,7 +158,7 @@ pub fn predict_for(model: &Model, ds: &Dataset, images: &Tensor) -> Result<Vec<f
 
 /// Measures parameter vectors (`indices.len() × P`, raw, of `layout`) against the dataset's
 /// ground-truth paths of samples `indices`: each is integrated at its truth's point count and
-/// compared by DTW (DESIGN.md section 5). `image_size` is only recorded in the report.
+/// compared by DTW (docs/nets.md, "Evaluation"). `image_size` is only recorded in the report.
 pub fn score(
     ds: &Dataset,
     layout: dmp::Layout,

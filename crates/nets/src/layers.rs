@@ -1,6 +1,6 @@
 //! The layer tables of IMEDNet, CIMEDNet and VIMEDNet: the one place their sizes live.
 //!
-//! Sizes of the original implementation (DESIGN.md section 4, tanh hidden layers, linear
+//! Sizes of the original implementation (docs/nets.md, tanh hidden layers, linear
 //! output, Xavier-uniform weights):
 //! - IMEDNet: fully connected 1600-1500-1300-1000-600-200-**20**-35-P.
 //! - CIMEDNet: conv 1→10 (5×5), conv 10→20 (5×5), flatten (20·32·32 = 20480 at 40×40),
@@ -8,7 +8,7 @@
 //!   them, with no nonlinearity between them; we train end to end with tanh after each.
 //! - VIMEDNet: CIMEDNet's two convolutions, two more conv + max-pool stages, global max
 //!   pooling to a bottleneck of **35**, and a decoder one layer deeper than CIMEDNet's
-//!   (35-200-35-P against 20-35-P). Our choice for speed (DESIGN.md leaves it open; the
+//!   (35-200-35-P against 20-35-P). Our choice for speed (the paper leaves it open; the
 //!   issue asks that a full 80×80 training fit in about an hour on 2 cores): a 2×2 max pool
 //!   also follows each of CIMEDNet's convolutions, and the two extra convolutions are 3×3
 //!   with padding 1 (20→35, 35→35). Any input of at least 20×20 works.

@@ -1,4 +1,4 @@
-//! The training losses as batched candle ops (section III; DESIGN.md "The key fact").
+//! The training losses as batched candle ops (section III; docs/dmp.md, "The key fact").
 //!
 //! The path loss (eq 25) and its time-DMP twin, the trajectory loss, are `Φ·p` against
 //! targets resampled on one fixed grid, with Φ computed once by `dmp`; autograd then gives
@@ -58,7 +58,7 @@ impl PathLoss {
 }
 
 /// Per-parameter mean and standard deviation of the training targets; the networks output
-/// standardized parameters (DESIGN.md "Parameter loss and scale").
+/// standardized parameters (docs/nets.md, "Outputs, losses").
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Standardizer {
     /// Means, one per parameter.

@@ -26,7 +26,7 @@ pub struct AdamConfig {
 }
 
 impl Default for AdamConfig {
-    /// The original's: lr 5e-4, eps 1e-3, weight decay 2.5e-5 (DESIGN.md section 4).
+    /// The original's: lr 5e-4, eps 1e-3, weight decay 2.5e-5 (docs/nets.md).
     fn default() -> Self {
         AdamConfig { lr: 5e-4, beta1: 0.9, beta2: 0.999, eps: 1e-3, weight_decay: 2.5e-5 }
     }

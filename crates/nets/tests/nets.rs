@@ -128,7 +128,7 @@ fn every_net_and_head_runs_forward_and_backward() {
     assert!(err.contains("at least 20×20"), "{err}");
     let c = Net::new(net(Arch::Cimednet, Kind::ArcLength, 40), 1, &dev).unwrap();
     assert!(c.forward(&Tensor::zeros((1, 1, 60, 60), DType::F32, &dev).unwrap()).unwrap_err().to_string().contains("40×40"));
-    // The original's sizes (DESIGN.md section 4): CIMEDNet flattens 20·32·32 = 20480 values.
+    // The original's sizes (docs/nets.md): CIMEDNet flattens 20·32·32 = 20480 values.
     assert!(nets::table(Arch::Cimednet, 40, 56).contains(&nets::Layer::Linear { fin: 20480, fout: 600 }));
 }
 

@@ -55,7 +55,7 @@ pub(crate) struct Jitter {
 }
 
 impl Jitter {
-    /// The original's ranges (DESIGN.md section 3): rotation ±8°, translation ±3 px, scale
+    /// The original's ranges (docs/datasets.md): rotation ±8°, translation ±3 px, scale
     /// 1 ± 0.1 per axis, shear ±0.1.
     pub const PAPER: Jitter = Jitter { rotation_deg: 8.0, shift_px: 3.0, scale: [0.1, 0.1], shear: 0.1 };
     /// Wider, for real handwriting: rotation ±15°, width 0.65–1.35 and height 0.85–1.15

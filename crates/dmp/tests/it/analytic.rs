@@ -48,7 +48,7 @@ fn integrated_phase_is_exponential() {
 
 #[test]
 fn default_constants_are_the_originals() {
-    // DESIGN.md section 2: N = 25, αz = 48, βz = 12, αx = 2, c = exp(−αx linspace(0,1,N)),
+    // docs/dmp.md, "Systems": N = 25, αz = 48, βz = 12, αx = 2, c = exp(−αx linspace(0,1,N)),
     // σk² = (diff(c)/2)², hk = 1/(2σk²).
     let cfg = Config::default();
     assert_eq!((cfg.n_basis, cfg.alpha_z, cfg.beta_z, cfg.alpha_x), (25, 48.0, 12.0, 2.0));

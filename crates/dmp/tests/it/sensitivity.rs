@@ -100,7 +100,7 @@ fn phi_cache_computes_once_per_grid() {
 
 #[test]
 fn layout_sizes_match_the_paper() {
-    // DESIGN.md section 4: P = 56 for an AL-DMP and 54 for a time DMP, d = 2, N = 25.
+    // docs/nets.md: P = 56 for an AL-DMP and 54 for a time DMP, d = 2, N = 25.
     let solver = solver();
     let grid = path::uniform_grid(10);
     assert_eq!(solver.sensitivities(Kind::ArcLength, &grid, 2).unwrap().layout().len(), 56);
