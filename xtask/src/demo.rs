@@ -76,7 +76,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     };
     let bar = ProgressBar::new(cfg.epochs as u64)
         .with_style(ProgressStyle::with_template("training VIMEDNet [{bar:30}] epoch {pos}/{len} {msg}").expect("valid template").progress_chars("=> "));
-    let summary = nets::train(&run_dir, &cfg, &dataset, false, &Device::Cpu, &mut |e| {
+    let summary = nets::train(&run_dir, &cfg, &dataset, nets::Start::Fresh, &Device::Cpu, &mut |e| {
         if let Event::EpochEnd(log) = e {
             bar.set_position(log.epoch as u64);
             bar.set_message(format!("path loss {:.3} px² (validation {:.3})", log.train_loss, log.val_loss));

@@ -139,7 +139,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         Ok(())
     };
     let mut history = Vec::new();
-    let summary = nets::train(&out, &cfg, &dataset, args.resume, &device, &mut |event| match event {
+    let summary = nets::train(&out, &cfg, &dataset, if args.resume { nets::Start::Resume } else { nets::Start::Fresh }, &device, &mut |event| match event {
         Event::EpochStart { epoch, batches } => {
             bar.reset();
             bar.set_length(batches as u64);

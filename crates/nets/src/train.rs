@@ -238,8 +238,19 @@ fn fresh_dataset(ds: &Dataset, fresh: FreshData, epoch: usize) -> Result<Dataset
     Ok(synth::generate(&opts, &|_| {})?)
 }
 
-/// Trains (or, with `resume`, continues) a run in `dir`.
-pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, resume: bool, device: &Device, observe: &mut dyn FnMut(Event<'_>)) -> Result<Summary, Error> {
+/// Whether [`train`] starts a run or continues one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Start {
+    /// A new run in an empty (or absent) folder; a folder holding a run is refused.
+    Fresh,
+    /// Continue the run in the folder from its `last.safetensors`, exactly where it stopped;
+    /// refused when its settings differ.
+    Resume,
+}
+
+/// Trains (or, with [`Start::Resume`], continues) a run in `dir`.
+pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, start: Start, device: &Device, observe: &mut dyn FnMut(Event<'_>)) -> Result<Summary, Error> {
+    let resume = start == Start::Resume;
     cfg.net.validate()?;
     if cfg.batch == 0 || cfg.epochs == 0 || cfg.patience == 0 {
         return Err(Error::Config("--batch, --epochs and --patience must be at least 1".into()));

@@ -202,7 +202,7 @@ fn a_small_model_overfits_its_training_set() {
     let ds = tiny_dataset(DatasetKind::Smnist);
     let dir = temp_dir("overfit");
     let cfg = train_config(Arch::Vimednet, LossKind::Path, 60);
-    let summary = nets::train(&dir, &cfg, &ds, false, &cpu(), &mut |_| {}).unwrap();
+    let summary = nets::train(&dir, &cfg, &ds, nets::Start::Fresh, &cpu(), &mut |_| {}).unwrap();
     let (first, last) = (summary.history[0].train_loss, summary.history.last().unwrap().train_loss);
     println!("path loss on 45 training samples: {first:.3} → {last:.3} px² after {} epochs", summary.epochs);
     assert!(first / last >= 10.0, "path loss fell only {first} → {last}");
@@ -215,12 +215,12 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
     let dev = cpu();
     let (a, b) = (temp_dir("straight"), temp_dir("resumed"));
     let cfg = train_config(Arch::Cimednet, LossKind::Path, 3);
-    nets::train(&a, &cfg, &ds, false, &dev, &mut |_| {}).unwrap();
+    nets::train(&a, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     // "Killed" after epoch 2: a run with a smaller budget, then resumed to 3.
-    nets::train(&b, &TrainConfig { epochs: 2, ..cfg.clone() }, &ds, false, &dev, &mut |_| {}).unwrap();
-    let err = nets::train(&b, &cfg, &ds, false, &dev, &mut |_| {}).unwrap_err().to_string();
+    nets::train(&b, &TrainConfig { epochs: 2, ..cfg.clone() }, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
+    let err = nets::train(&b, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("--resume"), "{err}");
-    nets::train(&b, &cfg, &ds, true, &dev, &mut |_| {}).unwrap();
+    nets::train(&b, &cfg, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap();
     let (ma, mb) = (Model::load(&a, nets::Checkpoint::Last, &dev).unwrap(), Model::load(&b, nets::Checkpoint::Last, &dev).unwrap());
     for ((na, va), (nb, vb)) in ma.net.params().iter().zip(mb.net.params()) {
         assert_eq!(na, nb);
@@ -241,7 +241,7 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
 
     // Resuming with other settings is refused.
     let other = TrainConfig { seed: 6, ..cfg.clone() };
-    assert!(nets::train(&b, &other, &ds, true, &dev, &mut |_| {}).unwrap_err().to_string().contains("refusing to resume"));
+    assert!(nets::train(&b, &other, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap_err().to_string().contains("refusing to resume"));
 
     // A truncated checkpoint is an error naming the file.
     let file = a.join("best.safetensors");
@@ -263,7 +263,7 @@ fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
     let ds = tiny_dataset(DatasetKind::Smnist);
     let dev = cpu();
     let dir = temp_dir("eval");
-    nets::train(&dir, &train_config(Arch::Vimednet, LossKind::Path, 2), &ds, false, &dev, &mut |_| {}).unwrap();
+    nets::train(&dir, &train_config(Arch::Vimednet, LossKind::Path, 2), &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let model = Model::load(&dir, nets::Checkpoint::Best, &dev).unwrap();
     let data = nets::Data::load(&ds, Kind::ArcLength, &dev).unwrap();
     let test = &ds.manifest.splits.test;
@@ -287,14 +287,14 @@ fn a_non_finite_loss_stops_training_and_keeps_the_last_good_checkpoint() {
     let dev = cpu();
     let dir = temp_dir("nonfinite");
     let cfg = train_config(Arch::Vimednet, LossKind::Path, 1);
-    nets::train(&dir, &cfg, &ds, false, &dev, &mut |_| {}).unwrap();
+    nets::train(&dir, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let good = std::fs::read(dir.join("last.safetensors")).unwrap();
     // Corrupt every target path (the manifest, and so the dataset hash, stays the same).
     let t = ds.arrays.get_mut("paths_resampled").unwrap();
     for chunk in t.bytes.chunks_exact_mut(4) {
         chunk.copy_from_slice(&f32::NAN.to_le_bytes());
     }
-    let err = nets::train(&dir, &TrainConfig { epochs: 2, ..cfg }, &ds, true, &dev, &mut |_| {}).unwrap_err().to_string();
+    let err = nets::train(&dir, &TrainConfig { epochs: 2, ..cfg }, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("epoch 2") && err.contains("last good checkpoint") && err.contains("last.safetensors"), "{err}");
     assert_eq!(std::fs::read(dir.join("last.safetensors")).unwrap(), good, "the last good checkpoint is untouched");
     std::fs::remove_dir_all(dir).unwrap();
@@ -449,9 +449,9 @@ fn fresh_samples_and_a_schedule_resume_exactly_after_a_kill() {
         ..train_config(Arch::Vimednet, LossKind::Path, 3)
     };
     let (a, b) = (temp_dir("fresh-straight"), temp_dir("fresh-killed"));
-    let straight = nets::train(&a, &cfg, &ds, false, &dev, &mut |_| {}).unwrap();
+    let straight = nets::train(&a, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        nets::train(&b, &cfg, &ds, false, &dev, &mut |e| {
+        nets::train(&b, &cfg, &ds, nets::Start::Fresh, &dev, &mut |e| {
             if let nets::Event::EpochEnd(log) = e
                 && log.epoch == 2
             {
@@ -460,7 +460,7 @@ fn fresh_samples_and_a_schedule_resume_exactly_after_a_kill() {
         })
     }));
     assert!(killed.is_err());
-    let resumed = nets::train(&b, &cfg, &ds, true, &dev, &mut |_| {}).unwrap();
+    let resumed = nets::train(&b, &cfg, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap();
     let (ma, mb) = (Model::load(&a, nets::Checkpoint::Last, &dev).unwrap(), Model::load(&b, nets::Checkpoint::Last, &dev).unwrap());
     for ((name, va), (_, vb)) in ma.net.params().iter().zip(mb.net.params()) {
         assert_eq!(max_diff(va.as_tensor(), vb.as_tensor()), 0.0, "{name} differs after resume");
@@ -469,14 +469,14 @@ fn fresh_samples_and_a_schedule_resume_exactly_after_a_kill() {
     assert_eq!(losses(&straight), losses(&resumed));
     // The fresh samples are not the dataset's: the same run on the fixed split differs.
     let fixed = temp_dir("fresh-fixed");
-    let plain = nets::train(&fixed, &TrainConfig { fresh: None, ..cfg.clone() }, &ds, false, &dev, &mut |_| {}).unwrap();
+    let plain = nets::train(&fixed, &TrainConfig { fresh: None, ..cfg.clone() }, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     assert_ne!(plain.history[0].train_loss, straight.history[0].train_loss);
     // A changed epoch budget would change the schedule, so it is refused on resume.
-    let err = nets::train(&b, &TrainConfig { epochs: 5, ..cfg.clone() }, &ds, true, &dev, &mut |_| {}).unwrap_err().to_string();
+    let err = nets::train(&b, &TrainConfig { epochs: 5, ..cfg.clone() }, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("train differ"), "{err}");
     // Fresh samples are for the path loss.
     let param = temp_dir("fresh-param");
-    let err = nets::train(&param, &TrainConfig { loss: LossKind::Param, ..cfg }, &ds, false, &dev, &mut |_| {}).unwrap_err();
+    let err = nets::train(&param, &TrainConfig { loss: LossKind::Param, ..cfg }, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("path loss only"), "{err}");
     for d in [a, b, fixed, param] {
         std::fs::remove_dir_all(d).unwrap();
@@ -502,12 +502,12 @@ fn meaningless_training_settings_are_refused_before_anything_is_written() {
     for (cfg, data, needle) in cases {
         let dir = temp_dir("refused");
         std::fs::remove_dir_all(&dir).unwrap();
-        let err = nets::train(&dir, &cfg, data, false, &dev, &mut |_| {}).unwrap_err().to_string();
+        let err = nets::train(&dir, &cfg, data, nets::Start::Fresh, &dev, &mut |_| {}).unwrap_err().to_string();
         assert!(err.contains(needle), "{needle}: {err}");
         assert!(!dir.exists(), "{needle}: nothing may be written");
     }
     let dir = temp_dir("no-checkpoint");
-    let err = nets::train(&dir, &base, &ds, true, &dev, &mut |_| {}).unwrap_err().to_string();
+    let err = nets::train(&dir, &base, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("nothing to resume") && err.contains("last.safetensors"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -520,7 +520,7 @@ fn checkpoints_from_before_a_new_setting_still_resume() {
     let dev = cpu();
     let dir = temp_dir("older");
     let cfg = train_config(Arch::Vimednet, LossKind::Path, 2);
-    nets::train(&dir, &TrainConfig { epochs: 1, ..cfg.clone() }, &ds, false, &dev, &mut |_| {}).unwrap();
+    nets::train(&dir, &TrainConfig { epochs: 1, ..cfg.clone() }, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let file = dir.join("last.safetensors");
     let bytes = std::fs::read(&file).unwrap();
     let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
@@ -531,7 +531,7 @@ fn checkpoints_from_before_a_new_setting_still_resume() {
     let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = st.tensors();
     let metadata = std::collections::HashMap::from([("im2path".to_string(), doc.to_string())]);
     std::fs::write(&file, safetensors::serialize(views, Some(metadata)).unwrap()).unwrap();
-    let summary = nets::train(&dir, &cfg, &ds, true, &dev, &mut |_| {}).unwrap();
+    let summary = nets::train(&dir, &cfg, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap();
     assert_eq!(summary.epochs, 2);
     std::fs::remove_dir_all(dir).unwrap();
 }

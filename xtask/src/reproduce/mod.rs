@@ -399,13 +399,13 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str
         fresh: None,
     };
     let cfg = recipe.apply(cfg, row, scale, ds.manifest.splits.train.len(), ds.manifest.digits.len());
-    let resume = out.join("last.safetensors").exists();
-    if resume {
+    let start = if out.join("last.safetensors").exists() { nets::Start::Resume } else { nets::Start::Fresh };
+    if start == nets::Start::Resume {
         println!("{tag} resuming from {}", out.join("last.safetensors").display());
     }
     let started = Instant::now();
     let mut done_before: Option<usize> = None;
-    let summary = nets::train(&out, &cfg, &ds, resume, &device, &mut |event| {
+    let summary = nets::train(&out, &cfg, &ds, start, &device, &mut |event| {
         if let nets::Event::EpochEnd(log) = event {
             let first = *done_before.get_or_insert(log.epoch - 1);
             let per_epoch = started.elapsed().as_secs_f64() / (log.epoch - first) as f64;
