@@ -107,7 +107,13 @@ pub fn trace(model: &Model, image: &Gray, points: usize) -> Result<Traced, Error
             // Where clutter competes with the digit, the locator's first guess can be a
             // clutter edge: each of its best few candidates is traced, and the one whose path
             // agrees best with its own crop's ink wins.
-            let candidates = locate::find_all(image, &LocateOptions::default(), CANDIDATES).map_err(|e| Error::Input(e.to_string()))?;
+            let mut candidates = locate::find_all(image, &LocateOptions::default(), CANDIDATES).map_err(|e| Error::Input(e.to_string()))?;
+            // A small digit in a large image (on a sheet inside a busy photo, say) stands out
+            // better against a smaller background box: a few candidates found that way too.
+            let fine = LocateOptions { background_radius: Some((image.width.min(image.height) / 16).max(8)), ..LocateOptions::default() };
+            if let Ok(more) = locate::find_all(image, &fine, CANDIDATES / 2) {
+                candidates.extend(more.into_iter().filter(|f| !candidates.iter().any(|c| c.bbox == f.bbox)).collect::<Vec<_>>());
+            }
             let crops: Vec<Crop> = candidates.iter().map(Crop::around).collect();
             let grids: Vec<Gray> = crops.iter().map(|c| cut(image, c)).collect();
             let n = synth::PATCH;
