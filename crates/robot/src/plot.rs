@@ -128,6 +128,7 @@ fn draw_paths(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, pan
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
         if let (true, Some(p)) = (curve.mark_start, curve.points.first()) {
             chart.draw_series(std::iter::once(Circle::new((p[0], p[1]), 4, color.filled()))).map_err(plot_err)?;
+            chart.draw_series(arrowheads(&curve.points).into_iter().map(|a| PathElement::new(a, color.stroke_width(2)))).map_err(plot_err)?;
         }
     }
     chart.configure_series_labels().label_font(("sans-serif", 11)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(plot_err)?;
@@ -190,9 +191,45 @@ fn draw_image_panel(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift
         chart.draw_series(LineSeries::new(curve.points.iter().map(|p| (p[0], p[1])), color.stroke_width(2))).map_err(plot_err)?;
         if let (true, Some(p)) = (curve.mark_start, curve.points.first()) {
             chart.draw_series(std::iter::once(Circle::new((p[0], p[1]), 4, color.filled()))).map_err(plot_err)?;
+            chart.draw_series(arrowheads(&curve.points).into_iter().map(|a| PathElement::new(a, color.stroke_width(2)))).map_err(plot_err)?;
         }
     }
     Ok(())
+}
+
+/// Arrowheads showing the direction of travel at a quarter and three quarters of the way
+/// along `points` (by index): two strokes 25° either side of the backward direction, 8 % of
+/// the path's extent long.
+pub fn arrowheads(points: &[[f64; 2]]) -> Vec<Vec<(f64, f64)>> {
+    let n = points.len();
+    if n < 8 {
+        return Vec::new();
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        for k in 0..2 {
+            (lo[k], hi[k]) = (lo[k].min(p[k]), hi[k].max(p[k]));
+        }
+    }
+    let size = 0.08 * (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
+    let step = (n / 50).max(1);
+    [n / 4, 3 * n / 4]
+        .iter()
+        .filter_map(|&i| {
+            let (a, b) = (points[i.saturating_sub(step)], points[(i + step).min(n - 1)]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len = dx.hypot(dy);
+            (len > 1e-12 && size > 0.0).then(|| {
+                let back = (-dx / len, -dy / len);
+                let tip = (points[i][0], points[i][1]);
+                let side = |angle: f64| {
+                    let (c, s) = (angle.cos(), angle.sin());
+                    (tip.0 + size * (c * back.0 - s * back.1), tip.1 + size * (s * back.0 + c * back.1))
+                };
+                vec![side(25f64.to_radians()), tip, side(-25f64.to_radians())]
+            })
+        })
+        .collect()
 }
 
 /// Tick labels with as few digits as the value needs (plotters' default of one decimal

@@ -262,3 +262,22 @@ fn trajectory_plot_is_written_atomically() {
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary file left behind");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn arrowheads_point_along_the_direction_of_travel() {
+    // A straight path from (0, 0) to (100, 0): both arrowheads have their tip on the path and
+    // their barbs behind it (smaller x), symmetric about the line, 8 px long (8 % of 100).
+    let points: Vec<[f64; 2]> = (0..=100).map(|i| [i as f64, 0.0]).collect();
+    let heads = robot::plot::arrowheads(&points);
+    assert_eq!(heads.len(), 2);
+    for head in heads {
+        let (b1, tip, b2) = (head[0], head[1], head[2]);
+        assert!(tip.1.abs() < 1e-12 && b1.0 < tip.0 && b2.0 < tip.0);
+        assert!((b1.1 + b2.1).abs() < 1e-9 && (b1.0 - b2.0).abs() < 1e-9);
+        assert!(((b1.0 - tip.0).hypot(b1.1 - tip.1) - 8.0).abs() < 1e-9);
+        assert!(((tip.0 - b1.0) - 8.0 * 25f64.to_radians().cos()).abs() < 1e-9);
+    }
+    // Reversed, the barbs are ahead in x.
+    let back: Vec<[f64; 2]> = points.iter().rev().copied().collect();
+    assert!(robot::plot::arrowheads(&back).iter().all(|h| h[0].0 > h[1].0));
+}
