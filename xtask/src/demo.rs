@@ -1,5 +1,5 @@
-//! `cargo xtask demo`: the whole pipeline on a small built-in default, in about a minute on
-//! two cores —
+//! `cargo xtask demo`: the whole pipeline on a small built-in default, in 5.5–9.3 s after the
+//! build on two cores (measured this session, the slower runs beside a training) —
 //! 1. built-in curves → AL-DMP (eqs 16–20 and the path-optimal fit) → DTW error;
 //! 2. a small s-MNIST (100 each of 0, 6, 8, 9) → VIMEDNet with an AL-DMP head trained briefly
 //!    with the path loss → DTW on its test split;
