@@ -1,38 +1,13 @@
 //! The networks against independent references: candle's own convolution, the `dmp`
 //! crate's f64 losses, an optimisation that must succeed, and exact checkpoints.
 
-use candle_core::{DType, Device, Tensor, Var};
+mod util;
+
+use candle_core::{DType, Tensor, Var};
 use dmp::{Kind, Solver};
-use nets::{AdamConfig, Arch, LossKind, Model, Net, NetConfig, PathLoss, TrainConfig};
+use nets::{AdamConfig, Arch, LossKind, Model, Net, PathLoss, TrainConfig};
 use synth::{DatasetKind, GenOptions};
-
-fn cpu() -> Device {
-    Device::Cpu
-}
-
-fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("im2path-nets-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
-    (a - b).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap()
-}
-
-/// Uniform values in `[lo, hi)` from a fixed seed, so every run tests the same numbers.
-fn noise<S: Into<candle_core::Shape>>(shape: S, lo: f32, hi: f32, seed: u64) -> Result<Tensor, candle_core::Error> {
-    use rand::{RngExt, SeedableRng};
-    let shape = shape.into();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let v: Vec<f32> = (0..shape.elem_count()).map(|_| lo + (hi - lo) * rng.random::<f32>()).collect();
-    Tensor::from_vec(v, shape, &Device::Cpu)
-}
-
-fn net(arch: Arch, head: Kind, input: usize) -> NetConfig {
-    NetConfig { arch, head, input, n_basis: 25, dim: 2 }
-}
+use util::*;
 
 #[test]
 fn custom_convolution_matches_candle_forward_and_backward() {

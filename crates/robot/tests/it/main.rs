@@ -1,18 +1,10 @@
 //! The robot crate against analytic schedules, direct integration and finite differences.
 
-use dmp::{AlDmp, Config, Solver, shapes::Shape};
+mod util;
+
+use dmp::{Solver, shapes::Shape};
 use robot::{Custom, Limits, Quintic, Schedule, Warped, WritingPlane, export, reencode, sample, shortest_duration, ticks};
-
-fn setup(shape: Shape) -> (Solver, AlDmp) {
-    let solver = Solver::new(Config::default()).unwrap();
-    let p = AlDmp::fit_path_optimal(&solver, &shape.sample(0.2)).unwrap();
-    (solver, p)
-}
-
-/// Central-difference derivatives of `f` at `t`.
-fn fd(f: impl Fn(f64) -> f64, t: f64, h: f64) -> (f64, f64) {
-    ((f(t + h) - f(t - h)) / (2.0 * h), (f(t + h) - 2.0 * f(t) + f(t - h)) / (h * h))
-}
+use util::*;
 
 #[test]
 fn quintic_meets_all_six_boundary_conditions() {

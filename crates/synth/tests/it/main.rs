@@ -1,28 +1,11 @@
 //! The generator against its own promises: geometry, rendering, targets, determinism,
 //! the file format and error handling.
 
-use std::path::PathBuf;
+mod util;
 
 use dmp::{AlDmp, Config, Solver, path};
 use synth::{BackgroundSource, Dataset, DatasetKind, Error, GenOptions};
-
-fn opts(kind: DatasetKind, per_digit: usize, digits: &[u8]) -> GenOptions {
-    GenOptions { per_digit, digits: digits.to_vec(), seed: 7, ..GenOptions::new(kind) }
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("im2path-synth-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> f64 {
-    let (fa, fb) = (path::flat_rows(a), path::flat_rows(b));
-    metrics::dtw(metrics::Points::new(&fa, 2).unwrap(), metrics::Points::new(&fb, 2).unwrap(), &Default::default()).unwrap().px()
-}
-
-const ALL_DIGITS: [u8; 10] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9];
+use util::*;
 
 #[test]
 fn paths_are_smooth_inside_the_patch_and_covered_by_the_stroke() {

@@ -1,0 +1,33 @@
+//! Helpers shared by the integration tests.
+
+use candle_core::{Device, Tensor};
+use dmp::Kind;
+use nets::{Arch, NetConfig};
+
+pub fn cpu() -> Device {
+    Device::Cpu
+}
+
+pub fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("im2path-nets-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+pub fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
+    (a - b).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap()
+}
+
+/// Uniform values in `[lo, hi)` from a fixed seed, so every run tests the same numbers.
+pub fn noise<S: Into<candle_core::Shape>>(shape: S, lo: f32, hi: f32, seed: u64) -> Result<Tensor, candle_core::Error> {
+    use rand::{RngExt, SeedableRng};
+    let shape = shape.into();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let v: Vec<f32> = (0..shape.elem_count()).map(|_| lo + (hi - lo) * rng.random::<f32>()).collect();
+    Tensor::from_vec(v, shape, &Device::Cpu)
+}
+
+pub fn net(arch: Arch, head: Kind, input: usize) -> NetConfig {
+    NetConfig { arch, head, input, n_basis: 25, dim: 2 }
+}
