@@ -40,7 +40,7 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
 /// Reads a checkpoint written by [`save`]; errors name the file.
 pub fn load(path: &Path, device: &Device) -> Result<(Vec<(String, Tensor)>, serde_json::Value), Error> {
     let bad = |m: String| Error::Checkpoint(format!("{}: {m}", path.display()));
-    let data = std::fs::read(path).map_err(|e| Error::Io { path: path.to_path_buf(), message: e.to_string() })?;
+    let data = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let (_, metadata) = SafeTensors::read_metadata(&data).map_err(|e| bad(e.to_string()))?;
     let st = SafeTensors::deserialize(&data).map_err(|e| bad(e.to_string()))?;
     let meta_text =

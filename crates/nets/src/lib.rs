@@ -97,12 +97,13 @@ pub enum Error {
     #[error(transparent)]
     File(#[from] files::Error),
     /// Reading or writing a file failed.
-    #[error("{}: {message}", path.display())]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
-        /// What happened.
-        message: String,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
     },
     /// A dataset array is missing.
     #[error(transparent)]

@@ -368,7 +368,7 @@ pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, start: Start, device: 
         if last_path.exists() {
             return Err(Error::Config(format!("{} already holds a run; pass --resume or choose another folder", dir.display())));
         }
-        std::fs::create_dir_all(dir).map_err(|e| Error::Io { path: dir.to_path_buf(), message: e.to_string() })?;
+        std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
         let net = Net::new(cfg.net.clone(), cfg.seed, device)?;
         let adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), cfg.adam)?;
         let state = State { epoch: 0, steps: 0, best_val: f64::INFINITY, best_epoch: 0, stale_epochs: 0, history: Vec::new() };

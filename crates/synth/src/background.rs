@@ -46,7 +46,7 @@ pub struct Photo {
 
 /// Reads every PNG/JPEG file of `dir` (sorted by name, for reproducibility).
 pub fn load_photos(dir: &Path) -> Result<Vec<Photo>, Error> {
-    let entries = std::fs::read_dir(dir).map_err(|e| Error::Io { path: dir.to_path_buf(), message: e.to_string() })?;
+    let entries = std::fs::read_dir(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
     let mut paths: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg")))
@@ -64,9 +64,10 @@ pub fn load_photos(dir: &Path) -> Result<Vec<Photo>, Error> {
         .map(|path| {
             // The format comes from the content (a JPEG named .png is read as JPEG); an alpha
             // channel is composited onto white.
-            let io = |e: &dyn std::fmt::Display| Error::Io { path: path.clone(), message: e.to_string() };
-            let file = std::fs::File::open(&path).map_err(|e| io(&e))?;
-            let img = image::ImageReader::new(std::io::BufReader::new(file)).with_guessed_format().map_err(|e| io(&e))?.decode().map_err(|e| io(&e))?;
+            let io = |source| Error::Io { path: path.clone(), source };
+            let file = std::fs::File::open(&path).map_err(io)?;
+            let reader = image::ImageReader::new(std::io::BufReader::new(file)).with_guessed_format().map_err(io)?;
+            let img = reader.decode().map_err(|source| Error::Image { path: path.clone(), source })?;
             let la = img.to_luma_alpha32f();
             let canvas =
                 Canvas { width: la.width() as usize, height: la.height() as usize, data: la.pixels().map(|p| p.0[1] * p.0[0] + (1.0 - p.0[1])).collect() };

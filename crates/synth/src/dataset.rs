@@ -209,7 +209,7 @@ impl Dataset {
         }
         let io = |path: &Path| {
             let path = path.to_path_buf();
-            move |e: std::io::Error| Error::Io { path, message: e.to_string() }
+            move |source: std::io::Error| Error::Io { path, source }
         };
         let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         std::fs::create_dir_all(parent).map_err(io(parent))?;
@@ -252,13 +252,13 @@ impl Dataset {
     /// Reads a dataset folder, checking every array against the manifest.
     pub fn read(dir: &Path) -> Result<Dataset, Error> {
         let manifest_path = dir.join("manifest.json");
-        let text = std::fs::read_to_string(&manifest_path).map_err(|e| Error::Io { path: manifest_path.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(&manifest_path).map_err(|source| Error::Io { path: manifest_path.clone(), source })?;
         let manifest: Manifest = serde_json::from_str(&text).map_err(|e| Error::Format { path: manifest_path.clone(), message: e.to_string() })?;
         if manifest.format != "im2path-dataset" || manifest.format_version != FORMAT_VERSION {
             return Err(Error::Format { path: manifest_path, message: format!("not an im2path dataset of format version {FORMAT_VERSION}") });
         }
         let data_path = dir.join("data.safetensors");
-        let bytes = std::fs::read(&data_path).map_err(|e| Error::Io { path: data_path.clone(), message: e.to_string() })?;
+        let bytes = std::fs::read(&data_path).map_err(|source| Error::Io { path: data_path.clone(), source })?;
         let st = SafeTensors::deserialize(&bytes).map_err(|e| Error::Format { path: data_path.clone(), message: e.to_string() })?;
         let mut arrays = BTreeMap::new();
         for (name, info) in &manifest.arrays {

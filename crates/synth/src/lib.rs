@@ -197,12 +197,22 @@ pub enum Error {
     #[error("backgrounds: {0}")]
     Backgrounds(String),
     /// Reading or writing a file failed.
-    #[error("{}: {message}", path.display())]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file or folder.
         path: PathBuf,
-        /// What happened.
-        message: String,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An image file could not be decoded.
+    #[error("{}: {source}", path.display())]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's error.
+        #[source]
+        source: image::ImageError,
     },
     /// A dataset file is malformed or does not match its manifest.
     #[error("{}: {message}", path.display())]

@@ -253,7 +253,11 @@ fn bad_options_are_errors() {
     }
     let empty = temp_dir("empty");
     assert!(synth::load_photos(&empty).unwrap_err().to_string().contains("at least 2"));
-    assert!(matches!(synth::load_photos(&empty.join("missing")), Err(Error::Io { .. })));
+    let missing = synth::load_photos(&empty.join("missing")).unwrap_err();
+    assert!(matches!(missing, Error::Io { .. }));
+    // The operating system's error is kept as the source, not flattened into a string.
+    let source = std::error::Error::source(&missing).and_then(|s| s.downcast_ref::<std::io::Error>()).expect("an io::Error source");
+    assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
     std::fs::remove_dir_all(empty).unwrap();
 }
 
