@@ -85,6 +85,20 @@ pub fn default_model_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().map_or_else(|| PathBuf::from("models"), |root| root.join("models")).join("vimednet-aldmp")
 }
 
+/// Loads the model in `dir` (a model or run folder), or the shipped one without a folder;
+/// errors say which was meant.
+pub fn load_model(dir: Option<&Path>) -> anyhow::Result<(PathBuf, Model)> {
+    let path = dir.map_or_else(default_model_dir, Path::to_path_buf);
+    let model = Model::load(&path, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| {
+        if dir.is_none() {
+            format!("loading the shipped model {} (or give --model DIR)", path.display())
+        } else {
+            format!("loading the model {}", path.display())
+        }
+    })?;
+    Ok((path, model))
+}
+
 /// An input image as the networks see it.
 #[derive(Debug)]
 pub struct Loaded {
@@ -140,16 +154,16 @@ pub fn load_image(path: &Path, polarity: Polarity) -> anyhow::Result<Loaded> {
         scale = nw as f64 / w as f64;
     }
     let (w, h) = gray.dimensions();
-    let values = gray.into_raw();
-    let invert = match polarity {
-        Polarity::Invert => true,
+    let mut gray = locate::Gray::from_vec(w as usize, h as usize, gray.into_raw()).with_context(|| path.display().to_string())?;
+    let inverted = match polarity {
+        Polarity::Invert => {
+            gray.invert();
+            true
+        }
         Polarity::Keep => false,
-        // Strokes cover a small part of a digit image, so the median is the background's.
-        Polarity::Auto => locate::dark_ink(&locate::Gray { width: w as usize, height: h as usize, data: values.clone() }, &locate::LocateOptions::default()),
+        Polarity::Auto => locate::to_light_strokes(&mut gray, &locate::LocateOptions::default()),
     };
-    let values = values.into_iter().map(|v| if invert { 1.0 - v } else { v }).collect();
-    let gray = locate::Gray::from_vec(w as usize, h as usize, values).with_context(|| path.display().to_string())?;
-    Ok(Loaded { gray, inverted: invert, scale })
+    Ok(Loaded { gray, inverted, scale })
 }
 
 /// The image files of `inputs`: files as given, and the PNG/JPEG files of folders (by
@@ -192,14 +206,7 @@ fn stem(path: &Path) -> String {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     // Every option is checked before the first image is read, and each image's files are
     // written only once its prediction (and trajectory) has been computed.
-    let dir = args.model.clone().unwrap_or_else(default_model_dir);
-    let model = Model::load(&dir, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| {
-        if args.model.is_none() {
-            format!("loading the shipped model {} (or give --model DIR)", dir.display())
-        } else {
-            format!("loading the model {}", dir.display())
-        }
-    })?;
+    let (dir, model) = load_model(args.model.as_deref())?;
     if args.trajectory {
         if model.train.net.head != Kind::ArcLength {
             bail!("--trajectory needs an AL-DMP head; this run predicts time DMPs");

@@ -89,9 +89,7 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
 /// Traces one image as `predict` does (polarity detected) and measures it against `ink`.
 fn measure(model: &Model, img: &Gray, ink: &[[f64; 2]], title: &str) -> anyhow::Result<(f64, f64, ImagePanel)> {
     let mut seen = img.clone();
-    if locate::dark_ink(&seen, &locate::LocateOptions::default()) {
-        seen.invert();
-    }
+    locate::to_light_strokes(&mut seen, &locate::LocateOptions::default());
     let traced = nets::trace(model, &seen, 400).with_context(|| title.to_string())?;
     let path = robot::plot::xy_points(&traced.path);
     let (precision, coverage) = precision_coverage(&path, ink)?;

@@ -67,9 +67,7 @@ pub fn measure(model: &Model, cell: Cell, per_digit: usize) -> anyhow::Result<Ce
         .map(|&(digit, k)| -> anyhow::Result<[f64; 5]> {
             let opts = SceneOptions { digit, image_size: cell.image, digit_scale: cell.scale, ink: cell.ink, seed: 1000 + k };
             let mut s = synth::scene(&opts)?;
-            if locate::dark_ink(&s.image, &locate::LocateOptions::default()) {
-                s.image.invert();
-            }
+            locate::to_light_strokes(&mut s.image, &locate::LocateOptions::default());
             let traced = nets::trace(model, &s.image, s.path.nrows()).with_context(|| format!("scene {opts:?}"))?;
             let flat = dmp::path::flat_rows;
             let (p, t) = (flat(&traced.path), flat(&s.path));
@@ -138,8 +136,7 @@ mod tests {
 
     #[test]
     fn the_shipped_model_traces_scenes_at_80_and_200_px_within_a_pixel_and_a_half() {
-        let dir = crate::predict::default_model_dir();
-        let model = Model::load(&dir, nets::Checkpoint::Best, &candle_core::Device::Cpu).unwrap();
+        let (_, model) = crate::predict::load_model(None).unwrap();
         for cell in [
             Cell { image: 80, scale: 1.0, ink: Ink::LightOnClutter },
             Cell { image: 80, scale: 1.0, ink: Ink::DarkOnSheet },

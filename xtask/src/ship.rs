@@ -100,8 +100,7 @@ mod tests {
 
     #[test]
     fn the_shipped_model_measures_what_its_metadata_says() {
-        let dir = crate::predict::default_model_dir();
-        let model = Model::load(&dir, nets::Checkpoint::Best, &candle_core::Device::Cpu).unwrap();
+        let (dir, model) = crate::predict::load_model(None).unwrap();
         let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("model.json")).unwrap()).unwrap();
         assert_eq!(meta["dataset"]["hash"].as_str().unwrap(), model.dataset_hash, "model.json describes these weights");
         let want = meta["check"]["dtw_px_mean"].as_f64().unwrap();

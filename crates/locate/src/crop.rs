@@ -24,6 +24,15 @@ impl Crop {
         Crop { origin: [c[0] - side / 2.0, c[1] - side / 2.0], side }
     }
 
+    /// What a network reads: the crop resampled onto `n × n` ([`Crop::sample`]) with its
+    /// contrast stretched, the median (its background) to 0 and the 99th percentile (its ink)
+    /// to 1 ([`Gray::stretch`]). `synth`'s training crops and `nets::trace` both call this.
+    pub fn grid(&self, img: &Gray, n: usize) -> Gray {
+        let mut grid = self.sample(img, n);
+        grid.stretch(0.5, 0.99);
+        grid
+    }
+
     /// A point of the `n × n` grid (same pixel convention) in input-image pixels.
     pub fn to_image(&self, p: [f64; 2], n: usize) -> [f64; 2] {
         let k = self.side / n as f64;

@@ -168,6 +168,16 @@ pub fn dark_ink(img: &Gray, opts: &LocateOptions) -> bool {
     top(d.iter().map(|x| -x).collect()) > top(d)
 }
 
+/// Inverts `img` when it shows dark ink ([`dark_ink`]), so that it shows light strokes on dark,
+/// as [`find`] and the networks expect; returns whether it inverted.
+pub fn to_light_strokes(img: &mut Gray, opts: &LocateOptions) -> bool {
+    let dark = dark_ink(img, opts);
+    if dark {
+        img.invert();
+    }
+    dark
+}
+
 /// The tenth largest value (so a few hot pixels do not set the scale).
 fn strongest(evidence: &[f32]) -> f32 {
     quantile(evidence, 1.0 - 10.0 / evidence.len() as f64)

@@ -29,12 +29,7 @@ pub fn save(path: &Path, tensors: &[(String, Tensor)], meta: &serde_json::Value)
         .map_err(|e| Error::Checkpoint(e.to_string()))?;
     let metadata = HashMap::from([("im2path".to_string(), meta.to_string())]);
     let data = safetensors::serialize(views, Some(metadata)).map_err(|e| Error::Checkpoint(e.to_string()))?;
-    write_atomic(path, &data)
-}
-
-/// Writes `bytes` to `path` atomically (`files::write_atomic`).
-pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    Ok(files::write_atomic(path, bytes)?)
+    Ok(files::write_atomic(path, &data)?)
 }
 
 /// Reads a checkpoint written by [`save`]; errors name the file.

@@ -64,11 +64,10 @@ pub const CANDIDATES: usize = 4;
 /// earlier one.
 pub const SWITCH_MARGIN: f64 = 0.3;
 
-/// The crop's grid as the network reads it: resampled, contrast-stretched, and quantized as the
-/// training images were stored (u8), so both see the same levels.
+/// The crop's grid as the network reads it (`Crop::grid`), quantized as the training images
+/// were stored (u8), so both see the same levels.
 fn cut(image: &Gray, crop: &Crop) -> Gray {
-    let mut grid = crop.sample(image, synth::PATCH);
-    grid.stretch(0.5, 0.99);
+    let mut grid = crop.grid(image, synth::PATCH);
     grid.data.iter_mut().for_each(|v| *v = (*v * 255.0).round() / 255.0);
     grid
 }

@@ -17,11 +17,12 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 use synth::Dataset;
 
-use crate::checkpoint::{self, write_atomic};
+use crate::checkpoint;
 use crate::loss::{PathLoss, Standardizer, parameter_loss};
 use crate::model::{Net, NetConfig};
 use crate::optim::{Adam, AdamConfig};
 use crate::{Data, Error};
+use files::write_atomic;
 
 /// Largest mini-batch a training accepts.
 pub const MAX_BATCH: usize = 4096;

@@ -59,8 +59,7 @@ pub(crate) fn cut(points: &DMatrix<f64>, rng: &mut ChaCha8Rng) -> (Vec<u8>, DMat
     let centre =
         [exact.origin[0] + exact.side / 2.0 + uniform(-0.08, 0.08) * exact.side, exact.origin[1] + exact.side / 2.0 + uniform(-0.08, 0.08) * exact.side];
     let crop = Crop { origin: [centre[0] - side / 2.0, centre[1] - side / 2.0], side };
-    let mut grid = crop.sample(&scene, PATCH);
-    grid.stretch(0.5, 0.99);
+    let grid = crop.grid(&scene, PATCH);
     let image = render::to_u8(&Canvas { width: PATCH, height: PATCH, data: grid.data }, 255);
     let mut out = scene_points.clone();
     for i in 0..out.nrows() {
