@@ -39,8 +39,8 @@ pub struct Args {
     pub split: Split,
     /// Extra image sizes of the test split to evaluate, comma-separated (needs a dataset
     /// generated with the same --sizes).
-    #[arg(long, default_value = "")]
-    pub sizes: String,
+    #[arg(long, value_delimiter = ',')]
+    pub sizes: Vec<usize>,
     /// Use the last checkpoint instead of the best.
     #[arg(long)]
     pub last: bool,
@@ -74,12 +74,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let _lock = crate::fsutil::DirLock::acquire(run_dir)?;
     let model = Model::load(run_dir, args.checkpoint(), &device)?;
     let ds = synth::Dataset::read(dataset)?;
-    let sizes: Vec<usize> = args
-        .sizes
-        .split(',')
-        .filter(|s| !s.trim().is_empty())
-        .map(|s| s.trim().parse().map_err(|_| anyhow::anyhow!("--sizes: {s:?} is not a number")))
-        .collect::<Result<_, _>>()?;
+    let sizes = args.sizes.clone();
     let mut jobs: Vec<(String, Tensor, Vec<usize>)> = Vec::new();
     if sizes.is_empty() {
         let indices = match args.split {

@@ -3,6 +3,7 @@
 
 use dmp::Kind;
 use nets::{Arch, LossKind};
+use synth::{Composite, DatasetKind};
 
 /// `--net`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -135,4 +136,56 @@ pub enum Suite {
     Train,
     /// All of them.
     All,
+}
+
+/// `gen-data --dataset`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Dataset {
+    /// Binary s-MNIST, 40×40.
+    Smnist,
+    /// s-MNIST with temporally scaled trajectories.
+    SmnistTs,
+    /// s-MNIST on cluttered backgrounds.
+    SmnistBg,
+    /// s-MNIST-TS on cluttered backgrounds.
+    SmnistTsBg,
+    /// Grayscale digits of varying stroke width on backgrounds.
+    GrayBg,
+    /// The five above, each in its own folder.
+    All,
+    /// Beyond the paper: the crops `predict` cuts from photos.
+    Handwriting,
+}
+
+impl Dataset {
+    /// The kinds this value stands for.
+    pub fn kinds(self) -> Vec<DatasetKind> {
+        match self {
+            Dataset::Smnist => vec![DatasetKind::Smnist],
+            Dataset::SmnistTs => vec![DatasetKind::SmnistTs],
+            Dataset::SmnistBg => vec![DatasetKind::SmnistBg],
+            Dataset::SmnistTsBg => vec![DatasetKind::SmnistTsBg],
+            Dataset::GrayBg => vec![DatasetKind::GrayBg],
+            Dataset::All => DatasetKind::ALL.to_vec(),
+            Dataset::Handwriting => vec![DatasetKind::Handwriting],
+        }
+    }
+}
+
+/// `gen-data --composite`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CompositeArg {
+    /// The whole 40×40 digit image pasted opaquely, as the paper pastes s-MNIST images.
+    Patch,
+    /// Only the strokes blended in (the patch-coordinate targets are then not observable).
+    Strokes,
+}
+
+impl From<CompositeArg> for Composite {
+    fn from(c: CompositeArg) -> Composite {
+        match c {
+            CompositeArg::Patch => Composite::Patch,
+            CompositeArg::Strokes => Composite::Strokes,
+        }
+    }
 }

@@ -3,22 +3,24 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use indicatif::{ProgressBar, ProgressStyle};
 use synth::{BackgroundSource, Composite, DatasetKind, GenOptions};
+
+use crate::flags::{CompositeArg, Dataset};
 
 /// Flags of `gen-data` (declared in main.rs).
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// smnist, smnist-ts, smnist-bg, smnist-ts-bg, gray-bg, all (those five), or handwriting (beyond the paper: the crops `predict` cuts from photos).
-    #[arg(long, default_value = "smnist")]
-    pub dataset: String,
+    /// Which dataset.
+    #[arg(long, value_enum, default_value_t = Dataset::Smnist)]
+    pub dataset: Dataset,
     /// Samples per digit.
     #[arg(long, default_value_t = 5000)]
     pub per_digit: usize,
     /// Comma-separated digits.
-    #[arg(long, default_value = "0,6,8,9")]
-    pub digits: String,
+    #[arg(long, value_delimiter = ',', default_value = "0,6,8,9")]
+    pub digits: Vec<u8>,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -29,16 +31,14 @@ pub struct Args {
     #[arg(long)]
     pub image_size: Option<usize>,
     /// Extra test-image sizes, comma-separated (e.g. 60,80,120,200,360,680).
-    #[arg(long, default_value = "")]
-    pub sizes: String,
+    #[arg(long, value_delimiter = ',')]
+    pub sizes: Vec<usize>,
     /// Folder of PNG/JPEG photos to crop backgrounds from (default: procedural clutter).
     #[arg(long)]
     pub backgrounds: Option<PathBuf>,
-    /// How the digit goes onto a background: patch (the whole 40×40 digit image, opaquely,
-    /// as the paper pastes s-MNIST images) or strokes (only the strokes blended in; the
-    /// patch-coordinate targets are then not observable from the image).
-    #[arg(long, default_value = "patch")]
-    pub composite: String,
+    /// How the digit goes onto a background.
+    #[arg(long, value_enum, default_value_t = CompositeArg::Patch)]
+    pub composite: CompositeArg,
     /// Replace existing dataset folders.
     #[arg(long)]
     pub force: bool,
@@ -47,39 +47,25 @@ pub struct Args {
     pub threads: Option<usize>,
 }
 
-fn parse_list<T: std::str::FromStr>(text: &str, what: &str) -> anyhow::Result<Vec<T>> {
-    text.split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.parse::<T>().map_err(|_| anyhow::anyhow!("--{what}: {s:?} is not a valid number")))
-        .collect()
-}
-
 pub fn run(args: &Args) -> anyhow::Result<()> {
     // Everything is checked before anything is generated or written.
-    let kinds: Vec<DatasetKind> = match args.dataset.as_str() {
-        "all" => DatasetKind::ALL.to_vec(),
-        name => vec![
-            DatasetKind::from_name(name)
-                .with_context(|| format!("--dataset: unknown dataset {name:?} (smnist, smnist-ts, smnist-bg, smnist-ts-bg, gray-bg, all)"))?,
-        ],
-    };
+    let kinds = args.dataset.kinds();
     // Ranges, duplicates and sizes are `synth::check_options`'s, below.
-    let digits: Vec<u8> = parse_list(&args.digits, "digits")?;
-    let sizes: Vec<usize> = parse_list(&args.sizes, "sizes")?;
+    let (digits, sizes) = (args.digits.clone(), args.sizes.clone());
+    let named = kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ");
     // Flags that would do nothing are refused rather than ignored.
     if !kinds.iter().any(|k| k.background()) {
         if !sizes.is_empty() {
-            bail!("--sizes: {} has no background, so its images are always 40×40; use smnist-bg, smnist-ts-bg or gray-bg", args.dataset);
+            bail!("--sizes: {named} has no background, so its images are always 40×40; use smnist-bg, smnist-ts-bg or gray-bg");
         }
         if args.image_size.is_some() {
-            bail!("--image-size: {} has no background, so its images are always 40×40; use smnist-bg, smnist-ts-bg or gray-bg", args.dataset);
+            bail!("--image-size: {named} has no background, so its images are always 40×40; use smnist-bg, smnist-ts-bg or gray-bg");
         }
-        if args.composite != "patch" {
-            bail!("--composite: {} has no background to composite onto", args.dataset);
+        if args.composite != CompositeArg::Patch {
+            bail!("--composite: {named} has no background to composite onto");
         }
     }
-    let composite = Composite::from_name(&args.composite).with_context(|| format!("--composite: unknown value {:?} (patch, strokes)", args.composite))?;
+    let composite = Composite::from(args.composite);
     let backgrounds = match &args.backgrounds {
         Some(dir) => BackgroundSource::Photos(synth::load_photos(dir)?),
         None => BackgroundSource::default(),

@@ -256,6 +256,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args: &Args) -> anyhow::Result<()> {
     let Loaded { gray, inverted, scale } = load_image(file, polarity)?;
     let traced = nets::trace(model, &gray, 400).with_context(|| file.display().to_string())?;
+    if traced.doubtful() {
+        eprintln!(
+            "warning: {}: the path agrees poorly with the image (agreement {:.2} < {}); the digit was probably not found",
+            file.display(),
+            traced.agreement.unwrap_or(0.0),
+            nets::LOW_AGREEMENT
+        );
+    }
     // The network works in the pixels of its (possibly downscaled) input; a metre on the
     // writing plane stays `--scale` per input pixel, and the parameters are in the network's
     // frame, whose unit is `traced.scale()` network-input pixels.
@@ -279,7 +287,7 @@ fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args
             "bbox_px": [f.bbox[0] / scale, f.bbox[1] / scale, f.bbox[2] / scale, f.bbox[3] / scale],
             "centre_px": in_input(f.centre()), "digit_size_px": f.size() / scale,
             "crop": { "origin_px": in_input(c.origin), "side_px": c.side / scale, "grid": synth::PATCH },
-            "agreement": traced.agreement,
+            "agreement": traced.agreement, "doubtful": traced.doubtful(),
         })
     });
     let frame = match traced.frame {

@@ -52,6 +52,58 @@ struct Measured {
     example: usize,
     precision_px: f64,
     coverage_px: f64,
+    /// The coverage of the ink's own centreline ([`skeleton`]): what a perfect path would
+    /// score, as wide strokes are far from any centreline.
+    coverage_floor_px: f64,
+    /// `nets::Traced::agreement`, the confidence `predict` reports.
+    agreement: f64,
+}
+
+/// A path whose precision, or coverage above its floor, is worse than this (px) missed the
+/// digit.
+const LOST_PX: f64 = 4.0;
+
+/// The centreline of the ink pixels `ink` (centres at +0.5), by Zhang and Suen's thinning:
+/// border pixels are peeled off in two alternating sub-passes, each removing a pixel only if
+/// that keeps its neighbourhood connected and does not shorten a line's end.
+pub fn skeleton(ink: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    if ink.is_empty() {
+        return Vec::new();
+    }
+    let (x0, y0) = ink.iter().fold((f64::MAX, f64::MAX), |(a, b), p| (a.min(p[0]), b.min(p[1])));
+    let cell = |p: &[f64; 2]| ((p[0] - x0) as usize + 1, (p[1] - y0) as usize + 1);
+    let (w, h) = ink.iter().map(cell).fold((0, 0), |(a, b), (x, y)| (a.max(x + 2), b.max(y + 2)));
+    let mut on = vec![false; w * h];
+    ink.iter().map(cell).for_each(|(x, y)| on[y * w + x] = true);
+    loop {
+        let mut changed = false;
+        for pass in 0..2 {
+            let mut drop = Vec::new();
+            for y in 1..h - 1 {
+                for x in 1..w - 1 {
+                    if !on[y * w + x] {
+                        continue;
+                    }
+                    // Neighbours p2..p9, clockwise from north.
+                    let at = |dx: isize, dy: isize| on[(y as isize + dy) as usize * w + (x as isize + dx) as usize];
+                    let n = [at(0, -1), at(1, -1), at(1, 0), at(1, 1), at(0, 1), at(-1, 1), at(-1, 0), at(-1, -1)];
+                    let count = n.iter().filter(|&&v| v).count();
+                    let turns = (0..8).filter(|&i| !n[i] && n[(i + 1) % 8]).count();
+                    let (p2, p4, p6, p8) = (n[0], n[2], n[4], n[6]);
+                    let side = if pass == 0 { !(p2 && p4 && p6) && !(p4 && p6 && p8) } else { !(p2 && p4 && p8) && !(p2 && p6 && p8) };
+                    if (2..=6).contains(&count) && turns == 1 && side {
+                        drop.push(y * w + x);
+                    }
+                }
+            }
+            changed |= !drop.is_empty();
+            drop.into_iter().for_each(|i| on[i] = false);
+        }
+        if !changed {
+            break;
+        }
+    }
+    (0..w * h).filter(|&i| on[i]).map(|i| [x0 + (i % w) as f64 - 1.0, y0 + (i / w) as f64 - 1.0]).collect()
 }
 
 /// Builds the check set, traces it with `model` and writes `real_handwriting.{json,md,png}`
@@ -73,13 +125,13 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
                 (d, k, img, ink)
             })
             .collect();
-        let traced: Vec<anyhow::Result<(f64, f64, ImagePanel)>> = {
+        let traced: Vec<anyhow::Result<(f64, f64, f64, f64, ImagePanel)>> = {
             use rayon::prelude::*;
             jobs.par_iter().map(|(d, k, img, ink)| measure(model, img, ink, &format!("{} · {d} #{k}", subset.name))).collect()
         };
         for ((d, k, _, _), r) in jobs.iter().zip(traced) {
-            let (precision_px, coverage_px, panel) = r?;
-            measured.push(Measured { subset: subset.name, digit: *d, example: *k, precision_px, coverage_px });
+            let (precision_px, coverage_px, coverage_floor_px, agreement, panel) = r?;
+            measured.push(Measured { subset: subset.name, digit: *d, example: *k, precision_px, coverage_px, coverage_floor_px, agreement });
             examples.push((subset, precision_px.max(coverage_px), panel));
         }
     }
@@ -87,7 +139,7 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
 }
 
 /// Traces one image as `predict` does (polarity detected) and measures it against `ink`.
-fn measure(model: &Model, img: &Gray, ink: &[[f64; 2]], title: &str) -> anyhow::Result<(f64, f64, ImagePanel)> {
+fn measure(model: &Model, img: &Gray, ink: &[[f64; 2]], title: &str) -> anyhow::Result<(f64, f64, f64, f64, ImagePanel)> {
     let mut seen = img.clone();
     locate::to_light_strokes(&mut seen, &locate::LocateOptions::default());
     let traced = nets::trace(model, &seen, 400).with_context(|| title.to_string())?;
@@ -101,7 +153,8 @@ fn measure(model: &Model, img: &Gray, ink: &[[f64; 2]], title: &str) -> anyhow::
         pixels,
         curves: vec![Curve { label: "path".into(), points: path, color: (214, 39, 40), mark_start: true }],
     };
-    Ok((precision, coverage, panel))
+    let (_, floor) = precision_coverage(&skeleton(ink), ink)?;
+    Ok((precision, coverage, floor, traced.agreement.unwrap_or(f64::NAN), panel))
 }
 
 /// Mean distance from `path` to the nearest of `ink`, and from `ink` to the nearest of `path`.
@@ -203,6 +256,16 @@ struct Figures {
     precision_px: f64,
     coverage_px: f64,
     worst_digit_px: f64,
+    median_precision_px: f64,
+    median_coverage_px: f64,
+    /// Mean coverage of the ink's own centreline: the lowest coverage a path can have.
+    coverage_floor_px: f64,
+    /// Paths farther than [`LOST_PX`] from their ink.
+    lost: usize,
+    /// Images whose agreement is below `predict`'s warning threshold.
+    flagged: usize,
+    /// Of those, the lost ones.
+    flagged_lost: usize,
 }
 
 fn figures(of: &[&Measured]) -> Figures {
@@ -215,7 +278,25 @@ fn figures(of: &[&Measured]) -> Figures {
             (mine.iter().map(|m| m.precision_px).sum::<f64>() / n).max(mine.iter().map(|m| m.coverage_px).sum::<f64>() / n)
         })
         .fold(0.0, f64::max);
-    Figures { n: of.len(), precision_px: mean(&|m| m.precision_px), coverage_px: mean(&|m| m.coverage_px), worst_digit_px: worst }
+    let median = |f: &dyn Fn(&Measured) -> f64| {
+        let mut v: Vec<f64> = of.iter().map(|m| f(m)).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let lost = |m: &Measured| m.precision_px > LOST_PX || m.coverage_px - m.coverage_floor_px > LOST_PX;
+    let flagged = |m: &Measured| m.agreement < nets::LOW_AGREEMENT;
+    Figures {
+        n: of.len(),
+        precision_px: mean(&|m| m.precision_px),
+        coverage_px: mean(&|m| m.coverage_px),
+        worst_digit_px: worst,
+        median_precision_px: median(&|m| m.precision_px),
+        median_coverage_px: median(&|m| m.coverage_px),
+        coverage_floor_px: mean(&|m| m.coverage_floor_px),
+        lost: of.iter().filter(|m| lost(m)).count(),
+        flagged: of.iter().filter(|m| flagged(m)).count(),
+        flagged_lost: of.iter().filter(|m| flagged(m) && lost(m)).count(),
+    }
 }
 
 fn write_results(model: &Model, model_dir: &Path, results: &Path, measured: &[Measured], mut examples: Vec<(Subset, f64, ImagePanel)>) -> anyhow::Result<()> {
@@ -223,13 +304,17 @@ fn write_results(model: &Model, model_dir: &Path, results: &Path, measured: &[Me
     md += "Written by `cargo xtask eval --real` (see `xtask/src/real.rs` for how the images are made). ";
     md += "Precision = mean distance from path points to the nearest ink pixel; coverage = mean distance from ink pixels (≥ 0.5) to the nearest path point; both in input-image pixels. Goal: both under 1.5 px on every subset.\n\n";
     md += &format!("Model: `{}` ({} trained on `{}`).\n\n", model_dir.display(), model.train.net.arch.name(), model.dataset_kind.name());
-    md += "| subset | image px | digit px | ink | n | precision px | coverage px | worst digit px |\n|---|---|---|---|---|---|---|---|\n";
+    md += &format!(
+        "Median: half the images do better. Coverage floor: the coverage of the ink's own centreline (Zhang–Suen thinning), the best any path can do, as wide strokes lie far from every centreline. Lost: paths whose precision, or coverage above its floor, is worse than {LOST_PX} px (the digit missed). Flagged: images whose agreement is under {} (`predict` warns), and of those how many were lost.\n\n",
+        nets::LOW_AGREEMENT
+    );
+    md += "| subset | image px | digit px | ink | n | precision px | coverage px | worst digit px | median precision / coverage px | coverage floor px | lost | flagged (lost) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let mut subsets = Vec::new();
     for s in SUBSETS {
         let of: Vec<&Measured> = measured.iter().filter(|m| m.subset == s.name).collect();
         let f = figures(&of);
         md += &format!(
-            "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |\n",
+            "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} / {:.2} | {:.2} | {} | {} ({}) |\n",
             s.name,
             s.image,
             s.digit * 7 / 10,
@@ -237,7 +322,13 @@ fn write_results(model: &Model, model_dir: &Path, results: &Path, measured: &[Me
             f.n,
             f.precision_px,
             f.coverage_px,
-            f.worst_digit_px
+            f.worst_digit_px,
+            f.median_precision_px,
+            f.median_coverage_px,
+            f.coverage_floor_px,
+            f.lost,
+            f.flagged,
+            f.flagged_lost
         );
         let per_digit: std::collections::BTreeMap<String, Figures> =
             DIGITS.iter().map(|&d| (d.to_string(), figures(&of.iter().filter(|m| m.digit == d).copied().collect::<Vec<_>>()))).collect();
@@ -278,4 +369,37 @@ fn write_results(model: &Model, model_dir: &Path, results: &Path, measured: &[Me
     robot::plot::image_grid_png(&results.join("real_handwriting.png"), &panels, 3, 300)?;
     println!("wrote {} (and .json, .png)", results.join("real_handwriting.md").display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 5 px wide bar thins to its middle row, and away from its ends its coverage floor is
+    /// the mean distance of its rows from the middle one: (2 + 1 + 0 + 1 + 2) / 5 = 1.2 px.
+    #[test]
+    fn a_bar_thins_to_its_middle_row() {
+        let ink: Vec<[f64; 2]> = (0..5).flat_map(|y| (0..40).map(move |x| [x as f64 + 10.5, y as f64 + 20.5])).collect();
+        let skel = skeleton(&ink);
+        let middle = skel.iter().filter(|p| p[1] == 22.5).count();
+        assert!(middle >= 34 && middle == skel.len(), "{skel:?}");
+        let inner: Vec<[f64; 2]> = ink.iter().copied().filter(|p| (20.0..40.0).contains(&p[0])).collect();
+        let (_, floor) = precision_coverage(&skel, &inner).unwrap();
+        assert!((floor - 1.2).abs() < 1e-9, "{floor}");
+    }
+
+    /// A ring stays one closed ring: thinning keeps a loop's topology.
+    #[test]
+    fn a_ring_thins_to_a_closed_ring() {
+        let ink: Vec<[f64; 2]> =
+            (0..41 * 41).map(|i| [(i % 41) as f64 + 0.5, (i / 41) as f64 + 0.5]).filter(|p| ((p[0] - 20.5).hypot(p[1] - 20.5) - 15.0).abs() <= 2.5).collect();
+        let skel = skeleton(&ink);
+        // Every angle of the ring has a skeleton pixel near radius 15.
+        for k in 0..36 {
+            let a = k as f64 * std::f64::consts::TAU / 36.0;
+            let q = [20.5 + 15.0 * a.cos(), 20.5 + 15.0 * a.sin()];
+            assert!(skel.iter().any(|p| (p[0] - q[0]).hypot(p[1] - q[1]) < 1.5), "gap at {k}");
+        }
+        assert!(skel.len() < ink.len() / 3, "{} of {}", skel.len(), ink.len());
+    }
 }

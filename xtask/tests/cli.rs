@@ -12,7 +12,7 @@ fn gen_data_rejects_bad_arguments_without_writing() {
     let dir = std::env::temp_dir().join(format!("im2path-cli-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(dir.join("empty")).unwrap();
-    let cases: [(&[&str], &str); 11] = [
+    let cases: [(&[&str], &str); 10] = [
         (&["gen-data", "--sizes", "60"], "always 40×40"),
         (&["gen-data", "--image-size", "120"], "always 40×40"),
         (&["gen-data", "--digits", "0,0"], "lists 0 twice"),
@@ -21,7 +21,6 @@ fn gen_data_rejects_bad_arguments_without_writing() {
         (&["gen-data", "--threads", "0"], "--threads 0"),
         (&["gen-data", "--digits", "0,12"], "unknown digit 12"),
         (&["gen-data", "--per-digit", "0"], "--per-digit"),
-        (&["gen-data", "--dataset", "mnist"], "unknown dataset"),
         (&["gen-data", "--dataset", "smnist-bg", "--backgrounds", "empty"], "at least 2 are needed"),
         (&["gen-data", "--dataset", "smnist-bg", "--backgrounds", "missing"], "missing"),
     ];
@@ -32,6 +31,11 @@ fn gen_data_rejects_bad_arguments_without_writing() {
         assert_eq!(lines.len(), 1, "{args:?}: one error line, got {stderr:?}");
         assert!(lines[0].contains(needle), "{args:?}: {stderr:?}");
     }
+    // A value outside a typed flag's list is clap's: exit code 2, naming the possible values.
+    let out = Command::new(env!("CARGO_BIN_EXE_xtask")).args(["gen-data", "--dataset", "mnist"]).current_dir(&dir).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("invalid value 'mnist'") && stderr.contains("smnist-ts-bg"), "{stderr}");
     assert!(!dir.join("datasets").exists(), "nothing may be written");
 
     // A small real run, then the same again without --force is refused.
@@ -271,6 +275,7 @@ fn predict_with_the_shipped_model_finds_a_drawn_zero_in_either_polarity() {
     dark.save(dir.join("zero-dark.png")).unwrap();
     let (ok, stdout, stderr) = xtask(&["predict", "zero.png", "zero-dark.png", "--out", "out"], &dir);
     assert!(ok, "{stdout}\n{stderr}");
+    assert!(!stderr.contains("warning"), "{stderr}");
     let read =
         |name: &str| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(dir.join(format!("out/{name}.path.json"))).unwrap()).unwrap() };
     let (light, darkv) = (read("zero"), read("zero-dark"));
@@ -305,5 +310,13 @@ fn predict_with_the_shipped_model_finds_a_drawn_zero_in_either_polarity() {
         assert!(!ok && lines.len() == 1 && lines[0].contains(name) && lines[0].contains(needle), "{name}: {stderr:?}");
     }
     assert!(!dir.join("bad").exists());
+    // A real photo with no digit in it still gets a path, with a warning that names it, and
+    // says so in its file.
+    let photo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/photos/brick.png");
+    let (ok, _, stderr) = xtask(&["predict", photo.to_str().unwrap(), "--out", "nodigit"], &dir);
+    assert!(ok && stderr.contains("warning") && stderr.contains("brick.png") && stderr.contains("probably not found"), "{stderr}");
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("nodigit/brick.path.json")).unwrap()).unwrap();
+    assert_eq!(doc["localization"]["doubtful"], serde_json::Value::Bool(true));
+    assert_eq!(light["localization"]["doubtful"], serde_json::Value::Bool(false));
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -47,16 +47,27 @@ pub struct Traced {
     pub crop: Option<Crop>,
     /// How well the path and its crop's ink agree, 0–1 ([`Frame::Crop`] only): the mean crop
     /// value along the path times the share of the crop's ink (≥ 0.5) within 1.5 grid pixels
-    /// of it. Low values (under about 0.3) mean the digit was probably not found.
+    /// of it. Under [`LOW_AGREEMENT`] the digit was probably not found.
     pub agreement: Option<f64>,
 }
 
 impl Traced {
+    /// Whether the path agrees so poorly with the image that the digit was probably not
+    /// found (crop-frame models only; [`LOW_AGREEMENT`]).
+    pub fn doubtful(&self) -> bool {
+        self.agreement.is_some_and(|a| a < LOW_AGREEMENT)
+    }
+
     /// Input-image pixels per unit of the network's frame: the crop's side / its grid, or 1.
     pub fn scale(&self) -> f64 {
         self.crop.map_or(1.0, |c| c.side / synth::PATCH as f64)
     }
 }
+
+/// Below this [`Traced::agreement`] the digit was probably missed: on the real-handwriting
+/// check (`cargo xtask eval --real`), 152 of the 248 images under it had missed their digit,
+/// 17 of the 752 above it.
+pub const LOW_AGREEMENT: f64 = 0.2;
 
 /// Candidates of the locator traced per image.
 pub const CANDIDATES: usize = 4;
