@@ -11,9 +11,10 @@ use candle_core::{Device, Tensor};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
 use crate::Error;
+use crate::train::CheckpointDoc;
 
-/// Writes `tensors` and `meta` to `path` through a temporary file and a rename.
-pub fn save(path: &Path, tensors: &[(String, Tensor)], meta: &serde_json::Value) -> Result<(), Error> {
+/// Writes `tensors` and `doc` to `path` through a temporary file and a rename.
+pub(crate) fn save(path: &Path, tensors: &[(String, Tensor)], doc: &CheckpointDoc) -> Result<(), Error> {
     let mut bytes: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::with_capacity(tensors.len());
     for (name, t) in tensors {
         let values: Vec<f32> = t.flatten_all()?.to_vec1::<f32>()?;
@@ -27,20 +28,22 @@ pub fn save(path: &Path, tensors: &[(String, Tensor)], meta: &serde_json::Value)
         .map(|(n, b, s)| TensorView::new(Dtype::F32, s.clone(), b).map(|v| (n.clone(), v)))
         .collect::<Result<_, _>>()
         .map_err(|e| Error::Checkpoint(e.to_string()))?;
-    let metadata = HashMap::from([("im2path".to_string(), meta.to_string())]);
+    let text = serde_json::to_string(doc).map_err(|e| Error::Checkpoint(e.to_string()))?;
+    let metadata = HashMap::from([("im2path".to_string(), text)]);
     let data = safetensors::serialize(views, Some(metadata)).map_err(|e| Error::Checkpoint(e.to_string()))?;
     Ok(files::write_atomic(path, &data)?)
 }
 
-/// Reads a checkpoint written by [`save`]; errors name the file.
-pub fn load(path: &Path, device: &Device) -> Result<(Vec<(String, Tensor)>, serde_json::Value), Error> {
+/// Reads a checkpoint written by [`save`]; errors name the file (and, for a document that
+/// does not read as a [`CheckpointDoc`], the field).
+pub(crate) fn load(path: &Path, device: &Device) -> Result<(Vec<(String, Tensor)>, CheckpointDoc), Error> {
     let bad = |m: String| Error::Checkpoint(format!("{}: {m}", path.display()));
     let data = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let (_, metadata) = SafeTensors::read_metadata(&data).map_err(|e| bad(e.to_string()))?;
     let st = SafeTensors::deserialize(&data).map_err(|e| bad(e.to_string()))?;
     let meta_text =
         metadata.metadata().as_ref().and_then(|m| m.get("im2path").cloned()).ok_or_else(|| bad("not an im2path checkpoint (no metadata)".into()))?;
-    let meta: serde_json::Value = serde_json::from_str(&meta_text).map_err(|e| bad(e.to_string()))?;
+    let meta: CheckpointDoc = serde_json::from_str(&meta_text).map_err(|e| bad(e.to_string()))?;
     let mut names: Vec<String> = st.names().into_iter().map(String::from).collect();
     names.sort();
     let mut tensors = Vec::with_capacity(names.len());

@@ -12,7 +12,7 @@ use synth::Dataset;
 
 use crate::loss::Standardizer;
 use crate::model::Net;
-use crate::train::TrainConfig;
+use crate::train::{CheckpointDoc, RunMeta, TrainConfig, is_optimizer_state};
 use crate::{Error, checkpoint};
 
 /// Which checkpoint of a run folder to load.
@@ -49,15 +49,10 @@ impl Model {
             Checkpoint::Best => "best.safetensors",
             Checkpoint::Last => "last.safetensors",
         });
-        let (tensors, meta) = checkpoint::load(&file, device)?;
+        let (tensors, doc) = checkpoint::load(&file, device)?;
         let bad = |m: String| Error::Checkpoint(format!("{}: {m}", file.display()));
-        let r = &meta["run"];
-        let train: TrainConfig = serde_json::from_value(r["train"].clone()).map_err(|e| bad(e.to_string()))?;
-        let standardizer: Standardizer = serde_json::from_value(r["standardizer"].clone()).map_err(|e| bad(e.to_string()))?;
-        let dmp: dmp::Config = serde_json::from_value(r["dmp_config"].clone()).map_err(|e| bad(e.to_string()))?;
-        let dataset_kind: synth::DatasetKind = serde_json::from_value(r["dataset_kind"].clone()).map_err(|e| bad(format!("dataset_kind: {e}")))?;
-        let dataset_hash = r["dataset_hash"].as_str().unwrap_or_default().to_string();
-        let weights = tensors.into_iter().filter(|(n, _)| !n.starts_with("adam.")).collect();
+        let RunMeta { train, standardizer, dmp_config: dmp, dataset_kind, dataset_hash, .. } = doc.run;
+        let weights = tensors.into_iter().filter(|(n, _)| !is_optimizer_state(n)).collect();
         let net = Net::from_tensors(train.net.clone(), weights).map_err(|e| bad(e.to_string()))?;
         if standardizer.mean.len() != train.net.layout().len() {
             return Err(bad("standardization does not match the head".into()));
@@ -68,9 +63,9 @@ impl Model {
     /// Writes the network's weights with its run metadata (no optimizer state) to `file`:
     /// what a model folder under `models/` holds, loadable by [`Model::load`].
     pub fn export(run: &Path, file: &Path) -> Result<(), Error> {
-        let (tensors, meta) = checkpoint::load(&run.join("best.safetensors"), &Device::Cpu)?;
-        let weights: Vec<(String, Tensor)> = tensors.into_iter().filter(|(n, _)| !n.starts_with("adam.")).collect();
-        checkpoint::save(file, &weights, &serde_json::json!({ "run": meta["run"] }))
+        let (tensors, doc) = checkpoint::load(&run.join("best.safetensors"), &Device::Cpu)?;
+        let weights: Vec<(String, Tensor)> = tensors.into_iter().filter(|(n, _)| !is_optimizer_state(n)).collect();
+        checkpoint::save(file, &weights, &CheckpointDoc { run: doc.run, state: None })
     }
 
     /// Raw parameters (`n × P`, f64) for images `(n, 1, H, W)`, in batches.

@@ -55,7 +55,7 @@ pub use loss::{PathLoss, Standardizer, parameter_loss};
 pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};
 pub use trace::{Frame, LOW_AGREEMENT, Traced, trace};
-pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, Start, Summary, TrainConfig, dataset_hash, train};
+pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, RunMeta, Start, Summary, TrainConfig, dataset_hash, train};
 
 use std::path::PathBuf;
 

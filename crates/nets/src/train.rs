@@ -14,7 +14,6 @@ use candle_core::{Device, Tensor};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use serde_json::json;
 use synth::Dataset;
 
 use crate::checkpoint;
@@ -134,13 +133,66 @@ pub struct EpochLog {
 
 /// Training state saved with every checkpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-struct State {
+pub(crate) struct State {
     epoch: usize,
     steps: u64,
     best_val: f64,
     best_epoch: usize,
     stale_epochs: usize,
     history: Vec<EpochLog>,
+}
+
+/// What a run was trained with and on: `config.json`, and the `run` part of every
+/// checkpoint (a model folder's included), from which [`crate::Model::load`] rebuilds it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunMeta {
+    /// The training settings.
+    pub train: TrainConfig,
+    /// The output standardization fitted on the training split.
+    pub standardizer: Standardizer,
+    /// DMP constants of the training data.
+    pub dmp_config: dmp::Config,
+    /// [`dataset_hash`] of the training data.
+    pub dataset_hash: String,
+    /// The dataset kind trained on (it says which frame the paths are in).
+    pub dataset_kind: synth::DatasetKind,
+    /// Side of the training images.
+    pub image_size: usize,
+}
+
+impl RunMeta {
+    fn new(cfg: &TrainConfig, standardizer: &Standardizer, ds: &Dataset) -> RunMeta {
+        RunMeta {
+            train: cfg.clone(),
+            standardizer: standardizer.clone(),
+            dmp_config: ds.manifest.dmp_config.clone(),
+            dataset_hash: dataset_hash(ds),
+            dataset_kind: ds.manifest.kind,
+            image_size: ds.manifest.image_size,
+        }
+    }
+
+    /// The names of the fields in which `self` and `other` differ.
+    fn differences(&self, other: &RunMeta) -> Vec<&'static str> {
+        let fields = [
+            ("train", self.train != other.train),
+            ("standardizer", self.standardizer != other.standardizer),
+            ("dmp_config", self.dmp_config != other.dmp_config),
+            ("dataset_hash", self.dataset_hash != other.dataset_hash),
+            ("dataset_kind", self.dataset_kind != other.dataset_kind),
+            ("image_size", self.image_size != other.image_size),
+        ];
+        fields.into_iter().filter(|(_, differs)| *differs).map(|(name, _)| name).collect()
+    }
+}
+
+/// The JSON document of a checkpoint file: the run, and the training state after its epoch
+/// (absent in a model folder's export).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub(crate) struct CheckpointDoc {
+    pub(crate) run: RunMeta,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) state: Option<State>,
 }
 
 /// Progress reports for a caller's progress bar.
@@ -199,17 +251,6 @@ enum Objective {
 }
 
 /// The run description stored in `config.json` and every checkpoint.
-pub(crate) fn run_meta(cfg: &TrainConfig, standardizer: &Standardizer, ds: &Dataset) -> serde_json::Value {
-    json!({
-        "train": cfg,
-        "standardizer": standardizer,
-        "dmp_config": ds.manifest.dmp_config,
-        "dataset_hash": dataset_hash(ds),
-        "dataset_kind": ds.manifest.kind,
-        "image_size": ds.manifest.image_size,
-    })
-}
-
 /// The seed of epoch `epoch`'s random choices (its shuffle, its fresh samples): the whole RNG
 /// state of a run is its seeds and the epoch number, which is what makes resume exact.
 fn epoch_seed(seed: u64, epoch: usize) -> u64 {
@@ -249,9 +290,8 @@ pub enum Start {
     Resume,
 }
 
-/// Trains (or, with [`Start::Resume`], continues) a run in `dir`.
-pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, start: Start, device: &Device, observe: &mut dyn FnMut(Event<'_>)) -> Result<Summary, Error> {
-    let resume = start == Start::Resume;
+/// Settings a run cannot start with are refused before anything is read or written.
+fn check_settings(cfg: &TrainConfig, ds: &Dataset) -> Result<(), Error> {
     cfg.net.validate()?;
     if cfg.batch == 0 || cfg.epochs == 0 || cfg.patience == 0 {
         return Err(Error::Config("--batch, --epochs and --patience must be at least 1".into()));
@@ -268,20 +308,18 @@ pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, start: Start, device: 
     if !(a.weight_decay.is_finite() && a.weight_decay >= 0.0) {
         return Err(Error::Config(format!("--weight-decay must be finite and at least 0, got {}", a.weight_decay)));
     }
-    if ds.manifest.splits.train.is_empty() || ds.manifest.splits.validation.is_empty() {
+    let m = &ds.manifest;
+    if m.splits.train.is_empty() || m.splits.validation.is_empty() {
         return Err(Error::Config(format!(
             "the dataset's training and validation splits must both hold samples (they hold {} and {}); generate more per digit",
-            ds.manifest.splits.train.len(),
-            ds.manifest.splits.validation.len()
+            m.splits.train.len(),
+            m.splits.validation.len()
         )));
     }
-    if cfg.net.input != ds.manifest.image_size {
-        return Err(Error::Config(format!(
-            "the network is configured for {0}×{0} inputs but the dataset's images are {1}×{1}",
-            cfg.net.input, ds.manifest.image_size
-        )));
+    if cfg.net.input != m.image_size {
+        return Err(Error::Config(format!("the network is configured for {0}×{0} inputs but the dataset's images are {1}×{1}", cfg.net.input, m.image_size)));
     }
-    if cfg.net.n_basis != ds.manifest.dmp_config.n_basis {
+    if cfg.net.n_basis != m.dmp_config.n_basis {
         return Err(Error::Config("the network's basis size differs from the dataset's DMP constants".into()));
     }
     if let Some(f) = cfg.fresh {
@@ -292,204 +330,253 @@ pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, start: Start, device: 
             return Err(Error::Config("fresh samples: per_digit must be at least 1".into()));
         }
     }
-    let data = Data::load(ds, cfg.net.head, device)?;
-    if data.p != cfg.net.layout().len() {
-        return Err(Error::Config(format!("dataset targets have {} parameters, the head outputs {}", data.p, cfg.net.layout().len())));
-    }
-    let splits = &ds.manifest.splits;
-    let standardizer = Standardizer::fit(&data.params, data.p, &splits.train)?;
-    let objective = match cfg.loss {
-        LossKind::Param => {
-            let raw = Tensor::from_vec(data.params.iter().map(|&v| v as f32).collect::<Vec<_>>(), (data.len(), data.p), device)?;
-            Objective::Param(standardizer.standardize(&raw)?, raw)
-        }
-        LossKind::Path => {
-            let solver = dmp::Solver::new(data.dmp.clone())?;
-            Objective::Path(PathLoss::new(&solver.sensitivities(cfg.net.head, &data.grid, cfg.net.dim)?, device)?)
-        }
-    };
-    let meta = run_meta(cfg, &standardizer, ds);
-    let last_path = dir.join("last.safetensors");
-    let best_path = dir.join("best.safetensors");
+    Ok(())
+}
 
-    let (net, mut adam, mut state) = if resume {
-        if !last_path.exists() {
-            return Err(Error::Checkpoint(format!("nothing to resume: {} does not exist (start without --resume)", last_path.display())));
+/// The dataset's arrays on the device and what the loss compares with.
+struct Setup {
+    data: Data,
+    standardizer: Standardizer,
+    objective: Objective,
+    meta: RunMeta,
+}
+
+impl Setup {
+    fn new(cfg: &TrainConfig, ds: &Dataset, device: &Device) -> Result<Setup, Error> {
+        let data = Data::load(ds, cfg.net.head, device)?;
+        if data.p != cfg.net.layout().len() {
+            return Err(Error::Config(format!("dataset targets have {} parameters, the head outputs {}", data.p, cfg.net.layout().len())));
         }
-        let (tensors, saved) = checkpoint::load(&last_path, device)?;
-        let mut saved_run = saved["run"].clone();
-        // Read back through the current type, so that settings added since (with defaults,
-        // such as the schedule) compare equal to what older checkpoints meant.
-        if let Ok(saved_train) = serde_json::from_value::<TrainConfig>(saved_run["train"].clone()) {
-            saved_run["train"] = json!(saved_train);
-        }
-        let mut expected = meta.clone();
-        // The epoch budget may change between sessions (unless a schedule depends on it);
-        // nothing else may.
-        if cfg.schedule == LrSchedule::Constant {
-            saved_run["train"]["epochs"] = json!(cfg.epochs);
-            expected["train"]["epochs"] = json!(cfg.epochs);
-        }
-        if saved_run != expected {
-            let differs: Vec<String> = ["train", "standardizer", "dmp_config", "dataset_hash", "dataset_kind", "image_size"]
-                .iter()
-                .filter(|k| saved_run[**k] != expected[**k])
-                .map(|k| k.to_string())
-                .collect();
-            return Err(Error::Checkpoint(format!(
-                "{} was trained with other settings ({} differ); refusing to resume",
-                last_path.display(),
-                differs.join(", ")
-            )));
-        }
-        let (mut weights, mut m, mut v) = (Vec::new(), Vec::new(), Vec::new());
-        for (name, t) in tensors {
-            if let Some(rest) = name.strip_prefix("adam.m.") {
-                m.push((rest.to_string(), t));
-            } else if let Some(rest) = name.strip_prefix("adam.v.") {
-                v.push((rest.to_string(), t));
-            } else {
-                weights.push((name, t));
+        let standardizer = Standardizer::fit(&data.params, data.p, &ds.manifest.splits.train)?;
+        let objective = match cfg.loss {
+            LossKind::Param => {
+                let raw = Tensor::from_vec(data.params.iter().map(|&v| v as f32).collect::<Vec<_>>(), (data.len(), data.p), device)?;
+                Objective::Param(standardizer.standardize(&raw)?, raw)
             }
-        }
-        let net = Net::from_tensors(cfg.net.clone(), weights)?;
-        let mut adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), cfg.adam)?;
-        let order = |list: Vec<(String, Tensor)>| -> Result<Vec<Tensor>, Error> {
-            net.params()
-                .iter()
-                .map(|(name, _)| {
-                    list.iter().find(|(n, _)| n == name).map(|(_, t)| t.clone()).ok_or_else(|| Error::Checkpoint(format!("no optimizer state for {name}")))
-                })
-                .collect()
+            LossKind::Path => {
+                let solver = dmp::Solver::new(data.dmp.clone())?;
+                Objective::Path(PathLoss::new(&solver.sensitivities(cfg.net.head, &data.grid, cfg.net.dim)?, device)?)
+            }
         };
-        let state: State = serde_json::from_value(saved["state"].clone()).map_err(|e| Error::Checkpoint(e.to_string()))?;
-        adam.restore(order(m)?, order(v)?, state.steps)?;
-        (net, adam, state)
-    } else {
-        if last_path.exists() {
+        let meta = RunMeta::new(cfg, &standardizer, ds);
+        Ok(Setup { data, standardizer, objective, meta })
+    }
+
+    /// The loss of `pred` for rows `idx`: `paths` are the path targets those rows index (the
+    /// dataset's, or an epoch's fresh samples'); parameter targets are always the dataset's.
+    fn loss(&self, pred: &Tensor, paths: &Tensor, idx: &Tensor) -> Result<Tensor, Error> {
+        match &self.objective {
+            Objective::Param(targets, _) => parameter_loss(pred, &targets.index_select(idx, 0)?),
+            Objective::Path(pl) => pl.loss(&self.standardizer.raw(pred)?, &paths.index_select(idx, 0)?),
+        }
+    }
+}
+
+/// The network, its optimizer and the training state in run folder `dir`: what a checkpoint
+/// restores.
+struct Trainer {
+    dir: PathBuf,
+    net: Net,
+    adam: Adam,
+    state: State,
+}
+
+impl Trainer {
+    /// A new run in `dir`, which must not hold one.
+    fn fresh(dir: &Path, cfg: &TrainConfig, device: &Device) -> Result<Trainer, Error> {
+        if dir.join(LAST).exists() {
             return Err(Error::Config(format!("{} already holds a run; pass --resume or choose another folder", dir.display())));
         }
         std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
         let net = Net::new(cfg.net.clone(), cfg.seed, device)?;
         let adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), cfg.adam)?;
         let state = State { epoch: 0, steps: 0, best_val: f64::INFINITY, best_epoch: 0, stale_epochs: 0, history: Vec::new() };
-        (net, adam, state)
-    };
-    write_atomic(&dir.join("config.json"), serde_json::to_string_pretty(&meta).unwrap_or_default().as_bytes())?;
+        Ok(Trainer { dir: dir.to_path_buf(), net, adam, state })
+    }
 
-    // `paths` are the path targets of the rows `idx` index (the dataset's, or an epoch's
-    // fresh samples'); parameter targets are always the dataset's.
-    let loss_of = |pred: &Tensor, paths: &Tensor, idx: &Tensor| -> Result<Tensor, Error> {
-        match &objective {
-            Objective::Param(targets, _) => parameter_loss(pred, &targets.index_select(idx, 0)?),
-            Objective::Path(pl) => pl.loss(&standardizer.raw(pred)?, &paths.index_select(idx, 0)?),
+    /// The run in `dir` as its last checkpoint left it, refused if it was trained otherwise
+    /// than `meta` says (only the epoch budget may change, unless a schedule depends on it).
+    fn resume(dir: &Path, cfg: &TrainConfig, meta: &RunMeta, device: &Device) -> Result<Trainer, Error> {
+        let last = dir.join(LAST);
+        if !last.exists() {
+            return Err(Error::Checkpoint(format!("nothing to resume: {} does not exist (start without --resume)", last.display())));
         }
+        let (tensors, doc) = checkpoint::load(&last, device)?;
+        let mut saved = doc.run;
+        if cfg.schedule == LrSchedule::Constant {
+            saved.train.epochs = meta.train.epochs;
+        }
+        let differs = saved.differences(meta);
+        if !differs.is_empty() {
+            return Err(Error::Checkpoint(format!("{} was trained with other settings ({} differ); refusing to resume", last.display(), differs.join(", "))));
+        }
+        let state = doc.state.ok_or_else(|| Error::Checkpoint(format!("{}: no training state (a model export cannot be resumed)", last.display())))?;
+        let (weights, m, v) = split_optimizer_state(tensors);
+        let net = Net::from_tensors(cfg.net.clone(), weights)?;
+        let mut adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), cfg.adam)?;
+        let order = |list: Vec<(String, Tensor)>| -> Result<Vec<Tensor>, Error> {
+            let find = |name: &String| list.iter().find(|(n, _)| n == name).map(|(_, t)| t.clone());
+            net.params().iter().map(|(name, _)| find(name).ok_or_else(|| Error::Checkpoint(format!("no optimizer state for {name}")))).collect()
+        };
+        adam.restore(order(m)?, order(v)?, state.steps)?;
+        Ok(Trainer { dir: dir.to_path_buf(), net, adam, state })
+    }
+
+    /// Writes `last` (weights, Adam moments, state) and, after a new best, `best` (weights).
+    fn save(&self, meta: &RunMeta, best: bool) -> Result<(), Error> {
+        let dir = &self.dir;
+        let weights: Vec<(String, Tensor)> = self.net.params().iter().map(|(n, v)| (n.clone(), v.as_tensor().clone())).collect();
+        let doc = CheckpointDoc { run: meta.clone(), state: Some(self.state.clone()) };
+        if best {
+            checkpoint::save(&dir.join(BEST), &weights, &doc)?;
+        }
+        let (m, v) = self.adam.state();
+        let mut all = weights;
+        for ((name, _), (mt, vt)) in self.net.params().iter().zip(m.iter().zip(v)) {
+            all.push((format!("{ADAM_M}{name}"), mt.clone()));
+            all.push((format!("{ADAM_V}{name}"), vt.clone()));
+        }
+        checkpoint::save(&dir.join(LAST), &all, &doc)?;
+        let lines: String = self.state.history.iter().map(|l| serde_json::to_string(l).unwrap_or_default() + "\n").collect();
+        Ok(write_atomic(&dir.join("log.jsonl"), lines.as_bytes())?)
+    }
+}
+
+/// File names in a run folder.
+const LAST: &str = "last.safetensors";
+const BEST: &str = "best.safetensors";
+/// Name prefixes of Adam's first and second moments in `last.safetensors`.
+const ADAM_M: &str = "adam.m.";
+const ADAM_V: &str = "adam.v.";
+
+/// A checkpoint's tensors split into the network's weights and Adam's two moments (named
+/// after their weights).
+fn split_optimizer_state(tensors: Vec<(String, Tensor)>) -> (Vec<(String, Tensor)>, Vec<(String, Tensor)>, Vec<(String, Tensor)>) {
+    let (mut weights, mut m, mut v) = (Vec::new(), Vec::new(), Vec::new());
+    for (name, t) in tensors {
+        if let Some(rest) = name.strip_prefix(ADAM_M) {
+            m.push((rest.to_string(), t));
+        } else if let Some(rest) = name.strip_prefix(ADAM_V) {
+            v.push((rest.to_string(), t));
+        } else {
+            weights.push((name, t));
+        }
+    }
+    (weights, m, v)
+}
+
+/// Whether `name` is an optimizer tensor of a checkpoint rather than a weight.
+pub(crate) fn is_optimizer_state(name: &str) -> bool {
+    name.starts_with(ADAM_M) || name.starts_with(ADAM_V)
+}
+
+/// One epoch's training pass: its mean training loss and samples per second.
+fn train_epoch(
+    setup: &Setup,
+    t: &mut Trainer,
+    cfg: &TrainConfig,
+    ds: &Dataset,
+    epoch: usize,
+    observe: &mut dyn FnMut(Event<'_>),
+) -> Result<(f64, usize, f64), Error> {
+    let device = setup.data.images.device();
+    let start = Instant::now();
+    t.adam.set_lr(cfg.adam.lr * cfg.schedule.factor(epoch, cfg.epochs));
+    let fresh = cfg.fresh.map(|f| Data::load(&fresh_dataset(ds, f, epoch)?, cfg.net.head, device)).transpose()?;
+    let (images, paths, mut order) = match &fresh {
+        Some(d) => (&d.images, &d.paths, (0..d.len()).collect::<Vec<_>>()),
+        None => (&setup.data.images, &setup.data.paths, ds.manifest.splits.train.clone()),
     };
-    let index_tensor = |rows: &[usize]| Tensor::from_vec(rows.iter().map(|&r| r as u32).collect::<Vec<_>>(), rows.len(), device);
+    let mut rng = ChaCha8Rng::seed_from_u64(epoch_seed(cfg.seed, epoch));
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.random_range(0..=i));
+    }
+    let batches: Vec<&[usize]> = order.chunks(cfg.batch).collect();
+    observe(Event::EpochStart { epoch, batches: batches.len() });
+    let mut total = 0.0;
+    for (b, rows) in batches.iter().enumerate() {
+        let idx = index_tensor(rows, device)?;
+        let loss = setup.loss(&t.net.forward(&images.index_select(&idx, 0)?)?, paths, &idx)?;
+        let value = loss.to_scalar::<f32>()? as f64;
+        if !value.is_finite() {
+            let last = match t.state.epoch {
+                0 => "no checkpoint was written yet".to_string(),
+                e => format!("the last good checkpoint is {} (epoch {e})", t.dir.join(LAST).display()),
+            };
+            return Err(Error::NonFinite(format!("training loss became {value} at epoch {epoch}, batch {}; stopped: {last}", b + 1)));
+        }
+        t.adam.step(&loss.backward()?)?;
+        total += value * rows.len() as f64;
+        observe(Event::Batch { done: b + 1, loss: value });
+    }
+    Ok((total / order.len().max(1) as f64, order.len(), start.elapsed().as_secs_f64()))
+}
+
+/// The validation loss, and the raw eq 24 loss for a parameter-loss run.
+fn validate(setup: &Setup, t: &Trainer, cfg: &TrainConfig, ds: &Dataset, epoch: usize) -> Result<(f64, Option<f64>), Error> {
+    let rows_all = &ds.manifest.splits.validation;
+    let (mut total, mut raw_total) = (0.0, 0.0);
+    for rows in rows_all.chunks(cfg.batch.max(256)) {
+        let idx = index_tensor(rows, setup.data.images.device())?;
+        let pred = t.net.forward(&setup.data.images.index_select(&idx, 0)?)?.detach();
+        total += setup.loss(&pred, &setup.data.paths, &idx)?.to_scalar::<f32>()? as f64 * rows.len() as f64;
+        if let Objective::Param(_, raw) = &setup.objective {
+            let loss = parameter_loss(&setup.standardizer.raw(&pred)?, &raw.index_select(&idx, 0)?)?;
+            raw_total += loss.to_scalar::<f32>()? as f64 * rows.len() as f64;
+        }
+    }
+    let n = rows_all.len().max(1) as f64;
+    let val = total / n;
+    if !val.is_finite() {
+        return Err(Error::NonFinite(format!("validation loss became {val} at epoch {epoch}; last good checkpoint {}", t.dir.join(LAST).display())));
+    }
+    Ok((val, matches!(setup.objective, Objective::Param(..)).then(|| raw_total / n)))
+}
+
+fn index_tensor(rows: &[usize], device: &Device) -> Result<Tensor, Error> {
+    Ok(Tensor::from_vec(rows.iter().map(|&r| r as u32).collect::<Vec<_>>(), rows.len(), device)?)
+}
+
+/// Trains (or, with [`Start::Resume`], continues) a run in `dir`.
+pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, start: Start, device: &Device, observe: &mut dyn FnMut(Event<'_>)) -> Result<Summary, Error> {
+    check_settings(cfg, ds)?;
+    let setup = Setup::new(cfg, ds, device)?;
+    let mut t = match start {
+        Start::Fresh => Trainer::fresh(dir, cfg, device)?,
+        Start::Resume => Trainer::resume(dir, cfg, &setup.meta, device)?,
+    };
+    write_atomic(&dir.join("config.json"), serde_json::to_string_pretty(&setup.meta).unwrap_or_default().as_bytes())?;
     let mut early_stopped = false;
-    while state.epoch < cfg.epochs {
-        if state.stale_epochs >= cfg.patience {
+    while t.state.epoch < cfg.epochs {
+        if t.state.stale_epochs >= cfg.patience {
             early_stopped = true;
             break;
         }
-        let epoch = state.epoch + 1;
+        let epoch = t.state.epoch + 1;
         let start = Instant::now();
-        adam.set_lr(cfg.adam.lr * cfg.schedule.factor(epoch, cfg.epochs));
-        let fresh = match cfg.fresh {
-            Some(f) => {
-                let d = Data::load(&fresh_dataset(ds, f, epoch)?, cfg.net.head, device)?;
-                let rows: Vec<usize> = (0..d.len()).collect();
-                Some((d, rows))
-            }
-            None => None,
-        };
-        let (train_images, train_paths, mut order) = match &fresh {
-            Some((d, rows)) => (&d.images, &d.paths, rows.clone()),
-            None => (&data.images, &data.paths, splits.train.clone()),
-        };
-        let mut rng = ChaCha8Rng::seed_from_u64(epoch_seed(cfg.seed, epoch));
-        for i in (1..order.len()).rev() {
-            order.swap(i, rng.random_range(0..=i));
-        }
-        let batches: Vec<&[usize]> = order.chunks(cfg.batch).collect();
-        observe(Event::EpochStart { epoch, batches: batches.len() });
-        let mut total = 0.0;
-        for (b, rows) in batches.iter().enumerate() {
-            let idx = index_tensor(rows)?;
-            let x = train_images.index_select(&idx, 0)?;
-            let loss = loss_of(&net.forward(&x)?, train_paths, &idx)?;
-            let value = loss.to_scalar::<f32>()? as f64;
-            if !value.is_finite() {
-                let last = if state.epoch == 0 {
-                    "no checkpoint was written yet".to_string()
-                } else {
-                    format!("the last good checkpoint is {} (epoch {})", last_path.display(), state.epoch)
-                };
-                return Err(Error::NonFinite(format!("training loss became {value} at epoch {epoch}, batch {}; stopped: {last}", b + 1)));
-            }
-            adam.step(&loss.backward()?)?;
-            total += value * rows.len() as f64;
-            observe(Event::Batch { done: b + 1, loss: value });
-        }
-        let train_loss = total / order.len().max(1) as f64;
-        let train_seconds = start.elapsed().as_secs_f64();
-        let (mut val_total, mut val_raw) = (0.0, 0.0);
-        for rows in splits.validation.chunks(cfg.batch.max(256)) {
-            let idx = index_tensor(rows)?;
-            let pred = net.forward(&data.images.index_select(&idx, 0)?)?.detach();
-            val_total += loss_of(&pred, &data.paths, &idx)?.to_scalar::<f32>()? as f64 * rows.len() as f64;
-            if let Objective::Param(_, raw) = &objective {
-                let loss = parameter_loss(&standardizer.raw(&pred)?, &raw.index_select(&idx, 0)?)?;
-                val_raw += loss.to_scalar::<f32>()? as f64 * rows.len() as f64;
-            }
-        }
-        let val_loss = val_total / splits.validation.len().max(1) as f64;
-        let val_param_raw = matches!(objective, Objective::Param(..)).then(|| val_raw / splits.validation.len().max(1) as f64);
-        if !val_loss.is_finite() {
-            return Err(Error::NonFinite(format!("validation loss became {val_loss} at epoch {epoch}; last good checkpoint {}", last_path.display())));
-        }
-        let best = val_loss < state.best_val;
+        let (train_loss, samples, train_seconds) = train_epoch(&setup, &mut t, cfg, ds, epoch, observe)?;
+        let (val_loss, val_param_raw) = validate(&setup, &t, cfg, ds, epoch)?;
+        let best = val_loss < t.state.best_val;
+        let s = &mut t.state;
         if best {
-            state.best_val = val_loss;
-            state.best_epoch = epoch;
-            state.stale_epochs = 0;
+            (s.best_val, s.best_epoch, s.stale_epochs) = (val_loss, epoch, 0);
         } else {
-            state.stale_epochs += 1;
+            s.stale_epochs += 1;
         }
-        let log = EpochLog {
-            epoch,
-            train_loss,
-            val_loss,
-            val_param_raw,
-            best,
-            seconds: start.elapsed().as_secs_f64(),
-            samples_per_second: order.len() as f64 / train_seconds.max(1e-9),
-        };
-        state.epoch = epoch;
-        state.steps = adam.steps();
-        state.history.push(log.clone());
-        let weights: Vec<(String, Tensor)> = net.params().iter().map(|(n, v)| (n.clone(), v.as_tensor().clone())).collect();
-        let doc = json!({ "run": meta, "state": state });
-        if best {
-            checkpoint::save(&best_path, &weights, &doc)?;
-        }
-        let (m, v) = adam.state();
-        let mut all = weights.clone();
-        for ((name, _), (mt, vt)) in net.params().iter().zip(m.iter().zip(v)) {
-            all.push((format!("adam.m.{name}"), mt.clone()));
-            all.push((format!("adam.v.{name}"), vt.clone()));
-        }
-        checkpoint::save(&last_path, &all, &doc)?;
-        let lines: String = state.history.iter().map(|l| serde_json::to_string(l).unwrap_or_default() + "\n").collect();
-        write_atomic(&dir.join("log.jsonl"), lines.as_bytes())?;
+        let seconds = start.elapsed().as_secs_f64();
+        let log = EpochLog { epoch, train_loss, val_loss, val_param_raw, best, seconds, samples_per_second: samples as f64 / train_seconds.max(1e-9) };
+        (s.epoch, s.steps) = (epoch, t.adam.steps());
+        s.history.push(log.clone());
+        t.save(&setup.meta, best)?;
         observe(Event::EpochEnd(&log));
     }
+    let s = t.state;
     Ok(Summary {
         dir: dir.to_path_buf(),
-        epochs: state.epoch,
-        best_val: state.best_val,
-        best_epoch: state.best_epoch,
-        early_stopped: early_stopped || state.stale_epochs >= cfg.patience,
-        history: state.history,
+        epochs: s.epoch,
+        best_val: s.best_val,
+        best_epoch: s.best_epoch,
+        early_stopped: early_stopped || s.stale_epochs >= cfg.patience,
+        history: s.history,
     })
 }
