@@ -102,7 +102,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
 
     // 3. One image → network → AL-DMP → robot trajectory.
     let input = out.join("input.png");
-    let pixels: Vec<u8> = dataset.u8("images")?[test[0] * 1600..(test[0] + 1) * 1600].iter().map(|&v| v * 255).collect();
+    let pixels: Vec<u8> = dataset.u8(synth::Array::Images)?[test[0] * 1600..(test[0] + 1) * 1600].iter().map(|&v| v * 255).collect();
     let png = image::GrayImage::from_raw(40, 40, pixels).context("building the input image")?;
     png.save(&input).with_context(|| format!("writing {}", input.display()))?;
     let traced = nets::trace(&model, &crate::predict::load_image(&input, crate::predict::Polarity::Keep)?.gray, 400)?;

@@ -34,22 +34,23 @@ impl Data {
         let n = ds.len();
         let s = m.image_size;
         let scale = 1.0 / m.pixel_max as f32;
-        let images: Vec<f32> = ds.u8("images")?.into_iter().map(|v| v as f32 * scale).collect();
+        let images: Vec<f32> = ds.u8(synth::Array::Images)?.into_iter().map(|v| v as f32 * scale).collect();
         let images = Tensor::from_vec(images, (n, 1, s, s), device)?;
-        let ts = if m.temporally_scaled { "_ts" } else { "" };
-        let (param_name, path_name, grid) = match head {
-            Kind::ArcLength => ("aldmp_fit".to_string(), "paths_resampled".to_string(), dmp::path::uniform_grid(m.resample_points)),
-            Kind::Time => (format!("dmp_fit{ts}"), format!("trajectories{ts}"), m.dmp_config.time_grid()),
+        use synth::Array;
+        let (params, paths, grid) = match (head, m.temporally_scaled) {
+            (Kind::ArcLength, _) => (Array::AldmpFit, Array::PathsResampled, dmp::path::uniform_grid(m.resample_points)),
+            (Kind::Time, false) => (Array::DmpFit, Array::Trajectories, m.dmp_config.time_grid()),
+            (Kind::Time, true) => (Array::DmpFitTs, Array::TrajectoriesTs, m.dmp_config.time_grid()),
         };
-        let params = ds.f64(&param_name)?;
+        let (path_name, params) = (paths.name(), ds.f64(params)?);
         let p = params.len() / n.max(1);
-        let path_values: Vec<f32> = ds.f32(&path_name)?;
+        let path_values: Vec<f32> = ds.f32(paths)?;
         let per = path_values.len() / n.max(1);
         if per != grid.len() * 2 {
             return Err(Error::Data(format!("{path_name} has {per} values per sample, expected {}", grid.len() * 2)));
         }
         let paths = Tensor::from_vec(path_values, (n, per), device)?;
-        Ok(Data { images, params, p, paths, grid, digits: ds.u8("digit")?, dmp: m.dmp_config.clone() })
+        Ok(Data { images, params, p, paths, grid, digits: ds.u8(synth::Array::Digit)?, dmp: m.dmp_config.clone() })
     }
 
     /// Number of samples.
@@ -70,12 +71,12 @@ impl Data {
 
 /// The test images at an extra size `N` (`images_{N}`) with the sample index of each row.
 pub fn sized_images(ds: &Dataset, size: usize, device: &Device) -> Result<(Tensor, Vec<usize>), Error> {
-    let name = format!("images_{size}");
-    if ds.shape(&name).is_none() {
+    let name = synth::Array::SizedImages(size);
+    if ds.shape(name).is_none() {
         return Err(Error::Data(format!("the dataset has no {size}×{size} test images (generate it with --sizes {size}); it has {:?}", ds.manifest.sizes)));
     }
-    let index: Vec<usize> = ds.i64("sized_index")?.into_iter().map(|i| i as usize).collect();
+    let index: Vec<usize> = ds.i64(synth::Array::SizedIndex)?.into_iter().map(|i| i as usize).collect();
     let scale = 1.0 / ds.manifest.pixel_max as f32;
-    let values: Vec<f32> = ds.u8(&name)?.into_iter().map(|v| v as f32 * scale).collect();
+    let values: Vec<f32> = ds.u8(name)?.into_iter().map(|v| v as f32 * scale).collect();
     Ok((Tensor::from_vec(values, (index.len(), 1, size, size), device)?, index))
 }

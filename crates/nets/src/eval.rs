@@ -170,7 +170,7 @@ pub fn score(
         return Err(Error::Input(format!("{} parameters for {} samples of {p}", params.len(), indices.len())));
     }
     let solver = Solver::new(ds.manifest.dmp_config.clone())?;
-    let digits = ds.u8("digit")?;
+    let digits = ds.u8(synth::Array::Digit)?;
     if let Some(&bad) = indices.iter().find(|&&i| i >= digits.len()) {
         return Err(Error::Data(format!("sample {bad} is out of range ({} samples)", digits.len())));
     }

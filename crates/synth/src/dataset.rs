@@ -4,32 +4,8 @@
 //! - `manifest.json` ([`Manifest`]): generator version, seed, options, DMP constants, counts
 //!   per digit, the 70/15/15 split indices, background set ids, and a description of every
 //!   array;
-//! - `data.safetensors`: the arrays (one row per sample unless noted; `n` samples):
-//!
-//! | name | dtype | shape | content |
-//! |---|---|---|---|
-//! | `digit` | u8 | n | the digit |
-//! | `split` | u8 | n | 0 train, 1 validation, 2 test |
-//! | `images` | u8 | n × S × S | the input images (S = 40, or `image_size` with background); values up to `pixel_max` |
-//! | `offsets` | i32 | n × 2 | (x, y) of the 40×40 patch in the image (0, 0 without background) |
-//! | `background_id` | i32 | n | background (or photo) index, −1 without background |
-//! | `path_points` | f32 | P × 2 | all paths concatenated, patch pixels (x right, y down), ~0.2 px steps |
-//! | `path_offsets` | i64 | n + 1 | sample i's path is rows `path_offsets[i]..path_offsets[i+1]` |
-//! | `corner_indices` | i64 | C | corner points, as indices into the sample's own path |
-//! | `corner_offsets` | i64 | n + 1 | sample i's corners are `corner_indices[corner_offsets[i]..corner_offsets[i+1]]` |
-//! | `paths_resampled` | f32 | n × M × 2 | the path at M points of uniform normalized arc length (M = 200) |
-//! | `trajectories` | f32 | n × T × 2 | positions at `t = i·dt` under the quintic schedule (T = 301) |
-//! | `trajectories_ts` | f32 | n × T × 2 | the same under the TS warp `g(s) = a s² + (1 − a) s` |
-//! | `ts_a` | f64 | n | the warp parameter a, uniform in [−1, 1] |
-//! | `aldmp_fit` | f64 | n × 56 | AL-DMP by eqs 16–20 (layout of `dmp::Layout`) |
-//! | `aldmp_optimal` | f64 | n × 56 | AL-DMP by the path-optimal fit |
-//! | `segment_aldmp_optimal` | f64 | G × 56 | path-optimal AL-DMP of every smooth segment |
-//! | `segment_offsets` | i64 | n + 1 | sample i's segments are rows `segment_offsets[i]..segment_offsets[i+1]` |
-//! | `dmp_fit` | f64 | n × 54 | time DMP fitted to `trajectories` |
-//! | `dmp_fit_ts` | f64 | n × 54 | time DMP fitted to `trajectories_ts` |
-//! | `images_{N}`, `offsets_{N}` | u8, i32 | t × N × N, t × 2 | test images at extra size N |
-//! | `sized_index` | i64 | t | the sample index of each row of `images_{N}` (the test split) |
-//!
+//! - `data.safetensors`: the arrays, one row per sample unless noted, each named, typed and
+//!   shaped as [`crate::schema::Array`] says (the table is in `docs/datasets.md`);
 //! - `preview.png`: a grid of samples with their paths drawn over the images, start in green.
 //!
 //! Writing goes to a temporary folder that is renamed into place, so a dataset folder is
@@ -47,6 +23,7 @@ use crate::background::{BackgroundSource, procedural};
 use crate::geometry::{PATCH, PATH_STEP};
 use crate::render::Canvas;
 use crate::sample::{self, Context, Sample, rng_for};
+use crate::schema::{Array, Dims, Elem};
 use crate::{Composite, DatasetKind, Error, GenOptions};
 
 /// Version of this generator, recorded in every manifest.
@@ -153,15 +130,15 @@ pub struct Tensor {
 pub struct Dataset {
     /// The manifest.
     pub manifest: Manifest,
-    /// The arrays by name.
-    pub arrays: BTreeMap<String, Tensor>,
+    /// The arrays.
+    pub arrays: BTreeMap<Array, Tensor>,
 }
 
 macro_rules! typed_accessor {
-    ($name:ident, $t:ty, $dtype:expr, $label:literal) => {
-        #[doc = concat!("The `", $label, "` array `name`, flattened.")]
-        pub fn $name(&self, name: &str) -> Result<Vec<$t>, Error> {
-            let t = self.tensor(name, $dtype, $label)?;
+    ($name:ident, $t:ty, $elem:expr) => {
+        #[doc = concat!("The array `a` of element type `", stringify!($t), "`, flattened.")]
+        pub fn $name(&self, a: Array) -> Result<Vec<$t>, Error> {
+            let t = self.tensor(a, $elem)?;
             Ok(t.bytes.chunks_exact(size_of::<$t>()).map(|c| <$t>::from_le_bytes(c.try_into().expect("exact chunks"))).collect())
         }
     };
@@ -178,23 +155,25 @@ impl Dataset {
         self.len() == 0
     }
 
-    /// The shape of array `name`.
-    pub fn shape(&self, name: &str) -> Option<&[usize]> {
-        self.arrays.get(name).map(|t| t.shape.as_slice())
+    /// The shape of array `a`.
+    pub fn shape(&self, a: Array) -> Option<&[usize]> {
+        self.arrays.get(&a).map(|t| t.shape.as_slice())
     }
 
-    fn tensor(&self, name: &str, dtype: Dtype, label: &'static str) -> Result<&Tensor, Error> {
-        match self.arrays.get(name) {
-            Some(t) if t.dtype == dtype => Ok(t),
-            _ => Err(Error::MissingArray { name: name.into(), dtype: label }),
+    /// Array `a`, asked for as `elem`: an error if the dataset lacks it or the format types it
+    /// otherwise.
+    fn tensor(&self, a: Array, elem: Elem) -> Result<&Tensor, Error> {
+        match self.arrays.get(&a) {
+            Some(t) if a.elem() == elem && t.dtype == elem.dtype() => Ok(t),
+            _ => Err(Error::MissingArray { name: a.name(), dtype: elem.name() }),
         }
     }
 
-    typed_accessor!(u8, u8, Dtype::U8, "u8");
-    typed_accessor!(i32, i32, Dtype::I32, "i32");
-    typed_accessor!(i64, i64, Dtype::I64, "i64");
-    typed_accessor!(f32, f32, Dtype::F32, "f32");
-    typed_accessor!(f64, f64, Dtype::F64, "f64");
+    typed_accessor!(u8, u8, Elem::U8);
+    typed_accessor!(i32, i32, Elem::I32);
+    typed_accessor!(i64, i64, Elem::I64);
+    typed_accessor!(f32, f32, Elem::F32);
+    typed_accessor!(f64, f64, Elem::F64);
 
     /// Writes the dataset folder `dir` atomically; an existing folder is replaced only with `force`.
     ///
@@ -226,7 +205,7 @@ impl Dataset {
             let views: Vec<(String, TensorView<'_>)> = self
                 .arrays
                 .iter()
-                .map(|(k, t)| TensorView::new(t.dtype, t.shape.clone(), &t.bytes).map(|v| (k.clone(), v)))
+                .map(|(a, t)| TensorView::new(t.dtype, t.shape.clone(), &t.bytes).map(|v| (a.name(), v)))
                 .collect::<Result<_, _>>()
                 .map_err(|e| Error::Internal(e.to_string()))?;
             let bytes = safetensors::serialize(views, None).map_err(|e| Error::Internal(e.to_string()))?;
@@ -270,7 +249,9 @@ impl Dataset {
                     message: format!("array {name:?} is {} {:?}, the manifest says {} {:?}", dtype_name(dtype), view.shape(), info.dtype, info.shape),
                 });
             }
-            arrays.insert(name.clone(), Tensor { dtype, shape: view.shape().to_vec(), bytes: view.data().to_vec() });
+            let a =
+                Array::parse(name).ok_or_else(|| Error::Format { path: data_path.clone(), message: format!("array {name:?} is not part of the format") })?;
+            arrays.insert(a, Tensor { dtype, shape: view.shape().to_vec(), bytes: view.data().to_vec() });
         }
         let ds = Dataset { manifest, arrays };
         ds.validate().map_err(|message| Error::Format { path: dir.to_path_buf(), message })?;
@@ -285,28 +266,13 @@ impl Dataset {
     pub fn validate(&self) -> Result<(), String> {
         let m = &self.manifest;
         let n = m.samples;
-        let s = m.image_size;
         if m.digits.is_empty() || m.per_digit.checked_mul(m.digits.len()) != Some(n) {
             return Err(format!("samples = {n} is not per_digit ({}) × {} digits", m.per_digit, m.digits.len()));
         }
         if m.counts_per_digit.values().sum::<usize>() != n {
             return Err(format!("counts_per_digit add up to {}, not {n} samples", m.counts_per_digit.values().sum::<usize>()));
         }
-        let rows = |name: &str, rest: &[usize]| -> Result<(), String> {
-            let want: Vec<usize> = std::iter::once(n).chain(rest.iter().copied()).collect();
-            match self.shape(name) {
-                Some(shape) if shape == want.as_slice() => Ok(()),
-                Some(shape) => Err(format!("array {name:?} has shape {shape:?}, expected {want:?}")),
-                None => Err(format!("array {name:?} is missing")),
-            }
-        };
-        rows("digit", &[])?;
-        rows("split", &[])?;
-        rows("images", &[s, s])?;
-        rows("offsets", &[2])?;
-        if self.shape("path_offsets") != Some(&[n + 1][..]) {
-            return Err(format!("array \"path_offsets\" has shape {:?}, expected [{}]", self.shape("path_offsets"), n + 1));
-        }
+        self.check_schema()?;
         let sp = &m.splits;
         let mut seen = vec![u8::MAX; n];
         for (part, indices) in [(0u8, &sp.train), (1, &sp.validation), (2, &sp.test)] {
@@ -321,15 +287,12 @@ impl Dataset {
         if let Some(i) = seen.iter().position(|&p| p == u8::MAX) {
             return Err(format!("sample {i} is in no split"));
         }
-        let split = self.u8("split").map_err(|e| e.to_string())?;
+        let split = self.u8(Array::Split).map_err(|e| e.to_string())?;
         if let Some(i) = (0..n).find(|&i| split[i] != seen[i]) {
             return Err(format!("split[{i}] = {} but the manifest puts sample {i} in split {}", split[i], seen[i]));
         }
-        let offsets = self.i64("path_offsets").map_err(|e| e.to_string())?;
-        let points = match self.shape("path_points") {
-            Some([p, 2]) => *p as i64,
-            other => return Err(format!("array \"path_points\" has shape {other:?}, expected [P, 2]")),
-        };
+        let offsets = self.i64(Array::PathOffsets).map_err(|e| e.to_string())?;
+        let points = self.shape(Array::PathPoints).map_or(0, |s| s[0]) as i64;
         if offsets.first() != Some(&0) || offsets.last() != Some(&points) {
             return Err(format!("path_offsets must run from 0 to {points} (the path points), got {:?}..{:?}", offsets.first(), offsets.last()));
         }
@@ -339,13 +302,46 @@ impl Dataset {
         Ok(())
     }
 
+    /// Every array the format names present (and no other), of its element type and shape
+    /// ([`Array::shape`]; totals set by offsets arrays are checked with them).
+    fn check_schema(&self) -> Result<(), String> {
+        let m = &self.manifest;
+        let dims = Dims {
+            samples: m.samples,
+            image: m.image_size,
+            resampled: m.resample_points,
+            steps: m.dmp_config.time_samples(),
+            aldmp: dmp::Layout { kind: dmp::Kind::ArcLength, dim: 2, n_basis: m.dmp_config.n_basis }.len(),
+            dmp: dmp::Layout { kind: dmp::Kind::Time, dim: 2, n_basis: m.dmp_config.n_basis }.len(),
+            test: m.splits.test.len(),
+        };
+        let expected: Vec<Array> = Array::ALWAYS.into_iter().chain(Array::sized(&m.sizes)).collect();
+        if let Some(a) = self.arrays.keys().find(|a| !expected.contains(a)) {
+            return Err(format!("array {:?} is not part of this dataset's format", a.name()));
+        }
+        for a in expected {
+            let name = a.name();
+            let t = self.arrays.get(&a).ok_or_else(|| format!("array {name:?} is missing"))?;
+            if t.dtype != a.elem().dtype() {
+                return Err(format!("array {name:?} is {}, expected {}", dtype_name(t.dtype), a.elem().name()));
+            }
+            let rule = a.shape();
+            let fits = t.shape.len() == rule.len() && t.shape.iter().zip(&rule).all(|(&k, d)| d.size(&dims).is_none_or(|want| want == k));
+            if !fits {
+                let want: Vec<String> = rule.iter().map(|d| d.size(&dims).map_or_else(|| "any".to_string(), |k| k.to_string())).collect();
+                return Err(format!("array {name:?} has shape {:?}, expected [{}]", t.shape, want.join(", ")));
+            }
+        }
+        Ok(())
+    }
+
     /// Sample `i`'s path as an n × 2 matrix (f64 of the stored f32).
     ///
     /// Reads only sample `i`'s rows: evaluation calls this once per test sample, so decoding
     /// the whole points array here would make it quadratic in the dataset size.
     pub fn path(&self, i: usize) -> Result<nalgebra::DMatrix<f64>, Error> {
-        let offsets = self.tensor("path_offsets", Dtype::I64, "i64")?;
-        let points = self.tensor("path_points", Dtype::F32, "f32")?;
+        let offsets = self.tensor(Array::PathOffsets, Elem::I64)?;
+        let points = self.tensor(Array::PathPoints, Elem::F32)?;
         let bad = |message: String| Error::Format { path: "data.safetensors".into(), message };
         let at = |k: usize| -> Option<i64> { offsets.bytes.get(k * 8..k * 8 + 8).map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes"))) };
         let (Some(a), Some(b)) = (at(i), at(i + 1)) else {
@@ -367,8 +363,8 @@ impl Dataset {
         let n = self.len();
         let shown: Vec<usize> = (0..n.min(32)).map(|k| k * n / n.min(32)).collect();
         let size = self.manifest.image_size;
-        let images = self.u8("images")?;
-        let offsets = self.i32("offsets")?;
+        let images = self.u8(Array::Images)?;
+        let offsets = self.i32(Array::Offsets)?;
         let cell = size * ZOOM + 4;
         let rows = shown.len().div_ceil(COLS).max(1);
         let (w, h) = (cell * COLS.min(shown.len().max(1)), cell * rows);
@@ -628,14 +624,15 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         .collect::<Result<_, _>>()?;
 
     let mut arrays = BTreeMap::new();
-    let mut put = |name: &str, t: Tensor| {
-        arrays.insert(name.to_string(), t);
+    let mut put = |a: Array, t: Tensor| {
+        debug_assert_eq!(t.dtype, a.elem().dtype(), "{a:?}");
+        arrays.insert(a, t);
     };
-    put("digit", tensor(samples.iter().map(|s| s.digit), vec![n]));
-    put("split", tensor(split_of.iter().copied(), vec![n]));
-    put("images", tensor(samples.iter().flat_map(|s| s.image.iter().copied()), vec![n, image_size, image_size]));
-    put("offsets", tensor(samples.iter().flat_map(|s| s.offset), vec![n, 2]));
-    put("background_id", tensor(samples.iter().map(|s| s.background), vec![n]));
+    put(Array::Digit, tensor(samples.iter().map(|s| s.digit), vec![n]));
+    put(Array::Split, tensor(split_of.iter().copied(), vec![n]));
+    put(Array::Images, tensor(samples.iter().flat_map(|s| s.image.iter().copied()), vec![n, image_size, image_size]));
+    put(Array::Offsets, tensor(samples.iter().flat_map(|s| s.offset), vec![n, 2]));
+    put(Array::BackgroundId, tensor(samples.iter().map(|s| s.background), vec![n]));
     let offsets_of = |lens: Vec<usize>| {
         let mut acc = vec![0i64];
         for l in lens {
@@ -645,34 +642,34 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
     };
     let path_offsets = offsets_of(samples.iter().map(|s| s.path.points.nrows()).collect());
     let total = *path_offsets.last().unwrap() as usize;
-    put("path_points", tensor(samples.iter().flat_map(|s| rows_f32(&s.path.points)), vec![total, 2]));
-    put("path_offsets", tensor(path_offsets, vec![n + 1]));
+    put(Array::PathPoints, tensor(samples.iter().flat_map(|s| rows_f32(&s.path.points)), vec![total, 2]));
+    put(Array::PathOffsets, tensor(path_offsets, vec![n + 1]));
     let corners: Vec<i64> = samples.iter().flat_map(|s| s.path.corners.iter().map(|&c| c as i64)).collect();
-    put("corner_offsets", tensor(offsets_of(samples.iter().map(|s| s.path.corners.len()).collect()), vec![n + 1]));
-    put("corner_indices", tensor(corners.iter().copied(), vec![corners.len()]));
+    put(Array::CornerOffsets, tensor(offsets_of(samples.iter().map(|s| s.path.corners.len()).collect()), vec![n + 1]));
+    put(Array::CornerIndices, tensor(corners.iter().copied(), vec![corners.len()]));
     let m = opts.resample_points;
     let t = opts.dmp.time_samples();
-    put("paths_resampled", tensor(samples.iter().flat_map(|s| rows_f32(&s.resampled)), vec![n, m, 2]));
-    put("trajectories", tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory)), vec![n, t, 2]));
-    put("trajectories_ts", tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory_ts)), vec![n, t, 2]));
-    put("ts_a", tensor(samples.iter().map(|s| s.ts_a), vec![n]));
+    put(Array::PathsResampled, tensor(samples.iter().flat_map(|s| rows_f32(&s.resampled)), vec![n, m, 2]));
+    put(Array::Trajectories, tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory)), vec![n, t, 2]));
+    put(Array::TrajectoriesTs, tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory_ts)), vec![n, t, 2]));
+    put(Array::TsA, tensor(samples.iter().map(|s| s.ts_a), vec![n]));
     let p_al = samples[0].aldmp_fit.len();
     let p_t = samples[0].dmp_fit.len();
-    put("aldmp_fit", tensor(samples.iter().flat_map(|s| s.aldmp_fit.iter().copied()), vec![n, p_al]));
-    put("aldmp_optimal", tensor(samples.iter().flat_map(|s| s.aldmp_optimal.iter().copied()), vec![n, p_al]));
+    put(Array::AldmpFit, tensor(samples.iter().flat_map(|s| s.aldmp_fit.iter().copied()), vec![n, p_al]));
+    put(Array::AldmpOptimal, tensor(samples.iter().flat_map(|s| s.aldmp_optimal.iter().copied()), vec![n, p_al]));
     let segments = offsets_of(samples.iter().map(|s| s.segment_aldmp_optimal.len()).collect());
     let g = *segments.last().unwrap() as usize;
-    put("segment_aldmp_optimal", tensor(samples.iter().flat_map(|s| s.segment_aldmp_optimal.iter().flatten().copied()), vec![g, p_al]));
-    put("segment_offsets", tensor(segments, vec![n + 1]));
-    put("dmp_fit", tensor(samples.iter().flat_map(|s| s.dmp_fit.iter().copied()), vec![n, p_t]));
-    put("dmp_fit_ts", tensor(samples.iter().flat_map(|s| s.dmp_fit_ts.iter().copied()), vec![n, p_t]));
+    put(Array::SegmentAldmpOptimal, tensor(samples.iter().flat_map(|s| s.segment_aldmp_optimal.iter().flatten().copied()), vec![g, p_al]));
+    put(Array::SegmentOffsets, tensor(segments, vec![n + 1]));
+    put(Array::DmpFit, tensor(samples.iter().flat_map(|s| s.dmp_fit.iter().copied()), vec![n, p_t]));
+    put(Array::DmpFitTs, tensor(samples.iter().flat_map(|s| s.dmp_fit_ts.iter().copied()), vec![n, p_t]));
     if !opts.sizes.is_empty() {
         let test = &splits.test;
-        put("sized_index", tensor(test.iter().map(|&i| i as i64), vec![test.len()]));
+        put(Array::SizedIndex, tensor(test.iter().map(|&i| i as i64), vec![test.len()]));
         for (k, &size) in opts.sizes.iter().enumerate() {
             let images = test.iter().flat_map(|&i| samples[i].sized[k].1.iter().copied());
-            put(&format!("images_{size}"), tensor(images, vec![test.len(), size, size]));
-            put(&format!("offsets_{size}"), tensor(test.iter().flat_map(|&i| samples[i].sized[k].2), vec![test.len(), 2]));
+            put(Array::SizedImages(size), tensor(images, vec![test.len(), size, size]));
+            put(Array::SizedOffsets(size), tensor(test.iter().flat_map(|&i| samples[i].sized[k].2), vec![test.len(), 2]));
         }
     }
 
@@ -701,7 +698,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         backgrounds: BackgroundInfo { source: source_name.into(), train_ids, test_ids, photos },
         sizes: opts.sizes.clone(),
         composite: opts.composite,
-        arrays: arrays.iter().map(|(k, t)| (k.clone(), ArrayInfo { dtype: dtype_name(t.dtype).into(), shape: t.shape.clone() })).collect(),
+        arrays: arrays.iter().map(|(k, t)| (k.name(), ArrayInfo { dtype: dtype_name(t.dtype).into(), shape: t.shape.clone() })).collect(),
     };
     Ok(Dataset { manifest, arrays })
 }

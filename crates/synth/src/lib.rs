@@ -15,14 +15,14 @@
 //! bytes written do not depend on the number of threads.
 //!
 //! ```
-//! use synth::{DatasetKind, GenOptions};
+//! use synth::{Array, DatasetKind, GenOptions};
 //!
 //! let opts = GenOptions { per_digit: 2, digits: vec![0, 8], ..GenOptions::new(DatasetKind::Smnist) };
 //! let dataset = synth::generate(&opts, &|_| {})?;
 //! assert_eq!(dataset.len(), 4);
-//! let images = dataset.u8("images")?;               // 4 × 40 × 40, values 0/1
+//! let images = dataset.u8(Array::Images)?; // 4 × 40 × 40, values 0/1
 //! assert!(images.iter().all(|&v| v <= 1));
-//! let targets = dataset.f64("aldmp_optimal")?;      // 4 × 56, flat layout of dmp::Layout
+//! let targets = dataset.f64(Array::AldmpOptimal)?; // 4 × 56, flat layout of dmp::Layout
 //! assert_eq!(targets.len(), 4 * 56);
 //! # Ok::<(), synth::Error>(())
 //! ```
@@ -37,6 +37,7 @@ mod pchip;
 mod render;
 mod sample;
 mod scene;
+pub mod schema;
 
 use std::path::PathBuf;
 
@@ -45,6 +46,7 @@ pub use dataset::{Dataset, FORMAT_VERSION, MAX_GENERATION_BYTES, MAX_IMAGE_SIDE,
 pub use digits::has_corners;
 pub use geometry::{DigitPath, PATCH, PATH_STEP};
 pub use scene::{Ink, Scene, SceneOptions, scene};
+pub use schema::Array;
 
 /// The datasets of the paper (section VI-A).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -53,19 +53,19 @@ fn shifted(m: &nalgebra::DMatrix<f64>, dx: f64, dy: f64) -> Vec<[f64; 2]> {
 /// (green), drawn on the input image.
 fn fig3(out: &Path, model: &Model, ds: &Dataset) -> anyhow::Result<()> {
     let solver = Solver::new(model.dmp.clone())?;
-    let index: Vec<usize> = ds.i64("sized_index")?.into_iter().map(|i| i as usize).collect();
+    let index: Vec<usize> = ds.i64(synth::Array::SizedIndex)?.into_iter().map(|i| i as usize).collect();
     let mut panels = Vec::new();
     for row in [0, index.len() / 2] {
         let i = index[row];
         let truth = ds.path(i)?;
         for &size in &rows::VIMEDNET_SIZES {
             let (pixels, offset) = if size == ds.manifest.image_size {
-                let all = ds.u8("images")?;
-                let o = ds.i32("offsets")?;
+                let all = ds.u8(synth::Array::Images)?;
+                let o = ds.i32(synth::Array::Offsets)?;
                 (all[i * size * size..(i + 1) * size * size].to_vec(), [o[2 * i], o[2 * i + 1]])
             } else {
-                let all = ds.u8(&format!("images_{size}"))?;
-                let o = ds.i32(&format!("offsets_{size}"))?;
+                let all = ds.u8(synth::Array::SizedImages(size))?;
+                let o = ds.i32(synth::Array::SizedOffsets(size))?;
                 (all[row * size * size..(row + 1) * size * size].to_vec(), [o[2 * row], o[2 * row + 1]])
             };
             let values: Vec<f32> = pixels.iter().map(|&v| v as f32 / ds.manifest.pixel_max as f32).collect();
@@ -93,7 +93,7 @@ fn fig3(out: &Path, model: &Model, ds: &Dataset) -> anyhow::Result<()> {
 fn fig1(out: &Path, net: &str, models: &[Model; 2], ds: &Dataset) -> anyhow::Result<()> {
     let solver = Solver::new(models[0].dmp.clone())?;
     let size = ds.manifest.image_size;
-    let images = ds.u8("images")?;
+    let images = ds.u8(synth::Array::Images)?;
     let test = &ds.manifest.splits.test;
     let mut panels = Vec::new();
     for k in 0..4 {

@@ -265,7 +265,7 @@ fn a_non_finite_loss_stops_training_and_keeps_the_last_good_checkpoint() {
     nets::train(&dir, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let good = std::fs::read(dir.join("last.safetensors")).unwrap();
     // Corrupt every target path (the manifest, and so the dataset hash, stays the same).
-    let t = ds.arrays.get_mut("paths_resampled").unwrap();
+    let t = ds.arrays.get_mut(&synth::Array::PathsResampled).unwrap();
     for chunk in t.bytes.chunks_exact_mut(4) {
         chunk.copy_from_slice(&f32::NAN.to_le_bytes());
     }
@@ -350,17 +350,17 @@ fn scoring_known_parameters_gives_the_floor_the_shift_and_catches_swapped_axes()
     let layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: 25 };
     let p = layout.len();
     let test = ds.manifest.splits.test.clone();
-    let rows = |name: &str| -> Vec<f64> {
+    let rows = |name: synth::Array| -> Vec<f64> {
         let all = ds.f64(name).unwrap();
         test.iter().flat_map(|&i| all[i * p..(i + 1) * p].to_vec()).collect()
     };
     let score = |params: &[f64]| nets::score(&ds, layout, params, &test, "test", 40).unwrap().0.overall;
-    let optimal = rows("aldmp_optimal");
+    let optimal = rows(synth::Array::AldmpOptimal);
     let floor = score(&optimal);
     // The path-optimal fit, scored against the stored (f32) path at its own point count:
     // mean 0.0055, worst 0.0081 px on this set when written.
     assert!(floor.dtw_px.mean < 0.01 && floor.dtw_px.max < 0.016, "path-optimal fit floor {:?}", floor.dtw_px);
-    let eqs = score(&rows("aldmp_fit"));
+    let eqs = score(&rows(synth::Array::AldmpFit));
     assert!(eqs.dtw_px.mean < 0.05 && eqs.dtw_px.mean > floor.dtw_px.mean, "eqs 16–20 fit {:?}", eqs.dtw_px);
 
     // y0 and g are the first and third blocks of 2 (dmp::Layout); moving both by d moves the
@@ -395,7 +395,7 @@ fn scoring_known_parameters_gives_the_floor_the_shift_and_catches_swapped_axes()
     assert!(score(&swapped).dtw_px.mean > 1.0, "swapped axes must be far off");
     // A time DMP fitted to the quintic trajectory, integrated over time, traces the path too.
     let time = dmp::Layout { kind: Kind::Time, ..layout };
-    let all = ds.f64("dmp_fit").unwrap();
+    let all = ds.f64(synth::Array::DmpFit).unwrap();
     let tp: Vec<f64> = test.iter().flat_map(|&i| all[i * time.len()..(i + 1) * time.len()].to_vec()).collect();
     let t = nets::score(&ds, time, &tp, &test, "test", 40).unwrap().0.overall;
     assert!(t.dtw_px.mean < 0.1, "time-DMP fit {:?}", t.dtw_px);

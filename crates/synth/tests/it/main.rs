@@ -10,11 +10,11 @@ use util::*;
 #[test]
 fn paths_are_smooth_inside_the_patch_and_covered_by_the_stroke() {
     let ds = synth::generate(&opts(DatasetKind::Smnist, 6, &ALL_DIGITS), &|_| {}).unwrap();
-    let images = ds.u8("images").unwrap();
+    let images = ds.u8(synth::Array::Images).unwrap();
     assert!(images.iter().all(|&v| v <= 1), "binary images are exactly 0/1");
-    let corner_offsets = ds.i64("corner_offsets").unwrap();
-    let corners = ds.i64("corner_indices").unwrap();
-    let digits = ds.u8("digit").unwrap();
+    let corner_offsets = ds.i64(synth::Array::CornerOffsets).unwrap();
+    let corners = ds.i64(synth::Array::CornerIndices).unwrap();
+    let digits = ds.u8(synth::Array::Digit).unwrap();
     let mut worst_turn = 0.0f64;
     for i in 0..ds.len() {
         let p = ds.path(i).unwrap();
@@ -48,7 +48,7 @@ fn paths_are_smooth_inside_the_patch_and_covered_by_the_stroke() {
 fn aldmp_targets_reproduce_the_path() {
     let ds = synth::generate(&opts(DatasetKind::Smnist, 5, &[0, 6, 8, 9]), &|_| {}).unwrap();
     let solver = Solver::new(Config::default()).unwrap();
-    let (fit, optimal) = (ds.f64("aldmp_fit").unwrap(), ds.f64("aldmp_optimal").unwrap());
+    let (fit, optimal) = (ds.f64(synth::Array::AldmpFit).unwrap(), ds.f64(synth::Array::AldmpOptimal).unwrap());
     let (mut worst_fit, mut worst_opt) = (0.0f64, 0.0f64);
     for i in 0..ds.len() {
         let truth = ds.path(i).unwrap();
@@ -66,9 +66,9 @@ fn aldmp_targets_reproduce_the_path() {
 fn segment_targets_reproduce_corner_digits_segment_by_segment() {
     let ds = synth::generate(&opts(DatasetKind::Smnist, 2, &[1, 2, 3, 4, 5, 7]), &|_| {}).unwrap();
     let solver = Solver::new(Config::default()).unwrap();
-    let seg = ds.f64("segment_aldmp_optimal").unwrap();
-    let seg_offsets = ds.i64("segment_offsets").unwrap();
-    let (co, ci) = (ds.i64("corner_offsets").unwrap(), ds.i64("corner_indices").unwrap());
+    let seg = ds.f64(synth::Array::SegmentAldmpOptimal).unwrap();
+    let seg_offsets = ds.i64(synth::Array::SegmentOffsets).unwrap();
+    let (co, ci) = (ds.i64(synth::Array::CornerOffsets).unwrap(), ds.i64(synth::Array::CornerIndices).unwrap());
     for i in 0..ds.len() {
         let p = ds.path(i).unwrap();
         let mut bounds = vec![0usize];
@@ -91,11 +91,12 @@ fn temporal_scaling_changes_time_dmps_but_not_aldmps() {
     let plain = synth::generate(&opts(DatasetKind::Smnist, 3, &[0, 6, 8, 9]), &|_| {}).unwrap();
     let ts = synth::generate(&opts(DatasetKind::SmnistTs, 3, &[0, 6, 8, 9]), &|_| {}).unwrap();
     assert!(ts.manifest.temporally_scaled && !plain.manifest.temporally_scaled);
-    for name in ["path_points", "aldmp_fit", "aldmp_optimal", "images"] {
-        assert_eq!(plain.arrays[name], ts.arrays[name], "{name} must not depend on the schedule");
+    use synth::Array;
+    for a in [Array::PathPoints, Array::AldmpFit, Array::AldmpOptimal, Array::Images] {
+        assert_eq!(plain.arrays[&a], ts.arrays[&a], "{a:?} must not depend on the schedule");
     }
-    let (a, b) = (ts.f64("dmp_fit").unwrap(), ts.f64("dmp_fit_ts").unwrap());
-    let ts_a = ts.f64("ts_a").unwrap();
+    let (a, b) = (ts.f64(synth::Array::DmpFit).unwrap(), ts.f64(synth::Array::DmpFitTs).unwrap());
+    let ts_a = ts.f64(synth::Array::TsA).unwrap();
     let solver = Solver::new(Config::default()).unwrap();
     let times = solver.config().time_grid();
     for i in 0..ts.len() {
@@ -125,7 +126,8 @@ fn same_seed_same_bytes_whatever_the_thread_count() {
         assert!(a == b, "{file} differs between 1 and 2 threads");
     }
     let other = synth::generate(&GenOptions { seed: 8, ..o }, &|_| {}).unwrap();
-    assert_ne!(other.arrays["path_points"], Dataset::read(&dirs[0].join("ds")).unwrap().arrays["path_points"]);
+    let points = synth::Array::PathPoints;
+    assert_ne!(other.arrays[&points], Dataset::read(&dirs[0].join("ds")).unwrap().arrays[&points]);
     for d in dirs {
         std::fs::remove_dir_all(d).unwrap();
     }
@@ -181,18 +183,18 @@ fn backgrounds_split_disjointly_and_sizes_hold_the_patch() {
     let m = &ds.manifest;
     assert!(m.backgrounds.train_ids.len() + m.backgrounds.test_ids.len() >= 300);
     assert!(m.backgrounds.train_ids.iter().all(|id| !m.backgrounds.test_ids.contains(id)));
-    let ids = ds.i32("background_id").unwrap();
-    let split = ds.u8("split").unwrap();
+    let ids = ds.i32(synth::Array::BackgroundId).unwrap();
+    let split = ds.u8(synth::Array::Split).unwrap();
     for i in 0..ds.len() {
         let id = ids[i] as usize;
         let pool = if split[i] == 2 { &m.backgrounds.test_ids } else { &m.backgrounds.train_ids };
         assert!(pool.contains(&id), "sample {i} (split {}) uses background {id}", split[i]);
     }
     assert_eq!((m.splits.train.len(), m.splits.validation.len(), m.splits.test.len()), (70, 15, 15));
-    assert_eq!(ds.shape("images"), Some(&[100, 80, 80][..]));
-    assert_eq!(ds.shape("images_200"), Some(&[15, 200, 200][..]));
-    let index = ds.i64("sized_index").unwrap();
-    let (img, off) = (ds.u8("images_200").unwrap(), ds.i32("offsets_200").unwrap());
+    assert_eq!(ds.shape(synth::Array::Images), Some(&[100, 80, 80][..]));
+    assert_eq!(ds.shape(synth::Array::SizedImages(200)), Some(&[15, 200, 200][..]));
+    let index = ds.i64(synth::Array::SizedIndex).unwrap();
+    let (img, off) = (ds.u8(synth::Array::SizedImages(200)).unwrap(), ds.i32(synth::Array::SizedOffsets(200)).unwrap());
     for (row, &i) in index.iter().enumerate() {
         let p = ds.path(i as usize).unwrap();
         for r in (0..p.nrows()).step_by(10) {
@@ -270,7 +272,7 @@ fn background_images_hold_the_digit_patch_exactly() {
         let o = GenOptions { sizes: vec![60, 200], ..opts(with_bg, 6, &[0, 6, 8, 9]) };
         let (a, b) = (synth::generate(&opts(plain, 6, &[0, 6, 8, 9]), &|_| {}).unwrap(), synth::generate(&o, &|_| {}).unwrap());
         assert_eq!(b.manifest.composite, synth::Composite::Patch);
-        let patches = a.u8("images").unwrap();
+        let patches = a.u8(synth::Array::Images).unwrap();
         let check = |images: &[u8], offsets: &[i32], size: usize, rows: &mut dyn Iterator<Item = (usize, usize)>| {
             for (row, i) in rows {
                 let (ox, oy) = (offsets[2 * row] as usize, offsets[2 * row + 1] as usize);
@@ -283,10 +285,10 @@ fn background_images_hold_the_digit_patch_exactly() {
                 }
             }
         };
-        check(&b.u8("images").unwrap(), &b.i32("offsets").unwrap(), 80, &mut (0..b.len()).map(|i| (i, i)));
-        let index = b.i64("sized_index").unwrap();
+        check(&b.u8(synth::Array::Images).unwrap(), &b.i32(synth::Array::Offsets).unwrap(), 80, &mut (0..b.len()).map(|i| (i, i)));
+        let index = b.i64(synth::Array::SizedIndex).unwrap();
         for size in [60, 200] {
-            let (img, off) = (b.u8(&format!("images_{size}")).unwrap(), b.i32(&format!("offsets_{size}")).unwrap());
+            let (img, off) = (b.u8(synth::Array::SizedImages(size)).unwrap(), b.i32(synth::Array::SizedOffsets(size)).unwrap());
             check(&img, &off, size, &mut index.iter().enumerate().map(|(row, &i)| (row, i as usize)));
         }
     }
@@ -304,7 +306,7 @@ fn grayscale_patch_is_opaque_and_strokes_composite_is_not() {
     };
     for (composite, opaque) in [(synth::Composite::Patch, true), (synth::Composite::Strokes, false)] {
         let ds = synth::generate(&GenOptions { composite, ..opts(DatasetKind::GrayBg, 3, &[0, 8]) }, &|_| {}).unwrap();
-        let (images, offsets) = (ds.u8("images").unwrap(), ds.i32("offsets").unwrap());
+        let (images, offsets) = (ds.u8(synth::Array::Images).unwrap(), ds.i32(synth::Array::Offsets).unwrap());
         let mut nonzero = 0;
         for i in 0..ds.len() {
             let (ox, oy) = (offsets[2 * i] as usize, offsets[2 * i + 1] as usize);
@@ -323,7 +325,7 @@ fn grayscale_patch_is_opaque_and_strokes_composite_is_not() {
 #[test]
 fn path_slices_match_the_decoded_arrays_and_bad_offsets_are_errors() {
     let mut ds = synth::generate(&opts(DatasetKind::Smnist, 3, &[0, 6]), &|_| {}).unwrap();
-    let (offsets, points) = (ds.i64("path_offsets").unwrap(), ds.f32("path_points").unwrap());
+    let (offsets, points) = (ds.i64(synth::Array::PathOffsets).unwrap(), ds.f32(synth::Array::PathPoints).unwrap());
     for i in 0..ds.len() {
         let p = ds.path(i).unwrap();
         let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
@@ -334,7 +336,7 @@ fn path_slices_match_the_decoded_arrays_and_bad_offsets_are_errors() {
     }
     assert!(ds.path(ds.len()).unwrap_err().to_string().contains("path_offsets"));
     // A decreasing offset is an error, not a subtraction overflow.
-    let t = ds.arrays.get_mut("path_offsets").unwrap();
+    let t = ds.arrays.get_mut(&synth::Array::PathOffsets).unwrap();
     t.bytes[8..16].copy_from_slice(&(offsets[2] + 5).to_le_bytes());
     let err = ds.path(1).unwrap_err().to_string();
     assert!(err.contains("path_offsets[1..=2]"), "{err}");
@@ -358,14 +360,24 @@ fn corrupt_datasets_are_refused_with_the_array_and_index() {
     d.manifest.splits.validation.pop();
     cases.push((d, "in no split"));
     let mut d = good.clone();
-    d.arrays.get_mut("path_offsets").unwrap().bytes[8..16].copy_from_slice(&(-4i64).to_le_bytes());
+    d.arrays.get_mut(&synth::Array::PathOffsets).unwrap().bytes[8..16].copy_from_slice(&(-4i64).to_le_bytes());
     cases.push((d, "path_offsets[0..=1]"));
     let mut d = good.clone();
     d.manifest.samples += 1;
     cases.push((d, "per_digit"));
     let mut d = good.clone();
-    d.arrays.remove("images");
+    d.arrays.remove(&synth::Array::Images);
     cases.push((d, "\"images\" is missing"));
+    let mut d = good.clone();
+    d.arrays.get_mut(&synth::Array::AldmpFit).unwrap().shape[1] = 55;
+    cases.push((d, "\"aldmp_fit\" has shape [20, 55], expected [20, 56]"));
+    let mut d = good.clone();
+    d.arrays.get_mut(&synth::Array::Trajectories).unwrap().dtype = safetensors::Dtype::F64;
+    cases.push((d, "\"trajectories\" is f64, expected f32"));
+    let mut d = good.clone();
+    let extra = d.arrays[&synth::Array::Images].clone();
+    d.arrays.insert(synth::Array::SizedImages(60), extra);
+    cases.push((d, "\"images_60\" is not part of this dataset's format"));
     for (d, needle) in cases {
         let err = d.validate().unwrap_err();
         assert!(err.contains(needle), "{needle}: {err}");
@@ -389,7 +401,7 @@ proptest::proptest! {
         at in 0usize..21, value in -50i64..5000, split_at in 0usize..3, index in 0usize..40,
     ) {
         let mut d = synth::generate(&opts(DatasetKind::Smnist, 10, &[0, 6]), &|_| {}).unwrap();
-        d.arrays.get_mut("path_offsets").unwrap().bytes[at * 8..at * 8 + 8].copy_from_slice(&value.to_le_bytes());
+        d.arrays.get_mut(&synth::Array::PathOffsets).unwrap().bytes[at * 8..at * 8 + 8].copy_from_slice(&value.to_le_bytes());
         let sp = &mut d.manifest.splits;
         [&mut sp.train, &mut sp.validation, &mut sp.test][split_at].push(index);
         if d.validate().is_ok() {
@@ -407,7 +419,9 @@ proptest::proptest! {
 fn golden_bytes_of_a_small_dataset() {
     let ds = synth::generate(&GenOptions { sizes: vec![60], ..opts(DatasetKind::GrayBg, 2, &[0, 8]) }, &|_| {}).unwrap();
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for (name, t) in &ds.arrays {
+    let mut named: Vec<(String, &synth::Tensor)> = ds.arrays.iter().map(|(a, t)| (a.name(), t)).collect();
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    for (name, t) in named {
         for b in name.bytes().chain(t.bytes.iter().copied()) {
             h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
         }
@@ -428,7 +442,7 @@ fn handwriting_crops_hold_their_target_path_on_their_ink() {
     // and the path must stay inside the crop (the crop was cut around the ink).
     let ds = synth::generate(&opts(DatasetKind::Handwriting, 15, &[0, 6, 8, 9]), &|_| {}).unwrap();
     assert_eq!(ds.manifest.image_size, 40);
-    let images = ds.u8("images").unwrap();
+    let images = ds.u8(synth::Array::Images).unwrap();
     for i in 0..ds.len() {
         let img: Vec<f32> = images[i * 1600..(i + 1) * 1600].iter().map(|&v| v as f32 / 255.0).collect();
         let path = ds.path(i).unwrap();
@@ -464,4 +478,25 @@ fn scenes_draw_the_path_where_they_say_and_refuse_what_does_not_fit() {
     }
     assert!(scene(&SceneOptions { digit: 0, image_size: 60, digit_scale: 2.0, ink: Ink::DarkOnSheet, seed: 1 }).is_err());
     assert!(scene(&SceneOptions { digit: 12, image_size: 60, digit_scale: 1.0, ink: Ink::DarkOnSheet, seed: 1 }).is_err());
+}
+
+/// The format's table in `docs/datasets.md` is the schema's own, so the docs cannot drift;
+/// and every name the schema writes reads back as the same array.
+#[test]
+fn the_docs_format_table_is_the_schema_and_names_round_trip() {
+    let docs = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/datasets.md")).unwrap();
+    let table = synth::schema::markdown_table();
+    assert!(docs.contains(&table), "docs/datasets.md must hold this table:\n{table}");
+    let all = synth::Array::ALWAYS.into_iter().chain(synth::Array::sized(&[60, 680]));
+    for a in all {
+        assert_eq!(synth::Array::parse(&a.name()), Some(a));
+    }
+    assert_eq!(synth::Array::parse("images_060"), None);
+    assert_eq!(synth::Array::parse("image"), None);
+    // Every array a generated dataset holds is in the schema, and only those.
+    let ds = synth::generate(&opts(DatasetKind::Smnist, 2, &[0]), &|_| {}).unwrap();
+    let names: Vec<String> = ds.manifest.arrays.keys().cloned().collect();
+    let mut want: Vec<String> = synth::Array::ALWAYS.iter().map(|a| a.name()).collect();
+    want.sort();
+    assert_eq!(names, want);
 }
