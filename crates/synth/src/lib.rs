@@ -6,7 +6,7 @@
 //! antialiased grayscale, compositing, `render.rs`), cluttered backgrounds (`background.rs`),
 //! every per-sample target — resampled path, quintic and TS trajectories, AL-DMP and time-DMP
 //! parameters fitted with `dmp` (`sample.rs`) — and the dataset folder format
-//! (`dataset.rs`: `manifest.json`, `data.safetensors`, `preview.png`). Beyond the paper it
+//! (`manifest.json`, `data.safetensors` with the arrays of [`schema::Array`], `preview.png`). Beyond the paper it
 //! draws the `handwriting` crops that models for real photos train on (`handwriting.rs`) and
 //! test scenes with a known answer (`scene.rs`: a digit at a known place and size).
 //!
@@ -31,9 +31,12 @@
 mod background;
 mod dataset;
 mod digits;
+mod folder;
+mod generate;
 mod geometry;
 pub mod handwriting;
 mod pchip;
+mod preview;
 mod render;
 mod sample;
 mod scene;
@@ -42,8 +45,9 @@ pub mod schema;
 use std::path::PathBuf;
 
 pub use background::{BackgroundSource, Photo, load_photos};
-pub use dataset::{Dataset, FORMAT_VERSION, MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, Manifest, Tensor, check_options, estimated_bytes, generate};
+pub use dataset::{Dataset, FORMAT_VERSION, GENERATOR_VERSION, Manifest, Tensor};
 pub use digits::has_corners;
+pub use generate::{MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, check_options, estimated_bytes, generate};
 pub use geometry::{DigitPath, PATCH, PATH_STEP};
 pub use scene::{Ink, Scene, SceneOptions, scene};
 pub use schema::Array;
@@ -65,7 +69,7 @@ pub enum DatasetKind {
     /// Beyond the paper, for real photos: a digit drawn at 24–100 px with wider shape
     /// ranges, 1–4 px strokes, blur, noise and uneven contrast, then found and cut out by
     /// `locate` onto the 40×40 grid (targets in that crop's coordinates), exactly as
-    /// `predict` cuts a photo. See [`handwriting`](crate::handwriting).
+    /// `predict` cuts a photo. See [`handwriting`].
     Handwriting,
 }
 
