@@ -69,10 +69,23 @@ impl Dataset {
     pub fn read(dir: &Path) -> Result<Dataset, Error> {
         let manifest_path = dir.join("manifest.json");
         let text = std::fs::read_to_string(&manifest_path).map_err(|source| Error::Io { path: manifest_path.clone(), source })?;
-        let manifest: Manifest = serde_json::from_str(&text).map_err(|e| Error::Format { path: manifest_path.clone(), message: e.to_string() })?;
-        if manifest.format != "im2path-dataset" || manifest.format_version != FORMAT_VERSION {
-            return Err(Error::Format { path: manifest_path, message: format!("not an im2path dataset of format version {FORMAT_VERSION}") });
+        let bad = |message: String| Error::Format { path: manifest_path.clone(), message };
+        // The format and its version first, so that an older folder is named as such rather
+        // than failing on a field its version did not have.
+        let raw: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        if raw["format"] != "im2path-dataset" {
+            return Err(bad("not an im2path dataset (its \"format\" is not \"im2path-dataset\")".into()));
         }
+        match raw["format_version"].as_u64() {
+            Some(v) if v == FORMAT_VERSION as u64 => {}
+            Some(v) => {
+                return Err(bad(format!(
+                    "a dataset of format version {v}; this version of im2path reads version {FORMAT_VERSION} only (regenerate it with `cargo xtask gen-data`)"
+                )));
+            }
+            None => return Err(bad("no format_version".into())),
+        }
+        let manifest: Manifest = serde_json::from_value(raw).map_err(|e| bad(e.to_string()))?;
         let data_path = dir.join("data.safetensors");
         let bytes = std::fs::read(&data_path).map_err(|source| Error::Io { path: data_path.clone(), source })?;
         let st = SafeTensors::deserialize(&bytes).map_err(|e| Error::Format { path: data_path.clone(), message: e.to_string() })?;

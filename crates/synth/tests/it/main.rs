@@ -500,3 +500,23 @@ fn the_docs_format_table_is_the_schema_and_names_round_trip() {
     want.sort();
     assert_eq!(names, want);
 }
+
+/// A folder of an older format version is refused naming its version, even when its manifest
+/// lacks fields the current version has; a manifest of another format is refused as such.
+#[test]
+fn older_format_versions_are_refused_naming_the_version() {
+    let dir = temp_dir("old-version");
+    synth::generate(&opts(DatasetKind::Smnist, 2, &[0]), &|_| {}).unwrap().write(&dir.join("ds"), false).unwrap();
+    let manifest = dir.join("ds/manifest.json");
+    let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+    doc["format_version"] = 1.into();
+    doc.as_object_mut().unwrap().remove("composite");
+    std::fs::write(&manifest, doc.to_string()).unwrap();
+    let err = Dataset::read(&dir.join("ds")).unwrap_err().to_string();
+    assert!(err.contains("manifest.json") && err.contains("format version 1") && err.contains("reads version 2"), "{err}");
+    doc["format"] = "something-else".into();
+    std::fs::write(&manifest, doc.to_string()).unwrap();
+    let err = Dataset::read(&dir.join("ds")).unwrap_err().to_string();
+    assert!(err.contains("not an im2path dataset"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
