@@ -114,6 +114,21 @@ proptest! {
         prop_assert!((fast - brute_force(&a, &b, dim)).abs() < 1e-9);
     }
 
+    /// With a band, for sequences of different lengths (either one the longer), the kernel
+    /// equals the brute force over the paths inside the band, or refuses a band too narrow
+    /// for any path.
+    #[test]
+    fn banded_equals_brute_force_for_unequal_lengths(
+        n in 1usize..7, m in 1usize..7, r in 0usize..4, seed in proptest::collection::vec(-10.0f64..10.0, 24),
+    ) {
+        let (a, b) = (&seed[..2 * n], &seed[12..12 + 2 * m]);
+        let want = brute_force_banded(a, b, 2, Some(r));
+        match dtw(Points::new(a, 2).unwrap(), Points::new(b, 2).unwrap(), &DtwOptions { band: Some(r), with_path: false }) {
+            Ok(got) => prop_assert!((got.cost - want).abs() < 1e-9, "{} vs {want}", got.cost),
+            Err(e) => prop_assert!(want.is_infinite(), "{e} but a path fits: {want}"),
+        }
+    }
+
     #[test]
     fn symmetric_and_zero_on_identical((a, dim) in points(30), (b, dim_b) in points(30)) {
         prop_assume!(dim == dim_b);

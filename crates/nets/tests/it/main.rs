@@ -12,8 +12,9 @@ use util::*;
 #[test]
 fn custom_convolution_matches_candle_forward_and_backward() {
     let dev = cpu();
-    // The last case has more samples than one gradient chunk and than the pool has threads.
-    for (pad, k, c, o, hw, b) in [(0, 5, 1, 10, 12, 3), (1, 3, 3, 4, 9, 3), (0, 3, 2, 5, 7, 1), (0, 3, 2, 6, 16, 40)] {
+    // The last case has more samples than the pool has threads: ten whole gradient chunks of
+    // four samples and a partial one of two.
+    for (pad, k, c, o, hw, b) in [(0, 5, 1, 10, 12, 3), (1, 3, 3, 4, 9, 3), (0, 3, 2, 5, 7, 1), (0, 3, 2, 6, 16, 42)] {
         let x = Var::from_tensor(&noise((b, c, hw, hw + 1), -1.0, 1.0, 1).unwrap()).unwrap();
         let w = Var::from_tensor(&noise((o, c, k, k), -1.0, 1.0, 2).unwrap()).unwrap();
         let bias = Var::from_tensor(&noise(o, -1.0, 1.0, 3).unwrap()).unwrap();
@@ -509,4 +510,66 @@ fn checkpoints_from_before_a_new_setting_still_resume() {
     let summary = nets::train(&dir, &cfg, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap();
     assert_eq!(summary.epochs, 2);
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// Two Adam steps on loss = Σ θ² against PyTorch's update written out by hand in f64:
+/// g ← ∇ + λθ; m ← β1 m + (1 − β1) g; v ← β2 v + (1 − β2) g²;
+/// θ ← θ − lr · (m / (1 − β1ᵗ)) / (√(v / (1 − β2ᵗ)) + ε).
+#[test]
+fn two_adam_steps_equal_the_hand_computed_update_with_bias_correction() {
+    let cfg = AdamConfig { lr: 0.1, beta1: 0.9, beta2: 0.999, eps: 1e-3, weight_decay: 0.01 };
+    let start = [1.0f64, -2.0, 0.5];
+    let theta = Var::from_vec(start.iter().map(|&v| v as f32).collect::<Vec<_>>(), 3, &cpu()).unwrap();
+    let mut adam = nets::Adam::new(vec![theta.clone()], cfg).unwrap();
+    let (mut want, mut m, mut v) = (start.to_vec(), [0.0f64; 3], [0.0f64; 3]);
+    for t in 1..=2 {
+        let loss = theta.as_tensor().sqr().unwrap().sum_all().unwrap();
+        adam.step(&loss.backward().unwrap()).unwrap();
+        for k in 0..3 {
+            let g = 2.0 * want[k] + cfg.weight_decay * want[k];
+            m[k] = cfg.beta1 * m[k] + (1.0 - cfg.beta1) * g;
+            v[k] = cfg.beta2 * v[k] + (1.0 - cfg.beta2) * g * g;
+            let (mh, vh) = (m[k] / (1.0 - cfg.beta1.powi(t)), v[k] / (1.0 - cfg.beta2.powi(t)));
+            want[k] -= cfg.lr * mh / (vh.sqrt() + cfg.eps);
+        }
+        let got = theta.as_tensor().to_vec1::<f32>().unwrap();
+        for k in 0..3 {
+            // f32 arithmetic: about 1e-6; a missing bias correction would be off by ~0.1.
+            assert!((got[k] as f64 - want[k]).abs() < 1e-5, "step {t}, θ{k}: {} vs {}", got[k], want[k]);
+        }
+    }
+    assert_eq!(adam.steps(), 2);
+}
+
+/// The standardizer's statistics are the training rows' population mean and standard
+/// deviation (a constant parameter gets 1), and raw(standardize(x)) = x.
+#[test]
+fn the_standardizer_fits_the_training_rows_and_round_trips() {
+    // Rows (p = 3): the third parameter is constant on the training rows 0 and 2.
+    let targets = [1.0, 10.0, 7.0, 100.0, -5.0, 3.0, 3.0, 30.0, 7.0];
+    let s = nets::Standardizer::fit(&targets, 3, &[0, 2]).unwrap();
+    assert_eq!(s.mean, vec![2.0, 20.0, 7.0]);
+    assert_eq!(s.std, vec![1.0, 10.0, 1.0]);
+    let raw = Tensor::from_vec(targets.iter().map(|&v| v as f32).collect::<Vec<_>>(), (3, 3), &cpu()).unwrap();
+    let z = s.standardize(&raw).unwrap();
+    assert_eq!(z.to_vec2::<f32>().unwrap()[0], vec![-1.0, -1.0, 0.0]);
+    assert!(max_diff(&s.raw(&z).unwrap(), &raw) < 1e-5);
+    assert!(nets::Standardizer::fit(&targets, 3, &[]).is_err());
+}
+
+/// Our tanh's backward pass against candle's own tanh, on a range that covers saturation.
+#[test]
+fn tanh_backward_matches_candles() {
+    let xs: Vec<f32> = (0..2001).map(|i| (i as f32 - 1000.0) / 100.0).collect();
+    let weights: Vec<f32> = (0..2001).map(|i| ((i * 37 % 11) as f32 - 5.0) / 5.0).collect();
+    let w = Tensor::from_vec(weights, 2001, &cpu()).unwrap();
+    let grad = |f: &dyn Fn(&Tensor) -> Tensor| {
+        let x = Var::from_vec(xs.clone(), 2001, &cpu()).unwrap();
+        let y = f(x.as_tensor());
+        let grads = (y * &w).unwrap().sum_all().unwrap().backward().unwrap();
+        grads.get(x.as_tensor()).unwrap().clone()
+    };
+    let ours = grad(&|x| nets::tanh(x).unwrap());
+    let candles = grad(&|x| x.tanh().unwrap());
+    assert!(max_diff(&ours, &candles) < 1e-6, "{}", max_diff(&ours, &candles));
 }
