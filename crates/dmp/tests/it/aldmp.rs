@@ -15,10 +15,10 @@ fn fit_error(points: &nalgebra::DMatrix<f64>, optimal: bool) -> f64 {
 #[test]
 fn both_fits_reproduce_smooth_curves() {
     // Bounds: the path-optimal bound on the zero is the (0.01 px); the others sit
-    // a few times above what `cargo test -p im2path-dmp --test it -- --nocapture aldmp` printed
+    // 2–3× above what `cargo test -p im2path-dmp --test it -- --nocapture aldmp` printed
     // when written (eqs 16-20: 0.022 / 0.036 / 0.024 px; path-optimal: 0.0012 / 0.0138 /
     // 0.0009 px for zero / eight / six).
-    for (shape, eq20_bound, optimal_bound) in [(Shape::Zero, 0.1, 0.01), (Shape::Eight, 0.1, 0.03), (Shape::Six, 0.1, 0.005)] {
+    for (shape, eq20_bound, optimal_bound) in [(Shape::Zero, 0.06, 0.01), (Shape::Eight, 0.09, 0.03), (Shape::Six, 0.06, 0.0025)] {
         let points = shape.sample(0.2);
         let (eq20, optimal) = (fit_error(&points, false), fit_error(&points, true));
         println!("{:6} {} points: eqs 16-20 {eq20:.5} px, path-optimal {optimal:.5} px, ratio {:.1}", shape.name(), points.nrows(), eq20 / optimal);
