@@ -56,7 +56,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let dataset_dir = out.join("dataset");
     let opts = GenOptions { per_digit: 100, ..GenOptions::new(DatasetKind::Smnist) };
     let dataset = synth::generate(&opts, &|_| {})?;
-    dataset.write(&dataset_dir, true)?;
+    dataset.write(&dataset_dir, synth::IfExists::Replace)?;
     println!("\ngenerated {} s-MNIST samples into {}", dataset.len(), dataset_dir.display());
     let run_dir = out.join("run");
     if run_dir.exists() {

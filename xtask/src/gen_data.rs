@@ -113,7 +113,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let generated = start.elapsed().as_secs_f64();
         bar.finish_and_clear();
         let out = folder(kind);
-        dataset.write(&out, args.force)?;
+        dataset.write(&out, if args.force { synth::IfExists::Replace } else { synth::IfExists::Refuse })?;
         let total = start.elapsed().as_secs_f64();
         println!(
             "wrote {} ({} samples) in {total:.2} s: generated in {generated:.2} s ({:.0} samples/s), written in {:.2} s",

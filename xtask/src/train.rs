@@ -134,7 +134,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             &format!("{} / {} / {} loss", arch.name(), rows_name(args.head), rows_name(args.loss)),
             "epoch",
             &[series("train", |l| l.train_loss, (31, 119, 180)), series("validation", |l| l.val_loss, (214, 39, 40))],
-            true,
+            robot::plot::YScale::Log,
         )?;
         Ok(())
     };

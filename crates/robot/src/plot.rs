@@ -292,8 +292,18 @@ pub struct Series {
     pub color: (u8, u8, u8),
 }
 
-/// A generic line chart (used for training loss curves), y on a log scale when `log_y`.
-pub fn line_chart_png(out: &Path, title: &str, x_label: &str, series: &[Series], log_y: bool) -> Result<(), Error> {
+/// The scale of a chart's y axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum YScale {
+    /// Evenly spaced values.
+    Linear,
+    /// Evenly spaced powers of ten; points with y ≤ 0 are left out.
+    Log,
+}
+
+/// A generic line chart (used for training loss curves).
+pub fn line_chart_png(out: &Path, title: &str, x_label: &str, series: &[Series], y_scale: YScale) -> Result<(), Error> {
+    let log_y = y_scale == YScale::Log;
     let pts = || series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite() && (!log_y || p.1 > 0.0));
     let x_max = pts().map(|p| p.0).fold(1.0, f64::max);
     let x_min = pts().map(|p| p.0).fold(x_max, f64::min).min(x_max - 1e-9);

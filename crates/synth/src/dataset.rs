@@ -15,7 +15,6 @@ use std::collections::BTreeMap;
 use safetensors::Dtype;
 use serde::{Deserialize, Serialize};
 
-use crate::folder::dtype_name;
 use crate::schema::{Array, Dims, Elem};
 use crate::{Composite, DatasetKind, Error};
 
@@ -233,7 +232,7 @@ impl Dataset {
             let name = a.name();
             let t = self.arrays.get(&a).ok_or_else(|| format!("array {name:?} is missing"))?;
             if t.dtype != a.elem().dtype() {
-                return Err(format!("array {name:?} is {}, expected {}", dtype_name(t.dtype), a.elem().name()));
+                return Err(format!("array {name:?} is {}, expected {}", Elem::label(t.dtype), a.elem().name()));
             }
             let rule = a.shape();
             let fits = t.shape.len() == rule.len() && t.shape.iter().zip(&rule).all(|(&k, d)| d.size(&dims).is_none_or(|want| want == k));

@@ -5,19 +5,27 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+use safetensors::{SafeTensors, tensor::TensorView};
 
 use crate::Error;
 use crate::dataset::{Dataset, FORMAT_VERSION, Manifest, Tensor};
-use crate::schema::Array;
+use crate::schema::{Array, Elem};
+
+/// What [`Dataset::write`] does when its folder already exists.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IfExists {
+    /// Refuse with [`Error::Exists`]; the folder is left as it was.
+    Refuse,
+    /// Replace it, but only if it is a dataset folder (its `manifest.json` says so, of any
+    /// format version): anything else at the path, a user's folder or a file, is refused.
+    Replace,
+}
 
 impl Dataset {
-    /// Writes the dataset folder `dir` atomically; an existing folder is replaced only with `force`.
-    ///
-    /// `force` replaces only a folder that is a dataset (its `manifest.json` says so, of any
-    /// format version): anything else at `dir`, a user's folder or a file, is refused.
-    pub fn write(&self, dir: &Path, force: bool) -> Result<(), Error> {
-        if dir.exists() && !force {
+    /// Writes the dataset folder `dir` atomically; what happens to an existing folder is
+    /// `if_exists`'s choice (a user's folder that is not a dataset is never replaced).
+    pub fn write(&self, dir: &Path, if_exists: IfExists) -> Result<(), Error> {
+        if dir.exists() && if_exists == IfExists::Refuse {
             return Err(Error::Exists(dir.to_path_buf()));
         }
         if dir.exists() && !is_dataset_folder(dir) {
@@ -93,10 +101,10 @@ impl Dataset {
         for (name, info) in &manifest.arrays {
             let view = st.tensor(name).map_err(|e| Error::Format { path: data_path.clone(), message: format!("array {name:?}: {e}") })?;
             let dtype = view.dtype();
-            if dtype_name(dtype) != info.dtype || view.shape() != info.shape.as_slice() {
+            if Elem::label(dtype) != info.dtype || view.shape() != info.shape.as_slice() {
                 return Err(Error::Format {
                     path: data_path.clone(),
-                    message: format!("array {name:?} is {} {:?}, the manifest says {} {:?}", dtype_name(dtype), view.shape(), info.dtype, info.shape),
+                    message: format!("array {name:?} is {} {:?}, the manifest says {} {:?}", Elem::label(dtype), view.shape(), info.dtype, info.shape),
                 });
             }
             let a =
@@ -131,16 +139,4 @@ fn is_dataset_folder(dir: &Path) -> bool {
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
             .is_some_and(|v| v["format"] == "im2path-dataset")
-}
-
-/// The name of a safetensors element type, as manifests write it.
-pub(crate) fn dtype_name(d: Dtype) -> &'static str {
-    match d {
-        Dtype::U8 => "u8",
-        Dtype::I32 => "i32",
-        Dtype::I64 => "i64",
-        Dtype::F32 => "f32",
-        Dtype::F64 => "f64",
-        _ => "other",
-    }
 }

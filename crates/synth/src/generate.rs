@@ -10,11 +10,10 @@ use safetensors::Dtype;
 
 use crate::background::{BackgroundSource, procedural};
 use crate::dataset::{ArrayInfo, BackgroundInfo, Dataset, FORMAT_VERSION, GENERATOR_VERSION, Manifest, Splits, Tensor};
-use crate::folder::dtype_name;
 use crate::geometry::{PATCH, PATH_STEP};
 use crate::render::Canvas;
 use crate::sample::{self, Context, Sample, rng_for};
-use crate::schema::Array;
+use crate::schema::{Array, Elem};
 use crate::{Error, GenOptions};
 
 /// Builders of little-endian tensors.
@@ -276,7 +275,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         backgrounds: BackgroundInfo { source: source_name.into(), train_ids, test_ids, photos },
         sizes: opts.sizes.clone(),
         composite: opts.composite,
-        arrays: arrays.iter().map(|(k, t)| (k.name(), ArrayInfo { dtype: dtype_name(t.dtype).into(), shape: t.shape.clone() })).collect(),
+        arrays: arrays.iter().map(|(k, t)| (k.name(), ArrayInfo { dtype: Elem::label(t.dtype).into(), shape: t.shape.clone() })).collect(),
     };
     Ok(Dataset { manifest, arrays })
 }

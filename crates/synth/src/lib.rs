@@ -47,6 +47,7 @@ use std::path::PathBuf;
 pub use background::{BackgroundSource, Photo, load_photos};
 pub use dataset::{Dataset, FORMAT_VERSION, GENERATOR_VERSION, Manifest, Tensor};
 pub use digits::has_corners;
+pub use folder::IfExists;
 pub use generate::{MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, check_options, estimated_bytes, generate};
 pub use geometry::{DigitPath, PATCH, PATH_STEP};
 pub use scene::{Ink, Scene, SceneOptions, scene};

@@ -82,6 +82,16 @@ impl Elem {
         }
     }
 
+    /// The element type of a safetensors type, if it is one of ours.
+    pub fn from_dtype(dtype: Dtype) -> Option<Elem> {
+        [Elem::U8, Elem::I32, Elem::I64, Elem::F32, Elem::F64].into_iter().find(|e| e.dtype() == dtype)
+    }
+
+    /// The manifest name of a safetensors type: ours by [`Elem::name`], any other `"other"`.
+    pub fn label(dtype: Dtype) -> &'static str {
+        Elem::from_dtype(dtype).map_or("other", Elem::name)
+    }
+
     /// The safetensors type.
     pub fn dtype(self) -> Dtype {
         match self {

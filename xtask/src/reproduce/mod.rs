@@ -360,7 +360,7 @@ fn ensure_dataset(scale_dir: &Path, row: &Row, scale: &Scale, tag: &str) -> anyh
     if !dir.join("manifest.json").exists() {
         println!("{tag} generating {} ({} per digit, test sizes {:?})", dir.display(), want.per_digit, want.sizes);
         let ds = synth::generate(&want, &|_| {})?;
-        match ds.write(&dir, false) {
+        match ds.write(&dir, synth::IfExists::Refuse) {
             // Another reproduce process may have written it first: theirs is checked below.
             Ok(()) | Err(synth::Error::Exists(_)) => {}
             Err(e) => return Err(e.into()),

@@ -4,7 +4,7 @@
 mod util;
 
 use dmp::{AlDmp, Config, Solver, path};
-use synth::{BackgroundSource, Dataset, DatasetKind, Error, GenOptions};
+use synth::{BackgroundSource, Dataset, DatasetKind, Error, GenOptions, IfExists};
 use util::*;
 
 #[test]
@@ -118,7 +118,7 @@ fn same_seed_same_bytes_whatever_the_thread_count() {
     for (threads, dir) in [1, 2].iter().zip(&dirs) {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(*threads).build().unwrap();
         let ds = pool.install(|| synth::generate(&o, &|_| {})).unwrap();
-        ds.write(&dir.join("ds"), false).unwrap();
+        ds.write(&dir.join("ds"), IfExists::Refuse).unwrap();
     }
     for file in ["manifest.json", "data.safetensors", "preview.png"] {
         let a = std::fs::read(dirs[0].join("ds").join(file)).unwrap();
@@ -138,14 +138,14 @@ fn write_read_round_trip_and_format_errors() {
     let dir = temp_dir("roundtrip");
     let ds = synth::generate(&GenOptions { sizes: vec![60, 120], ..opts(DatasetKind::GrayBg, 4, &[0, 5, 9]) }, &|_| {}).unwrap();
     let out = dir.join("gray");
-    ds.write(&out, false).unwrap();
+    ds.write(&out, IfExists::Refuse).unwrap();
     let back = Dataset::read(&out).unwrap();
     assert_eq!(back, ds);
-    assert!(matches!(ds.write(&out, false), Err(Error::Exists(_))), "no silent overwrite");
+    assert!(matches!(ds.write(&out, IfExists::Refuse), Err(Error::Exists(_))), "no silent overwrite");
     // A killed writer's temporary folder (its process is gone) is cleaned up by the next write.
     let stale = dir.join(".gray.tmp-4000000000");
     std::fs::create_dir_all(&stale).unwrap();
-    ds.write(&out, true).unwrap();
+    ds.write(&out, IfExists::Replace).unwrap();
     assert!(!stale.exists(), "stale temporary folder left behind");
     // --force replaces datasets only: a user's folder and a file stay untouched.
     let mine = dir.join("mine");
@@ -154,7 +154,7 @@ fn write_read_round_trip_and_format_errors() {
     let file = dir.join("file.txt");
     std::fs::write(&file, "keep").unwrap();
     for target in [&mine, &file] {
-        let err = ds.write(target, true).unwrap_err().to_string();
+        let err = ds.write(target, IfExists::Replace).unwrap_err().to_string();
         assert!(err.contains("not a dataset folder"), "{err}");
     }
     assert_eq!(std::fs::read_to_string(mine.join("notes.txt")).unwrap(), "keep");
@@ -386,7 +386,7 @@ fn corrupt_datasets_are_refused_with_the_array_and_index() {
     let dir = temp_dir("corrupt");
     let mut d = good.clone();
     d.manifest.splits.train.push(n + 5);
-    d.write(&dir.join("ds"), false).unwrap();
+    d.write(&dir.join("ds"), IfExists::Refuse).unwrap();
     let err = Dataset::read(&dir.join("ds")).unwrap_err().to_string();
     assert!(err.contains("ds") && err.contains("out of range"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
@@ -490,7 +490,11 @@ fn the_docs_format_table_is_the_schema_and_names_round_trip() {
     let all = synth::Array::ALWAYS.into_iter().chain(synth::Array::sized(&[60, 680]));
     for a in all {
         assert_eq!(synth::Array::parse(&a.name()), Some(a));
+        let elem = a.elem();
+        assert_eq!(synth::schema::Elem::from_dtype(elem.dtype()), Some(elem));
     }
+    assert_eq!(synth::schema::Elem::label(safetensors::Dtype::BF16), "other");
+    assert_eq!(synth::schema::Elem::label(safetensors::Dtype::I32), "i32");
     assert_eq!(synth::Array::parse("images_060"), None);
     assert_eq!(synth::Array::parse("image"), None);
     // Every array a generated dataset holds is in the schema, and only those.
@@ -506,7 +510,7 @@ fn the_docs_format_table_is_the_schema_and_names_round_trip() {
 #[test]
 fn older_format_versions_are_refused_naming_the_version() {
     let dir = temp_dir("old-version");
-    synth::generate(&opts(DatasetKind::Smnist, 2, &[0]), &|_| {}).unwrap().write(&dir.join("ds"), false).unwrap();
+    synth::generate(&opts(DatasetKind::Smnist, 2, &[0]), &|_| {}).unwrap().write(&dir.join("ds"), IfExists::Refuse).unwrap();
     let manifest = dir.join("ds/manifest.json");
     let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
     doc["format_version"] = 1.into();
