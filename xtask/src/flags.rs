@@ -132,8 +132,12 @@ pub enum Suite {
     Micro,
     /// Full s-MNIST generation.
     GenData,
-    /// Training steps per network.
+    /// Training steps per network and input size (peer: PyTorch).
     Train,
+    /// VIMEDNet inference latency per input size, batch 1 and 32 (peer: PyTorch).
+    Infer,
+    /// DTW of 500-point pairs (peer: dtaidistance).
+    Dtw,
     /// All of them.
     All,
 }

@@ -47,9 +47,12 @@ enum Command {
         /// Where the JSON and Markdown results go.
         #[arg(long, default_value = "docs/results")]
         out: PathBuf,
-        /// Which: micro (criterion), gen-data (full s-MNIST generation), train (training steps per net), or all.
+        /// Which: micro (criterion), gen-data (full s-MNIST generation), train (training steps per net), infer, dtw, or all.
         #[arg(long, value_enum, default_value_t = flags::Suite::All)]
         suite: flags::Suite,
+        /// Also run these peers on identical work, side by side (a Python with them: $IM2PATH_PYTHON, else python3).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        peer: Vec<bench::Peer>,
     },
     /// Generate the paper's datasets (s-MNIST and variants) into datasets/.
     GenData(gen_data::Args),
@@ -91,7 +94,7 @@ pub(crate) fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Demo { out } => demo::run(&out),
-        Command::Bench { out, suite } => bench::run(&out, suite),
+        Command::Bench { out, suite, peer } => bench::run(&out, suite, &peer),
         Command::GenData(args) => gen_data::run(&args),
         Command::Train(args) => train::run(&args),
         Command::Eval(args) => eval::run(&args),

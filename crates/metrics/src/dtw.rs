@@ -101,7 +101,14 @@ pub fn dtw(a: Points<'_>, b: Points<'_>, options: &DtwOptions) -> Result<Dtw, Er
     // The inner loop runs over the shorter sequence so the rolling rows are short.
     let swapped = b.len() > a.len();
     let (long, short) = if swapped { (b, a) } else { (a, b) };
-    let mut result = if options.with_path { full_matrix(long, short, options.band)? } else { rolling(long, short, options.band)? };
+    let mut result = match (options.with_path, options.band) {
+        (true, band) => full_matrix(long, short, band)?,
+        (false, None) => {
+            let (cost, steps) = crate::wavefront::cost(long, short);
+            Dtw { cost, n: long.len(), m: short.len(), steps, path: None }
+        }
+        (false, band) => rolling(long, short, band)?,
+    };
     if swapped {
         std::mem::swap(&mut result.n, &mut result.m);
         if let Some(path) = &mut result.path {

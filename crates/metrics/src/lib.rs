@@ -24,6 +24,7 @@
 mod dtw;
 mod nearest;
 mod stats;
+mod wavefront;
 
 pub use dtw::{Dtw, DtwOptions, Points, dtw};
 pub use nearest::mean_nearest;

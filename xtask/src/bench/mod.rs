@@ -1,10 +1,15 @@
 //! `cargo xtask bench`: runs the criterion benchmarks and writes their estimates, with
 //! the machine they ran on, to `docs/results/bench.json` and `bench.md`.
 
+mod peer;
+mod speed;
+
 use std::path::Path;
+use std::process::Command;
+
+pub use peer::Peer;
 
 use crate::flags::Suite;
-use std::process::Command;
 
 use anyhow::{Context, bail};
 use serde_json::json;
@@ -17,15 +22,20 @@ const BENCHES: &[(&str, &str, &str, &[&str])] = &[
     ("dmp", "path_loss", "path_loss_batch128_grid200", &["phi_matmul", "per_sample_sensitivity_odes"]),
 ];
 
-pub fn run(out: &Path, suite: Suite) -> anyhow::Result<()> {
+/// Runs `suite`, comparing with `peers` where the suite has one.
+pub fn run(out: &Path, suite: Suite, peers: &[Peer]) -> anyhow::Result<()> {
     match suite {
         Suite::Micro => micro(out),
         Suite::GenData => gen_data(out),
-        Suite::Train => train_speed(out),
+        Suite::Train => speed::train(out, peers),
+        Suite::Infer => speed::infer(out, peers),
+        Suite::Dtw => speed::dtw(out, peers),
         Suite::All => {
             micro(out)?;
             gen_data(out)?;
-            train_speed(out)
+            speed::train(out, peers)?;
+            speed::infer(out, peers)?;
+            speed::dtw(out, peers)
         }
     }
 }
@@ -41,7 +51,7 @@ fn gen_data(out: &Path) -> anyhow::Result<()> {
         let start = std::time::Instant::now();
         let ds = synth::generate(&opts, &|_| {})?;
         let generated = start.elapsed().as_secs_f64();
-        ds.write(&tmp, true)?;
+        ds.write(&tmp, synth::IfExists::Replace)?;
         runs.push((generated, start.elapsed().as_secs_f64()));
     }
     let _ = std::fs::remove_dir_all(&tmp);
@@ -72,78 +82,6 @@ fn gen_data(out: &Path) -> anyhow::Result<()> {
         n as f64 / best.0
     );
     write_atomic(&out.join("gen_data.md"), md.as_bytes())?;
-    println!("{md}");
-    Ok(())
-}
-
-/// Training throughput: samples/s of forward + backward + Adam with the path loss (Φ·p),
-/// batch 140, per network and input size, on random images (speed does not depend on them).
-fn train_speed(out: &Path) -> anyhow::Result<()> {
-    use candle_core::{Device, Tensor};
-    use nets::{Adam, AdamConfig, Arch, Net, NetConfig, PathLoss};
-    let dev = Device::Cpu;
-    let solver = dmp::Solver::new(dmp::Config::default())?;
-    let grid = dmp::path::uniform_grid(200);
-    let loss = PathLoss::new(&solver.sensitivities(dmp::Kind::ArcLength, &grid, 2)?, &dev)?;
-    let cases = [(Arch::Imednet, 40), (Arch::Cimednet, 40), (Arch::Vimednet, 40), (Arch::Vimednet, 80)];
-    let batch = 140;
-    let mut rows = Vec::new();
-    for (arch, side) in cases {
-        let net = Net::new(NetConfig { arch, head: dmp::Kind::ArcLength, input: side, n_basis: 25, dim: 2 }, 1, &dev)?;
-        let mut adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), AdamConfig::default())?;
-        let x = Tensor::rand(0f32, 1.0, (batch, 1, side, side), &dev)?;
-        let target = Tensor::rand(0f32, 40.0, (batch, 400), &dev)?;
-        // One step in its three phases, timed separately so the table shows where time goes.
-        let mut step = || -> anyhow::Result<[f64; 3]> {
-            let t0 = std::time::Instant::now();
-            let l = loss.loss(&net.forward(&x)?, &target)?;
-            let t1 = std::time::Instant::now();
-            let grads = l.backward()?;
-            let t2 = std::time::Instant::now();
-            adam.step(&grads)?;
-            let t3 = std::time::Instant::now();
-            Ok([(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()])
-        };
-        step()?;
-        let steps = 8;
-        let mut phases = [0f64; 3];
-        for _ in 0..steps {
-            let t = step()?;
-            (0..3).for_each(|i| phases[i] += t[i] / steps as f64);
-        }
-        let per_step: f64 = phases.iter().sum();
-        let sps = batch as f64 / per_step;
-        println!(
-            "{} {side}×{side}: {per_step:.3} s per step of {batch} (forward {:.3}, backward {:.3}, Adam {:.3}), {sps:.0} samples/s",
-            arch.name(),
-            phases[0],
-            phases[1],
-            phases[2]
-        );
-        rows.push(json!({"net": arch.name(), "input": side, "parameters": net.parameter_count(), "seconds_per_step": per_step,
-            "forward_s": phases[0], "backward_s": phases[1], "adam_s": phases[2], "samples_per_second": sps}));
-    }
-    let machine = machine();
-    let doc = json!({ "command": "cargo xtask bench --suite train", "machine": machine, "batch": batch, "loss": "path (Φ·p, 200 points)", "optimizer": "Adam", "results": rows });
-    write_atomic(&out.join("train_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    let mut md = format!(
-        "# Training throughput\n\nProduced by `cargo xtask bench --suite train` on {machine}: forward + backward + Adam, path loss as Φ·p, batch {batch}, mean of 8 steps after one warm-up.\n\n| net | input | parameters | forward s | backward s | Adam s | s / step | samples/s |\n|---|---|---|---|---|---|---|---|\n"
-    );
-    for r in &rows {
-        md += &format!(
-            "| {} | {}×{} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.0} |\n",
-            r["net"].as_str().unwrap_or(""),
-            r["input"],
-            r["input"],
-            r["parameters"],
-            r["forward_s"].as_f64().unwrap_or(f64::NAN),
-            r["backward_s"].as_f64().unwrap_or(f64::NAN),
-            r["adam_s"].as_f64().unwrap_or(f64::NAN),
-            r["seconds_per_step"].as_f64().unwrap_or(f64::NAN),
-            r["samples_per_second"].as_f64().unwrap_or(f64::NAN)
-        );
-    }
-    write_atomic(&out.join("train_speed.md"), md.as_bytes())?;
     println!("{md}");
     Ok(())
 }

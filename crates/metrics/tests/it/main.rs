@@ -129,6 +129,25 @@ proptest! {
         }
     }
 
+    /// The unbanded cost kernel (by anti-diagonals) is bit for bit the row-by-row kernel
+    /// (which a band wider than both sequences selects) and the full-matrix kernel, steps
+    /// included, for lengths up to 80, dimensions 1 to 3, and integer points that make ties.
+    #[test]
+    fn diagonal_kernel_equals_the_row_kernel_bit_for_bit(
+        n in 1usize..80, m in 1usize..80, dim in 1usize..4, ties in proptest::bool::ANY,
+        seed in proptest::collection::vec(-10.0f64..10.0, 480),
+    ) {
+        let v: Vec<f64> = seed.iter().map(|x| if ties { x.round() } else { *x }).collect();
+        let (a, b) = (&v[..n * dim], &v[240..240 + m * dim]);
+        let fast = run(a, b, dim, DtwOptions::default());
+        let rows = run(a, b, dim, DtwOptions { band: Some(200), with_path: false });
+        let full = run(a, b, dim, DtwOptions { band: None, with_path: true });
+        prop_assert_eq!(fast.cost.to_bits(), rows.cost.to_bits(), "{} vs {}", fast.cost, rows.cost);
+        prop_assert_eq!(fast.cost.to_bits(), full.cost.to_bits());
+        prop_assert_eq!(fast.steps, rows.steps);
+        prop_assert_eq!(fast.steps, full.path.unwrap().len());
+    }
+
     #[test]
     fn symmetric_and_zero_on_identical((a, dim) in points(30), (b, dim_b) in points(30)) {
         prop_assume!(dim == dim_b);

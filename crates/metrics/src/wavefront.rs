@@ -1,0 +1,75 @@
+//! Unbanded DTW cost by anti-diagonals, the kernel behind [`crate::dtw`] when neither a band
+//! nor the warping path is asked for (every evaluation).
+//!
+//! Why our own: the row-by-row recurrence has a loop-carried dependency through its left
+//! neighbour, so each cell waits for the one before it (a min and an add of latency per
+//! cell). The cells of one anti-diagonal `i + j = k` depend only on diagonals `k − 1` and
+//! `k − 2`, so a diagonal is one dependency-free loop that the compiler vectorizes: its point
+//! distances in one pass, then the minimum over the three predecessors in another.
+//!
+//! Exactness: every cell adds the same distance to the same predecessor, chosen with the same
+//! tie order (diagonal, then up, then left) as the row kernel, so the cost and step count
+//! are bit for bit the row kernel's (tested against it on random and tied inputs).
+//!
+//! Layout: diagonals are indexed by `i`, stored at position `i + 1` of three rotating buffers
+//! whose position 0 and never-written tail stay infinite, which is exactly the value of the
+//! missing predecessors at the matrix edges; `b` is stored reversed so that the cells of a
+//! diagonal read both sequences forwards.
+
+use crate::dtw::Points;
+
+/// `(cost, steps)` of the optimal alignment of `a` and `b` (both non-empty).
+pub(crate) fn cost(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
+    let (n, m, dim) = (a.len(), b.len(), a.dim());
+    // Coordinates by dimension; b reversed (row r holds b's point m − 1 − r).
+    let a_by_dim: Vec<Vec<f64>> = (0..dim).map(|t| (0..n).map(|i| a.point(i)[t]).collect()).collect();
+    let b_rev_by_dim: Vec<Vec<f64>> = (0..dim).map(|t| (0..m).map(|r| b.point(m - 1 - r)[t]).collect()).collect();
+    let inf = || vec![f64::INFINITY; n + 1];
+    // Diagonals k − 2, k − 1 and k (costs and step counts); rotated after each diagonal.
+    let (mut acc2, mut acc1, mut acc0) = (inf(), inf(), inf());
+    let (mut st2, mut st1, mut st0) = (vec![0.0f64; n + 1], vec![0.0f64; n + 1], vec![0.0f64; n + 1]);
+    let mut dist = vec![0.0f64; n.min(m)];
+    for k in 0..n + m - 1 {
+        let lo = k.saturating_sub(m - 1);
+        let hi = k.min(n - 1);
+        let len = hi - lo + 1;
+        // Point distances of the diagonal's cells (i, k − i), i = lo..=hi, summed over the
+        // dimensions in order as `dtw::distance` does, so the values are identical.
+        let r0 = m - 1 - (k - lo);
+        let d = &mut dist[..len];
+        d.iter_mut().for_each(|v| *v = 0.0);
+        for t in 0..dim {
+            let (pa, pb) = (&a_by_dim[t][lo..lo + len], &b_rev_by_dim[t][r0..r0 + len]);
+            for c in 0..len {
+                let diff = pa[c] - pb[c];
+                d[c] += diff * diff;
+            }
+        }
+        d.iter_mut().for_each(|v| *v = v.sqrt());
+        if k == 0 {
+            acc0[1] = d[0];
+            st0[1] = 1.0;
+        } else {
+            let (diag, up, left) = (&acc2[lo..lo + len], &acc1[lo..lo + len], &acc1[lo + 1..lo + 1 + len]);
+            let (diag_s, up_s, left_s) = (&st2[lo..lo + len], &st1[lo..lo + len], &st1[lo + 1..lo + 1 + len]);
+            let (out, out_s) = (&mut acc0[lo + 1..lo + 1 + len], &mut st0[lo + 1..lo + 1 + len]);
+            for c in 0..len {
+                // Every value loaded, then selected (not branched on), so the loop vectorizes.
+                let (dv, uv, lv) = (diag[c], up[c], left[c]);
+                let (ds, us, ls) = (diag_s[c], up_s[c], left_s[c]);
+                let take_up = uv < dv;
+                let (b1, s1) = (if take_up { uv } else { dv }, if take_up { us } else { ds });
+                let take_left = lv < b1;
+                let (b2, s2) = (if take_left { lv } else { b1 }, if take_left { ls } else { s1 });
+                out[c] = b2 + d[c];
+                out_s[c] = s2 + 1.0;
+            }
+        }
+        // k − 1 becomes k − 2, k becomes k − 1; the old k − 2 buffer is reused for k + 1.
+        std::mem::swap(&mut acc2, &mut acc1);
+        std::mem::swap(&mut acc1, &mut acc0);
+        std::mem::swap(&mut st2, &mut st1);
+        std::mem::swap(&mut st1, &mut st0);
+    }
+    (acc1[n], st1[n] as usize)
+}

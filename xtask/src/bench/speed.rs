@@ -1,0 +1,313 @@
+//! The speed suites measured side by side with a peer: training steps and inference latency
+//! (against PyTorch, the same layer tables) and DTW (against dtaidistance, the same pairs'
+//! sizes). Each writes `docs/results/{train,infer,dtw}_speed.{json,md}` from one run.
+
+use std::path::Path;
+
+use anyhow::Context;
+use candle_core::{Device, Tensor};
+use nets::{Adam, AdamConfig, Arch, Net, NetConfig, PathLoss};
+use serde_json::{Value, json};
+
+use super::machine;
+use super::peer::{self, Peer};
+use crate::fsutil::write_atomic;
+
+/// Batch of a training step (the paper's).
+const BATCH: usize = 140;
+/// Timed training steps per case, after one warm-up step.
+const STEPS: usize = 8;
+/// Grid points of the path loss.
+const GRID: usize = 200;
+
+/// Every network and input size the speed goals name.
+const TRAIN_CASES: &[(Arch, usize)] = &[
+    (Arch::Imednet, 40),
+    (Arch::Cimednet, 40),
+    (Arch::Cimednet, 60),
+    (Arch::Cimednet, 80),
+    (Arch::Cimednet, 120),
+    (Arch::Vimednet, 40),
+    (Arch::Vimednet, 80),
+    (Arch::Vimednet, 200),
+];
+
+/// VIMEDNet, what `predict` runs, at the sizes of Table II.
+const INFER_SIZES: &[usize] = &[60, 80, 120, 200, 360, 680];
+const INFER_BATCHES: &[usize] = &[1, 32];
+
+fn net_config(arch: Arch, input: usize) -> NetConfig {
+    NetConfig { arch, head: dmp::Kind::ArcLength, input, n_basis: 25, dim: 2 }
+}
+
+/// The layer table both sides build.
+fn layers(arch: Arch, input: usize) -> Value {
+    json!(nets::table(arch, input, loss_params()))
+}
+
+/// The peer's result for one job, or the reason it is missing.
+fn ask(peers: &[Peer], want: Peer, job: Value) -> Result<Value, String> {
+    if !peers.contains(&want) {
+        return Err(format!("not requested (pass --peer {})", if want == Peer::Pytorch { "pytorch" } else { "dtaidistance" }));
+    }
+    peer::run(&job)
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+/// The environment variable that makes `xtask bench --suite train` measure one case
+/// (`NET:SIDE`) in this process and print its row as JSON: each case runs in a fresh process,
+/// so its peak memory is its own, not what the allocator kept from the case before.
+const CASE_VAR: &str = "IM2PATH_BENCH_CASE";
+
+/// Forward + backward + Adam with the path loss (Φ·p), batch 140, on random images (speed
+/// does not depend on them), per network and input size, each case in its own process (ours
+/// and the peer's); peak resident memory per case.
+pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
+    if let Ok(case) = std::env::var(CASE_VAR) {
+        let (arch, side) = case
+            .split_once(':')
+            .and_then(|(a, s)| Some((Arch::from_name(a)?, s.parse().ok()?)))
+            .with_context(|| format!("{CASE_VAR}={case}: expected NET:SIDE"))?;
+        println!("{}", train_case(arch, side)?);
+        return Ok(());
+    }
+    let exe = std::env::current_exe().context("finding this program")?;
+    let mut rows = Vec::new();
+    for &(arch, side) in TRAIN_CASES {
+        let run = std::process::Command::new(&exe)
+            .args(["bench", "--suite", "train"])
+            .env(CASE_VAR, format!("{}:{side}", arch.name()))
+            .stderr(std::process::Stdio::inherit())
+            .output()
+            .context("running one training case")?;
+        anyhow::ensure!(run.status.success(), "the {} {side}×{side} case failed", arch.name());
+        let text = String::from_utf8_lossy(&run.stdout);
+        let row: Value = serde_json::from_str(text.lines().last().unwrap_or("")).context("reading a case's result")?;
+        println!("ours {} {side}×{side}: {:.0} samples/s, peak {:.0} MiB", arch.name(), f(&row["samples_per_second"]), f(&row["peak_rss_mib"]));
+        rows.push(row);
+    }
+    let a = AdamConfig::default();
+    // One peer process per case too, so its peak memory is the case's own.
+    let mut peer: Result<Value, String> = Ok(json!({"results": []}));
+    for &(arch, side) in TRAIN_CASES {
+        let job = json!({"job": "train", "threads": rayon::current_num_threads(), "batch": BATCH, "steps": STEPS,
+            "adam": {"lr": a.lr, "beta1": a.beta1, "beta2": a.beta2, "eps": a.eps, "weight_decay": a.weight_decay},
+            "phi_rows": loss_params(), "phi_cols": 2 * GRID,
+            "cases": [{"net": arch.name(), "input": side, "layers": layers(arch, side)}]});
+        match (ask(peers, Peer::Pytorch, job), &mut peer) {
+            (Ok(mut one), Ok(all)) => {
+                if let Some(row) = one["results"].as_array_mut().and_then(|r| r.pop()) {
+                    println!("peer {} {side}×{side}: {:.0} samples/s", arch.name(), f(&row["samples_per_second"]));
+                    all["results"].as_array_mut().expect("an array").push(row);
+                }
+                all["peer"] = one["peer"].take();
+                all["threads"] = one["threads"].take();
+            }
+            (Err(why), _) => {
+                peer = Err(why);
+                break;
+            }
+            (Ok(_), Err(_)) => {}
+        }
+    }
+    let doc = json!({"command": "cargo xtask bench --suite train --peer pytorch", "machine": machine(), "batch": BATCH, "steps": STEPS,
+        "loss": format!("path (Φ·p, {GRID} points)"), "optimizer": "Adam (lr 5e-4, eps 1e-3, weight decay 2.5e-5)",
+        "results": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
+    write_atomic(&out.join("train_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    let mut md = format!(
+        "# Training throughput, side by side\n\nProduced by `cargo xtask bench --suite train --peer pytorch` on {}: forward + backward + \
+         Adam with the path loss as Φ·p ({GRID} points), batch {BATCH}, mean of {STEPS} steps after one warm-up, the same layer \
+         tables on both sides (`nets::table`, sent to `bench/pytorch/peer.py`). Each case runs in its own process on both sides; peak memory is that \
+         process's resident peak (`VmHWM`).\n\n{}\n\n\
+         | net | input | parameters | forward s | backward s | Adam s | ours samples/s | peer samples/s | ours / peer | ours peak MiB | peer peak MiB |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+        machine(),
+        peer_line(&peer)
+    );
+    for r in &rows {
+        let p = peer_row(&peer, |p| p["net"] == r["net"] && p["input"] == r["input"]);
+        let theirs = p.map(|p| f(&p["samples_per_second"]));
+        md += &format!(
+            "| {} | {}×{} | {} | {:.3} | {:.3} | {:.3} | {:.0} | {} | {} | {} | {} |\n",
+            r["net"].as_str().unwrap_or(""),
+            r["input"],
+            r["input"],
+            r["parameters"],
+            f(&r["forward_s"]),
+            f(&r["backward_s"]),
+            f(&r["adam_s"]),
+            f(&r["samples_per_second"]),
+            cell(theirs, 0),
+            cell(theirs.map(|t| f(&r["samples_per_second"]) / t), 2),
+            cell(r["peak_rss_mib"].as_f64(), 0),
+            cell(p.and_then(|p| p["peak_rss_mib"].as_f64()), 0),
+        );
+    }
+    write_atomic(&out.join("train_speed.md"), md.as_bytes())?;
+    println!("{md}");
+    Ok(())
+}
+
+/// One training case measured in this process: its row of `train_speed.json`.
+fn train_case(arch: Arch, side: usize) -> anyhow::Result<Value> {
+    let dev = Device::Cpu;
+    let solver = dmp::Solver::new(dmp::Config::default())?;
+    let loss = PathLoss::new(&solver.sensitivities(dmp::Kind::ArcLength, &dmp::path::uniform_grid(GRID), 2)?, &dev)?;
+    let net = Net::new(net_config(arch, side), 1, &dev)?;
+    let mut adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), AdamConfig::default())?;
+    let x = Tensor::rand(0f32, 1.0, (BATCH, 1, side, side), &dev)?;
+    let target = Tensor::rand(0f32, 40.0, (BATCH, 2 * GRID), &dev)?;
+    // One step in its three phases, timed separately so the table shows where time goes.
+    let mut step = || -> anyhow::Result<[f64; 3]> {
+        let t0 = std::time::Instant::now();
+        let l = loss.loss(&net.forward(&x)?, &target)?;
+        let t1 = std::time::Instant::now();
+        let grads = l.backward()?;
+        let t2 = std::time::Instant::now();
+        adam.step(&grads)?;
+        let t3 = std::time::Instant::now();
+        Ok([(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()])
+    };
+    step()?;
+    let mut phases = [0f64; 3];
+    for _ in 0..STEPS {
+        let t = step()?;
+        (0..3).for_each(|i| phases[i] += t[i] / STEPS as f64);
+    }
+    let per_step: f64 = phases.iter().sum();
+    Ok(json!({"net": arch.name(), "input": side, "parameters": net.parameter_count(), "seconds_per_step": per_step,
+        "forward_s": phases[0], "backward_s": phases[1], "adam_s": phases[2], "samples_per_second": BATCH as f64 / per_step,
+        "peak_rss_mib": peer::peak_rss_mib()}))
+}
+
+/// P, the AL-DMP parameters the path loss multiplies.
+fn loss_params() -> usize {
+    dmp::Layout { kind: dmp::Kind::ArcLength, dim: 2, n_basis: 25 }.len()
+}
+
+/// VIMEDNet forward latency at batch 1 and 32, best of `repeats`, at every Table II size.
+pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
+    let dev = Device::Cpu;
+    let net = Net::new(net_config(Arch::Vimednet, 80), 1, &dev)?;
+    let repeats = 20;
+    let mut rows = Vec::new();
+    for &side in INFER_SIZES {
+        for &batch in INFER_BATCHES {
+            let x = Tensor::rand(0f32, 1.0, (batch, 1, side, side), &dev)?;
+            net.forward(&x)?;
+            let mut best = f64::INFINITY;
+            for _ in 0..repeats {
+                let t = std::time::Instant::now();
+                net.forward(&x)?;
+                best = best.min(t.elapsed().as_secs_f64());
+            }
+            println!("ours vimednet {side}×{side} batch {batch}: {:.3} ms", best * 1e3);
+            rows.push(json!({"net": "vimednet", "input": side, "batch": batch, "best_seconds": best}));
+        }
+    }
+    let job = json!({"job": "infer", "threads": rayon::current_num_threads(), "repeats": repeats, "batches": INFER_BATCHES,
+        "cases": INFER_SIZES.iter().map(|&s| json!({"net": "vimednet", "input": s, "layers": layers(Arch::Vimednet, s)})).collect::<Vec<_>>()});
+    let peer = ask(peers, Peer::Pytorch, job);
+    let doc = json!({"command": "cargo xtask bench --suite infer --peer pytorch", "machine": machine(), "repeats": repeats,
+        "results": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
+    write_atomic(&out.join("infer_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    let mut md = format!(
+        "# Inference latency, side by side\n\nProduced by `cargo xtask bench --suite infer --peer pytorch` on {}: VIMEDNet (AL-DMP \
+         head) forward pass, best of {repeats} after one warm-up, the same layer table on both sides.\n\n{}\n\n\
+         | input | batch | ours ms | peer ms | peer / ours (speed-up) |\n|---|---|---|---|---|\n",
+        machine(),
+        peer_line(&peer)
+    );
+    for r in &rows {
+        let theirs = peer_row(&peer, |p| p["input"] == r["input"] && p["batch"] == r["batch"]).map(|p| f(&p["best_seconds"]));
+        let ours = f(&r["best_seconds"]);
+        md += &format!(
+            "| {}×{} | {} | {:.3} | {} | {} |\n",
+            r["input"],
+            r["input"],
+            r["batch"],
+            ours * 1e3,
+            cell(theirs.map(|t| t * 1e3), 3),
+            cell(theirs.map(|t| t / ours), 2)
+        );
+    }
+    write_atomic(&out.join("infer_speed.md"), md.as_bytes())?;
+    println!("{md}");
+    Ok(())
+}
+
+/// DTW of random 2-D 500-point pairs, exact (no band), cost only; best of 20 passes.
+pub fn dtw(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
+    let (n, pairs, repeats, seed) = (500usize, 20usize, 20usize, 7u64);
+    let mut state = seed;
+    let mut next = move || {
+        // xorshift64*: any fixed stream does; the values do not change the work.
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64 * 40.0
+    };
+    let data: Vec<(Vec<f64>, Vec<f64>)> = (0..pairs).map(|_| ((0..2 * n).map(|_| next()).collect(), (0..2 * n).map(|_| next()).collect())).collect();
+    let time = |options: metrics::DtwOptions| -> anyhow::Result<f64> {
+        let mut best = f64::INFINITY;
+        for _ in 0..repeats {
+            let t = std::time::Instant::now();
+            for (a, b) in &data {
+                let r = metrics::dtw(metrics::Points::new(a, 2)?, metrics::Points::new(b, 2)?, &options)?;
+                std::hint::black_box(r.cost);
+            }
+            best = best.min(t.elapsed().as_secs_f64() / pairs as f64);
+        }
+        Ok(best)
+    };
+    let best = time(metrics::DtwOptions::default())?;
+    // A band wider than the sequences selects the row-by-row kernel: the same result, the
+    // kernel every evaluation used before the anti-diagonal one.
+    let rows = time(metrics::DtwOptions { band: Some(n), with_path: false })?;
+    println!("ours dtw {n}×{n}: {:.3} ms per pair (row kernel {:.3} ms)", best * 1e3, rows * 1e3);
+    let peer = ask(peers, Peer::Dtaidistance, json!({"job": "dtw", "n": n, "pairs": pairs, "repeats": repeats, "seed": seed}));
+    let theirs = peer.as_ref().ok().map(|p| f(&p["best_seconds_per_pair"]));
+    let doc = json!({"command": "cargo xtask bench --suite dtw --peer dtaidistance", "machine": machine(), "n": n, "pairs": pairs,
+        "repeats": repeats, "ours_best_seconds_per_pair": best, "ours_row_kernel_best_seconds_per_pair": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
+    write_atomic(&out.join("dtw_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes()).context("writing dtw_speed.json")?;
+    let md = format!(
+        "# DTW speed, side by side\n\nProduced by `cargo xtask bench --suite dtw --peer dtaidistance` on {}: exact DTW (no band, cost \
+         only) of {pairs} random 2-D pairs of {n} points each, best of {repeats} passes. Ours sums Euclidean point distances \
+         (`metrics::dtw`, the paper's metric); dtaidistance's `dtw_ndim.distance_fast` sums squared distances and takes one root at \
+         the end, so it does one square root fewer per cell: the same table, slightly less work.\n\n{}\n\n\
+         | ours ms / pair (anti-diagonal kernel) | ours, row kernel | peer ms / pair | peer / ours (speed-up) |\n|---|---|---|---|\n| {:.3} | {:.3} | {} | {} |\n",
+        machine(),
+        peer_line(&peer),
+        best * 1e3,
+        rows * 1e3,
+        cell(theirs.map(|t| t * 1e3), 3),
+        cell(theirs.map(|t| t / best), 2)
+    );
+    write_atomic(&out.join("dtw_speed.md"), md.as_bytes())?;
+    println!("{md}");
+    Ok(())
+}
+
+fn peer_line(peer: &Result<Value, String>) -> String {
+    match peer {
+        Ok(p) => match p["threads"].as_u64() {
+            Some(t) => format!("Peer: {}, {t} threads (ours: {} rayon threads).", p["peer"].as_str().unwrap_or("?"), rayon::current_num_threads()),
+            None => format!("Peer: {} (single-threaded, as ours).", p["peer"].as_str().unwrap_or("?")),
+        },
+        Err(why) => format!("Peer columns missing: {why}."),
+    }
+}
+
+fn peer_row<'a>(peer: &'a Result<Value, String>, matches: impl Fn(&Value) -> bool) -> Option<&'a Value> {
+    peer.as_ref().ok()?["results"].as_array()?.iter().find(|p| matches(p))
+}
+
+fn cell(v: Option<f64>, digits: usize) -> String {
+    match v {
+        Some(v) if v.is_finite() => format!("{v:.digits$}"),
+        _ => "—".into(),
+    }
+}
