@@ -320,3 +320,37 @@ fn predict_with_the_shipped_model_finds_a_drawn_zero_in_either_polarity() {
     assert_eq!(light["localization"]["doubtful"], serde_json::Value::Bool(false));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Without the peer's Python the speed bench still runs and writes its table, which says why
+/// the peer's column is empty; the peer's script really runs against a Python that lacks
+/// dtaidistance and is reported the same way (one line, no panic).
+#[test]
+fn a_missing_peer_is_named_in_the_table_and_the_bench_still_runs() {
+    let dir = std::env::temp_dir().join(format!("im2path-cli-bench-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |python: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args(["bench", "--suite", "dtw", "--peer", "dtaidistance", "--out", "res"])
+            .env("IM2PATH_PYTHON", python)
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("res/dtw_speed.json")).unwrap()).unwrap();
+        assert!(doc["ours_best_seconds_per_pair"].as_f64().unwrap() > 0.0);
+        assert!(doc["peer"].is_null());
+        let md = std::fs::read_to_string(dir.join("res/dtw_speed.md")).unwrap();
+        (doc["peer_missing"].as_str().unwrap().to_string(), md)
+    };
+    let (why, md) = run("/nonexistent/python3");
+    assert!(why.contains("cannot start /nonexistent/python3"), "{why}");
+    assert!(md.contains("Peer columns missing: cannot start"), "{md}");
+    // A Python that starts but lacks the package: the script's own error, in one line.
+    let fake = dir.join("fake-python");
+    std::fs::write(&fake, "#!/bin/sh\necho 'ModuleNotFoundError: No module named dtaidistance' >&2\nexit 1\n").unwrap();
+    std::process::Command::new("chmod").args(["+x", fake.to_str().unwrap()]).status().unwrap();
+    let (why, _) = run(fake.to_str().unwrap());
+    assert!(why.contains("failed: ModuleNotFoundError: No module named dtaidistance"), "{why}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
