@@ -6,7 +6,10 @@
 //! PyTorch on this machine, and unfolding the whole batch into one im2col matrix (our first
 //! kernel) moved ~140 MB per layer and step through memory and left the weight gradient, a
 //! product reducing over ~143k columns, on one thread. Here each sample is unfolded into a
-//! cache-sized scratch matrix and multiplied there (`matmul.rs`), samples in parallel; the
+//! cache-sized scratch matrix and multiplied there (`matmul.rs`), samples in parallel. The
+//! unfolding is "wide": the output is computed on a grid as wide as the padded input, so each
+//! kernel tap unfolds as one contiguous run instead of one short copy per output row, and the
+//! `K − 1` wrapped columns per row are dropped afterwards (and get zero gradient); the
 //! weight gradient is summed per fixed chunk of samples and the chunks added in order, so
 //! the result does not depend on the number of threads.
 
@@ -88,61 +91,90 @@ impl Geometry {
         self.c * self.h * self.w
     }
 
-    /// The output columns `ox` whose input column `ox + kj − pad` lies inside the image.
-    fn valid_columns(&self, kj: usize) -> (usize, usize) {
-        let shift = kj as isize - self.pad as isize;
-        let lo = (-shift).max(0) as usize;
-        let hi = ((self.w as isize - shift).min(self.wo as isize)).max(lo as isize) as usize;
-        (lo, hi)
+    /// Side lengths of the zero-padded input.
+    fn padded(&self) -> (usize, usize) {
+        (self.h + 2 * self.pad, self.w + 2 * self.pad)
     }
 
-    /// The input row of output row `oy` under kernel row `ki`, if inside the image.
-    fn input_row(&self, oy: usize, ki: usize) -> Option<usize> {
-        let iy = oy as isize + ki as isize - self.pad as isize;
-        (iy >= 0 && iy < self.h as isize).then_some(iy as usize)
+    /// Columns of the wide output grid `Ho × Wp`: the output is computed at every column of
+    /// the padded input's width, and the last `K − 1` of each row (windows that wrap into the
+    /// next row) are dropped when it is narrowed to `Ho × Wo`.
+    fn wide_len(&self) -> usize {
+        self.ho * self.padded().1
     }
 
-    /// The im2col matrix `(C·K·K) × (Ho·Wo)` of one sample `x: (C, H, W)`; row `(c, ki, kj)`
-    /// holds the input under kernel tap `(ki, kj)` of channel `c` for every output cell.
-    fn im2col(&self, x: &[f32], cols: &mut [f32]) {
-        let (k, ho, wo) = (self.k, self.ho, self.wo);
-        for (r, row) in cols.chunks_exact_mut(ho * wo).enumerate() {
+    /// One sample `x: (C, H, W)` zero-padded to `(C, Hp, Wp)` in `buf`; `x` itself when the
+    /// padding is 0.
+    fn pad_input<'a>(&self, x: &'a [f32], buf: &'a mut Vec<f32>) -> &'a [f32] {
+        if self.pad == 0 {
+            return x;
+        }
+        let (hp, wp) = self.padded();
+        buf.clear();
+        buf.resize(self.c * hp * wp, 0.0);
+        for (plane, out) in x.chunks_exact(self.h * self.w).zip(buf.chunks_exact_mut(hp * wp)) {
+            for (row, dst) in plane.chunks_exact(self.w).zip(out.chunks_exact_mut(wp).skip(self.pad)) {
+                dst[self.pad..self.pad + self.w].copy_from_slice(row);
+            }
+        }
+        buf
+    }
+
+    /// The wide im2col matrix `(C·K·K) × (Ho·Wp)` of one padded sample `xp: (C, Hp, Wp)`: row
+    /// `(c, ki, kj)` is the padded plane `c` read from offset `ki·Wp + kj`, one contiguous run
+    /// (the last `K − 1` entries, past the plane's end, are zero). A run per kernel tap instead
+    /// of one copy per output row: at VIMEDNet's 40×40 layers those rows are 3 to 36 values
+    /// long and their copies took half of a training step.
+    fn im2col_wide(&self, xp: &[f32], cols: &mut [f32]) {
+        let (k, (hp, wp)) = (self.k, self.padded());
+        let (n, run) = (self.wide_len(), self.wide_len() - (k - 1));
+        for (r, row) in cols.chunks_exact_mut(n).enumerate() {
             let (c, ki, kj) = (r / (k * k), (r / k) % k, r % k);
-            let plane = &x[c * self.h * self.w..][..self.h * self.w];
-            let (lo, hi) = self.valid_columns(kj);
-            let s0 = (lo + kj).wrapping_sub(self.pad);
-            for oy in 0..ho {
-                let dst = &mut row[oy * wo..(oy + 1) * wo];
-                match self.input_row(oy, ki) {
-                    Some(iy) if lo < hi => {
-                        dst[..lo].fill(0.0);
-                        dst[hi..].fill(0.0);
-                        dst[lo..hi].copy_from_slice(&plane[iy * self.w + s0..][..hi - lo]);
-                    }
-                    _ => dst.fill(0.0),
-                }
+            row[..run].copy_from_slice(&xp[c * hp * wp + ki * wp + kj..][..run]);
+            row[run..].fill(0.0);
+        }
+    }
+
+    /// The adjoint of [`Geometry::im2col_wide`]: adds `cols` onto the padded gradient
+    /// `gxp: (C, Hp, Wp)`, overlapping windows summed.
+    fn col2im_wide(&self, cols: &[f32], gxp: &mut [f32]) {
+        let (k, (hp, wp)) = (self.k, self.padded());
+        let (n, run) = (self.wide_len(), self.wide_len() - (k - 1));
+        for (r, row) in cols.chunks_exact(n).enumerate() {
+            let (c, ki, kj) = (r / (k * k), (r / k) % k, r % k);
+            let dst = &mut gxp[c * hp * wp + ki * wp + kj..][..run];
+            dst.iter_mut().zip(&row[..run]).for_each(|(d, v)| *d += v);
+        }
+    }
+
+    /// `(O, Ho, Wp)` → `(O, Ho, Wo)`, the wrapped columns dropped, `bias` added.
+    fn narrow(&self, wide: &[f32], bias: &[f32], y: &mut [f32]) {
+        let wp = self.padded().1;
+        for ((plane, out), &b) in wide.chunks_exact(self.wide_len()).zip(y.chunks_exact_mut(self.out_len())).zip(bias) {
+            for (src, dst) in plane.chunks_exact(wp).zip(out.chunks_exact_mut(self.wo)) {
+                dst.iter_mut().zip(&src[..self.wo]).for_each(|(d, v)| *d = v + b);
             }
         }
     }
 
-    /// The adjoint of [`Geometry::im2col`]: adds `cols` back onto one sample's input
-    /// gradient `gx: (C, H, W)`, overlapping windows summed.
-    fn col2im(&self, cols: &[f32], gx: &mut [f32]) {
-        let (k, ho, wo) = (self.k, self.ho, self.wo);
-        for (r, row) in cols.chunks_exact(ho * wo).enumerate() {
-            let (c, ki, kj) = (r / (k * k), (r / k) % k, r % k);
-            let plane = &mut gx[c * self.h * self.w..][..self.h * self.w];
-            let (lo, hi) = self.valid_columns(kj);
-            if lo >= hi {
-                continue;
+    /// `(O, Ho, Wo)` → `(O, Ho, Wp)` with zeros in the wrapped columns: those columns then
+    /// add nothing to the weight and input gradients.
+    fn widen(&self, gy: &[f32], wide: &mut [f32]) {
+        let wp = self.padded().1;
+        for (plane, out) in gy.chunks_exact(self.out_len()).zip(wide.chunks_exact_mut(self.wide_len())) {
+            for (src, dst) in plane.chunks_exact(self.wo).zip(out.chunks_exact_mut(wp)) {
+                dst[..self.wo].copy_from_slice(src);
+                dst[self.wo..].fill(0.0);
             }
-            let s0 = (lo + kj).wrapping_sub(self.pad);
-            for oy in 0..ho {
-                let Some(iy) = self.input_row(oy, ki) else { continue };
-                let dst = &mut plane[iy * self.w + s0..][..hi - lo];
-                for (d, v) in dst.iter_mut().zip(&row[oy * wo + lo..oy * wo + hi]) {
-                    *d += v;
-                }
+        }
+    }
+
+    /// Adds the interior of the padded gradient `gxp: (C, Hp, Wp)` onto `gx: (C, H, W)`.
+    fn unpad_add(&self, gxp: &[f32], gx: &mut [f32]) {
+        let (hp, wp) = self.padded();
+        for (plane, out) in gxp.chunks_exact(hp * wp).zip(gx.chunks_exact_mut(self.h * self.w)) {
+            for (src, dst) in plane.chunks_exact(wp).skip(self.pad).zip(out.chunks_exact_mut(self.w)) {
+                dst.iter_mut().zip(&src[self.pad..self.pad + self.w]).for_each(|(d, v)| *d += v);
             }
         }
     }
@@ -164,23 +196,24 @@ impl CustomOp3 for Conv {
         if bias.len() != g.o {
             candle_core::bail!("conv2d: bias has {} values for {} output channels", bias.len(), g.o);
         }
-        let (ckk, n) = (g.ckk(), g.out_len());
+        let (ckk, n, nw) = (g.ckk(), g.out_len(), g.wide_len());
         let mut y = vec![0f32; g.b * g.o * n];
-        let sample = |cols: &mut Vec<f32>, (i, yb): (usize, &mut [f32]), threads: Threads| -> Result<()> {
-            g.im2col(&x[i * g.in_len()..][..g.in_len()], cols);
-            matmul(yb, Mat::row_major(g.o, n), w, Mat::row_major(g.o, ckk), cols, Mat::row_major(ckk, n), false, threads)?;
-            for (row, &bo) in yb.chunks_exact_mut(n).zip(bias) {
-                row.iter_mut().for_each(|v| *v += bo);
-            }
+        // Per worker: the padded input, the wide im2col matrix and the wide output.
+        let scratch = || (Vec::new(), vec![0f32; ckk * nw], vec![0f32; g.o * nw]);
+        let sample = |(pad, cols, wide): &mut (Vec<f32>, Vec<f32>, Vec<f32>), (i, yb): (usize, &mut [f32]), threads: Threads| -> Result<()> {
+            let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad);
+            g.im2col_wide(xp, cols);
+            matmul(wide, Mat::row_major(g.o, nw), w, Mat::row_major(g.o, ckk), cols, Mat::row_major(ckk, nw), false, threads)?;
+            g.narrow(wide, bias, yb);
             Ok(())
         };
         let chunk = (g.o * n).max(1);
         if g.b >= rayon::current_num_threads() {
-            y.par_chunks_mut(chunk).enumerate().try_for_each_init(|| vec![0f32; ckk * n], |cols, job| sample(cols, job, Threads::One))?;
+            y.par_chunks_mut(chunk).enumerate().try_for_each_init(scratch, |s, job| sample(s, job, Threads::One))?;
         } else {
             // Few large images (inference): parallel inside the product instead.
-            let mut cols = vec![0f32; ckk * n];
-            y.chunks_mut(chunk).enumerate().try_for_each(|job| sample(&mut cols, job, Threads::All))?;
+            let mut s = scratch();
+            y.chunks_mut(chunk).enumerate().try_for_each(|job| sample(&mut s, job, Threads::All))?;
         }
         Ok((CpuStorage::F32(y), Shape::from((g.b, g.o, g.ho, g.wo))))
     }
@@ -212,27 +245,32 @@ impl CustomOp3 for ConvGrad {
             candle_core::bail!("conv2d backward: output gradient has {} values, expected {}", gy.len(), g.b * o * n);
         }
         let chunks: Vec<usize> = (0..g.b.div_ceil(GRAD_CHUNK)).collect();
+        let nw = g.wide_len();
+        let (hp, wp) = g.padded();
         // Per chunk: (∂w partial, ∂b partial, ∂x of its samples).
         let partials = chunks
             .par_iter()
             .map_init(
-                || (vec![0f32; ckk * n], vec![0f32; ckk * n]),
-                |(cols, gcols), &ci| -> Result<(Vec<f32>, Vec<f32>, Vec<f32>)> {
+                || (Vec::new(), vec![0f32; ckk * nw], vec![0f32; ckk * nw], vec![0f32; o * nw], vec![0f32; g.c * hp * wp]),
+                |(pad, cols, gcols, gy_wide, gxp), &ci| -> Result<(Vec<f32>, Vec<f32>, Vec<f32>)> {
                     let samples = ci * GRAD_CHUNK..((ci + 1) * GRAD_CHUNK).min(g.b);
                     let mut gw = vec![0f32; o * ckk];
                     let mut gb = vec![0f32; o];
                     let mut gx = vec![0f32; if self.need_x { samples.len() * g.in_len() } else { 0 }];
                     for (j, i) in samples.enumerate() {
                         let gyi = &gy[i * o * n..][..o * n];
-                        g.im2col(&x[i * g.in_len()..][..g.in_len()], cols);
-                        let rows = Mat::row_major(o, n);
-                        matmul(&mut gw, Mat::row_major(o, ckk), gyi, rows, cols, Mat::row_major(ckk, n).t(), j > 0, Threads::One)?;
+                        g.im2col_wide(g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad), cols);
+                        g.widen(gyi, gy_wide);
+                        let rows = Mat::row_major(o, nw);
+                        matmul(&mut gw, Mat::row_major(o, ckk), gy_wide, rows, cols, Mat::row_major(ckk, nw).t(), j > 0, Threads::One)?;
                         for (acc, row) in gb.iter_mut().zip(gyi.chunks_exact(n)) {
                             *acc += row.iter().sum::<f32>();
                         }
                         if self.need_x {
-                            matmul(gcols, Mat::row_major(ckk, n), w, Mat::row_major(o, ckk).t(), gyi, rows, false, Threads::One)?;
-                            g.col2im(gcols, &mut gx[j * g.in_len()..][..g.in_len()]);
+                            matmul(gcols, Mat::row_major(ckk, nw), w, Mat::row_major(o, ckk).t(), gy_wide, rows, false, Threads::One)?;
+                            gxp.fill(0.0);
+                            g.col2im_wide(gcols, gxp);
+                            g.unpad_add(gxp, &mut gx[j * g.in_len()..][..g.in_len()]);
                         }
                     }
                     Ok((gw, gb, gx))

@@ -19,6 +19,8 @@ const BATCH: usize = 140;
 const STEPS: usize = 8;
 /// Grid points of the path loss.
 const GRID: usize = 200;
+/// Alternations of ours and the peer per training case.
+const ROUNDS: usize = 2;
 
 /// Every network and input size the speed goals name.
 const TRAIN_CASES: &[(Arch, usize)] = &[
@@ -75,43 +77,45 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         return Ok(());
     }
     let exe = std::env::current_exe().context("finding this program")?;
-    let mut rows = Vec::new();
-    for &(arch, side) in TRAIN_CASES {
-        let run = std::process::Command::new(&exe)
-            .args(["bench", "--suite", "train"])
-            .env(CASE_VAR, format!("{}:{side}", arch.name()))
-            .stderr(std::process::Stdio::inherit())
-            .output()
-            .context("running one training case")?;
-        anyhow::ensure!(run.status.success(), "the {} {side}×{side} case failed", arch.name());
-        let text = String::from_utf8_lossy(&run.stdout);
-        let row: Value = serde_json::from_str(text.lines().last().unwrap_or("")).context("reading a case's result")?;
-        println!("ours {} {side}×{side}: {:.0} samples/s, peak {:.0} MiB", arch.name(), f(&row["samples_per_second"]), f(&row["peak_rss_mib"]));
-        rows.push(row);
-    }
     let a = AdamConfig::default();
-    // One peer process per case too, so its peak memory is the case's own.
+    let mut rows = Vec::new();
     let mut peer: Result<Value, String> = Ok(json!({"results": []}));
     for &(arch, side) in TRAIN_CASES {
-        let job = json!({"job": "train", "threads": rayon::current_num_threads(), "batch": BATCH, "steps": STEPS,
-            "adam": {"lr": a.lr, "beta1": a.beta1, "beta2": a.beta2, "eps": a.eps, "weight_decay": a.weight_decay},
-            "phi_rows": loss_params(), "phi_cols": 2 * GRID,
-            "cases": [{"net": arch.name(), "input": side, "layers": layers(arch, side)}]});
-        match (ask(peers, Peer::Pytorch, job), &mut peer) {
-            (Ok(mut one), Ok(all)) => {
-                if let Some(row) = one["results"].as_array_mut().and_then(|r| r.pop()) {
+        // Ours and the peer alternate, ROUNDS times, each round in fresh processes; the best
+        // round of each side is reported (this VM's speed drifts over minutes, so
+        // alternating keeps the two sides under the same conditions).
+        let mut ours: Option<Value> = None;
+        for _ in 0..ROUNDS {
+            let run = std::process::Command::new(&exe)
+                .args(["bench", "--suite", "train"])
+                .env(CASE_VAR, format!("{}:{side}", arch.name()))
+                .stderr(std::process::Stdio::inherit())
+                .output()
+                .context("running one training case")?;
+            anyhow::ensure!(run.status.success(), "the {} {side}×{side} case failed", arch.name());
+            let text = String::from_utf8_lossy(&run.stdout);
+            let row: Value = serde_json::from_str(text.lines().last().unwrap_or("")).context("reading a case's result")?;
+            println!("ours {} {side}×{side}: {:.0} samples/s, peak {:.0} MiB", arch.name(), f(&row["samples_per_second"]), f(&row["peak_rss_mib"]));
+            ours = faster(ours, row);
+            let job = json!({"job": "train", "threads": rayon::current_num_threads(), "batch": BATCH, "steps": STEPS,
+                "adam": {"lr": a.lr, "beta1": a.beta1, "beta2": a.beta2, "eps": a.eps, "weight_decay": a.weight_decay},
+                "phi_rows": loss_params(), "phi_cols": 2 * GRID,
+                "cases": [{"net": arch.name(), "input": side, "layers": layers(arch, side)}]});
+            match (ask(peers, Peer::Pytorch, job), &mut peer) {
+                (Ok(mut one), Ok(all)) => {
+                    let row = one["results"].as_array_mut().and_then(|r| r.pop()).context("the peer returned no row")?;
                     println!("peer {} {side}×{side}: {:.0} samples/s", arch.name(), f(&row["samples_per_second"]));
-                    all["results"].as_array_mut().expect("an array").push(row);
+                    let list = all["results"].as_array_mut().expect("an array");
+                    let before = list.iter().position(|p| p["net"] == row["net"] && p["input"] == row["input"]).map(|k| list.remove(k));
+                    list.extend(faster(before, row));
+                    all["peer"] = one["peer"].take();
+                    all["threads"] = one["threads"].take();
                 }
-                all["peer"] = one["peer"].take();
-                all["threads"] = one["threads"].take();
+                (Err(why), Ok(_)) => peer = Err(why),
+                _ => {}
             }
-            (Err(why), _) => {
-                peer = Err(why);
-                break;
-            }
-            (Ok(_), Err(_)) => {}
         }
+        rows.extend(ours);
     }
     let doc = json!({"command": "cargo xtask bench --suite train --peer pytorch", "machine": machine(), "batch": BATCH, "steps": STEPS,
         "loss": format!("path (Φ·p, {GRID} points)"), "optimizer": "Adam (lr 5e-4, eps 1e-3, weight decay 2.5e-5)",
@@ -119,7 +123,7 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     write_atomic(&out.join("train_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     let mut md = format!(
         "# Training throughput, side by side\n\nProduced by `cargo xtask bench --suite train --peer pytorch` on {}: forward + backward + \
-         Adam with the path loss as Φ·p ({GRID} points), batch {BATCH}, mean of {STEPS} steps after one warm-up, the same layer \
+         Adam with the path loss as Φ·p ({GRID} points), batch {BATCH}, mean of {STEPS} steps after one warm-up, best of {ROUNDS} alternating rounds per side, the same layer \
          tables on both sides (`nets::table`, sent to `bench/pytorch/peer.py`). Each case runs in its own process on both sides; peak memory is that \
          process's resident peak (`VmHWM`).\n\n{}\n\n\
          | net | input | parameters | forward s | backward s | Adam s | ours samples/s | peer samples/s | ours / peer | ours peak MiB | peer peak MiB |\n\
@@ -183,6 +187,14 @@ fn train_case(arch: Arch, side: usize) -> anyhow::Result<Value> {
         "peak_rss_mib": peer::peak_rss_mib()}))
 }
 
+/// The row with more samples/s.
+fn faster(best: Option<Value>, row: Value) -> Option<Value> {
+    match best {
+        Some(b) if f(&b["samples_per_second"]) >= f(&row["samples_per_second"]) => Some(b),
+        _ => Some(row),
+    }
+}
+
 /// P, the AL-DMP parameters the path loss multiplies.
 fn loss_params() -> usize {
     dmp::Layout { kind: dmp::Kind::ArcLength, dim: 2, n_basis: 25 }.len()
@@ -193,30 +205,43 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     let dev = Device::Cpu;
     let net = Net::new(net_config(Arch::Vimednet, 80), 1, &dev)?;
     let repeats = 20;
-    let mut rows = Vec::new();
-    for &side in INFER_SIZES {
-        for &batch in INFER_BATCHES {
+    let job = json!({"job": "infer", "threads": rayon::current_num_threads(), "repeats": repeats, "batches": INFER_BATCHES,
+        "cases": INFER_SIZES.iter().map(|&s| json!({"net": "vimednet", "input": s, "layers": layers(Arch::Vimednet, s)})).collect::<Vec<_>>()});
+    // Ours and the peer alternate ROUNDS times; each figure is its side's best over all rounds.
+    let mut best = vec![f64::INFINITY; INFER_SIZES.len() * INFER_BATCHES.len()];
+    let mut peer: Result<Value, String> = Err("not run".into());
+    for _ in 0..ROUNDS {
+        for (k, (&side, &batch)) in INFER_SIZES.iter().flat_map(|s| INFER_BATCHES.iter().map(move |b| (s, b))).enumerate() {
             let x = Tensor::rand(0f32, 1.0, (batch, 1, side, side), &dev)?;
             net.forward(&x)?;
-            let mut best = f64::INFINITY;
             for _ in 0..repeats {
                 let t = std::time::Instant::now();
                 net.forward(&x)?;
-                best = best.min(t.elapsed().as_secs_f64());
+                best[k] = best[k].min(t.elapsed().as_secs_f64());
             }
-            println!("ours vimednet {side}×{side} batch {batch}: {:.3} ms", best * 1e3);
-            rows.push(json!({"net": "vimednet", "input": side, "batch": batch, "best_seconds": best}));
         }
+        peer = match (ask(peers, Peer::Pytorch, job.clone()), peer) {
+            (Ok(mut now), Ok(before)) => {
+                for (row, old) in now["results"].as_array_mut().into_iter().flatten().zip(before["results"].as_array().into_iter().flatten()) {
+                    row["best_seconds"] = json!(f(&row["best_seconds"]).min(f(&old["best_seconds"])));
+                }
+                Ok(now)
+            }
+            (now, _) => now,
+        };
     }
-    let job = json!({"job": "infer", "threads": rayon::current_num_threads(), "repeats": repeats, "batches": INFER_BATCHES,
-        "cases": INFER_SIZES.iter().map(|&s| json!({"net": "vimednet", "input": s, "layers": layers(Arch::Vimednet, s)})).collect::<Vec<_>>()});
-    let peer = ask(peers, Peer::Pytorch, job);
+    let rows: Vec<Value> = INFER_SIZES
+        .iter()
+        .flat_map(|s| INFER_BATCHES.iter().map(move |b| (*s, *b)))
+        .zip(&best)
+        .map(|((side, batch), &t)| json!({"net": "vimednet", "input": side, "batch": batch, "best_seconds": t}))
+        .collect();
     let doc = json!({"command": "cargo xtask bench --suite infer --peer pytorch", "machine": machine(), "repeats": repeats,
         "results": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
     write_atomic(&out.join("infer_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     let mut md = format!(
         "# Inference latency, side by side\n\nProduced by `cargo xtask bench --suite infer --peer pytorch` on {}: VIMEDNet (AL-DMP \
-         head) forward pass, best of {repeats} after one warm-up, the same layer table on both sides.\n\n{}\n\n\
+         head) forward pass, best of {repeats} after one warm-up in each of {ROUNDS} alternating rounds per side, the same layer table on both sides.\n\n{}\n\n\
          | input | batch | ours ms | peer ms | peer / ours (speed-up) |\n|---|---|---|---|---|\n",
         machine(),
         peer_line(&peer)
