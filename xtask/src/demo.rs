@@ -40,9 +40,9 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
         panels.push(Panel {
             title: format!("{}: eqs 16-20 {e20:.3} px, optimal {eopt:.4} px", shape.name()),
             curves: vec![
-                curve("ground truth", &points, (160, 160, 160), true),
-                curve("eqs 16-20", &y20, (214, 39, 40), false),
-                curve("path-optimal", &yopt, (31, 119, 180), false),
+                Curve { mark_start: true, ..curve("ground truth", &points, (160, 160, 160)) },
+                curve("eqs 16-20", &y20, (214, 39, 40)),
+                curve("path-optimal", &yopt, (31, 119, 180)),
             ],
             y_down: true,
         });
@@ -110,7 +110,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let truth = dataset.path(test[0])?;
     let panel = Panel {
         title: format!("{}: network prediction vs ground truth", input.display()),
-        curves: vec![curve("ground truth", &truth, (160, 160, 160), true), curve("VIMEDNet → AL-DMP", &path, (214, 39, 40), false)],
+        curves: vec![Curve { mark_start: true, ..curve("ground truth", &truth, (160, 160, 160)) }, curve("VIMEDNet → AL-DMP", &path, (214, 39, 40))],
         y_down: true,
     };
     robot::plot::paths_png(&out.join("prediction.png"), &[panel], 480)?;
@@ -168,8 +168,9 @@ fn scenes(dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn curve(label: &str, m: &nalgebra::DMatrix<f64>, color: (u8, u8, u8), mark_start: bool) -> Curve {
-    Curve { label: label.into(), points: robot::plot::xy_points(m), color, mark_start }
+/// A curve without a start mark (`Curve { mark_start: true, ..curve(…) }` adds one).
+fn curve(label: &str, m: &nalgebra::DMatrix<f64>, color: (u8, u8, u8)) -> Curve {
+    Curve { label: label.into(), points: robot::plot::xy_points(m), color, mark_start: false }
 }
 
 fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> anyhow::Result<f64> {

@@ -17,7 +17,7 @@ use candle_core::{CpuStorage, CustomOp1, CustomOp3, Layout, Module, Result, Shap
 use rayon::prelude::*;
 
 use crate::cpu::slice;
-use crate::matmul::{Mat, Threads, matmul};
+use crate::matmul::{Mat, Output, Threads, matmul};
 
 /// A convolution layer (weight `(O, C, K, K)`, bias `(O)`), zero padding `padding`, stride 1.
 #[derive(Clone, Debug)]
@@ -125,12 +125,14 @@ impl Geometry {
     /// (the last `K − 1` entries, past the plane's end, are zero). A run per kernel tap instead
     /// of one copy per output row: at VIMEDNet's 40×40 layers those rows are 3 to 36 values
     /// long and their copies took half of a training step.
-    fn im2col_wide(&self, xp: &[f32], cols: &mut [f32]) {
+    ///
+    /// Only output rows `r0..r0 + rows` (all of them: `0, Ho`): `(C·K·K) × (rows·Wp)`.
+    fn im2col_wide(&self, xp: &[f32], (r0, rows): (usize, usize), cols: &mut [f32]) {
         let (k, (hp, wp)) = (self.k, self.padded());
-        let (n, run) = (self.wide_len(), self.wide_len() - (k - 1));
-        for (r, row) in cols.chunks_exact_mut(n).enumerate() {
+        let (n, run) = (rows * wp, rows * wp - (k - 1));
+        for (r, row) in cols[..self.ckk() * n].chunks_exact_mut(n).enumerate() {
             let (c, ki, kj) = (r / (k * k), (r / k) % k, r % k);
-            row[..run].copy_from_slice(&xp[c * hp * wp + ki * wp + kj..][..run]);
+            row[..run].copy_from_slice(&xp[c * hp * wp + (r0 + ki) * wp + kj..][..run]);
             row[run..].fill(0.0);
         }
     }
@@ -145,6 +147,38 @@ impl Geometry {
             let dst = &mut gxp[c * hp * wp + ki * wp + kj..][..run];
             dst.iter_mut().zip(&row[..run]).for_each(|(d, v)| *d += v);
         }
+    }
+
+    /// One padded sample's output `yb: (O, Ho, Wo)`, its rows cut into bands that unfold and
+    /// multiply in parallel (for one large image, where the samples give no parallelism), then
+    /// gathered per output channel in parallel.
+    fn forward_by_bands(&self, xp: &[f32], w: &[f32], bias: &[f32], yb: &mut [f32]) -> Result<()> {
+        let (ckk, wp) = (self.ckk(), self.padded().1);
+        // Bands of at least 8 rows, four per thread so that uneven bands even out.
+        let rows = self.ho.div_ceil(4 * rayon::current_num_threads()).max(8).min(self.ho);
+        let bands: Vec<(usize, usize)> = (0..self.ho).step_by(rows).map(|r0| (r0, rows.min(self.ho - r0))).collect();
+        let wide: Vec<Vec<f32>> = bands
+            .par_iter()
+            .map_init(
+                || vec![0f32; ckk * rows * wp],
+                |cols, &(r0, n_rows)| -> Result<Vec<f32>> {
+                    self.im2col_wide(xp, (r0, n_rows), cols);
+                    let nw = n_rows * wp;
+                    let mut out = vec![0f32; self.o * nw];
+                    matmul(&mut out, Mat::row_major(self.o, nw), w, Mat::row_major(self.o, ckk), cols, Mat::row_major(ckk, nw), Output::Replace, Threads::One)?;
+                    Ok(out)
+                },
+            )
+            .collect::<Result<_>>()?;
+        yb.par_chunks_mut(self.out_len()).zip(bias).enumerate().for_each(|(co, (plane, &b))| {
+            for (&(r0, n_rows), band) in bands.iter().zip(&wide) {
+                let src = &band[co * n_rows * wp..][..n_rows * wp];
+                for (rr, row) in src.chunks_exact(wp).enumerate() {
+                    plane[(r0 + rr) * self.wo..][..self.wo].iter_mut().zip(&row[..self.wo]).for_each(|(d, v)| *d = v + b);
+                }
+            }
+        });
+        Ok(())
     }
 
     /// `(O, Ho, Wp)` → `(O, Ho, Wo)`, the wrapped columns dropped, `bias` added.
@@ -202,8 +236,8 @@ impl CustomOp3 for Conv {
         let scratch = || (Vec::new(), vec![0f32; ckk * nw], vec![0f32; g.o * nw]);
         let sample = |(pad, cols, wide): &mut (Vec<f32>, Vec<f32>, Vec<f32>), (i, yb): (usize, &mut [f32]), threads: Threads| -> Result<()> {
             let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad);
-            g.im2col_wide(xp, cols);
-            matmul(wide, Mat::row_major(g.o, nw), w, Mat::row_major(g.o, ckk), cols, Mat::row_major(ckk, nw), false, threads)?;
+            g.im2col_wide(xp, (0, g.ho), cols);
+            matmul(wide, Mat::row_major(g.o, nw), w, Mat::row_major(g.o, ckk), cols, Mat::row_major(ckk, nw), Output::Replace, threads)?;
             g.narrow(wide, bias, yb);
             Ok(())
         };
@@ -211,9 +245,12 @@ impl CustomOp3 for Conv {
         if g.b >= rayon::current_num_threads() {
             y.par_chunks_mut(chunk).enumerate().try_for_each_init(scratch, |s, job| sample(s, job, Threads::One))?;
         } else {
-            // Few large images (inference): parallel inside the product instead.
-            let mut s = scratch();
-            y.chunks_mut(chunk).enumerate().try_for_each(|job| sample(&mut s, job, Threads::All))?;
+            // Few large images (inference): bands of output rows in parallel instead.
+            let mut pad = Vec::new();
+            for (i, yb) in y.chunks_mut(chunk).enumerate() {
+                let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], &mut pad);
+                g.forward_by_bands(xp, w, bias, yb)?;
+            }
         }
         Ok((CpuStorage::F32(y), Shape::from((g.b, g.o, g.ho, g.wo))))
     }
@@ -259,15 +296,24 @@ impl CustomOp3 for ConvGrad {
                     let mut gx = vec![0f32; if self.need_x { samples.len() * g.in_len() } else { 0 }];
                     for (j, i) in samples.enumerate() {
                         let gyi = &gy[i * o * n..][..o * n];
-                        g.im2col_wide(g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad), cols);
+                        g.im2col_wide(g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad), (0, g.ho), cols);
                         g.widen(gyi, gy_wide);
                         let rows = Mat::row_major(o, nw);
-                        matmul(&mut gw, Mat::row_major(o, ckk), gy_wide, rows, cols, Mat::row_major(ckk, nw).t(), j > 0, Threads::One)?;
+                        matmul(
+                            &mut gw,
+                            Mat::row_major(o, ckk),
+                            gy_wide,
+                            rows,
+                            cols,
+                            Mat::row_major(ckk, nw).t(),
+                            if j > 0 { Output::Add } else { Output::Replace },
+                            Threads::One,
+                        )?;
                         for (acc, row) in gb.iter_mut().zip(gyi.chunks_exact(n)) {
                             *acc += row.iter().sum::<f32>();
                         }
                         if self.need_x {
-                            matmul(gcols, Mat::row_major(ckk, nw), w, Mat::row_major(o, ckk).t(), gy_wide, rows, false, Threads::One)?;
+                            matmul(gcols, Mat::row_major(ckk, nw), w, Mat::row_major(o, ckk).t(), gy_wide, rows, Output::Replace, Threads::One)?;
                             gxp.fill(0.0);
                             g.col2im_wide(gcols, gxp);
                             g.unpad_add(gxp, &mut gx[j * g.in_len()..][..g.in_len()]);

@@ -9,7 +9,7 @@
 use candle_core::{CpuStorage, CustomOp3, Layout, Module, Result, Shape, Tensor};
 
 use crate::cpu::slice;
-use crate::matmul::{Mat, Threads, matmul};
+use crate::matmul::{Mat, Output, Threads, matmul};
 
 /// A fully connected layer.
 #[derive(Clone, Debug)]
@@ -58,7 +58,7 @@ impl CustomOp3 for Dense {
         for row in y.chunks_exact_mut(fout) {
             row.copy_from_slice(bias);
         }
-        matmul(&mut y, Mat::row_major(b, fout), x, Mat::row_major(b, fin), w, Mat::row_major(fout, fin).t(), true, Threads::All)?;
+        matmul(&mut y, Mat::row_major(b, fout), x, Mat::row_major(b, fin), w, Mat::row_major(fout, fin).t(), Output::Add, Threads::All)?;
         Ok((CpuStorage::F32(y), Shape::from((b, fout))))
     }
 
@@ -90,12 +90,12 @@ impl CustomOp3 for DenseGrad {
         let (gw, rest) = flat.split_at_mut(nw);
         let (gb, gx) = rest.split_at_mut(fout);
         let gyv = Mat::row_major(b, fout);
-        matmul(gw, Mat::row_major(fout, fin), gy, gyv.t(), x, Mat::row_major(b, fin), false, Threads::All)?;
+        matmul(gw, Mat::row_major(fout, fin), gy, gyv.t(), x, Mat::row_major(b, fin), Output::Replace, Threads::All)?;
         for row in gy.chunks_exact(fout) {
             gb.iter_mut().zip(row).for_each(|(a, v)| *a += v);
         }
         if self.need_x {
-            matmul(gx, Mat::row_major(b, fin), gy, gyv, w, Mat::row_major(fout, fin), false, Threads::All)?;
+            matmul(gx, Mat::row_major(b, fin), gy, gyv, w, Mat::row_major(fout, fin), Output::Replace, Threads::All)?;
         }
         let len = flat.len();
         Ok((CpuStorage::F32(flat), Shape::from(len)))

@@ -58,10 +58,19 @@ pub(crate) enum Threads {
     All,
 }
 
-/// `dst = a·b`, or `dst += a·b` with `accumulate`.
+/// What a product does with the destination's values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Output {
+    /// `dst = a·b`.
+    Replace,
+    /// `dst += a·b`.
+    Add,
+}
+
+/// `dst = a·b` or `dst += a·b`, as `output` says.
 // BLAS's shape: each slice beside its matrix description, read as one unit at call sites.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn matmul(dst: &mut [f32], d: Mat, a: &[f32], av: Mat, b: &[f32], bv: Mat, accumulate: bool, threads: Threads) -> candle_core::Result<()> {
+pub(crate) fn matmul(dst: &mut [f32], d: Mat, a: &[f32], av: Mat, b: &[f32], bv: Mat, output: Output, threads: Threads) -> candle_core::Result<()> {
     if d.rows != av.rows || av.cols != bv.rows || d.cols != bv.cols {
         candle_core::bail!("matmul: shapes {}×{} = {}×{} · {}×{} do not agree", d.rows, d.cols, av.rows, av.cols, bv.rows, bv.cols);
     }
@@ -72,7 +81,10 @@ pub(crate) fn matmul(dst: &mut [f32], d: Mat, a: &[f32], av: Mat, b: &[f32], bv:
         Threads::One => Par::Seq,
         Threads::All => Par::rayon(0),
     };
-    let accum = if accumulate { Accum::Add } else { Accum::Replace };
+    let accum = match output {
+        Output::Replace => Accum::Replace,
+        Output::Add => Accum::Add,
+    };
     faer::linalg::matmul::matmul(d.view_mut(dst), accum, av.view(a), bv.view(b), 1.0f32, par);
     Ok(())
 }
@@ -101,10 +113,10 @@ mod tests {
             let read = |dst: &[f32]| -> Vec<f32> { if td { transpose(dst, n, m) } else { dst.to_vec() } };
             for threads in [Threads::One, Threads::All] {
                 let mut dst = vec![1f32; m * n];
-                matmul(&mut dst, d, &a_data, av, &b_data, bv, true, threads).unwrap();
+                matmul(&mut dst, d, &a_data, av, &b_data, bv, Output::Add, threads).unwrap();
                 let err = read(&dst).iter().zip(&reference).map(|(d, r)| (d - 1.0 - r).abs()).fold(0f32, f32::max);
                 assert!(err < 1e-4, "accumulate, transposed {ta}/{tb}/{td}: {err}");
-                matmul(&mut dst, d, &a_data, av, &b_data, bv, false, threads).unwrap();
+                matmul(&mut dst, d, &a_data, av, &b_data, bv, Output::Replace, threads).unwrap();
                 let err = read(&dst).iter().zip(&reference).map(|(d, r)| (d - r).abs()).fold(0f32, f32::max);
                 assert!(err < 1e-4, "overwrite, transposed {ta}/{tb}/{td}: {err}");
             }
@@ -115,8 +127,8 @@ mod tests {
     fn shapes_that_do_not_fit_are_errors() {
         let mut dst = vec![0f32; 6];
         let v = Mat::row_major(2, 3);
-        assert!(matmul(&mut dst, v, &[0.0; 6], v, &[0.0; 5], Mat::row_major(3, 3), false, Threads::One).is_err(), "b too short");
-        assert!(matmul(&mut dst, v, &[0.0; 4], Mat::row_major(2, 2), &[0.0; 9], Mat::row_major(3, 3), false, Threads::One).is_err(), "inner sizes differ");
-        assert!(matmul(&mut dst[..5], v, &[0.0; 4], Mat::row_major(2, 2), &[0.0; 6], v, false, Threads::One).is_err(), "dst too short");
+        assert!(matmul(&mut dst, v, &[0.0; 6], v, &[0.0; 5], Mat::row_major(3, 3), Output::Replace, Threads::One).is_err(), "b too short");
+        assert!(matmul(&mut dst, v, &[0.0; 4], Mat::row_major(2, 2), &[0.0; 9], Mat::row_major(3, 3), Output::Replace, Threads::One).is_err(), "inner sizes differ");
+        assert!(matmul(&mut dst[..5], v, &[0.0; 4], Mat::row_major(2, 2), &[0.0; 6], v, Output::Replace, Threads::One).is_err(), "dst too short");
     }
 }

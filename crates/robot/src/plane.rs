@@ -53,19 +53,21 @@ impl WritingPlane {
             return Err(Error::Plane(format!("only 2-D paths map onto a plane, got {}-D", trajectory.dim())));
         }
         let (o, x, y, _) = self.frame()?;
-        let linear = |m: &DMatrix<f64>, offset: bool| {
-            DMatrix::from_fn(m.nrows(), 3, |i, c| {
-                let v = (x * m[(i, 0)] + y * m[(i, 1)]) * self.scale;
-                v[c] + if offset { o[c] } else { 0.0 }
-            })
+        // Vectors (velocities, accelerations) are scaled and rotated; points also moved to
+        // the plane's origin.
+        let vectors = |m: &DMatrix<f64>| DMatrix::from_fn(m.nrows(), 3, |i, c| ((x * m[(i, 0)] + y * m[(i, 1)]) * self.scale)[c]);
+        let points = |m: &DMatrix<f64>| {
+            let mut v = vectors(m);
+            v.row_iter_mut().for_each(|mut row| (0..3).for_each(|c| row[c] += o[c]));
+            v
         };
         Ok(Trajectory {
             unit: "m".into(),
             t: trajectory.t.clone(),
             s: trajectory.s.clone(),
-            position: linear(&trajectory.position, true),
-            velocity: linear(&trajectory.velocity, false),
-            acceleration: linear(&trajectory.acceleration, false),
+            position: points(&trajectory.position),
+            velocity: vectors(&trajectory.velocity),
+            acceleration: vectors(&trajectory.acceleration),
             pen_down: trajectory.pen_down.clone(),
         })
     }

@@ -197,14 +197,19 @@ pub(crate) fn gaussian_blur(c: &Canvas, sigma: f32) -> Canvas {
     let kernel: Vec<f32> = (-r..=r).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
     let norm: f32 = kernel.iter().sum();
     let (w, h) = (c.width as isize, c.height as isize);
-    let pass = |src: &[f32], horizontal: bool| -> Vec<f32> {
+    #[derive(PartialEq)]
+    enum Axis {
+        Horizontal,
+        Vertical,
+    }
+    let pass = |src: &[f32], axis: Axis| -> Vec<f32> {
         let mut out = vec![0.0; src.len()];
         for y in 0..h {
             for x in 0..w {
                 let mut acc = 0.0;
                 for (k, kv) in kernel.iter().enumerate() {
                     let o = k as isize - r;
-                    let (sx, sy) = if horizontal { ((x + o).clamp(0, w - 1), y) } else { (x, (y + o).clamp(0, h - 1)) };
+                    let (sx, sy) = if axis == Axis::Horizontal { ((x + o).clamp(0, w - 1), y) } else { (x, (y + o).clamp(0, h - 1)) };
                     acc += kv * src[(sy * w + sx) as usize];
                 }
                 out[(y * w + x) as usize] = acc / norm;
@@ -212,6 +217,6 @@ pub(crate) fn gaussian_blur(c: &Canvas, sigma: f32) -> Canvas {
         }
         out
     };
-    let data = pass(&pass(&c.data, true), false);
+    let data = pass(&pass(&c.data, Axis::Horizontal), Axis::Vertical);
     Canvas { width: c.width, height: c.height, data }
 }
