@@ -9,7 +9,8 @@
 //! cache-sized scratch matrix and multiplied there (`matmul.rs`), samples in parallel. The
 //! unfolding is "wide": the output is computed on a grid as wide as the padded input, so each
 //! kernel tap unfolds as one contiguous run instead of one short copy per output row, and the
-//! `K − 1` wrapped columns per row are dropped afterwards (and get zero gradient); the
+//! `K − 1` wrapped columns per row are dropped afterwards (and get zero gradient). With
+//! fewer samples than threads (one photo), bands of output rows run in parallel instead; the
 //! weight gradient is summed per fixed chunk of samples and the chunks added in order, so
 //! the result does not depend on the number of threads.
 

@@ -128,7 +128,10 @@ mod tests {
         let mut dst = vec![0f32; 6];
         let v = Mat::row_major(2, 3);
         assert!(matmul(&mut dst, v, &[0.0; 6], v, &[0.0; 5], Mat::row_major(3, 3), Output::Replace, Threads::One).is_err(), "b too short");
-        assert!(matmul(&mut dst, v, &[0.0; 4], Mat::row_major(2, 2), &[0.0; 9], Mat::row_major(3, 3), Output::Replace, Threads::One).is_err(), "inner sizes differ");
+        assert!(
+            matmul(&mut dst, v, &[0.0; 4], Mat::row_major(2, 2), &[0.0; 9], Mat::row_major(3, 3), Output::Replace, Threads::One).is_err(),
+            "inner sizes differ"
+        );
         assert!(matmul(&mut dst[..5], v, &[0.0; 4], Mat::row_major(2, 2), &[0.0; 6], v, Output::Replace, Threads::One).is_err(), "dst too short");
     }
 }
