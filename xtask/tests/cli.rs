@@ -348,6 +348,8 @@ fn a_missing_peer_is_named_in_the_table_and_the_bench_still_runs() {
     assert!(md.contains("Peer columns missing: cannot start"), "{md}");
     // A Python that starts but lacks the package: the script's own error, in one line.
     let fake = dir.join("fake-python");
+    // It exits without reading the job, as a Python that fails at import may: the job's write
+    // then meets a closed pipe, and the reason given must still be the script's own error.
     std::fs::write(&fake, "#!/bin/sh\necho 'ModuleNotFoundError: No module named dtaidistance' >&2\nexit 1\n").unwrap();
     std::process::Command::new("chmod").args(["+x", fake.to_str().unwrap()]).status().unwrap();
     let (why, _) = run(fake.to_str().unwrap());

@@ -41,13 +41,16 @@ pub fn run(job: &Value) -> Result<Value, String> {
         .spawn()
         .map_err(|e| format!("cannot start {}: {e} (set IM2PATH_PYTHON to a Python with torch and dtaidistance)", python.display()))?;
     let input = serde_json::to_vec(job).map_err(|e| e.to_string())?;
-    child.stdin.take().ok_or("no stdin")?.write_all(&input).map_err(|e| format!("writing the job to {}: {e}", python.display()))?;
+    // A Python that fails at once (no torch) closes its stdin before reading the job: its own
+    // error, below, says why, so a failed write is reported only if it then succeeds.
+    let written = child.stdin.take().ok_or("no stdin")?.write_all(&input);
     let out = child.wait_with_output().map_err(|e| format!("waiting for {}: {e}", python.display()))?;
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
         let last = err.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("no message");
         return Err(format!("{} {} failed: {last}", python.display(), script().display()));
     }
+    written.map_err(|e| format!("writing the job to {}: {e}", python.display()))?;
     serde_json::from_slice(&out.stdout).map_err(|e| format!("the peer's output is not JSON: {e}"))
 }
 
