@@ -120,7 +120,6 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     let doc = json!({"command": "cargo xtask bench --suite train --peer pytorch", "machine": machine(), "batch": BATCH, "steps": STEPS,
         "loss": format!("path (Φ·p, {GRID} points)"), "optimizer": "Adam (lr 5e-4, eps 1e-3, weight decay 2.5e-5)",
         "results": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
-    write_atomic(&out.join("train_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     let mut md = format!(
         "# Training throughput, side by side\n\nProduced by `cargo xtask bench --suite train --peer pytorch` on {}: forward + backward + \
          Adam with the path loss as Φ·p ({GRID} points), batch {BATCH}, mean of {STEPS} steps after one warm-up, best of {ROUNDS} alternating rounds per side, the same layer \
@@ -150,9 +149,7 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
             cell(p.and_then(|p| p["peak_rss_mib"].as_f64()), 0),
         );
     }
-    write_atomic(&out.join("train_speed.md"), md.as_bytes())?;
-    println!("{md}");
-    Ok(())
+    publish(out, "train_speed", &doc, &md)
 }
 
 /// One training case measured in this process: its row of `train_speed.json`.
@@ -238,7 +235,6 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         .collect();
     let doc = json!({"command": "cargo xtask bench --suite infer --peer pytorch", "machine": machine(), "repeats": repeats,
         "results": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
-    write_atomic(&out.join("infer_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     let mut md = format!(
         "# Inference latency, side by side\n\nProduced by `cargo xtask bench --suite infer --peer pytorch` on {}: VIMEDNet (AL-DMP \
          head) forward pass, best of {repeats} after one warm-up in each of {ROUNDS} alternating rounds per side, the same layer table on both sides.\n\n{}\n\n\
@@ -259,9 +255,7 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
             cell(theirs.map(|t| t / ours), 2)
         );
     }
-    write_atomic(&out.join("infer_speed.md"), md.as_bytes())?;
-    println!("{md}");
-    Ok(())
+    publish(out, "infer_speed", &doc, &md)
 }
 
 /// DTW of random 2-D 500-point pairs, exact (no band), cost only; best of 20 passes.
@@ -297,7 +291,6 @@ pub fn dtw(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     let theirs = peer.as_ref().ok().map(|p| f(&p["best_seconds_per_pair"]));
     let doc = json!({"command": "cargo xtask bench --suite dtw --peer dtaidistance", "machine": machine(), "n": n, "pairs": pairs,
         "repeats": repeats, "ours_best_seconds_per_pair": best, "ours_row_kernel_best_seconds_per_pair": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
-    write_atomic(&out.join("dtw_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes()).context("writing dtw_speed.json")?;
     let md = format!(
         "# DTW speed, side by side\n\nProduced by `cargo xtask bench --suite dtw --peer dtaidistance` on {}: exact DTW (no band, cost \
          only) of {pairs} random 2-D pairs of {n} points each, best of {repeats} passes. Ours sums Euclidean point distances \
@@ -311,7 +304,13 @@ pub fn dtw(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         cell(theirs.map(|t| t * 1e3), 3),
         cell(theirs.map(|t| t / best), 2)
     );
-    write_atomic(&out.join("dtw_speed.md"), md.as_bytes())?;
+    publish(out, "dtw_speed", &doc, &md)
+}
+
+/// Writes `STEM.json` and `STEM.md` into `out` and prints the Markdown.
+fn publish(out: &Path, stem: &str, doc: &Value, md: &str) -> anyhow::Result<()> {
+    write_atomic(&out.join(format!("{stem}.json")), serde_json::to_string_pretty(doc)?.as_bytes()).with_context(|| format!("writing {stem}.json"))?;
+    write_atomic(&out.join(format!("{stem}.md")), md.as_bytes()).with_context(|| format!("writing {stem}.md"))?;
     println!("{md}");
     Ok(())
 }
