@@ -379,9 +379,7 @@ pub fn build_trajectory(
         }
         None => shortest,
     };
-    // Rounded up to whole controller steps, so that the last sample lies on the dt grid
-    // (a duration already on the grid, within rounding, stays as it is).
-    let t = (requested / dt - 1e-9).ceil().max(1.0) * dt;
+    let t = robot::whole_steps(requested, dt);
     robot::ticks(t, dt)?;
     let plane = WritingPlane { scale, ..WritingPlane::default() };
     Ok((plane.map(&robot::sample(solver, aldmp, &Quintic::new(t)?, dt)?)?, t))

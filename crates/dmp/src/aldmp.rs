@@ -146,6 +146,12 @@ impl AlDmp {
     pub fn length(&self) -> f64 {
         self.start_velocity.norm()
     }
+
+    /// The primitive of the path `offset + scale · y(s)` ([`Layout::similar`], exact).
+    pub fn similar(&self, scale: f64, offset: &[f64]) -> Result<AlDmp, Error> {
+        let layout = self.layout();
+        AlDmp::from_vec(&layout.similar(&self.to_vec(), scale, offset)?, layout.dim, layout.n_basis)
+    }
 }
 
 /// `φk(x(s_i))`, the regressors of the weight fits.

@@ -45,8 +45,13 @@ impl Default for Config {
 impl Config {
     /// The default constants with `n_basis` basis functions placed as in the original.
     pub fn with_basis(n_basis: usize) -> Config {
+        Config::with_phase(n_basis, 2.0)
+    }
+
+    /// The default constants with `n_basis` basis functions and phase decay `alpha_x`, the
+    /// centres and widths placed for that decay as in the original (see [`Config`]).
+    pub fn with_phase(n_basis: usize, alpha_x: f64) -> Config {
         let alpha_z = 48.0;
-        let alpha_x = 2.0;
         let centers: Vec<f64> = (0..n_basis)
             .map(|k| {
                 let u = if n_basis > 1 { k as f64 / (n_basis - 1) as f64 } else { 0.0 };

@@ -86,6 +86,27 @@ impl Layout {
         flat
     }
 
+    /// The parameters of the path `offset + scale · y` for the parameters `p` of `y`: start
+    /// and goal are mapped as points, `y0'` and the weights as vectors. Exact for both kinds,
+    /// because the systems are linear in `y − g` and the forcing term is not scaled by
+    /// `g − y0` (docs/dmp.md). It takes a path predicted in a network's 40×40 grid into the
+    /// pixels of the image the grid was cut from.
+    pub fn similar(&self, p: &[f64], scale: f64, offset: &[f64]) -> Result<Vec<f64>, crate::Error> {
+        if p.len() != self.len() {
+            return Err(crate::Error::ParameterLength { expected: self.len(), found: p.len() });
+        }
+        if offset.len() != self.dim {
+            return Err(crate::Error::DimensionMismatch { expected: self.dim, found: offset.len() });
+        }
+        let mut out: Vec<f64> = p.iter().map(|v| v * scale).collect();
+        for point in [self.start(), self.goal()] {
+            for (l, o) in offset.iter().enumerate() {
+                out[point + l] += o;
+            }
+        }
+        Ok(out)
+    }
+
     /// Flat index of per-dimension parameter `c` of dimension `l`, where `c` counts
     /// the scalar parameters of one dimension in order (y0, [y0',] g, w1..wN).
     pub fn flat_index(&self, c: usize, l: usize) -> usize {

@@ -94,6 +94,12 @@ impl TimeDmp {
         TimeDmp::from_vec(&layout.flatten(&per_dim), layout.dim, layout.n_basis)
     }
 
+    /// The primitive of the trajectory `offset + scale · y(t)` ([`Layout::similar`], exact).
+    pub fn similar(&self, scale: f64, offset: &[f64]) -> Result<TimeDmp, Error> {
+        let layout = self.layout();
+        TimeDmp::from_vec(&layout.similar(&self.to_vec(), scale, offset)?, layout.dim, layout.n_basis)
+    }
+
     /// Integrates from rest at y0 and samples at `times` (seconds, non-decreasing, in [0, τ]);
     /// derivatives are with respect to time.
     pub fn integrate(&self, solver: &Solver, times: &[f64]) -> Result<Rollout, Error> {

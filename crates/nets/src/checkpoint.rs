@@ -37,23 +37,29 @@ pub(crate) fn save(path: &Path, tensors: &[(String, Tensor)], doc: &CheckpointDo
 /// Reads a checkpoint written by [`save`]; errors name the file (and, for a document that
 /// does not read as a [`CheckpointDoc`], the field).
 pub(crate) fn load(path: &Path, device: &Device) -> Result<(Vec<(String, Tensor)>, CheckpointDoc), Error> {
-    let bad = |m: String| Error::Checkpoint(format!("{}: {m}", path.display()));
     let data = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
-    let (_, metadata) = SafeTensors::read_metadata(&data).map_err(|e| bad(e.to_string()))?;
-    let st = SafeTensors::deserialize(&data).map_err(|e| bad(e.to_string()))?;
+    parse(&data, &path.display().to_string(), device)
+}
+
+/// Parses the bytes of a checkpoint file; `name` (the file, or what stands for it) starts
+/// every error message.
+pub(crate) fn parse(data: &[u8], name: &str, device: &Device) -> Result<(Vec<(String, Tensor)>, CheckpointDoc), Error> {
+    let bad = |m: String| Error::Checkpoint(format!("{name}: {m}"));
+    let (_, metadata) = SafeTensors::read_metadata(data).map_err(|e| bad(e.to_string()))?;
+    let st = SafeTensors::deserialize(data).map_err(|e| bad(e.to_string()))?;
     let meta_text =
         metadata.metadata().as_ref().and_then(|m| m.get("im2path").cloned()).ok_or_else(|| bad("not an im2path checkpoint (no metadata)".into()))?;
     let meta: CheckpointDoc = serde_json::from_str(&meta_text).map_err(|e| bad(e.to_string()))?;
     let mut names: Vec<String> = st.names().into_iter().map(String::from).collect();
     names.sort();
     let mut tensors = Vec::with_capacity(names.len());
-    for name in names {
-        let view = st.tensor(&name).map_err(|e| bad(e.to_string()))?;
+    for tensor_name in names {
+        let view = st.tensor(&tensor_name).map_err(|e| bad(e.to_string()))?;
         if view.dtype() != Dtype::F32 {
-            return Err(bad(format!("tensor {name:?} is not f32")));
+            return Err(bad(format!("tensor {tensor_name:?} is not f32")));
         }
         let values: Vec<f32> = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-        tensors.push((name, Tensor::from_vec(values, view.shape(), device)?));
+        tensors.push((tensor_name, Tensor::from_vec(values, view.shape(), device)?));
     }
     Ok((tensors, meta))
 }

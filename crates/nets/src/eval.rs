@@ -50,7 +50,18 @@ impl Model {
             Checkpoint::Last => "last.safetensors",
         });
         let (tensors, doc) = checkpoint::load(&file, device)?;
-        let bad = |m: String| Error::Checkpoint(format!("{}: {m}", file.display()));
+        Model::assemble(tensors, doc, &file.display().to_string())
+    }
+
+    /// A model from the bytes of a checkpoint file (what [`Model::export`] writes, or a run's
+    /// `best.safetensors`), for a model carried inside a program; `name` starts every error.
+    pub fn from_checkpoint_bytes(data: &[u8], name: &str, device: &Device) -> Result<Model, Error> {
+        let (tensors, doc) = checkpoint::parse(data, name, device)?;
+        Model::assemble(tensors, doc, name)
+    }
+
+    fn assemble(tensors: Vec<(String, Tensor)>, doc: CheckpointDoc, name: &str) -> Result<Model, Error> {
+        let bad = |m: String| Error::Checkpoint(format!("{name}: {m}"));
         let RunMeta { train, standardizer, dmp_config: dmp, dataset_kind, dataset_hash, .. } = doc.run;
         let weights = tensors.into_iter().filter(|(n, _)| !is_optimizer_state(n)).collect();
         let net = Net::from_tensors(train.net.clone(), weights).map_err(|e| bad(e.to_string()))?;

@@ -62,6 +62,16 @@ impl Traced {
     pub fn scale(&self) -> f64 {
         self.crop.map_or(1.0, |c| c.side / synth::PATCH as f64)
     }
+
+    /// The parameters in the frame of [`Traced::path`]: for a crop-frame model `params` mapped
+    /// from the crop's grid into input-image pixels ([`dmp::Layout::similar`], exact), so that
+    /// integrating them gives `path`; otherwise `params` as they are.
+    pub fn path_params(&self, layout: dmp::Layout) -> Result<Vec<f64>, Error> {
+        match self.crop {
+            Some(c) => Ok(layout.similar(&self.params, self.scale(), &c.origin)?),
+            None => Ok(self.params.clone()),
+        }
+    }
 }
 
 /// Below this [`Traced::agreement`] the digit was probably missed: on the real-handwriting

@@ -106,6 +106,13 @@ pub fn sample(solver: &Solver, aldmp: &AlDmp, schedule: &dyn Schedule, dt: f64) 
     Ok(Trajectory { unit: "px".into(), t, s, position: rollout.y, velocity, acceleration, pen_down: vec![true; n] })
 }
 
+/// `duration` rounded up to a whole number of controller steps `dt` (at least one), so that
+/// the last sample lies on the `dt` grid; a duration already on the grid, within rounding,
+/// stays as it is.
+pub fn whole_steps(duration: f64, dt: f64) -> f64 {
+    (duration / dt - 1e-9).ceil().max(1.0) * dt
+}
+
 /// Speed and acceleration limits, in path units (px) per second and per second².
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Limits {

@@ -1,6 +1,7 @@
 //! Fit-then-integrate on the built-in smooth curves, sampled at 0.2 px like the datasets.
 
 use dmp::{AlDmp, path, shapes::Shape};
+use nalgebra::DMatrix;
 
 use crate::util::{dtw_px, solver};
 
@@ -47,4 +48,23 @@ fn duplicates_do_not_change_the_fit() {
     let doubled = points.select_rows((0..points.nrows()).flat_map(|i| [i, i]).collect::<Vec<_>>().iter());
     assert_eq!(AlDmp::fit(&solver, &points).unwrap(), AlDmp::fit(&solver, &doubled).unwrap());
     assert_eq!(AlDmp::fit_path_optimal(&solver, &points).unwrap(), AlDmp::fit_path_optimal(&solver, &doubled).unwrap());
+}
+
+#[test]
+fn a_similar_primitive_traces_the_mapped_path() {
+    // The map is algebra on the parameters; the truth is the integrator run on both.
+    let solver = solver();
+    let mut rng = crate::util::rng(7);
+    let grid = path::uniform_grid(80);
+    for (scale, offset) in [(2.5, [13.0, -4.0]), (0.4, [0.0, 250.0]), (1.0, [0.0, 0.0])] {
+        let p = crate::util::random_aldmp(&mut rng, 2);
+        let base = p.integrate(&solver, &grid).unwrap();
+        let mapped = p.similar(scale, &offset).unwrap().integrate(&solver, &grid).unwrap();
+        let expected = DMatrix::from_fn(grid.len(), 2, |i, l| offset[l] + scale * base.y[(i, l)]);
+        let tol = 1e-9 * expected.abs().max();
+        assert!((&mapped.y - &expected).abs().max() < tol, "positions at scale {scale}");
+        assert!((&mapped.dy - &base.dy * scale).abs().max() < 1e-9 * base.dy.abs().max() * scale.max(1.0), "y' at scale {scale}");
+        assert!((&mapped.ddy - &base.ddy * scale).abs().max() < 1e-9 * base.ddy.abs().max() * scale.max(1.0), "y'' at scale {scale}");
+    }
+    assert!(crate::util::random_aldmp(&mut rng, 2).similar(2.0, &[1.0]).is_err(), "an offset of the wrong dimension");
 }

@@ -92,3 +92,16 @@ fn trajectory_optimal_fit_beats_the_finite_difference_fit() {
     println!("time DMP max error: finite-difference fit {fd:.5} px, trajectory-optimal {optimal:.5} px");
     assert!(optimal < fd);
 }
+
+#[test]
+fn a_similar_time_dmp_traces_the_mapped_trajectory() {
+    let solver = solver();
+    let times = solver.config().time_grid();
+    let p = random_time_dmp(&mut rng(11), 2);
+    let (scale, offset) = (3.0, [-7.0, 120.0]);
+    let base = p.integrate(&solver, &times).unwrap();
+    let mapped = p.similar(scale, &offset).unwrap().integrate(&solver, &times).unwrap();
+    let expected = DMatrix::from_fn(times.len(), 2, |i, l| offset[l] + scale * base.y[(i, l)]);
+    assert!(max_abs_diff(&mapped.y, &expected) < 1e-9 * expected.abs().max());
+    assert!(max_abs_diff(&mapped.ddy, &(&base.ddy * scale)) < 1e-9 * scale * base.ddy.abs().max());
+}

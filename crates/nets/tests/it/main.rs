@@ -3,7 +3,7 @@
 
 mod util;
 
-use candle_core::{DType, Tensor, Var};
+use candle_core::{DType, Device, Tensor, Var};
 use dmp::{Kind, Solver};
 use nets::{AdamConfig, Arch, LossKind, Model, Net, PathLoss, TrainConfig};
 use synth::{DatasetKind, GenOptions};
@@ -573,4 +573,24 @@ fn tanh_backward_matches_candles() {
     let ours = grad(&|x| nets::tanh(x).unwrap());
     let candles = grad(&|x| x.tanh().unwrap());
     assert!(max_diff(&ours, &candles) < 1e-6, "{}", max_diff(&ours, &candles));
+}
+
+#[test]
+fn the_shipped_model_loads_from_bytes_and_its_image_frame_parameters_trace_its_path() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-aldmp");
+    let from_dir = nets::Model::load(&dir, nets::Checkpoint::Best, &Device::Cpu).unwrap();
+    let bytes = std::fs::read(dir.join("best.safetensors")).unwrap();
+    let from_bytes = nets::Model::from_checkpoint_bytes(&bytes, "shipped", &Device::Cpu).unwrap();
+    let scene = synth::scene(&synth::SceneOptions { digit: 6, image_size: 160, digit_scale: 1.6, ink: synth::Ink::LightOnClutter, seed: 3 }).unwrap();
+    let (a, b) = (nets::trace(&from_dir, &scene.image, 300).unwrap(), nets::trace(&from_bytes, &scene.image, 300).unwrap());
+    assert_eq!(a.params, b.params, "the same weights, whichever way they were read");
+    // The grid-frame parameters mapped into image pixels, integrated independently, give
+    // the path that `trace` mapped point by point through the crop.
+    let layout = from_dir.train.net.layout();
+    let solver = dmp::Solver::new(from_dir.dmp.clone()).unwrap();
+    let mapped = nets::path_of(layout, &solver, &a.path_params(layout).unwrap(), 300).unwrap();
+    assert!(a.crop.is_some_and(|c| c.side > 40.0), "a 1.6× digit is cut from a crop larger than the grid");
+    assert!((&mapped - &a.path).abs().max() < 1e-6, "mapped parameters trace the mapped path");
+    let err = nets::Model::from_checkpoint_bytes(&bytes[..bytes.len() / 2], "half a file", &Device::Cpu).unwrap_err().to_string();
+    assert!(err.starts_with("checkpoint: half a file:"), "{err}");
 }

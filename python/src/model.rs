@@ -1,0 +1,217 @@
+//! `im2path.Model` and `im2path.Prediction`: a trained network (`nets`) on a gray image,
+//! the digit found and cut out by `locate` as `cargo xtask predict` does.
+
+use std::path::PathBuf;
+
+use candle_core::Device;
+use numpy::{AllowTypeChange, PyArray2, PyArrayLike2, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+use crate::convert::{self, OrRaise, invalid};
+use crate::primitives;
+
+/// The shipped model (`models/vimednet-aldmp/best.safetensors`), carried inside the module
+/// so that an installed package needs no checkout.
+const SHIPPED: &[u8] = include_bytes!("../../models/vimednet-aldmp/best.safetensors");
+
+/// Largest image `predict` takes, in pixels: VIMEDNet's activations at 2048×2048 take
+/// about 1.6 GB. `cargo xtask predict` downscales larger photos; here the caller does.
+const MAX_PIXELS: usize = 2048 * 2048;
+
+/// A trained image-to-path network with its DMP constants and output standardization.
+#[pyclass(name = "Model", module = "im2path", frozen)]
+#[derive(Debug)]
+pub struct Model {
+    inner: nets::Model,
+    source: String,
+}
+
+#[pymethods]
+impl Model {
+    /// Loads a model folder (`models/...`) or a run folder of `cargo xtask train` (its best
+    /// checkpoint); without a path, the shipped VIMEDNet, which finds the digit at any place
+    /// and size in a photo.
+    #[staticmethod]
+    #[pyo3(signature = (path = None))]
+    fn load(py: Python<'_>, path: Option<PathBuf>) -> PyResult<Model> {
+        let device = Device::Cpu;
+        let (inner, source) = py.detach(|| match &path {
+            Some(dir) => (nets::Model::load(dir, nets::Checkpoint::Best, &device), dir.display().to_string()),
+            None => (nets::Model::from_checkpoint_bytes(SHIPPED, "the shipped model", &device), "shipped: models/vimednet-aldmp".to_string()),
+        });
+        Ok(Model { inner: inner.or_raise()?, source })
+    }
+
+    /// Traces the digit in `image`, a 2-D gray array (uint8 0–255, or floats in [0, 1]):
+    /// light strokes on dark, or dark ink on paper, detected unless `invert` says
+    /// (True: dark ink, False: light strokes). The path has `points` samples.
+    #[pyo3(signature = (image, *, invert = None, points = 400))]
+    fn predict(&self, py: Python<'_>, image: &Bound<'_, PyAny>, invert: Option<bool>, points: usize) -> PyResult<Prediction> {
+        let mut gray = gray(image)?;
+        if !(2..=100_000).contains(&points) {
+            return Err(invalid(format!("points must be 2 to 100000, got {points}")));
+        }
+        let model = &self.inner;
+        let (traced, inverted) = py
+            .detach(|| {
+                let inverted = match invert {
+                    Some(true) => {
+                        gray.invert();
+                        true
+                    }
+                    Some(false) => false,
+                    None => locate::to_light_strokes(&mut gray, &locate::LocateOptions::default()),
+                };
+                nets::trace(model, &gray, points).map(|t| (t, inverted))
+            })
+            .or_raise()?;
+        let layout = model.train.net.layout();
+        let params = traced.path_params(layout).or_raise()?;
+        let primitive = match layout.kind {
+            dmp::Kind::ArcLength => Primitive::AlDmp(dmp::AlDmp::from_vec(&params, layout.dim, layout.n_basis).or_raise()?),
+            dmp::Kind::Time => Primitive::Time(dmp::TimeDmp::from_vec(&params, layout.dim, layout.n_basis).or_raise()?),
+        };
+        Ok(Prediction { traced, primitive, config: model.dmp.clone(), inverted })
+    }
+
+    /// "vimednet", "cimednet" or "imednet".
+    #[getter]
+    fn net(&self) -> &'static str {
+        self.inner.train.net.arch.name()
+    }
+    /// "aldmp" (a path over normalized arc length) or "dmp" (a time DMP).
+    #[getter]
+    fn head(&self) -> &'static str {
+        match self.inner.train.net.head {
+            dmp::Kind::ArcLength => "aldmp",
+            dmp::Kind::Time => "dmp",
+        }
+    }
+    /// The dataset kind it was trained on; "handwriting" models find the digit anywhere.
+    #[getter]
+    fn trained_on(&self) -> &'static str {
+        self.inner.dataset_kind.name()
+    }
+    /// The DMP constants of its outputs.
+    #[getter]
+    fn config(&self) -> primitives::Config {
+        primitives::Config { inner: self.inner.dmp.clone() }
+    }
+    fn __repr__(&self) -> String {
+        format!("Model(net={:?}, head={:?}, trained_on={:?}, source={:?})", self.net(), self.head(), self.trained_on(), self.source)
+    }
+}
+
+/// `image` as values in [0, 1]: uint8 divided by 255, floats as given (checked).
+fn gray(image: &Bound<'_, PyAny>) -> PyResult<locate::Gray> {
+    let shape = image.cast::<numpy::PyUntypedArray>().map(|a| a.shape().to_vec());
+    if let Ok(shape) = &shape {
+        if shape.len() != 2 {
+            return Err(invalid(format!(
+                "image must be a 2-D gray array (height, width), got shape {shape:?}; convert colour first, e.g. PIL's .convert(\"L\")"
+            )));
+        }
+    }
+    let (h, w, values): (usize, usize, Vec<f32>) = if let Ok(bytes) = image.extract::<PyReadonlyArray2<'_, u8>>() {
+        let (h, w) = bytes.as_array().dim();
+        (h, w, bytes.as_array().iter().map(|&v| f32::from(v) / 255.0).collect())
+    } else {
+        let floats: PyArrayLike2<'_, f32, AllowTypeChange> = image.extract()?;
+        let (h, w) = floats.as_array().dim();
+        let values: Vec<f32> = floats.as_array().iter().copied().collect();
+        if let Some(v) = values.iter().find(|v| !(0.0..=1.0).contains(*v)) {
+            return Err(invalid(format!("image values must be in [0, 1] (or uint8 0–255), found {v}")));
+        }
+        (h, w, values)
+    };
+    if h * w > MAX_PIXELS {
+        return Err(invalid(format!("image is {w}×{h}, over the {MAX_PIXELS}-pixel limit (2048×2048); downscale it (the path comes back in its pixels)")));
+    }
+    locate::Gray::from_vec(w, h, values).or_raise()
+}
+
+/// The predicted primitive, in the frame of the path.
+#[derive(Debug, Clone)]
+enum Primitive {
+    AlDmp(dmp::AlDmp),
+    Time(dmp::TimeDmp),
+}
+
+/// What `Model.predict` found: the path, its primitive and where the digit was.
+#[pyclass(name = "Prediction", module = "im2path", frozen)]
+#[derive(Debug)]
+pub struct Prediction {
+    traced: nets::Traced,
+    primitive: Primitive,
+    config: dmp::Config,
+    inverted: bool,
+}
+
+#[pymethods]
+impl Prediction {
+    /// The path, `(points, 2)`: input-image pixels for models that find the digit (x right, y
+    /// down, origin at the top-left corner of the top-left pixel, pixel centres at +0.5), the
+    /// 40×40 patch's pixels for the paper's models (`frame`).
+    #[getter]
+    fn path<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        convert::matrix(py, self.traced.path.clone())
+    }
+    /// "image" or "patch": the frame of `path` and of the primitive.
+    #[getter]
+    fn frame(&self) -> &'static str {
+        match self.traced.frame {
+            nets::Frame::Crop => "image",
+            nets::Frame::Patch => "patch",
+        }
+    }
+    /// The predicted AL-DMP in the frame of `path` (integrating it gives `path`), or None for
+    /// a time-DMP model.
+    #[getter]
+    fn aldmp(&self) -> Option<primitives::AlDmp> {
+        match &self.primitive {
+            Primitive::AlDmp(p) => Some(primitives::AlDmp { inner: p.clone(), config: self.config.clone() }),
+            Primitive::Time(_) => None,
+        }
+    }
+    /// The predicted time DMP in the frame of `path`, or None for an AL-DMP model.
+    #[getter]
+    fn time_dmp(&self) -> Option<primitives::TimeDmp> {
+        match &self.primitive {
+            Primitive::Time(p) => Some(primitives::TimeDmp { inner: p.clone(), config: self.config.clone() }),
+            Primitive::AlDmp(_) => None,
+        }
+    }
+    /// The network's raw output parameters, in its own frame (the crop's 40×40 grid).
+    #[getter]
+    fn parameters<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        convert::vector(py, self.traced.params.clone())
+    }
+    /// Whether the image was inverted (dark ink on paper).
+    #[getter]
+    fn inverted(&self) -> bool {
+        self.inverted
+    }
+    /// The digit's ink box `(x0, y0, x1, y1)` in image pixels, or None (patch models).
+    #[getter]
+    fn bbox(&self) -> Option<(f64, f64, f64, f64)> {
+        self.traced.found.as_ref().map(|f| (f.bbox[0], f.bbox[1], f.bbox[2], f.bbox[3]))
+    }
+    /// The square the network read, `(x0, y0, side)` in image pixels, or None.
+    #[getter]
+    fn crop(&self) -> Option<(f64, f64, f64)> {
+        self.traced.crop.map(|c| (c.origin[0], c.origin[1], c.side))
+    }
+    /// How well the path agrees with its crop's ink, 0–1, or None (patch models).
+    #[getter]
+    fn agreement(&self) -> Option<f64> {
+        self.traced.agreement
+    }
+    /// True when the agreement is so low that the digit was probably not found.
+    #[getter]
+    fn doubtful(&self) -> bool {
+        self.traced.doubtful()
+    }
+    fn __repr__(&self) -> String {
+        format!("Prediction(frame={:?}, points={}, agreement={:?}, inverted={})", self.frame(), self.traced.path.nrows(), self.traced.agreement, self.inverted)
+    }
+}

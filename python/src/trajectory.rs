@@ -1,0 +1,51 @@
+//! `im2path.robot.sample` and `im2path.robot.shortest_duration`: the `robot` crate's quintic
+//! schedule sampled at a controller step (eqs 39–41).
+
+use dmp::Solver;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use robot::{Limits, Quintic};
+
+use crate::convert::{self, OrRaise};
+use crate::primitives::AlDmp;
+
+/// The shortest duration (s) of a quintic schedule at which `aldmp` stays within
+/// `max_speed` (path units/s) and `max_acceleration` (units/s²).
+#[pyfunction]
+#[pyo3(signature = (aldmp, *, max_speed, max_acceleration))]
+pub fn shortest_duration(py: Python<'_>, aldmp: PyRef<'_, AlDmp>, max_speed: f64, max_acceleration: f64) -> PyResult<f64> {
+    let limits = Limits { max_speed, max_acceleration };
+    let (p, config) = (&aldmp.inner, aldmp.config.clone());
+    py.detach(|| Solver::new(config).map_err(robot::Error::from).and_then(|solver| robot::shortest_duration(&solver, p, limits))).or_raise()
+}
+
+/// Samples `aldmp` at controller step `dt` along a quintic schedule (at rest at both ends)
+/// of `duration` seconds, or of the shortest duration within `limits`
+/// `(max_speed, max_acceleration)` rounded up to whole steps. Returns a dict of arrays: `t`
+/// (n,), `s` (n,, normalized arc length), `position`, `velocity`, `acceleration` (n, d), in
+/// the primitive's units (pixels for a prediction).
+#[pyfunction]
+#[pyo3(signature = (aldmp, *, duration = None, limits = None, dt = 0.01))]
+pub fn sample<'py>(py: Python<'py>, aldmp: PyRef<'_, AlDmp>, duration: Option<f64>, limits: Option<(f64, f64)>, dt: f64) -> PyResult<Bound<'py, PyDict>> {
+    let (p, config) = (&aldmp.inner, aldmp.config.clone());
+    let trajectory = py
+        .detach(|| {
+            let solver = Solver::new(config)?;
+            let duration = match (duration, limits) {
+                (Some(t), None) => t,
+                (None, Some((max_speed, max_acceleration))) => {
+                    robot::whole_steps(robot::shortest_duration(&solver, p, Limits { max_speed, max_acceleration })?, dt)
+                }
+                _ => return Err(robot::Error::Schedule("give exactly one of duration (s) and limits (max_speed, max_acceleration)".into())),
+            };
+            robot::sample(&solver, p, &Quintic::new(duration)?, dt)
+        })
+        .or_raise()?;
+    let out = PyDict::new(py);
+    out.set_item("t", convert::vector(py, trajectory.t))?;
+    out.set_item("s", convert::vector(py, trajectory.s))?;
+    out.set_item("position", convert::matrix(py, trajectory.position))?;
+    out.set_item("velocity", convert::matrix(py, trajectory.velocity))?;
+    out.set_item("acceleration", convert::matrix(py, trajectory.acceleration))?;
+    Ok(out)
+}
