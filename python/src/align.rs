@@ -4,7 +4,7 @@ use std::borrow::Cow;
 
 use metrics::{DtwOptions, Points};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2};
+use numpy::{IntoPyArray, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use crate::convert::{Matrix, OrRaise};
@@ -55,9 +55,11 @@ impl Alignment {
 /// The coordinates of `(n, d)` points, point-major: read in place when the array is
 /// C-contiguous float64 (what numpy makes by default), copied otherwise.
 fn flat<'a>(a: &'a Matrix<'_>) -> Cow<'a, [f64]> {
+    // `as_slice` accepts any contiguous array, Fortran order included (as our own matrices
+    // come back): only row-major memory is point-major.
     match a.as_slice() {
-        Ok(s) => Cow::Borrowed(s),
-        Err(_) => Cow::Owned(a.as_array().iter().copied().collect()),
+        Ok(s) if a.is_c_contiguous() => Cow::Borrowed(s),
+        _ => Cow::Owned(a.as_array().iter().copied().collect()),
     }
 }
 

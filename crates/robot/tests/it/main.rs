@@ -3,7 +3,7 @@
 mod util;
 
 use dmp::{Solver, shapes::Shape};
-use robot::{Custom, Limits, Quintic, Schedule, Warped, WritingPlane, export, reencode, sample, shortest_duration, ticks};
+use robot::{Custom, Limits, Quintic, Schedule, Warped, WritingPlane, export, reencode, sample, shortest_duration, ticks, whole_steps};
 use util::*;
 
 #[test]
@@ -272,4 +272,18 @@ fn arrowheads_point_along_the_direction_of_travel() {
     // Reversed, the barbs are ahead in x.
     let back: Vec<[f64; 2]> = points.iter().rev().copied().collect();
     assert!(robot::plot::arrowheads(&back).iter().all(|h| h[0].0 > h[1].0));
+}
+
+#[test]
+fn durations_round_up_to_whole_controller_steps() {
+    // Known values: on the grid stays (within rounding), off the grid goes up, never zero.
+    assert!((whole_steps(2.0, 0.01) - 2.0).abs() < 1e-12);
+    assert!((whole_steps(0.3, 0.1) - 0.3).abs() < 1e-12, "0.3 / 0.1 is 2.9999… in floating point");
+    assert!((whole_steps(1.001, 0.01) - 1.01).abs() < 1e-12);
+    assert!((whole_steps(1e-6, 0.01) - 0.01).abs() < 1e-15);
+    for (t, dt) in [(1.2345, 0.004), (7.0, 0.02), (0.05, 0.001)] {
+        let n = ticks(whole_steps(t, dt), dt).unwrap().len();
+        assert_eq!(ticks(whole_steps(t, dt), dt).unwrap()[n - 1], whole_steps(t, dt));
+        assert!(whole_steps(t, dt) >= t - 1e-9 * dt && whole_steps(t, dt) < t + dt);
+    }
 }

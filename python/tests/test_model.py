@@ -1,0 +1,87 @@
+"""The shipped model from Python equals `cargo xtask predict` on the same image, and robot
+trajectories follow the quintic schedule."""
+
+import json
+
+import numpy as np
+import pytest
+
+import im2path
+from conftest import write_png_gray
+
+
+def ring_image(size=120, centre=(70.0, 50.0), radii=(14.0, 20.0), dark_ink=False):
+    """An upright elliptic ring (a zero) drawn with soft 2.5 px strokes."""
+    y, x = np.mgrid[0:size, 0:size] + 0.5
+    r = np.hypot((x - centre[0]) / radii[0], (y - centre[1]) / radii[1])
+    ink = np.clip(1.5 - np.abs(r - 1.0) * radii[0] / 1.25, 0.0, 1.0)
+    value = 0.1 + 0.8 * ink
+    if dark_ink:
+        value = 1.0 - value
+    return np.round(value * 255).astype(np.uint8)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return im2path.Model.load()
+
+
+def test_predict_equals_the_command_line_on_the_same_png(model, xtask, tmp_path):
+    pixels = ring_image(dark_ink=True)
+    write_png_gray(tmp_path / "ring.png", pixels)
+    xtask("predict", str(tmp_path / "ring.png"), "--out", str(tmp_path / "out"))
+    doc = json.loads((tmp_path / "out" / "ring.path.json").read_text())
+    p = model.predict(pixels)
+    assert p.inverted and doc["inverted"]
+    np.testing.assert_array_equal(p.parameters, doc["parameters"])
+    np.testing.assert_allclose(p.path, doc["path_px"], rtol=0, atol=1e-9)
+
+
+def test_the_ring_is_found_where_it_was_drawn_and_the_aldmp_is_in_image_pixels(model):
+    p = model.predict(ring_image(), points=300)
+    assert p.frame == "image" and not p.inverted and not p.doubtful
+    assert p.path.shape == (300, 2)
+    x0, y0, x1, y1 = p.bbox
+    assert abs((x0 + x1) / 2 - 70) < 3 and abs((y0 + y1) / 2 - 50) < 3
+    # The path lies on the drawn ring (radii 14 and 20 about (70, 50)) to a few px.
+    r = np.hypot((p.path[:, 0] - 70) / 14, (p.path[:, 1] - 50) / 20)
+    assert np.median(np.abs(r - 1.0)) * 14 < 2.0
+    y, _, _ = p.aldmp.integrate(np.linspace(0.0, 1.0, 300))
+    np.testing.assert_allclose(y, p.path, atol=1e-6)
+    assert p.time_dmp is None and model.head == "aldmp" and model.trained_on == "handwriting"
+
+
+def test_polarity_can_be_forced(model):
+    light = ring_image()
+    assert not model.predict(light).inverted
+    assert model.predict(255 - light, invert=True).inverted
+    np.testing.assert_allclose(model.predict(light.astype(np.float64) / 255).path, model.predict(light).path, atol=1e-4)
+
+
+def test_a_sampled_trajectory_follows_the_quintic_schedule():
+    a = np.linspace(0, 2 * np.pi, 400)
+    aldmp = im2path.AlDmp.fit(np.c_[20 + 10 * np.sin(a), 20 - 15 * np.cos(a) + 15], optimal=True)
+    tr = im2path.robot.sample(aldmp, duration=2.0, dt=0.01)
+    t = tr["t"]
+    assert t.shape == (201,) and t[-1] == 2.0
+    r = t / 2.0
+    np.testing.assert_allclose(tr["s"], 10 * r**3 - 15 * r**4 + 6 * r**5, atol=1e-12)
+    y, _, _ = aldmp.integrate(np.clip(tr["s"], 0, 1))
+    np.testing.assert_allclose(tr["position"], y, atol=1e-9)
+    np.testing.assert_allclose(tr["velocity"][[0, -1]], 0.0, atol=1e-9)
+    # Velocity against central differences of position.
+    fd = (tr["position"][2:] - tr["position"][:-2]) / 0.02
+    assert np.abs(tr["velocity"][1:-1] - fd).max() < 1e-2 * np.abs(fd).max()
+
+
+def test_limits_give_the_shortest_duration_on_whole_steps():
+    aldmp = im2path.AlDmp.fit(np.c_[np.linspace(0, 30, 100), np.zeros(100)], optimal=True)
+    shortest = im2path.robot.shortest_duration(aldmp, max_speed=20.0, max_acceleration=100.0)
+    tr = im2path.robot.sample(aldmp, limits=(20.0, 100.0), dt=0.01)
+    assert tr["t"][-1] == pytest.approx(np.ceil(shortest / 0.01 - 1e-9) * 0.01, abs=1e-12)
+    speed = np.linalg.norm(tr["velocity"], axis=1)
+    accel = np.linalg.norm(tr["acceleration"], axis=1)
+    assert speed.max() <= 20.0 * (1 + 1e-3) and accel.max() <= 100.0 * (1 + 1e-3)
+    # A straight 30 px line under the quintic peaks at 1.875 L / T (the fit's speed along
+    # the line is uniform to a fraction of a percent): the speed limit binds.
+    assert shortest == pytest.approx(max(1.875 * 30 / 20.0, np.sqrt(5.7735 * 30 / 100.0)), rel=1e-2)
