@@ -212,6 +212,8 @@ impl Prediction {
         self.traced.doubtful()
     }
     fn __repr__(&self) -> String {
-        format!("Prediction(frame={:?}, points={}, agreement={:?}, inverted={})", self.frame(), self.traced.path.nrows(), self.traced.agreement, self.inverted)
+        let agreement = self.traced.agreement.map_or_else(|| "None".to_string(), |a| format!("{a:.3}"));
+        let inverted = if self.inverted { "True" } else { "False" };
+        format!("Prediction(frame={:?}, points={}, agreement={agreement}, inverted={inverted})", self.frame(), self.traced.path.nrows())
     }
 }
