@@ -42,3 +42,15 @@ def test_arrays_hold_what_the_dataset_format_says():
         y, _, _ = p.integrate(np.linspace(0.0, 1.0, 200))
         assert im2path.dtw(y, d["paths_resampled"][i]).px < 0.05
     assert "smnist-ts" in im2path.dataset_kinds() and "handwriting" in im2path.dataset_kinds()
+
+
+def test_fits_from_python_equal_the_generators_fits_of_the_same_paths():
+    # The generator fits each path in f64 before storing its points as f32: the same fits of
+    # the stored points agree to that rounding (measured: 1e-5 relative), not to O(1).
+    d = im2path.generate("smnist", 3)
+    o = d["path_offsets"]
+    for i in range(len(d["digit"])):
+        points = d["path_points"][o[i] : o[i + 1]].astype(np.float64)
+        for optimal, stored in [(True, d["aldmp_optimal"][i]), (False, d["aldmp_fit"][i])]:
+            v = im2path.AlDmp.fit(points, optimal=optimal).to_vec()
+            assert np.abs(v - stored).max() < 3e-4 * np.abs(stored).max(), (i, optimal)
