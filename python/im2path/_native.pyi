@@ -94,6 +94,7 @@ class Prediction:
     path: F64
     frame: str
     aldmp: Optional[AlDmp]
+    segments: list[AlDmp]
     time_dmp: Optional[TimeDmp]
     parameters: F64
     inverted: bool

@@ -65,10 +65,12 @@ impl Model {
                 nets::trace(model, &gray, points).map(|t| (t, inverted))
             })
             .or_raise()?;
-        let layout = model.train.net.layout();
-        let params = traced.path_params(layout).or_raise()?;
+        let head = model.train.net.output();
+        let (layout, params) = (head.layout, traced.path_params(head).or_raise()?);
         let primitive = match layout.kind {
-            dmp::Kind::ArcLength => Primitive::AlDmp(dmp::AlDmp::from_vec(&params, layout.dim, layout.n_basis).or_raise()?),
+            dmp::Kind::ArcLength => Primitive::AlDmp(
+                head.segment_params(&params).into_iter().map(|p| dmp::AlDmp::from_vec(p, layout.dim, layout.n_basis)).collect::<Result<_, _>>().or_raise()?,
+            ),
             dmp::Kind::Time => Primitive::Time(dmp::TimeDmp::from_vec(&params, layout.dim, layout.n_basis).or_raise()?),
         };
         Ok(Prediction { traced, primitive, config: model.dmp.clone(), inverted })
@@ -133,7 +135,8 @@ fn gray(image: &Bound<'_, PyAny>) -> PyResult<locate::Gray> {
 /// The predicted primitive, in the frame of the path.
 #[derive(Debug, Clone)]
 enum Primitive {
-    AlDmp(dmp::AlDmp),
+    /// One AL-DMP, or a segmented head's segments in order.
+    AlDmp(Vec<dmp::AlDmp>),
     Time(dmp::TimeDmp),
 }
 
@@ -165,12 +168,21 @@ impl Prediction {
         }
     }
     /// The predicted AL-DMP in the frame of `path` (integrating it gives `path`), or None for
-    /// a time-DMP model.
+    /// a time-DMP model or a path of several segments (`segments`).
     #[getter]
     fn aldmp(&self) -> Option<primitives::AlDmp> {
         match &self.primitive {
-            Primitive::AlDmp(p) => Some(primitives::AlDmp { inner: p.clone(), config: self.config.clone() }),
-            Primitive::Time(_) => None,
+            Primitive::AlDmp(p) if p.len() == 1 => Some(primitives::AlDmp { inner: p[0].clone(), config: self.config.clone() }),
+            _ => None,
+        }
+    }
+    /// The path's AL-DMP segments in order, in the frame of `path` (one for a single-primitive
+    /// model; a segmented model's path joins them at its corners); empty for a time DMP.
+    #[getter]
+    fn segments(&self) -> Vec<primitives::AlDmp> {
+        match &self.primitive {
+            Primitive::AlDmp(p) => p.iter().map(|a| primitives::AlDmp { inner: a.clone(), config: self.config.clone() }).collect(),
+            Primitive::Time(_) => Vec::new(),
         }
     }
     /// The predicted time DMP in the frame of `path`, or None for an AL-DMP model.

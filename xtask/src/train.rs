@@ -25,6 +25,10 @@ pub struct Args {
     /// The loss: param (eq 24) or path (eq 25; the trajectory loss for dmp).
     #[arg(long, value_enum, default_value_t = Loss::Path)]
     pub loss: Loss,
+    /// AL-DMP segments per path (beyond the paper: more than 1 predicts a path with sharp
+    /// corners as up to this many smooth segments and their count; 3 covers every digit).
+    #[arg(long, default_value_t = 1)]
+    pub segments: usize,
     /// Dataset folder (from gen-data).
     #[arg(long)]
     pub dataset: Option<PathBuf>,
@@ -86,7 +90,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => bail!("--dataset DIR is required (make one with `cargo xtask gen-data`)"),
     };
     let (input, n_basis) = dataset.as_ref().map_or((args.input, 25), |d| (d.manifest.image_size, d.manifest.dmp_config.n_basis));
-    let net = NetConfig { arch, head, input, n_basis, dim: 2 };
+    let net = NetConfig { arch, head, input, n_basis, dim: 2, segments: args.segments };
     net.validate()?;
     if args.dry_run {
         print_table(&net);

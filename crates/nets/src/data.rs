@@ -4,7 +4,7 @@ use candle_core::{Device, Tensor};
 use dmp::Kind;
 use synth::Dataset;
 
-use crate::Error;
+use crate::{Error, Head};
 
 /// A dataset's inputs and targets for one head.
 #[derive(Debug)]
@@ -24,6 +24,20 @@ pub struct Data {
     pub digits: Vec<u8>,
     /// The dataset's DMP constants.
     pub dmp: dmp::Config,
+    /// A segmented head's targets ([`Data::load_for`]); None for a single primitive.
+    pub segments: Option<SegmentTargets>,
+}
+
+/// What a segmented head ([`Head`]) trains on besides `Data::paths`, which then holds each
+/// sample's K slot paths one after another, `(n, K·M·2)` (zeros in unused slots).
+#[derive(Debug)]
+pub struct SegmentTargets {
+    /// `(n, K)`: 1 for each slot the sample's path has, 0 for the rest.
+    pub mask: Tensor,
+    /// `(n, K)`: one-hot of the segment count (column c − 1).
+    pub count: Tensor,
+    /// Segments of each sample.
+    pub counts: Vec<usize>,
 }
 
 impl Data {
@@ -50,7 +64,54 @@ impl Data {
             return Err(Error::Data(format!("{path_name} has {per} values per sample, expected {}", grid.len() * 2)));
         }
         let paths = Tensor::from_vec(path_values, (n, per), device)?;
-        Ok(Data { images, params, p, paths, grid, digits: ds.u8(synth::Array::Digit)?, dmp: m.dmp_config.clone() })
+        Ok(Data { images, params, p, paths, grid, digits: ds.u8(synth::Array::Digit)?, dmp: m.dmp_config.clone(), segments: None })
+    }
+
+    /// Loads what a network with output `head` trains on: [`Data::load`] for one primitive;
+    /// for a segmented head, each sample's smooth segments (split at the path's corners by
+    /// `synth`) in its first slots: as parameter targets their path-optimal AL-DMPs, as path
+    /// targets those AL-DMPs sampled on the uniform grid (they reproduce the smooth segments
+    /// to about 0.01 px, docs/dmp.md), with the slot mask and the count.
+    pub fn load_for(ds: &Dataset, head: Head, device: &Device) -> Result<Data, Error> {
+        let mut data = Data::load(ds, head.layout.kind, device)?;
+        if head.segments <= 1 {
+            return Ok(data);
+        }
+        head.validate()?;
+        let (n, k, p, m, d) = (data.len(), head.segments, head.layout.len(), data.grid.len(), head.layout.dim);
+        let fits = ds.f64(synth::Array::SegmentAldmpOptimal)?;
+        let offsets = ds.i64(synth::Array::SegmentOffsets)?;
+        if offsets.len() != n + 1 || fits.len() != offsets[n].max(0) as usize * p {
+            return Err(Error::Data(format!("segment_aldmp_optimal and segment_offsets do not describe {n} samples of {p} parameters")));
+        }
+        let solver = dmp::Solver::new(data.dmp.clone())?;
+        let phi = solver.sensitivities(Kind::ArcLength, &data.grid, head.layout.dim)?;
+        let (mut params, mut paths) = (vec![0.0; n * head.outputs()], vec![0.0f32; n * k * m * d]);
+        let (mut mask, mut count, mut counts) = (vec![0.0f32; n * k], vec![0.0f32; n * k], Vec::with_capacity(n));
+        for i in 0..n {
+            let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
+            let c = b - a;
+            if c == 0 || c > k {
+                return Err(Error::Data(format!("sample {i} (a {}) has {c} segments; the head has {k} slots", data.digits[i])));
+            }
+            for (slot, row) in (a..b).enumerate() {
+                let fit = &fits[row * p..(row + 1) * p];
+                params[i * head.outputs() + slot * p..][..p].copy_from_slice(fit);
+                let y = phi.apply(fit)?;
+                for (j, out) in paths[(i * k + slot) * m * d..][..m * d].iter_mut().enumerate() {
+                    *out = y[(j / d, j % d)] as f32;
+                }
+                mask[i * k + slot] = 1.0;
+            }
+            count[i * k + c - 1] = 1.0;
+            counts.push(c);
+        }
+        data.params = params;
+        data.p = head.outputs();
+        data.paths = Tensor::from_vec(paths, (n, k * m * d), device)?;
+        let (mask, count) = (Tensor::from_vec(mask, (n, k), device)?, Tensor::from_vec(count, (n, k), device)?);
+        data.segments = Some(SegmentTargets { mask, count, counts });
+        Ok(data)
     }
 
     /// Number of samples.

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use candle_core::{Device, Tensor};
-use dmp::{AlDmp, Kind, Solver, TimeDmp};
+use dmp::Solver;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use synth::Dataset;
@@ -13,7 +13,7 @@ use synth::Dataset;
 use crate::loss::Standardizer;
 use crate::model::Net;
 use crate::train::{CheckpointDoc, RunMeta, TrainConfig, is_optimizer_state};
-use crate::{Error, checkpoint};
+use crate::{Error, Head, checkpoint};
 
 /// Which checkpoint of a run folder to load.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -65,7 +65,7 @@ impl Model {
         let RunMeta { train, standardizer, dmp_config: dmp, dataset_kind, dataset_hash, .. } = doc.run;
         let weights = tensors.into_iter().filter(|(n, _)| !is_optimizer_state(n)).collect();
         let net = Net::from_tensors(train.net.clone(), weights).map_err(|e| bad(e.to_string()))?;
-        if standardizer.mean.len() != train.net.layout().len() {
+        if standardizer.mean.len() != train.net.output().outputs() {
             return Err(bad("standardization does not match the head".into()));
         }
         Ok(Model { net, train, standardizer, dmp, dataset_kind, dataset_hash })
@@ -82,7 +82,7 @@ impl Model {
     /// Raw parameters (`n × P`, f64) for images `(n, 1, H, W)`, in batches.
     pub fn predict(&self, images: &Tensor, batch: usize) -> Result<Vec<f64>, Error> {
         let n = images.dim(0)?;
-        let mut out = Vec::with_capacity(n * self.train.net.layout().len());
+        let mut out = Vec::with_capacity(n * self.train.net.output().outputs());
         for start in (0..n).step_by(batch.max(1)) {
             let len = batch.min(n - start);
             let x = images.narrow(0, start, len)?;
@@ -92,24 +92,10 @@ impl Model {
         Ok(out)
     }
 
-    /// The path of one predicted parameter vector, integrated at `points` samples: uniform
-    /// normalized arc length for an AL-DMP, uniform time on [0, τ] for a time DMP.
+    /// The path of one predicted output vector, about `points` samples ([`Head::path`]).
     pub fn path(&self, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
-        path_of(self.train.net.layout(), solver, params, points)
+        self.train.net.output().path(solver, params, points)
     }
-}
-
-/// The path of parameters `params` of `layout`, integrated at `points` samples (see
-/// [`Model::path`]).
-pub fn path_of(layout: dmp::Layout, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
-    let grid = dmp::path::uniform_grid(points);
-    Ok(match layout.kind {
-        Kind::ArcLength => AlDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &grid)?.y,
-        Kind::Time => {
-            let t: Vec<f64> = grid.iter().map(|u| u * solver.config().tau).collect();
-            TimeDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &t)?.y
-        }
-    })
 }
 
 /// One sample's error.
@@ -144,7 +130,7 @@ pub struct Report {
 /// against the dataset's ground-truth paths. Returns the report and the predicted paths.
 pub fn evaluate(model: &Model, ds: &Dataset, images: &Tensor, indices: &[usize], split: &str) -> Result<(Report, Vec<DMatrix<f64>>), Error> {
     let params = predict_for(model, ds, images)?;
-    score(ds, model.train.net.layout(), &params, indices, split, images.dim(3)?)
+    score(ds, model.train.net.output(), &params, indices, split, images.dim(3)?)
 }
 
 /// The raw parameters (`n × P`) `model` predicts for `images` of `ds`, after checking that
@@ -162,18 +148,11 @@ pub fn predict_for(model: &Model, ds: &Dataset, images: &Tensor) -> Result<Vec<f
     model.predict(images, (256 * 1600 / (side * side).max(1)).clamp(1, 256))
 }
 
-/// Measures parameter vectors (`indices.len() × P`, raw, of `layout`) against the dataset's
+/// Measures output vectors (`indices.len() × outputs`, raw, of `head`) against the dataset's
 /// ground-truth paths of samples `indices`: each is integrated at its truth's point count and
 /// compared by DTW (docs/nets.md, "Evaluation"). `image_size` is only recorded in the report.
-pub fn score(
-    ds: &Dataset,
-    layout: dmp::Layout,
-    params: &[f64],
-    indices: &[usize],
-    split: &str,
-    image_size: usize,
-) -> Result<(Report, Vec<DMatrix<f64>>), Error> {
-    let p = layout.len();
+pub fn score(ds: &Dataset, head: Head, params: &[f64], indices: &[usize], split: &str, image_size: usize) -> Result<(Report, Vec<DMatrix<f64>>), Error> {
+    let p = head.outputs();
     if indices.is_empty() {
         return Err(Error::Data(format!("the {split} split holds no samples to evaluate")));
     }
@@ -187,7 +166,7 @@ pub fn score(
     }
     let truths: Vec<DMatrix<f64>> = indices.iter().map(|&i| ds.path(i)).collect::<Result<_, _>>()?;
     let predicted: Vec<DMatrix<f64>> =
-        truths.iter().enumerate().map(|(k, truth)| path_of(layout, &solver, &params[k * p..(k + 1) * p], truth.nrows())).collect::<Result<_, _>>()?;
+        truths.iter().enumerate().map(|(k, truth)| head.path(&solver, &params[k * p..(k + 1) * p], truth.nrows())).collect::<Result<_, _>>()?;
     let flat = dmp::path::flat_rows;
     let (pf, tf): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (predicted.iter().map(flat).collect(), truths.iter().map(flat).collect());
     let pairs: Vec<_> =

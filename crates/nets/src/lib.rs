@@ -22,7 +22,7 @@
 //! use nets::{Arch, Net, NetConfig};
 //!
 //! // VIMEDNet with an AL-DMP head, trained on 80×80 images, applied to a 120×120 one.
-//! let cfg = NetConfig { arch: Arch::Vimednet, head: dmp::Kind::ArcLength, input: 80, n_basis: 25, dim: 2 };
+//! let cfg = NetConfig { arch: Arch::Vimednet, head: dmp::Kind::ArcLength, input: 80, n_basis: 25, dim: 2, segments: 1 };
 //! let net = Net::new(cfg, 1, &Device::Cpu)?;
 //! let out = net.forward(&Tensor::zeros((1, 1, 120, 120), candle_core::DType::F32, &Device::Cpu)?)?;
 //! assert_eq!(out.dims(), &[1, 56]); // standardized y0, y0', g, w (dmp::Layout)
@@ -36,6 +36,7 @@ mod conv;
 mod cpu;
 mod data;
 mod eval;
+mod head;
 mod layers;
 mod linear;
 mod loss;
@@ -47,8 +48,9 @@ mod train;
 
 pub use activation::tanh;
 pub use conv::{Conv2d, conv2d, max_pool2};
-pub use data::{Data, sized_images};
-pub use eval::{Checkpoint, Model, Report, SampleError, evaluate, path_of, predict_for, score};
+pub use data::{Data, SegmentTargets, sized_images};
+pub use eval::{Checkpoint, Model, Report, SampleError, evaluate, predict_for, score};
+pub use head::Head;
 pub use layers::{Arch, Layer, parameter_count, table};
 pub use linear::Linear;
 pub use loss::{PathLoss, Standardizer, parameter_loss};

@@ -6,7 +6,7 @@
 
 use candle_core::{DType, Device, Tensor};
 
-use crate::Error;
+use crate::{Error, Head};
 
 /// Parameter loss, eq 24, averaged over the batch: `mean_b ½ Σ_a (p_ba − p*_ba)²`.
 pub fn parameter_loss(p: &Tensor, target: &Tensor) -> Result<Tensor, Error> {
@@ -54,6 +54,24 @@ impl PathLoss {
     /// Dimension d of the paths.
     pub fn dim(&self) -> usize {
         self.dim
+    }
+
+    /// The loss of a segmented head ([`Head`]) for raw outputs `(B, K·P + K)`: the path loss of
+    /// eq 25 summed over the slots each sample has (`mask`, `(B, K)`) and averaged over the batch
+    /// as for one primitive, plus the cross-entropy of the count logits against the one-hot
+    /// `count` (`(B, K)`).
+    pub fn segmented_loss(&self, head: Head, raw: &Tensor, paths: &Tensor, mask: &Tensor, count: &Tensor) -> Result<Tensor, Error> {
+        let (b, k, p) = (raw.dim(0)?, head.segments, head.layout.len());
+        let slots = raw.narrow(1, 0, k * p)?.reshape((b * k, p))?;
+        let residual = (self.paths(&slots)? - paths.reshape((b * k, ()))?)?;
+        let per_slot = residual.sqr()?.sum(1)?.reshape((b, k))?;
+        let path = ((per_slot * mask)?.sum_all()? * (1.0 / (2.0 * self.points as f64 * b as f64)))?;
+        let logits = raw.narrow(1, k * p, k)?;
+        let top = logits.max_keepdim(1)?.detach();
+        let log_sum = (logits.broadcast_sub(&top)?.exp()?.sum_keepdim(1)?.log()? + top)?;
+        let picked = (&logits * count)?.sum_keepdim(1)?;
+        let cross_entropy = ((log_sum - picked)?.sum_all()? * (1.0 / b as f64))?;
+        Ok((path + cross_entropy)?)
     }
 }
 

@@ -8,10 +8,10 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::Error;
 use crate::conv::Conv2d;
 use crate::layers::{Arch, Layer, parameter_count, table};
 use crate::linear::Linear;
+use crate::{Error, Head};
 
 /// What a network is: architecture, output head and input size.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -26,21 +26,36 @@ pub struct NetConfig {
     pub n_basis: usize,
     /// Path dimension (2 for digits).
     pub dim: usize,
+    /// AL-DMP segments the head predicts (1: the paper's single primitive; more: a segmented
+    /// head for paths with sharp corners, [`crate::Head`]). Older checkpoints have none: 1.
+    #[serde(default = "one_segment")]
+    pub segments: usize,
+}
+
+fn one_segment() -> usize {
+    1
 }
 
 impl NetConfig {
-    /// The flat parameter layout the head outputs.
+    /// The flat parameter layout of the head's primitive (of each segment's, for a segmented
+    /// head).
     pub fn layout(&self) -> dmp::Layout {
         dmp::Layout { kind: self.head, dim: self.dim, n_basis: self.n_basis }
     }
 
+    /// What the output vector means.
+    pub fn output(&self) -> Head {
+        Head { layout: self.layout(), segments: self.segments }
+    }
+
     /// The layer table.
     pub fn layers(&self) -> Vec<Layer> {
-        table(self.arch, self.input, self.layout().len())
+        table(self.arch, self.input, self.output().outputs())
     }
 
     /// Checks that the input size suits the architecture.
     pub fn validate(&self) -> Result<(), Error> {
+        self.output().validate()?;
         if self.arch == Arch::Imednet && self.input != 40 {
             return Err(Error::Config(format!("IMEDNet takes 40×40 inputs (its first layer is 1600 wide), not {0}×{0}", self.input)));
         }

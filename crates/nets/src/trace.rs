@@ -63,14 +63,22 @@ impl Traced {
         self.crop.map_or(1.0, |c| c.side / synth::PATCH as f64)
     }
 
-    /// The parameters in the frame of [`Traced::path`]: for a crop-frame model `params` mapped
-    /// from the crop's grid into input-image pixels ([`dmp::Layout::similar`], exact), so that
-    /// integrating them gives `path`; otherwise `params` as they are.
-    pub fn path_params(&self, layout: dmp::Layout) -> Result<Vec<f64>, Error> {
-        match self.crop {
-            Some(c) => Ok(layout.similar(&self.params, self.scale(), &c.origin)?),
-            None => Ok(self.params.clone()),
+    /// The output in the frame of [`Traced::path`]: for a crop-frame model each primitive of
+    /// `params` mapped from the crop's grid into input-image pixels ([`dmp::Layout::similar`],
+    /// exact; a segmented head's count logits as they are), so that integrating them gives
+    /// `path`; otherwise `params` as they are.
+    pub fn path_params(&self, head: crate::Head) -> Result<Vec<f64>, Error> {
+        let Some(c) = self.crop else { return Ok(self.params.clone()) };
+        if self.params.len() != head.outputs() {
+            return Err(Error::Input(format!("{} output values, the head has {}", self.params.len(), head.outputs())));
         }
+        let p = head.layout.len();
+        let mut out = self.params.clone();
+        for slot in 0..head.segments {
+            let mapped = head.layout.similar(&self.params[slot * p..(slot + 1) * p], self.scale(), &c.origin)?;
+            out[slot * p..(slot + 1) * p].copy_from_slice(&mapped);
+        }
+        Ok(out)
     }
 }
 

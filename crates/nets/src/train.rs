@@ -20,7 +20,7 @@ use crate::checkpoint;
 use crate::loss::{PathLoss, Standardizer, parameter_loss};
 use crate::model::{Net, NetConfig};
 use crate::optim::{Adam, AdamConfig};
-use crate::{Data, Error};
+use crate::{Data, Error, Head};
 use files::write_atomic;
 
 /// Largest mini-batch a training accepts.
@@ -248,6 +248,8 @@ enum Objective {
     /// Standardized and raw targets.
     Param(Tensor, Tensor),
     Path(PathLoss),
+    /// A segmented head: eq 25 on each slot the sample has, plus the count's cross-entropy.
+    Segments(PathLoss, Head),
 }
 
 /// The run description stored in `config.json` and every checkpoint.
@@ -322,6 +324,12 @@ fn check_settings(cfg: &TrainConfig, ds: &Dataset) -> Result<(), Error> {
     if cfg.net.n_basis != m.dmp_config.n_basis {
         return Err(Error::Config("the network's basis size differs from the dataset's DMP constants".into()));
     }
+    if cfg.net.segments > 1 && cfg.loss != LossKind::Path {
+        return Err(Error::Config("a segmented head trains on the path loss only (--loss path)".into()));
+    }
+    if cfg.net.segments > 1 && cfg.fresh.is_some() {
+        return Err(Error::Config("fresh samples every epoch are not available for a segmented head yet".into()));
+    }
     if let Some(f) = cfg.fresh {
         if cfg.loss != LossKind::Path {
             return Err(Error::Config("fresh samples every epoch are for the path loss only".into()));
@@ -343,9 +351,9 @@ struct Setup {
 
 impl Setup {
     fn new(cfg: &TrainConfig, ds: &Dataset, device: &Device) -> Result<Setup, Error> {
-        let data = Data::load(ds, cfg.net.head, device)?;
-        if data.p != cfg.net.layout().len() {
-            return Err(Error::Config(format!("dataset targets have {} parameters, the head outputs {}", data.p, cfg.net.layout().len())));
+        let data = Data::load_for(ds, cfg.net.output(), device)?;
+        if data.p != cfg.net.output().outputs() {
+            return Err(Error::Config(format!("dataset targets have {} parameters, the head outputs {}", data.p, cfg.net.output().outputs())));
         }
         let standardizer = Standardizer::fit(&data.params, data.p, &ds.manifest.splits.train)?;
         let objective = match cfg.loss {
@@ -355,7 +363,8 @@ impl Setup {
             }
             LossKind::Path => {
                 let solver = dmp::Solver::new(data.dmp.clone())?;
-                Objective::Path(PathLoss::new(&solver.sensitivities(cfg.net.head, &data.grid, cfg.net.dim)?, device)?)
+                let path = PathLoss::new(&solver.sensitivities(cfg.net.head, &data.grid, cfg.net.dim)?, device)?;
+                if cfg.net.segments > 1 { Objective::Segments(path, cfg.net.output()) } else { Objective::Path(path) }
             }
         };
         let meta = RunMeta::new(cfg, &standardizer, ds);
@@ -368,6 +377,11 @@ impl Setup {
         match &self.objective {
             Objective::Param(targets, _) => parameter_loss(pred, &targets.index_select(idx, 0)?),
             Objective::Path(pl) => pl.loss(&self.standardizer.raw(pred)?, &paths.index_select(idx, 0)?),
+            Objective::Segments(pl, head) => {
+                let targets = self.data.segments.as_ref().ok_or_else(|| Error::Data("a segmented head without segment targets".into()))?;
+                let (mask, count) = (targets.mask.index_select(idx, 0)?, targets.count.index_select(idx, 0)?);
+                pl.segmented_loss(*head, &self.standardizer.raw(pred)?, &paths.index_select(idx, 0)?, &mask, &count)
+            }
         }
     }
 }

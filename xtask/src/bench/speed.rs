@@ -39,7 +39,7 @@ const INFER_SIZES: &[usize] = &[60, 80, 120, 200, 360, 680];
 const INFER_BATCHES: &[usize] = &[1, 32];
 
 fn net_config(arch: Arch, input: usize) -> NetConfig {
-    NetConfig { arch, head: dmp::Kind::ArcLength, input, n_basis: 25, dim: 2 }
+    NetConfig { arch, head: dmp::Kind::ArcLength, input, n_basis: 25, dim: 2, segments: 1 }
 }
 
 /// The layer table both sides build.

@@ -388,7 +388,7 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str
     let ds = ensure_dataset(scale_dir, row, scale, tag)?;
     let device = Device::Cpu;
     let cfg = TrainConfig {
-        net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2 },
+        net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments: 1 },
         loss: row.loss,
         epochs: scale.epochs(row),
         patience: scale.patience,
@@ -433,7 +433,7 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str
             nets::sized_images(&ds, size, &device)?
         };
         let params = nets::predict_for(&model, &ds, &images)?;
-        let (report, _) = nets::score(&ds, model.train.net.layout(), &params, &indices, "test", size)?;
+        let (report, _) = nets::score(&ds, model.train.net.output(), &params, &indices, "test", size)?;
         let eq24 = if row.loss == LossKind::Param { Some(eq24(&model, &params, &data, &indices)) } else { None };
         let stat = |s: &metrics::Summary| Stat { mean: s.mean, std: s.std, n: Some(s.count) };
         cells.push(Cell {

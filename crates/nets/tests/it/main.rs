@@ -1,6 +1,7 @@
 //! The networks against independent references: candle's own convolution, the `dmp`
 //! crate's f64 losses, an optimisation that must succeed, and exact checkpoints.
 
+mod segments;
 mod util;
 
 use candle_core::{DType, Device, Tensor, Var};
@@ -160,7 +161,7 @@ fn tiny_dataset(kind: DatasetKind) -> synth::Dataset {
     synth::generate(&GenOptions { per_digit: 16, digits: vec![0, 6, 8, 9], seed: 3, ..GenOptions::new(kind) }, &|_| {}).unwrap()
 }
 
-fn train_config(arch: Arch, loss: LossKind, epochs: usize) -> TrainConfig {
+pub(crate) fn train_config(arch: Arch, loss: LossKind, epochs: usize) -> TrainConfig {
     TrainConfig {
         net: net(arch, Kind::ArcLength, 40),
         loss,
@@ -356,7 +357,8 @@ fn scoring_known_parameters_gives_the_floor_the_shift_and_catches_swapped_axes()
         let all = ds.f64(name).unwrap();
         test.iter().flat_map(|&i| all[i * p..(i + 1) * p].to_vec()).collect()
     };
-    let score = |params: &[f64]| nets::score(&ds, layout, params, &test, "test", 40).unwrap().0.overall;
+    let one = |layout| nets::Head { layout, segments: 1 };
+    let score = |params: &[f64]| nets::score(&ds, one(layout), params, &test, "test", 40).unwrap().0.overall;
     let optimal = rows(synth::Array::AldmpOptimal);
     let floor = score(&optimal);
     // The path-optimal fit, scored against the stored (f32) path at its own point count:
@@ -399,9 +401,9 @@ fn scoring_known_parameters_gives_the_floor_the_shift_and_catches_swapped_axes()
     let time = dmp::Layout { kind: Kind::Time, ..layout };
     let all = ds.f64(synth::Array::DmpFit).unwrap();
     let tp: Vec<f64> = test.iter().flat_map(|&i| all[i * time.len()..(i + 1) * time.len()].to_vec()).collect();
-    let t = nets::score(&ds, time, &tp, &test, "test", 40).unwrap().0.overall;
+    let t = nets::score(&ds, one(time), &tp, &test, "test", 40).unwrap().0.overall;
     assert!(t.dtw_px.mean < 0.1, "time-DMP fit {:?}", t.dtw_px);
-    assert!(nets::score(&ds, layout, &optimal[..p], &test, "test", 40).is_err(), "a parameter count mismatch is an error");
+    assert!(nets::score(&ds, one(layout), &optimal[..p], &test, "test", 40).is_err(), "a parameter count mismatch is an error");
 }
 
 #[test]
@@ -586,9 +588,9 @@ fn the_shipped_model_loads_from_bytes_and_its_image_frame_parameters_trace_its_p
     assert_eq!(a.params, b.params, "the same weights, whichever way they were read");
     // The grid-frame parameters mapped into image pixels, integrated independently, give
     // the path that `trace` mapped point by point through the crop.
-    let layout = from_dir.train.net.layout();
+    let head = from_dir.train.net.output();
     let solver = dmp::Solver::new(from_dir.dmp.clone()).unwrap();
-    let mapped = nets::path_of(layout, &solver, &a.path_params(layout).unwrap(), 300).unwrap();
+    let mapped = head.path(&solver, &a.path_params(head).unwrap(), 300).unwrap();
     assert!(a.crop.is_some_and(|c| c.side > 40.0), "a 1.6× digit is cut from a crop larger than the grid");
     assert!((&mapped - &a.path).abs().max() < 1e-6, "mapped parameters trace the mapped path");
     let err = nets::Model::from_checkpoint_bytes(&bytes[..bytes.len() / 2], "half a file", &Device::Cpu).unwrap_err().to_string();

@@ -1,0 +1,105 @@
+//! What a network's output vector means: one primitive, or (beyond the paper, for digits
+//! with sharp corners) up to K AL-DMP segments and how many of them the path has.
+//!
+//! One AL-DMP cannot turn a sharp corner (its path is smooth), so `synth` splits the digits
+//! 1, 2, 3, 4, 5 and 7 at their corners into smooth segments (1 to 3 of them). A segmented
+//! head outputs K slots of P parameters, then K logits whose arg-max is the segment count
+//! minus one: `[p_1 | … | p_K | logit_1 … logit_K]`. Training puts the path loss (eq 25) on
+//! each slot the sample has, none on the others, and a cross-entropy on the count
+//! (`train.rs`); the path is the used slots' paths joined at the corners. A count head keeps
+//! the output digit-agnostic (any stroke drawing with up to K smooth pieces), where per-digit
+//! heads behind a classifier would tie it to the ten digits.
+
+use dmp::{Kind, Layout, Solver};
+use nalgebra::DMatrix;
+
+use crate::Error;
+
+/// The meaning of a network's output vector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Head {
+    /// The primitive of one slot.
+    pub layout: Layout,
+    /// Slots K: 1 is the paper's single primitive (no logits), more is a segmented head.
+    pub segments: usize,
+}
+
+impl Head {
+    /// Most slots a head may have (5, the digit with most corners, has 3 segments).
+    pub const MAX_SEGMENTS: usize = 8;
+
+    /// Output values per sample: P, or K·P + K.
+    pub fn outputs(&self) -> usize {
+        if self.segments <= 1 { self.layout.len() } else { self.segments * (self.layout.len() + 1) }
+    }
+
+    /// Checks the slot count and that segments are AL-DMPs (a time DMP's segments would each
+    /// need their own timing).
+    pub fn validate(&self) -> Result<(), Error> {
+        if self.segments == 0 || self.segments > Head::MAX_SEGMENTS {
+            return Err(Error::Config(format!("segments must be 1 to {}, got {}", Head::MAX_SEGMENTS, self.segments)));
+        }
+        if self.segments > 1 && self.layout.kind != Kind::ArcLength {
+            return Err(Error::Config("a segmented head needs AL-DMP segments (--head aldmp)".into()));
+        }
+        Ok(())
+    }
+
+    /// How many segments the output `params` (raw, one sample) says the path has.
+    pub fn count(&self, params: &[f64]) -> usize {
+        if self.segments <= 1 {
+            return 1;
+        }
+        let logits = &params[self.segments * self.layout.len()..self.outputs()];
+        1 + (0..logits.len()).fold(0, |best, k| if logits[k] > logits[best] { k } else { best })
+    }
+
+    /// The parameters of the segments the output has, in order.
+    pub fn segment_params<'a>(&self, params: &'a [f64]) -> Vec<&'a [f64]> {
+        let p = self.layout.len();
+        (0..self.count(params)).map(|k| &params[k * p..(k + 1) * p]).collect()
+    }
+
+    /// The path of one sample's raw output, about `points` samples in all: uniform normalized
+    /// arc length for AL-DMPs (each segment gets points in proportion to its length, its
+    /// first point dropped where it joins the previous segment), uniform time on [0, τ] for
+    /// a time DMP.
+    pub fn path(&self, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
+        if params.len() != self.outputs() {
+            return Err(Error::Input(format!("{} output values, the head has {}", params.len(), self.outputs())));
+        }
+        let segments = self.segment_params(params);
+        if segments.len() == 1 {
+            return one_path(self.layout, solver, segments[0], points);
+        }
+        let lengths: Vec<f64> =
+            segments.iter().map(|p| dmp::AlDmp::from_vec(p, self.layout.dim, self.layout.n_basis).map(|a| a.length().max(1e-9))).collect::<Result<_, _>>()?;
+        let total: f64 = lengths.iter().sum();
+        let mut rows: Vec<DMatrix<f64>> = Vec::with_capacity(segments.len());
+        for (k, (p, len)) in segments.iter().zip(&lengths).enumerate() {
+            let n = ((points as f64 * len / total).round() as usize).max(2);
+            let y = one_path(self.layout, solver, p, n)?;
+            rows.push(if k == 0 { y } else { y.rows(1, n - 1).into_owned() });
+        }
+        let n: usize = rows.iter().map(|r| r.nrows()).sum();
+        let mut out = DMatrix::zeros(n, self.layout.dim);
+        let mut at = 0;
+        for r in rows {
+            out.rows_mut(at, r.nrows()).copy_from(&r);
+            at += r.nrows();
+        }
+        Ok(out)
+    }
+}
+
+/// The path of one primitive's parameters at `points` samples.
+fn one_path(layout: Layout, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
+    let grid = dmp::path::uniform_grid(points);
+    Ok(match layout.kind {
+        Kind::ArcLength => dmp::AlDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &grid)?.y,
+        Kind::Time => {
+            let t: Vec<f64> = grid.iter().map(|u| u * solver.config().tau).collect();
+            dmp::TimeDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &t)?.y
+        }
+    })
+}

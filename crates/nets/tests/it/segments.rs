@@ -1,0 +1,156 @@
+//! Segmented heads (paths with sharp corners as several AL-DMPs): the joined path against
+//! the generator's ground truth, the targets against the generator's split, the loss against
+//! a hand computation in f64, and a tiny model that must learn two corner digits.
+
+use candle_core::{Device, Tensor};
+use dmp::{Kind, Solver};
+use nets::{Arch, Data, Head, LossKind, PathLoss};
+use synth::{Array, DatasetKind, GenOptions};
+
+use crate::util::{cpu, net, temp_dir};
+
+const AL: dmp::Layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: 25 };
+
+fn corner_digits(per_digit: usize, digits: Vec<u8>) -> synth::Dataset {
+    synth::generate(&GenOptions { per_digit, digits, seed: 9, ..GenOptions::new(DatasetKind::Smnist) }, &|_| {}).unwrap()
+}
+
+/// The output vector a perfect segmented head gives for sample `i`: its segments' path-optimal
+/// fits in the first slots, and logits that pick `count` segments.
+fn ideal_output(ds: &synth::Dataset, head: Head, i: usize, count: usize) -> Vec<f64> {
+    let (p, fits, offsets) = (AL.len(), ds.f64(Array::SegmentAldmpOptimal).unwrap(), ds.i64(Array::SegmentOffsets).unwrap());
+    let mut out = vec![0.0; head.outputs()];
+    for (slot, row) in (offsets[i] as usize..offsets[i + 1] as usize).enumerate() {
+        out[slot * p..(slot + 1) * p].copy_from_slice(&fits[row * p..(row + 1) * p]);
+    }
+    out[head.segments * p + count - 1] = 4.0;
+    out
+}
+
+fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> f64 {
+    let (fa, fb) = (dmp::path::flat_rows(a), dmp::path::flat_rows(b));
+    metrics::dtw(metrics::Points::new(&fa, 2).unwrap(), metrics::Points::new(&fb, 2).unwrap(), &Default::default()).unwrap().px()
+}
+
+#[test]
+fn segments_joined_at_the_corners_trace_the_whole_path() {
+    let ds = corner_digits(3, vec![1, 4, 5, 7]);
+    let head = Head { layout: AL, segments: 3 };
+    let solver = Solver::new(ds.manifest.dmp_config.clone()).unwrap();
+    let offsets = ds.i64(Array::SegmentOffsets).unwrap();
+    for i in 0..ds.len() {
+        let truth = ds.path(i).unwrap();
+        let count = (offsets[i + 1] - offsets[i]) as usize;
+        assert!(count >= 2, "sample {i}: a corner digit has at least two segments");
+        let out = ideal_output(&ds, head, i, count);
+        assert_eq!(head.count(&out), count);
+        let path = head.path(&solver, &out, truth.nrows()).unwrap();
+        // One stroke: no jump at the joins (the 0.2 px truth spacing, scaled by the length
+        // share rounding, stays well under a pixel).
+        let steps = (1..path.nrows()).map(|r| (path.row(r) - path.row(r - 1)).norm()).fold(0.0, f64::max);
+        assert!(steps < 0.5, "sample {i}: a {steps:.2} px jump in the joined path");
+        let whole = dtw_px(&path, &truth);
+        // Measured when written: 0.0075–0.0254 px over these 12 (the short segments of 4s
+        // and 5s fit least well); the bound is twice the worst.
+        println!("sample {i} ({count} segments): {whole:.4} px");
+        assert!(whole < 0.05, "sample {i}: joined segments {whole:.4} px from the truth");
+        // Dropping the last segment leaves part of the digit out: clearly worse.
+        let short = head.path(&solver, &ideal_output(&ds, head, i, count - 1), truth.nrows()).unwrap();
+        assert!(dtw_px(&short, &truth) > 10.0 * whole.max(0.01), "sample {i}: a missing segment must cost");
+    }
+}
+
+#[test]
+fn segment_targets_follow_the_generators_split() {
+    let ds = corner_digits(2, (0..10).collect());
+    let head = Head { layout: AL, segments: 3 };
+    let data = Data::load_for(&ds, head, &cpu()).unwrap();
+    let targets = data.segments.as_ref().unwrap();
+    let (mask, count) = (targets.mask.to_vec2::<f32>().unwrap(), targets.count.to_vec2::<f32>().unwrap());
+    let paths = data.paths.to_vec2::<f32>().unwrap();
+    let m = data.grid.len();
+    assert_eq!(data.p, 3 * 56 + 3);
+    for i in 0..ds.len() {
+        let c = targets.counts[i];
+        let smooth = matches!(data.digits[i], 0 | 6 | 8 | 9);
+        assert_eq!(c == 1, smooth, "sample {i} (a {}): {c} segments", data.digits[i]);
+        assert_eq!(mask[i], (0..3).map(|k| if k < c { 1.0 } else { 0.0 }).collect::<Vec<f32>>());
+        assert_eq!(count[i], (0..3).map(|k| if k == c - 1 { 1.0 } else { 0.0 }).collect::<Vec<f32>>());
+        // The first slot starts where the path starts, the last used one ends where it ends,
+        // consecutive slots meet, and unused slots are zero.
+        let truth = ds.path(i).unwrap();
+        let at = |slot: usize, j: usize| [paths[i][(slot * m + j) * 2] as f64, paths[i][(slot * m + j) * 2 + 1] as f64];
+        let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < 0.05;
+        assert!(near(at(0, 0), [truth[(0, 0)], truth[(0, 1)]]), "sample {i} start");
+        let end = truth.nrows() - 1;
+        assert!(near(at(c - 1, m - 1), [truth[(end, 0)], truth[(end, 1)]]), "sample {i} end");
+        for slot in 1..c {
+            assert!(near(at(slot - 1, m - 1), at(slot, 0)), "sample {i}: slots {} and {slot} meet at the corner", slot - 1);
+        }
+        assert!(paths[i][c * m * 2..].iter().all(|&v| v == 0.0));
+    }
+    let err = Data::load_for(&ds, Head { layout: AL, segments: 2 }, &cpu()).unwrap_err().to_string();
+    assert!(err.contains("has 3 segments; the head has 2 slots"), "{err}");
+}
+
+#[test]
+fn the_segmented_loss_equals_a_hand_computation() {
+    let solver = Solver::new(dmp::Config::default()).unwrap();
+    let grid = dmp::path::uniform_grid(30);
+    let phi = solver.sensitivities(Kind::ArcLength, &grid, 2).unwrap();
+    let pl = PathLoss::new(&phi, &Device::Cpu).unwrap();
+    let head = Head { layout: AL, segments: 2 };
+    let (b, k, p, m) = (3, 2, AL.len(), grid.len());
+    let value = |i: usize| ((i * 37 % 101) as f64 / 101.0 - 0.5) * if i % (p + 1) < 6 { 20.0 } else { 2.0 };
+    let raw: Vec<f64> = (0..b * head.outputs()).map(value).collect();
+    let target: Vec<f64> = (0..b * k * m * 2).map(|i| value(i + 7) * 10.0).collect();
+    let mask = [1.0, 1.0, 1.0, 0.0, 1.0, 0.0];
+    let count = [0.0, 1.0, 1.0, 0.0, 1.0, 0.0];
+    // By hand, in f64: ½/M Σ over used slots ‖Φp − y*‖², averaged over the batch, plus
+    // log Σ exp(logits) − the picked logit, averaged over the batch.
+    let mut expected = 0.0;
+    for s in 0..b {
+        let row = &raw[s * head.outputs()..(s + 1) * head.outputs()];
+        for slot in 0..k {
+            let y = phi.apply(&row[slot * p..(slot + 1) * p]).unwrap();
+            let t = &target[(s * k + slot) * m * 2..][..m * 2];
+            let sq: f64 = (0..m * 2).map(|j| (y[(j / 2, j % 2)] - t[j]).powi(2)).sum();
+            expected += mask[s * k + slot] * sq / (2.0 * m as f64 * b as f64);
+        }
+        let logits = &row[k * p..];
+        let lse = logits.iter().map(|v| v.exp()).sum::<f64>().ln();
+        let picked: f64 = (0..k).map(|j| logits[j] * count[s * k + j]).sum();
+        expected += (lse - picked) / b as f64;
+    }
+    let t = |v: &[f64], shape: (usize, usize)| Tensor::from_vec(v.iter().map(|&x| x as f32).collect::<Vec<_>>(), shape, &Device::Cpu).unwrap();
+    let got = pl
+        .segmented_loss(head, &t(&raw, (b, head.outputs())), &t(&target, (b, k * m * 2)), &t(&mask, (b, k)), &t(&count, (b, k)))
+        .unwrap()
+        .to_scalar::<f32>()
+        .unwrap() as f64;
+    assert!((got - expected).abs() < 1e-4 * expected, "{got} vs {expected}");
+}
+
+#[test]
+fn a_tiny_segmented_model_learns_two_corner_digits() {
+    let ds = corner_digits(16, vec![4, 7]);
+    let dir = temp_dir("segments");
+    let mut cfg = crate::train_config(Arch::Vimednet, LossKind::Path, 60);
+    cfg.net = nets::NetConfig { segments: 3, ..net(Arch::Vimednet, Kind::ArcLength, 40) };
+    let summary = nets::train(&dir, &cfg, &ds, nets::Start::Fresh, &cpu(), &mut |_| {}).unwrap();
+    let (first, last) = (summary.history[0].train_loss, summary.history.last().unwrap().train_loss);
+    println!("segmented loss on {} training samples: {first:.3} → {last:.3} after {} epochs", ds.manifest.splits.train.len(), summary.epochs);
+    assert!(first / last >= 10.0, "the loss fell only {first} → {last}");
+    // The counts of the training images are right: a 4 has three segments, a 7 two.
+    let model = nets::Model::load(&dir, nets::Checkpoint::Last, &cpu()).unwrap();
+    let train = ds.manifest.splits.train.clone();
+    let data = Data::load(&ds, Kind::ArcLength, &cpu()).unwrap();
+    let idx = Tensor::from_vec(train.iter().map(|&i| i as u32).collect::<Vec<_>>(), train.len(), &cpu()).unwrap();
+    let out = model.predict(&data.images.index_select(&idx, 0).unwrap(), 64).unwrap();
+    let head = model.train.net.output();
+    for (r, &i) in train.iter().enumerate() {
+        let want = if data.digits[i] == 4 { 3 } else { 2 };
+        assert_eq!(head.count(&out[r * head.outputs()..(r + 1) * head.outputs()]), want, "training sample {i} (a {})", data.digits[i]);
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
