@@ -115,7 +115,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     };
     robot::plot::paths_png(&out.join("prediction.png"), &[panel], 480)?;
     let aldmp = AlDmp::from_vec(&params, 2, 25)?;
-    let (trajectory, t) = crate::predict::build_trajectory(&solver, &aldmp, None, Limits::from_metres(0.05, 0.5, 0.002), 0.01, 0.002)?;
+    let (trajectory, t) = crate::predict::build_trajectory(&solver, std::slice::from_ref(&aldmp), None, Limits::from_metres(0.05, 0.5, 0.002), 0.01, 0.002)?;
     crate::predict::write_trajectory_files(out, "demo", &trajectory, t, 0.01, "base_link")?;
     println!("wrote {} and {}", out.join("prediction.png").display(), run_dir.join("eval_test.png").display());
 

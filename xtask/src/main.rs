@@ -15,6 +15,7 @@ mod real;
 mod reproduce;
 mod scenes;
 mod ship;
+mod ten_digits;
 #[cfg(test)]
 mod tidy;
 mod train;
@@ -66,6 +67,8 @@ enum Command {
     Predict(predict::Args),
     /// Reproduce the paper's Tables I and II and Fig. 3, one resumable folder per row.
     Reproduce(reproduce::Args),
+    /// All ten digits: segmented AL-DMPs against one AL-DMP and one time DMP per digit.
+    TenDigits(ten_digits::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -101,5 +104,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Predict(args) => predict::run(&args),
         Command::Ship(args) => ship::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
+        Command::TenDigits(args) => ten_digits::run(&args),
     }
 }

@@ -270,9 +270,10 @@ fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args
     let metres_per_unit = args.scale * traced.scale() / scale;
     let trajectory = if args.trajectory {
         let solver = Solver::new(model.dmp.clone())?;
-        let aldmp = AlDmp::from_vec(&traced.params, 2, model.dmp.n_basis)?;
+        let segments: Vec<AlDmp> =
+            model.train.net.output().segment_params(&traced.params).into_iter().map(|p| AlDmp::from_vec(p, 2, model.dmp.n_basis)).collect::<Result<_, _>>()?;
         let limits = Limits::from_metres(args.max_speed, args.max_accel, metres_per_unit);
-        Some(build_trajectory(&solver, &aldmp, args.duration, limits, args.dt, metres_per_unit).with_context(|| file.display().to_string())?)
+        Some(build_trajectory(&solver, &segments, args.duration, limits, args.dt, metres_per_unit).with_context(|| file.display().to_string())?)
     } else {
         None
     };
@@ -303,6 +304,7 @@ fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args
         "layout": "dmp::Layout (AL-DMP: y0, y0', g, w column-major; time DMP: y0, g, w)",
         "dmp_config": model.dmp,
         "parameters": traced.params,
+        "segments": model.train.net.output().count(&traced.params),
         "parameters_frame": "the network's frame: the crop's 40×40 grid (input pixels = crop origin + grid × side / 40), or the patch",
     });
     write_atomic(&args.out.join(format!("{name}.path.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
@@ -356,33 +358,46 @@ fn check_trajectory_flags(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Samples `aldmp` on a quintic schedule at `dt` (duration `duration`, or the shortest within
-/// `limits`) and maps it to the default writing plane at `scale` m/px. An explicit duration
-/// shorter than the limits allow is kept, with a warning naming the limit it breaks.
+/// Samples each of `segments` (one AL-DMP, or a segmented model's segments in order) on its
+/// own quintic schedule at `dt`, so the robot rests at every corner, and maps them onto the
+/// default writing plane at `scale` m/px, the pen down across the corners of one stroke
+/// ([`robot::Compose`]). Each segment takes the shortest duration within `limits`; an explicit
+/// `duration` is the whole trajectory's writing time, shared in that proportion, and one
+/// shorter than the limits allow is kept, with a warning naming the limit it breaks. Returns
+/// the trajectory and its duration.
 pub fn build_trajectory(
     solver: &Solver,
-    aldmp: &AlDmp,
+    segments: &[AlDmp],
     duration: Option<f64>,
     limits: Limits,
     dt: f64,
     scale: f64,
 ) -> anyhow::Result<(robot::Trajectory, f64)> {
-    let shortest = robot::shortest_duration(solver, aldmp, limits)?;
-    let requested = match duration {
+    let shortest: Vec<f64> = segments.iter().map(|a| robot::shortest_duration(solver, a, limits)).collect::<Result<_, _>>()?;
+    let total: f64 = shortest.iter().sum();
+    let stretch = match duration {
         Some(t) => {
-            if t < shortest {
+            if t < total {
                 eprintln!(
-                    "warning: --duration {t} s is shorter than {shortest:.3} s, the shortest within --max-speed and --max-accel; the trajectory exceeds them"
+                    "warning: --duration {t} s is shorter than {total:.3} s, the shortest within --max-speed and --max-accel; the trajectory exceeds them"
                 );
             }
-            t
+            t / total
         }
-        None => shortest,
+        None => 1.0,
     };
-    let t = robot::whole_steps(requested, dt);
-    robot::ticks(t, dt)?;
+    let mut pieces = Vec::with_capacity(segments.len());
+    for (aldmp, t) in segments.iter().zip(&shortest) {
+        let t = robot::whole_steps(t * stretch, dt);
+        robot::ticks(t, dt)?;
+        pieces.push(robot::sample(solver, aldmp, &Quintic::new(t)?, dt)?);
+    }
     let plane = WritingPlane { scale, ..WritingPlane::default() };
-    Ok((plane.map(&robot::sample(solver, aldmp, &Quintic::new(t)?, dt)?)?, t))
+    // Segments of one stroke meet at its corners to within the fit (a fraction of a pixel):
+    // within a pixel the pen stays down.
+    let trajectory = plane.compose(&pieces, &robot::Compose { transit: 0.3, dt, touch: scale })?;
+    let t = trajectory.duration();
+    Ok((trajectory, t))
 }
 
 /// Writes `NAME.trajectory.{csv,json,png}` into `out`.

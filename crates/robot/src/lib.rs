@@ -33,7 +33,7 @@ pub mod export;
 #[cfg(feature = "plot")]
 pub mod plot;
 
-pub use plane::WritingPlane;
+pub use plane::{Compose, WritingPlane};
 pub use reencode::reencode;
 pub use schedule::{Custom, Quintic, Schedule, Warped, validate};
 pub use trajectory::{Limits, MAX_TICKS, Trajectory, sample, shortest_duration, ticks, whole_steps};

@@ -72,32 +72,40 @@ impl WritingPlane {
         })
     }
 
-    /// Maps each segment onto the plane and joins them into one trajectory: after each
-    /// segment the pen lifts by `approach_height`, travels above the next start, and
-    /// lowers; each of the three moves is a straight line on a quintic schedule lasting
-    /// `transit / 3`, sampled at `dt`.
-    pub fn compose(&self, segments: &[Trajectory], transit: f64, dt: f64) -> Result<Trajectory, Error> {
+    /// Maps each segment onto the plane and joins them into one trajectory. Where a segment
+    /// ends within `touch` of the next one's start (one stroke turning a corner), the pen
+    /// stays down: a straight move closes the gap, if there is one. Elsewhere (separate
+    /// strokes) the pen lifts by `approach_height`, travels above the next start, and lowers.
+    /// Each move is a straight line on a quintic schedule lasting `transit / 3`, sampled at
+    /// `dt`, so the robot is at rest where every segment starts and ends.
+    pub fn compose(&self, segments: &[Trajectory], options: &Compose) -> Result<Trajectory, Error> {
         let (_, _, _, lift) = self.frame()?;
         let mapped: Vec<Trajectory> = segments.iter().map(|s| self.map(s)).collect::<Result<_, _>>()?;
         let Some(first) = mapped.first() else {
             return Err(Error::Plane("no segments to compose".into()));
         };
+        let Compose { transit, dt, touch } = *options;
         if !(transit.is_finite() && transit > 0.0) {
             return Err(Error::Plane(format!("transit time must be positive, got {transit}")));
         }
+        if !(touch.is_finite() && touch >= 0.0) {
+            return Err(Error::Plane(format!("touch distance must be finite and at least 0, got {touch}")));
+        }
         let mut out = first.clone();
         for next in &mapped[1..] {
-            let from = out.position.row(out.len() - 1).transpose();
-            let to = next.position.row(0).transpose();
-            let up = Vector3::new(from[0], from[1], from[2]) + lift * self.approach_height;
-            let above = Vector3::new(to[0], to[1], to[2]) + lift * self.approach_height;
-            let legs = [
-                (Vector3::new(from[0], from[1], from[2]), up, *out.s.last().unwrap_or(&1.0)),
-                (up, above, next.s[0]),
-                (above, Vector3::new(to[0], to[1], to[2]), next.s[0]),
-            ];
-            for (a, b, s) in legs {
-                append(&mut out, &line(a, b, transit / 3.0, dt, s)?);
+            let row = |m: &DMatrix<f64>, i: usize| Vector3::new(m[(i, 0)], m[(i, 1)], m[(i, 2)]);
+            let (from, to) = (row(&out.position, out.len() - 1), row(&next.position, 0));
+            let (s_from, s_to) = (*out.s.last().unwrap_or(&1.0), next.s[0]);
+            let gap = (to - from).norm();
+            if gap <= touch {
+                if gap > 0.0 {
+                    append(&mut out, &line(from, to, transit / 3.0, dt, s_to, Pen::Down)?);
+                }
+            } else {
+                let (up, above) = (from + lift * self.approach_height, to + lift * self.approach_height);
+                for (a, b, s) in [(from, up, s_from), (up, above, s_to), (above, to, s_to)] {
+                    append(&mut out, &line(a, b, transit / 3.0, dt, s, Pen::Up)?);
+                }
             }
             append(&mut out, next);
         }
@@ -105,8 +113,28 @@ impl WritingPlane {
     }
 }
 
-/// A pen-up straight move from `a` to `b` on a quintic schedule.
-fn line(a: Vector3<f64>, b: Vector3<f64>, duration: f64, dt: f64, s: f64) -> Result<Trajectory, Error> {
+/// How [`WritingPlane::compose`] joins segments.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Compose {
+    /// Seconds for the moves between two segments (three legs of a third each when the pen
+    /// lifts, one third for a pen-down gap).
+    pub transit: f64,
+    /// Controller step, seconds.
+    pub dt: f64,
+    /// Segments whose end and next start are at most this far apart (metres) are one stroke:
+    /// the pen stays down between them.
+    pub touch: f64,
+}
+
+/// Whether the pen touches the plane during a move.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Pen {
+    Up,
+    Down,
+}
+
+/// A straight move from `a` to `b` on a quintic schedule.
+fn line(a: Vector3<f64>, b: Vector3<f64>, duration: f64, dt: f64, s: f64, pen: Pen) -> Result<Trajectory, Error> {
     let t = ticks(duration, dt)?;
     let n = t.len();
     let mut tr = Trajectory {
@@ -116,7 +144,7 @@ fn line(a: Vector3<f64>, b: Vector3<f64>, duration: f64, dt: f64, s: f64) -> Res
         position: DMatrix::zeros(n, 3),
         velocity: DMatrix::zeros(n, 3),
         acceleration: DMatrix::zeros(n, 3),
-        pen_down: vec![false; n],
+        pen_down: vec![pen == Pen::Down; n],
     };
     for (i, &ti) in t.iter().enumerate() {
         let (s, ds, dds) = Quintic::unit(ti / duration);

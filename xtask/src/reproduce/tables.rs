@@ -38,15 +38,7 @@ fn finished(scale_dir: &Path, all: &[Row]) -> anyhow::Result<Vec<Cell>> {
     Ok(cells)
 }
 
-/// "N cores, CPU model", from the running machine.
-pub fn machine() -> String {
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    let model = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| t.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string()))
-        .unwrap_or_else(|| "unknown CPU".into());
-    format!("{cores} cores, {model}, no GPU")
-}
+pub use crate::bench::machine;
 
 /// Rewrites both tables with this scale's finished cells replacing the same cells already
 /// there (cells of other scales stay).

@@ -197,7 +197,7 @@ fn writing_plane_maps_and_composes_segments() {
     // Two segments: the second shifted 10 px right.
     let mut second = tr.clone();
     second.position.column_mut(0).add_scalar_mut(10.0);
-    let both = plane.compose(&[tr.clone(), second], 0.6, 0.01).unwrap();
+    let both = plane.compose(&[tr.clone(), second], &robot::Compose { transit: 0.6, dt: 0.01, touch: 0.0 }).unwrap();
     assert!(both.pen_down[0] && *both.pen_down.last().unwrap());
     assert!(both.pen_down.iter().any(|d| !d));
     let top = (0..both.len()).map(|i| both.position[(i, 2)]).fold(f64::NEG_INFINITY, f64::max);
@@ -286,4 +286,36 @@ fn durations_round_up_to_whole_controller_steps() {
         assert_eq!(ticks(whole_steps(t, dt), dt).unwrap()[n - 1], whole_steps(t, dt));
         assert!(whole_steps(t, dt) >= t - 1e-9 * dt && whole_steps(t, dt) < t + dt);
     }
+}
+
+#[test]
+fn segments_of_one_stroke_keep_the_pen_down_and_rest_at_every_corner() {
+    // An L: a vertical segment, then a horizontal one from its end (a corner), each its own
+    // AL-DMP on its own quintic; then a separate stroke further right.
+    let solver = Solver::new(dmp::Config::default()).unwrap();
+    let line = |a: [f64; 2], b: [f64; 2]| {
+        let pts = nalgebra::DMatrix::from_fn(50, 2, |i, c| a[c] + (b[c] - a[c]) * i as f64 / 49.0);
+        let p = dmp::AlDmp::fit_path_optimal(&solver, &pts).unwrap();
+        sample(&solver, &p, &Quintic::new(0.5).unwrap(), 0.01).unwrap()
+    };
+    let (down, across) = (line([5.0, 5.0], [5.0, 30.0]), line([5.0, 30.0], [25.0, 30.0]));
+    let apart = line([35.0, 5.0], [35.0, 30.0]);
+    let plane = WritingPlane::default();
+    let options = robot::Compose { transit: 0.3, dt: 0.01, touch: 0.002 * 0.5 };
+    let stroke = plane.compose(&[down.clone(), across.clone()], &options).unwrap();
+    assert!(stroke.pen_down.iter().all(|&d| d), "one stroke: the pen never lifts");
+    // At rest where each segment starts and ends, the corner included.
+    let corner = down.len() - 1;
+    let gap = (stroke.position.row(corner) - stroke.position.row(corner + 1)).norm();
+    for i in [0, corner, stroke.len() - 1] {
+        assert!(stroke.velocity.row(i).norm() < 1e-9 * 0.002, "velocity at sample {i}: {}", stroke.velocity.row(i).norm());
+    }
+    // No jump across the corner: the fitted ends meet to well under the touch distance, and a
+    // pen-down move closes what is left.
+    assert!(gap < 0.002 * 0.5);
+    let lifts = |t: &robot::Trajectory| t.pen_down.windows(2).filter(|w| w[0] && !w[1]).count();
+    let two = plane.compose(&[down, across, apart], &options).unwrap();
+    assert_eq!(lifts(&two), 1, "two strokes: the pen lifts once");
+    assert!(two.pen_down[0] && *two.pen_down.last().unwrap());
+    assert!(plane.compose(&[line([0.0, 0.0], [1.0, 1.0])], &robot::Compose { touch: -1.0, ..options }).is_err());
 }

@@ -1,0 +1,279 @@
+//! `cargo xtask ten-digits`: all ten digits, beyond the paper (its future work). A segmented
+//! AL-DMP head (`nets::Head`: up to three smooth segments and their count) against two
+//! baselines trained the same way on the same data — one AL-DMP for the whole path, and one
+//! time DMP (which can turn a corner by slowing down) — each evaluated by DTW over the whole
+//! path per digit. Every model is a resumable run folder under `runs/ten-digits/SCALE/`; the
+//! results go to `docs/results/ten_digits.{json,md,png}`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use candle_core::{Device, Tensor};
+use dmp::Kind;
+use nets::{AdamConfig, LossKind, Model, NetConfig, TrainConfig};
+use robot::plot::{Curve, ImagePanel};
+use serde::{Deserialize, Serialize};
+use synth::{Dataset, DatasetKind, GenOptions};
+
+use crate::fsutil::{DirLock, write_atomic};
+
+/// Flags of `ten-digits`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// quick: 300 per digit, at most 150 epochs; full: the paper's 5000 per digit, at most
+    /// 1000 epochs, patience 60.
+    #[arg(long, value_enum, default_value_t = Scale::Quick)]
+    pub scale: Scale,
+    /// The network of all three models.
+    #[arg(long, value_enum, default_value_t = crate::flags::Net::Imednet)]
+    pub net: crate::flags::Net,
+    /// Where the run folders go (one per model, resumable).
+    #[arg(long, default_value = "runs/ten-digits")]
+    pub runs: PathBuf,
+    /// Where the results files go.
+    #[arg(long, default_value = "docs/results")]
+    pub out: PathBuf,
+}
+
+/// How much data and training.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scale {
+    Quick,
+    Full,
+}
+
+impl Scale {
+    fn name(self) -> &'static str {
+        match self {
+            Scale::Quick => "quick",
+            Scale::Full => "full",
+        }
+    }
+    /// (per digit, epoch cap, patience).
+    fn budget(self) -> (usize, usize, usize) {
+        match self {
+            Scale::Quick => (300, 150, 30),
+            Scale::Full => (5000, 1000, 60),
+        }
+    }
+}
+
+/// The three models compared.
+const MODELS: [(&str, Kind, usize, &str); 3] = [
+    ("segmented", Kind::ArcLength, 3, "AL-DMP segments (up to 3) and their count, path loss per segment"),
+    ("aldmp", Kind::ArcLength, 1, "one AL-DMP per path, path loss (eq 25)"),
+    ("dmp", Kind::Time, 1, "one time DMP per path, trajectory loss"),
+];
+
+/// One model's measured result.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ModelResult {
+    pub id: String,
+    pub what: String,
+    pub epochs: usize,
+    pub best_epoch: usize,
+    pub early_stopped: bool,
+    pub train_seconds: f64,
+    /// `dtw_px` over the test split, all digits.
+    pub overall: metrics::Summary,
+    /// `dtw_px` over the test split, per digit.
+    pub per_digit: BTreeMap<String, metrics::Summary>,
+    /// Segmented model only: the share of test images whose segment count is right.
+    pub count_accuracy: Option<f64>,
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let (per_digit, epochs, patience) = args.scale.budget();
+    let dir = args.runs.join(args.scale.name());
+    let ds = ensure_dataset(&dir.join("dataset"), per_digit)?;
+    let mut results = Vec::new();
+    let mut predictions = Vec::new();
+    for (id, head, segments, what) in MODELS {
+        let net = NetConfig { arch: args.net.into(), head, input: synth::PATCH, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments };
+        let cfg = TrainConfig {
+            net,
+            loss: LossKind::Path,
+            epochs,
+            patience,
+            batch: 140,
+            adam: AdamConfig::default(),
+            seed: 1,
+            schedule: nets::LrSchedule::Constant,
+            fresh: None,
+        };
+        let (result, paths) = run_model(&dir.join(id), id, what, &cfg, &ds)?;
+        println!("{id}: test dtw_px {:.3} ± {:.3} ({} epochs, {:.0} s)", result.overall.mean, result.overall.std, result.epochs, result.train_seconds);
+        results.push(result);
+        predictions.push(paths);
+    }
+    write_results(args, &ds, &results, &predictions)
+}
+
+/// Reads the ten-digit s-MNIST set, generating it first when absent.
+fn ensure_dataset(dir: &Path, per_digit: usize) -> anyhow::Result<Dataset> {
+    let want = GenOptions { per_digit, digits: (0..10).collect(), ..GenOptions::new(DatasetKind::Smnist) };
+    let lock = DirLock::acquire(dir)?;
+    if !dir.join("manifest.json").exists() {
+        println!("generating {} ({per_digit} per digit, digits 0-9)", dir.display());
+        synth::generate(&want, &|_| {})?.write(dir, synth::IfExists::Refuse)?;
+    }
+    drop(lock);
+    let ds = Dataset::read(dir)?;
+    let m = &ds.manifest;
+    if m.kind != want.kind || m.per_digit != per_digit || m.digits != want.digits || m.seed != want.seed {
+        bail!("{} is not the ten-digit dataset of this scale ({per_digit} per digit); remove it to regenerate", dir.display());
+    }
+    Ok(ds)
+}
+
+/// Trains (or resumes) one model and evaluates it on the test split; a finished model's
+/// result is read back. Returns the result and the predicted test paths.
+fn run_model(out: &Path, id: &str, what: &str, cfg: &TrainConfig, ds: &Dataset) -> anyhow::Result<(ModelResult, Vec<nalgebra::DMatrix<f64>>)> {
+    let _lock = DirLock::acquire(out)?;
+    let device = Device::Cpu;
+    let result_file = out.join("result.json");
+    let cached: Option<ModelResult> = match std::fs::read_to_string(&result_file) {
+        Ok(text) => Some(serde_json::from_str(&text).with_context(|| format!("{}: not a result; remove it to re-evaluate", result_file.display()))?),
+        Err(_) => None,
+    };
+    let summary = match cached {
+        Some(_) => None,
+        None => {
+            let start = if out.join("last.safetensors").exists() { nets::Start::Resume } else { nets::Start::Fresh };
+            Some(nets::train(out, cfg, ds, start, &device, &mut |event| {
+                if let nets::Event::EpochEnd(log) = event {
+                    println!(
+                        "[{id}] epoch {}/{}: train {:.4} val {:.4}{}",
+                        log.epoch,
+                        cfg.epochs,
+                        log.train_loss,
+                        log.val_loss,
+                        if log.best { " (best)" } else { "" }
+                    );
+                }
+            })?)
+        }
+    };
+    let model = Model::load(out, nets::Checkpoint::Best, &device)?;
+    let test = &ds.manifest.splits.test;
+    let data = nets::Data::load(ds, Kind::ArcLength, &device)?;
+    let idx = Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &device)?;
+    let images = data.images.index_select(&idx, 0)?;
+    let params = nets::predict_for(&model, ds, &images)?;
+    let head = model.train.net.output();
+    let (report, paths) = nets::score(ds, head, &params, test, "test", synth::PATCH)?;
+    if let Some(cached) = cached {
+        return Ok((cached, paths));
+    }
+    let summary = summary.expect("trained when there was no result");
+    let count_accuracy = (head.segments > 1).then(|| {
+        let offsets = ds.i64(synth::Array::SegmentOffsets).unwrap_or_default();
+        let right = test
+            .iter()
+            .enumerate()
+            .filter(|&(r, &i)| {
+                offsets.get(i + 1).is_some_and(|b| (*b - offsets[i]) as usize == head.count(&params[r * head.outputs()..(r + 1) * head.outputs()]))
+            })
+            .count();
+        right as f64 / test.len() as f64
+    });
+    let result = ModelResult {
+        id: id.into(),
+        what: what.into(),
+        epochs: summary.epochs,
+        best_epoch: summary.best_epoch,
+        early_stopped: summary.early_stopped,
+        train_seconds: summary.history.iter().map(|l| l.seconds).sum(),
+        overall: report.overall.dtw_px.clone(),
+        per_digit: report.per_digit.iter().map(|(d, s)| (d.clone(), s.dtw_px.clone())).collect(),
+        count_accuracy,
+    };
+    write_atomic(&result_file, (serde_json::to_string_pretty(&result)? + "\n").as_bytes())?;
+    Ok((result, paths))
+}
+
+/// The mean `dtw_px` of `r` over the smooth digits 0, 6, 8, 9.
+fn smooth_mean(r: &ModelResult) -> f64 {
+    let v: Vec<f64> = ["0", "6", "8", "9"].iter().filter_map(|d| r.per_digit.get(*d)).map(|s| s.mean).collect();
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions: &[Vec<nalgebra::DMatrix<f64>>]) -> anyhow::Result<()> {
+    let command = format!("cargo xtask ten-digits --scale {} --net {}", args.scale.name(), nets::Arch::from(args.net).name());
+    let reference = smooth_mean(&results[1]);
+    let doc = serde_json::json!({
+        "command": command,
+        "machine": crate::bench::machine(),
+        "dataset": { "kind": "smnist", "digits": ds.manifest.digits, "per_digit": ds.manifest.per_digit, "test_samples": ds.manifest.splits.test.len() },
+        "goal": "every digit's dtw_px with the segmented model within 1.5x the single-AL-DMP model's mean over 0, 6, 8, 9",
+        "reference_dtw_px": reference,
+        "models": results,
+    });
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    write_atomic(&args.out.join("ten_digits.json"), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
+    let mut md = format!(
+        "# All ten digits: segmented AL-DMPs against one AL-DMP and one time DMP\n\nWritten by `{command}` on {}. s-MNIST, digits 0-9, {} per digit, {} test images; all three models are {} trained the same way (Adam with the original settings, batch 140, early stopping on the validation loss). `dtw_px` (DTW cost / (n + m), px) of the whole predicted path against the whole ground-truth path, test split, mean ± std. Goal: every digit with the segmented model within 1.5 × the single-AL-DMP model's mean over 0, 6, 8, 9 ({reference:.3} px here, so {:.3} px).\n\n",
+        crate::bench::machine(),
+        ds.manifest.per_digit,
+        ds.manifest.splits.test.len(),
+        nets::Arch::from(args.net).name(),
+        1.5 * reference
+    );
+    md += "| digit | segmented | one AL-DMP | one time DMP | segmented / reference | goal met |\n|---|---|---|---|---|---|\n";
+    for d in 0..10 {
+        let key = d.to_string();
+        let cell = |r: &ModelResult| r.per_digit.get(&key).map_or("—".into(), |s| format!("{:.3} ± {:.3}", s.mean, s.std));
+        let ratio = results[0].per_digit.get(&key).map(|s| s.mean / reference);
+        let (ratio_text, met) = ratio.map_or(("—".into(), "—"), |r| (format!("{r:.2}"), if r <= 1.5 { "yes" } else { "no" }));
+        md += &format!("| {d} | {} | {} | {} | {ratio_text} | {met} |\n", cell(&results[0]), cell(&results[1]), cell(&results[2]));
+    }
+    let all = |r: &ModelResult| format!("{:.3} ± {:.3}", r.overall.mean, r.overall.std);
+    md += &format!("| all | {} | {} | {} | | |\n\n", all(&results[0]), all(&results[1]), all(&results[2]));
+    md += "| model | what | epochs (best) | early stop | train s | segment count right |\n|---|---|---|---|---|---|\n";
+    for r in results {
+        let acc = r.count_accuracy.map_or("—".into(), |a| format!("{:.1} %", 100.0 * a));
+        md += &format!(
+            "| {} | {} | {} ({}) | {} | {:.0} | {acc} |\n",
+            r.id,
+            r.what,
+            r.epochs,
+            r.best_epoch,
+            if r.early_stopped { "yes" } else { "no" },
+            r.train_seconds
+        );
+    }
+    md += "\nExamples (two test images per digit, ground truth in green, the segmented model in red, one AL-DMP in blue): [ten_digits.png](ten_digits.png).\n";
+    write_atomic(&args.out.join("ten_digits.md"), md.as_bytes())?;
+    examples_png(&args.out.join("ten_digits.png"), ds, &predictions[0], &predictions[1])?;
+    println!("wrote {}", args.out.join("ten_digits.{json,md,png}").display());
+    Ok(())
+}
+
+/// Two test images per digit with the truth and two models' paths.
+fn examples_png(out: &Path, ds: &Dataset, segmented: &[nalgebra::DMatrix<f64>], single: &[nalgebra::DMatrix<f64>]) -> anyhow::Result<()> {
+    let test = &ds.manifest.splits.test;
+    let (digits, images) = (ds.u8(synth::Array::Digit)?, ds.u8(synth::Array::Images)?);
+    let n = synth::PATCH;
+    let mut panels = Vec::new();
+    for d in 0..10u8 {
+        for (r, &i) in test.iter().enumerate().filter(|&(_, &i)| digits[i] == d).take(2) {
+            let pixels = images[i * n * n..(i + 1) * n * n].iter().map(|&v| v.saturating_mul(70)).collect();
+            let curve =
+                |label: &str, m: &nalgebra::DMatrix<f64>, color| Curve { label: label.into(), points: robot::plot::xy_points(m), color, mark_start: true };
+            panels.push(ImagePanel {
+                title: format!("{d} (test {i})"),
+                width: n,
+                height: n,
+                pixels,
+                curves: vec![
+                    curve("truth", &ds.path(i)?, (44, 160, 44)),
+                    curve("segmented", &segmented[r], (214, 39, 40)),
+                    curve("one AL-DMP", &single[r], (31, 119, 180)),
+                ],
+            });
+        }
+    }
+    robot::plot::image_grid_png(out, &panels, 5, 200)?;
+    Ok(())
+}
