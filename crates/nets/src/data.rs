@@ -32,7 +32,9 @@ pub struct Data {
 /// sample's K slot paths one after another, `(n, K·M·2)` (zeros in unused slots).
 #[derive(Debug)]
 pub struct SegmentTargets {
-    /// `(n, K)`: 1 for each slot the sample's path has, 0 for the rest.
+    /// `(n, K)`: each slot's share of the sample's path length (the shares of the slots it
+    /// has sum to 1; 0 for the rest), so that the segmented loss weighs every pixel of path
+    /// alike, as the path loss of one primitive does.
     pub mask: Tensor,
     /// `(n, K)`: one-hot of the segment count (column c − 1).
     pub count: Tensor,
@@ -71,7 +73,7 @@ impl Data {
     /// for a segmented head, each sample's smooth segments (split at the path's corners by
     /// `synth`) in its first slots: as parameter targets their path-optimal AL-DMPs, as path
     /// targets those AL-DMPs sampled on the uniform grid (they reproduce the smooth segments
-    /// to about 0.01 px, docs/dmp.md), with the slot mask and the count.
+    /// to about 0.01 px, docs/dmp.md), with each slot's share of the length and the count.
     pub fn load_for(ds: &Dataset, head: Head, device: &Device) -> Result<Data, Error> {
         let mut data = Data::load(ds, head.layout.kind, device)?;
         if head.segments <= 1 {
@@ -94,6 +96,9 @@ impl Data {
             if c == 0 || c > k {
                 return Err(Error::Data(format!("sample {i} (a {}) has {c} segments; the head has {k} slots", data.digits[i])));
             }
+            // ‖y0'‖ is a segment's length (eq 15).
+            let length = |row: usize| fits[row * p + d..row * p + 2 * d].iter().map(|v| v * v).sum::<f64>().sqrt();
+            let total: f64 = (a..b).map(length).sum::<f64>().max(1e-12);
             for (slot, row) in (a..b).enumerate() {
                 let fit = &fits[row * p..(row + 1) * p];
                 params[i * head.outputs() + slot * p..][..p].copy_from_slice(fit);
@@ -101,7 +106,7 @@ impl Data {
                 for (j, out) in paths[(i * k + slot) * m * d..][..m * d].iter_mut().enumerate() {
                     *out = y[(j / d, j % d)] as f32;
                 }
-                mask[i * k + slot] = 1.0;
+                mask[i * k + slot] = (length(row) / total) as f32;
             }
             count[i * k + c - 1] = 1.0;
             counts.push(c);

@@ -74,7 +74,14 @@ fn segment_targets_follow_the_generators_split() {
         let c = targets.counts[i];
         let smooth = matches!(data.digits[i], 0 | 6 | 8 | 9);
         assert_eq!(c == 1, smooth, "sample {i} (a {}): {c} segments", data.digits[i]);
-        assert_eq!(mask[i], (0..3).map(|k| if k < c { 1.0 } else { 0.0 }).collect::<Vec<f32>>());
+        // Each used slot weighs its share of the length (‖y0'‖ of its fit, eq 15).
+        let (fits, offsets) = (ds.f64(Array::SegmentAldmpOptimal).unwrap(), ds.i64(Array::SegmentOffsets).unwrap());
+        let lengths: Vec<f64> = (offsets[i] as usize..offsets[i + 1] as usize).map(|r| fits[r * 56 + 2].hypot(fits[r * 56 + 3])).collect();
+        let total: f64 = lengths.iter().sum();
+        for slot in 0..3 {
+            let want = if slot < c { lengths[slot] / total } else { 0.0 };
+            assert!((mask[i][slot] as f64 - want).abs() < 1e-6, "sample {i} slot {slot}: {} vs {want}", mask[i][slot]);
+        }
         assert_eq!(count[i], (0..3).map(|k| if k == c - 1 { 1.0 } else { 0.0 }).collect::<Vec<f32>>());
         // The first slot starts where the path starts, the last used one ends where it ends,
         // consecutive slots meet, and unused slots are zero.
@@ -104,10 +111,10 @@ fn the_segmented_loss_equals_a_hand_computation() {
     let value = |i: usize| ((i * 37 % 101) as f64 / 101.0 - 0.5) * if i % (p + 1) < 6 { 20.0 } else { 2.0 };
     let raw: Vec<f64> = (0..b * head.outputs()).map(value).collect();
     let target: Vec<f64> = (0..b * k * m * 2).map(|i| value(i + 7) * 10.0).collect();
-    let mask = [1.0, 1.0, 1.0, 0.0, 1.0, 0.0];
+    let mask = [0.25, 0.75, 1.0, 0.0, 1.0, 0.0];
     let count = [0.0, 1.0, 1.0, 0.0, 1.0, 0.0];
-    // By hand, in f64: ½/M Σ over used slots ‖Φp − y*‖², averaged over the batch, plus
-    // log Σ exp(logits) − the picked logit, averaged over the batch.
+    // By hand, in f64: ½/M Σ over slots (weighted by mask) ‖Φp − y*‖², the corner gaps and
+    // log Σ exp(logits) − the picked logit, each averaged over the batch.
     let mut expected = 0.0;
     for s in 0..b {
         let row = &raw[s * head.outputs()..(s + 1) * head.outputs()];
@@ -116,6 +123,11 @@ fn the_segmented_loss_equals_a_hand_computation() {
             let t = &target[(s * k + slot) * m * 2..][..m * 2];
             let sq: f64 = (0..m * 2).map(|j| (y[(j / 2, j % 2)] - t[j]).powi(2)).sum();
             expected += mask[s * k + slot] * sq / (2.0 * m as f64 * b as f64);
+        }
+        // Continuity at each corner the sample has: ½‖y_slot0(1) − y_slot1(0)‖².
+        if mask[s * k + 1] > 0.0 {
+            let (end, start) = (phi.apply(&row[..p]).unwrap(), phi.apply(&row[p..2 * p]).unwrap());
+            expected += 0.5 * ((end[(m - 1, 0)] - start[(0, 0)]).powi(2) + (end[(m - 1, 1)] - start[(0, 1)]).powi(2)) / b as f64;
         }
         let logits = &row[k * p..];
         let lse = logits.iter().map(|v| v.exp()).sum::<f64>().ln();
