@@ -193,6 +193,34 @@ fn run_model(out: &Path, id: &str, what: &str, cfg: &TrainConfig, ds: &Dataset) 
     Ok((result, paths))
 }
 
+/// What the representations can do at best, per digit over the test split: `dtw_px` of the
+/// path-optimal fit of one AL-DMP to the whole path, and of the path-optimal fits of its smooth
+/// segments joined at the corners (the targets of the two AL-DMP models).
+fn fit_floors(ds: &Dataset) -> anyhow::Result<[BTreeMap<String, metrics::Summary>; 2]> {
+    let test = &ds.manifest.splits.test;
+    let layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: ds.manifest.dmp_config.n_basis };
+    let p = layout.len();
+    let whole = ds.f64(synth::Array::AldmpOptimal)?;
+    let single: Vec<f64> = test.iter().flat_map(|&i| whole[i * p..(i + 1) * p].to_vec()).collect();
+    let head = nets::Head { layout, segments: 3 };
+    let (fits, offsets) = (ds.f64(synth::Array::SegmentAldmpOptimal)?, ds.i64(synth::Array::SegmentOffsets)?);
+    let mut joined = vec![0.0; test.len() * head.outputs()];
+    for (r, &i) in test.iter().enumerate() {
+        let out = &mut joined[r * head.outputs()..(r + 1) * head.outputs()];
+        let rows = offsets[i] as usize..offsets[i + 1] as usize;
+        let count = rows.len();
+        for (slot, row) in rows.enumerate() {
+            out[slot * p..(slot + 1) * p].copy_from_slice(&fits[row * p..(row + 1) * p]);
+        }
+        out[3 * p + count - 1] = 1.0;
+    }
+    let per_digit = |head: nets::Head, params: &[f64]| -> anyhow::Result<BTreeMap<String, metrics::Summary>> {
+        let (report, _) = nets::score(ds, head, params, test, "test", synth::PATCH)?;
+        Ok(report.per_digit.into_iter().map(|(d, s)| (d, s.dtw_px)).collect())
+    };
+    Ok([per_digit(nets::Head { layout, segments: 1 }, &single)?, per_digit(head, &joined)?])
+}
+
 /// The mean `dtw_px` of `r` over the smooth digits 0, 6, 8, 9.
 fn smooth_mean(r: &ModelResult) -> f64 {
     let v: Vec<f64> = ["0", "6", "8", "9"].iter().filter_map(|d| r.per_digit.get(*d)).map(|s| s.mean).collect();
@@ -202,6 +230,8 @@ fn smooth_mean(r: &ModelResult) -> f64 {
 fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions: &[Vec<nalgebra::DMatrix<f64>>]) -> anyhow::Result<()> {
     let command = format!("cargo xtask ten-digits --scale {} --net {}", args.scale.name(), nets::Arch::from(args.net).name());
     let reference = smooth_mean(&results[1]);
+    let [floor_single, floor_segments] = fit_floors(ds)?;
+    let floor = |m: &BTreeMap<String, metrics::Summary>| -> BTreeMap<String, f64> { m.iter().map(|(d, s)| (d.clone(), s.mean)).collect() };
     let doc = serde_json::json!({
         "command": command,
         "machine": crate::bench::machine(),
@@ -209,6 +239,7 @@ fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions
         "goal": "every digit's dtw_px with the segmented model within 1.5x the single-AL-DMP model's mean over 0, 6, 8, 9",
         "reference_dtw_px": reference,
         "models": results,
+        "fit_floor_dtw_px": { "one_aldmp": floor(&floor_single), "segments": floor(&floor_segments) },
     });
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     write_atomic(&args.out.join("ten_digits.json"), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
@@ -220,16 +251,25 @@ fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions
         nets::Arch::from(args.net).name(),
         1.5 * reference
     );
-    md += "| digit | segmented | one AL-DMP | one time DMP | segmented / reference | goal met |\n|---|---|---|---|---|---|\n";
+    md += "| digit | segmented | one AL-DMP | one time DMP | segmented / reference | goal met | fit floor: one AL-DMP | fit floor: segments |\n|---|---|---|---|---|---|---|---|\n";
     for d in 0..10 {
         let key = d.to_string();
         let cell = |r: &ModelResult| r.per_digit.get(&key).map_or("—".into(), |s| format!("{:.3} ± {:.3}", s.mean, s.std));
         let ratio = results[0].per_digit.get(&key).map(|s| s.mean / reference);
         let (ratio_text, met) = ratio.map_or(("—".into(), "—"), |r| (format!("{r:.2}"), if r <= 1.5 { "yes" } else { "no" }));
-        md += &format!("| {d} | {} | {} | {} | {ratio_text} | {met} |\n", cell(&results[0]), cell(&results[1]), cell(&results[2]));
+        let fl = |m: &BTreeMap<String, metrics::Summary>| m.get(&key).map_or("—".into(), |s| format!("{:.4}", s.mean));
+        md += &format!(
+            "| {d} | {} | {} | {} | {ratio_text} | {met} | {} | {} |\n",
+            cell(&results[0]),
+            cell(&results[1]),
+            cell(&results[2]),
+            fl(&floor_single),
+            fl(&floor_segments)
+        );
     }
     let all = |r: &ModelResult| format!("{:.3} ± {:.3}", r.overall.mean, r.overall.std);
-    md += &format!("| all | {} | {} | {} | | |\n\n", all(&results[0]), all(&results[1]), all(&results[2]));
+    md += &format!("| all | {} | {} | {} | | | | |\n\n", all(&results[0]), all(&results[1]), all(&results[2]));
+    md += "The fit floors are the path-optimal fits the two AL-DMP models are trained towards (`aldmp_optimal`, and `segment_aldmp_optimal` joined at the corners), scored the same way: what each representation can do at best on these paths.\n\n";
     md += "| model | what | epochs (best) | early stop | train s | segment count right |\n|---|---|---|---|---|---|\n";
     for r in results {
         let acc = r.count_accuracy.map_or("—".into(), |a| format!("{:.1} %", 100.0 * a));

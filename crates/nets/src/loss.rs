@@ -59,28 +59,21 @@ impl PathLoss {
     /// The loss of a segmented head ([`Head`]) for raw outputs `(B, K·P + K)`: the path loss of
     /// eq 25 of each slot weighted by `mask` (`(B, K)`: the slot's share of the path length, 0
     /// for slots the sample does not have) and averaged over the batch as for one primitive,
-    /// plus the cross-entropy of the count logits against the one-hot `count` (`(B, K)`), plus
-    /// a continuity term: half the squared gap between the end of each used slot and the start
-    /// of the next used one (the corner where they should meet), averaged over the batch.
+    /// plus the cross-entropy of the count logits against the one-hot `count` (`(B, K)`).
+    /// (A continuity term on the gaps at the corners was tried and made the ten-digit test
+    /// error worse: docs/results/ten_digits.md.)
     pub fn segmented_loss(&self, head: Head, raw: &Tensor, paths: &Tensor, mask: &Tensor, count: &Tensor) -> Result<Tensor, Error> {
         let (b, k, p) = (raw.dim(0)?, head.segments, head.layout.len());
         let slots = raw.narrow(1, 0, k * p)?.reshape((b * k, p))?;
-        let predicted = self.paths(&slots)?;
-        let residual = (&predicted - paths.reshape((b * k, ()))?)?;
+        let residual = (self.paths(&slots)? - paths.reshape((b * k, ()))?)?;
         let per_slot = residual.sqr()?.sum(1)?.reshape((b, k))?;
         let path = ((per_slot * mask)?.sum_all()? * (1.0 / (2.0 * self.points as f64 * b as f64)))?;
-        // Continuity: ½‖end of slot j − start of slot j+1‖² for each corner the sample has.
-        let (m, d) = (self.points, self.dim);
-        let y = predicted.reshape((b, k, m * d))?;
-        let gap = (y.narrow(1, 0, k - 1)?.narrow(2, (m - 1) * d, d)? - y.narrow(1, 1, k - 1)?.narrow(2, 0, d)?)?;
-        let corners = mask.narrow(1, 1, k - 1)?.gt(0f64)?.to_dtype(candle_core::DType::F32)?;
-        let continuity = ((gap.sqr()?.sum(2)? * corners)?.sum_all()? * (0.5 / b as f64))?;
         let logits = raw.narrow(1, k * p, k)?;
         let top = logits.max_keepdim(1)?.detach();
         let log_sum = (logits.broadcast_sub(&top)?.exp()?.sum_keepdim(1)?.log()? + top)?;
         let picked = (&logits * count)?.sum_keepdim(1)?;
         let cross_entropy = ((log_sum - picked)?.sum_all()? * (1.0 / b as f64))?;
-        Ok(((path + cross_entropy)? + continuity)?)
+        Ok((path + cross_entropy)?)
     }
 }
 

@@ -113,8 +113,8 @@ fn the_segmented_loss_equals_a_hand_computation() {
     let target: Vec<f64> = (0..b * k * m * 2).map(|i| value(i + 7) * 10.0).collect();
     let mask = [0.25, 0.75, 1.0, 0.0, 1.0, 0.0];
     let count = [0.0, 1.0, 1.0, 0.0, 1.0, 0.0];
-    // By hand, in f64: ½/M Σ over slots (weighted by mask) ‖Φp − y*‖², the corner gaps and
-    // log Σ exp(logits) − the picked logit, each averaged over the batch.
+    // By hand, in f64: ½/M Σ over slots (weighted by mask) ‖Φp − y*‖², and log Σ exp(logits)
+    // − the picked logit, each averaged over the batch.
     let mut expected = 0.0;
     for s in 0..b {
         let row = &raw[s * head.outputs()..(s + 1) * head.outputs()];
@@ -123,11 +123,6 @@ fn the_segmented_loss_equals_a_hand_computation() {
             let t = &target[(s * k + slot) * m * 2..][..m * 2];
             let sq: f64 = (0..m * 2).map(|j| (y[(j / 2, j % 2)] - t[j]).powi(2)).sum();
             expected += mask[s * k + slot] * sq / (2.0 * m as f64 * b as f64);
-        }
-        // Continuity at each corner the sample has: ½‖y_slot0(1) − y_slot1(0)‖².
-        if mask[s * k + 1] > 0.0 {
-            let (end, start) = (phi.apply(&row[..p]).unwrap(), phi.apply(&row[p..2 * p]).unwrap());
-            expected += 0.5 * ((end[(m - 1, 0)] - start[(0, 0)]).powi(2) + (end[(m - 1, 1)] - start[(0, 1)]).powi(2)) / b as f64;
         }
         let logits = &row[k * p..];
         let lse = logits.iter().map(|v| v.exp()).sum::<f64>().ln();
