@@ -356,3 +356,36 @@ fn a_missing_peer_is_named_in_the_table_and_the_bench_still_runs() {
     assert!(why.contains("failed: ModuleNotFoundError: No module named dtaidistance"), "{why}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_segmented_run_trains_evaluates_and_gives_a_trajectory_that_rests_at_its_corners() {
+    let dir = std::env::temp_dir().join(format!("im2path-segments-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        let (ok, stdout, stderr) = xtask(args, &dir);
+        assert!(ok, "{args:?}: {stdout}\n{stderr}");
+        stdout
+    };
+    run(&["gen-data", "--per-digit", "8", "--digits", "4,7", "--out", "ds"]);
+    run(&["train", "--net", "imednet", "--segments", "3", "--dataset", "ds", "--out", "run", "--epochs", "2"]);
+    run(&["eval", "--run", "run", "--dataset", "ds"]);
+    let digit = image::GrayImage::from_fn(40, 40, |x, y| {
+        image::Luma([if (8..32).contains(&y) && (18..21).contains(&x) || (18..21).contains(&y) && (8..32).contains(&x) { 255 } else { 0 }])
+    });
+    digit.save(dir.join("cross.png")).unwrap();
+    run(&["predict", "--run", "run", "cross.png", "--out", "out", "--trajectory"]);
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("out/cross.path.json")).unwrap()).unwrap();
+    let segments = doc["segments"].as_u64().unwrap() as usize;
+    assert!((1..=3).contains(&segments), "{segments} segments");
+    // Each segment has its own quintic: the robot is at rest at as many instants inside the
+    // trajectory as there are joins (corners, or pen moves between strokes, which rest at
+    // both of their ends too).
+    let csv = std::fs::read_to_string(dir.join("out/cross.trajectory.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let speed = |r: &Vec<f64>| r[4].hypot(r[5]).hypot(r[6]);
+    let at_rest = rows[1..rows.len() - 1].iter().filter(|r| speed(r) < 1e-12).count();
+    assert!(at_rest >= segments - 1, "{at_rest} rests inside a trajectory of {segments} segments");
+    assert!(speed(&rows[0]) < 1e-12 && speed(rows.last().unwrap()) < 1e-12);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
