@@ -3,7 +3,7 @@
 //! baselines trained the same way on the same data — one AL-DMP for the whole path, and one
 //! time DMP (which can turn a corner by slowing down) — each evaluated by DTW over the whole
 //! path per digit. Every model is a resumable run folder under `runs/ten-digits/SCALE/`; the
-//! results go to `docs/results/ten_digits.{json,md,png}`.
+//! results go to `docs/results/ten_digits_SCALE.{json,md,png}`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -21,8 +21,8 @@ use crate::fsutil::{DirLock, write_atomic};
 /// Flags of `ten-digits`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// quick: 300 per digit, at most 150 epochs; full: the paper's 5000 per digit, at most
-    /// 1000 epochs, patience 60.
+    /// quick: 300 per digit, at most 150 epochs; medium: 1000 per digit, at most 200; full:
+    /// the paper's 5000 per digit, at most 1000 epochs, patience 60.
     #[arg(long, value_enum, default_value_t = Scale::Quick)]
     pub scale: Scale,
     /// The network of all three models.
@@ -40,6 +40,7 @@ pub struct Args {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Scale {
     Quick,
+    Medium,
     Full,
 }
 
@@ -47,6 +48,7 @@ impl Scale {
     fn name(self) -> &'static str {
         match self {
             Scale::Quick => "quick",
+            Scale::Medium => "medium",
             Scale::Full => "full",
         }
     }
@@ -54,6 +56,7 @@ impl Scale {
     fn budget(self) -> (usize, usize, usize) {
         match self {
             Scale::Quick => (300, 150, 30),
+            Scale::Medium => (1000, 200, 30),
             Scale::Full => (5000, 1000, 60),
         }
     }
@@ -242,7 +245,7 @@ fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions
         "fit_floor_dtw_px": { "one_aldmp": floor(&floor_single), "segments": floor(&floor_segments) },
     });
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    write_atomic(&args.out.join("ten_digits.json"), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
+    write_atomic(&args.out.join(format!("ten_digits_{}.json", args.scale.name())), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
     let mut md = format!(
         "# All ten digits: segmented AL-DMPs against one AL-DMP and one time DMP\n\nWritten by `{command}` on {}. s-MNIST, digits 0-9, {} per digit, {} test images; all three models are {} trained the same way (Adam with the original settings, batch 140, early stopping on the validation loss). `dtw_px` (DTW cost / (n + m), px) of the whole predicted path against the whole ground-truth path, test split, mean ± std. Goal: every digit with the segmented model within 1.5 × the single-AL-DMP model's mean over 0, 6, 8, 9 ({reference:.3} px here, so {:.3} px).\n\n",
         crate::bench::machine(),
@@ -283,10 +286,13 @@ fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions
             r.train_seconds
         );
     }
-    md += "\nExamples (two test images per digit, ground truth in green, the segmented model in red, one AL-DMP in blue): [ten_digits.png](ten_digits.png).\n";
-    write_atomic(&args.out.join("ten_digits.md"), md.as_bytes())?;
-    examples_png(&args.out.join("ten_digits.png"), ds, &predictions[0], &predictions[1])?;
-    println!("wrote {}", args.out.join("ten_digits.{json,md,png}").display());
+    md += &format!(
+        "\nExamples (two test images per digit, ground truth in green, the segmented model in red, one AL-DMP in blue): [ten_digits_{0}.png](ten_digits_{0}.png).\n",
+        args.scale.name()
+    );
+    write_atomic(&args.out.join(format!("ten_digits_{}.md", args.scale.name())), md.as_bytes())?;
+    examples_png(&args.out.join(format!("ten_digits_{}.png", args.scale.name())), ds, &predictions[0], &predictions[1])?;
+    println!("wrote {}", args.out.join(format!("ten_digits_{}.{{json,md,png}}", args.scale.name())).display());
     Ok(())
 }
 

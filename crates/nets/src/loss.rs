@@ -61,7 +61,7 @@ impl PathLoss {
     /// for slots the sample does not have) and averaged over the batch as for one primitive,
     /// plus the cross-entropy of the count logits against the one-hot `count` (`(B, K)`).
     /// (A continuity term on the gaps at the corners was tried and made the ten-digit test
-    /// error worse: docs/results/ten_digits.md.)
+    /// error worse: docs/nets.md, "Segmented heads".)
     pub fn segmented_loss(&self, head: Head, raw: &Tensor, paths: &Tensor, mask: &Tensor, count: &Tensor) -> Result<Tensor, Error> {
         let (b, k, p) = (raw.dim(0)?, head.segments, head.layout.len());
         let slots = raw.narrow(1, 0, k * p)?.reshape((b * k, p))?;
