@@ -91,6 +91,11 @@ fn config_or_default(config: Option<PyRef<'_, Config>>) -> dmp::Config {
     config.map_or_else(dmp::Config::default, |c| c.inner.clone())
 }
 
+/// `f` on a solver for `config`, without the GIL; errors raised as `im2path.Error`.
+fn with_solver<T: Send>(py: Python<'_>, config: &dmp::Config, f: impl FnOnce(&Solver) -> Result<T, dmp::Error> + Send) -> PyResult<T> {
+    py.detach(|| Solver::new(config.clone()).and_then(|solver| f(&solver))).or_raise()
+}
+
 /// The `(n, d)` positions and derivatives of a rollout.
 type Rollout<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 
@@ -116,12 +121,7 @@ impl AlDmp {
     fn fit(py: Python<'_>, points: Matrix<'_>, optimal: bool, config: Option<PyRef<'_, Config>>) -> PyResult<AlDmp> {
         let config = config_or_default(config);
         let points = convert::points(&points, "points")?;
-        let inner = py
-            .detach(|| {
-                let solver = Solver::new(config.clone())?;
-                if optimal { dmp::AlDmp::fit_path_optimal(&solver, &points) } else { dmp::AlDmp::fit(&solver, &points) }
-            })
-            .or_raise()?;
+        let inner = with_solver(py, &config, |solver| if optimal { dmp::AlDmp::fit_path_optimal(solver, &points) } else { dmp::AlDmp::fit(solver, &points) })?;
         Ok(AlDmp { inner, config })
     }
 
@@ -140,7 +140,7 @@ impl AlDmp {
     /// `(y, dy/ds, d²y/ds²)`, each `(len(s), d)`.
     fn integrate<'py>(&self, py: Python<'py>, s: Vector<'_>) -> PyResult<Rollout<'py>> {
         let s = convert::values(&s, "s")?;
-        let r = py.detach(|| Solver::new(self.config.clone()).and_then(|solver| self.inner.integrate(&solver, &s))).or_raise()?;
+        let r = with_solver(py, &self.config, |solver| self.inner.integrate(solver, &s))?;
         Ok(rollout(py, r))
     }
 
@@ -209,12 +209,12 @@ impl TimeDmp {
     fn fit(py: Python<'_>, trajectory: Matrix<'_>, optimal: bool, config: Option<PyRef<'_, Config>>) -> PyResult<TimeDmp> {
         let config = config_or_default(config);
         let trajectory = convert::points(&trajectory, "trajectory")?;
-        let inner = py
-            .detach(|| {
-                let solver = Solver::new(config.clone())?;
-                if optimal { dmp::TimeDmp::fit_trajectory_optimal(&solver, &trajectory) } else { dmp::TimeDmp::fit(&solver, &trajectory) }
-            })
-            .or_raise()?;
+        let inner =
+            with_solver(
+                py,
+                &config,
+                |solver| if optimal { dmp::TimeDmp::fit_trajectory_optimal(solver, &trajectory) } else { dmp::TimeDmp::fit(solver, &trajectory) },
+            )?;
         Ok(TimeDmp { inner, config })
     }
 
@@ -232,7 +232,7 @@ impl TimeDmp {
     /// [0, τ]): `(y, dy/dt, d²y/dt²)`.
     fn integrate<'py>(&self, py: Python<'py>, t: Vector<'_>) -> PyResult<Rollout<'py>> {
         let t = convert::values(&t, "t")?;
-        let r = py.detach(|| Solver::new(self.config.clone()).and_then(|solver| self.inner.integrate(&solver, &t))).or_raise()?;
+        let r = with_solver(py, &self.config, |solver| self.inner.integrate(solver, &t))?;
         Ok(rollout(py, r))
     }
 
@@ -283,6 +283,6 @@ pub fn sensitivity_matrix<'py>(
     };
     let config = config_or_default(config);
     let grid = convert::values(&grid, "grid")?;
-    let phi = py.detach(|| Solver::new(config).and_then(|solver| solver.sensitivities(kind, &grid, dim)).map(|phi| phi.to_dense())).or_raise()?;
+    let phi = with_solver(py, &config, |solver| solver.sensitivities(kind, &grid, dim).map(|phi| phi.to_dense()))?;
     Ok(convert::matrix(py, phi))
 }
