@@ -114,3 +114,14 @@ class Model:
 
 def sample(aldmp: AlDmp, *, duration: Optional[float] = None, limits: Optional[Tuple[float, float]] = None, dt: float = 0.01) -> dict[str, F64]: ...
 def shortest_duration(aldmp: AlDmp, *, max_speed: float, max_acceleration: float) -> float: ...
+def write(
+    segments: Sequence[AlDmp],
+    *,
+    limits: Tuple[float, float],
+    duration: Optional[float] = None,
+    dt: float = 0.01,
+    scale: float = 0.002,
+    approach_height: float = 0.02,
+    touch: float = 1.0,
+    transit: float = 0.3,
+) -> dict[str, np.ndarray]: ...

@@ -4,8 +4,12 @@ sampled at a controller step, with velocities and accelerations (the paper's eqs
 ``sample(aldmp, duration=2.0, dt=0.01)`` or ``sample(aldmp, limits=(max_speed,
 max_acceleration))`` returns a dict of arrays ``t``, ``s``, ``position``, ``velocity``,
 ``acceleration`` in the primitive's units (image pixels for a prediction).
+
+``write(segments, limits=...)`` is what ``cargo xtask predict --trajectory`` writes: a
+prediction's segments each on its own quintic (at rest at every corner) on a writing plane in
+metres, with ``pen_down``.
 """
 
-from ._native import sample, shortest_duration
+from ._native import sample, shortest_duration, write
 
-__all__ = ["sample", "shortest_duration"]
+__all__ = ["sample", "shortest_duration", "write"]

@@ -44,5 +44,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::Prediction>()?;
     m.add_function(wrap_pyfunction!(trajectory::sample, m)?)?;
     m.add_function(wrap_pyfunction!(trajectory::shortest_duration, m)?)?;
+    m.add_function(wrap_pyfunction!(trajectory::write, m)?)?;
     Ok(())
 }

@@ -49,3 +49,46 @@ pub fn sample<'py>(py: Python<'py>, aldmp: PyRef<'_, AlDmp>, duration: Option<f6
     out.set_item("acceleration", convert::matrix(py, trajectory.acceleration))?;
     Ok(out)
 }
+
+/// A robot trajectory on a writing plane for a path's AL-DMP `segments` (a prediction's
+/// `segments`), as `cargo xtask predict --trajectory` writes it: each segment on its own
+/// quintic (the robot rests at every corner), the shortest durations within `limits`
+/// `(max_speed, max_acceleration)` in the segments' units, or `duration` seconds of writing
+/// shared in that proportion; the pen stays down where a segment ends within `touch` units of
+/// the next one's start, and lifts by `approach_height` metres elsewhere. Positions are in
+/// metres on a table plane (x right, y up, pen lift +z) at `scale` metres per unit. Returns a
+/// dict: `t`, `position`, `velocity`, `acceleration` (n, 3), `pen_down` (n,).
+#[pyfunction]
+#[pyo3(signature = (segments, *, limits, duration = None, dt = 0.01, scale = 0.002, approach_height = 0.02, touch = 1.0, transit = 0.3))]
+#[allow(clippy::too_many_arguments)]
+pub fn write<'py>(
+    py: Python<'py>,
+    segments: Vec<PyRef<'_, AlDmp>>,
+    limits: (f64, f64),
+    duration: Option<f64>,
+    dt: f64,
+    scale: f64,
+    approach_height: f64,
+    touch: f64,
+    transit: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let Some(first) = segments.first() else { return Err(crate::convert::invalid("segments is empty")) };
+    let config = first.config.clone();
+    let parts: Vec<dmp::AlDmp> = segments.iter().map(|s| s.inner.clone()).collect();
+    let (max_speed, max_acceleration) = limits;
+    let trajectory = py
+        .detach(|| {
+            let solver = Solver::new(config)?;
+            let (pieces, _) = robot::sample_segments(&solver, &parts, Limits { max_speed, max_acceleration }, duration, dt)?;
+            let plane = robot::WritingPlane { scale, approach_height, ..robot::WritingPlane::default() };
+            plane.compose(&pieces, &robot::Compose { transit, dt, touch: touch * scale })
+        })
+        .or_raise()?;
+    let out = PyDict::new(py);
+    out.set_item("t", convert::vector(py, trajectory.t))?;
+    out.set_item("position", convert::matrix(py, trajectory.position))?;
+    out.set_item("velocity", convert::matrix(py, trajectory.velocity))?;
+    out.set_item("acceleration", convert::matrix(py, trajectory.acceleration))?;
+    out.set_item("pen_down", numpy::IntoPyArray::into_pyarray(trajectory.pen_down, py))?;
+    Ok(out)
+}

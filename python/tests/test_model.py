@@ -85,3 +85,22 @@ def test_limits_give_the_shortest_duration_on_whole_steps():
     # A straight 30 px line under the quintic peaks at 1.875 L / T (the fit's speed along
     # the line is uniform to a fraction of a percent): the speed limit binds.
     assert shortest == pytest.approx(max(1.875 * 30 / 20.0, np.sqrt(5.7735 * 30 / 100.0)), rel=1e-2)
+
+
+def test_written_segments_rest_at_the_corner_and_lift_between_strokes():
+    line = lambda a, b: im2path.AlDmp.fit(np.linspace(a, b, 60), optimal=True)
+    down, across, apart = line([5, 5], [5, 30]), line([5, 30], [25, 30]), line([35, 5], [35, 30])
+    limits = (50.0, 500.0)
+    one = im2path.robot.write([down, across], limits=limits)
+    assert one["position"].shape[1] == 3 and one["pen_down"].dtype == np.bool_
+    assert one["pen_down"].all(), "one stroke turning a corner: the pen stays down"
+    # At rest at the start, at the end, and at the corner (where the first segment ends).
+    first = im2path.robot.sample(down, limits=limits)
+    corner = len(first["t"]) - 1
+    speed = np.linalg.norm(one["velocity"], axis=1)
+    assert speed[0] < 1e-12 and speed[-1] < 1e-12 and speed[corner] < 1e-12
+    # The plane: 2 mm per unit, image y down is table y negative.
+    np.testing.assert_allclose(one["position"][0], [0.002 * down.start[0], -0.002 * down.start[1], 0.0], atol=1e-12)
+    two = im2path.robot.write([down, across, apart], limits=limits)
+    lifts = np.count_nonzero(two["pen_down"][:-1] & ~two["pen_down"][1:])
+    assert lifts == 1 and two["position"][:, 2].max() == pytest.approx(0.02)

@@ -10,7 +10,7 @@ use dmp::{AlDmp, Kind, Solver};
 use nets::Model;
 use rayon::prelude::*;
 use robot::plot::{Curve, ImagePanel};
-use robot::{Limits, Quintic, WritingPlane};
+use robot::{Limits, WritingPlane};
 
 use crate::fsutil::write_atomic;
 
@@ -373,24 +373,9 @@ pub fn build_trajectory(
     dt: f64,
     scale: f64,
 ) -> anyhow::Result<(robot::Trajectory, f64)> {
-    let shortest: Vec<f64> = segments.iter().map(|a| robot::shortest_duration(solver, a, limits)).collect::<Result<_, _>>()?;
-    let total: f64 = shortest.iter().sum();
-    let stretch = match duration {
-        Some(t) => {
-            if t < total {
-                eprintln!(
-                    "warning: --duration {t} s is shorter than {total:.3} s, the shortest within --max-speed and --max-accel; the trajectory exceeds them"
-                );
-            }
-            t / total
-        }
-        None => 1.0,
-    };
-    let mut pieces = Vec::with_capacity(segments.len());
-    for (aldmp, t) in segments.iter().zip(&shortest) {
-        let t = robot::whole_steps(t * stretch, dt);
-        robot::ticks(t, dt)?;
-        pieces.push(robot::sample(solver, aldmp, &Quintic::new(t)?, dt)?);
+    let (pieces, shortest) = robot::sample_segments(solver, segments, limits, duration, dt)?;
+    if let Some(t) = duration.filter(|&t| t < shortest) {
+        eprintln!("warning: --duration {t} s is shorter than {shortest:.3} s, the shortest within --max-speed and --max-accel; the trajectory exceeds them");
     }
     let plane = WritingPlane { scale, ..WritingPlane::default() };
     // Segments of one stroke meet at its corners to within the fit (a fraction of a pixel):

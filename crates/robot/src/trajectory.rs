@@ -153,3 +153,25 @@ pub fn shortest_duration(solver: &Solver, aldmp: &AlDmp, limits: Limits) -> Resu
     }
     Ok((peak_v / limits.max_speed).max((peak_a / limits.max_acceleration).sqrt()))
 }
+
+/// One path's smooth segments (in order) each sampled on its own quintic schedule at `dt`, so
+/// a robot following them rests where each starts and ends (at the corners between them):
+/// each takes the shortest duration within `limits`, or, given `total`, that writing time
+/// shared in the same proportion; every duration is rounded up to whole steps. Returns the
+/// trajectories, ready for [`crate::WritingPlane::compose`], and the shortest total writing
+/// time within the limits (against which a caller can check `total`).
+pub fn sample_segments(solver: &Solver, segments: &[AlDmp], limits: Limits, total: Option<f64>, dt: f64) -> Result<(Vec<Trajectory>, f64), Error> {
+    if segments.is_empty() {
+        return Err(Error::Schedule("no segments to sample".into()));
+    }
+    let shortest: Vec<f64> = segments.iter().map(|a| shortest_duration(solver, a, limits)).collect::<Result<_, _>>()?;
+    let sum: f64 = shortest.iter().sum();
+    let stretch = match total {
+        Some(t) if !(t.is_finite() && t > 0.0) => return Err(Error::Schedule(format!("duration must be finite and positive, got {t}"))),
+        Some(t) => t / sum,
+        None => 1.0,
+    };
+    let pieces =
+        segments.iter().zip(&shortest).map(|(aldmp, t)| sample(solver, aldmp, &Quintic::new(whole_steps(t * stretch, dt))?, dt)).collect::<Result<_, _>>()?;
+    Ok((pieces, sum))
+}

@@ -3,7 +3,7 @@
 mod util;
 
 use dmp::{Solver, shapes::Shape};
-use robot::{Custom, Limits, Quintic, Schedule, Warped, WritingPlane, export, reencode, sample, shortest_duration, ticks, whole_steps};
+use robot::{Custom, Limits, Quintic, Schedule, Warped, WritingPlane, export, reencode, sample, sample_segments, shortest_duration, ticks, whole_steps};
 use util::*;
 
 #[test]
@@ -318,4 +318,22 @@ fn segments_of_one_stroke_keep_the_pen_down_and_rest_at_every_corner() {
     assert_eq!(lifts(&two), 1, "two strokes: the pen lifts once");
     assert!(two.pen_down[0] && *two.pen_down.last().unwrap());
     assert!(plane.compose(&[line([0.0, 0.0], [1.0, 1.0])], &robot::Compose { touch: -1.0, ..options }).is_err());
+}
+
+#[test]
+fn segments_take_their_shortest_durations_or_share_a_given_one() {
+    let solver = Solver::new(dmp::Config::default()).unwrap();
+    let fit = |shape: Shape| dmp::AlDmp::fit_path_optimal(&solver, &shape.sample(0.2)).unwrap();
+    let (a, b) = (fit(Shape::Zero), fit(Shape::Six));
+    let limits = Limits { max_speed: 40.0, max_acceleration: 400.0 };
+    let (ta, tb) = (shortest_duration(&solver, &a, limits).unwrap(), shortest_duration(&solver, &b, limits).unwrap());
+    let (pieces, shortest) = sample_segments(&solver, &[a.clone(), b.clone()], limits, None, 0.01).unwrap();
+    assert!((shortest - (ta + tb)).abs() < 1e-12);
+    assert_eq!([pieces[0].duration(), pieces[1].duration()], [whole_steps(ta, 0.01), whole_steps(tb, 0.01)]);
+    // A given total is shared in the same proportion (each rounded up to whole steps).
+    let (pieces, _) = sample_segments(&solver, &[a.clone(), b.clone()], limits, Some(10.0), 0.01).unwrap();
+    assert!((pieces[0].duration() - whole_steps(10.0 * ta / (ta + tb), 0.01)).abs() < 1e-12);
+    assert!((pieces[0].duration() + pieces[1].duration() - 10.0).abs() <= 0.02 + 1e-9);
+    assert!(sample_segments(&solver, &[], limits, None, 0.01).is_err());
+    assert!(sample_segments(&solver, &[a], limits, Some(-1.0), 0.01).is_err());
 }
