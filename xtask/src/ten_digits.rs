@@ -2,8 +2,8 @@
 //! AL-DMP head (`nets::Head`: up to three smooth segments and their count) against two
 //! baselines trained the same way on the same data — one AL-DMP for the whole path, and one
 //! time DMP (which can turn a corner by slowing down) — each evaluated by DTW over the whole
-//! path per digit. Every model is a resumable run folder under `runs/ten-digits/SCALE/`; the
-//! results go to `docs/results/ten_digits_SCALE.{json,md,png}`.
+//! path per digit. Every model is a resumable run folder under `runs/ten-digits/SCALE/NET/`; the
+//! results go to `docs/results/ten_digits_SCALE_NET.{json,md,png}`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -105,7 +105,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             schedule: nets::LrSchedule::Constant,
             fresh: None,
         };
-        let (result, paths) = run_model(&dir.join(id), id, what, &cfg, &ds)?;
+        // One folder per network and model: a run of another --net never reads this one's.
+        let (result, paths) = run_model(&dir.join(nets::Arch::from(args.net).name()).join(id), id, what, &cfg, &ds)?;
         println!("{id}: test dtw_px {:.3} ± {:.3} ({} epochs, {:.0} s)", result.overall.mean, result.overall.std, result.epochs, result.train_seconds);
         results.push(result);
         predictions.push(paths);
@@ -231,6 +232,7 @@ fn smooth_mean(r: &ModelResult) -> f64 {
 }
 
 fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions: &[Vec<nalgebra::DMatrix<f64>>]) -> anyhow::Result<()> {
+    let stem = format!("ten_digits_{}_{}", args.scale.name(), nets::Arch::from(args.net).name());
     let command = format!("cargo xtask ten-digits --scale {} --net {}", args.scale.name(), nets::Arch::from(args.net).name());
     let reference = smooth_mean(&results[1]);
     let [floor_single, floor_segments] = fit_floors(ds)?;
@@ -245,7 +247,7 @@ fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions
         "fit_floor_dtw_px": { "one_aldmp": floor(&floor_single), "segments": floor(&floor_segments) },
     });
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    write_atomic(&args.out.join(format!("ten_digits_{}.json", args.scale.name())), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
+    write_atomic(&args.out.join(format!("{stem}.json")), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
     let mut md = format!(
         "# All ten digits: segmented AL-DMPs against one AL-DMP and one time DMP\n\nWritten by `{command}` on {}. s-MNIST, digits 0-9, {} per digit, {} test images; all three models are {} trained the same way (Adam with the original settings, batch 140, early stopping on the validation loss). `dtw_px` (DTW cost / (n + m), px) of the whole predicted path against the whole ground-truth path, test split, mean ± std. Goal: every digit with the segmented model within 1.5 × the single-AL-DMP model's mean over 0, 6, 8, 9 ({reference:.3} px here, so {:.3} px).\n\n",
         crate::bench::machine(),
@@ -286,13 +288,11 @@ fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions
             r.train_seconds
         );
     }
-    md += &format!(
-        "\nExamples (two test images per digit, ground truth in green, the segmented model in red, one AL-DMP in blue): [ten_digits_{0}.png](ten_digits_{0}.png).\n",
-        args.scale.name()
-    );
-    write_atomic(&args.out.join(format!("ten_digits_{}.md", args.scale.name())), md.as_bytes())?;
-    examples_png(&args.out.join(format!("ten_digits_{}.png", args.scale.name())), ds, &predictions[0], &predictions[1])?;
-    println!("wrote {}", args.out.join(format!("ten_digits_{}.{{json,md,png}}", args.scale.name())).display());
+    md +=
+        &format!("\nExamples (two test images per digit, ground truth in green, the segmented model in red, one AL-DMP in blue): [{stem}.png]({stem}.png).\n");
+    write_atomic(&args.out.join(format!("{stem}.md")), md.as_bytes())?;
+    examples_png(&args.out.join(format!("{stem}.png")), ds, &predictions[0], &predictions[1])?;
+    println!("wrote {}", args.out.join(format!("{stem}.{{json,md,png}}")).display());
     Ok(())
 }
 
