@@ -14,10 +14,6 @@ use crate::primitives;
 /// so that an installed package needs no checkout.
 const SHIPPED: &[u8] = include_bytes!("../../models/vimednet-aldmp/best.safetensors");
 
-/// Largest image `predict` takes, in pixels: VIMEDNet's activations at 2048×2048 take
-/// about 1.6 GB. `cargo xtask predict` downscales larger photos; here the caller does.
-const MAX_PIXELS: usize = 2048 * 2048;
-
 /// A trained image-to-path network with its DMP constants and output standardization.
 #[pyclass(name = "Model", module = "im2path", frozen)]
 #[derive(Debug)]
@@ -47,24 +43,18 @@ impl Model {
     /// (True: dark ink, False: light strokes). The path has `points` samples.
     #[pyo3(signature = (image, *, invert = None, points = 400))]
     fn predict(&self, py: Python<'_>, image: &Bound<'_, PyAny>, invert: Option<bool>, points: usize) -> PyResult<Prediction> {
-        let mut gray = gray(image)?;
+        let gray = gray(image)?;
         if !(2..=100_000).contains(&points) {
             return Err(invalid(format!("points must be 2 to 100000, got {points}")));
         }
         let model = &self.inner;
-        let (traced, inverted) = py
-            .detach(|| {
-                let inverted = match invert {
-                    Some(true) => {
-                        gray.invert();
-                        true
-                    }
-                    Some(false) => false,
-                    None => locate::to_light_strokes(&mut gray, &locate::LocateOptions::default()),
-                };
-                nets::trace(model, &gray, points).map(|t| (t, inverted))
-            })
-            .or_raise()?;
+        let polarity = match invert {
+            Some(true) => nets::Polarity::DarkInk,
+            Some(false) => nets::Polarity::LightStrokes,
+            None => nets::Polarity::Auto,
+        };
+        let traced = py.detach(|| nets::trace(model, &gray, &nets::TraceOptions { points, polarity })).or_raise()?;
+        let inverted = traced.inverted;
         let head = model.train.net.output();
         let (layout, params) = (head.layout, traced.path_params(head).or_raise()?);
         let primitive = match layout.kind {
@@ -113,6 +103,7 @@ fn gray(image: &Bound<'_, PyAny>) -> PyResult<locate::Gray> {
                 "image must be a 2-D gray array (height, width), got shape {shape:?}; convert colour first, e.g. PIL's .convert(\"L\")"
             )));
         }
+        too_large(shape[1], shape[0])?;
     }
     let (h, w, values): (usize, usize, Vec<f32>) = if let Ok(bytes) = image.extract::<PyReadonlyArray2<'_, u8>>() {
         let (h, w) = bytes.as_array().dim();
@@ -126,10 +117,20 @@ fn gray(image: &Bound<'_, PyAny>) -> PyResult<locate::Gray> {
         }
         (h, w, values)
     };
-    if h * w > MAX_PIXELS {
-        return Err(invalid(format!("image is {w}×{h}, over the {MAX_PIXELS}-pixel limit (2048×2048); downscale it (the path comes back in its pixels)")));
-    }
+    too_large(w, h)?;
     locate::Gray::from_vec(w, h, values).or_raise()
+}
+
+/// Refuses images over `nets::MAX_PIXELS` (`cargo xtask predict` downscales them; here the
+/// caller does), before their values are copied.
+fn too_large(w: usize, h: usize) -> PyResult<()> {
+    if w.saturating_mul(h) > nets::MAX_PIXELS {
+        return Err(invalid(format!(
+            "image is {w}×{h}, over the {}-pixel limit (2048×2048); downscale it (the path comes back in its pixels)",
+            nets::MAX_PIXELS
+        )));
+    }
+    Ok(())
 }
 
 /// The predicted primitive, in the frame of the path.

@@ -105,7 +105,8 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let pixels: Vec<u8> = dataset.u8(synth::Array::Images)?[test[0] * 1600..(test[0] + 1) * 1600].iter().map(|&v| v * 255).collect();
     let png = image::GrayImage::from_raw(40, 40, pixels).context("building the input image")?;
     png.save(&input).with_context(|| format!("writing {}", input.display()))?;
-    let traced = nets::trace(&model, &crate::predict::load_image(&input, crate::predict::Polarity::Keep)?.gray, 400)?;
+    let light = nets::TraceOptions { polarity: nets::Polarity::LightStrokes, ..nets::TraceOptions::default() };
+    let traced = nets::trace(&model, &crate::predict::load_image(&input)?.gray, &light)?;
     let (params, path) = (traced.params, traced.path);
     let truth = dataset.path(test[0])?;
     let panel = Panel {

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, bail};
 use dmp::{AlDmp, Kind, Solver};
-use nets::Model;
+use nets::{Model, Polarity, TraceOptions};
 use rayon::prelude::*;
 use robot::plot::{Curve, ImagePanel};
 use robot::{Limits, WritingPlane};
@@ -31,7 +31,7 @@ pub struct Args {
     #[arg(long, default_value = "target/predict")]
     pub out: PathBuf,
     /// Dark ink on light paper: invert every image (the networks see light strokes). By
-    /// default the polarity is detected per image.
+    /// default both are tried and the path that agrees better with the ink wins.
     #[arg(long, conflicts_with = "no_invert")]
     pub invert: bool,
     /// Never invert (light strokes on a dark background), whatever the detection says.
@@ -61,22 +61,9 @@ pub struct Args {
     pub frame_id: String,
 }
 
-/// How an image's gray values become the light strokes on dark that the networks see.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Polarity {
-    /// Invert when thin dark structures stand out more than thin light ones (`locate::dark_ink`):
-    /// dark ink on paper.
-    Auto,
-    /// Always invert.
-    Invert,
-    /// Never invert.
-    Keep,
-}
-
-/// Largest input the network is run on, in pixels: VIMEDNet's activations at 2048×2048 take
-/// about 1.6 GB (a 4000×4000 photo took 6.3 GB). Larger images are downscaled to this size,
-/// with a note.
-pub const MAX_PIXELS: u64 = 2048 * 2048;
+/// Largest input the network is run on ([`nets::MAX_PIXELS`]; a 4000×4000 photo took 6.3 GB):
+/// larger images are downscaled to this size, with a note.
+const MAX_PIXELS: u64 = nets::MAX_PIXELS as u64;
 /// Largest image decoded at all (64 megapixels, 256 MB as gray f32); larger ones are refused.
 pub const MAX_DECODE_PIXELS: u64 = 64_000_000;
 
@@ -102,10 +89,8 @@ pub fn load_model(dir: Option<&Path>) -> anyhow::Result<(PathBuf, Model)> {
 /// An input image as the networks see it.
 #[derive(Debug)]
 pub struct Loaded {
-    /// Values in [0, 1], light strokes on dark.
+    /// Values in [0, 1], as the file has them (`nets::trace` decides the polarity).
     pub gray: locate::Gray,
-    /// Whether the gray values were inverted (dark ink on paper).
-    pub inverted: bool,
     /// Network pixels per input pixel: 1, or less when the image was downscaled.
     pub scale: f64,
 }
@@ -113,7 +98,7 @@ pub struct Loaded {
 /// Reads an image for the networks. The format comes from the content, not the extension;
 /// the size is checked from the header before decoding (refused over [`MAX_DECODE_PIXELS`],
 /// downscaled over [`MAX_PIXELS`]); an alpha channel is composited onto white (paper).
-pub fn load_image(path: &Path, polarity: Polarity) -> anyhow::Result<Loaded> {
+pub fn load_image(path: &Path) -> anyhow::Result<Loaded> {
     let open = || -> anyhow::Result<image::ImageReader<std::io::BufReader<std::fs::File>>> {
         let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
         if file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
@@ -154,16 +139,8 @@ pub fn load_image(path: &Path, polarity: Polarity) -> anyhow::Result<Loaded> {
         scale = nw as f64 / w as f64;
     }
     let (w, h) = gray.dimensions();
-    let mut gray = locate::Gray::from_vec(w as usize, h as usize, gray.into_raw()).with_context(|| path.display().to_string())?;
-    let inverted = match polarity {
-        Polarity::Invert => {
-            gray.invert();
-            true
-        }
-        Polarity::Keep => false,
-        Polarity::Auto => locate::to_light_strokes(&mut gray, &locate::LocateOptions::default()),
-    };
-    Ok(Loaded { gray, inverted, scale })
+    let gray = locate::Gray::from_vec(w as usize, h as usize, gray.into_raw()).with_context(|| path.display().to_string())?;
+    Ok(Loaded { gray, scale })
 }
 
 /// The image files of `inputs`: files as given, and the PNG/JPEG files of folders (by
@@ -216,8 +193,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let inputs: Vec<PathBuf> = args.inputs.iter().chain(&args.image).cloned().collect();
     let files = expand(&inputs)?;
     let polarity = match (args.invert, args.no_invert) {
-        (true, _) => Polarity::Invert,
-        (_, true) => Polarity::Keep,
+        (true, _) => Polarity::DarkInk,
+        (_, true) => Polarity::LightStrokes,
         _ => Polarity::Auto,
     };
     let _lock = crate::fsutil::DirLock::acquire(&args.out)?;
@@ -254,8 +231,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
 /// One image: the prediction (and trajectory), then its files, named after the image.
 fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args: &Args) -> anyhow::Result<()> {
-    let Loaded { gray, inverted, scale } = load_image(file, polarity)?;
-    let traced = nets::trace(model, &gray, 400).with_context(|| file.display().to_string())?;
+    let Loaded { gray, scale } = load_image(file)?;
+    let traced = nets::trace(model, &gray, &TraceOptions { polarity, ..TraceOptions::default() }).with_context(|| file.display().to_string())?;
+    let inverted = traced.inverted;
     if traced.doubtful() {
         eprintln!(
             "warning: {}: the path agrees poorly with the image (agreement {:.2} < {}); the digit was probably not found",
@@ -308,7 +286,7 @@ fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args
         "parameters_frame": "the network's frame: the crop's 40×40 grid (input pixels = crop origin + grid × side / 40), or the patch",
     });
     write_atomic(&args.out.join(format!("{name}.path.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    let pixels: Vec<u8> = gray.data.iter().map(|v| ((if inverted { 1.0 - v } else { *v }).clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+    let pixels: Vec<u8> = gray.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
     let panel = ImagePanel {
         title: format!("{} ({w}×{h}{})", file.display(), if inverted { ", dark ink" } else { "" }),
         width: w,

@@ -138,11 +138,9 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
     write_results(model, model_dir, results, &measured, examples)
 }
 
-/// Traces one image as `predict` does (polarity detected) and measures it against `ink`.
+/// Traces one image as `predict` does (polarity decided by `nets::trace`) and measures it against `ink`.
 fn measure(model: &Model, img: &Gray, ink: &[[f64; 2]], title: &str) -> anyhow::Result<(f64, f64, f64, f64, ImagePanel)> {
-    let mut seen = img.clone();
-    locate::to_light_strokes(&mut seen, &locate::LocateOptions::default());
-    let traced = nets::trace(model, &seen, 400).with_context(|| title.to_string())?;
+    let traced = nets::trace(model, img, &nets::TraceOptions::default()).with_context(|| title.to_string())?;
     let path = robot::plot::xy_points(&traced.path);
     let (precision, coverage) = precision_coverage(&path, ink)?;
     let pixels = img.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();

@@ -66,9 +66,9 @@ pub fn measure(model: &Model, cell: Cell, per_digit: usize) -> anyhow::Result<Ce
         .par_iter()
         .map(|&(digit, k)| -> anyhow::Result<[f64; 5]> {
             let opts = SceneOptions { digit, image_size: cell.image, digit_scale: cell.scale, ink: cell.ink, seed: 1000 + k };
-            let mut s = synth::scene(&opts)?;
-            locate::to_light_strokes(&mut s.image, &locate::LocateOptions::default());
-            let traced = nets::trace(model, &s.image, s.path.nrows()).with_context(|| format!("scene {opts:?}"))?;
+            let s = synth::scene(&opts)?;
+            let traced = nets::trace(model, &s.image, &nets::TraceOptions { points: s.path.nrows(), ..Default::default() })
+                .with_context(|| format!("scene {opts:?}"))?;
             let flat = dmp::path::flat_rows;
             let (p, t) = (flat(&traced.path), flat(&s.path));
             let (pp, tp) = (metrics::Points::new(&p, 2)?, metrics::Points::new(&t, 2)?);
@@ -100,8 +100,7 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
     md += &format!("Written by `cargo xtask eval --scenes` with the model `{}`. ", model_dir.display());
     md += "Each row: 100 scenes (25 each of 0, 6, 8, 9) drawn by `synth::scene` with the paper's shape ranges, the digit at a random place; the model finds, crops and traces it (`nets::trace`). ";
     md += "DTW is against the true path in image pixels, and divided by the digit's scale (patch pixels, the unit of the paper's tables); the locator error is the distance between the found and the true box centres; lost = the found centre off by more than 0.7 × the patch side.\n\n";
-    md +=
-        "| image px | digit patch px | ink | DTW px | DTW patch px | locator px | precision px | coverage px | lost |\n|---|---|---|---|---|---|---|---|---|\n";
+    md += "| image px | digit patch px | ink | DTW px | DTW median px | DTW patch px | locator px | precision px | coverage px | lost |\n|---|---|---|---|---|---|---|---|---|---|\n";
     for r in &measured {
         let ink = match r.cell.ink {
             Ink::LightOnClutter => "light on clutter",

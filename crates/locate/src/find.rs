@@ -77,8 +77,8 @@ pub fn find(img: &Gray, opts: &LocateOptions) -> Result<Found, Error> {
 }
 
 /// The `k` most digit-like candidates, best first (see [`find`]; the first is what `find`
-/// returns): each the box of one strong piece with the pieces near it. Candidates whose box
-/// lies inside an earlier one's are skipped. For a caller that can check a candidate (a
+/// returns): each the box of one strong piece with the pieces near it. A piece already merged
+/// into an earlier candidate starts none of its own. For a caller that can check a candidate (a
 /// network tracing its crop) where clutter competes with the digit.
 pub fn find_all(img: &Gray, opts: &LocateOptions, k: usize) -> Result<Vec<Found>, Error> {
     if img.width == 0 || img.height == 0 || img.data.len() != img.width * img.height {
@@ -118,39 +118,63 @@ pub fn find_all(img: &Gray, opts: &LocateOptions, k: usize) -> Result<Vec<Found>
     let mut order: Vec<usize> = (0..pieces.len()).collect();
     order.sort_by(|&a, &b| score(&pieces[b]).total_cmp(&score(&pieces[a])));
     let mut found: Vec<Found> = Vec::new();
+    // Pieces already part of a candidate do not start one of their own.
+    let mut used = vec![false; pieces.len()];
     for &main in &order {
         if found.len() == k {
             break;
         }
-        let inside = |f: &Found| {
-            let (b, q) = (pieces[main].bbox, f.bbox);
-            b[0] >= q[0] && b[1] >= q[1] && b[2] <= q[2] && b[3] <= q[3]
-        };
-        if found.iter().any(inside) {
+        if used[main] {
             continue;
         }
-        found.push(grow(&pieces, main, opts.merge_gap));
+        let taken = grow(&pieces, main, opts.merge_gap);
+        let digit = merged(&pieces, &taken);
+        // A piece much smaller than the box it was merged into may be a digit of its own
+        // beside larger clutter: it keeps its chance to start a candidate.
+        let side_of = |b: &[f64; 4]| (b[2] - b[0]).max(b[3] - b[1]);
+        for (i, _) in taken.iter().enumerate().filter(|(_, t)| **t) {
+            used[i] |= side_of(&pieces[i].bbox) >= OWN_CANDIDATE * digit.size();
+        }
+        found.push(digit);
     }
     Ok(found)
 }
 
-/// Piece `main` with the pieces near it merged in, until none is left within `merge_gap`
-/// × the box's side.
-fn grow(pieces: &[Piece], main: usize, merge_gap: f64) -> Found {
+/// A merged piece whose side is under this fraction of its candidate's may start a
+/// candidate of its own.
+const OWN_CANDIDATE: f64 = 0.4;
+
+/// How much larger than its strongest piece a digit's box may grow by merging: two halves of
+/// a broken loop double it; clutter all around a small digit would grow it without end.
+const GROW_LIMIT: f64 = 2.0;
+
+/// Which pieces make up the digit around piece `main`: the pieces near it merged in, until
+/// none is left within `merge_gap` × the box's side whose merging keeps the box's side within
+/// [`GROW_LIMIT`] × `main`'s.
+fn grow(pieces: &[Piece], main: usize, merge_gap: f64) -> Vec<bool> {
     let mut taken = vec![false; pieces.len()];
     taken[main] = true;
+    let side_of = |b: &[f64; 4]| (b[2] - b[0]).max(b[3] - b[1]);
+    let limit = GROW_LIMIT * side_of(&pieces[main].bbox);
+    let union = |a: &[f64; 4], b: &[f64; 4]| [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])];
     let mut bbox = pieces[main].bbox;
     loop {
-        let side = (bbox[2] - bbox[0]).max(bbox[3] - bbox[1]);
-        let near = (0..pieces.len()).find(|&i| !taken[i] && gap(&bbox, &pieces[i].bbox) <= merge_gap * side);
-        let Some(i) = near else { break };
+        let side = side_of(&bbox);
+        let fits = |i: usize| !taken[i] && gap(&bbox, &pieces[i].bbox) <= merge_gap * side && side_of(&union(&bbox, &pieces[i].bbox)) <= limit;
+        let Some(i) = (0..pieces.len()).find(|&i| fits(i)) else { break };
         taken[i] = true;
-        let b = pieces[i].bbox;
-        bbox = [bbox[0].min(b[0]), bbox[1].min(b[1]), bbox[2].max(b[2]), bbox[3].max(b[3])];
+        bbox = union(&bbox, &pieces[i].bbox);
     }
-    let chosen = pieces.iter().zip(&taken).filter(|(_, t)| **t);
-    let (ink_pixels, pieces) = chosen.fold((0, 0), |(n, k), (p, _)| (n + p.pixels, k + 1));
-    Found { bbox, ink_pixels, pieces }
+    taken
+}
+
+/// The digit made of the `taken` pieces.
+fn merged(pieces: &[Piece], taken: &[bool]) -> Found {
+    let chosen: Vec<&Piece> = pieces.iter().zip(taken).filter(|(_, t)| **t).map(|(p, _)| p).collect();
+    let bbox = chosen.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, p| {
+        [b[0].min(p.bbox[0]), b[1].min(p.bbox[1]), b[2].max(p.bbox[2]), b[3].max(p.bbox[3])]
+    });
+    Found { bbox, ink_pixels: chosen.iter().map(|p| p.pixels).sum(), pieces: chosen.len() }
 }
 
 /// Whether `img` shows dark ink (on a lighter sheet) rather than light strokes: the strongest

@@ -56,7 +56,7 @@ pub use linear::Linear;
 pub use loss::{PathLoss, Standardizer, parameter_loss};
 pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};
-pub use trace::{Frame, LOW_AGREEMENT, Traced, trace};
+pub use trace::{Frame, LOW_AGREEMENT, MAX_PIXELS, Polarity, TraceOptions, Traced, trace};
 pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, RunMeta, Start, Summary, TrainConfig, dataset_hash, train};
 
 use std::path::PathBuf;
@@ -86,6 +86,9 @@ pub enum Error {
         /// The smallest it accepts.
         min: usize,
     },
+    /// No digit could be found in an image.
+    #[error(transparent)]
+    Locate(#[from] locate::Error),
     /// A checkpoint is missing, truncated or for another network.
     #[error("checkpoint: {0}")]
     Checkpoint(String),

@@ -49,6 +49,8 @@ pub struct Traced {
     /// value along the path times the share of the crop's ink (≥ 0.5) within 1.5 grid pixels
     /// of it. Under [`LOW_AGREEMENT`] the digit was probably not found.
     pub agreement: Option<f64>,
+    /// Whether the image was read inverted (as dark ink on light paper).
+    pub inverted: bool,
 }
 
 impl Traced {
@@ -87,11 +89,45 @@ impl Traced {
 /// 17 of the 752 above it.
 pub const LOW_AGREEMENT: f64 = 0.2;
 
-/// Candidates of the locator traced per image.
+/// Candidates of the locator traced per image and polarity.
 pub const CANDIDATES: usize = 4;
 /// How much better (in [`Traced::agreement`]) a later candidate must agree to replace an
 /// earlier one.
 pub const SWITCH_MARGIN: f64 = 0.3;
+
+/// Largest image [`trace`] reads, in pixels (2048 × 2048): a paper-frame VIMEDNet's
+/// activations there take about 1.6 GB. `predict` downscales larger photos to it; the Python
+/// package refuses them.
+pub const MAX_PIXELS: usize = 2048 * 2048;
+
+/// Which way round an image's gray values are: the networks read light strokes on dark.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Polarity {
+    /// Decided per image: for a crop-frame model both ways are traced and the path that
+    /// agrees better with its ink wins, [`locate::dark_ink`]'s judgement first (a switch must
+    /// agree clearly better, by [`SWITCH_MARGIN`]); a patch-frame model takes that judgement.
+    #[default]
+    Auto,
+    /// Light strokes on a darker background: read as it is.
+    LightStrokes,
+    /// Dark ink on lighter paper: inverted first.
+    DarkInk,
+}
+
+/// How [`trace`] reads an image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TraceOptions {
+    /// Samples of the returned path.
+    pub points: usize,
+    /// Which way round the image is.
+    pub polarity: Polarity,
+}
+
+impl Default for TraceOptions {
+    fn default() -> Self {
+        TraceOptions { points: 400, polarity: Polarity::Auto }
+    }
+}
 
 /// The crop's grid as the network reads it (`Crop::grid`), quantized as the training images
 /// were stored (u8), so both see the same levels.
@@ -116,61 +152,118 @@ fn agreement(grid: &Gray, path: &DMatrix<f64>) -> f64 {
 /// strokes left to trace.
 pub const MIN_SIDE: usize = 16;
 
-/// Traces the digit of `image` (light strokes on dark: invert dark ink first), its path
-/// integrated at `points` samples.
-pub fn trace(model: &Model, image: &Gray, points: usize) -> Result<Traced, Error> {
+/// Traces the digit of `image`, its path integrated at `opts.points` samples.
+pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced, Error> {
+    if image.width * image.height > MAX_PIXELS {
+        return Err(Error::Input(format!("{}×{} is over the {MAX_PIXELS}-pixel limit (2048×2048); downscale it", image.width, image.height)));
+    }
     let solver = Solver::new(model.dmp.clone())?;
-    let frame = Frame::of(model.dataset_kind);
-    let (params, mut path, found, crop, agreement) = match frame {
+    let guess_dark = || locate::dark_ink(image, &LocateOptions::default());
+    let mut traced = match Frame::of(model.dataset_kind) {
         Frame::Patch => {
-            let tensor = Tensor::from_vec(image.data.clone(), (1, 1, image.height, image.width), &Device::Cpu)?;
+            let inverted = match opts.polarity {
+                Polarity::Auto => guess_dark(),
+                p => p == Polarity::DarkInk,
+            };
+            let view = if inverted { inverted_copy(image) } else { image.clone() };
+            let tensor = Tensor::from_vec(view.data, (1, 1, image.height, image.width), &Device::Cpu)?;
             let params = model.predict(&tensor, 1)?;
-            let path = model.path(&solver, &params, points)?;
-            (params, path, None, None, None)
+            let path = model.path(&solver, &params, opts.points)?;
+            Traced { params, path, frame: Frame::Patch, found: None, crop: None, agreement: None, inverted }
         }
         Frame::Crop => {
             if image.width.min(image.height) < MIN_SIDE {
                 return Err(Error::InputTooSmall { arch: "a digit finder", width: image.width, height: image.height, min: MIN_SIDE });
             }
-            // Where clutter competes with the digit, the locator's first guess can be a
-            // clutter edge: each of its best few candidates is traced, and the one whose path
-            // agrees best with its own crop's ink wins.
-            let mut candidates = locate::find_all(image, &LocateOptions::default(), CANDIDATES).map_err(|e| Error::Input(e.to_string()))?;
-            // A small digit in a large image (on a sheet inside a busy photo, say) stands out
-            // better against a smaller background box: a few candidates found that way too.
-            let fine = LocateOptions { background_radius: Some((image.width.min(image.height) / 16).max(8)), ..LocateOptions::default() };
-            if let Ok(more) = locate::find_all(image, &fine, CANDIDATES / 2) {
-                candidates.extend(more.into_iter().filter(|f| !candidates.iter().any(|c| c.bbox == f.bbox)).collect::<Vec<_>>());
-            }
-            let crops: Vec<Crop> = candidates.iter().map(Crop::around).collect();
-            let grids: Vec<Gray> = crops.iter().map(|c| cut(image, c)).collect();
-            let n = synth::PATCH;
-            let stacked: Vec<f32> = grids.iter().flat_map(|g| g.data.iter().copied()).collect();
-            let tensor = Tensor::from_vec(stacked, (grids.len(), 1, n, n), &Device::Cpu)?;
-            let all = model.predict(&tensor, grids.len())?;
-            let p = all.len() / grids.len();
-            let mut best: Option<(f64, usize, DMatrix<f64>)> = None;
-            for (i, grid) in grids.iter().enumerate() {
-                let path = model.path(&solver, &all[i * p..(i + 1) * p], points)?;
-                let a = agreement(grid, &path);
-                // The locator's own ranking stands unless a later candidate agrees clearly
-                // better (by `SWITCH_MARGIN`).
-                if best.as_ref().is_none_or(|(b, _, _)| a > *b + SWITCH_MARGIN) {
-                    best = Some((a, i, path));
+            let ways = match opts.polarity {
+                Polarity::Auto => {
+                    let dark = guess_dark();
+                    vec![dark, !dark]
                 }
-            }
-            let (a, i, path) = best.expect("find_all returns at least one candidate");
-            (all[i * p..(i + 1) * p].to_vec(), path, Some(candidates[i].clone()), Some(crops[i]), Some(a))
+                p => vec![p == Polarity::DarkInk],
+            };
+            trace_crops(model, &solver, image, &ways, opts.points)?
         }
     };
-    if params.iter().any(|v| !v.is_finite()) {
+    if traced.params.iter().any(|v| !v.is_finite()) {
         return Err(Error::Input("the network's output is not finite (are its weights?)".into()));
     }
-    if let Some(c) = crop {
+    if let Some(c) = traced.crop {
+        let path = &mut traced.path;
         for i in 0..path.nrows() {
             let p = c.to_image([path[(i, 0)], path[(i, 1)]], synth::PATCH);
             (path[(i, 0)], path[(i, 1)]) = (p[0], p[1]);
         }
     }
-    Ok(Traced { params, path, frame, found, crop, agreement })
+    Ok(traced)
+}
+
+fn inverted_copy(image: &Gray) -> Gray {
+    let mut view = image.clone();
+    view.invert();
+    view
+}
+
+/// One place the digit may be: a locator candidate in one polarity of the image.
+struct Candidate {
+    found: Found,
+    crop: Crop,
+    inverted: bool,
+    grid: Gray,
+}
+
+/// The locator's candidates in `image` read as light strokes (inverted first when `inverted`):
+/// its best few, and a few more found against a smaller background box, where a small digit
+/// in a large image (on a sheet inside a busy photo, say) stands out better.
+fn candidates(image: &Gray, inverted: bool) -> Result<Vec<Candidate>, locate::Error> {
+    let view = if inverted { inverted_copy(image) } else { image.clone() };
+    let coarse = LocateOptions::default();
+    let fine = LocateOptions { background_radius: Some((image.width.min(image.height) / 16).max(8)), ..LocateOptions::default() };
+    let mut found: Vec<Found> = locate::find_all(&view, &coarse, CANDIDATES)?;
+    for f in locate::find_all(&view, &fine, CANDIDATES / 2).unwrap_or_default() {
+        if !found.iter().any(|c| c.bbox == f.bbox) {
+            found.push(f);
+        }
+    }
+    let candidate = |found: Found| {
+        let crop = Crop::around(&found);
+        let grid = cut(&view, &crop);
+        Candidate { found, crop, inverted, grid }
+    };
+    Ok(found.into_iter().map(candidate).collect())
+}
+
+/// Traces every candidate of every polarity in `ways` (in one batch) and keeps the one whose
+/// path agrees best with its own crop's ink; the first way's locator ranking stands unless a
+/// later candidate agrees clearly better (by [`SWITCH_MARGIN`]). The path stays on the grid.
+fn trace_crops(model: &Model, solver: &Solver, image: &Gray, ways: &[bool], points: usize) -> Result<Traced, Error> {
+    // A way in which nothing stands out is skipped; when none is left, the first way's
+    // reason is the answer (a blank image).
+    let mut all: Vec<Candidate> = Vec::new();
+    let mut first_error = None;
+    for &inverted in ways {
+        match candidates(image, inverted) {
+            Ok(found) => all.extend(found),
+            Err(e) => first_error = first_error.or(Some(e)),
+        }
+    }
+    if let (true, Some(e)) = (all.is_empty(), first_error) {
+        return Err(e.into());
+    }
+    let n = synth::PATCH;
+    let stacked: Vec<f32> = all.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
+    let outputs = model.predict(&Tensor::from_vec(stacked, (all.len(), 1, n, n), &Device::Cpu)?, all.len())?;
+    let p = outputs.len() / all.len();
+    let mut best: Option<(f64, usize, DMatrix<f64>)> = None;
+    for (i, c) in all.iter().enumerate() {
+        let path = model.path(solver, &outputs[i * p..(i + 1) * p], points)?;
+        let a = agreement(&c.grid, &path);
+        if best.as_ref().is_none_or(|(b, _, _)| a > *b + SWITCH_MARGIN) {
+            best = Some((a, i, path));
+        }
+    }
+    let (a, i, path) = best.expect("at least one candidate");
+    let c = &all[i];
+    let params = outputs[i * p..(i + 1) * p].to_vec();
+    Ok(Traced { params, path, frame: Frame::Crop, found: Some(c.found.clone()), crop: Some(c.crop), agreement: Some(a), inverted: c.inverted })
 }

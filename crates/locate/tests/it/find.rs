@@ -114,3 +114,41 @@ fn find_all_ranks_the_candidates_and_the_first_is_what_find_returns() {
     assert!((centres[0][0] - 60.0).abs() < 1.0 && (centres[1][0] - 180.0).abs() < 1.0, "{centres:?}");
     assert_eq!(find_all(&img, &LocateOptions::default(), 1).unwrap().len(), 1);
 }
+
+/// Draws the outline of the square `[x0, x1) × [y0, y1)`, `width` px wide, of value `ink`.
+fn frame(img: &mut Gray, [x0, y0, x1, y1]: [usize; 4], width: usize, ink: f32) {
+    for y in y0..y1 {
+        for x in x0..x1 {
+            if x < x0 + width || x >= x1 - width || y < y0 + width || y >= y1 - width {
+                img.set(x, y, ink);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_small_digit_beside_larger_clutter_stays_a_candidate_of_its_own() {
+    use locate::find_all;
+    // A strong square outline of side 120 and, 10 px to its right, a ring of side 23: close
+    // enough to be merged into the outline's box, small enough to start its own candidate.
+    let mut img = Gray::new(240, 180, 0.05);
+    frame(&mut img, [20, 20, 140, 140], 3, 1.0);
+    ring(&mut img, [161.5, 80.0], 10.0, 1.5, 0.8);
+    let all = find_all(&img, &LocateOptions::default(), 3).unwrap();
+    assert_eq!(all[0].bbox, [20.0, 20.0, 173.0, 140.0], "the outline with the ring merged in: {all:?}");
+    let own = all.iter().find(|f| f.size() < 30.0).expect("the ring as a candidate of its own");
+    assert!((own.centre()[0] - 161.5).abs() < 1.0 && (own.centre()[1] - 80.0).abs() < 1.0, "{own:?}");
+    assert!((own.size() - 23.0).abs() <= 1.0, "{own:?}");
+}
+
+#[test]
+fn a_digit_does_not_grow_into_the_clutter_around_it() {
+    // A strong ring of side 23 and, 4 px from it, a thin outline of side 100: merging
+    // it would more than double the box, so the digit stays the ring.
+    let mut img = Gray::new(200, 200, 0.05);
+    ring(&mut img, [60.0, 60.0], 10.0, 1.5, 1.0);
+    frame(&mut img, [76, 20, 176, 120], 1, 0.7);
+    let f = find(&img, &LocateOptions::default()).unwrap();
+    assert!((f.size() - 23.0).abs() <= 1.0 && (f.centre()[0] - 60.0).abs() < 1.0, "{f:?}");
+    assert_eq!(f.pieces, 1);
+}

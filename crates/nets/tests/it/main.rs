@@ -584,7 +584,8 @@ fn the_shipped_model_loads_from_bytes_and_its_image_frame_parameters_trace_its_p
     let bytes = std::fs::read(dir.join("best.safetensors")).unwrap();
     let from_bytes = nets::Model::from_checkpoint_bytes(&bytes, "shipped", &Device::Cpu).unwrap();
     let scene = synth::scene(&synth::SceneOptions { digit: 6, image_size: 160, digit_scale: 1.6, ink: synth::Ink::LightOnClutter, seed: 3 }).unwrap();
-    let (a, b) = (nets::trace(&from_dir, &scene.image, 300).unwrap(), nets::trace(&from_bytes, &scene.image, 300).unwrap());
+    let opts = nets::TraceOptions { points: 300, ..Default::default() };
+    let (a, b) = (nets::trace(&from_dir, &scene.image, &opts).unwrap(), nets::trace(&from_bytes, &scene.image, &opts).unwrap());
     assert_eq!(a.params, b.params, "the same weights, whichever way they were read");
     // The grid-frame parameters mapped into image pixels, integrated independently, give
     // the path that `trace` mapped point by point through the crop.
@@ -595,4 +596,36 @@ fn the_shipped_model_loads_from_bytes_and_its_image_frame_parameters_trace_its_p
     assert!((&mapped - &a.path).abs().max() < 1e-6, "mapped parameters trace the mapped path");
     let err = nets::Model::from_checkpoint_bytes(&bytes[..bytes.len() / 2], "half a file", &Device::Cpu).unwrap_err().to_string();
     assert!(err.starts_with("checkpoint: half a file:"), "{err}");
+}
+
+#[test]
+fn auto_polarity_traces_both_ways_when_dark_clutter_fools_the_guess() {
+    // A light 0 (an ellipse, 3 px stroke) on gray, and thin black hatching beside it that
+    // makes the image look like dark ink to `locate::dark_ink`. Read as dark ink, only the
+    // hatching stands out; read as light strokes, the 0 does: `Polarity::Auto` must find it.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-aldmp");
+    let model = nets::Model::load(&dir, nets::Checkpoint::Best, &Device::Cpu).unwrap();
+    let mut img = locate::Gray::new(160, 120, 0.6);
+    let (c, r) = ([50.0, 60.0], [13.0, 20.0]);
+    for y in 0..120 {
+        for x in 0..160 {
+            let (u, v) = ((x as f64 + 0.5 - c[0]) / r[0], (y as f64 + 0.5 - c[1]) / r[1]);
+            if ((u.hypot(v) - 1.0) * 16.0).abs() < 1.5 {
+                img.set(x, y, 0.95);
+            }
+            if x >= 100 && x < 150 && y >= 20 && y < 100 && (x + y) % 7 == 0 {
+                img.set(x, y, 0.0);
+            }
+        }
+    }
+    assert!(locate::dark_ink(&img, &locate::LocateOptions::default()), "the hatching fools the polarity guess");
+    let auto = nets::trace(&model, &img, &nets::TraceOptions::default()).unwrap();
+    assert!(!auto.inverted, "read as light strokes");
+    let on_ellipse = |p: [f64; 2]| (((p[0] - c[0]) / r[0]).hypot((p[1] - c[1]) / r[1]) - 1.0).abs() * 16.0;
+    let worst = (0..auto.path.nrows()).map(|i| on_ellipse([auto.path[(i, 0)], auto.path[(i, 1)]])).fold(0.0, f64::max);
+    assert!(worst < 3.0, "every path point within about 3 px of the 0 (radial distance scaled to a 16 px radius), worst {worst:.2}");
+    // Forced the other way, the same image gives a path off the 0.
+    let dark = nets::TraceOptions { polarity: nets::Polarity::DarkInk, ..Default::default() };
+    let forced = nets::trace(&model, &img, &dark).unwrap();
+    assert!(forced.inverted && forced.agreement < auto.agreement);
 }
