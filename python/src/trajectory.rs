@@ -41,12 +41,18 @@ pub fn sample<'py>(py: Python<'py>, aldmp: PyRef<'_, AlDmp>, duration: Option<f6
             robot::sample(&solver, p, &Quintic::new(duration)?, dt)
         })
         .or_raise()?;
-    let out = PyDict::new(py);
-    out.set_item("t", convert::vector(py, trajectory.t))?;
+    let out = kinematics(py, trajectory.t, [trajectory.position, trajectory.velocity, trajectory.acceleration])?;
     out.set_item("s", convert::vector(py, trajectory.s))?;
-    out.set_item("position", convert::matrix(py, trajectory.position))?;
-    out.set_item("velocity", convert::matrix(py, trajectory.velocity))?;
-    out.set_item("acceleration", convert::matrix(py, trajectory.acceleration))?;
+    Ok(out)
+}
+
+/// The dict both samplers return: `t` and the `[position, velocity, acceleration]` matrices.
+fn kinematics(py: Python<'_>, t: Vec<f64>, [position, velocity, acceleration]: [nalgebra::DMatrix<f64>; 3]) -> PyResult<Bound<'_, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("t", convert::vector(py, t))?;
+    out.set_item("position", convert::matrix(py, position))?;
+    out.set_item("velocity", convert::matrix(py, velocity))?;
+    out.set_item("acceleration", convert::matrix(py, acceleration))?;
     Ok(out)
 }
 
@@ -74,6 +80,9 @@ pub fn write<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let Some(first) = segments.first() else { return Err(crate::convert::invalid("segments is empty")) };
     let config = first.config.clone();
+    if let Some(k) = segments.iter().position(|s| s.config != config) {
+        return Err(crate::convert::invalid(format!("segments[{k}] has other DMP constants than segments[0]; the segments of one path share them")));
+    }
     let parts: Vec<dmp::AlDmp> = segments.iter().map(|s| s.inner.clone()).collect();
     let (max_speed, max_acceleration) = limits;
     let trajectory = py
@@ -84,11 +93,7 @@ pub fn write<'py>(
             plane.compose(&pieces, &robot::Compose { transit, dt, touch: touch * scale })
         })
         .or_raise()?;
-    let out = PyDict::new(py);
-    out.set_item("t", convert::vector(py, trajectory.t))?;
-    out.set_item("position", convert::matrix(py, trajectory.position))?;
-    out.set_item("velocity", convert::matrix(py, trajectory.velocity))?;
-    out.set_item("acceleration", convert::matrix(py, trajectory.acceleration))?;
+    let out = kinematics(py, trajectory.t, [trajectory.position, trajectory.velocity, trajectory.acceleration])?;
     out.set_item("pen_down", numpy::IntoPyArray::into_pyarray(trajectory.pen_down, py))?;
     Ok(out)
 }

@@ -104,3 +104,11 @@ def test_written_segments_rest_at_the_corner_and_lift_between_strokes():
     two = im2path.robot.write([down, across, apart], limits=limits)
     lifts = np.count_nonzero(two["pen_down"][:-1] & ~two["pen_down"][1:])
     assert lifts == 1 and two["position"][:, 2].max() == pytest.approx(0.02)
+
+
+def test_segments_with_other_dmp_constants_are_refused():
+    points = np.linspace([5, 5], [5, 30], 60)
+    ours = im2path.AlDmp.fit(points)
+    other = im2path.AlDmp.fit(points, config=im2path.Config(n_basis=20))
+    with pytest.raises(im2path.Error, match=r"segments\[1\] has other DMP constants"):
+        im2path.robot.write([ours, other], limits=(50.0, 500.0))
