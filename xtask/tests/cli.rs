@@ -389,3 +389,34 @@ fn a_segmented_run_trains_evaluates_and_gives_a_trajectory_that_rests_at_its_cor
     assert!(speed(&rows[0]) < 1e-12 && speed(rows.last().unwrap()) < 1e-12);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_ts_aldmp_row_trained_alone_equals_its_plain_twin_which_it_then_reuses() {
+    let dir = std::env::temp_dir().join(format!("im2path-twin-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |only: &str, root: &str| {
+        let (ok, stdout, stderr) = xtask(&["reproduce", "--scale", "tiny", "--table", "1", "--only", only, "--root", root, "--results", root], &dir);
+        assert!(ok, "{stdout}\n{stderr}");
+        stdout
+    };
+    let cells = |root: &str, row: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.join(format!("{root}/tiny/{row}/result.json"))).unwrap()).unwrap()
+    };
+    // Trained on its own (no finished twin), then the plain row: the same numbers, bit for bit.
+    let alone = run("t1-imednet-aldmp-path-ts", "a");
+    assert!(alone.contains("epoch") && !alone.contains("same computation"), "{alone}");
+    run("t1-imednet-aldmp-path", "a");
+    let (ts, plain) = (cells("a", "t1-imednet-aldmp-path-ts"), cells("a", "t1-imednet-aldmp-path"));
+    for key in ["dtw_px", "dtw_mean_aligned_px", "best_epoch"] {
+        assert_eq!(ts[0][key], plain[0][key], "{key}");
+    }
+    assert!(ts[0].get("same_as").is_none());
+    // Both in one run: the plain row trains, the TS row takes its result and says so.
+    let both = run("t1-imednet-aldmp-path,t1-imednet-aldmp-path-ts", "b");
+    assert!(both.contains("the same computation as t1-imednet-aldmp-path"), "{both}");
+    let reused = cells("b", "t1-imednet-aldmp-path-ts");
+    assert_eq!(reused[0]["same_as"], "t1-imednet-aldmp-path");
+    assert_eq!((reused[0]["ts"].as_bool(), &reused[0]["dtw_px"], &reused[0]["id"]), (Some(true), &ts[0]["dtw_px"], &ts[0]["id"]));
+    assert!(std::fs::read_to_string(dir.join("b/table1.md")).unwrap().contains("(= t1-imednet-aldmp-path: the same inputs"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

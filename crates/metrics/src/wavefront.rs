@@ -19,7 +19,54 @@
 use crate::dtw::Points;
 
 /// `(cost, steps)` of the optimal alignment of `a` and `b` (both non-empty).
+///
+/// The loops below are compiled three times: for the baseline x86-64 target (SSE2, two f64
+/// lanes), with AVX2 (four) and with AVX-512 (eight), the widest the CPU has chosen at run
+/// time. The square root and the additions are
+/// IEEE-exact in every width and no operation is fused, so both give the same bits (tested).
 pub(crate) fn cost(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx512f") {
+        return wide::avx512(a, b);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        return wide::avx2(a, b);
+    }
+    cost_portable(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+mod wide {
+    use super::{Points, cost_portable};
+
+    #[target_feature(enable = "avx512f")]
+    fn avx512_copy(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
+        cost_portable(a, b)
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn avx2_copy(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
+        cost_portable(a, b)
+    }
+
+    /// Only where the CPU reports AVX-512F.
+    pub(super) fn avx512(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
+        // SAFETY: `cost` checks AVX-512F before calling.
+        unsafe { avx512_copy(a, b) }
+    }
+
+    /// Only where the CPU reports AVX2.
+    pub(super) fn avx2(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
+        // SAFETY: `cost` checks AVX2 before calling.
+        unsafe { avx2_copy(a, b) }
+    }
+}
+
+/// [`cost`] for whatever target the crate is compiled for; inlined into each wider copy.
+#[inline(always)]
+pub(crate) fn cost_portable(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
     let (n, m, dim) = (a.len(), b.len(), a.dim());
     // Coordinates by dimension; b reversed (row r holds b's point m − 1 − r).
     let a_by_dim: Vec<Vec<f64>> = (0..dim).map(|t| (0..n).map(|i| a.point(i)[t]).collect()).collect();
@@ -72,4 +119,40 @@ pub(crate) fn cost(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
         std::mem::swap(&mut st1, &mut st0);
     }
     (acc1[n], st1[n] as usize)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The run-time chosen copy and the baseline copy give the same bits.
+    #[test]
+    fn every_compiled_width_gives_the_same_bits() {
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 40.0
+        };
+        for (n, m, dim) in [(1, 1, 2), (7, 300, 2), (517, 483, 2), (64, 65, 3), (200, 9, 1)] {
+            let a: Vec<f64> = (0..n * dim).map(|_| next()).collect();
+            let b: Vec<f64> = (0..m * dim).map(|_| next()).collect();
+            let (pa, pb) = (Points::new(&a, dim).unwrap(), Points::new(&b, dim).unwrap());
+            let base = cost_portable(pa, pb);
+            let mut copies = vec![("dispatched", cost(pa, pb))];
+            #[cfg(target_arch = "x86_64")]
+            for (name, has, f) in [
+                ("avx2", std::is_x86_feature_detected!("avx2"), wide::avx2 as fn(Points<'_>, Points<'_>) -> (f64, usize)),
+                ("avx512", std::is_x86_feature_detected!("avx512f"), wide::avx512),
+            ] {
+                if has {
+                    copies.push((name, f(pa, pb)));
+                }
+            }
+            for (name, got) in copies {
+                assert_eq!((got.0.to_bits(), got.1), (base.0.to_bits(), base.1), "{name}, {n}×{m}, dim {dim}");
+            }
+        }
+    }
 }

@@ -258,7 +258,11 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     publish(out, "infer_speed", &doc, &md)
 }
 
-/// DTW of random 2-D 500-point pairs, exact (no band), cost only; best of 20 passes.
+/// Rounds of the DTW suite, ours and the peer alternating.
+const DTW_ROUNDS: usize = 3;
+
+/// DTW of random 2-D 500-point pairs, exact (no band), cost only; best of 20 passes in each of
+/// [`DTW_ROUNDS`] alternating rounds.
 pub fn dtw(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     let (n, pairs, repeats, seed) = (500usize, 20usize, 20usize, 7u64);
     let mut state = seed;
@@ -282,18 +286,27 @@ pub fn dtw(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         }
         Ok(best)
     };
-    let best = time(metrics::DtwOptions::default())?;
-    // A band wider than the sequences selects the row-by-row kernel: the same result, the
-    // kernel every evaluation used before the anti-diagonal one.
-    let rows = time(metrics::DtwOptions { band: Some(n), with_path: false })?;
+    // This VM's speed drifts over seconds: the two sides alternate, and each keeps its best
+    // round.
+    let (mut best, mut rows, mut peer) = (f64::INFINITY, f64::INFINITY, Err("not run".to_string()));
+    for _ in 0..DTW_ROUNDS {
+        best = best.min(time(metrics::DtwOptions::default())?);
+        // A band wider than the sequences selects the row-by-row kernel: the same result,
+        // the kernel every evaluation used before the anti-diagonal one.
+        rows = rows.min(time(metrics::DtwOptions { band: Some(n), with_path: false })?);
+        let round = ask(peers, Peer::Dtaidistance, json!({"job": "dtw", "n": n, "pairs": pairs, "repeats": repeats, "seed": seed}));
+        let seconds = |r: &Result<Value, String>| r.as_ref().map_or(f64::INFINITY, |p| f(&p["best_seconds_per_pair"]));
+        if round.is_ok() && seconds(&round) < seconds(&peer) || peer.is_err() {
+            peer = round;
+        }
+    }
     println!("ours dtw {n}×{n}: {:.3} ms per pair (row kernel {:.3} ms)", best * 1e3, rows * 1e3);
-    let peer = ask(peers, Peer::Dtaidistance, json!({"job": "dtw", "n": n, "pairs": pairs, "repeats": repeats, "seed": seed}));
     let theirs = peer.as_ref().ok().map(|p| f(&p["best_seconds_per_pair"]));
     let doc = json!({"command": "cargo xtask bench --suite dtw --peer dtaidistance", "machine": machine(), "n": n, "pairs": pairs,
-        "repeats": repeats, "ours_best_seconds_per_pair": best, "ours_row_kernel_best_seconds_per_pair": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
+        "repeats": repeats, "rounds": DTW_ROUNDS, "ours_best_seconds_per_pair": best, "ours_row_kernel_best_seconds_per_pair": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
     let md = format!(
         "# DTW speed, side by side\n\nProduced by `cargo xtask bench --suite dtw --peer dtaidistance` on {}: exact DTW (no band, cost \
-         only) of {pairs} random 2-D pairs of {n} points each, best of {repeats} passes. Ours sums Euclidean point distances \
+         only) of {pairs} random 2-D pairs of {n} points each, best of {repeats} passes in each of {DTW_ROUNDS} rounds, ours and the peer alternating. Ours sums Euclidean point distances \
          (`metrics::dtw`, the paper's metric); dtaidistance's `dtw_ndim.distance_fast` sums squared distances and takes one root at \
          the end, so it does one square root fewer per cell: the same table, slightly less work.\n\n{}\n\n\
          | ours ms / pair (anti-diagonal kernel) | ours, row kernel | peer ms / pair | peer / ours (speed-up) |\n|---|---|---|---|\n| {:.3} | {:.3} | {} | {} |\n",

@@ -248,6 +248,10 @@ pub struct Cell {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub eq24: Option<Eq24>,
     pub paper: Option<Stat>,
+    /// The row whose training and evaluation this cell's are, bit for bit: its dataset holds
+    /// the same inputs ([`ALDMP_INPUTS`]), so its result was taken instead of training again.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub same_as: Option<String>,
 }
 
 /// Mean ± std over n samples.
@@ -386,6 +390,10 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str
         return serde_json::from_str(&text).with_context(|| format!("{}: not a row result; remove it to re-evaluate", result.display()));
     }
     let ds = ensure_dataset(scale_dir, row, scale, tag)?;
+    if let Some(cells) = twin_result(row, recipe, scale, scale_dir, &ds, tag)? {
+        write_atomic(&result, (serde_json::to_string_pretty(&cells)? + "\n").as_bytes())?;
+        return Ok(cells);
+    }
     let device = Device::Cpu;
     let cfg = TrainConfig {
         net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments: 1 },
@@ -457,10 +465,43 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str
             dtw_mean_aligned_px: stat(&report.overall.dtw_mean_aligned_px),
             eq24,
             paper: paper.map(|(mean, std)| Stat { mean, std, n: None }),
+            same_as: None,
         });
     }
     write_atomic(&result, (serde_json::to_string_pretty(&cells)? + "\n").as_bytes())?;
     Ok(cells)
+}
+
+/// What an AL-DMP row reads from its dataset, for training (`nets::Data::load`) and for the
+/// DTW evaluation (the stored paths); the splits are in the manifest.
+const ALDMP_INPUTS: [synth::Array; 6] =
+    [synth::Array::Images, synth::Array::AldmpFit, synth::Array::PathsResampled, synth::Array::Digit, synth::Array::PathPoints, synth::Array::PathOffsets];
+
+/// A TS AL-DMP row's cells taken from its plain twin ([`Row::plain_twin`]) when the twin is
+/// finished, this row has not started training, and the two datasets hold the same
+/// [`ALDMP_INPUTS`] and splits: the same computation, so the same result, without the hours.
+fn twin_result(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, ds: &Dataset, tag: &str) -> anyhow::Result<Option<Vec<Cell>>> {
+    let Some(twin) = row.plain_twin() else { return Ok(None) };
+    let twin_file = scale_dir.join(recipe.folder(&twin)).join("result.json");
+    if !twin_file.exists() || scale_dir.join(recipe.folder(row)).join("last.safetensors").exists() {
+        return Ok(None);
+    }
+    let twin_ds = ensure_dataset(scale_dir, &twin, scale, tag)?;
+    let same =
+        ds.manifest.splits == twin_ds.manifest.splits && ALDMP_INPUTS.iter().all(|a| ds.arrays.get(a).is_some() && ds.arrays.get(a) == twin_ds.arrays.get(a));
+    if !same {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&twin_file).with_context(|| format!("reading {}", twin_file.display()))?;
+    let cells: Vec<Cell> = serde_json::from_str(&text).with_context(|| format!("{}: not a row result", twin_file.display()))?;
+    println!(
+        "{tag} the same computation as {}: the two datasets hold the same images, paths and splits (only the time schedule differs), so its result is this row's",
+        twin.id
+    );
+    let paper = |size: usize| row.cells.iter().find(|c| c.0 == size).and_then(|c| c.1).map(|(mean, std)| Stat { mean, std, n: None });
+    Ok(Some(
+        cells.into_iter().map(|c| Cell { id: row.cell_id(c.test_size), ts: row.ts, paper: paper(c.test_size), same_as: Some(twin.id.clone()), ..c }).collect(),
+    ))
 }
 
 /// Eq 24, `mean_b ½ Σ_a (p_ba − p*_ba)²`, of predicted raw parameters (rows in the order of

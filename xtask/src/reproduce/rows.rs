@@ -42,6 +42,18 @@ impl Row {
         if self.table == 1 { self.id.clone() } else { format!("{}@{size}", self.id) }
     }
 
+    /// For a TS AL-DMP row, the plain row of its table with the same network, loss and size:
+    /// the AL-DMP targets do not use the time schedule, so where the two datasets hold the
+    /// same images and paths the two trainings are one computation.
+    pub fn plain_twin(&self) -> Option<Row> {
+        if !self.ts || self.head != Kind::ArcLength {
+            return None;
+        }
+        all()
+            .into_iter()
+            .find(|r| !r.ts && r.table == self.table && r.net == self.net && r.head == self.head && r.loss == self.loss && r.train_size == self.train_size)
+    }
+
     /// The paper's row label.
     pub fn label(&self) -> String {
         let data = if self.ts { "Temp. scal. s-MNIST" } else { "s-MNIST" };

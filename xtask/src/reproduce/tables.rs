@@ -133,8 +133,9 @@ fn details(file: &TableFile, all: &[Row], table: u8) -> String {
         let eq24 = c.eq24.map_or("—".into(), |e| format!("{:.3} / {:.3}", e.raw, e.standardized));
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} ({}) | {} | {} | {} | {:.0} | {} | {} |",
+            "| {}{} | {} | {} | {} ({}) | {} | {} | {} | {:.0} | {} | {} |",
             c.id,
+            c.same_as.as_ref().map_or(String::new(), |t| format!(" (= {t}: the same inputs, the same computation)")),
             c.scale,
             c.recipe,
             c.epochs,
