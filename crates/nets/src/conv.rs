@@ -150,36 +150,43 @@ impl Geometry {
         }
     }
 
-    /// One padded sample's output `yb: (O, Ho, Wo)`, its rows cut into bands that unfold and
-    /// multiply in parallel (for one large image, where the samples give no parallelism), then
-    /// gathered per output channel in parallel.
+    /// One padded sample's output `yb: (O, Ho, Wo)`, its rows cut into bands that unfold,
+    /// multiply and write their rows of every output channel in parallel (for one large image,
+    /// where the samples give no parallelism). Bands are small enough that their unfolding
+    /// stays in cache ([`band_rows`]), and each worker reuses its two buffers: the first
+    /// version unfolded 8 bands of up to 14 MB each, zero-filled afresh, and gathered the
+    /// results in a second pass.
     fn forward_by_bands(&self, xp: &[f32], w: &[f32], bias: &[f32], yb: &mut [f32]) -> Result<()> {
-        let (ckk, wp) = (self.ckk(), self.padded().1);
-        // Bands of at least 8 rows, four per thread so that uneven bands even out.
-        let rows = self.ho.div_ceil(4 * rayon::current_num_threads()).max(8).min(self.ho);
-        let bands: Vec<(usize, usize)> = (0..self.ho).step_by(rows).map(|r0| (r0, rows.min(self.ho - r0))).collect();
-        let wide: Vec<Vec<f32>> = bands
-            .par_iter()
-            .map_init(
-                || vec![0f32; ckk * rows * wp],
-                |cols, &(r0, n_rows)| -> Result<Vec<f32>> {
-                    self.im2col_wide(xp, (r0, n_rows), cols);
-                    let nw = n_rows * wp;
-                    let mut out = vec![0f32; self.o * nw];
-                    matmul(&mut out, Mat::row_major(self.o, nw), w, Mat::row_major(self.o, ckk), cols, Mat::row_major(ckk, nw), Output::Replace, Threads::One)?;
-                    Ok(out)
-                },
-            )
-            .collect::<Result<_>>()?;
-        yb.par_chunks_mut(self.out_len()).zip(bias).enumerate().for_each(|(co, (plane, &b))| {
-            for (&(r0, n_rows), band) in bands.iter().zip(&wide) {
-                let src = &band[co * n_rows * wp..][..n_rows * wp];
-                for (rr, row) in src.chunks_exact(wp).enumerate() {
-                    plane[(r0 + rr) * self.wo..][..self.wo].iter_mut().zip(&row[..self.wo]).for_each(|(d, v)| *d = v + b);
+        let (ckk, wp, wo) = (self.ckk(), self.padded().1, self.wo);
+        let rows = band_rows(ckk * wp * size_of::<f32>(), self.ho);
+        // Each band's rows of every output channel: disjoint slices of `yb`.
+        let mut jobs: Vec<(usize, Vec<&mut [f32]>)> = (0..self.ho).step_by(rows).map(|r0| (r0, Vec::with_capacity(self.o))).collect();
+        for plane in yb.chunks_mut(self.out_len()) {
+            for (job, part) in jobs.iter_mut().zip(plane.chunks_mut(rows * wo)) {
+                job.1.push(part);
+            }
+        }
+        let buffers = || (vec![0f32; ckk * rows * wp], vec![0f32; self.o * rows * wp]);
+        jobs.into_par_iter().try_for_each_init(buffers, |(cols, out), (r0, parts)| -> Result<()> {
+            let nw = rows.min(self.ho - r0) * wp;
+            self.im2col_wide(xp, (r0, nw / wp), cols);
+            matmul(
+                &mut out[..self.o * nw],
+                Mat::row_major(self.o, nw),
+                w,
+                Mat::row_major(self.o, ckk),
+                cols,
+                Mat::row_major(ckk, nw),
+                Output::Replace,
+                Threads::One,
+            )?;
+            for ((dst, src), &b) in parts.into_iter().zip(out.chunks_exact(nw)).zip(bias) {
+                for (d, s) in dst.chunks_exact_mut(wo).zip(src.chunks_exact(wp)) {
+                    d.iter_mut().zip(&s[..wo]).for_each(|(d, v)| *d = v + b);
                 }
             }
-        });
-        Ok(())
+            Ok(())
+        })
     }
 
     /// `(O, Ho, Wp)` → `(O, Ho, Wo)`, the wrapped columns dropped, `bias` added.
@@ -213,6 +220,18 @@ impl Geometry {
             }
         }
     }
+}
+
+/// Bytes of one band's unfolding that [`Geometry::forward_by_bands`] aims at: well inside a
+/// core's L2 cache, so the GEMM reads it from there.
+const BAND_BYTES: usize = 512 * 1024;
+
+/// Output rows per band for an unfolding of `bytes_per_row` per output row: about
+/// [`BAND_BYTES`], and at least four bands per thread so that uneven bands even out.
+fn band_rows(bytes_per_row: usize, ho: usize) -> usize {
+    let cached = (BAND_BYTES / bytes_per_row.max(1)).max(1);
+    let spread = ho.div_ceil(4 * rayon::current_num_threads()).max(1);
+    cached.min(spread).min(ho).max(1)
 }
 
 /// `y = x ⋆ w + b`.
@@ -375,10 +394,17 @@ impl CustomOp1 for MaxPool2 {
         let x = slice("max_pool2", s, l)?;
         let (ho, wo) = (h / 2, w / 2);
         let mut y = vec![0f32; b * c * ho * wo];
+        // The values `argmax2` selects, taken with the same comparisons in the same order,
+        // but row by row from slices, so the loop has no bounds checks and vectorizes (the
+        // cell-by-cell version was an eighth of a 680 px VIMEDNet forward pass).
         y.par_chunks_mut((ho * wo).max(1)).enumerate().for_each(|(p, yp)| {
-            for oy in 0..ho {
-                for ox in 0..wo {
-                    yp[oy * wo + ox] = x[argmax2(x, w, p * h * w, oy, ox)];
+            for (oy, yrow) in yp.chunks_exact_mut(wo.max(1)).enumerate() {
+                let top = &x[p * h * w + 2 * oy * w..][..2 * wo];
+                let bottom = &x[p * h * w + (2 * oy + 1) * w..][..2 * wo];
+                for ((v, t), b) in yrow.iter_mut().zip(top.chunks_exact(2)).zip(bottom.chunks_exact(2)) {
+                    let m = if t[1] > t[0] { t[1] } else { t[0] };
+                    let m = if b[0] > m { b[0] } else { m };
+                    *v = if b[1] > m { b[1] } else { m };
                 }
             }
         });

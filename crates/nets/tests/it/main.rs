@@ -13,10 +13,12 @@ use util::*;
 #[test]
 fn custom_convolution_matches_candle_forward_and_backward() {
     let dev = cpu();
-    // One sample of 37 rows (padded) is computed in five bands of output rows, the last one
-    // short. The last case has more samples than the pool has threads: ten whole gradient
-    // chunks of four samples and a partial one of two.
-    for (pad, k, c, o, hw, b) in [(0, 5, 1, 10, 12, 3), (1, 3, 3, 4, 9, 3), (0, 3, 2, 5, 7, 1), (1, 3, 2, 4, 37, 1), (0, 3, 2, 6, 16, 42)] {
+    // One sample of 37 rows (padded) is computed in bands of output rows (five rows each on
+    // two threads), the last one short; one of 60 × 61 with 20 channels in bands of four rows,
+    // as many as fit the band's cache budget. The last case has more samples than the pool has
+    // threads: ten whole gradient chunks of four samples and a partial one of two.
+    for (pad, k, c, o, hw, b) in [(0, 5, 1, 10, 12, 3), (1, 3, 3, 4, 9, 3), (0, 3, 2, 5, 7, 1), (1, 3, 2, 4, 37, 1), (0, 5, 20, 3, 60, 1), (0, 3, 2, 6, 16, 42)]
+    {
         let x = Var::from_tensor(&noise((b, c, hw, hw + 1), -1.0, 1.0, 1).unwrap()).unwrap();
         let w = Var::from_tensor(&noise((o, c, k, k), -1.0, 1.0, 2).unwrap()).unwrap();
         let bias = Var::from_tensor(&noise(o, -1.0, 1.0, 3).unwrap()).unwrap();
