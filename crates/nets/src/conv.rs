@@ -371,17 +371,14 @@ pub fn max_pool2(x: &Tensor) -> Result<Tensor> {
 
 struct MaxPool2;
 
-/// The flat input index of the maximum of output cell `(plane, oy, ox)`; ties go to the
-/// first in row-major order, as in candle and PyTorch.
-fn argmax2(x: &[f32], w: usize, base: usize, oy: usize, ox: usize) -> usize {
-    let i = base + 2 * oy * w + 2 * ox;
-    let mut best = i;
-    for j in [i + 1, i + w, i + w + 1] {
-        if x[j] > x[best] {
-            best = j;
-        }
-    }
-    best
+/// The maximum of one 2×2 window, its top row `t` and bottom row `b`, and which of its cells
+/// holds it (0, 1 top, 2, 3 bottom); ties go to the first in row-major order, as in candle and
+/// PyTorch. Selects, not branches, so the loops that call it vectorize.
+#[inline(always)]
+fn window_max(t: &[f32], b: &[f32]) -> (f32, usize) {
+    let (m, k) = if t[1] > t[0] { (t[1], 1) } else { (t[0], 0) };
+    let (m, k) = if b[0] > m { (b[0], 2) } else { (m, k) };
+    if b[1] > m { (b[1], 3) } else { (m, k) }
 }
 
 impl CustomOp1 for MaxPool2 {
@@ -394,17 +391,14 @@ impl CustomOp1 for MaxPool2 {
         let x = slice("max_pool2", s, l)?;
         let (ho, wo) = (h / 2, w / 2);
         let mut y = vec![0f32; b * c * ho * wo];
-        // The values `argmax2` selects, taken with the same comparisons in the same order,
-        // but row by row from slices, so the loop has no bounds checks and vectorizes (the
-        // cell-by-cell version was an eighth of a 680 px VIMEDNet forward pass).
+        // Row by row from slices, so the loop has no bounds checks and vectorizes (cell by
+        // cell through an index function it was an eighth of a 680 px VIMEDNet forward pass).
         y.par_chunks_mut((ho * wo).max(1)).enumerate().for_each(|(p, yp)| {
             for (oy, yrow) in yp.chunks_exact_mut(wo.max(1)).enumerate() {
                 let top = &x[p * h * w + 2 * oy * w..][..2 * wo];
                 let bottom = &x[p * h * w + (2 * oy + 1) * w..][..2 * wo];
                 for ((v, t), b) in yrow.iter_mut().zip(top.chunks_exact(2)).zip(bottom.chunks_exact(2)) {
-                    let m = if t[1] > t[0] { t[1] } else { t[0] };
-                    let m = if b[0] > m { b[0] } else { m };
-                    *v = if b[1] > m { b[1] } else { m };
+                    *v = window_max(t, b).0;
                 }
             }
         });
@@ -429,11 +423,20 @@ impl candle_core::CustomOp2 for MaxPool2Grad {
         let (x, gy) = (slice("max_pool2", s1, l1)?, slice("max_pool2", s2, l2)?);
         let (ho, wo) = (h / 2, w / 2);
         let mut gx = vec![0f32; b * c * h * w];
-        gx.par_chunks_mut(h * w).enumerate().for_each(|(p, gxp)| {
+        // Row by row from slices, as the forward pass: all four cells of each window written
+        // (the gradient at its maximum, `+ 0.0` as the sum into zeros gave, zero elsewhere).
+        gx.par_chunks_mut((h * w).max(1)).enumerate().for_each(|(p, gxp)| {
             for oy in 0..ho {
-                for ox in 0..wo {
-                    let at = argmax2(x, w, p * h * w, oy, ox) - p * h * w;
-                    gxp[at] += gy[p * ho * wo + oy * wo + ox];
+                let top = &x[p * h * w + 2 * oy * w..][..2 * wo];
+                let bottom = &x[p * h * w + (2 * oy + 1) * w..][..2 * wo];
+                let (g_top, g_rest) = gxp[2 * oy * w..].split_at_mut(w);
+                let (g_top, g_bottom) = (&mut g_top[..2 * wo], &mut g_rest[..2 * wo]);
+                let g_row = &gy[p * ho * wo + oy * wo..][..wo];
+                let cells = top.chunks_exact(2).zip(bottom.chunks_exact(2)).zip(g_top.chunks_exact_mut(2).zip(g_bottom.chunks_exact_mut(2))).zip(g_row);
+                for (((t, b), (gt, gb)), &g) in cells {
+                    let k = window_max(t, b).1;
+                    let at = |i: usize| if k == i { g + 0.0 } else { 0.0 };
+                    (gt[0], gt[1], gb[0], gb[1]) = (at(0), at(1), at(2), at(3));
                 }
             }
         });
