@@ -39,8 +39,9 @@ impl Model {
     }
 
     /// Traces the digit in `image`, a 2-D gray array (uint8 0–255, or floats in [0, 1]):
-    /// light strokes on dark, or dark ink on paper, detected unless `invert` says
-    /// (True: dark ink, False: light strokes). The path has `points` samples.
+    /// light strokes on dark, or dark ink on paper: both are tried and the path that lies
+    /// better on its ink wins, unless `invert` says (True: dark ink, False: light strokes).
+    /// The path has `points` samples.
     #[pyo3(signature = (image, *, invert = None, points = 400))]
     fn predict(&self, py: Python<'_>, image: &Bound<'_, PyAny>, invert: Option<bool>, points: usize) -> PyResult<Prediction> {
         let gray = gray(image)?;
