@@ -394,11 +394,12 @@ fn a_segmented_run_trains_evaluates_and_gives_a_trajectory_that_rests_at_its_cor
 fn a_ts_aldmp_row_trained_alone_equals_its_plain_twin_which_it_then_reuses() {
     let dir = std::env::temp_dir().join(format!("im2path-twin-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let run = |only: &str, root: &str| {
-        let (ok, stdout, stderr) = xtask(&["reproduce", "--scale", "tiny", "--table", "1", "--only", only, "--root", root, "--results", root], &dir);
+    let run_in = |only: &str, root: &str, results: &str| {
+        let (ok, stdout, stderr) = xtask(&["reproduce", "--scale", "tiny", "--table", "1", "--only", only, "--root", root, "--results", results], &dir);
         assert!(ok, "{stdout}\n{stderr}");
         stdout
     };
+    let run = |only: &str, root: &str| run_in(only, root, root);
     let cells = |root: &str, row: &str| -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(dir.join(format!("{root}/tiny/{row}/result.json"))).unwrap()).unwrap()
     };
@@ -418,5 +419,9 @@ fn a_ts_aldmp_row_trained_alone_equals_its_plain_twin_which_it_then_reuses() {
     assert_eq!(reused[0]["same_as"], "t1-imednet-aldmp-path");
     assert_eq!((reused[0]["ts"].as_bool(), &reused[0]["dtw_px"], &reused[0]["id"]), (Some(true), &ts[0]["dtw_px"], &ts[0]["id"]));
     assert!(std::fs::read_to_string(dir.join("b/table1.md")).unwrap().contains("(= t1-imednet-aldmp-path: the same inputs"));
+    // With the plain row's folder gone, its cells in the results file stand in the same way.
+    let from_file = run_in("t1-imednet-aldmp-path-ts", "c", "b");
+    assert!(from_file.contains("same computation") && from_file.contains("table1.json") && !from_file.contains("epoch"), "{from_file}");
+    assert_eq!(cells("c", "t1-imednet-aldmp-path-ts")[0]["dtw_px"], ts[0]["dtw_px"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }

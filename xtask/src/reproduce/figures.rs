@@ -27,9 +27,12 @@ pub fn write(results: &Path, scale_dir: &Path, scale: &Scale) -> anyhow::Result<
     }
     for net in ["imednet", "cimednet"] {
         let (dmp_run, aldmp_run) = (scale_dir.join(format!("t1-{net}-dmp-path-ts")), scale_dir.join(format!("t1-{net}-aldmp-path-ts")));
-        if dmp_run.join("result.json").exists() && aldmp_run.join("result.json").exists() {
+        // A TS AL-DMP row taken from its plain twin (`same_as`) has no weights of its own: the
+        // twin's were trained on the same inputs.
+        let aldmp_weights = [aldmp_run.clone(), scale_dir.join(format!("t1-{net}-aldmp-path"))].into_iter().find(|d| d.join("best.safetensors").exists());
+        if let (true, Some(aldmp_weights)) = (dmp_run.join("result.json").exists() && aldmp_run.join("result.json").exists(), aldmp_weights) {
             let ds = Dataset::read(&scale_dir.join("datasets").join("smnist-ts-40"))?;
-            let models = [Model::load(&dmp_run, nets::Checkpoint::Best, &Device::Cpu)?, Model::load(&aldmp_run, nets::Checkpoint::Best, &Device::Cpu)?];
+            let models = [Model::load(&dmp_run, nets::Checkpoint::Best, &Device::Cpu)?, Model::load(&aldmp_weights, nets::Checkpoint::Best, &Device::Cpu)?];
             let out = results.join(format!("fig1_{}.png", scale.name));
             fig1(&out, net, &models, &ds).with_context(|| format!("drawing {}", out.display()))?;
             println!("wrote {}", out.display());

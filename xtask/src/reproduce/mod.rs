@@ -310,7 +310,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let row_start = Instant::now();
         // A row that fails (a diverged training, a full disk) is reported and the others go
         // on: a reproduction runs unattended for hours.
-        let cells = match run_row(row, recipe, &scale, &dir, &tag) {
+        let cells = match run_row(row, recipe, &scale, (&dir, &args.results), &tag) {
             Ok(cells) => cells,
             Err(e) => {
                 eprintln!("{tag} failed: {e:#}");
@@ -381,7 +381,7 @@ fn ensure_dataset(scale_dir: &Path, row: &Row, scale: &Scale, tag: &str) -> anyh
 }
 
 /// Trains (or resumes) and evaluates one row, or reads its finished result.
-fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str) -> anyhow::Result<Vec<Cell>> {
+fn run_row(row: &Row, recipe: Recipe, scale: &Scale, (scale_dir, results): (&Path, &Path), tag: &str) -> anyhow::Result<Vec<Cell>> {
     let out = scale_dir.join(recipe.folder(row));
     let _lock = DirLock::acquire(&out)?;
     let result = out.join("result.json");
@@ -390,7 +390,7 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, tag: &str
         return serde_json::from_str(&text).with_context(|| format!("{}: not a row result; remove it to re-evaluate", result.display()));
     }
     let ds = ensure_dataset(scale_dir, row, scale, tag)?;
-    if let Some(cells) = twin_result(row, recipe, scale, scale_dir, &ds, tag)? {
+    if let Some(cells) = twin_result(row, recipe, scale, (scale_dir, results), &ds, tag)? {
         write_atomic(&result, (serde_json::to_string_pretty(&cells)? + "\n").as_bytes())?;
         return Ok(cells);
     }
@@ -478,12 +478,22 @@ const ALDMP_INPUTS: [synth::Array; 6] =
     [synth::Array::Images, synth::Array::AldmpFit, synth::Array::PathsResampled, synth::Array::Digit, synth::Array::PathPoints, synth::Array::PathOffsets];
 
 /// A TS AL-DMP row's cells taken from its plain twin ([`Row::plain_twin`]) when the twin is
-/// finished, this row has not started training, and the two datasets hold the same
+/// finished (its folder, or its cells in the results file), this row has not started training, and the two datasets hold the same
 /// [`ALDMP_INPUTS`] and splits: the same computation, so the same result, without the hours.
-fn twin_result(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, ds: &Dataset, tag: &str) -> anyhow::Result<Option<Vec<Cell>>> {
+fn twin_result(row: &Row, recipe: Recipe, scale: &Scale, (scale_dir, results): (&Path, &Path), ds: &Dataset, tag: &str) -> anyhow::Result<Option<Vec<Cell>>> {
     let Some(twin) = row.plain_twin() else { return Ok(None) };
+    if scale_dir.join(recipe.folder(row)).join("last.safetensors").exists() {
+        return Ok(None);
+    }
+    // The twin's result from its folder, or, where that is gone, from the results file.
     let twin_file = scale_dir.join(recipe.folder(&twin)).join("result.json");
-    if !twin_file.exists() || scale_dir.join(recipe.folder(row)).join("last.safetensors").exists() {
+    let (cells, source): (Vec<Cell>, String) = if twin_file.exists() {
+        let text = std::fs::read_to_string(&twin_file).with_context(|| format!("reading {}", twin_file.display()))?;
+        (serde_json::from_str(&text).with_context(|| format!("{}: not a row result", twin_file.display()))?, twin_file.display().to_string())
+    } else {
+        (tables::recorded(results, &twin, scale.name, recipe.name())?, results.join(format!("table{}.json", twin.table)).display().to_string())
+    };
+    if cells.is_empty() {
         return Ok(None);
     }
     let twin_ds = ensure_dataset(scale_dir, &twin, scale, tag)?;
@@ -492,10 +502,8 @@ fn twin_result(row: &Row, recipe: Recipe, scale: &Scale, scale_dir: &Path, ds: &
     if !same {
         return Ok(None);
     }
-    let text = std::fs::read_to_string(&twin_file).with_context(|| format!("reading {}", twin_file.display()))?;
-    let cells: Vec<Cell> = serde_json::from_str(&text).with_context(|| format!("{}: not a row result", twin_file.display()))?;
     println!(
-        "{tag} the same computation as {}: the two datasets hold the same images, paths and splits (only the time schedule differs), so its result is this row's",
+        "{tag} the same computation as {} ({source}): the two datasets hold the same images, paths and splits (only the time schedule differs), so its result is this row's",
         twin.id
     );
     let paper = |size: usize| row.cells.iter().find(|c| c.0 == size).and_then(|c| c.1).map(|(mean, std)| Stat { mean, std, n: None });

@@ -79,6 +79,22 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
 }
 
 /// The ablation of our levers: every AL-DMP path-loss cell measured under more than one recipe.
+/// The cells of row `id` at `scale` under `recipe` recorded in `results`' table file, if any
+/// (a row's folder may be gone while its result stays in the table: run folders are not
+/// kept, the results files are committed).
+pub fn recorded(results: &Path, row: &Row, scale: &str, recipe: &str) -> anyhow::Result<Vec<Cell>> {
+    let path = results.join(format!("table{}.json", row.table));
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let file: TableFile = serde_json::from_str(&text).with_context(|| format!("{}: not a table file", path.display()))?;
+    let ids: Vec<String> = row.cells.iter().map(|&(s, _)| row.cell_id(s)).collect();
+    let cells: Vec<Cell> = file.rows.into_iter().filter(|c| ids.contains(&c.id) && c.scale == scale && c.recipe == recipe).collect();
+    // All of the row's cells or none: a partial record is not a result.
+    Ok(if cells.len() == ids.len() { cells } else { Vec::new() })
+}
+
 fn recipe_md(cells: &[Cell]) -> String {
     let mut keys: Vec<(String, String)> = Vec::new();
     for c in cells {
