@@ -59,8 +59,7 @@ impl Found {
 
     /// The box's longer side, in pixels: the digit's size.
     pub fn size(&self) -> f64 {
-        let [x0, y0, x1, y1] = self.bbox;
-        (x1 - x0).max(y1 - y0)
+        side(&self.bbox)
     }
 }
 
@@ -131,9 +130,8 @@ pub fn find_all(img: &Gray, opts: &LocateOptions, k: usize) -> Result<Vec<Found>
         let digit = merged(&pieces, &taken);
         // A piece much smaller than the box it was merged into may be a digit of its own
         // beside larger clutter: it keeps its chance to start a candidate.
-        let side_of = |b: &[f64; 4]| (b[2] - b[0]).max(b[3] - b[1]);
         for (i, _) in taken.iter().enumerate().filter(|(_, t)| **t) {
-            used[i] |= side_of(&pieces[i].bbox) >= OWN_CANDIDATE * digit.size();
+            used[i] |= side(&pieces[i].bbox) >= OWN_CANDIDATE * digit.size();
         }
         found.push(digit);
     }
@@ -154,13 +152,11 @@ const GROW_LIMIT: f64 = 2.0;
 fn grow(pieces: &[Piece], main: usize, merge_gap: f64) -> Vec<bool> {
     let mut taken = vec![false; pieces.len()];
     taken[main] = true;
-    let side_of = |b: &[f64; 4]| (b[2] - b[0]).max(b[3] - b[1]);
-    let limit = GROW_LIMIT * side_of(&pieces[main].bbox);
-    let union = |a: &[f64; 4], b: &[f64; 4]| [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])];
+    let limit = GROW_LIMIT * side(&pieces[main].bbox);
     let mut bbox = pieces[main].bbox;
     loop {
-        let side = side_of(&bbox);
-        let fits = |i: usize| !taken[i] && gap(&bbox, &pieces[i].bbox) <= merge_gap * side && side_of(&union(&bbox, &pieces[i].bbox)) <= limit;
+        let reach = merge_gap * side(&bbox);
+        let fits = |i: usize| !taken[i] && gap(&bbox, &pieces[i].bbox) <= reach && side(&union(&bbox, &pieces[i].bbox)) <= limit;
         let Some(i) = (0..pieces.len()).find(|&i| fits(i)) else { break };
         taken[i] = true;
         bbox = union(&bbox, &pieces[i].bbox);
@@ -171,9 +167,7 @@ fn grow(pieces: &[Piece], main: usize, merge_gap: f64) -> Vec<bool> {
 /// The digit made of the `taken` pieces.
 fn merged(pieces: &[Piece], taken: &[bool]) -> Found {
     let chosen: Vec<&Piece> = pieces.iter().zip(taken).filter(|(_, t)| **t).map(|(p, _)| p).collect();
-    let bbox = chosen.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, p| {
-        [b[0].min(p.bbox[0]), b[1].min(p.bbox[1]), b[2].max(p.bbox[2]), b[3].max(p.bbox[3])]
-    });
+    let bbox = chosen.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, p| union(&b, &p.bbox));
     Found { bbox, ink_pixels: chosen.iter().map(|p| p.pixels).sum(), pieces: chosen.len() }
 }
 
@@ -190,16 +184,6 @@ pub fn dark_ink(img: &Gray, opts: &LocateOptions) -> bool {
         v[n - k..].iter().sum()
     };
     top(d.iter().map(|x| -x).collect()) > top(d)
-}
-
-/// Inverts `img` when it shows dark ink ([`dark_ink`]), so that it shows light strokes on dark,
-/// as [`find`] and the networks expect; returns whether it inverted.
-pub fn to_light_strokes(img: &mut Gray, opts: &LocateOptions) -> bool {
-    let dark = dark_ink(img, opts);
-    if dark {
-        img.invert();
-    }
-    dark
 }
 
 /// The tenth largest value (so a few hot pixels do not set the scale).
@@ -303,6 +287,16 @@ fn components(mask: &[bool], w: usize, h: usize) -> Vec<Piece> {
         pieces.push(Piece { pixels: members.len(), bbox, members });
     }
     pieces
+}
+
+/// A box's longer side.
+fn side(b: &[f64; 4]) -> f64 {
+    (b[2] - b[0]).max(b[3] - b[1])
+}
+
+/// The smallest box holding both.
+fn union(a: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
+    [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]
 }
 
 /// Distance between two boxes (0 when they overlap).

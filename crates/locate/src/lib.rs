@@ -40,7 +40,7 @@ mod find;
 mod gray;
 
 pub use crop::{Crop, DIGIT_FILL};
-pub use find::{Found, LocateOptions, dark_ink, find, find_all, to_light_strokes};
+pub use find::{Found, LocateOptions, dark_ink, find, find_all};
 pub use gray::Gray;
 
 /// What can go wrong.

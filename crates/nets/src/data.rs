@@ -50,13 +50,12 @@ impl Data {
         let n = ds.len();
         let s = m.image_size;
         let scale = 1.0 / m.pixel_max as f32;
-        let images: Vec<f32> = ds.u8(synth::Array::Images)?.into_iter().map(|v| v as f32 * scale).collect();
+        let [images, params, paths, digits] = Data::arrays(head, m.temporally_scaled);
+        let images: Vec<f32> = ds.u8(images)?.into_iter().map(|v| v as f32 * scale).collect();
         let images = Tensor::from_vec(images, (n, 1, s, s), device)?;
-        use synth::Array;
-        let (params, paths, grid) = match (head, m.temporally_scaled) {
-            (Kind::ArcLength, _) => (Array::AldmpFit, Array::PathsResampled, dmp::path::uniform_grid(m.resample_points)),
-            (Kind::Time, false) => (Array::DmpFit, Array::Trajectories, m.dmp_config.time_grid()),
-            (Kind::Time, true) => (Array::DmpFitTs, Array::TrajectoriesTs, m.dmp_config.time_grid()),
+        let grid = match head {
+            Kind::ArcLength => dmp::path::uniform_grid(m.resample_points),
+            Kind::Time => m.dmp_config.time_grid(),
         };
         let (path_name, params) = (paths.name(), ds.f64(params)?);
         let p = params.len() / n.max(1);
@@ -66,7 +65,19 @@ impl Data {
             return Err(Error::Data(format!("{path_name} has {per} values per sample, expected {}", grid.len() * 2)));
         }
         let paths = Tensor::from_vec(path_values, (n, per), device)?;
-        Ok(Data { images, params, p, paths, grid, digits: ds.u8(synth::Array::Digit)?, dmp: m.dmp_config.clone(), segments: None })
+        Ok(Data { images, params, p, paths, grid, digits: ds.u8(digits)?, dmp: m.dmp_config.clone(), segments: None })
+    }
+
+    /// The arrays [`Data::load`] reads for `head` from a dataset (temporally scaled or not):
+    /// the images, the parameter targets, the path or trajectory targets and the digits.
+    pub fn arrays(head: Kind, temporally_scaled: bool) -> [synth::Array; 4] {
+        use synth::Array;
+        let (params, paths) = match (head, temporally_scaled) {
+            (Kind::ArcLength, _) => (Array::AldmpFit, Array::PathsResampled),
+            (Kind::Time, false) => (Array::DmpFit, Array::Trajectories),
+            (Kind::Time, true) => (Array::DmpFitTs, Array::TrajectoriesTs),
+        };
+        [Array::Images, params, paths, Array::Digit]
     }
 
     /// Loads what a network with output `head` trains on: [`Data::load`] for one primitive;

@@ -17,7 +17,7 @@ pub(crate) use tables::machine;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use candle_core::{Device, Tensor};
 use nets::{AdamConfig, Arch, LossKind, Model, NetConfig, TrainConfig};
 use serde::{Deserialize, Serialize};
@@ -249,7 +249,7 @@ pub struct Cell {
     pub eq24: Option<Eq24>,
     pub paper: Option<Stat>,
     /// The row whose training and evaluation this cell's are, bit for bit: its dataset holds
-    /// the same inputs ([`ALDMP_INPUTS`]), so its result was taken instead of training again.
+    /// the same inputs ([`aldmp_inputs`]), so its result was taken instead of training again.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub same_as: Option<String>,
 }
@@ -386,8 +386,7 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, (scale_dir, results): (&Pat
     let _lock = DirLock::acquire(&out)?;
     let result = out.join("result.json");
     if result.exists() {
-        let text = std::fs::read_to_string(&result).with_context(|| format!("reading {}", result.display()))?;
-        return serde_json::from_str(&text).with_context(|| format!("{}: not a row result; remove it to re-evaluate", result.display()));
+        return tables::read_cells(&result);
     }
     let ds = ensure_dataset(scale_dir, row, scale, tag)?;
     if let Some(cells) = twin_result(row, recipe, scale, (scale_dir, results), &ds, tag)? {
@@ -472,14 +471,16 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, (scale_dir, results): (&Pat
     Ok(cells)
 }
 
-/// What an AL-DMP row reads from its dataset, for training (`nets::Data::load`) and for the
-/// DTW evaluation (the stored paths); the splits are in the manifest.
-const ALDMP_INPUTS: [synth::Array; 6] =
-    [synth::Array::Images, synth::Array::AldmpFit, synth::Array::PathsResampled, synth::Array::Digit, synth::Array::PathPoints, synth::Array::PathOffsets];
+/// What an AL-DMP row reads from its dataset: for training, what `nets::Data::load` reads
+/// (`nets::Data::arrays`), and for the DTW evaluation the stored paths; the splits are in the
+/// manifest.
+fn aldmp_inputs() -> impl Iterator<Item = synth::Array> {
+    nets::Data::arrays(dmp::Kind::ArcLength, false).into_iter().chain([synth::Array::PathPoints, synth::Array::PathOffsets])
+}
 
 /// A TS AL-DMP row's cells taken from its plain twin ([`Row::plain_twin`]) when the twin is
 /// finished (its folder, or its cells in the results file), this row has not started training, and the two datasets hold the same
-/// [`ALDMP_INPUTS`] and splits: the same computation, so the same result, without the hours.
+/// [`aldmp_inputs`] and splits: the same computation, so the same result, without the hours.
 fn twin_result(row: &Row, recipe: Recipe, scale: &Scale, (scale_dir, results): (&Path, &Path), ds: &Dataset, tag: &str) -> anyhow::Result<Option<Vec<Cell>>> {
     let Some(twin) = row.plain_twin() else { return Ok(None) };
     if scale_dir.join(recipe.folder(row)).join("last.safetensors").exists() {
@@ -488,8 +489,7 @@ fn twin_result(row: &Row, recipe: Recipe, scale: &Scale, (scale_dir, results): (
     // The twin's result from its folder, or, where that is gone, from the results file.
     let twin_file = scale_dir.join(recipe.folder(&twin)).join("result.json");
     let (cells, source): (Vec<Cell>, String) = if twin_file.exists() {
-        let text = std::fs::read_to_string(&twin_file).with_context(|| format!("reading {}", twin_file.display()))?;
-        (serde_json::from_str(&text).with_context(|| format!("{}: not a row result", twin_file.display()))?, twin_file.display().to_string())
+        (tables::read_cells(&twin_file)?, twin_file.display().to_string())
     } else {
         (tables::recorded(results, &twin, scale.name, recipe.name())?, results.join(format!("table{}.json", twin.table)).display().to_string())
     };
@@ -498,7 +498,7 @@ fn twin_result(row: &Row, recipe: Recipe, scale: &Scale, (scale_dir, results): (
     }
     let twin_ds = ensure_dataset(scale_dir, &twin, scale, tag)?;
     let same =
-        ds.manifest.splits == twin_ds.manifest.splits && ALDMP_INPUTS.iter().all(|a| ds.arrays.get(a).is_some() && ds.arrays.get(a) == twin_ds.arrays.get(a));
+        ds.manifest.splits == twin_ds.manifest.splits && aldmp_inputs().all(|a| ds.arrays.get(&a).is_some() && ds.arrays.get(&a) == twin_ds.arrays.get(&a));
     if !same {
         return Ok(None);
     }

@@ -22,6 +22,21 @@ const COMMAND: &str = "cargo xtask reproduce --table all --scale SCALE, SCALE be
 const SCALES: [&str; 3] = ["full", "quick", "tiny"];
 
 /// The finished cells of the rows of `scale_dir`, in the paper's order.
+/// A row's `result.json`.
+pub fn read_cells(path: &Path) -> anyhow::Result<Vec<Cell>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not a row result; remove it to re-evaluate", path.display()))
+}
+
+/// A results file `table{1,2}.json`, or `None` where there is none yet.
+fn read_table(path: &Path) -> anyhow::Result<Option<TableFile>> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).map(Some).with_context(|| format!("{}: not a table file (move it away to start anew)", path.display()))
+}
+
 fn finished(scale_dir: &Path, all: &[Row]) -> anyhow::Result<Vec<Cell>> {
     let mut cells = Vec::new();
     for row in all {
@@ -30,9 +45,7 @@ fn finished(scale_dir: &Path, all: &[Row]) -> anyhow::Result<Vec<Cell>> {
             if !path.exists() {
                 continue;
             }
-            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-            let row_cells: Vec<Cell> = serde_json::from_str(&text).with_context(|| format!("{}: not a row result", path.display()))?;
-            cells.extend(row_cells);
+            cells.extend(read_cells(&path)?);
         }
     }
     Ok(cells)
@@ -51,13 +64,7 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
     let mut recipe_cells = Vec::new();
     for table in [1u8, 2] {
         let path = results.join(format!("table{table}.json"));
-        let mut cells: Vec<Cell> = if path.exists() {
-            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-            let file: TableFile = serde_json::from_str(&text).with_context(|| format!("{}: not a table file (move it away to start anew)", path.display()))?;
-            file.rows
-        } else {
-            Vec::new()
-        };
+        let mut cells: Vec<Cell> = read_table(&path)?.map_or_else(Vec::new, |f| f.rows);
         let mine: Vec<&Cell> = fresh.iter().filter(|c| c.table == table).collect();
         cells.retain(|c| !mine.iter().any(|m| m.id == c.id && m.scale == c.scale && m.recipe == c.recipe));
         cells.extend(mine.into_iter().cloned());
@@ -83,12 +90,7 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
 /// (a row's folder may be gone while its result stays in the table: run folders are not
 /// kept, the results files are committed).
 pub fn recorded(results: &Path, row: &Row, scale: &str, recipe: &str) -> anyhow::Result<Vec<Cell>> {
-    let path = results.join(format!("table{}.json", row.table));
-    if !path.exists() {
-        return Ok(Vec::new());
-    }
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let file: TableFile = serde_json::from_str(&text).with_context(|| format!("{}: not a table file", path.display()))?;
+    let Some(file) = read_table(&results.join(format!("table{}.json", row.table)))? else { return Ok(Vec::new()) };
     let ids: Vec<String> = row.cells.iter().map(|&(s, _)| row.cell_id(s)).collect();
     let cells: Vec<Cell> = file.rows.into_iter().filter(|c| ids.contains(&c.id) && c.scale == scale && c.recipe == recipe).collect();
     // All of the row's cells or none: a partial record is not a result.
