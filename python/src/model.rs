@@ -13,6 +13,15 @@ use crate::primitives;
 /// The shipped model (`models/vimednet-aldmp/best.safetensors`), carried inside the module
 /// so that an installed package needs no checkout.
 const SHIPPED: &[u8] = include_bytes!("../../models/vimednet-aldmp/best.safetensors");
+/// Its digit verifier (`models/vimednet-aldmp/verifier.safetensors`, `nets::Verifier`).
+const SHIPPED_VERIFIER: &[u8] = include_bytes!("../../models/vimednet-aldmp/verifier.safetensors");
+
+/// The shipped model with its verifier, from the bytes carried in the module.
+fn shipped(device: &Device) -> Result<nets::Model, nets::Error> {
+    let mut model = nets::Model::from_checkpoint_bytes(SHIPPED, "the shipped model", device)?;
+    model.verifier = Some(nets::Verifier::from_bytes(SHIPPED_VERIFIER, "the shipped verifier", device)?);
+    Ok(model)
+}
 
 /// A trained image-to-path network with its DMP constants and output standardization.
 #[pyclass(name = "Model", module = "im2path", frozen)]
@@ -33,7 +42,7 @@ impl Model {
         let device = Device::Cpu;
         let (inner, source) = py.detach(|| match &path {
             Some(dir) => (nets::Model::load(dir, nets::Checkpoint::Best, &device), dir.display().to_string()),
-            None => (nets::Model::from_checkpoint_bytes(SHIPPED, "the shipped model", &device), "shipped: models/vimednet-aldmp".to_string()),
+            None => (shipped(&device), "shipped: models/vimednet-aldmp".to_string()),
         });
         Ok(Model { inner: inner.or_raise()?, source })
     }

@@ -19,6 +19,7 @@ mod ten_digits;
 #[cfg(test)]
 mod tidy;
 mod train;
+mod verifier;
 
 use std::path::PathBuf;
 
@@ -69,6 +70,8 @@ enum Command {
     Reproduce(reproduce::Args),
     /// All ten digits: segmented AL-DMPs against one AL-DMP and one time DMP per digit.
     TenDigits(ten_digits::Args),
+    /// Train the digit verifier that ranks a crop-frame model's candidates, into its folder.
+    Verifier(verifier::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -105,5 +108,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Ship(args) => ship::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
         Command::TenDigits(args) => ten_digits::run(&args),
+        Command::Verifier(args) => verifier::run(&args),
     }
 }

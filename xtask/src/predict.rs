@@ -235,12 +235,11 @@ fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args
     let traced = nets::trace(model, &gray, &TraceOptions { polarity, ..TraceOptions::default() }).with_context(|| file.display().to_string())?;
     let inverted = traced.inverted;
     if traced.doubtful() {
-        eprintln!(
-            "warning: {}: the path agrees poorly with the image (agreement {:.2} < {}); the digit was probably not found",
-            file.display(),
-            traced.agreement.unwrap_or(0.0),
-            nets::LOW_AGREEMENT
-        );
+        let why = match traced.digit_logit {
+            Some(z) => format!("the verifier takes nothing in it for a digit (logit {z:.1} < 0)"),
+            None => format!("the path agrees poorly with the image (agreement {:.2} < {})", traced.agreement.unwrap_or(0.0), nets::LOW_AGREEMENT),
+        };
+        eprintln!("warning: {}: {why}; the digit was probably not found", file.display());
     }
     // The network works in the pixels of its (possibly downscaled) input; a metre on the
     // writing plane stays `--scale` per input pixel, and the parameters are in the network's
@@ -266,7 +265,7 @@ fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args
             "bbox_px": [f.bbox[0] / scale, f.bbox[1] / scale, f.bbox[2] / scale, f.bbox[3] / scale],
             "centre_px": in_input(f.centre()), "digit_size_px": f.size() / scale,
             "crop": { "origin_px": in_input(c.origin), "side_px": c.side / scale, "grid": synth::PATCH },
-            "agreement": traced.agreement, "doubtful": traced.doubtful(),
+            "agreement": traced.agreement, "digit_logit": traced.digit_logit, "doubtful": traced.doubtful(),
         })
     });
     let frame = match traced.frame {

@@ -57,6 +57,8 @@ struct Measured {
     coverage_floor_px: f64,
     /// `nets::Traced::agreement`, the confidence `predict` reports.
     agreement: f64,
+    /// `nets::Traced::doubtful`: `predict` warns that the digit was probably not found.
+    doubtful: bool,
 }
 
 /// A path whose precision, or coverage above its floor, is worse than this (px) missed the
@@ -125,13 +127,13 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
                 (d, k, img, ink)
             })
             .collect();
-        let traced: Vec<anyhow::Result<(f64, f64, f64, f64, ImagePanel)>> = {
+        let traced: Vec<anyhow::Result<(f64, f64, f64, f64, bool, ImagePanel)>> = {
             use rayon::prelude::*;
             jobs.par_iter().map(|(d, k, img, ink)| measure(model, img, ink, &format!("{} · {d} #{k}", subset.name))).collect()
         };
         for ((d, k, _, _), r) in jobs.iter().zip(traced) {
-            let (precision_px, coverage_px, coverage_floor_px, agreement, panel) = r?;
-            measured.push(Measured { subset: subset.name, digit: *d, example: *k, precision_px, coverage_px, coverage_floor_px, agreement });
+            let (precision_px, coverage_px, coverage_floor_px, agreement, doubtful, panel) = r?;
+            measured.push(Measured { subset: subset.name, digit: *d, example: *k, precision_px, coverage_px, coverage_floor_px, agreement, doubtful });
             examples.push((subset, precision_px.max(coverage_px), panel));
         }
     }
@@ -139,7 +141,7 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
 }
 
 /// Traces one image as `predict` does (polarity decided by `nets::trace`) and measures it against `ink`.
-fn measure(model: &Model, img: &Gray, ink: &[[f64; 2]], title: &str) -> anyhow::Result<(f64, f64, f64, f64, ImagePanel)> {
+fn measure(model: &Model, img: &Gray, ink: &[[f64; 2]], title: &str) -> anyhow::Result<(f64, f64, f64, f64, bool, ImagePanel)> {
     let traced = nets::trace(model, img, &nets::TraceOptions::default()).with_context(|| title.to_string())?;
     let path = robot::plot::xy_points(&traced.path);
     let (precision, coverage) = precision_coverage(&path, ink)?;
@@ -152,7 +154,7 @@ fn measure(model: &Model, img: &Gray, ink: &[[f64; 2]], title: &str) -> anyhow::
         curves: vec![Curve { label: "path".into(), points: path, color: (214, 39, 40), mark_start: true }],
     };
     let (_, floor) = precision_coverage(&skeleton(ink), ink)?;
-    Ok((precision, coverage, floor, traced.agreement.unwrap_or(f64::NAN), panel))
+    Ok((precision, coverage, floor, traced.agreement.unwrap_or(f64::NAN), traced.doubtful(), panel))
 }
 
 /// Mean distance from `path` to the nearest of `ink`, and from `ink` to the nearest of `path`.
@@ -163,7 +165,7 @@ pub fn precision_coverage(path: &[[f64; 2]], ink: &[[f64; 2]]) -> anyhow::Result
 }
 
 /// The 28×28 MNIST image `k` of digit `d`, values in [0, 1].
-fn cell(digits: &Gray, d: usize, k: usize) -> Gray {
+pub(crate) fn cell(digits: &Gray, d: usize, k: usize) -> Gray {
     let mut g = Gray::new(28, 28, 0.0);
     for y in 0..28 {
         for x in 0..28 {
@@ -219,7 +221,7 @@ fn scene(mnist: &Gray, photo: &Gray, s: Subset, rng: &mut SplitMix) -> (Gray, Ve
     (img, ink)
 }
 
-fn jpeg_round_trip(img: &Gray, quality: u8) -> Gray {
+pub(crate) fn jpeg_round_trip(img: &Gray, quality: u8) -> Gray {
     let pixels: Vec<u8> = img.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
     let mut bytes = Vec::new();
     let encoder = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality);
@@ -228,7 +230,7 @@ fn jpeg_round_trip(img: &Gray, quality: u8) -> Gray {
     Gray { width: img.width, height: img.height, data: decoded.into_raw() }
 }
 
-fn read_gray(path: &Path) -> anyhow::Result<Gray> {
+pub(crate) fn read_gray(path: &Path) -> anyhow::Result<Gray> {
     let img = image::open(path).with_context(|| format!("reading {}", path.display()))?.to_luma32f();
     let (w, h) = img.dimensions();
     Ok(Gray { width: w as usize, height: h as usize, data: img.into_raw() })
@@ -282,7 +284,7 @@ fn figures(of: &[&Measured]) -> Figures {
         v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
     };
     let lost = |m: &Measured| m.precision_px > LOST_PX || m.coverage_px - m.coverage_floor_px > LOST_PX;
-    let flagged = |m: &Measured| m.agreement < nets::LOW_AGREEMENT;
+    let flagged = |m: &Measured| m.doubtful;
     Figures {
         n: of.len(),
         precision_px: mean(&|m| m.precision_px),
@@ -303,8 +305,8 @@ fn write_results(model: &Model, model_dir: &Path, results: &Path, measured: &[Me
     md += "Precision = mean distance from path points to the nearest ink pixel; coverage = mean distance from ink pixels (≥ 0.5) to the nearest path point; both in input-image pixels. Goal: both under 1.5 px on every subset.\n\n";
     md += &format!("Model: `{}` ({} trained on `{}`).\n\n", model_dir.display(), model.train.net.arch.name(), model.dataset_kind.name());
     md += &format!(
-        "Median: half the images do better. Coverage floor: the coverage of the ink's own centreline (Zhang–Suen thinning), the best any path can do, as wide strokes lie far from every centreline. Lost: paths whose precision, or coverage above its floor, is worse than {LOST_PX} px (the digit missed). Flagged: images whose agreement is under {} (`predict` warns), and of those how many were lost.\n\n",
-        nets::LOW_AGREEMENT
+        "Median: half the images do better. Coverage floor: the coverage of the ink's own centreline (Zhang–Suen thinning), the best any path can do, as wide strokes lie far from every centreline. Lost: paths whose precision, or coverage above its floor, is worse than {LOST_PX} px (the digit missed). Flagged: images `predict` warns about (`nets::Traced::doubtful`: {}), and of those how many were lost.\n\n",
+        if model.verifier.is_some() { "the verifier takes no candidate for a digit".to_string() } else { format!("agreement under {}", nets::LOW_AGREEMENT) }
     );
     md += "| subset | image px | digit px | ink | n | precision px | coverage px | worst digit px | median precision / coverage px | coverage floor px | lost | flagged (lost) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let mut subsets = Vec::new();

@@ -1,4 +1,5 @@
-//! Checkpoint files: named f32 tensors plus a JSON document, in one safetensors file
+//! Checkpoint files: named f32 tensors plus a JSON document (a run's `CheckpointDoc`, a
+//! verifier's `VerifierDoc`), in one safetensors file
 //! (the JSON in its `__metadata__`), written atomically.
 //!
 //! One file per checkpoint means a run killed at any moment leaves either the previous or
@@ -11,10 +12,9 @@ use candle_core::{Device, Tensor};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
 use crate::Error;
-use crate::train::CheckpointDoc;
 
 /// Writes `tensors` and `doc` to `path` through a temporary file and a rename.
-pub(crate) fn save(path: &Path, tensors: &[(String, Tensor)], doc: &CheckpointDoc) -> Result<(), Error> {
+pub(crate) fn save<D: serde::Serialize>(path: &Path, tensors: &[(String, Tensor)], doc: &D) -> Result<(), Error> {
     let mut bytes: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::with_capacity(tensors.len());
     for (name, t) in tensors {
         let values: Vec<f32> = t.flatten_all()?.to_vec1::<f32>()?;
@@ -35,21 +35,21 @@ pub(crate) fn save(path: &Path, tensors: &[(String, Tensor)], doc: &CheckpointDo
 }
 
 /// Reads a checkpoint written by [`save`]; errors name the file (and, for a document that
-/// does not read as a [`CheckpointDoc`], the field).
-pub(crate) fn load(path: &Path, device: &Device) -> Result<(Vec<(String, Tensor)>, CheckpointDoc), Error> {
+/// does not read as the document expected, the field).
+pub(crate) fn load<D: serde::de::DeserializeOwned>(path: &Path, device: &Device) -> Result<(Vec<(String, Tensor)>, D), Error> {
     let data = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     parse(&data, &path.display().to_string(), device)
 }
 
 /// Parses the bytes of a checkpoint file; `name` (the file, or what stands for it) starts
 /// every error message.
-pub(crate) fn parse(data: &[u8], name: &str, device: &Device) -> Result<(Vec<(String, Tensor)>, CheckpointDoc), Error> {
+pub(crate) fn parse<D: serde::de::DeserializeOwned>(data: &[u8], name: &str, device: &Device) -> Result<(Vec<(String, Tensor)>, D), Error> {
     let bad = |m: String| Error::Checkpoint(format!("{name}: {m}"));
     let (_, metadata) = SafeTensors::read_metadata(data).map_err(|e| bad(e.to_string()))?;
     let st = SafeTensors::deserialize(data).map_err(|e| bad(e.to_string()))?;
     let meta_text =
         metadata.metadata().as_ref().and_then(|m| m.get("im2path").cloned()).ok_or_else(|| bad("not an im2path checkpoint (no metadata)".into()))?;
-    let meta: CheckpointDoc = serde_json::from_str(&meta_text).map_err(|e| bad(e.to_string()))?;
+    let meta: D = serde_json::from_str(&meta_text).map_err(|e| bad(e.to_string()))?;
     let mut names: Vec<String> = st.names().into_iter().map(String::from).collect();
     names.sort();
     let mut tensors = Vec::with_capacity(names.len());

@@ -40,23 +40,31 @@ pub struct Model {
     pub dataset_kind: synth::DatasetKind,
     /// `dataset_hash` of its training data.
     pub dataset_hash: String,
+    /// The digit verifier `trace` ranks the locator's candidates with, when the model folder
+    /// has one ([`crate::VERIFIER_FILE`]).
+    pub verifier: Option<crate::Verifier>,
 }
 
 impl Model {
-    /// Loads `which` checkpoint of a run or model folder.
+    /// Loads `which` checkpoint of a run or model folder, and the folder's verifier if it has one.
     pub fn load(run: &Path, which: Checkpoint, device: &Device) -> Result<Model, Error> {
         let file = run.join(match which {
             Checkpoint::Best => "best.safetensors",
             Checkpoint::Last => "last.safetensors",
         });
-        let (tensors, doc) = checkpoint::load(&file, device)?;
-        Model::assemble(tensors, doc, &file.display().to_string())
+        let (tensors, doc) = checkpoint::load::<CheckpointDoc>(&file, device)?;
+        let mut model = Model::assemble(tensors, doc, &file.display().to_string())?;
+        let verifier = run.join(crate::VERIFIER_FILE);
+        if verifier.is_file() {
+            model.verifier = Some(crate::Verifier::load(&verifier, device)?);
+        }
+        Ok(model)
     }
 
     /// A model from the bytes of a checkpoint file (what [`Model::export`] writes, or a run's
     /// `best.safetensors`), for a model carried inside a program; `name` starts every error.
     pub fn from_checkpoint_bytes(data: &[u8], name: &str, device: &Device) -> Result<Model, Error> {
-        let (tensors, doc) = checkpoint::parse(data, name, device)?;
+        let (tensors, doc) = checkpoint::parse::<CheckpointDoc>(data, name, device)?;
         Model::assemble(tensors, doc, name)
     }
 
@@ -68,13 +76,13 @@ impl Model {
         if standardizer.mean.len() != train.net.output().outputs() {
             return Err(bad("standardization does not match the head".into()));
         }
-        Ok(Model { net, train, standardizer, dmp, dataset_kind, dataset_hash })
+        Ok(Model { net, train, standardizer, dmp, dataset_kind, dataset_hash, verifier: None })
     }
 
     /// Writes the network's weights with its run metadata (no optimizer state) to `file`:
     /// what a model folder under `models/` holds, loadable by [`Model::load`].
     pub fn export(run: &Path, file: &Path) -> Result<(), Error> {
-        let (tensors, doc) = checkpoint::load(&run.join("best.safetensors"), &Device::Cpu)?;
+        let (tensors, doc) = checkpoint::load::<CheckpointDoc>(&run.join("best.safetensors"), &Device::Cpu)?;
         let weights: Vec<(String, Tensor)> = tensors.into_iter().filter(|(n, _)| !is_optimizer_state(n)).collect();
         checkpoint::save(file, &weights, &CheckpointDoc { run: doc.run, state: None })
     }

@@ -132,6 +132,27 @@ pub fn table(arch: Arch, input: usize, outputs: usize) -> Vec<Layer> {
     }
 }
 
+/// The layer table of the digit verifier ([`crate::Verifier`]) for `n × n` crops: two
+/// convolutions with pooling, then a small fully connected classifier to one logit. Unlike
+/// VIMEDNet it keeps where things are in the crop (no global pooling): a digit the locator
+/// framed fills the crop's middle, clutter does not.
+pub fn verifier_table(n: usize) -> Vec<Layer> {
+    use Layer::*;
+    let side = ((n - 4) / 2 - 4) / 2;
+    vec![
+        Conv { cin: 1, cout: 8, k: 5, pad: 0 },
+        MaxPool2,
+        Tanh,
+        Conv { cin: 8, cout: 16, k: 5, pad: 0 },
+        MaxPool2,
+        Tanh,
+        Flatten,
+        Linear { fin: 16 * side * side, fout: 32 },
+        Tanh,
+        Linear { fin: 32, fout: 1 },
+    ]
+}
+
 /// Parameter count of a table (weights and biases).
 pub fn parameter_count(layers: &[Layer]) -> usize {
     layers

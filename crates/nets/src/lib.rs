@@ -45,19 +45,21 @@ mod model;
 mod optim;
 mod trace;
 mod train;
+mod verify;
 
 pub use activation::tanh;
 pub use conv::{Conv2d, conv2d, max_pool2};
 pub use data::{Data, SegmentTargets, sized_images};
 pub use eval::{Checkpoint, Model, Report, SampleError, evaluate, predict_for, score};
 pub use head::Head;
-pub use layers::{Arch, Layer, parameter_count, table};
+pub use layers::{Arch, Layer, parameter_count, table, verifier_table};
 pub use linear::Linear;
 pub use loss::{PathLoss, Standardizer, parameter_loss};
 pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};
-pub use trace::{Frame, LOW_AGREEMENT, MAX_PIXELS, Polarity, TraceOptions, Traced, trace};
+pub use trace::{Candidate, Frame, LOW_AGREEMENT, MAX_PIXELS, Polarity, Scored, TraceOptions, Traced, candidates, choose, score_candidates, trace};
 pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, RunMeta, Start, Summary, TrainConfig, dataset_hash, train};
+pub use verify::{Examples, VERIFIER_FILE, Verifier, VerifierDoc, VerifierScores, VerifierTraining};
 
 use std::path::PathBuf;
 

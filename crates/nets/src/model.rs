@@ -75,26 +75,20 @@ enum Block {
     Tanh,
 }
 
-/// A network with its parameters.
-pub struct Net {
-    config: NetConfig,
+/// The layers of a table as candle modules with their parameters: what [`Net`] and
+/// [`crate::Verifier`] run.
+pub(crate) struct Stack {
     blocks: Vec<Block>,
     params: Vec<(String, Var)>,
 }
 
-impl std::fmt::Debug for Net {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Net").field("config", &self.config).field("parameters", &self.parameter_count()).finish()
-    }
-}
-
-impl Net {
-    /// A freshly initialized network: Xavier-uniform weights drawn from `seed`, zero biases.
-    pub fn new(config: NetConfig, seed: u64, device: &Device) -> Result<Net, Error> {
-        config.validate()?;
+impl Stack {
+    /// Xavier-uniform weights drawn from `seed` and zero biases for `layers`, named
+    /// `{prefix}{i}.weight` / `{prefix}{i}.bias` after their row `i`.
+    pub(crate) fn init(layers: &[Layer], prefix: &str, seed: u64, device: &Device) -> Result<Vec<(String, Tensor)>, Error> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut tensors = Vec::new();
-        for (i, layer) in config.layers().iter().enumerate() {
+        for (i, layer) in layers.iter().enumerate() {
             let (shape, fan_in, fan_out): (Vec<usize>, usize, usize) = match *layer {
                 Layer::Conv { cin, cout, k, .. } => (vec![cout, cin, k, k], cin * k * k, cout * k * k),
                 Layer::Linear { fin, fout } => (vec![fout, fin], fin, fout),
@@ -103,15 +97,15 @@ impl Net {
             let bound = (6.0 / (fan_in + fan_out) as f64).sqrt();
             let n: usize = shape.iter().product();
             let w: Vec<f32> = (0..n).map(|_| ((2.0 * rng.random::<f64>() - 1.0) * bound) as f32).collect();
-            tensors.push((format!("layers.{i}.weight"), Tensor::from_vec(w, shape, device)?));
-            tensors.push((format!("layers.{i}.bias"), Tensor::zeros(shape_out(layer), DType::F32, device)?));
+            tensors.push((format!("{prefix}{i}.weight"), Tensor::from_vec(w, shape, device)?));
+            tensors.push((format!("{prefix}{i}.bias"), Tensor::zeros(shape_out(layer), DType::F32, device)?));
         }
-        Net::from_tensors(config, tensors)
+        Ok(tensors)
     }
 
-    /// A network from named tensors (a checkpoint); every name and shape must match.
-    pub fn from_tensors(config: NetConfig, tensors: Vec<(String, Tensor)>) -> Result<Net, Error> {
-        config.validate()?;
+    /// The modules of `layers` from named tensors; every name and shape must match, and no
+    /// tensor may be left over (`what` names the network in that error).
+    pub(crate) fn from_tensors(layers: &[Layer], prefix: &str, tensors: Vec<(String, Tensor)>, what: &str) -> Result<Stack, Error> {
         let mut map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
         let mut take = |name: String, shape: &[usize]| -> Result<Var, Error> {
             let t = map.remove(&name).ok_or_else(|| Error::Checkpoint(format!("missing tensor {name:?}")))?;
@@ -122,32 +116,91 @@ impl Net {
         };
         let mut blocks = Vec::new();
         let mut params = Vec::new();
-        for (i, layer) in config.layers().iter().enumerate() {
-            match *layer {
-                Layer::Conv { cin, cout, k, pad } => {
-                    let w = take(format!("layers.{i}.weight"), &[cout, cin, k, k])?;
-                    let b = take(format!("layers.{i}.bias"), &[cout])?;
-                    blocks.push(Block::Conv(Conv2d::new(w.as_tensor().clone(), b.as_tensor().clone(), pad)));
-                    params.push((format!("layers.{i}.weight"), w));
-                    params.push((format!("layers.{i}.bias"), b));
+        for (i, layer) in layers.iter().enumerate() {
+            let (w, b) = match *layer {
+                Layer::Conv { cin, cout, k, .. } => (take(format!("{prefix}{i}.weight"), &[cout, cin, k, k])?, take(format!("{prefix}{i}.bias"), &[cout])?),
+                Layer::Linear { fin, fout } => (take(format!("{prefix}{i}.weight"), &[fout, fin])?, take(format!("{prefix}{i}.bias"), &[fout])?),
+                Layer::MaxPool2 => {
+                    blocks.push(Block::MaxPool2);
+                    continue;
                 }
-                Layer::Linear { fin, fout } => {
-                    let w = take(format!("layers.{i}.weight"), &[fout, fin])?;
-                    let b = take(format!("layers.{i}.bias"), &[fout])?;
-                    blocks.push(Block::Linear(Linear::new(w.as_tensor().clone(), b.as_tensor().clone())));
-                    params.push((format!("layers.{i}.weight"), w));
-                    params.push((format!("layers.{i}.bias"), b));
+                Layer::GlobalMaxPool => {
+                    blocks.push(Block::GlobalMaxPool);
+                    continue;
                 }
-                Layer::MaxPool2 => blocks.push(Block::MaxPool2),
-                Layer::GlobalMaxPool => blocks.push(Block::GlobalMaxPool),
-                Layer::Flatten => blocks.push(Block::Flatten),
-                Layer::Tanh => blocks.push(Block::Tanh),
-            }
+                Layer::Flatten => {
+                    blocks.push(Block::Flatten);
+                    continue;
+                }
+                Layer::Tanh => {
+                    blocks.push(Block::Tanh);
+                    continue;
+                }
+            };
+            let (wt, bt) = (w.as_tensor().clone(), b.as_tensor().clone());
+            blocks.push(match *layer {
+                Layer::Conv { pad, .. } => Block::Conv(Conv2d::new(wt, bt, pad)),
+                _ => Block::Linear(Linear::new(wt, bt)),
+            });
+            params.push((format!("{prefix}{i}.weight"), w));
+            params.push((format!("{prefix}{i}.bias"), b));
         }
         if let Some(extra) = map.keys().next() {
-            return Err(Error::Checkpoint(format!("unexpected tensor {extra:?} for a {}", config.arch.name())));
+            return Err(Error::Checkpoint(format!("unexpected tensor {extra:?} for a {what}")));
         }
-        Ok(Net { config, blocks, params })
+        Ok(Stack { blocks, params })
+    }
+
+    /// Trainable parameters, in table order.
+    pub(crate) fn params(&self) -> &[(String, Var)] {
+        &self.params
+    }
+
+    /// Runs the layers on `x`.
+    pub(crate) fn forward(&self, x: &Tensor) -> Result<Tensor, Error> {
+        let mut x = x.clone();
+        for block in &self.blocks {
+            x = match block {
+                Block::Conv(c) => c.forward(&x)?,
+                Block::MaxPool2 => crate::conv::max_pool2(&x)?,
+                Block::GlobalMaxPool => x.max_keepdim(3)?.max_keepdim(2)?.flatten_from(1)?,
+                Block::Flatten => x.flatten_from(1)?,
+                Block::Linear(l) => l.forward(&x)?,
+                Block::Tanh => crate::activation::tanh(&x)?,
+            };
+        }
+        Ok(x)
+    }
+}
+
+/// A network with its parameters.
+pub struct Net {
+    config: NetConfig,
+    stack: Stack,
+}
+
+impl std::fmt::Debug for Net {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Net").field("config", &self.config).field("parameters", &self.parameter_count()).finish()
+    }
+}
+
+/// Parameter names of a network: `layers.{i}.weight` / `layers.{i}.bias`.
+const PREFIX: &str = "layers.";
+
+impl Net {
+    /// A freshly initialized network: Xavier-uniform weights drawn from `seed`, zero biases.
+    pub fn new(config: NetConfig, seed: u64, device: &Device) -> Result<Net, Error> {
+        config.validate()?;
+        let tensors = Stack::init(&config.layers(), PREFIX, seed, device)?;
+        Net::from_tensors(config, tensors)
+    }
+
+    /// A network from named tensors (a checkpoint); every name and shape must match.
+    pub fn from_tensors(config: NetConfig, tensors: Vec<(String, Tensor)>) -> Result<Net, Error> {
+        config.validate()?;
+        let stack = Stack::from_tensors(&config.layers(), PREFIX, tensors, config.arch.name())?;
+        Ok(Net { config, stack })
     }
 
     /// The configuration.
@@ -157,7 +210,7 @@ impl Net {
 
     /// Trainable parameters, in table order.
     pub fn params(&self) -> &[(String, Var)] {
-        &self.params
+        self.stack.params()
     }
 
     /// Total number of scalar parameters.
@@ -181,18 +234,7 @@ impl Net {
             }
             _ => {}
         }
-        let mut x = x.clone();
-        for block in &self.blocks {
-            x = match block {
-                Block::Conv(c) => c.forward(&x)?,
-                Block::MaxPool2 => crate::conv::max_pool2(&x)?,
-                Block::GlobalMaxPool => x.max_keepdim(3)?.max_keepdim(2)?.flatten_from(1)?,
-                Block::Flatten => x.flatten_from(1)?,
-                Block::Linear(l) => l.forward(&x)?,
-                Block::Tanh => crate::activation::tanh(&x)?,
-            };
-        }
-        Ok(x)
+        self.stack.forward(x)
     }
 }
 

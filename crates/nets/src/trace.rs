@@ -51,13 +51,20 @@ pub struct Traced {
     pub agreement: Option<f64>,
     /// Whether the image was read inverted (as dark ink on light paper).
     pub inverted: bool,
+    /// The verifier's logit for the kept crop (above 0: it is taken for a digit), when the
+    /// model has a verifier ([`crate::Verifier`]; [`Frame::Crop`] only).
+    pub digit_logit: Option<f64>,
 }
 
 impl Traced {
-    /// Whether the path agrees so poorly with the image that the digit was probably not
-    /// found (crop-frame models only; [`LOW_AGREEMENT`]).
+    /// Whether the digit was probably not found (crop-frame models only): the verifier took
+    /// no candidate for a digit, or, for a model without one, the path agrees poorly with the
+    /// image ([`LOW_AGREEMENT`]).
     pub fn doubtful(&self) -> bool {
-        self.agreement.is_some_and(|a| a < LOW_AGREEMENT)
+        match self.digit_logit {
+            Some(z) => z < 0.0,
+            None => self.agreement.is_some_and(|a| a < LOW_AGREEMENT),
+        }
     }
 
     /// Input-image pixels per unit of the network's frame: the crop's side / its grid, or 1.
@@ -158,31 +165,36 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
         return Err(Error::Input(format!("{}×{} is over the {MAX_PIXELS}-pixel limit (2048×2048); downscale it", image.width, image.height)));
     }
     let solver = Solver::new(model.dmp.clone())?;
-    let guess_dark = || locate::dark_ink(image, &LocateOptions::default());
     let mut traced = match Frame::of(model.dataset_kind) {
         Frame::Patch => {
             let inverted = match opts.polarity {
-                Polarity::Auto => guess_dark(),
+                Polarity::Auto => locate::dark_ink(image, &LocateOptions::default()),
                 p => p == Polarity::DarkInk,
             };
             let view = if inverted { inverted_copy(image) } else { image.clone() };
             let tensor = Tensor::from_vec(view.data, (1, 1, image.height, image.width), &Device::Cpu)?;
             let params = model.predict(&tensor, 1)?;
             let path = model.path(&solver, &params, opts.points)?;
-            Traced { params, path, frame: Frame::Patch, found: None, crop: None, agreement: None, inverted }
+            Traced { params, path, frame: Frame::Patch, found: None, crop: None, agreement: None, inverted, digit_logit: None }
         }
         Frame::Crop => {
             if image.width.min(image.height) < MIN_SIDE {
                 return Err(Error::InputTooSmall { arch: "a digit finder", width: image.width, height: image.height, min: MIN_SIDE });
             }
-            let ways = match opts.polarity {
-                Polarity::Auto => {
-                    let dark = guess_dark();
-                    vec![dark, !dark]
-                }
-                p => vec![p == Polarity::DarkInk],
-            };
-            trace_crops(model, &solver, image, &ways, opts.points)?
+            let mut scored = score_candidates(model, &solver, image, opts)?;
+            let logits: Option<Vec<f64>> = scored.iter().map(|s| s.logit).collect();
+            let agreements: Vec<f64> = scored.iter().map(|s| s.agreement).collect();
+            let Scored { candidate: c, params, path, agreement, logit } = scored.swap_remove(choose(&agreements, logits.as_deref()));
+            Traced {
+                params,
+                path,
+                frame: Frame::Crop,
+                found: Some(c.found),
+                crop: Some(c.crop),
+                agreement: Some(agreement),
+                inverted: c.inverted,
+                digit_logit: logit,
+            }
         }
     };
     if traced.params.iter().any(|v| !v.is_finite()) {
@@ -204,18 +216,49 @@ fn inverted_copy(image: &Gray) -> Gray {
     view
 }
 
-/// One place the digit may be: a locator candidate in one polarity of the image.
-struct Candidate {
-    found: Found,
-    crop: Crop,
-    inverted: bool,
-    grid: Gray,
+/// One place the digit may be: a locator candidate in one polarity of the image, and the crop
+/// a crop-frame model reads there.
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    /// What the locator found.
+    pub found: Found,
+    /// The square cut around it.
+    pub crop: Crop,
+    /// Whether it was found in the inverted image (dark ink read as light strokes).
+    pub inverted: bool,
+    /// The crop on the network's grid (`synth::PATCH`²), as the network reads it.
+    pub grid: Gray,
 }
 
-/// The locator's candidates in `image` read as light strokes (inverted first when `inverted`):
-/// its best few, and a few more found against a smaller background box, where a small digit
-/// in a large image (on a sheet inside a busy photo, say) stands out better.
-fn candidates(image: &Gray, inverted: bool) -> Result<Vec<Candidate>, locate::Error> {
+/// Every place [`trace`] considers for the digit of `image`, in its order of preference: for
+/// each way round that `polarity` allows ([`Polarity::Auto`]: both, [`locate::dark_ink`]'s
+/// guess first) the locator's best few candidates, and a few more found against a smaller
+/// background box, where a small digit in a large image (on a sheet inside a busy photo, say)
+/// stands out better. A way in which nothing stands out is skipped; when none is left, the
+/// first way's reason is the error (a blank image).
+pub fn candidates(image: &Gray, polarity: Polarity) -> Result<Vec<Candidate>, Error> {
+    let ways = match polarity {
+        Polarity::Auto => {
+            let dark = locate::dark_ink(image, &LocateOptions::default());
+            vec![dark, !dark]
+        }
+        p => vec![p == Polarity::DarkInk],
+    };
+    let mut all: Vec<Candidate> = Vec::new();
+    let mut first_error = None;
+    for inverted in ways {
+        match candidates_one_way(image, inverted) {
+            Ok(found) => all.extend(found),
+            Err(e) => first_error = first_error.or(Some(e)),
+        }
+    }
+    match (all.is_empty(), first_error) {
+        (true, Some(e)) => Err(e.into()),
+        _ => Ok(all),
+    }
+}
+
+fn candidates_one_way(image: &Gray, inverted: bool) -> Result<Vec<Candidate>, locate::Error> {
     let view = if inverted { inverted_copy(image) } else { image.clone() };
     let coarse = LocateOptions::default();
     let fine = LocateOptions { background_radius: Some((image.width.min(image.height) / 16).max(8)), ..LocateOptions::default() };
@@ -233,37 +276,63 @@ fn candidates(image: &Gray, inverted: bool) -> Result<Vec<Candidate>, locate::Er
     Ok(found.into_iter().map(candidate).collect())
 }
 
-/// Traces every candidate of every polarity in `ways` (in one batch) and keeps the one whose
-/// path agrees best with its own crop's ink; the first way's locator ranking stands unless a
-/// later candidate agrees clearly better (by [`SWITCH_MARGIN`]). The path stays on the grid.
-fn trace_crops(model: &Model, solver: &Solver, image: &Gray, ways: &[bool], points: usize) -> Result<Traced, Error> {
-    // A way in which nothing stands out is skipped; when none is left, the first way's
-    // reason is the answer (a blank image).
-    let mut all: Vec<Candidate> = Vec::new();
-    let mut first_error = None;
-    for &inverted in ways {
-        match candidates(image, inverted) {
-            Ok(found) => all.extend(found),
-            Err(e) => first_error = first_error.or(Some(e)),
-        }
-    }
-    if let (true, Some(e)) = (all.is_empty(), first_error) {
-        return Err(e.into());
-    }
+/// A candidate traced: the network's output for its crop, the path on the crop's grid, how
+/// well the two agree ([`Traced::agreement`]) and the verifier's logit (with a verifier).
+#[derive(Clone, Debug)]
+pub struct Scored {
+    /// The place.
+    pub candidate: Candidate,
+    /// Raw parameters in the crop's grid.
+    pub params: Vec<f64>,
+    /// The path on the crop's grid.
+    pub path: DMatrix<f64>,
+    /// See [`Traced::agreement`].
+    pub agreement: f64,
+    /// The verifier's logit for the crop (above 0: a digit), when the model has a verifier.
+    pub logit: Option<f64>,
+}
+
+/// Traces every candidate of `image` ([`candidates`]) in one batch, a crop-frame model's way.
+pub fn score_candidates(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<Vec<Scored>, Error> {
+    let all = candidates(image, opts.polarity)?;
     let n = synth::PATCH;
     let stacked: Vec<f32> = all.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
-    let outputs = model.predict(&Tensor::from_vec(stacked, (all.len(), 1, n, n), &Device::Cpu)?, all.len())?;
+    let batch = Tensor::from_vec(stacked, (all.len(), 1, n, n), &Device::Cpu)?;
+    let outputs = model.predict(&batch, all.len())?;
+    let logits = match &model.verifier {
+        Some(v) => Some(v.logits(&batch)?),
+        None => None,
+    };
     let p = outputs.len() / all.len();
-    let mut best: Option<(f64, usize, DMatrix<f64>)> = None;
-    for (i, c) in all.iter().enumerate() {
-        let path = model.path(solver, &outputs[i * p..(i + 1) * p], points)?;
-        let a = agreement(&c.grid, &path);
-        if best.as_ref().is_none_or(|(b, _, _)| a > *b + SWITCH_MARGIN) {
-            best = Some((a, i, path));
+    let mut scored = Vec::with_capacity(all.len());
+    for (i, candidate) in all.into_iter().enumerate() {
+        let params = outputs[i * p..(i + 1) * p].to_vec();
+        let path = model.path(solver, &params, opts.points)?;
+        let agreement = agreement(&candidate.grid, &path);
+        scored.push(Scored { candidate, params, path, agreement, logit: logits.as_ref().map(|z| z[i]) });
+    }
+    Ok(scored)
+}
+
+/// Which candidate [`trace`] keeps, from each one's agreement and, with a verifier, its logit
+/// (in the order of [`candidates`]). The candidates are considered in the locator's order or,
+/// with a verifier, from the most digit-like down, only those it accepts (logit ≥ 0) when it
+/// accepts any: the first is kept unless a later one agrees better by [`SWITCH_MARGIN`] (the
+/// same digit is often framed by more than one candidate, and the agreement picks the framing
+/// the network traces best).
+pub fn choose(agreements: &[f64], logits: Option<&[f64]>) -> usize {
+    let mut order: Vec<usize> = (0..agreements.len()).collect();
+    if let Some(z) = logits {
+        order.sort_by(|&a, &b| z[b].total_cmp(&z[a]));
+        if z.iter().any(|&z| z >= 0.0) {
+            order.retain(|&i| z[i] >= 0.0);
         }
     }
-    let (a, i, path) = best.expect("at least one candidate");
-    let c = &all[i];
-    let params = outputs[i * p..(i + 1) * p].to_vec();
-    Ok(Traced { params, path, frame: Frame::Crop, found: Some(c.found.clone()), crop: Some(c.crop), agreement: Some(a), inverted: c.inverted })
+    let mut best: Option<(f64, usize)> = None;
+    for i in order {
+        if best.is_none_or(|(b, _)| agreements[i] > b + SWITCH_MARGIN) {
+            best = Some((agreements[i], i));
+        }
+    }
+    best.map_or(0, |(_, i)| i)
 }

@@ -415,7 +415,7 @@ impl Trainer {
         if !last.exists() {
             return Err(Error::Checkpoint(format!("nothing to resume: {} does not exist (start without --resume)", last.display())));
         }
-        let (tensors, doc) = checkpoint::load(&last, device)?;
+        let (tensors, doc) = checkpoint::load::<CheckpointDoc>(&last, device)?;
         let mut saved = doc.run;
         if cfg.schedule == LrSchedule::Constant {
             saved.train.epochs = meta.train.epochs;

@@ -50,7 +50,7 @@ pub use digits::has_corners;
 pub use folder::IfExists;
 pub use generate::{MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, check_options, estimated_bytes, generate};
 pub use geometry::{DigitPath, PATCH, PATH_STEP};
-pub use scene::{Ink, Scene, SceneOptions, scene};
+pub use scene::{Ink, Scene, SceneOptions, scene, strokes};
 pub use schema::Array;
 
 /// The datasets of the paper (section VI-A).

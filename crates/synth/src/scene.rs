@@ -51,8 +51,17 @@ pub struct Scene {
     pub patch_origin: [f64; 2],
 }
 
-/// Draws one scene.
-pub fn scene(opts: &SceneOptions) -> Result<Scene, Error> {
+/// The digit's strokes alone, exactly as [`scene`] draws them for the same options (the same
+/// shape, place, size and stroke width): `image` holds each pixel's stroke coverage (0–1), to
+/// composite onto a background of one's own (a photo, say).
+pub fn strokes(opts: &SceneOptions) -> Result<Scene, Error> {
+    let (image, path, patch_origin, _) = draw(opts)?;
+    Ok(Scene { image, path, patch_origin })
+}
+
+/// The strokes of [`scene`], its digit's path and patch origin, and the generator in the state
+/// the background is drawn from.
+fn draw(opts: &SceneOptions) -> Result<(Gray, DMatrix<f64>, [f64; 2], rand_chacha::ChaCha8Rng), Error> {
     let side = PATCH as f64 * opts.digit_scale;
     if opts.digit > 9 || !(opts.digit_scale > 0.0) || side > opts.image_size as f64 || opts.image_size > crate::MAX_IMAGE_SIDE {
         return Err(Error::Options(format!(
@@ -72,6 +81,12 @@ pub fn scene(opts: &SceneOptions) -> Result<Scene, Error> {
     let path = points.map_with_location(|_, c, v| v * opts.digit_scale + origin[c]);
     let radius = (0.8 + 0.6 * rng.random::<f64>()) * opts.digit_scale.sqrt();
     let strokes = render::grayscale(&path, opts.image_size, radius);
+    Ok((Gray { width: strokes.width, height: strokes.height, data: strokes.data }, path, origin, rng))
+}
+
+/// Draws one scene.
+pub fn scene(opts: &SceneOptions) -> Result<Scene, Error> {
+    let (strokes, path, origin, mut rng) = draw(opts)?;
     let n = opts.image_size;
     let data: Vec<f32> = match opts.ink {
         Ink::LightOnClutter => {

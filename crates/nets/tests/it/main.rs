@@ -3,6 +3,7 @@
 
 mod segments;
 mod util;
+mod verify;
 
 use candle_core::{DType, Device, Tensor, Var};
 use dmp::{Kind, Solver};
@@ -584,7 +585,9 @@ fn the_shipped_model_loads_from_bytes_and_its_image_frame_parameters_trace_its_p
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-aldmp");
     let from_dir = nets::Model::load(&dir, nets::Checkpoint::Best, &Device::Cpu).unwrap();
     let bytes = std::fs::read(dir.join("best.safetensors")).unwrap();
-    let from_bytes = nets::Model::from_checkpoint_bytes(&bytes, "shipped", &Device::Cpu).unwrap();
+    let mut from_bytes = nets::Model::from_checkpoint_bytes(&bytes, "shipped", &Device::Cpu).unwrap();
+    let verifier = std::fs::read(dir.join(nets::VERIFIER_FILE)).unwrap();
+    from_bytes.verifier = Some(nets::Verifier::from_bytes(&verifier, "shipped verifier", &Device::Cpu).unwrap());
     let scene = synth::scene(&synth::SceneOptions { digit: 6, image_size: 160, digit_scale: 1.6, ink: synth::Ink::LightOnClutter, seed: 3 }).unwrap();
     let opts = nets::TraceOptions { points: 300, ..Default::default() };
     let (a, b) = (nets::trace(&from_dir, &scene.image, &opts).unwrap(), nets::trace(&from_bytes, &scene.image, &opts).unwrap());

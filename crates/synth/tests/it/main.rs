@@ -480,6 +480,28 @@ fn scenes_draw_the_path_where_they_say_and_refuse_what_does_not_fit() {
     assert!(scene(&SceneOptions { digit: 12, image_size: 60, digit_scale: 1.0, ink: Ink::DarkOnSheet, seed: 1 }).is_err());
 }
 
+/// `strokes` are the very strokes `scene` draws: a dark-ink scene is its sheet's light times
+/// (1 − 0.85 · coverage) pixel for pixel, the same path and place; and the coverage is
+/// near 1 along the path and 0 far from it.
+#[test]
+fn strokes_are_the_scenes_own_strokes() {
+    use synth::{Ink, SceneOptions, scene, strokes};
+    for (digit, size, scale) in [(0, 120, 1.0), (8, 200, 2.0)] {
+        let opts = SceneOptions { digit, image_size: size, digit_scale: scale, ink: Ink::DarkOnSheet, seed: 3 };
+        let (s, alone) = (scene(&opts).unwrap(), strokes(&opts).unwrap());
+        assert_eq!((s.path.clone(), s.patch_origin), (alone.path.clone(), alone.patch_origin));
+        for i in 0..size * size {
+            let (x, y) = ((i % size) as f32, (i / size) as f32);
+            let lit = 0.95 - 0.25 * (x + y) / (2 * size) as f32;
+            assert!((s.image.data[i] - lit * (1.0 - 0.85 * alone.image.data[i])).abs() < 1e-6, "pixel {i}");
+        }
+        let on: f32 =
+            (0..alone.path.nrows()).map(|r| at(&alone.image.data, size, alone.path[(r, 0)], alone.path[(r, 1)])).sum::<f32>() / alone.path.nrows() as f32;
+        assert!(on > 0.95, "{on}");
+        assert_eq!(alone.image.data[0], 0.0);
+    }
+}
+
 /// The format's table in `docs/datasets.md` is the schema's own, so the docs cannot drift;
 /// and every name the schema writes reads back as the same array.
 #[test]

@@ -1,0 +1,118 @@
+//! The digit verifier: how `trace` chooses among candidates, a tiny verifier that must learn,
+//! exact files, and the shipped one on crops it never saw.
+
+use candle_core::{Device, Tensor};
+use nets::{Examples, Verifier, VerifierTraining, choose};
+
+/// Known choices: the locator's order and the switching margin (0.3) without a verifier; with
+/// one, its accepted candidates from the most digit-like down, or all of them in that order
+/// when it accepts none.
+#[test]
+fn choose_follows_the_documented_order() {
+    assert_eq!(choose(&[0.2, 0.6, 0.4], None), 1, "0.6 beats 0.2 by more than the margin");
+    assert_eq!(choose(&[0.2, 0.45, 0.4], None), 0, "0.45 does not");
+    // Accepted: 1 (z 2) and 2 (z 5); 2 comes first, and 1 does not agree better by 0.3.
+    assert_eq!(choose(&[0.9, 0.2, 0.3], Some(&[-1.0, 2.0, 5.0])), 2);
+    // Accepted: 0 (z 0.5) and 2 (z 3); 2 comes first, 0 agrees better by more than 0.3.
+    assert_eq!(choose(&[0.8, 0.9, 0.3], Some(&[0.5, -1.0, 3.0])), 0);
+    // None accepted: order 1, 2, 0 by logit; 0 agrees better than 1 by more than 0.3.
+    assert_eq!(choose(&[0.5, 0.1, 0.2], Some(&[-3.0, -1.0, -2.0])), 0);
+    assert_eq!(choose(&[0.3, 0.1, 0.2], Some(&[-3.0, -1.0, -2.0])), 1);
+}
+
+/// A ring centred in the crop (a framed "digit") or, as clutter, a few straight edges at
+/// random places; both with noise.
+fn example(k: u64, digit: bool) -> Vec<f32> {
+    let mut state = k.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (r, t) = (9.0 + 6.0 * next(), 1.5 + next());
+    let lines: Vec<(f64, f64, f64)> = (0..3).map(|_| (next() * std::f64::consts::PI, 40.0 * next(), 40.0 * next())).collect();
+    let mut img = vec![0f32; 1600];
+    for y in 0..40 {
+        for x in 0..40 {
+            let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
+            let on = if digit {
+                ((px - 20.0).hypot(py - 20.0) - r).abs() < t
+            } else {
+                lines.iter().any(|&(a, cx, cy)| ((px - cx) * a.sin() - (py - cy) * a.cos()).abs() < t)
+            };
+            img[y * 40 + x] = (if on { 0.9 } else { 0.1 } + 0.1 * next()) as f32;
+        }
+    }
+    img
+}
+
+fn examples(range: std::ops::Range<u64>) -> Examples {
+    let mut ex = Examples { grid: 40, ..Examples::default() };
+    for k in range {
+        ex.push(&example(k, k % 3 == 0), k % 3 == 0).unwrap();
+    }
+    ex
+}
+
+#[test]
+fn a_tiny_verifier_learns_rings_from_lines_and_its_file_is_exact() {
+    let (train, held) = (examples(0..300), examples(1000..1150));
+    let mut losses = Vec::new();
+    let training = VerifierTraining { epochs: 8, batch: 32, lr: 3e-3, seed: 2 };
+    let v = Verifier::train(&train, &held, training, &mut |_, l| losses.push(l)).unwrap();
+    let s = v.doc().validation.clone().unwrap();
+    assert!(losses[losses.len() - 1] < 0.3 * losses[0], "{losses:?}");
+    assert!(s.digits_accepted > 0.95 && s.clutter_rejected > 0.95 && s.auc > 0.99, "{s:?}");
+    // Saved and read back: the same logits, bit for bit; half a file names itself.
+    let dir = crate::util::temp_dir("verifier");
+    let file = dir.join(nets::VERIFIER_FILE);
+    v.save(&file).unwrap();
+    let back = Verifier::load(&file, &Device::Cpu).unwrap();
+    let x = Tensor::from_vec(held.images.clone(), (held.len(), 1, 40, 40), &Device::Cpu).unwrap();
+    assert_eq!(v.logits(&x).unwrap(), back.logits(&x).unwrap());
+    assert_eq!(back.doc(), v.doc());
+    let bytes = std::fs::read(&file).unwrap();
+    let err = Verifier::from_bytes(&bytes[..bytes.len() / 2], "half a verifier", &Device::Cpu).unwrap_err().to_string();
+    assert!(err.starts_with("checkpoint: half a verifier:"), "{err}");
+    // One class only cannot be learned from.
+    let mut rings = Examples { grid: 40, ..Examples::default() };
+    rings.push(&example(3, true), true).unwrap();
+    assert!(Verifier::train(&rings, &held, VerifierTraining::default(), &mut |_, _| {}).is_err());
+}
+
+/// The shipped verifier accepts the model's own kind of crop — `handwriting` crops from a seed
+/// it was not trained on — and rejects what the locator finds in crops of the check photos
+/// (`data/photos/`, which nothing is trained on) where there is no digit.
+#[test]
+fn the_shipped_verifier_accepts_digit_crops_and_rejects_photo_clutter() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-aldmp");
+    let model = nets::Model::load(&dir, nets::Checkpoint::Best, &Device::Cpu).unwrap();
+    let verifier = model.verifier.as_ref().expect("the shipped model has a verifier");
+    let opts = synth::GenOptions { per_digit: 25, seed: 7, ..synth::GenOptions::new(synth::DatasetKind::Handwriting) };
+    let ds = synth::generate(&opts, &|_| {}).unwrap();
+    let crops = nets::Data::load(&ds, dmp::Kind::ArcLength, &Device::Cpu).unwrap().images;
+    let z = verifier.logits(&crops).unwrap();
+    let accepted = z.iter().filter(|&&z| z >= 0.0).count() as f64 / z.len() as f64;
+    assert!(accepted > 0.95, "{accepted}");
+    let (mut clutter, mut rejected) = (0, 0);
+    for name in ["camera", "brick", "gravel"] {
+        let img = image::open(dir.join(format!("../../data/photos/{name}.png"))).unwrap().to_luma32f();
+        let photo = locate::Gray { width: img.width() as usize, height: img.height() as usize, data: img.into_raw() };
+        for (x0, y0) in [(0, 0), (200, 40), (300, 300), (100, 250)] {
+            let mut crop = locate::Gray::new(200, 200, 0.0);
+            for y in 0..200 {
+                for x in 0..200 {
+                    crop.set(x, y, photo.get(x0 + x, y0 + y));
+                }
+            }
+            let candidates = nets::candidates(&crop, nets::Polarity::Auto).unwrap();
+            let n = candidates.len();
+            let grids: Vec<f32> = candidates.into_iter().flat_map(|c| c.grid.data).collect();
+            let z = verifier.logits(&Tensor::from_vec(grids, (n, 1, 40, 40), &Device::Cpu).unwrap()).unwrap();
+            clutter += n;
+            rejected += z.iter().filter(|&&z| z < 0.0).count();
+        }
+    }
+    assert!(rejected as f64 > 0.9 * clutter as f64, "{rejected} of {clutter} rejected");
+}
