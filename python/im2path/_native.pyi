@@ -101,6 +101,7 @@ class Prediction:
     bbox: Optional[Tuple[float, float, float, float]]
     crop: Optional[Tuple[float, float, float]]
     agreement: Optional[float]
+    digit_logit: Optional[float]
     doubtful: bool
 
 class Model:

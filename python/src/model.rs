@@ -229,7 +229,14 @@ impl Prediction {
     fn agreement(&self) -> Option<f64> {
         self.traced.agreement
     }
-    /// True when the agreement is so low that the digit was probably not found.
+    /// The digit verifier's logit for the crop the path was traced in (above 0: taken for a
+    /// digit), or None (a model without a verifier).
+    #[getter]
+    fn digit_logit(&self) -> Option<f64> {
+        self.traced.digit_logit
+    }
+    /// True when the digit was probably not found: the verifier took nothing in the image for
+    /// a digit (without a verifier: the agreement is under 0.2).
     #[getter]
     fn doubtful(&self) -> bool {
         self.traced.doubtful()

@@ -33,13 +33,14 @@ def test_predict_equals_the_command_line_on_the_same_png(model, xtask, tmp_path)
     doc = json.loads((tmp_path / "out" / "ring.path.json").read_text())
     p = model.predict(pixels)
     assert p.inverted and doc["inverted"]
+    assert p.digit_logit == doc["localization"]["digit_logit"], "the same verifier, carried in the module"
     np.testing.assert_array_equal(p.parameters, doc["parameters"])
     np.testing.assert_allclose(p.path, doc["path_px"], rtol=0, atol=1e-9)
 
 
 def test_the_ring_is_found_where_it_was_drawn_and_the_aldmp_is_in_image_pixels(model):
     p = model.predict(ring_image(), points=300)
-    assert p.frame == "image" and not p.inverted and not p.doubtful
+    assert p.frame == "image" and not p.inverted and not p.doubtful and p.digit_logit > 0
     assert p.path.shape == (300, 2)
     x0, y0, x1, y1 = p.bbox
     assert abs((x0 + x1) / 2 - 70) < 3 and abs((y0 + y1) / 2 - 50) < 3

@@ -237,16 +237,9 @@ pub struct Candidate {
 /// stands out better. A way in which nothing stands out is skipped; when none is left, the
 /// first way's reason is the error (a blank image).
 pub fn candidates(image: &Gray, polarity: Polarity) -> Result<Vec<Candidate>, Error> {
-    let ways = match polarity {
-        Polarity::Auto => {
-            let dark = locate::dark_ink(image, &LocateOptions::default());
-            vec![dark, !dark]
-        }
-        p => vec![p == Polarity::DarkInk],
-    };
     let mut all: Vec<Candidate> = Vec::new();
     let mut first_error = None;
-    for inverted in ways {
+    for inverted in ways(image, polarity) {
         match candidates_one_way(image, inverted) {
             Ok(found) => all.extend(found),
             Err(e) => first_error = first_error.or(Some(e)),
@@ -255,6 +248,17 @@ pub fn candidates(image: &Gray, polarity: Polarity) -> Result<Vec<Candidate>, Er
     match (all.is_empty(), first_error) {
         (true, Some(e)) => Err(e.into()),
         _ => Ok(all),
+    }
+}
+
+/// The ways round `polarity` allows, in order: whether to invert.
+fn ways(image: &Gray, polarity: Polarity) -> Vec<bool> {
+    match polarity {
+        Polarity::Auto => {
+            let dark = locate::dark_ink(image, &LocateOptions::default());
+            vec![dark, !dark]
+        }
+        p => vec![p == Polarity::DarkInk],
     }
 }
 
@@ -294,7 +298,23 @@ pub struct Scored {
 
 /// Traces every candidate of `image` ([`candidates`]) in one batch, a crop-frame model's way.
 pub fn score_candidates(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<Vec<Scored>, Error> {
-    let all = candidates(image, opts.polarity)?;
+    let mut scored = score(model, solver, candidates(image, opts.polarity)?, opts.points)?;
+    if let Some(v) = &model.verifier
+        && !scored.iter().any(|s| s.logit.is_some_and(|z| z >= 0.0))
+    {
+        let mut windows = Vec::new();
+        for inverted in ways(image, opts.polarity) {
+            windows.extend(window_candidates(image, inverted, v)?);
+        }
+        if !windows.is_empty() {
+            scored.extend(score(model, solver, windows, opts.points)?);
+        }
+    }
+    Ok(scored)
+}
+
+/// The network's output, its path, the agreement and the verifier's logit for each of `all`.
+fn score(model: &Model, solver: &Solver, all: Vec<Candidate>, points: usize) -> Result<Vec<Scored>, Error> {
     let n = synth::PATCH;
     let stacked: Vec<f32> = all.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
     let batch = Tensor::from_vec(stacked, (all.len(), 1, n, n), &Device::Cpu)?;
@@ -307,11 +327,90 @@ pub fn score_candidates(model: &Model, solver: &Solver, image: &Gray, opts: &Tra
     let mut scored = Vec::with_capacity(all.len());
     for (i, candidate) in all.into_iter().enumerate() {
         let params = outputs[i * p..(i + 1) * p].to_vec();
-        let path = model.path(solver, &params, opts.points)?;
+        let path = model.path(solver, &params, points)?;
         let agreement = agreement(&candidate.grid, &path);
         scored.push(Scored { candidate, params, path, agreement, logit: logits.as_ref().map(|z| z[i]) });
     }
     Ok(scored)
+}
+
+/// Smallest window of the search: a 24 px digit's crop.
+const MIN_WINDOW: f64 = 24.0 / locate::DIGIT_FILL;
+/// Each window size of the search is this much larger than the last.
+const WINDOW_STEP: f64 = 1.25;
+/// Windows are this far apart, in their own sides.
+const WINDOW_STRIDE: f64 = 0.25;
+/// Most windows of one size read by the search (a 512 px image has about 3,200 of the
+/// smallest; larger images get them further apart).
+const WINDOWS_PER_SIZE: usize = 4000;
+/// Windows kept from the search per way round.
+const WINDOWS_KEPT: usize = 3;
+
+/// When the verifier takes none of the locator's candidates for a digit (one touching clutter
+/// merges with it into one box, and no candidate frames the digit alone): every square window
+/// of `image` (inverted first when `inverted`) from [`MIN_WINDOW`] up to the image's side,
+/// [`WINDOW_STRIDE`] of its side apart (or further, [`WINDOWS_PER_SIZE`]), read by the verifier on an image pyramid (each level
+/// the image resampled so that the window is the grid), and the best few it accepts that do
+/// not overlap a better one, cut again exactly as candidates are.
+fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -> Result<Vec<Candidate>, Error> {
+    let view = if inverted { inverted_copy(image) } else { image.clone() };
+    let n = synth::PATCH;
+    let longest = image.width.max(image.height) as f64;
+    let (mut crops, mut grids) = (Vec::new(), Vec::<f32>::new());
+    let mut side = MIN_WINDOW;
+    while side <= image.width.min(image.height) as f64 {
+        let f = n as f64 / side;
+        let level = Crop { origin: [0.0, 0.0], side: longest }.sample(&view, (longest * f).round() as usize);
+        let (w, h) = (((image.width as f64 * f) as usize).min(level.width), ((image.height as f64 * f) as usize).min(level.height));
+        // At most WINDOWS_PER_SIZE windows of a size: in a large photo they spread out.
+        let spread = (((w.saturating_sub(n) * h.saturating_sub(n)) as f64 / WINDOWS_PER_SIZE as f64).sqrt()).ceil() as usize;
+        let stride = ((n as f64 * WINDOW_STRIDE) as usize).max(spread).max(1);
+        for y in (0..=h.saturating_sub(n)).step_by(stride) {
+            for x in (0..=w.saturating_sub(n)).step_by(stride) {
+                let mut grid = Gray::new(n, n, 0.0);
+                for gy in 0..n {
+                    grid.data[gy * n..(gy + 1) * n].copy_from_slice(&level.data[(y + gy) * level.width + x..(y + gy) * level.width + x + n]);
+                }
+                grid.stretch(0.5, 0.99);
+                grids.extend(grid.data.iter().map(|v| (v * 255.0).round() / 255.0));
+                crops.push(Crop { origin: [x as f64 / f, y as f64 / f], side });
+            }
+        }
+        side *= WINDOW_STEP;
+    }
+    let mut logits = Vec::with_capacity(crops.len());
+    for chunk in grids.chunks(512 * n * n) {
+        let rows = chunk.len() / (n * n);
+        logits.extend(verifier.logits(&Tensor::from_vec(chunk.to_vec(), (rows, 1, n, n), &Device::Cpu)?)?);
+    }
+    let mut order: Vec<usize> = (0..crops.len()).filter(|&i| logits[i] >= 0.0).collect();
+    order.sort_by(|&a, &b| logits[b].total_cmp(&logits[a]));
+    let mut kept: Vec<Crop> = Vec::new();
+    for i in order {
+        if kept.len() == WINDOWS_KEPT {
+            break;
+        }
+        if kept.iter().all(|k| overlap(k, &crops[i]) < 0.3) {
+            kept.push(crops[i]);
+        }
+    }
+    Ok(kept
+        .into_iter()
+        .map(|crop| {
+            let half = crop.side * locate::DIGIT_FILL / 2.0;
+            let c = [crop.origin[0] + crop.side / 2.0, crop.origin[1] + crop.side / 2.0];
+            let found = Found { bbox: [c[0] - half, c[1] - half, c[0] + half, c[1] + half], ink_pixels: 0, pieces: 0 };
+            Candidate { grid: cut(&view, &crop), found, crop, inverted }
+        })
+        .collect())
+}
+
+/// Intersection over union of two crops' squares.
+fn overlap(a: &Crop, b: &Crop) -> f64 {
+    let w = (a.origin[0] + a.side).min(b.origin[0] + b.side) - a.origin[0].max(b.origin[0]);
+    let h = (a.origin[1] + a.side).min(b.origin[1] + b.side) - a.origin[1].max(b.origin[1]);
+    let inter = w.max(0.0) * h.max(0.0);
+    inter / (a.side * a.side + b.side * b.side - inter)
 }
 
 /// Which candidate [`trace`] keeps, from each one's agreement and, with a verifier, its logit

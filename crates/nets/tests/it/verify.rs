@@ -116,3 +116,43 @@ fn the_shipped_verifier_accepts_digit_crops_and_rejects_photo_clutter() {
     }
     assert!(rejected as f64 > 0.9 * clutter as f64, "{rejected} of {clutter} rejected");
 }
+
+/// A faint 0 among brighter clutter: the locator's few candidates are all bright squares,
+/// the verifier accepts none of them, and its window search finds the 0, whose path then lies
+/// on it. Without the verifier the path misses it.
+#[test]
+fn the_window_search_finds_a_digit_the_locator_ranks_below_clutter() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-aldmp");
+    let mut model = nets::Model::load(&dir, nets::Checkpoint::Best, &Device::Cpu).unwrap();
+    let (c, r) = ([100.0, 100.0], [12.0, 17.0]);
+    let squares = [(20, 20), (160, 30), (30, 150), (150, 160), (95, 20), (20, 90), (170, 95), (95, 170)];
+    let mut img = locate::Gray::new(200, 200, 0.1);
+    for y in 0..200 {
+        for x in 0..200 {
+            let (u, v) = ((x as f64 + 0.5 - c[0]) / r[0], (y as f64 + 0.5 - c[1]) / r[1]);
+            if ((u.hypot(v) - 1.0) * 14.0).abs() < 1.5 {
+                img.set(x, y, 0.35);
+            }
+            if squares.iter().any(|&(sx, sy)| (sx..sx + 12).contains(&x) && (sy..sy + 12).contains(&y)) {
+                img.set(x, y, 1.0);
+            }
+        }
+    }
+    let truth =
+        locate::Crop::around(&locate::Found { bbox: [c[0] - r[0] - 1.5, c[1] - r[1] - 1.5, c[0] + r[0] + 1.5, c[1] + r[1] + 1.5], ink_pixels: 0, pieces: 1 });
+    let iou = |a: &locate::Crop| {
+        let w = (a.origin[0] + a.side).min(truth.origin[0] + truth.side) - a.origin[0].max(truth.origin[0]);
+        let h = (a.origin[1] + a.side).min(truth.origin[1] + truth.side) - a.origin[1].max(truth.origin[1]);
+        let i = w.max(0.0) * h.max(0.0);
+        i / (a.side * a.side + truth.side * truth.side - i)
+    };
+    let best = nets::candidates(&img, nets::Polarity::Auto).unwrap().iter().map(|c| iou(&c.crop)).fold(0.0, f64::max);
+    assert!(best < 0.5, "the locator alone frames the 0 (IoU {best:.2}): nothing for the search to do");
+    let on_ring = |p: [f64; 2]| (((p[0] - c[0]) / r[0]).hypot((p[1] - c[1]) / r[1]) - 1.0).abs() * 14.0;
+    let worst = |t: &nets::Traced| (0..t.path.nrows()).map(|i| on_ring([t.path[(i, 0)], t.path[(i, 1)]])).fold(0.0, f64::max);
+    let found = nets::trace(&model, &img, &nets::TraceOptions::default()).unwrap();
+    assert!(!found.doubtful() && worst(&found) < 3.0, "every path point within about 3 px of the 0, worst {:.2}", worst(&found));
+    model.verifier = None;
+    let missed = nets::trace(&model, &img, &nets::TraceOptions::default()).unwrap();
+    assert!(worst(&missed) > 6.0, "without the verifier the path is off the 0 somewhere: worst {:.2}", worst(&missed));
+}
