@@ -239,27 +239,19 @@ struct Results {
     seconds: f64,
 }
 
-pub fn run(args: &Args) -> anyhow::Result<()> {
-    let started = std::time::Instant::now();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let mnist = read_gray(&root.join("data/mnist-train/digits.png"))?;
-    let per_class = mnist.width / 28;
-    let src = Sources {
-        photos: load_photos(&root.join("data/photos-train"))?,
-        mnist: DIGITS.iter().map(|&d| (0..per_class).map(|k| crate::real::cell(&mnist, d as usize, k)).collect()).collect(),
-    };
-    let mut model = Model::load(&args.model, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| format!("loading {}", args.model.display()))?;
-    anyhow::ensure!(
-        model.dataset_kind == synth::DatasetKind::Handwriting,
-        "{} reads whole images (the paper's frame); only a crop-frame model has candidates to verify",
-        args.model.display()
-    );
-    model.verifier = None;
+/// Largest `--scenes`: their candidates' crops are held in memory (about 70 KB a scene).
+const MAX_SCENES: usize = 50_000;
+
+/// The scenes with their candidates, and the labelled training and held-out crops.
+type Built = (Vec<(Scene, Vec<nets::Candidate>)>, Examples, Examples);
+
+fn examples(args: &Args, src: &Sources) -> anyhow::Result<Built> {
+    anyhow::ensure!((10..=MAX_SCENES).contains(&args.scenes), "--scenes {}: give 10 to {MAX_SCENES}", args.scenes);
     eprintln!("generating {} scenes and their candidates…", args.scenes);
     let scenes: Vec<(Scene, Vec<nets::Candidate>)> = (0..args.scenes)
         .into_par_iter()
         .map(|i| {
-            let mut s = scene(i, args.seed, &src)?;
+            let mut s = scene(i, args.seed, src)?;
             let c = nets::candidates(&s.image, Polarity::Auto).unwrap_or_default();
             if !held_out(i) {
                 // Only the held-out scenes are traced again (`choices`).
@@ -292,6 +284,27 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for (k, image) in images.chunks_exact(grid * grid).enumerate() {
         if k % 10 == 0 { &mut held } else { &mut train }.push(image, true)?;
     }
+    Ok((scenes, train, held))
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let started = std::time::Instant::now();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mnist = read_gray(&root.join("data/mnist-train/digits.png"))?;
+    let per_class = mnist.width / 28;
+    let src = Sources {
+        photos: load_photos(&root.join("data/photos-train"))?,
+        mnist: DIGITS.iter().map(|&d| (0..per_class).map(|k| crate::real::cell(&mnist, d as usize, k)).collect()).collect(),
+    };
+    let mut model = Model::load(&args.model, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| format!("loading {}", args.model.display()))?;
+    anyhow::ensure!(
+        model.dataset_kind == synth::DatasetKind::Handwriting,
+        "{} reads whole images (the paper's frame); only a crop-frame model has candidates to verify",
+        args.model.display()
+    );
+    model.verifier = None;
+    let _lock = crate::fsutil::DirLock::acquire(&args.model)?;
+    let (scenes, train, held) = examples(args, &src)?;
     let train_digits = train.labels.iter().filter(|&&l| l).count();
     eprintln!("{} training crops ({train_digits} digits), {} held out", train.len(), held.len());
     let training = VerifierTraining { epochs: args.epochs, seed: args.seed, ..VerifierTraining::default() };
@@ -303,7 +316,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         100.0 * validation.clutter_rejected,
         validation.auc
     );
-    let _lock = crate::fsutil::DirLock::acquire(&args.model)?;
     verifier.save(&args.model.join(nets::VERIFIER_FILE))?;
     model.verifier = Some(verifier);
     let choice = choices(&model, &scenes)?;

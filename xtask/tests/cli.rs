@@ -425,3 +425,31 @@ fn a_ts_aldmp_row_trained_alone_equals_its_plain_twin_which_it_then_reuses() {
     assert_eq!(cells("c", "t1-imednet-aldmp-path-ts")[0]["dtw_px"], ts[0]["dtw_px"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `verifier` refuses what it cannot do in one line naming the problem, before writing
+/// anything into the model folder.
+#[test]
+fn verifier_rejects_bad_arguments_without_writing() {
+    let dir = std::env::temp_dir().join(format!("im2path-cli-verifier-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/vimednet-aldmp");
+    std::fs::create_dir_all(dir.join("model")).unwrap();
+    for f in ["best.safetensors", "model.json"] {
+        std::fs::copy(shipped.join(f), dir.join("model").join(f)).unwrap();
+    }
+    let cases: [(&[&str], &str); 3] = [
+        (&["verifier", "--model", "model", "--scenes", "5"], "--scenes 5: give 10 to"),
+        (&["verifier", "--model", "model", "--scenes", "100000000"], "give 10 to 50000"),
+        (&["verifier", "--model", "missing"], "missing"),
+    ];
+    for (args, needle) in cases {
+        let (ok, _, stderr) = xtask(args, &dir);
+        let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert!(!ok && lines.len() == 1 && lines[0].contains(needle), "{args:?}: {stderr:?}");
+    }
+    let mut left: Vec<String> = std::fs::read_dir(dir.join("model")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into()).collect();
+    left.sort();
+    assert_eq!(left, ["best.safetensors", "model.json"], "nothing written into the model folder");
+    assert!(!dir.join(".model.lock").exists(), "the folder's lock is released");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
