@@ -31,6 +31,10 @@ pub struct Args {
     /// and size; DTW, locator error) and write docs/results/scenes.{json,md}.
     #[arg(long, conflicts_with_all = ["dataset", "sizes"])]
     pub scenes: bool,
+    /// With --real: the digits to measure, comma-separated (the check has 50 of each of 0–9;
+    /// the images of a digit depend on which digits are listed before it).
+    #[arg(long, value_delimiter = ',', default_values_t = crate::real::DIGITS)]
+    pub digits: Vec<u8>,
     /// Where --real and --scenes write their results.
     #[arg(long, default_value = "docs/results")]
     pub results: PathBuf,
@@ -67,7 +71,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 model.dataset_kind.name()
             );
         }
-        return if args.real { crate::real::run(&model, &dir, &args.results) } else { crate::scenes::run(&model, &dir, &args.results) };
+        return if args.real { crate::real::run(&model, &dir, &args.results, &args.digits) } else { crate::scenes::run(&model, &dir, &args.results) };
     }
     let (Some(run_dir), Some(dataset)) = (&args.run, &args.dataset) else { bail!("--run and --dataset are needed (or --real)") };
     // Reports go into the run folder: not while a training writes its checkpoints there.

@@ -20,8 +20,8 @@ use serde::Serialize;
 
 use crate::fsutil::write_atomic;
 
-/// The digits the paper's networks cover.
-const DIGITS: [u8; 4] = [0, 6, 8, 9];
+/// The digits the paper's networks cover: what `eval --real` measures unless told otherwise.
+pub const DIGITS: [u8; 4] = [0, 6, 8, 9];
 /// Examples per digit in `data/mnist-check/digits.png`.
 const PER_DIGIT: usize = 50;
 
@@ -110,20 +110,21 @@ pub fn skeleton(ink: &[[f64; 2]]) -> Vec<[f64; 2]> {
 
 /// Builds the check set, traces it with `model` and writes `real_handwriting.{json,md,png}`
 /// into `results`.
-pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()> {
+pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8]) -> anyhow::Result<()> {
+    anyhow::ensure!(!digits.is_empty() && digits.iter().all(|&d| d <= 9), "--digits: give digits 0 to 9, not {digits:?}");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let digits = read_gray(&root.join("data/mnist-check/digits.png"))?;
+    let mnist = read_gray(&root.join("data/mnist-check/digits.png"))?;
     let photos: Vec<Gray> = ["camera", "brick", "gravel"].iter().map(|n| read_gray(&root.join(format!("data/photos/{n}.png")))).collect::<Result<_, _>>()?;
     let mut rng = SplitMix(1);
     let mut measured = Vec::new();
     let mut examples: Vec<(Subset, f64, ImagePanel)> = Vec::new();
     for subset in SUBSETS {
-        let jobs: Vec<(u8, usize, Gray, Vec<[f64; 2]>)> = DIGITS
+        let jobs: Vec<(u8, usize, Gray, Vec<[f64; 2]>)> = digits
             .iter()
             .flat_map(|&d| (0..PER_DIGIT).map(move |k| (d, k)))
             .map(|(d, k)| {
-                let mnist = cell(&digits, d as usize, k);
-                let (img, ink) = scene(&mnist, &photos[(d as usize + k) % photos.len()], subset, &mut rng);
+                let digit = cell(&mnist, d as usize, k);
+                let (img, ink) = scene(&digit, &photos[(d as usize + k) % photos.len()], subset, &mut rng);
                 (d, k, img, ink)
             })
             .collect();
@@ -137,7 +138,7 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
             examples.push((subset, precision_px.max(coverage_px), panel));
         }
     }
-    write_results(model, model_dir, results, &measured, examples)
+    write_results(model, model_dir, results, &measured, examples, digits)
 }
 
 /// Traces one image as `predict` does (polarity decided by `nets::trace`) and measures it against `ink`.
@@ -270,7 +271,10 @@ struct Figures {
 
 fn figures(of: &[&Measured]) -> Figures {
     let mean = |f: &dyn Fn(&Measured) -> f64| of.iter().map(|m| f(m)).sum::<f64>() / of.len().max(1) as f64;
-    let worst = DIGITS
+    let mut present: Vec<u8> = of.iter().map(|m| m.digit).collect();
+    present.sort_unstable();
+    present.dedup();
+    let worst = present
         .iter()
         .map(|&d| {
             let mine: Vec<&&Measured> = of.iter().filter(|m| m.digit == d).collect();
@@ -299,7 +303,14 @@ fn figures(of: &[&Measured]) -> Figures {
     }
 }
 
-fn write_results(model: &Model, model_dir: &Path, results: &Path, measured: &[Measured], mut examples: Vec<(Subset, f64, ImagePanel)>) -> anyhow::Result<()> {
+fn write_results(
+    model: &Model,
+    model_dir: &Path,
+    results: &Path,
+    measured: &[Measured],
+    mut examples: Vec<(Subset, f64, ImagePanel)>,
+    digits: &[u8],
+) -> anyhow::Result<()> {
     let mut md = String::from("# Real handwriting: MNIST digits on real photos\n\n");
     md += "Written by `cargo xtask eval --real` (see `xtask/src/real.rs` for how the images are made). ";
     md += "Precision = mean distance from path points to the nearest ink pixel; coverage = mean distance from ink pixels (≥ 0.5) to the nearest path point; both in input-image pixels. Goal: both under 1.5 px on every subset.\n\n";
@@ -331,12 +342,13 @@ fn write_results(model: &Model, model_dir: &Path, results: &Path, measured: &[Me
             f.flagged_lost
         );
         let per_digit: std::collections::BTreeMap<String, Figures> =
-            DIGITS.iter().map(|&d| (d.to_string(), figures(&of.iter().filter(|m| m.digit == d).copied().collect::<Vec<_>>()))).collect();
+            digits.iter().map(|&d| (d.to_string(), figures(&of.iter().filter(|m| m.digit == d).copied().collect::<Vec<_>>()))).collect();
         subsets.push(serde_json::json!({ "subset": s, "overall": f, "per_digit": per_digit }));
     }
-    md += "\nPer digit (precision / coverage, px):\n\n| subset | 0 | 6 | 8 | 9 |\n|---|---|---|---|---|\n";
+    let names: Vec<String> = digits.iter().map(|d| d.to_string()).collect();
+    md += &format!("\nPer digit (precision / coverage, px):\n\n| subset | {} |\n|---{}|\n", names.join(" | "), "|---".repeat(digits.len()));
     for s in SUBSETS {
-        let cells: Vec<String> = DIGITS
+        let cells: Vec<String> = digits
             .iter()
             .map(|&d| {
                 let of: Vec<&Measured> = measured.iter().filter(|m| m.subset == s.name && m.digit == d).collect();
