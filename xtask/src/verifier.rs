@@ -30,13 +30,16 @@ use crate::real::read_gray;
 /// Flags of `verifier`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The model folder: its network's digits are the verifier's, and the verifier is written
-    /// into it (`verifier.safetensors`).
+    /// The model folder (a crop-frame model); the verifier is written into it
+    /// (`verifier.safetensors`).
     #[arg(long, default_value = "models/vimednet-aldmp")]
     pub model: PathBuf,
     /// Generated scenes (a tenth held out).
     #[arg(long, default_value_t = 6000)]
     pub scenes: usize,
+    /// The digits it accepts (those the model traces), comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = crate::real::DIGITS)]
+    pub digits: Vec<u8>,
     /// `handwriting` crops per digit added as digits (the crops the model was trained on).
     #[arg(long, default_value_t = 1000)]
     pub crops_per_digit: usize,
@@ -55,8 +58,6 @@ pub struct Args {
 pub const DIGIT_IOU: f64 = 0.5;
 /// A candidate whose crop overlaps the digit's own crop less than this misses it.
 pub const CLUTTER_IOU: f64 = 0.25;
-/// The digits of the shipped model.
-const DIGITS: [u8; 4] = [0, 6, 8, 9];
 
 /// How a training scene shows its digit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -80,8 +81,9 @@ struct Scene {
     truth: Option<(Crop, bool)>,
 }
 
-/// What scenes are made of: the training photos, and real digits per class of [`DIGITS`].
+/// What scenes are made of: the digits, the training photos, and real digits per digit.
 struct Sources {
+    digits: Vec<u8>,
     photos: Vec<Gray>,
     mnist: Vec<Vec<Gray>>,
 }
@@ -91,7 +93,7 @@ struct Sources {
 /// side, its digit about 0.7 of it).
 fn digit_alpha(src: &Sources, real: bool, d: usize, room: usize, scale: f64, seed: u64, rng: &mut ChaCha8Rng) -> anyhow::Result<Gray> {
     if !real {
-        let opts = synth::SceneOptions { digit: DIGITS[d], image_size: room, digit_scale: scale, ink: synth::Ink::LightOnClutter, seed };
+        let opts = synth::SceneOptions { digit: src.digits[d], image_size: room, digit_scale: scale, ink: synth::Ink::LightOnClutter, seed };
         return Ok(synth::strokes(&opts)?.image);
     }
     let cells = &src.mnist[d];
@@ -122,7 +124,7 @@ fn scene(index: usize, seed: u64, src: &Sources) -> anyhow::Result<Scene> {
             image.set(x, y, dim * photo.get(ox + x, oy + y));
         }
     }
-    let d = rng.random_range(0..DIGITS.len());
+    let d = rng.random_range(0..src.digits.len());
     // The digit's patch: 0.6–2.5 × 40 px, within the image (a sheet is 1.7–2.4 × the patch).
     let room = if show == Show::SheetInPhoto { size as f64 / 2.4 } else { size as f64 };
     let scale = (rng.random_range(0.6f64.ln()..2.5f64.ln()).exp()).min(room / synth::PATCH as f64 * 0.95);
@@ -130,7 +132,7 @@ fn scene(index: usize, seed: u64, src: &Sources) -> anyhow::Result<Scene> {
     let truth = match show {
         Show::NoDigit => None,
         Show::LightOnClutter => {
-            let opts = synth::SceneOptions { digit: DIGITS[d], image_size: size, digit_scale: scale, ink: synth::Ink::LightOnClutter, seed: digit_seed };
+            let opts = synth::SceneOptions { digit: src.digits[d], image_size: size, digit_scale: scale, ink: synth::Ink::LightOnClutter, seed: digit_seed };
             image = synth::scene(&opts)?.image;
             Some((truth_crop(&synth::strokes(&opts)?.image, [0, 0])?, false))
         }
@@ -274,7 +276,7 @@ fn examples(args: &Args, src: &Sources) -> anyhow::Result<Built> {
     let crops = synth::generate(
         &synth::GenOptions {
             per_digit: args.crops_per_digit,
-            digits: DIGITS.to_vec(),
+            digits: src.digits.clone(),
             seed: args.seed.wrapping_add(100),
             ..synth::GenOptions::new(synth::DatasetKind::Handwriting)
         },
@@ -292,9 +294,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mnist = read_gray(&root.join("data/mnist-train/digits.png"))?;
     let per_class = mnist.width / 28;
+    anyhow::ensure!(!args.digits.is_empty() && args.digits.iter().all(|&d| d <= 9), "--digits: give digits 0 to 9, not {:?}", args.digits);
     let src = Sources {
         photos: load_photos(&root.join("data/photos-train"))?,
-        mnist: DIGITS.iter().map(|&d| (0..per_class).map(|k| crate::real::cell(&mnist, d as usize, k)).collect()).collect(),
+        mnist: args.digits.iter().map(|&d| (0..per_class).map(|k| crate::real::cell(&mnist, d as usize, k)).collect()).collect(),
+        digits: args.digits.clone(),
     };
     let mut model = Model::load(&args.model, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| format!("loading {}", args.model.display()))?;
     anyhow::ensure!(
@@ -321,8 +325,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let choice = choices(&model, &scenes)?;
     let results = Results {
         command: format!(
-            "cargo xtask verifier --model {} --scenes {} --crops-per-digit {} --epochs {} --seed {}",
+            "cargo xtask verifier --model {} --digits {} --scenes {} --crops-per-digit {} --epochs {} --seed {}",
             args.model.display(),
+            args.digits.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(","),
             args.scenes,
             args.crops_per_digit,
             args.epochs,
