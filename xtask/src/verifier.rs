@@ -182,19 +182,11 @@ fn held_out(i: usize) -> bool {
     (i / (2 * SHOWS.len())) % 10 == 0
 }
 
-/// Intersection over union of two crops' squares.
-fn iou(a: &Crop, b: &Crop) -> f64 {
-    let w = (a.origin[0] + a.side).min(b.origin[0] + b.side) - a.origin[0].max(b.origin[0]);
-    let h = (a.origin[1] + a.side).min(b.origin[1] + b.side) - a.origin[1].max(b.origin[1]);
-    let inter = w.max(0.0) * h.max(0.0);
-    inter / (a.side * a.side + b.side * b.side - inter)
-}
-
 /// Whether `c` frames the scene's digit (`Some(true)`), misses it (`Some(false)`), or is in
 /// between (`None`).
 fn label(c: &nets::Candidate, truth: Option<(Crop, bool)>) -> Option<bool> {
     let Some((crop, dark)) = truth else { return Some(false) };
-    let overlap = iou(&c.crop, &crop);
+    let overlap = c.crop.iou(&crop);
     if c.inverted != dark || overlap < CLUTTER_IOU {
         Some(false)
     } else if overlap >= DIGIT_IOU {

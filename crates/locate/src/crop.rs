@@ -24,6 +24,14 @@ impl Crop {
         Crop { origin: [c[0] - side / 2.0, c[1] - side / 2.0], side }
     }
 
+    /// Intersection over union of the two squares (1 for the same square, 0 for disjoint ones).
+    pub fn iou(&self, other: &Crop) -> f64 {
+        let w = (self.origin[0] + self.side).min(other.origin[0] + other.side) - self.origin[0].max(other.origin[0]);
+        let h = (self.origin[1] + self.side).min(other.origin[1] + other.side) - self.origin[1].max(other.origin[1]);
+        let inter = w.max(0.0) * h.max(0.0);
+        inter / (self.side * self.side + other.side * other.side - inter)
+    }
+
     /// What a network reads: the crop resampled onto `n × n` ([`Crop::sample`]) with its
     /// contrast stretched, the median (its background) to 0 and the 99th percentile (its ink)
     /// to 1 ([`Gray::stretch`]). `synth`'s training crops and `nets::trace` both call this.

@@ -117,33 +117,28 @@ impl Stack {
         let mut blocks = Vec::new();
         let mut params = Vec::new();
         for (i, layer) in layers.iter().enumerate() {
-            let (w, b) = match *layer {
-                Layer::Conv { cin, cout, k, .. } => (take(format!("{prefix}{i}.weight"), &[cout, cin, k, k])?, take(format!("{prefix}{i}.bias"), &[cout])?),
-                Layer::Linear { fin, fout } => (take(format!("{prefix}{i}.weight"), &[fout, fin])?, take(format!("{prefix}{i}.bias"), &[fout])?),
-                Layer::MaxPool2 => {
-                    blocks.push(Block::MaxPool2);
-                    continue;
-                }
-                Layer::GlobalMaxPool => {
-                    blocks.push(Block::GlobalMaxPool);
-                    continue;
-                }
-                Layer::Flatten => {
-                    blocks.push(Block::Flatten);
-                    continue;
-                }
-                Layer::Tanh => {
-                    blocks.push(Block::Tanh);
-                    continue;
-                }
+            // A layer's weight and bias, recorded as trainable parameters.
+            let mut weights = |w_shape: &[usize], b_len: usize| -> Result<(Tensor, Tensor), Error> {
+                let (w, b) = (take(format!("{prefix}{i}.weight"), w_shape)?, take(format!("{prefix}{i}.bias"), &[b_len])?);
+                let tensors = (w.as_tensor().clone(), b.as_tensor().clone());
+                params.push((format!("{prefix}{i}.weight"), w));
+                params.push((format!("{prefix}{i}.bias"), b));
+                Ok(tensors)
             };
-            let (wt, bt) = (w.as_tensor().clone(), b.as_tensor().clone());
             blocks.push(match *layer {
-                Layer::Conv { pad, .. } => Block::Conv(Conv2d::new(wt, bt, pad)),
-                _ => Block::Linear(Linear::new(wt, bt)),
+                Layer::Conv { cin, cout, k, pad } => {
+                    let (w, b) = weights(&[cout, cin, k, k], cout)?;
+                    Block::Conv(Conv2d::new(w, b, pad))
+                }
+                Layer::Linear { fin, fout } => {
+                    let (w, b) = weights(&[fout, fin], fout)?;
+                    Block::Linear(Linear::new(w, b))
+                }
+                Layer::MaxPool2 => Block::MaxPool2,
+                Layer::GlobalMaxPool => Block::GlobalMaxPool,
+                Layer::Flatten => Block::Flatten,
+                Layer::Tanh => Block::Tanh,
             });
-            params.push((format!("{prefix}{i}.weight"), w));
-            params.push((format!("{prefix}{i}.bias"), b));
         }
         if let Some(extra) = map.keys().next() {
             return Err(Error::Checkpoint(format!("unexpected tensor {extra:?} for a {what}")));

@@ -140,8 +140,13 @@ impl Default for TraceOptions {
 /// were stored (u8), so both see the same levels.
 fn cut(image: &Gray, crop: &Crop) -> Gray {
     let mut grid = crop.grid(image, synth::PATCH);
-    grid.data.iter_mut().for_each(|v| *v = (*v * 255.0).round() / 255.0);
+    quantize(&mut grid);
     grid
+}
+
+/// Rounds to the u8 levels training images are stored in.
+fn quantize(grid: &mut Gray) {
+    grid.data.iter_mut().for_each(|v| *v = (*v * 255.0).round() / 255.0);
 }
 
 /// See [`Traced::agreement`].
@@ -237,9 +242,14 @@ pub struct Candidate {
 /// stands out better. A way in which nothing stands out is skipped; when none is left, the
 /// first way's reason is the error (a blank image).
 pub fn candidates(image: &Gray, polarity: Polarity) -> Result<Vec<Candidate>, Error> {
+    candidates_in(image, &ways(image, polarity))
+}
+
+/// [`candidates`] for the ways round `ways` (whether to invert, in order).
+fn candidates_in(image: &Gray, ways: &[bool]) -> Result<Vec<Candidate>, Error> {
     let mut all: Vec<Candidate> = Vec::new();
     let mut first_error = None;
-    for inverted in ways(image, polarity) {
+    for &inverted in ways {
         match candidates_one_way(image, inverted) {
             Ok(found) => all.extend(found),
             Err(e) => first_error = first_error.or(Some(e)),
@@ -298,12 +308,13 @@ pub struct Scored {
 
 /// Traces every candidate of `image` ([`candidates`]) in one batch, a crop-frame model's way.
 pub fn score_candidates(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<Vec<Scored>, Error> {
-    let mut scored = score(model, solver, candidates(image, opts.polarity)?, opts.points)?;
+    let ways = ways(image, opts.polarity);
+    let mut scored = score(model, solver, candidates_in(image, &ways)?, opts.points)?;
     if let Some(v) = &model.verifier
         && !scored.iter().any(|s| s.logit.is_some_and(|z| z >= 0.0))
     {
         let mut windows = Vec::new();
-        for inverted in ways(image, opts.polarity) {
+        for &inverted in &ways {
             windows.extend(window_candidates(image, inverted, v)?);
         }
         if !windows.is_empty() {
@@ -372,7 +383,8 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -
                     grid.data[gy * n..(gy + 1) * n].copy_from_slice(&level.data[(y + gy) * level.width + x..(y + gy) * level.width + x + n]);
                 }
                 grid.stretch(0.5, 0.99);
-                grids.extend(grid.data.iter().map(|v| (v * 255.0).round() / 255.0));
+                quantize(&mut grid);
+                grids.extend_from_slice(&grid.data);
                 crops.push(Crop { origin: [x as f64 / f, y as f64 / f], side });
             }
         }
@@ -390,7 +402,7 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -
         if kept.len() == WINDOWS_KEPT {
             break;
         }
-        if kept.iter().all(|k| overlap(k, &crops[i]) < 0.3) {
+        if kept.iter().all(|k| k.iou(&crops[i]) < 0.3) {
             kept.push(crops[i]);
         }
     }
@@ -403,14 +415,6 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -
             Candidate { grid: cut(&view, &crop), found, crop, inverted }
         })
         .collect())
-}
-
-/// Intersection over union of two crops' squares.
-fn overlap(a: &Crop, b: &Crop) -> f64 {
-    let w = (a.origin[0] + a.side).min(b.origin[0] + b.side) - a.origin[0].max(b.origin[0]);
-    let h = (a.origin[1] + a.side).min(b.origin[1] + b.side) - a.origin[1].max(b.origin[1]);
-    let inter = w.max(0.0) * h.max(0.0);
-    inter / (a.side * a.side + b.side * b.side - inter)
 }
 
 /// Which candidate [`trace`] keeps, from each one's agreement and, with a verifier, its logit

@@ -64,3 +64,21 @@ fn shrinking_averages_area_and_outside_is_the_median() {
     // Half the pixels are 1; the nearest-rank median (index round(0.5 · (n − 1))) is a 1.
     assert!(away.data.iter().all(|v| *v == 1.0), "{:?}", &away.data[..5]);
 }
+
+/// Known overlaps: the same square, disjoint ones, an equal square shifted by half its side
+/// (area ½ shared of 1½ covered), a square of half the side inside another (¼), and the
+/// order of the two does not matter.
+#[test]
+fn iou_of_known_squares() {
+    let a = Crop { origin: [10.0, 20.0], side: 8.0 };
+    let cases = [
+        (Crop { origin: [10.0, 20.0], side: 8.0 }, 1.0),
+        (Crop { origin: [18.0, 20.0], side: 8.0 }, 0.0),
+        (Crop { origin: [30.0, 40.0], side: 3.0 }, 0.0),
+        (Crop { origin: [14.0, 20.0], side: 8.0 }, 1.0 / 3.0),
+        (Crop { origin: [12.0, 22.0], side: 4.0 }, 0.25),
+    ];
+    for (b, want) in cases {
+        assert!((a.iou(&b) - want).abs() < 1e-12 && (b.iou(&a) - want).abs() < 1e-12, "{b:?}: {} vs {want}", a.iou(&b));
+    }
+}

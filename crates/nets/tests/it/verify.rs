@@ -140,13 +140,7 @@ fn the_window_search_finds_a_digit_the_locator_ranks_below_clutter() {
     }
     let truth =
         locate::Crop::around(&locate::Found { bbox: [c[0] - r[0] - 1.5, c[1] - r[1] - 1.5, c[0] + r[0] + 1.5, c[1] + r[1] + 1.5], ink_pixels: 0, pieces: 1 });
-    let iou = |a: &locate::Crop| {
-        let w = (a.origin[0] + a.side).min(truth.origin[0] + truth.side) - a.origin[0].max(truth.origin[0]);
-        let h = (a.origin[1] + a.side).min(truth.origin[1] + truth.side) - a.origin[1].max(truth.origin[1]);
-        let i = w.max(0.0) * h.max(0.0);
-        i / (a.side * a.side + truth.side * truth.side - i)
-    };
-    let best = nets::candidates(&img, nets::Polarity::Auto).unwrap().iter().map(|c| iou(&c.crop)).fold(0.0, f64::max);
+    let best = nets::candidates(&img, nets::Polarity::Auto).unwrap().iter().map(|c| c.crop.iou(&truth)).fold(0.0, f64::max);
     assert!(best < 0.5, "the locator alone frames the 0 (IoU {best:.2}): nothing for the search to do");
     let on_ring = |p: [f64; 2]| (((p[0] - c[0]) / r[0]).hypot((p[1] - c[1]) / r[1]) - 1.0).abs() * 14.0;
     let worst = |t: &nets::Traced| (0..t.path.nrows()).map(|i| on_ring([t.path[(i, 0)], t.path[(i, 1)]])).fold(0.0, f64::max);
