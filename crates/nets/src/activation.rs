@@ -43,6 +43,24 @@ fn tanh_f32(x: f32) -> f32 {
     if x.is_nan() { x } else { r.copysign(x) }
 }
 
+/// `y = tanh(x)`, elementwise, in parallel (what the op and [`crate::tape`] run).
+pub(crate) fn tanh_into(x: &[f32], y: &mut [f32]) {
+    y.par_chunks_mut(PAR_CHUNK).zip(x.par_chunks(PAR_CHUNK)).for_each(|(y, x)| {
+        for (y, &x) in y.iter_mut().zip(x) {
+            *y = tanh_f32(x);
+        }
+    });
+}
+
+/// `∂x = ∂y · (1 − y²)` from tanh's output `y`.
+pub(crate) fn tanh_grad_into(y: &[f32], gy: &[f32], gx: &mut [f32]) {
+    gx.par_chunks_mut(PAR_CHUNK).zip(y.par_chunks(PAR_CHUNK).zip(gy.par_chunks(PAR_CHUNK))).for_each(|(gx, (y, gy))| {
+        for ((gx, &y), &g) in gx.iter_mut().zip(y).zip(gy) {
+            *gx = g * (1.0 - y * y);
+        }
+    });
+}
+
 struct Tanh;
 
 impl CustomOp1 for Tanh {
@@ -53,11 +71,7 @@ impl CustomOp1 for Tanh {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let x = slice("tanh", s, l)?;
         let mut y = vec![0f32; x.len()];
-        y.par_chunks_mut(PAR_CHUNK).zip(x.par_chunks(PAR_CHUNK)).for_each(|(y, x)| {
-            for (y, &x) in y.iter_mut().zip(x) {
-                *y = tanh_f32(x);
-            }
-        });
+        tanh_into(x, &mut y);
         Ok((CpuStorage::F32(y), l.shape().clone()))
     }
 
@@ -80,11 +94,7 @@ impl CustomOp2 for TanhGrad {
             candle_core::bail!("tanh backward: {} values and {} gradients", y.len(), gy.len());
         }
         let mut gx = vec![0f32; y.len()];
-        gx.par_chunks_mut(PAR_CHUNK).zip(y.par_chunks(PAR_CHUNK).zip(gy.par_chunks(PAR_CHUNK))).for_each(|(gx, (y, gy))| {
-            for ((gx, &y), &g) in gx.iter_mut().zip(y).zip(gy) {
-                *gx = g * (1.0 - y * y);
-            }
-        });
+        tanh_grad_into(y, gy, &mut gx);
         Ok((CpuStorage::F32(gx), l1.shape().clone()))
     }
 }

@@ -55,8 +55,10 @@ pub fn conv2d(x: &Tensor, w: &Tensor, b: &Tensor, padding: usize) -> Result<Tens
 /// the result) is the same on any number of threads.
 const GRAD_CHUNK: usize = 4;
 
+/// The sizes of one convolution: batch, input channels and sides, output channels, kernel,
+/// padding, output sides.
 #[derive(Clone, Copy, Debug)]
-struct Geometry {
+pub(crate) struct Geometry {
     b: usize,
     c: usize,
     h: usize,
@@ -69,7 +71,8 @@ struct Geometry {
 }
 
 impl Geometry {
-    fn new(x: &[usize], w: &[usize], pad: usize) -> Result<Geometry> {
+    /// From the dims of `x: (B, C, H, W)` and `w: (O, C, K, K)`.
+    pub(crate) fn new(x: &[usize], w: &[usize], pad: usize) -> Result<Geometry> {
         let (&[b, c, h, wd], &[o, c2, k, k2]) = (x, w) else { candle_core::bail!("conv2d expects (B, C, H, W) and (O, C, K, K), got {x:?} and {w:?}") };
         if c != c2 || k != k2 {
             candle_core::bail!("conv2d: input {x:?} and kernel {w:?} do not match");
@@ -84,11 +87,13 @@ impl Geometry {
         self.c * self.k * self.k
     }
 
-    fn out_len(&self) -> usize {
+    /// Values of one sample's output plane.
+    pub(crate) fn out_len(&self) -> usize {
         self.ho * self.wo
     }
 
-    fn in_len(&self) -> usize {
+    /// Values of one input sample, all channels.
+    pub(crate) fn in_len(&self) -> usize {
         self.c * self.h * self.w
     }
 
@@ -250,28 +255,8 @@ impl CustomOp3 for Conv {
         if bias.len() != g.o {
             candle_core::bail!("conv2d: bias has {} values for {} output channels", bias.len(), g.o);
         }
-        let (ckk, n, nw) = (g.ckk(), g.out_len(), g.wide_len());
-        let mut y = vec![0f32; g.b * g.o * n];
-        // Per worker: the padded input, the wide im2col matrix and the wide output.
-        let scratch = || (Vec::new(), vec![0f32; ckk * nw], vec![0f32; g.o * nw]);
-        let sample = |(pad, cols, wide): &mut (Vec<f32>, Vec<f32>, Vec<f32>), (i, yb): (usize, &mut [f32]), threads: Threads| -> Result<()> {
-            let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad);
-            g.im2col_wide(xp, (0, g.ho), cols);
-            matmul(wide, Mat::row_major(g.o, nw), w, Mat::row_major(g.o, ckk), cols, Mat::row_major(ckk, nw), Output::Replace, threads)?;
-            g.narrow(wide, bias, yb);
-            Ok(())
-        };
-        let chunk = (g.o * n).max(1);
-        if g.b >= rayon::current_num_threads() {
-            y.par_chunks_mut(chunk).enumerate().try_for_each_init(scratch, |s, job| sample(s, job, Threads::One))?;
-        } else {
-            // Few large images (inference): bands of output rows in parallel instead.
-            let mut pad = Vec::new();
-            for (i, yb) in y.chunks_mut(chunk).enumerate() {
-                let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], &mut pad);
-                g.forward_by_bands(xp, w, bias, yb)?;
-            }
-        }
+        let mut y = vec![0f32; g.b * g.o * g.out_len()];
+        forward(&g, x, w, bias, &mut y)?;
         Ok((CpuStorage::F32(y), Shape::from((g.b, g.o, g.ho, g.wo))))
     }
 
@@ -297,66 +282,112 @@ impl CustomOp3 for ConvGrad {
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
         let g = Geometry::new(l1.dims(), l2.dims(), self.padding)?;
         let (x, w, gy) = (slice("conv2d", s1, l1)?, slice("conv2d", s2, l2)?, slice("conv2d", s3, l3)?);
-        let (ckk, n, o) = (g.ckk(), g.out_len(), g.o);
-        if gy.len() != g.b * o * n {
-            candle_core::bail!("conv2d backward: output gradient has {} values, expected {}", gy.len(), g.b * o * n);
-        }
-        let chunks: Vec<usize> = (0..g.b.div_ceil(GRAD_CHUNK)).collect();
-        let nw = g.wide_len();
-        let (hp, wp) = g.padded();
-        // Per chunk: (∂w partial, ∂b partial, ∂x of its samples).
-        let partials = chunks
-            .par_iter()
-            .map_init(
-                || (Vec::new(), vec![0f32; ckk * nw], vec![0f32; ckk * nw], vec![0f32; o * nw], vec![0f32; g.c * hp * wp]),
-                |(pad, cols, gcols, gy_wide, gxp), &ci| -> Result<(Vec<f32>, Vec<f32>, Vec<f32>)> {
-                    let samples = ci * GRAD_CHUNK..((ci + 1) * GRAD_CHUNK).min(g.b);
-                    let mut gw = vec![0f32; o * ckk];
-                    let mut gb = vec![0f32; o];
-                    let mut gx = vec![0f32; if self.need_x { samples.len() * g.in_len() } else { 0 }];
-                    for (j, i) in samples.enumerate() {
-                        let gyi = &gy[i * o * n..][..o * n];
-                        g.im2col_wide(g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad), (0, g.ho), cols);
-                        g.widen(gyi, gy_wide);
-                        let rows = Mat::row_major(o, nw);
-                        matmul(
-                            &mut gw,
-                            Mat::row_major(o, ckk),
-                            gy_wide,
-                            rows,
-                            cols,
-                            Mat::row_major(ckk, nw).t(),
-                            if j > 0 { Output::Add } else { Output::Replace },
-                            Threads::One,
-                        )?;
-                        for (acc, row) in gb.iter_mut().zip(gyi.chunks_exact(n)) {
-                            *acc += row.iter().sum::<f32>();
-                        }
-                        if self.need_x {
-                            matmul(gcols, Mat::row_major(ckk, nw), w, Mat::row_major(o, ckk).t(), gy_wide, rows, Output::Replace, Threads::One)?;
-                            gxp.fill(0.0);
-                            g.col2im_wide(gcols, gxp);
-                            g.unpad_add(gxp, &mut gx[j * g.in_len()..][..g.in_len()]);
-                        }
-                    }
-                    Ok((gw, gb, gx))
-                },
-            )
-            .collect::<Result<Vec<_>>>()?;
-        // [∂w | ∂b | ∂x]: the partial sums added in chunk order, then ∂x copied once.
-        let mut flat = vec![0f32; o * ckk + o];
-        flat.reserve(if self.need_x { g.b * g.in_len() } else { 0 });
-        let (gw, gb) = flat.split_at_mut(o * ckk);
-        for (pw, pb, _) in &partials {
-            gw.iter_mut().zip(pw).for_each(|(a, v)| *a += v);
-            gb.iter_mut().zip(pb).for_each(|(a, v)| *a += v);
-        }
-        for (_, _, px) in &partials {
-            flat.extend_from_slice(px);
-        }
+        let (nw, nx) = (g.o * g.ckk(), if self.need_x { g.b * g.in_len() } else { 0 });
+        let mut flat = vec![0f32; nw + g.o + nx];
+        let (gw, rest) = flat.split_at_mut(nw);
+        let (gb, gx) = rest.split_at_mut(g.o);
+        backward(&g, x, w, gy, gw, gb, self.need_x.then_some(gx))?;
         let len = flat.len();
         Ok((CpuStorage::F32(flat), Shape::from(len)))
     }
+}
+
+/// `y = x ⋆ w + b` on slices: `y` is `(B, O, Ho, Wo)`, every value written (what the op and
+/// [`crate::tape`] run).
+pub(crate) fn forward(g: &Geometry, x: &[f32], w: &[f32], bias: &[f32], y: &mut [f32]) -> Result<()> {
+    let g = *g;
+    let (ckk, n, nw) = (g.ckk(), g.out_len(), g.wide_len());
+    // Per worker: the padded input, the wide im2col matrix and the wide output.
+    let scratch = || (Vec::new(), vec![0f32; ckk * nw], vec![0f32; g.o * nw]);
+    let sample = |(pad, cols, wide): &mut (Vec<f32>, Vec<f32>, Vec<f32>), (i, yb): (usize, &mut [f32]), threads: Threads| -> Result<()> {
+        let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad);
+        g.im2col_wide(xp, (0, g.ho), cols);
+        matmul(wide, Mat::row_major(g.o, nw), w, Mat::row_major(g.o, ckk), cols, Mat::row_major(ckk, nw), Output::Replace, threads)?;
+        g.narrow(wide, bias, yb);
+        Ok(())
+    };
+    let chunk = (g.o * n).max(1);
+    if g.b >= rayon::current_num_threads() {
+        y.par_chunks_mut(chunk).enumerate().try_for_each_init(scratch, |s, job| sample(s, job, Threads::One))?;
+    } else {
+        // Few large images (inference): bands of output rows in parallel instead.
+        let mut pad = Vec::new();
+        for (i, yb) in y.chunks_mut(chunk).enumerate() {
+            let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], &mut pad);
+            g.forward_by_bands(xp, w, bias, yb)?;
+        }
+    }
+    Ok(())
+}
+
+/// The gradients of [`forward`] from `(x, w, ∂L/∂y)` on slices: `∂w` and `∂b` overwritten,
+/// `∂x` overwritten when asked for (not for images). Samples are taken in fixed chunks
+/// ([`GRAD_CHUNK`]) whose partial sums are added in chunk order, so the bits do not depend on
+/// the number of threads.
+pub(crate) fn backward(g: &Geometry, x: &[f32], w: &[f32], gy: &[f32], gw_out: &mut [f32], gb_out: &mut [f32], gx: Option<&mut [f32]>) -> Result<()> {
+    let g = *g;
+    let (ckk, n, o) = (g.ckk(), g.out_len(), g.o);
+    if gy.len() != g.b * o * n {
+        candle_core::bail!("conv2d backward: output gradient has {} values, expected {}", gy.len(), g.b * o * n);
+    }
+    let chunks = g.b.div_ceil(GRAD_CHUNK);
+    // Each chunk's own part of ∂x (written in place), or nothing.
+    let parts: Vec<Option<&mut [f32]>> = match gx {
+        Some(gx) => gx.chunks_mut((GRAD_CHUNK * g.in_len()).max(1)).map(Some).collect(),
+        None => (0..chunks).map(|_| None).collect(),
+    };
+    let nw = g.wide_len();
+    let (hp, wp) = g.padded();
+    // Per chunk: (∂w partial, ∂b partial); its samples' ∂x written on the way.
+    let partials = parts
+        .into_par_iter()
+        .enumerate()
+        .map_init(
+            || (Vec::new(), vec![0f32; ckk * nw], vec![0f32; ckk * nw], vec![0f32; o * nw], vec![0f32; g.c * hp * wp]),
+            |(pad, cols, gcols, gy_wide, gxp), (ci, mut gx)| -> Result<(Vec<f32>, Vec<f32>)> {
+                let samples = ci * GRAD_CHUNK..((ci + 1) * GRAD_CHUNK).min(g.b);
+                let mut gw = vec![0f32; o * ckk];
+                let mut gb = vec![0f32; o];
+                if let Some(gx) = gx.as_deref_mut() {
+                    gx.fill(0.0);
+                }
+                for (j, i) in samples.enumerate() {
+                    let gyi = &gy[i * o * n..][..o * n];
+                    g.im2col_wide(g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad), (0, g.ho), cols);
+                    g.widen(gyi, gy_wide);
+                    let rows = Mat::row_major(o, nw);
+                    matmul(
+                        &mut gw,
+                        Mat::row_major(o, ckk),
+                        gy_wide,
+                        rows,
+                        cols,
+                        Mat::row_major(ckk, nw).t(),
+                        if j > 0 { Output::Add } else { Output::Replace },
+                        Threads::One,
+                    )?;
+                    for (acc, row) in gb.iter_mut().zip(gyi.chunks_exact(n)) {
+                        *acc += row.iter().sum::<f32>();
+                    }
+                    if let Some(gx) = gx.as_deref_mut() {
+                        matmul(gcols, Mat::row_major(ckk, nw), w, Mat::row_major(o, ckk).t(), gy_wide, rows, Output::Replace, Threads::One)?;
+                        gxp.fill(0.0);
+                        g.col2im_wide(gcols, gxp);
+                        g.unpad_add(gxp, &mut gx[j * g.in_len()..][..g.in_len()]);
+                    }
+                }
+                Ok((gw, gb))
+            },
+        )
+        .collect::<Result<Vec<_>>>()?;
+    // The partial sums added in chunk order.
+    gw_out.fill(0.0);
+    gb_out.fill(0.0);
+    for (pw, pb) in &partials {
+        gw_out.iter_mut().zip(pw).for_each(|(a, v)| *a += v);
+        gb_out.iter_mut().zip(pb).for_each(|(a, v)| *a += v);
+    }
+    Ok(())
 }
 
 /// 2×2 max pooling with stride 2 (odd trailing rows and columns dropped), as one pass
@@ -391,17 +422,7 @@ impl CustomOp1 for MaxPool2 {
         let x = slice("max_pool2", s, l)?;
         let (ho, wo) = (h / 2, w / 2);
         let mut y = vec![0f32; b * c * ho * wo];
-        // Row by row from slices, so the loop has no bounds checks and vectorizes (cell by
-        // cell through an index function it was an eighth of a 680 px VIMEDNet forward pass).
-        y.par_chunks_mut((ho * wo).max(1)).enumerate().for_each(|(p, yp)| {
-            for (oy, yrow) in yp.chunks_exact_mut(wo.max(1)).enumerate() {
-                let top = &x[p * h * w + 2 * oy * w..][..2 * wo];
-                let bottom = &x[p * h * w + (2 * oy + 1) * w..][..2 * wo];
-                for ((v, t), b) in yrow.iter_mut().zip(top.chunks_exact(2)).zip(bottom.chunks_exact(2)) {
-                    *v = window_max(t, b).0;
-                }
-            }
-        });
+        pool_forward((h, w), x, &mut y);
         Ok((CpuStorage::F32(y), Shape::from((b, c, ho, wo))))
     }
 
@@ -421,25 +442,51 @@ impl candle_core::CustomOp2 for MaxPool2Grad {
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
         let &[b, c, h, w] = l1.dims() else { candle_core::bail!("max_pool2 grad expects (B, C, H, W)") };
         let (x, gy) = (slice("max_pool2", s1, l1)?, slice("max_pool2", s2, l2)?);
-        let (ho, wo) = (h / 2, w / 2);
         let mut gx = vec![0f32; b * c * h * w];
-        // Row by row from slices, as the forward pass: all four cells of each window written
-        // (the gradient at its maximum, `+ 0.0` as the sum into zeros gave, zero elsewhere).
-        gx.par_chunks_mut((h * w).max(1)).enumerate().for_each(|(p, gxp)| {
-            for oy in 0..ho {
-                let top = &x[p * h * w + 2 * oy * w..][..2 * wo];
-                let bottom = &x[p * h * w + (2 * oy + 1) * w..][..2 * wo];
-                let (g_top, g_rest) = gxp[2 * oy * w..].split_at_mut(w);
-                let (g_top, g_bottom) = (&mut g_top[..2 * wo], &mut g_rest[..2 * wo]);
-                let g_row = &gy[p * ho * wo + oy * wo..][..wo];
-                let cells = top.chunks_exact(2).zip(bottom.chunks_exact(2)).zip(g_top.chunks_exact_mut(2).zip(g_bottom.chunks_exact_mut(2))).zip(g_row);
-                for (((t, b), (gt, gb)), &g) in cells {
-                    let k = window_max(t, b).1;
-                    let at = |i: usize| if k == i { g + 0.0 } else { 0.0 };
-                    (gt[0], gt[1], gb[0], gb[1]) = (at(0), at(1), at(2), at(3));
-                }
-            }
-        });
+        pool_backward((h, w), x, gy, &mut gx);
         Ok((CpuStorage::F32(gx), Shape::from((b, c, h, w))))
     }
+}
+
+/// 2×2 max pooling of planes `h × w` (as many as `x` holds) into `y`.
+pub(crate) fn pool_forward((h, w): (usize, usize), x: &[f32], y: &mut [f32]) {
+    let (ho, wo) = (h / 2, w / 2);
+    // Row by row from slices, so the loop has no bounds checks and vectorizes (cell by
+    // cell through an index function it was an eighth of a 680 px VIMEDNet forward pass).
+    y.par_chunks_mut((ho * wo).max(1)).enumerate().for_each(|(p, yp)| {
+        for (oy, yrow) in yp.chunks_exact_mut(wo.max(1)).enumerate() {
+            let top = &x[p * h * w + 2 * oy * w..][..2 * wo];
+            let bottom = &x[p * h * w + (2 * oy + 1) * w..][..2 * wo];
+            for ((v, t), b) in yrow.iter_mut().zip(top.chunks_exact(2)).zip(bottom.chunks_exact(2)) {
+                *v = window_max(t, b).0;
+            }
+        }
+    });
+}
+
+/// The gradient of [`pool_forward`]: each output gradient routed to its window's maximum,
+/// every value of `gx` written.
+pub(crate) fn pool_backward((h, w): (usize, usize), x: &[f32], gy: &[f32], gx: &mut [f32]) {
+    let (ho, wo) = (h / 2, w / 2);
+    // Row by row from slices, as the forward pass: all four cells of each window written
+    // (the gradient at its maximum, `+ 0.0` as the sum into zeros gave, zero elsewhere).
+    gx.par_chunks_mut((h * w).max(1)).enumerate().for_each(|(p, gxp)| {
+        if h % 2 == 1 || w % 2 == 1 {
+            // The odd last row or column belongs to no window.
+            gxp.fill(0.0);
+        }
+        for oy in 0..ho {
+            let top = &x[p * h * w + 2 * oy * w..][..2 * wo];
+            let bottom = &x[p * h * w + (2 * oy + 1) * w..][..2 * wo];
+            let (g_top, g_rest) = gxp[2 * oy * w..].split_at_mut(w);
+            let (g_top, g_bottom) = (&mut g_top[..2 * wo], &mut g_rest[..2 * wo]);
+            let g_row = &gy[p * ho * wo + oy * wo..][..wo];
+            let cells = top.chunks_exact(2).zip(bottom.chunks_exact(2)).zip(g_top.chunks_exact_mut(2).zip(g_bottom.chunks_exact_mut(2))).zip(g_row);
+            for (((t, b), (gt, gb)), &g) in cells {
+                let k = window_max(t, b).1;
+                let at = |i: usize| if k == i { g + 0.0 } else { 0.0 };
+                (gt[0], gt[1], gb[0], gb[1]) = (at(0), at(1), at(2), at(3));
+            }
+        }
+    });
 }

@@ -2,7 +2,7 @@
 //! candle's storage and layout into a plain `f32` slice (or saying why it cannot), and
 //! unpacking a backward kernel's packed gradients.
 
-use candle_core::{CpuStorage, Layout, Result, Tensor};
+use candle_core::{CpuStorage, Layout, Result, Storage, Tensor};
 
 /// Elements per parallel job of the elementwise kernels (tanh, Adam): large enough to
 /// amortize scheduling, small enough to share among threads.
@@ -35,4 +35,13 @@ pub(crate) fn unpack_grads(flat: &Tensor, x: &Tensor, w: &Tensor, b: &Tensor, wi
     let gb = flat.narrow(0, nw, nb)?.reshape(b.shape())?;
     let gx = if with_x { Some(flat.narrow(0, nw + nb, x.elem_count())?.reshape(x.shape())?) } else { None };
     Ok((gx, Some(gw), Some(gb)))
+}
+
+/// `f` on a CPU tensor's contiguous `f32` values, without copying them (a dataset's images).
+pub(crate) fn with_host<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
+    let (storage, layout) = t.storage_and_layout();
+    match &*storage {
+        Storage::Cpu(cpu) => Ok(f(slice("training", cpu, layout)?)),
+        _ => candle_core::bail!("training runs on the CPU only"),
+    }
 }

@@ -55,10 +55,7 @@ impl CustomOp3 for Dense {
             candle_core::bail!("linear: bias has {} values for {fout} outputs", bias.len());
         }
         let mut y = vec![0f32; b * fout];
-        for row in y.chunks_exact_mut(fout) {
-            row.copy_from_slice(bias);
-        }
-        matmul(&mut y, Mat::row_major(b, fout), x, Mat::row_major(b, fin), w, Mat::row_major(fout, fin).t(), Output::Add, Threads::All)?;
+        forward((b, fin, fout), x, w, bias, &mut y)?;
         Ok((CpuStorage::F32(y), Shape::from((b, fout))))
     }
 
@@ -89,15 +86,32 @@ impl CustomOp3 for DenseGrad {
         let mut flat = vec![0f32; nw + fout + nx];
         let (gw, rest) = flat.split_at_mut(nw);
         let (gb, gx) = rest.split_at_mut(fout);
-        let gyv = Mat::row_major(b, fout);
-        matmul(gw, Mat::row_major(fout, fin), gy, gyv.t(), x, Mat::row_major(b, fin), Output::Replace, Threads::All)?;
-        for row in gy.chunks_exact(fout) {
-            gb.iter_mut().zip(row).for_each(|(a, v)| *a += v);
-        }
-        if self.need_x {
-            matmul(gx, Mat::row_major(b, fin), gy, gyv, w, Mat::row_major(fout, fin), Output::Replace, Threads::All)?;
-        }
+        backward((b, fin, fout), x, w, gy, gw, gb, self.need_x.then_some(gx))?;
         let len = flat.len();
         Ok((CpuStorage::F32(flat), Shape::from(len)))
     }
+}
+
+/// `y = x·wᵀ + b` for `x: (B, in)`, `w: (out, in)`, `y: (B, out)`; `dims` is `(B, in, out)`.
+pub(crate) fn forward(dims: (usize, usize, usize), x: &[f32], w: &[f32], bias: &[f32], y: &mut [f32]) -> Result<()> {
+    let (b, fin, fout) = dims;
+    for row in y.chunks_exact_mut(fout) {
+        row.copy_from_slice(bias);
+    }
+    matmul(y, Mat::row_major(b, fout), x, Mat::row_major(b, fin), w, Mat::row_major(fout, fin).t(), Output::Add, Threads::All)
+}
+
+/// `∂w = ∂yᵀ·x` (overwritten), `∂b` = the column sums of `∂y` (added onto `gb`, which
+/// starts at zero), and `∂x = ∂y·w` (overwritten) when asked for.
+pub(crate) fn backward(dims: (usize, usize, usize), x: &[f32], w: &[f32], gy: &[f32], gw: &mut [f32], gb: &mut [f32], gx: Option<&mut [f32]>) -> Result<()> {
+    let (b, fin, fout) = dims;
+    let gyv = Mat::row_major(b, fout);
+    matmul(gw, Mat::row_major(fout, fin), gy, gyv.t(), x, Mat::row_major(b, fin), Output::Replace, Threads::All)?;
+    for row in gy.chunks_exact(fout) {
+        gb.iter_mut().zip(row).for_each(|(a, v)| *a += v);
+    }
+    if let Some(gx) = gx {
+        matmul(gx, Mat::row_major(b, fin), gy, gyv, w, Mat::row_major(fout, fin), Output::Replace, Threads::All)?;
+    }
+    Ok(())
 }

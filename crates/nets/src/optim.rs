@@ -69,17 +69,7 @@ impl Adam {
     /// full-size temporaries per parameter, which for CIMEDNet's 12M parameters cost more
     /// than the update itself.
     pub fn step(&mut self, grads: &GradStore) -> Result<(), Error> {
-        self.step += 1;
-        let c = self.config;
-        let (bc1, bc2) = (1.0 - c.beta1.powi(self.step as i32), 1.0 - c.beta2.powi(self.step as i32));
-        let update = Update {
-            beta1: c.beta1 as f32,
-            beta2: c.beta2 as f32,
-            weight_decay: c.weight_decay as f32,
-            eps: c.eps as f32,
-            step_size: (c.lr / bc1) as f32,
-            inv_bc2: (1.0 / bc2) as f32,
-        };
+        let update = self.next_update();
         for (i, var) in self.vars.iter().enumerate() {
             let Some(g) = grads.get(var.as_tensor()) else { continue };
             let g = g.contiguous()?;
@@ -95,6 +85,26 @@ impl Adam {
             theta.inplace_op3(&self.m[i], &self.v[i], &Descend(update))?;
         }
         Ok(())
+    }
+
+    /// Counts one more step and returns its scalars (the bias corrections depend on the count).
+    pub(crate) fn next_update(&mut self) -> Update {
+        self.step += 1;
+        let c = self.config;
+        let (bc1, bc2) = (1.0 - c.beta1.powi(self.step as i32), 1.0 - c.beta2.powi(self.step as i32));
+        Update {
+            beta1: c.beta1 as f32,
+            beta2: c.beta2 as f32,
+            weight_decay: c.weight_decay as f32,
+            eps: c.eps as f32,
+            step_size: (c.lr / bc1) as f32,
+            inv_bc2: (1.0 / bc2) as f32,
+        }
+    }
+
+    /// The variables, in the order of [`Adam::state`].
+    pub(crate) fn vars(&self) -> &[Var] {
+        &self.vars
     }
 
     /// The moments, for checkpoints: `(m, v)` in variable order.
@@ -121,7 +131,7 @@ impl Adam {
 
 /// The scalars of one Adam step.
 #[derive(Clone, Copy, Debug)]
-struct Update {
+pub(crate) struct Update {
     beta1: f32,
     beta2: f32,
     weight_decay: f32,
@@ -131,6 +141,23 @@ struct Update {
 }
 
 impl Update {
+    /// The whole update of one parameter in one pass over plain slices (what
+    /// [`crate::tape`] runs): the same operations in the same order as [`Moment`] twice and
+    /// then [`Descend`], so the same bits, reading and writing each array once instead of
+    /// three times.
+    pub(crate) fn apply(&self, theta: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]) {
+        let u = *self;
+        let jobs = theta.par_chunks_mut(PAR_CHUNK).zip(m.par_chunks_mut(PAR_CHUNK)).zip(v.par_chunks_mut(PAR_CHUNK).zip(g.par_chunks(PAR_CHUNK)));
+        jobs.for_each(|((t, m), (v, g))| {
+            for (((t, m), v), g) in t.iter_mut().zip(m).zip(v).zip(g) {
+                let gj = g + u.weight_decay * *t;
+                *m = u.beta1 * *m + (1.0 - u.beta1) * gj;
+                *v = u.beta2 * *v + (1.0 - u.beta2) * gj * gj;
+                *t -= u.step_size * *m / ((*v * u.inv_bc2).sqrt() + u.eps);
+            }
+        });
+    }
+
     /// The same update as (allocating) tensor ops, for candle's other backends: `(m, v, θ)`.
     fn with_tensor_ops(&self, g: &Tensor, theta: &Tensor, m: &Tensor, v: &Tensor) -> candle_core::Result<(Tensor, Tensor, Tensor)> {
         let f = |x: f32| x as f64;
@@ -220,6 +247,11 @@ mod tests {
         m.inplace_op3(&g, &theta, &Moment { update: u, second: false }).unwrap();
         v.inplace_op3(&g, &theta, &Moment { update: u, second: true }).unwrap();
         theta.inplace_op3(&m, &v, &Descend(u)).unwrap();
+        // The fused one-pass update gives the same bits as the three in-place passes.
+        let host = |t: &Tensor| t.to_vec1::<f32>().unwrap();
+        let (mut t3, mut m3, mut v3) = (host(&make(2)), host(&make(3)), host(&make(4).abs().unwrap()));
+        u.apply(&mut t3, &mut m3, &mut v3, &host(&g));
+        assert_eq!((t3, m3, v3), (host(&theta), host(&m), host(&v)));
         for (a, b) in [(&m, &m2), (&v, &v2), (&theta, &theta2)] {
             let d = (a - b).unwrap().abs().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap();
             assert!(d < 1e-5, "paths differ by {d}");

@@ -20,7 +20,7 @@ use crate::checkpoint;
 use crate::loss::{PathLoss, Standardizer, parameter_loss};
 use crate::model::{Net, NetConfig};
 use crate::optim::{Adam, AdamConfig};
-use crate::{Data, Error, Head};
+use crate::{Data, Error, Head, Tape};
 use files::write_atomic;
 
 /// Largest mini-batch a training accepts.
@@ -507,11 +507,15 @@ fn train_epoch(
     }
     let batches: Vec<&[usize]> = order.chunks(cfg.batch).collect();
     observe(Event::EpochStart { epoch, batches: batches.len() });
+    // The step runs on a tape (`tape.rs`): no autograd graph, buffers reused across steps.
+    let targets = HostTargets::new(setup, paths)?;
+    let mut tape = Tape::new(&t.net, &t.adam)?;
+    let &[_, _, h, w] = images.dims() else { return Err(Error::Data(format!("images of shape {:?}", images.dims()))) };
+    let mut grad = Vec::new();
     let mut total = 0.0;
     for (b, rows) in batches.iter().enumerate() {
-        let idx = index_tensor(rows, device)?;
-        let loss = setup.loss(&t.net.forward(&images.index_select(&idx, 0)?)?, paths, &idx)?;
-        let value = loss.to_scalar::<f32>()? as f64;
+        crate::cpu::with_host(images, |all| gather(all, h * w, rows, tape.input(rows.len(), h, w)))?;
+        let value = targets.gradient(setup, tape.forward()?, rows, &mut grad)?;
         if !value.is_finite() {
             let last = match t.state.epoch {
                 0 => "no checkpoint was written yet".to_string(),
@@ -519,11 +523,87 @@ fn train_epoch(
             };
             return Err(Error::NonFinite(format!("training loss became {value} at epoch {epoch}, batch {}; stopped: {last}", b + 1)));
         }
-        t.adam.step(&loss.backward()?)?;
+        tape.backward(&grad)?;
+        tape.step(&mut t.adam);
         total += value * rows.len() as f64;
         observe(Event::Batch { done: b + 1, loss: value });
     }
+    tape.write_back(&t.net, &mut t.adam)?;
     Ok((total / order.len().max(1) as f64, order.len(), start.elapsed().as_secs_f64()))
+}
+
+/// Rows `rows` of `src` (rows of `width` values) one after another in `out`.
+fn gather(src: &[f32], width: usize, rows: &[usize], out: &mut [f32]) {
+    for (dst, &r) in out.chunks_exact_mut(width).zip(rows) {
+        dst.copy_from_slice(&src[r * width..][..width]);
+    }
+}
+
+/// An epoch's loss targets on the host, for the tape's loss gradient: the same targets as
+/// [`Setup::loss`] compares with.
+struct HostTargets {
+    /// Path targets `(n, M·d)` (a segmented head: `(n, K·M·d)`), with the row width (as
+    /// every field).
+    paths: (Vec<f32>, usize),
+    /// Standardized parameter targets `(n, P)` (parameter loss only).
+    params: (Vec<f32>, usize),
+    /// A segmented head's length shares and one-hot counts, `(n, K)` each.
+    mask: (Vec<f32>, usize),
+    count: (Vec<f32>, usize),
+}
+
+impl HostTargets {
+    fn new(setup: &Setup, paths: &Tensor) -> Result<HostTargets, Error> {
+        let host = |t: &Tensor| -> Result<(Vec<f32>, usize), Error> { Ok((t.flatten_all()?.to_vec1::<f32>()?, t.dims().iter().skip(1).product())) };
+        let none = || (Vec::new(), 0);
+        let mut targets = HostTargets { paths: none(), params: none(), mask: none(), count: none() };
+        match &setup.objective {
+            Objective::Param(standardized, _) => targets.params = host(standardized)?,
+            Objective::Path(_) => targets.paths = host(paths)?,
+            Objective::Segments(..) => {
+                let segments = setup.data.segments.as_ref().ok_or_else(|| Error::Data("a segmented head without segment targets".into()))?;
+                (targets.paths, targets.mask, targets.count) = (host(paths)?, host(&segments.mask)?, host(&segments.count)?);
+            }
+        }
+        Ok(targets)
+    }
+
+    /// The loss of the standardized outputs `pred` (`(B, P)`) of rows `rows`, and its
+    /// gradient with respect to `pred` in `grad`.
+    fn gradient(&self, setup: &Setup, pred: &[f32], rows: &[usize], grad: &mut Vec<f32>) -> Result<f64, Error> {
+        let b = rows.len();
+        grad.resize(pred.len(), 0.0);
+        let picked = |(all, per_row): &(Vec<f32>, usize)| {
+            let mut out = vec![0f32; b * per_row];
+            gather(all, *per_row, rows, &mut out);
+            out
+        };
+        match &setup.objective {
+            Objective::Param(..) => {
+                // Eq 24 on standardized parameters: ½ Σ (p − p*)² / B.
+                let mut sum = 0.0;
+                for ((g, &p), &t) in grad.iter_mut().zip(pred).zip(&picked(&self.params)) {
+                    sum += ((p - t) as f64).powi(2);
+                    *g = (p - t) / b as f32;
+                }
+                Ok(0.5 * sum / b as f64)
+            }
+            Objective::Path(pl) => {
+                let mut raw = vec![0f32; pred.len()];
+                setup.standardizer.raw_rows(pred, &mut raw);
+                let value = pl.gradient(&raw, &picked(&self.paths), None, b, grad)?;
+                setup.standardizer.chain_rows(grad);
+                Ok(value)
+            }
+            Objective::Segments(pl, head) => {
+                let mut raw = vec![0f32; pred.len()];
+                setup.standardizer.raw_rows(pred, &mut raw);
+                let value = pl.segmented_gradient(*head, &raw, &picked(&self.paths), &picked(&self.mask), &picked(&self.count), grad)?;
+                setup.standardizer.chain_rows(grad);
+                Ok(value)
+            }
+        }
+    }
 }
 
 /// The validation loss, and the raw eq 24 loss for a parameter-loss run.

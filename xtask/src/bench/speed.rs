@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use candle_core::{Device, Tensor};
-use nets::{Adam, AdamConfig, Arch, Net, NetConfig, PathLoss};
+use nets::{Adam, AdamConfig, Arch, Layer, Net, NetConfig, PathLoss, Tape};
 use serde_json::{Value, json};
 
 use super::machine;
@@ -124,9 +124,10 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         "# Training throughput, side by side\n\nProduced by `cargo xtask bench --suite train --peer pytorch` on {}: forward + backward + \
          Adam with the path loss as Φ·p ({GRID} points), batch {BATCH}, mean of {STEPS} steps after one warm-up, best of {ROUNDS} alternating rounds per side, the same layer \
          tables on both sides (`nets::table`, sent to `bench/pytorch/peer.py`). Each case runs in its own process on both sides; peak memory is that \
-         process's resident peak (`VmHWM`).\n\n{}\n\n\
-         | net | input | parameters | forward s | backward s | Adam s | ours samples/s | peer samples/s | ours / peer | ours peak MiB | peer peak MiB |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+         process's resident peak (`VmHWM`, read before the autograd step runs). `autograd samples/s`: the same step through candle's autograd and \
+         `Adam::step` (how training ran before `nets::Tape`), timed in the same process after ours.\n\n{}\n\n\
+         | net | input | parameters | forward s | backward s | Adam s | ours samples/s | peer samples/s | ours / peer | ours peak MiB | peer peak MiB | autograd samples/s | ours / autograd |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         machine(),
         peer_line(&peer)
     );
@@ -134,7 +135,7 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         let p = peer_row(&peer, |p| p["net"] == r["net"] && p["input"] == r["input"]);
         let theirs = p.map(|p| f(&p["samples_per_second"]));
         md += &format!(
-            "| {} | {}×{} | {} | {:.3} | {:.3} | {:.3} | {:.0} | {} | {} | {} | {} |\n",
+            "| {} | {}×{} | {} | {:.3} | {:.3} | {:.3} | {:.0} | {} | {} | {} | {} | {:.0} | {:.2} |\n",
             r["net"].as_str().unwrap_or(""),
             r["input"],
             r["input"],
@@ -147,12 +148,31 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
             cell(theirs.map(|t| f(&r["samples_per_second"]) / t), 2),
             cell(r["peak_rss_mib"].as_f64(), 0),
             cell(p.and_then(|p| p["peak_rss_mib"].as_f64()), 0),
+            f(&r["autograd_samples_per_second"]),
+            f(&r["samples_per_second"]) / f(&r["autograd_samples_per_second"]),
         );
+    }
+    md += "\nWhere our step's time goes, per layer (mean seconds per step of the fastest round, forward / backward; `Tape::layer_seconds`; \
+           flatten costs nothing, the layers below the first convolution or linear layer get no backward pass):\n";
+    for r in &rows {
+        md += &format!("\n{} {}×{}: ", r["net"].as_str().unwrap_or(""), r["input"], r["input"]);
+        let parts: Vec<String> = r["layers"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter(|l| l["layer"] != "flatten")
+            .map(|l| format!("{} {:.4} / {:.4}", l["layer"].as_str().unwrap_or(""), f(&l["forward_s"]), f(&l["backward_s"])))
+            .collect();
+        md += &parts.join("; ");
+        md += "\n";
     }
     publish(out, "train_speed", &doc, &md)
 }
 
-/// One training case measured in this process: its row of `train_speed.json`.
+/// One training case measured in this process: its row of `train_speed.json`. The step is
+/// what `train` runs (`nets::Tape`); the same step through candle's autograd and
+/// `Adam::step` (how training ran before the tape) is timed after it, for the
+/// `autograd samples/s` column.
 fn train_case(arch: Arch, side: usize) -> anyhow::Result<Value> {
     let dev = Device::Cpu;
     let solver = dmp::Solver::new(dmp::Config::default())?;
@@ -161,8 +181,36 @@ fn train_case(arch: Arch, side: usize) -> anyhow::Result<Value> {
     let mut adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), AdamConfig::default())?;
     let x = Tensor::rand(0f32, 1.0, (BATCH, 1, side, side), &dev)?;
     let target = Tensor::rand(0f32, 40.0, (BATCH, 2 * GRID), &dev)?;
+    let (images, paths) = (x.flatten_all()?.to_vec1::<f32>()?, target.flatten_all()?.to_vec1::<f32>()?);
+    let mut tape = Tape::new(&net, &adam)?;
+    let mut grad = vec![0f32; BATCH * loss_params()];
+    // Per-layer seconds after the warm-up step and after the last one.
+    let mut profile: Vec<Vec<[f64; 2]>> = Vec::new();
     // One step in its three phases, timed separately so the table shows where time goes.
     let mut step = || -> anyhow::Result<[f64; 3]> {
+        let t0 = std::time::Instant::now();
+        tape.input(BATCH, side, side).copy_from_slice(&images);
+        loss.gradient(tape.forward()?, &paths, None, BATCH, &mut grad)?;
+        let t1 = std::time::Instant::now();
+        tape.backward(&grad)?;
+        let t2 = std::time::Instant::now();
+        tape.step(&mut adam);
+        let t3 = std::time::Instant::now();
+        profile.truncate(1);
+        profile.push(tape.layer_seconds().to_vec());
+        Ok([(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()])
+    };
+    let phases = mean_phases(&mut step)?;
+    let layers: Vec<Value> = net
+        .config()
+        .layers()
+        .iter()
+        .zip(profile[1].iter().zip(&profile[0]))
+        .map(|(layer, (end, warm))| json!({"layer": describe(layer), "forward_s": (end[0] - warm[0]) / STEPS as f64, "backward_s": (end[1] - warm[1]) / STEPS as f64}))
+        .collect();
+    let peak = peer::peak_rss_mib();
+    drop(tape);
+    let mut autograd = || -> anyhow::Result<[f64; 3]> {
         let t0 = std::time::Instant::now();
         let l = loss.loss(&net.forward(&x)?, &target)?;
         let t1 = std::time::Instant::now();
@@ -172,16 +220,34 @@ fn train_case(arch: Arch, side: usize) -> anyhow::Result<Value> {
         let t3 = std::time::Instant::now();
         Ok([(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()])
     };
+    let before: f64 = mean_phases(&mut autograd)?.iter().sum();
+    let per_step: f64 = phases.iter().sum();
+    Ok(json!({"net": arch.name(), "input": side, "parameters": net.parameter_count(), "seconds_per_step": per_step,
+        "forward_s": phases[0], "backward_s": phases[1], "adam_s": phases[2], "samples_per_second": BATCH as f64 / per_step,
+        "autograd_samples_per_second": BATCH as f64 / before, "peak_rss_mib": peak, "layers": layers}))
+}
+
+/// A layer of a table in a few words, for the per-layer profile.
+fn describe(layer: &Layer) -> String {
+    match *layer {
+        Layer::Conv { cin, cout, k, pad } => format!("conv {cin}→{cout} {k}×{k}{}", if pad > 0 { format!(" pad {pad}") } else { String::new() }),
+        Layer::MaxPool2 => "max pool 2×2".into(),
+        Layer::GlobalMaxPool => "global max pool".into(),
+        Layer::Flatten => "flatten".into(),
+        Layer::Linear { fin, fout } => format!("linear {fin}→{fout}"),
+        Layer::Tanh => "tanh".into(),
+    }
+}
+
+/// The mean time of each phase of `step` over [`STEPS`] runs after one warm-up.
+fn mean_phases(step: &mut dyn FnMut() -> anyhow::Result<[f64; 3]>) -> anyhow::Result<[f64; 3]> {
     step()?;
     let mut phases = [0f64; 3];
     for _ in 0..STEPS {
         let t = step()?;
         (0..3).for_each(|i| phases[i] += t[i] / STEPS as f64);
     }
-    let per_step: f64 = phases.iter().sum();
-    Ok(json!({"net": arch.name(), "input": side, "parameters": net.parameter_count(), "seconds_per_step": per_step,
-        "forward_s": phases[0], "backward_s": phases[1], "adam_s": phases[2], "samples_per_second": BATCH as f64 / per_step,
-        "peak_rss_mib": peer::peak_rss_mib()}))
+    Ok(phases)
 }
 
 /// The row with more samples/s.
