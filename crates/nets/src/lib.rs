@@ -7,7 +7,9 @@
 //! layers; both multiply through faer in `matmul.rs`; `activation.rs`: vectorized tanh; `cpu.rs`:
 //! what the kernels share), output standardization and the losses as
 //! batched tensors (`loss.rs`: eq 24, and eq 25 as `Φ·p` with Φ from `dmp`), Adam with checkpointable state
-//! (`optim.rs`), checkpoints (`checkpoint.rs`), the training loop with early stopping and
+//! (`optim.rs`), the training step without candle's autograd (`tape.rs`: activations in reused
+//! buffers, the table walked backwards through the same kernels), checkpoints (`checkpoint.rs`),
+//! the training loop with early stopping and
 //! exact resume (`train.rs`), evaluation by DTW (`eval.rs`), and tracing one image into a
 //! path in its own pixels (`trace.rs`: `locate` finds and crops the digit for models trained
 //! on `handwriting` crops).

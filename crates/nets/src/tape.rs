@@ -168,28 +168,33 @@ impl Tape {
             return Err(Error::Input(format!("{} output gradients for {} outputs", grad_output.len(), self.acts[self.source(n)].len())));
         }
         let first = self.slot.iter().position(Option::is_some).unwrap_or(n);
-        self.grad.clear();
-        self.grad.extend_from_slice(grad_output);
+        // The two gradient buffers keep the largest size they have had, and `held` says how
+        // much of `grad` is the current gradient: resizing them to each layer's size would
+        // zero-fill the growth on every step (every kernel writes all of its output).
+        grow(&mut self.grad, grad_output.len());
+        self.grad[..grad_output.len()].copy_from_slice(grad_output);
+        let mut held = grad_output.len();
         for i in (first..n).rev() {
             let start = Instant::now();
             let [b, c, h, w] = self.dims[i];
             let need_x = i > first;
             let src = self.source(i);
             let x = &self.acts[src];
-            self.spare.resize(if need_x { x.len() } else { 0 }, 0.0);
-            let (gy, gx) = (&self.grad, &mut self.spare);
+            let len = if need_x { x.len() } else { 0 };
+            grow(&mut self.spare, len);
+            let (gy, gx) = (&self.grad[..held], &mut self.spare[..len]);
             match self.layers[i] {
                 Layer::Conv { cin, cout, k, pad } => {
                     let s = self.slot[i].expect("a convolution has parameters");
                     let (gw, gb) = pair(&mut self.grads, s);
                     let g = Geometry::new(&[b, c, h, w], &[cout, cin, k, k], pad)?;
-                    conv::backward(&g, x, &self.params[s], gy, gw, gb, need_x.then_some(&mut gx[..]))?;
+                    conv::backward(&g, x, &self.params[s], gy, gw, gb, need_x.then_some(gx))?;
                 }
                 Layer::Linear { fin, fout } => {
                     let s = self.slot[i].expect("a linear layer has parameters");
                     let (gw, gb) = pair(&mut self.grads, s);
                     gb.fill(0.0);
-                    linear::backward((b, fin, fout), x, &self.params[s], gy, gw, gb, need_x.then_some(&mut gx[..]))?;
+                    linear::backward((b, fin, fout), x, &self.params[s], gy, gw, gb, need_x.then_some(gx))?;
                 }
                 Layer::MaxPool2 => conv::pool_backward((h, w), x, gy, gx),
                 Layer::GlobalMaxPool => {
@@ -202,6 +207,7 @@ impl Tape {
                 Layer::Tanh => activation::tanh_grad_into(&self.acts[i + 1], gy, gx),
             }
             std::mem::swap(&mut self.grad, &mut self.spare);
+            held = len;
             self.seconds[i][1] += start.elapsed().as_secs_f64();
         }
         Ok(())
@@ -243,6 +249,13 @@ impl Tape {
         };
         let steps = adam.steps();
         adam.restore(tensors(&self.m)?, tensors(&self.v)?, steps)
+    }
+}
+
+/// Makes `buf` at least `len` long (never shorter).
+fn grow(buf: &mut Vec<f32>, len: usize) {
+    if buf.len() < len {
+        buf.resize(len, 0.0);
     }
 }
 
