@@ -468,25 +468,33 @@ pub(crate) fn pool_forward((h, w): (usize, usize), x: &[f32], y: &mut [f32]) {
 /// every value of `gx` written.
 pub(crate) fn pool_backward((h, w): (usize, usize), x: &[f32], gy: &[f32], gx: &mut [f32]) {
     let (ho, wo) = (h / 2, w / 2);
-    // Row by row from slices, as the forward pass: all four cells of each window written
-    // (the gradient at its maximum, `+ 0.0` as the sum into zeros gave, zero elsewhere).
-    gx.par_chunks_mut((h * w).max(1)).enumerate().for_each(|(p, gxp)| {
-        if h % 2 == 1 || w % 2 == 1 {
-            // The odd last row or column belongs to no window.
-            gxp.fill(0.0);
-        }
-        for oy in 0..ho {
-            let top = &x[p * h * w + 2 * oy * w..][..2 * wo];
-            let bottom = &x[p * h * w + (2 * oy + 1) * w..][..2 * wo];
-            let (g_top, g_rest) = gxp[2 * oy * w..].split_at_mut(w);
-            let (g_top, g_bottom) = (&mut g_top[..2 * wo], &mut g_rest[..2 * wo]);
-            let g_row = &gy[p * ho * wo + oy * wo..][..wo];
-            let cells = top.chunks_exact(2).zip(bottom.chunks_exact(2)).zip(g_top.chunks_exact_mut(2).zip(g_bottom.chunks_exact_mut(2))).zip(g_row);
-            for (((t, b), (gt, gb)), &g) in cells {
-                let k = window_max(t, b).1;
-                let at = |i: usize| if k == i { g + 0.0 } else { 0.0 };
-                (gt[0], gt[1], gb[0], gb[1]) = (at(0), at(1), at(2), at(3));
+    // Row by row from slices, as the forward pass: first which cell of each window holds its
+    // maximum, then the two rows of cells written from that (the gradient at the maximum,
+    // `+ 0.0` as the sum into zeros gave, zero elsewhere). Two simple loops instead of one
+    // that wrote four cells per window: 1.95 → 1.1 ms for VIMEDNet's first pool at 40×40,
+    // batch 140 (same bits; timed with a throwaway program on this VM).
+    gx.par_chunks_mut((h * w).max(1)).enumerate().for_each_init(
+        || vec![0u8; wo],
+        |cells, (p, gxp)| {
+            if h % 2 == 1 || w % 2 == 1 {
+                // The odd last row or column belongs to no window.
+                gxp.fill(0.0);
             }
-        }
-    });
+            for oy in 0..ho {
+                let top = &x[p * h * w + 2 * oy * w..][..2 * wo];
+                let bottom = &x[p * h * w + (2 * oy + 1) * w..][..2 * wo];
+                for ((k, t), b) in cells.iter_mut().zip(top.chunks_exact(2)).zip(bottom.chunks_exact(2)) {
+                    *k = window_max(t, b).1 as u8;
+                }
+                let g_row = &gy[p * ho * wo + oy * wo..][..wo];
+                let (g_top, g_bottom) = gxp[2 * oy * w..].split_at_mut(w);
+                for (row, first) in [(&mut g_top[..2 * wo], 0u8), (&mut g_bottom[..2 * wo], 2)] {
+                    for ((pair, &k), &g) in row.chunks_exact_mut(2).zip(cells.iter()).zip(g_row) {
+                        pair[0] = if k == first { g + 0.0 } else { 0.0 };
+                        pair[1] = if k == first + 1 { g + 0.0 } else { 0.0 };
+                    }
+                }
+            }
+        },
+    );
 }
