@@ -28,15 +28,16 @@ fn tanh_f32(x: f32) -> f32 {
     let t = 2.0 * std::f32::consts::LOG2_E * a;
     // Round to nearest by the 1.5·2²³ trick (vectorizes; `round` is a libm call on SSE2).
     const MAGIC: f32 = 12_582_912.0;
-    let n = (t + MAGIC) - MAGIC;
+    let shifted = t + MAGIC;
+    let n = shifted - MAGIC;
     let f = t - n;
     // 2^f = Σ (f ln 2)^k / k!, k ≤ 6: relative error < 2e-7 on |f| ≤ ½.
     let l = std::f32::consts::LN_2 * f;
     let p = 1.0 + l * (1.0 + l * (0.5 + l * (1.0 / 6.0 + l * (1.0 / 24.0 + l * (1.0 / 120.0 + l * (1.0 / 720.0))))));
-    // `n` is 0…26, so the add never wraps; written as `wrapping_add` because an overflow-checked
-    // add (the dev profile's default) branches and kept this loop scalar: 6.5 against 2.5 ns
-    // per value on 4M values (this VM, 2 threads, output allocation included).
-    let e = p * f32::from_bits(((n as i32).wrapping_add(127) as u32) << 23);
+    // 2^n from the bits of `shifted`, whose low mantissa bits are n (0…26): integer lane
+    // operations only. `n as i32` was a saturating conversion that SSE2 does lane by lane, and
+    // an overflow-checked add (the dev profile's default) branched and kept the loop scalar.
+    let e = p * f32::from_bits(shifted.to_bits().wrapping_sub(MAGIC.to_bits()).wrapping_add(127) << 23);
     let big = (e - 1.0) / (e + 1.0);
     let a2 = a * a;
     // Through x¹¹: the first term left out is below 1e-9 relative at the switch, 0.3.
