@@ -80,6 +80,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "check": { "kind": "handwriting", "per_digit": CHECK_PER_DIGIT, "seed": CHECK_SEED, "dtw_px_mean": check.overall.dtw_px.mean },
         "machine": crate::reproduce::machine(),
     });
+    let mut doc = doc;
+    if let Some(record) = kept_verifier(&args.out) {
+        // Shipping new weights into a folder with a verifier keeps it (it reads crops, not the
+        // network) and its record.
+        doc["verifier"] = record;
+    }
     write_atomic(&args.out.join("model.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     let size = std::fs::metadata(args.out.join("best.safetensors"))?.len();
     println!(
@@ -92,6 +98,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         check.overall.dtw_px.mean
     );
     Ok(())
+}
+
+/// The verifier record of the model folder `out`'s current `model.json`, when its verifier
+/// file is there too.
+fn kept_verifier(out: &std::path::Path) -> Option<serde_json::Value> {
+    if !out.join(nets::VERIFIER_FILE).is_file() {
+        return None;
+    }
+    let old: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("model.json")).ok()?).ok()?;
+    old.get("verifier").cloned()
 }
 
 #[cfg(test)]
