@@ -66,8 +66,9 @@ pub(crate) struct Geometry {
     o: usize,
     k: usize,
     pad: usize,
-    ho: usize,
-    wo: usize,
+    /// Output sides.
+    pub(crate) ho: usize,
+    pub(crate) wo: usize,
 }
 
 impl Geometry {

@@ -101,12 +101,13 @@ pub(crate) fn forward(dims: (usize, usize, usize), x: &[f32], w: &[f32], bias: &
     matmul(y, Mat::row_major(b, fout), x, Mat::row_major(b, fin), w, Mat::row_major(fout, fin).t(), Output::Add, Threads::All)
 }
 
-/// `∂w = ∂yᵀ·x` (overwritten), `∂b` = the column sums of `∂y` (added onto `gb`, which
-/// starts at zero), and `∂x = ∂y·w` (overwritten) when asked for.
+/// `∂w = ∂yᵀ·x`, `∂b` = the column sums of `∂y`, and `∂x = ∂y·w` when asked for, each
+/// overwritten (as [`crate::conv::backward`] does).
 pub(crate) fn backward(dims: (usize, usize, usize), x: &[f32], w: &[f32], gy: &[f32], gw: &mut [f32], gb: &mut [f32], gx: Option<&mut [f32]>) -> Result<()> {
     let (b, fin, fout) = dims;
     let gyv = Mat::row_major(b, fout);
     matmul(gw, Mat::row_major(fout, fin), gy, gyv.t(), x, Mat::row_major(b, fin), Output::Replace, Threads::All)?;
+    gb.fill(0.0);
     for row in gy.chunks_exact(fout) {
         gb.iter_mut().zip(row).for_each(|(a, v)| *a += v);
     }

@@ -104,28 +104,32 @@ impl Tape {
         for i in 0..self.layers.len() {
             let start = Instant::now();
             let [b, c, h, w] = self.dims[i];
-            let (out, len) = match self.layers[i] {
-                Layer::Conv { cin, cout, k, pad } => {
-                    let g = Geometry::new(&[b, c, h, w], &[cout, cin, k, k], pad)?;
-                    ([b, cout, h + 2 * pad + 1 - k, w + 2 * pad + 1 - k], b * cout * g.out_len())
-                }
-                Layer::MaxPool2 => ([b, c, h / 2, w / 2], b * c * (h / 2) * (w / 2)),
-                Layer::GlobalMaxPool => ([b, c, 1, 1], b * c),
-                Layer::Flatten => ([b, c * h * w, 1, 1], 0),
-                Layer::Linear { fin, fout } if fin == c * h * w => ([b, fout, 1, 1], b * fout),
-                Layer::Linear { fin, .. } => return Err(Error::Input(format!("layer {i} takes {fin} inputs, got {}", c * h * w))),
-                Layer::Tanh => ([b, c, h, w], b * c * h * w),
+            let geometry = match self.layers[i] {
+                Layer::Conv { cin, cout, k, pad } => Some(Geometry::new(&[b, c, h, w], &[cout, cin, k, k], pad)?),
+                _ => None,
+            };
+            let out = match (self.layers[i], geometry) {
+                (Layer::Conv { cout, .. }, Some(g)) => [b, cout, g.ho, g.wo],
+                (Layer::MaxPool2, _) => [b, c, h / 2, w / 2],
+                (Layer::GlobalMaxPool, _) => [b, c, 1, 1],
+                (Layer::Flatten, _) => [b, c * h * w, 1, 1],
+                (Layer::Linear { fin, fout }, _) if fin == c * h * w => [b, fout, 1, 1],
+                (Layer::Linear { fin, .. }, _) => return Err(Error::Input(format!("layer {i} takes {fin} inputs, got {}", c * h * w))),
+                (Layer::Tanh, _) => [b, c, h, w],
+                (Layer::Conv { .. }, None) => unreachable!("a convolution's geometry is made above"),
             };
             self.dims[i + 1] = out;
             let src = self.source(i);
             let (before, after) = self.acts.split_at_mut(i + 1);
             let x = &before[src];
             let y = &mut after[0];
-            y.resize(len, 0.0);
+            // Flatten's output is its input's buffer ([`Tape::source`]).
+            y.resize(if self.layers[i] == Layer::Flatten { 0 } else { out.iter().product() }, 0.0);
             match self.layers[i] {
-                Layer::Conv { cin, cout, k, pad } => {
+                Layer::Conv { .. } => {
                     let s = self.slot[i].expect("a convolution has parameters");
-                    conv::forward(&Geometry::new(&[b, c, h, w], &[cout, cin, k, k], pad)?, x, &self.params[s], &self.params[s + 1], y)?;
+                    let g = geometry.expect("a convolution has its geometry");
+                    conv::forward(&g, x, &self.params[s], &self.params[s + 1], y)?;
                 }
                 Layer::MaxPool2 => conv::pool_forward((h, w), x, y),
                 Layer::GlobalMaxPool => {
@@ -193,7 +197,6 @@ impl Tape {
                 Layer::Linear { fin, fout } => {
                     let s = self.slot[i].expect("a linear layer has parameters");
                     let (gw, gb) = pair(&mut self.grads, s);
-                    gb.fill(0.0);
                     linear::backward((b, fin, fout), x, &self.params[s], gy, gw, gb, need_x.then_some(gx))?;
                 }
                 Layer::MaxPool2 => conv::pool_backward((h, w), x, gy, gx),
