@@ -109,6 +109,27 @@ fn reproduce_writes_both_tables_and_a_killed_run_resumes_to_the_same_tables() {
     // A finished reproduction reruns in no time: every row is skipped.
     let (ok, stdout, _) = xtask(&args("b", "res-b").iter().map(String::as_str).collect::<Vec<_>>(), &dir);
     assert!(ok && !stdout.contains("epoch"), "{stdout}");
+
+    // A budget of one epoch, then the budget lifted: the row trains on from its checkpoint to
+    // the uncapped run's cell, and the tables mark the cell only while it is capped.
+    let row = "t1-imednet-aldmp-path";
+    let capped = |extra: &[&str]| {
+        let mut a = vec!["reproduce", "--scale", "tiny", "--only", row, "--root", "c", "--results", "res-c"];
+        a.extend_from_slice(extra);
+        let (ok, stdout, stderr) = xtask(&a, &dir);
+        assert!(ok, "{a:?}: {stdout}\n{stderr}");
+        let table = table_without_times(&dir.join("res-c/table1.json"));
+        let cell = table["rows"].as_array().unwrap().iter().find(|r| r["id"] == row).unwrap().clone();
+        (stdout, cell, std::fs::read_to_string(dir.join("res-c/table1.md")).unwrap())
+    };
+    let (_, cell, md) = capped(&["--max-epochs", "1"]);
+    assert_eq!((cell["epochs"].as_u64(), cell["epoch_cap"].as_u64()), (Some(1), Some(1)), "{cell}");
+    assert!(md.contains("‡ Stopped by `--max-epochs`"), "{md}");
+    let (stdout, cell, md) = capped(&[]);
+    assert!(stdout.contains("capped at 1 epochs; training on to 2"), "{stdout}");
+    let uncapped = table_without_times(&dir.join("res-a/table1.json"));
+    assert_eq!(&cell, uncapped["rows"].as_array().unwrap().iter().find(|r| r["id"] == row).unwrap());
+    assert!(!md.contains("‡"), "{md}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -119,6 +140,8 @@ fn reproduce_rejects_unknown_rows_and_scales() {
         (&["reproduce", "--only", "t9-nothing"][..], "no row"),
         (&["reproduce", "--scale", "huge"][..], "invalid value 'huge' for '--scale"),
         (&["reproduce", "--table", "3"][..], "invalid value '3' for '--table"),
+        (&["reproduce", "--max-epochs", "0"][..], "at least one epoch"),
+        (&["reproduce", "--max-epochs", "5", "--recipe", "ours"][..], "--max-epochs is for --recipe paper"),
     ] {
         let (ok, _, stderr) = xtask(args, &dir);
         assert!(!ok && stderr.contains(needle), "{args:?}: {stderr}");

@@ -4,8 +4,11 @@
 //! Why our own: the row-by-row recurrence has a loop-carried dependency through its left
 //! neighbour, so each cell waits for the one before it (a min and an add of latency per
 //! cell). The cells of one anti-diagonal `i + j = k` depend only on diagonals `k − 1` and
-//! `k − 2`, so a diagonal is one dependency-free loop that the compiler vectorizes: its point
-//! distances in one pass, then the minimum over the three predecessors in another.
+//! `k − 2`, so a diagonal is one dependency-free loop that the compiler vectorizes. For planar
+//! paths (every path of this project) one loop per diagonal computes each cell's distance in
+//! registers and takes the minimum over its three predecessors; for any other dimension the
+//! distances are summed into a buffer a dimension at a time first (measured on an AVX2 CPU:
+//! 0.30–0.44 ms against 0.54–0.71 ms for the general kernel on 500×500 planar pairs).
 //!
 //! Exactness: every cell adds the same distance to the same predecessor, chosen with the same
 //! tie order (diagonal, then up, then left) as the row kernel, so the cost and step count
@@ -67,6 +70,65 @@ mod wide {
 /// [`cost`] for whatever target the crate is compiled for; inlined into each wider copy.
 #[inline(always)]
 pub(crate) fn cost_portable(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
+    if a.dim() == 2 {
+        return cost_2d(a, b);
+    }
+    cost_any_dim(a, b)
+}
+
+/// [`cost_portable`] for planar paths (every path of this project): each diagonal in one
+/// loop, its point distances computed in registers where the general kernel makes a pass per
+/// dimension over a distance buffer. The same operations in the same order (`(0 + dx²) + dy²`
+/// is `dx² + dy²` exactly), so the same bits.
+#[inline(always)]
+fn cost_2d(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
+    let (n, m) = (a.len(), b.len());
+    let coord = |p: Points<'_>, t: usize, rev: bool| -> Vec<f64> {
+        let len = p.len();
+        (0..len).map(|r| p.point(if rev { len - 1 - r } else { r })[t]).collect()
+    };
+    let (ax, ay) = (coord(a, 0, false), coord(a, 1, false));
+    let (bx, by) = (coord(b, 0, true), coord(b, 1, true));
+    let inf = || vec![f64::INFINITY; n + 1];
+    let (mut acc2, mut acc1, mut acc0) = (inf(), inf(), inf());
+    let (mut st2, mut st1, mut st0) = (vec![0.0f64; n + 1], vec![0.0f64; n + 1], vec![0.0f64; n + 1]);
+    // Diagonal 0 is the one cell (0, 0), held as diagonal k − 1 when the loop starts.
+    let (dx, dy) = (ax[0] - bx[m - 1], ay[0] - by[m - 1]);
+    acc1[1] = (dx * dx + dy * dy).sqrt();
+    st1[1] = 1.0;
+    for k in 1..n + m - 1 {
+        let lo = k.saturating_sub(m - 1);
+        let len = k.min(n - 1) - lo + 1;
+        let r0 = m - 1 - (k - lo);
+        let (pax, pay, pbx, pby) = (&ax[lo..lo + len], &ay[lo..lo + len], &bx[r0..r0 + len], &by[r0..r0 + len]);
+        let (diag, up, left) = (&acc2[lo..lo + len], &acc1[lo..lo + len], &acc1[lo + 1..lo + 1 + len]);
+        let (diag_s, up_s, left_s) = (&st2[lo..lo + len], &st1[lo..lo + len], &st1[lo + 1..lo + 1 + len]);
+        let (out, out_s) = (&mut acc0[lo + 1..lo + 1 + len], &mut st0[lo + 1..lo + 1 + len]);
+        for c in 0..len {
+            let (dx, dy) = (pax[c] - pbx[c], pay[c] - pby[c]);
+            let d = (dx * dx + dy * dy).sqrt();
+            // Every value loaded, then selected: a select between two loads would become a
+            // select between two addresses, and the loop would not vectorize.
+            let (dv, uv, lv) = (diag[c], up[c], left[c]);
+            let (ds, us, ls) = (diag_s[c], up_s[c], left_s[c]);
+            let take_up = uv < dv;
+            let (b1, s1) = (if take_up { uv } else { dv }, if take_up { us } else { ds });
+            let take_left = lv < b1;
+            let (b2, s2) = (if take_left { lv } else { b1 }, if take_left { ls } else { s1 });
+            out[c] = b2 + d;
+            out_s[c] = s2 + 1.0;
+        }
+        std::mem::swap(&mut acc2, &mut acc1);
+        std::mem::swap(&mut acc1, &mut acc0);
+        std::mem::swap(&mut st2, &mut st1);
+        std::mem::swap(&mut st1, &mut st0);
+    }
+    (acc1[n], st1[n] as usize)
+}
+
+/// [`cost_portable`] for points of any dimension.
+#[inline(always)]
+fn cost_any_dim(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
     let (n, m, dim) = (a.len(), b.len(), a.dim());
     // Coordinates by dimension; b reversed (row r holds b's point m − 1 − r).
     let a_by_dim: Vec<Vec<f64>> = (0..dim).map(|t| (0..n).map(|i| a.point(i)[t]).collect()).collect();

@@ -52,6 +52,12 @@ pub struct Args {
     /// Where table{1,2}.{json,md} and the figures go.
     #[arg(long, default_value = "docs/results")]
     pub results: PathBuf,
+    /// A time budget for the paper's protocol: stop each row after at most N epochs (when its
+    /// early stopping has not come first). The cell records the cap it ran under and the
+    /// tables mark it; a later run with a larger budget, or none, resumes such a row from its
+    /// last checkpoint and replaces its result, which is then that of an uncapped run.
+    #[arg(long, value_name = "N")]
+    pub max_epochs: Option<usize>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -283,6 +289,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         TableArg::All => vec![1, 2],
     };
     let recipe = args.recipe;
+    match args.max_epochs {
+        Some(0) => bail!("--max-epochs 0: a row needs at least one epoch"),
+        // Our recipes' learning rate follows the epoch budget (cosine decay), so a cap would
+        // change the schedule rather than stop it early.
+        Some(_) if recipe != Recipe::Paper => {
+            bail!("--max-epochs is for --recipe paper (recipe {} schedules its learning rate over its whole budget)", recipe.name())
+        }
+        _ => {}
+    }
+    let budget = Budget { max_epochs: args.max_epochs };
     let all = rows::all();
     if let Some(bad) = args.only.iter().find(|id| !all.iter().any(|r| &r.id == *id)) {
         bail!("--only: no row {bad:?} (`cargo xtask reproduce --list` prints the ids)");
@@ -294,7 +310,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         all.iter().filter(|r| tables.contains(&r.table) && (args.only.is_empty() || args.only.contains(&r.id)) && recipe.applies(r)).collect();
     if args.list {
         for r in &selected {
-            println!("{:<32} table {}  {:<8} {:<40} train {} px, epochs ≤ {}", r.id, r.table, r.net.name(), r.label(), r.train_size, scale.epochs(r));
+            println!("{:<32} table {}  {:<8} {:<40} train {} px, epochs ≤ {}", r.id, r.table, r.net.name(), r.label(), r.train_size, budget.epochs(&scale, r));
         }
         return Ok(());
     }
@@ -310,7 +326,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let row_start = Instant::now();
         // A row that fails (a diverged training, a full disk) is reported and the others go
         // on: a reproduction runs unattended for hours.
-        let cells = match run_row(row, recipe, &scale, (&dir, &args.results), &tag) {
+        let cells = match run_row(row, recipe, &scale, budget, (&dir, &args.results), &tag) {
             Ok(cells) => cells,
             Err(e) => {
                 eprintln!("{tag} failed: {e:#}");
@@ -380,13 +396,39 @@ fn ensure_dataset(scale_dir: &Path, row: &Row, scale: &Scale, tag: &str) -> anyh
     Ok(ds)
 }
 
+/// `--max-epochs`: how many epochs a row may train in this run.
+#[derive(Clone, Copy, Debug, Default)]
+struct Budget {
+    max_epochs: Option<usize>,
+}
+
+impl Budget {
+    /// The epoch cap of `row` under this budget.
+    fn epochs(self, scale: &Scale, row: &Row) -> usize {
+        scale.epochs(row).min(self.max_epochs.unwrap_or(usize::MAX))
+    }
+}
+
+/// Whether a finished row's `cells` stopped at a cap that `cap` lifts: trained to their cap,
+/// not stopped early, and the cap below `cap` (the row then resumes from its checkpoint).
+fn budget_lifted(cells: &[Cell], cap: usize) -> bool {
+    cells.first().is_some_and(|c| !c.early_stopped && c.epochs == c.epoch_cap && c.epoch_cap < cap)
+}
+
 /// Trains (or resumes) and evaluates one row, or reads its finished result.
-fn run_row(row: &Row, recipe: Recipe, scale: &Scale, (scale_dir, results): (&Path, &Path), tag: &str) -> anyhow::Result<Vec<Cell>> {
+fn run_row(row: &Row, recipe: Recipe, scale: &Scale, budget: Budget, (scale_dir, results): (&Path, &Path), tag: &str) -> anyhow::Result<Vec<Cell>> {
     let out = scale_dir.join(recipe.folder(row));
     let _lock = DirLock::acquire(&out)?;
     let result = out.join("result.json");
+    let cap = budget.epochs(scale, row);
     if result.exists() {
-        return tables::read_cells(&result);
+        let cells = tables::read_cells(&result)?;
+        // A capped row trains on from its checkpoint; a TS twin's copy is taken again below.
+        let resumable = out.join("last.safetensors").exists() || cells.first().is_some_and(|c| c.same_as.is_some());
+        if !(recipe == Recipe::Paper && budget_lifted(&cells, cap) && resumable) {
+            return Ok(cells);
+        }
+        println!("{tag} was capped at {} epochs; training on to {cap}", cells[0].epoch_cap);
     }
     let ds = ensure_dataset(scale_dir, row, scale, tag)?;
     if let Some(cells) = twin_result(row, recipe, scale, (scale_dir, results), &ds, tag)? {
@@ -397,7 +439,7 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, (scale_dir, results): (&Pat
     let cfg = TrainConfig {
         net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments: 1 },
         loss: row.loss,
-        epochs: scale.epochs(row),
+        epochs: cap,
         patience: scale.patience,
         batch: 140,
         adam: AdamConfig::default(),

@@ -134,8 +134,30 @@ fn find<'a>(file: &'a TableFile, id: &str, scale: &str, recipe: &str) -> Option<
     file.rows.iter().find(|c| c.id == id && c.scale == scale && c.recipe == recipe)
 }
 
-fn ours(file: &TableFile, id: &str, scale: &str, recipe: &str) -> String {
-    find(file, id, scale, recipe).map_or("—".into(), |c| stat(&c.dtw_px))
+/// Whether `c` stopped at a `--max-epochs` budget below its scale's epoch cap, before its
+/// early stopping: an undertrained cell, marked in the tables.
+fn budget_capped(c: &Cell, all: &[Row]) -> bool {
+    let Some(row) = all.iter().find(|r| r.cells.iter().any(|&(s, _)| r.cell_id(s) == c.id)) else { return false };
+    let scale_cap = super::Scale::from_name(&c.scale).map_or(c.epoch_cap, |s| s.epochs(row));
+    c.recipe == "paper" && !c.early_stopped && c.epochs == c.epoch_cap && c.epoch_cap < scale_cap
+}
+
+/// The marker and footnote of [`budget_capped`] cells.
+const CAPPED: &str = "‡";
+
+fn ours(file: &TableFile, all: &[Row], id: &str, scale: &str, recipe: &str) -> String {
+    find(file, id, scale, recipe).map_or("—".into(), |c| if budget_capped(c, all) { format!("{} {CAPPED}", stat(&c.dtw_px)) } else { stat(&c.dtw_px) })
+}
+
+/// The footnote under a table with [`budget_capped`] cells.
+fn capped_note(file: &TableFile, all: &[Row]) -> String {
+    if !file.rows.iter().any(|c| budget_capped(c, all)) {
+        return String::new();
+    }
+    format!(
+        "\n{CAPPED} Stopped by `--max-epochs` (a time budget) before the protocol's early stopping: fewer epochs than the paper's protocol would train \
+         (epochs and cap in the table below). `cargo xtask reproduce --scale full --only ROW_ID` without it trains on from the last checkpoint.\n"
+    )
 }
 
 fn paper(row: &Row, size: usize) -> String {
@@ -175,6 +197,10 @@ fn details(file: &TableFile, all: &[Row], table: u8) -> String {
     if !missing.is_empty() {
         let _ = write!(md, "\nCells not yet measured at full scale: {}.\n", missing.join(", "));
     }
+    let capped: Vec<&str> = file.rows.iter().filter(|c| c.table == table && c.scale == "full" && budget_capped(c, all)).map(|c| c.id.as_str()).collect();
+    if !capped.is_empty() {
+        let _ = write!(md, "\nFull-scale cells stopped by `--max-epochs` before early stopping ({CAPPED}): {}.\n", capped.join(", "));
+    }
     md
 }
 
@@ -200,13 +226,13 @@ fn table1_md(file: &TableFile, all: &[Row]) -> String {
             r.net.name(),
             r.label(),
             paper(r, 40),
-            ours(file, &r.id, "full", "paper"),
-            ours(file, &r.id, "quick", "paper"),
-            ours(file, &r.id, "full", "ours"),
-            ours(file, &r.id, "quick", "ours")
+            ours(file, all, &r.id, "full", "paper"),
+            ours(file, all, &r.id, "quick", "paper"),
+            ours(file, all, &r.id, "full", "ours"),
+            ours(file, all, &r.id, "quick", "ours")
         );
     }
-    md + &details(file, all, 1)
+    md + &capped_note(file, all) + &details(file, all, 1)
 }
 
 fn table2_md(file: &TableFile, all: &[Row]) -> String {
@@ -229,9 +255,9 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
             match t2.iter().find(|r| r.net.name() == net && r.head == head && r.ts == ts && r.cells.iter().any(|(s, _)| *s == size)) {
                 Some(r) => {
                     let id = r.cell_id(size);
-                    let _ = write!(line, " {} | {} | {} |", paper(r, size), ours(file, &id, "full", "paper"), ours(file, &id, "quick", "paper"));
+                    let _ = write!(line, " {} | {} | {} |", paper(r, size), ours(file, all, &id, "full", "paper"), ours(file, all, &id, "quick", "paper"));
                     if head == dmp::Kind::ArcLength {
-                        let _ = write!(line, " {} | {} |", ours(file, &id, "full", "ours"), ours(file, &id, "quick", "ours"));
+                        let _ = write!(line, " {} | {} |", ours(file, all, &id, "full", "ours"), ours(file, all, &id, "quick", "ours"));
                     }
                 }
                 None if head == dmp::Kind::ArcLength => line += " — | — | — | — | — |",
@@ -241,5 +267,5 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
         md += &line;
         md.push('\n');
     }
-    md + &details(file, all, 2)
+    md + &capped_note(file, all) + &details(file, all, 2)
 }
