@@ -76,8 +76,8 @@ pub(crate) fn cost_portable(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
     cost_any_dim(a, b)
 }
 
-/// [`cost_portable`] for planar paths (every path of this project): each diagonal in one
-/// loop, its point distances computed in registers where the general kernel makes a pass per
+/// [`cost_portable`] for planar paths (every path of this project): each cell's distance is
+/// computed in registers inside the diagonal's loop, where the general kernel makes a pass per
 /// dimension over a distance buffer. The same operations in the same order (`(0 + dx²) + dy²`
 /// is `dx² + dy²` exactly), so the same bits.
 #[inline(always)]
@@ -89,41 +89,18 @@ fn cost_2d(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
     };
     let (ax, ay) = (coord(a, 0, false), coord(a, 1, false));
     let (bx, by) = (coord(b, 0, true), coord(b, 1, true));
-    let inf = || vec![f64::INFINITY; n + 1];
-    let (mut acc2, mut acc1, mut acc0) = (inf(), inf(), inf());
-    let (mut st2, mut st1, mut st0) = (vec![0.0f64; n + 1], vec![0.0f64; n + 1], vec![0.0f64; n + 1]);
-    // Diagonal 0 is the one cell (0, 0), held as diagonal k − 1 when the loop starts.
+    let mut w = Wavefront::new(n);
     let (dx, dy) = (ax[0] - bx[m - 1], ay[0] - by[m - 1]);
-    acc1[1] = (dx * dx + dy * dy).sqrt();
-    st1[1] = 1.0;
+    w.first((dx * dx + dy * dy).sqrt());
     for k in 1..n + m - 1 {
-        let lo = k.saturating_sub(m - 1);
-        let len = k.min(n - 1) - lo + 1;
-        let r0 = m - 1 - (k - lo);
+        let (lo, len, r0) = diagonal(k, n, m);
         let (pax, pay, pbx, pby) = (&ax[lo..lo + len], &ay[lo..lo + len], &bx[r0..r0 + len], &by[r0..r0 + len]);
-        let (diag, up, left) = (&acc2[lo..lo + len], &acc1[lo..lo + len], &acc1[lo + 1..lo + 1 + len]);
-        let (diag_s, up_s, left_s) = (&st2[lo..lo + len], &st1[lo..lo + len], &st1[lo + 1..lo + 1 + len]);
-        let (out, out_s) = (&mut acc0[lo + 1..lo + 1 + len], &mut st0[lo + 1..lo + 1 + len]);
-        for c in 0..len {
+        w.next(lo, len, |c| {
             let (dx, dy) = (pax[c] - pbx[c], pay[c] - pby[c]);
-            let d = (dx * dx + dy * dy).sqrt();
-            // Every value loaded, then selected: a select between two loads would become a
-            // select between two addresses, and the loop would not vectorize.
-            let (dv, uv, lv) = (diag[c], up[c], left[c]);
-            let (ds, us, ls) = (diag_s[c], up_s[c], left_s[c]);
-            let take_up = uv < dv;
-            let (b1, s1) = (if take_up { uv } else { dv }, if take_up { us } else { ds });
-            let take_left = lv < b1;
-            let (b2, s2) = (if take_left { lv } else { b1 }, if take_left { ls } else { s1 });
-            out[c] = b2 + d;
-            out_s[c] = s2 + 1.0;
-        }
-        std::mem::swap(&mut acc2, &mut acc1);
-        std::mem::swap(&mut acc1, &mut acc0);
-        std::mem::swap(&mut st2, &mut st1);
-        std::mem::swap(&mut st1, &mut st0);
+            (dx * dx + dy * dy).sqrt()
+        });
     }
-    (acc1[n], st1[n] as usize)
+    w.end(n)
 }
 
 /// [`cost_portable`] for points of any dimension.
@@ -133,18 +110,12 @@ fn cost_any_dim(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
     // Coordinates by dimension; b reversed (row r holds b's point m − 1 − r).
     let a_by_dim: Vec<Vec<f64>> = (0..dim).map(|t| (0..n).map(|i| a.point(i)[t]).collect()).collect();
     let b_rev_by_dim: Vec<Vec<f64>> = (0..dim).map(|t| (0..m).map(|r| b.point(m - 1 - r)[t]).collect()).collect();
-    let inf = || vec![f64::INFINITY; n + 1];
-    // Diagonals k − 2, k − 1 and k (costs and step counts); rotated after each diagonal.
-    let (mut acc2, mut acc1, mut acc0) = (inf(), inf(), inf());
-    let (mut st2, mut st1, mut st0) = (vec![0.0f64; n + 1], vec![0.0f64; n + 1], vec![0.0f64; n + 1]);
+    let mut w = Wavefront::new(n);
     let mut dist = vec![0.0f64; n.min(m)];
     for k in 0..n + m - 1 {
-        let lo = k.saturating_sub(m - 1);
-        let hi = k.min(n - 1);
-        let len = hi - lo + 1;
-        // Point distances of the diagonal's cells (i, k − i), i = lo..=hi, summed over the
+        let (lo, len, r0) = diagonal(k, n, m);
+        // Point distances of the diagonal's cells (i, k − i), i = lo..lo + len, summed over the
         // dimensions in order as `dtw::distance` does, so the values are identical.
-        let r0 = m - 1 - (k - lo);
         let d = &mut dist[..len];
         d.iter_mut().for_each(|v| *v = 0.0);
         for t in 0..dim {
@@ -156,31 +127,76 @@ fn cost_any_dim(a: Points<'_>, b: Points<'_>) -> (f64, usize) {
         }
         d.iter_mut().for_each(|v| *v = v.sqrt());
         if k == 0 {
-            acc0[1] = d[0];
-            st0[1] = 1.0;
+            w.first(d[0]);
         } else {
-            let (diag, up, left) = (&acc2[lo..lo + len], &acc1[lo..lo + len], &acc1[lo + 1..lo + 1 + len]);
-            let (diag_s, up_s, left_s) = (&st2[lo..lo + len], &st1[lo..lo + len], &st1[lo + 1..lo + 1 + len]);
-            let (out, out_s) = (&mut acc0[lo + 1..lo + 1 + len], &mut st0[lo + 1..lo + 1 + len]);
-            for c in 0..len {
-                // Every value loaded, then selected (not branched on), so the loop vectorizes.
-                let (dv, uv, lv) = (diag[c], up[c], left[c]);
-                let (ds, us, ls) = (diag_s[c], up_s[c], left_s[c]);
-                let take_up = uv < dv;
-                let (b1, s1) = (if take_up { uv } else { dv }, if take_up { us } else { ds });
-                let take_left = lv < b1;
-                let (b2, s2) = (if take_left { lv } else { b1 }, if take_left { ls } else { s1 });
-                out[c] = b2 + d[c];
-                out_s[c] = s2 + 1.0;
-            }
+            w.next(lo, len, |c| d[c]);
+        }
+    }
+    w.end(n)
+}
+
+/// Diagonal `k`'s cells `(i, k − i)`: the first `i`, how many, and the row of reversed `b`
+/// that cell `i = lo` reads.
+#[inline(always)]
+fn diagonal(k: usize, n: usize, m: usize) -> (usize, usize, usize) {
+    let lo = k.saturating_sub(m - 1);
+    (lo, k.min(n - 1) - lo + 1, m - 1 - (k - lo))
+}
+
+/// Diagonals k − 2, k − 1 and k of the accumulated costs and of the step counts (as f64, so
+/// that one comparison mask selects both), rotated after each diagonal.
+struct Wavefront {
+    acc2: Vec<f64>,
+    acc1: Vec<f64>,
+    acc0: Vec<f64>,
+    st2: Vec<f64>,
+    st1: Vec<f64>,
+    st0: Vec<f64>,
+}
+
+impl Wavefront {
+    fn new(n: usize) -> Wavefront {
+        let inf = || vec![f64::INFINITY; n + 1];
+        let zero = || vec![0.0f64; n + 1];
+        Wavefront { acc2: inf(), acc1: inf(), acc0: inf(), st2: zero(), st1: zero(), st0: zero() }
+    }
+
+    /// Diagonal 0, the one cell (0, 0) at distance `d`, held as diagonal k − 1 for k = 1.
+    fn first(&mut self, d: f64) {
+        self.acc1[1] = d;
+        self.st1[1] = 1.0;
+    }
+
+    /// The diagonal of cells `lo..lo + len` at distances `dist(0..len)`, from the two before it.
+    #[inline(always)]
+    fn next(&mut self, lo: usize, len: usize, dist: impl Fn(usize) -> f64) {
+        let (diag, up, left) = (&self.acc2[lo..lo + len], &self.acc1[lo..lo + len], &self.acc1[lo + 1..lo + 1 + len]);
+        let (diag_s, up_s, left_s) = (&self.st2[lo..lo + len], &self.st1[lo..lo + len], &self.st1[lo + 1..lo + 1 + len]);
+        let (out, out_s) = (&mut self.acc0[lo + 1..lo + 1 + len], &mut self.st0[lo + 1..lo + 1 + len]);
+        for c in 0..len {
+            let d = dist(c);
+            // Every value loaded, then selected: a select between two loads becomes a select
+            // between two addresses, and LLVM then leaves the loop scalar (seen on AVX2).
+            let (dv, uv, lv) = (diag[c], up[c], left[c]);
+            let (ds, us, ls) = (diag_s[c], up_s[c], left_s[c]);
+            let take_up = uv < dv;
+            let (b1, s1) = (if take_up { uv } else { dv }, if take_up { us } else { ds });
+            let take_left = lv < b1;
+            let (b2, s2) = (if take_left { lv } else { b1 }, if take_left { ls } else { s1 });
+            out[c] = b2 + d;
+            out_s[c] = s2 + 1.0;
         }
         // k − 1 becomes k − 2, k becomes k − 1; the old k − 2 buffer is reused for k + 1.
-        std::mem::swap(&mut acc2, &mut acc1);
-        std::mem::swap(&mut acc1, &mut acc0);
-        std::mem::swap(&mut st2, &mut st1);
-        std::mem::swap(&mut st1, &mut st0);
+        std::mem::swap(&mut self.acc2, &mut self.acc1);
+        std::mem::swap(&mut self.acc1, &mut self.acc0);
+        std::mem::swap(&mut self.st2, &mut self.st1);
+        std::mem::swap(&mut self.st1, &mut self.st0);
     }
-    (acc1[n], st1[n] as usize)
+
+    /// `(cost, steps)` at cell (n − 1, m − 1), once the last diagonal is done.
+    fn end(&self, n: usize) -> (f64, usize) {
+        (self.acc1[n], self.st1[n] as usize)
+    }
 }
 
 #[cfg(test)]
