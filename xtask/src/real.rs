@@ -303,6 +303,31 @@ fn figures(of: &[&Measured]) -> Figures {
     }
 }
 
+/// The subsets' figures scaled to one digit size, the 28 px of the small subsets: an error in
+/// input-image pixels grows with the digit, so this tells a harder subset from a larger one.
+fn at_one_size(measured: &[Measured]) -> String {
+    let base = SUBSETS[0].digit as f64;
+    let mut md = format!(
+        "\nThe same figures at one digit size (× {} / digit px, the pixels of the 28 px digits above): an error in input-image pixels grows with the digit, so this column tells a harder subset from a larger one.\n\n\
+         | subset | digit px | precision | coverage | coverage floor | coverage above floor |\n|---|---|---|---|---|---|\n",
+        SUBSETS[0].digit * 7 / 10
+    );
+    for s in SUBSETS {
+        let f = figures(&measured.iter().filter(|m| m.subset == s.name).collect::<Vec<_>>());
+        let k = base / s.digit as f64;
+        md += &format!(
+            "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            s.name,
+            s.digit * 7 / 10,
+            f.precision_px * k,
+            f.coverage_px * k,
+            f.coverage_floor_px * k,
+            (f.coverage_px - f.coverage_floor_px) * k
+        );
+    }
+    md
+}
+
 fn write_results(
     model: &Model,
     model_dir: &Path,
@@ -345,6 +370,7 @@ fn write_results(
             digits.iter().map(|&d| (d.to_string(), figures(&of.iter().filter(|m| m.digit == d).copied().collect::<Vec<_>>()))).collect();
         subsets.push(serde_json::json!({ "subset": s, "overall": f, "per_digit": per_digit }));
     }
+    md += &at_one_size(measured);
     let names: Vec<String> = digits.iter().map(|d| d.to_string()).collect();
     md += &format!("\nPer digit (precision / coverage, px):\n\n| subset | {} |\n|---{}|\n", names.join(" | "), "|---".repeat(digits.len()));
     for s in SUBSETS {
