@@ -98,6 +98,7 @@ class Prediction:
     time_dmp: Optional[TimeDmp]
     parameters: F64
     inverted: bool
+    snapped: bool
     bbox: Optional[Tuple[float, float, float, float]]
     crop: Optional[Tuple[float, float, float]]
     agreement: Optional[float]
@@ -107,7 +108,7 @@ class Prediction:
 class Model:
     @staticmethod
     def load(path: Optional[Union[str, PathLike[str]]] = None) -> Model: ...
-    def predict(self, image: ArrayLike, *, invert: Optional[bool] = None, points: int = 400) -> Prediction: ...
+    def predict(self, image: ArrayLike, *, invert: Optional[bool] = None, points: int = 400, snap: bool = True) -> Prediction: ...
     net: str
     head: str
     trained_on: str

@@ -50,9 +50,10 @@ impl Model {
     /// Traces the digit in `image`, a 2-D gray array (uint8 0–255, or floats in [0, 1]):
     /// light strokes on dark, or dark ink on paper: both are tried and the path that lies
     /// better on its ink wins, unless `invert` says (True: dark ink, False: light strokes).
-    /// The path has `points` samples.
-    #[pyo3(signature = (image, *, invert = None, points = 400))]
-    fn predict(&self, py: Python<'_>, image: &Bound<'_, PyAny>, invert: Option<bool>, points: usize) -> PyResult<Prediction> {
+    /// The path has `points` samples. With `snap` (the default, as `cargo xtask predict`) the
+    /// network's path is moved onto the ink and fitted again; `snap=False` keeps its own.
+    #[pyo3(signature = (image, *, invert = None, points = 400, snap = true))]
+    fn predict(&self, py: Python<'_>, image: &Bound<'_, PyAny>, invert: Option<bool>, points: usize, snap: bool) -> PyResult<Prediction> {
         let gray = gray(image)?;
         if !(2..=100_000).contains(&points) {
             return Err(invalid(format!("points must be 2 to 100000, got {points}")));
@@ -63,7 +64,9 @@ impl Model {
             Some(false) => nets::Polarity::LightStrokes,
             None => nets::Polarity::Auto,
         };
-        let traced = py.detach(|| nets::trace(model, &gray, &nets::TraceOptions { points, polarity })).or_raise()?;
+        let traced = py
+            .detach(|| nets::trace(model, &gray, &nets::TraceOptions { points, polarity, snap: if snap { nets::TraceOptions::default().snap } else { None } }))
+            .or_raise()?;
         let inverted = traced.inverted;
         let head = model.train.net.output();
         let (layout, params) = (head.layout, traced.path_params(head).or_raise()?);
@@ -204,7 +207,8 @@ impl Prediction {
             Primitive::AlDmp(_) => None,
         }
     }
-    /// The network's raw output parameters, in its own frame (the crop's 40×40 grid).
+    /// The output parameters, in the network's own frame (the crop's 40×40 grid): snapped onto
+    /// the ink when `snapped`, else the network's raw output.
     #[getter]
     fn parameters<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
         convert::vector(py, self.traced.params.clone())
@@ -213,6 +217,12 @@ impl Prediction {
     #[getter]
     fn inverted(&self) -> bool {
         self.inverted
+    }
+    /// Whether the path was snapped onto the ink (`predict(snap=True)` with a crop-frame
+    /// AL-DMP model).
+    #[getter]
+    fn snapped(&self) -> bool {
+        self.traced.snapped
     }
     /// The digit's ink box `(x0, y0, x1, y1)` in image pixels, or None (patch models).
     #[getter]

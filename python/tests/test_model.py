@@ -52,6 +52,23 @@ def test_the_ring_is_found_where_it_was_drawn_and_the_aldmp_is_in_image_pixels(m
     assert p.time_dmp is None and model.head == "aldmp" and model.trained_on == "handwriting"
 
 
+def test_snapping_puts_the_path_on_the_rings_centre_line_and_can_be_turned_off(model, xtask, tmp_path):
+    # The ring's centre line is the ellipse itself (radii 14 and 20 about (70, 50)); the
+    # radial error is scaled to the 14 px radius, about a distance in pixels.
+    def error(p):
+        r = np.hypot((p.path[:, 0] - 70) / 14, (p.path[:, 1] - 50) / 20)
+        return np.abs(r - 1.0) * 14
+    on, off = model.predict(ring_image(), points=300), model.predict(ring_image(), points=300, snap=False)
+    assert on.snapped and not off.snapped and on.crop == off.crop
+    assert np.max(error(on)) < 0.1, "snapped: every point within 0.1 px of the centre line"
+    assert np.median(error(off)) > 2 * np.median(error(on)), "the network's own path lies further off"
+    write_png_gray(tmp_path / "ring.png", ring_image())
+    xtask("predict", str(tmp_path / "ring.png"), "--no-snap", "--out", str(tmp_path / "out"))
+    doc = json.loads((tmp_path / "out" / "ring.path.json").read_text())
+    assert doc["snapped"] is False
+    np.testing.assert_array_equal(model.predict(ring_image(), snap=False).parameters, doc["parameters"])
+
+
 def test_polarity_can_be_forced(model):
     light = ring_image()
     assert not model.predict(light).inverted

@@ -156,6 +156,7 @@ fn scenes(dir: &Path) -> anyhow::Result<()> {
         out: dir.join("predicted"),
         invert: false,
         no_invert: false,
+        no_snap: false,
         trajectory: true,
         duration: None,
         max_speed: 0.05,

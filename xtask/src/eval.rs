@@ -35,6 +35,10 @@ pub struct Args {
     /// the images of a digit depend on which digits are listed before it).
     #[arg(long, value_delimiter = ',', default_values_t = crate::real::DIGITS)]
     pub digits: Vec<u8>,
+    /// With --real or --scenes: keep the network's own paths, not snapped onto the ink (what
+    /// `predict --no-snap` does).
+    #[arg(long)]
+    pub no_snap: bool,
     /// Where --real and --scenes write their results.
     #[arg(long, default_value = "docs/results")]
     pub results: PathBuf,
@@ -71,7 +75,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 model.dataset_kind.name()
             );
         }
-        return if args.real { crate::real::run(&model, &dir, &args.results, &args.digits) } else { crate::scenes::run(&model, &dir, &args.results) };
+        let snap = if args.no_snap { None } else { nets::TraceOptions::default().snap };
+        return if args.real {
+            crate::real::run(&model, &dir, &args.results, &args.digits, snap)
+        } else {
+            crate::scenes::run(&model, &dir, &args.results, snap)
+        };
     }
     let (Some(run_dir), Some(dataset)) = (&args.run, &args.dataset) else { bail!("--run and --dataset are needed (or --real)") };
     // Reports go into the run folder: not while a training writes its checkpoints there.

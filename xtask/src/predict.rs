@@ -37,6 +37,10 @@ pub struct Args {
     /// Never invert (light strokes on a dark background), whatever the detection says.
     #[arg(long)]
     pub no_invert: bool,
+    /// Keep the network's own path: do not snap it onto the ink (by default each primitive is
+    /// moved onto the strokes and fitted again; docs/nets.md "Snapping onto the ink").
+    #[arg(long)]
+    pub no_snap: bool,
     /// Also write a robot trajectory (AL-DMP heads only).
     #[arg(long)]
     pub trajectory: bool,
@@ -232,7 +236,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 /// One image: the prediction (and trajectory), then its files, named after the image.
 fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args: &Args) -> anyhow::Result<()> {
     let Loaded { gray, scale } = load_image(file)?;
-    let traced = nets::trace(model, &gray, &TraceOptions { polarity, ..TraceOptions::default() }).with_context(|| file.display().to_string())?;
+    let traced =
+        nets::trace(model, &gray, &TraceOptions { polarity, snap: if args.no_snap { None } else { TraceOptions::default().snap }, ..TraceOptions::default() })
+            .with_context(|| file.display().to_string())?;
     let inverted = traced.inverted;
     if traced.doubtful() {
         let why = match traced.digit_logit {
@@ -281,6 +287,7 @@ fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args
         "layout": "dmp::Layout (AL-DMP: y0, y0', g, w column-major; time DMP: y0, g, w)",
         "dmp_config": model.dmp,
         "parameters": traced.params,
+        "snapped": traced.snapped,
         "segments": model.train.net.output().count(&traced.params),
         "parameters_frame": "the network's frame: the crop's 40×40 grid (input pixels = crop origin + grid × side / 40), or the patch",
     });

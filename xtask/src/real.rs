@@ -110,7 +110,9 @@ pub fn skeleton(ink: &[[f64; 2]]) -> Vec<[f64; 2]> {
 
 /// Builds the check set, traces it with `model` and writes `real_handwriting.{json,md,png}`
 /// into `results`.
-pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8]) -> anyhow::Result<()> {
+/// Measures `model` on every subset, tracing as `predict` does (`snap`: see
+/// `nets::TraceOptions::snap`), and writes the results files into `results`.
+pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8], snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
     anyhow::ensure!(!digits.is_empty() && digits.iter().all(|&d| d <= 9), "--digits: give digits 0 to 9, not {digits:?}");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mnist = read_gray(&root.join("data/mnist-check/digits.png"))?;
@@ -130,7 +132,7 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8]) -> an
             .collect();
         let traced: Vec<anyhow::Result<(f64, f64, f64, f64, bool, ImagePanel)>> = {
             use rayon::prelude::*;
-            jobs.par_iter().map(|(d, k, img, ink)| measure(model, img, ink, &format!("{} · {d} #{k}", subset.name))).collect()
+            jobs.par_iter().map(|(d, k, img, ink)| measure(model, img, ink, &format!("{} · {d} #{k}", subset.name), snap)).collect()
         };
         for ((d, k, _, _), r) in jobs.iter().zip(traced) {
             let (precision_px, coverage_px, coverage_floor_px, agreement, doubtful, panel) = r?;
@@ -138,12 +140,18 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8]) -> an
             examples.push((subset, precision_px.max(coverage_px), panel));
         }
     }
-    write_results(model, model_dir, results, &measured, examples, digits)
+    write_results(model, model_dir, results, &measured, examples, digits, snap.is_some())
 }
 
 /// Traces one image as `predict` does (polarity decided by `nets::trace`) and measures it against `ink`.
-fn measure(model: &Model, img: &Gray, ink: &[[f64; 2]], title: &str) -> anyhow::Result<(f64, f64, f64, f64, bool, ImagePanel)> {
-    let traced = nets::trace(model, img, &nets::TraceOptions::default()).with_context(|| title.to_string())?;
+fn measure(
+    model: &Model,
+    img: &Gray,
+    ink: &[[f64; 2]],
+    title: &str,
+    snap: Option<nets::SnapOptions>,
+) -> anyhow::Result<(f64, f64, f64, f64, bool, ImagePanel)> {
+    let traced = nets::trace(model, img, &nets::TraceOptions { snap, ..Default::default() }).with_context(|| title.to_string())?;
     let path = robot::plot::xy_points(&traced.path);
     let (precision, coverage) = precision_coverage(&path, ink)?;
     let pixels = img.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
@@ -328,6 +336,12 @@ fn at_one_size(measured: &[Measured]) -> String {
     md
 }
 
+/// What the results files say of a snapped path.
+pub(crate) const SNAPPED: &str =
+    "Paths snapped onto the ink, as `predict` does (`nets::snap_params`, docs/nets.md \"Snapping onto the ink\"; `--no-snap` gives the network's own).";
+/// What they say of an unsnapped one.
+pub(crate) const UNSNAPPED: &str = "The network's own paths, not snapped onto the ink (`--no-snap`).";
+
 fn write_results(
     model: &Model,
     model_dir: &Path,
@@ -335,11 +349,19 @@ fn write_results(
     measured: &[Measured],
     mut examples: Vec<(Subset, f64, ImagePanel)>,
     digits: &[u8],
+    snapped: bool,
 ) -> anyhow::Result<()> {
     let mut md = String::from("# Real handwriting: MNIST digits on real photos\n\n");
-    md += "Written by `cargo xtask eval --real` (see `xtask/src/real.rs` for how the images are made). ";
+    let command = if snapped { "cargo xtask eval --real" } else { "cargo xtask eval --real --no-snap" };
+    md += &format!("Written by `{command}` (see `xtask/src/real.rs` for how the images are made). ");
     md += "Precision = mean distance from path points to the nearest ink pixel; coverage = mean distance from ink pixels (≥ 0.5) to the nearest path point; both in input-image pixels. Goal: both under 1.5 px on every subset.\n\n";
-    md += &format!("Model: `{}` ({} trained on `{}`).\n\n", model_dir.display(), model.train.net.arch.name(), model.dataset_kind.name());
+    md += &format!(
+        "Model: `{}` ({} trained on `{}`). {}\n\n",
+        model_dir.display(),
+        model.train.net.arch.name(),
+        model.dataset_kind.name(),
+        if snapped { SNAPPED } else { UNSNAPPED }
+    );
     md += &format!(
         "Median: half the images do better. Coverage floor: the coverage of the ink's own centreline (Zhang–Suen thinning), the best any path can do, as wide strokes lie far from every centreline. Lost: paths whose precision, or coverage above its floor, is worse than {LOST_PX} px (the digit missed). Flagged: images `predict` warns about (`nets::Traced::doubtful`: {}), and of those how many were lost.\n\n",
         if model.verifier.is_some() { "the verifier takes no candidate for a digit".to_string() } else { format!("agreement under {}", nets::LOW_AGREEMENT) }
@@ -386,7 +408,7 @@ fn write_results(
     }
     md += "\n`real_handwriting.png`: per subset the best, median and worst example (by the larger of the two figures).\n";
     let doc = serde_json::json!({
-        "command": "cargo xtask eval --real", "model": model_dir, "trained_on": model.dataset_kind.name(),
+        "command": command, "model": model_dir, "trained_on": model.dataset_kind.name(), "snapped": snapped,
         "machine": crate::reproduce::machine(), "subsets": subsets, "samples": measured,
     });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;

@@ -59,7 +59,7 @@ pub fn cells() -> Vec<Cell> {
 }
 
 /// Measures `model` on one cell's scenes (seeded, so every model sees the same scenes).
-pub fn measure(model: &Model, cell: Cell, per_digit: usize) -> anyhow::Result<CellResult> {
+pub fn measure(model: &Model, cell: Cell, per_digit: usize, snap: Option<nets::SnapOptions>) -> anyhow::Result<CellResult> {
     use rayon::prelude::*;
     let jobs: Vec<(u8, u64)> = DIGITS.iter().flat_map(|&d| (0..per_digit as u64).map(move |k| (d, k))).collect();
     let rows: Vec<[f64; 5]> = jobs
@@ -67,7 +67,7 @@ pub fn measure(model: &Model, cell: Cell, per_digit: usize) -> anyhow::Result<Ce
         .map(|&(digit, k)| -> anyhow::Result<[f64; 5]> {
             let opts = SceneOptions { digit, image_size: cell.image, digit_scale: cell.scale, ink: cell.ink, seed: 1000 + k };
             let s = synth::scene(&opts)?;
-            let traced = nets::trace(model, &s.image, &nets::TraceOptions { points: s.path.nrows(), ..Default::default() })
+            let traced = nets::trace(model, &s.image, &nets::TraceOptions { points: s.path.nrows(), snap, ..Default::default() })
                 .with_context(|| format!("scene {opts:?}"))?;
             let flat = dmp::path::flat_rows;
             let (p, t) = (flat(&traced.path), flat(&s.path));
@@ -94,10 +94,13 @@ pub fn measure(model: &Model, cell: Cell, per_digit: usize) -> anyhow::Result<Ce
 }
 
 /// Every cell, written to `results/scenes.{json,md}`.
-pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()> {
-    let measured: Vec<CellResult> = cells().into_iter().map(|c| measure(model, c, PER_DIGIT)).collect::<anyhow::Result<_>>()?;
+pub fn run(model: &Model, model_dir: &Path, results: &Path, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
+    let measured: Vec<CellResult> = cells().into_iter().map(|c| measure(model, c, PER_DIGIT, snap)).collect::<anyhow::Result<_>>()?;
     let mut md = String::from("# Generated scenes: the digit at an unknown place and size\n\n");
-    md += &format!("Written by `cargo xtask eval --scenes` with the model `{}`. ", model_dir.display());
+    let command = if snap.is_some() { "cargo xtask eval --scenes" } else { "cargo xtask eval --scenes --no-snap" };
+    md += &format!("Written by `{command}` with the model `{}`. ", model_dir.display());
+    md += if snap.is_some() { crate::real::SNAPPED } else { crate::real::UNSNAPPED };
+    md += " ";
     md += "Each row: 100 scenes (25 each of 0, 6, 8, 9) drawn by `synth::scene` with the paper's shape ranges, the digit at a random place; the model finds, crops and traces it (`nets::trace`). ";
     md += "DTW is against the true path in image pixels, and divided by the digit's scale (patch pixels, the unit of the paper's tables); the locator error is the distance between the found and the true box centres; lost = the found centre off by more than 0.7 × the patch side.\n\n";
     md += "| image px | digit patch px | ink | DTW px | DTW median px | DTW patch px | locator px | precision px | coverage px | lost |\n|---|---|---|---|---|---|---|---|---|---|\n";
@@ -121,7 +124,8 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path) -> anyhow::Result<()
             r.n
         );
     }
-    let doc = serde_json::json!({ "command": "cargo xtask eval --scenes", "model": model_dir, "machine": crate::reproduce::machine(), "cells": measured });
+    let doc =
+        serde_json::json!({ "command": command, "snapped": snap.is_some(), "model": model_dir, "machine": crate::reproduce::machine(), "cells": measured });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
     write_atomic(&results.join("scenes.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     write_atomic(&results.join("scenes.md"), md.as_bytes())?;
@@ -142,7 +146,7 @@ mod tests {
             Cell { image: 200, scale: 1.0, ink: Ink::DarkOnSheet },
             Cell { image: 200, scale: 2.5, ink: Ink::DarkOnSheet },
         ] {
-            let r = measure(&model, cell, 3).unwrap();
+            let r = measure(&model, cell, 3, nets::TraceOptions::default().snap).unwrap();
             assert!(r.precision_px.median < 1.5 && r.coverage_px.median < 1.5, "{cell:?}: {r:?}");
             assert!(r.locator_px.median < 1.5, "{cell:?}: the digit's box is found to the pixel: {r:?}");
         }

@@ -2,8 +2,10 @@
 //! AL-DMP head (`nets::Head`: up to three smooth segments and their count) against two
 //! baselines trained the same way on the same data — one AL-DMP for the whole path, and one
 //! time DMP (which can turn a corner by slowing down) — each evaluated by DTW over the whole
-//! path per digit. Every model is a resumable run folder under `runs/ten-digits/SCALE/NET/`; the
-//! results go to `docs/results/ten_digits_SCALE_NET.{json,md,png}`.
+//! path per digit, on s-MNIST (the paper's data) or on `handwriting` crops (the shipped models'
+//! data, `--data handwriting`). Every model is a resumable run folder under
+//! `runs/ten-digits/[handwriting-]SCALE/NET/`; the results go to
+//! `docs/results/ten_digits_[handwriting_]SCALE_NET.{json,md,png}`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -21,10 +23,15 @@ use crate::fsutil::{DirLock, write_atomic};
 /// Flags of `ten-digits`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// quick: 300 per digit, at most 150 epochs; medium: 1000 per digit, at most 200; full:
-    /// the paper's 5000 per digit, at most 1000 epochs, patience 60.
+    /// s-MNIST: quick 300 per digit, at most 150 epochs; medium 1000 per digit, at most 200;
+    /// full the paper's 5000 per digit, at most 1000 epochs, patience 60. handwriting: quick 300
+    /// per digit, 150 epochs; medium 3000 per digit, 150 epochs; full 3000 per digit, 300 epochs
+    /// (the ten-digit shipped model's data and schedule).
     #[arg(long, value_enum, default_value_t = Scale::Quick)]
     pub scale: Scale,
+    /// The data all three models learn from.
+    #[arg(long, value_enum, default_value_t = Data::Smnist)]
+    pub data: Data,
     /// The network of all three models.
     #[arg(long, value_enum, default_value_t = crate::flags::Net::Imednet)]
     pub net: crate::flags::Net,
@@ -52,13 +59,67 @@ impl Scale {
             Scale::Full => "full",
         }
     }
-    /// (per digit, epoch cap, patience).
-    fn budget(self) -> (usize, usize, usize) {
-        match self {
-            Scale::Quick => (300, 150, 30),
-            Scale::Medium => (1000, 200, 30),
-            Scale::Full => (5000, 1000, 60),
+    /// (per digit, epoch cap, patience) on `data`.
+    fn budget(self, data: Data) -> (usize, usize, usize) {
+        match (data, self) {
+            (Data::Smnist, Scale::Quick) => (300, 150, 30),
+            (Data::Smnist, Scale::Medium) => (1000, 200, 30),
+            (Data::Smnist, Scale::Full) => (5000, 1000, 60),
+            (Data::Handwriting, Scale::Quick) => (300, 150, 30),
+            (Data::Handwriting, Scale::Medium) => (3000, 150, 60),
+            (Data::Handwriting, Scale::Full) => (3000, 300, 60),
         }
+    }
+}
+
+/// The data the three models learn from, each with its own training recipe.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Data {
+    /// s-MNIST patches of digits 0-9, the original Adam settings at a constant rate.
+    Smnist,
+    /// `handwriting` crops of digits 0-9 (wide shape jitter, thick blurred strokes; what the
+    /// shipped models trace), the shipped ten-digit model's recipe: lr 1e-3, warm-up + cosine.
+    Handwriting,
+}
+
+impl Data {
+    fn kind(self) -> DatasetKind {
+        match self {
+            Data::Smnist => DatasetKind::Smnist,
+            Data::Handwriting => DatasetKind::Handwriting,
+        }
+    }
+    /// The prefix of its run folder and results files (none for s-MNIST, the original layout).
+    fn prefix(self) -> &'static str {
+        match self {
+            Data::Smnist => "",
+            Data::Handwriting => "handwriting",
+        }
+    }
+    /// The learning rate and its schedule.
+    fn recipe(self) -> (AdamConfig, nets::LrSchedule, &'static str) {
+        match self {
+            Data::Smnist => (AdamConfig::default(), nets::LrSchedule::Constant, "Adam with the original settings"),
+            Data::Handwriting => (
+                AdamConfig { lr: 1e-3, ..AdamConfig::default() },
+                nets::LrSchedule::WarmupCosine { warmup: 3, floor: 0.01 },
+                "Adam at lr 1e-3 with a 3-epoch warm-up and a cosine decay, the shipped ten-digit model's recipe",
+            ),
+        }
+    }
+    fn label(self) -> &'static str {
+        match self {
+            Data::Smnist => "s-MNIST",
+            Data::Handwriting => "`handwriting` crops",
+        }
+    }
+}
+
+/// `SCALE`, or `PREFIX-SCALE` / `PREFIX_SCALE` for data other than s-MNIST.
+fn tagged(args: &Args, sep: &str) -> String {
+    match args.data.prefix() {
+        "" => args.scale.name().to_string(),
+        prefix => format!("{prefix}{sep}{}", args.scale.name()),
     }
 }
 
@@ -87,24 +148,15 @@ pub struct ModelResult {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let (per_digit, epochs, patience) = args.scale.budget();
-    let dir = args.runs.join(args.scale.name());
-    let ds = ensure_dataset(&dir.join("dataset"), per_digit)?;
+    let (per_digit, epochs, patience) = args.scale.budget(args.data);
+    let dir = args.runs.join(tagged(args, "-"));
+    let ds = ensure_dataset(&dir.join("dataset"), args.data.kind(), per_digit)?;
+    let (adam, schedule, _) = args.data.recipe();
     let mut results = Vec::new();
     let mut predictions = Vec::new();
     for (id, head, segments, what) in MODELS {
-        let net = NetConfig { arch: args.net.into(), head, input: synth::PATCH, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments };
-        let cfg = TrainConfig {
-            net,
-            loss: LossKind::Path,
-            epochs,
-            patience,
-            batch: 140,
-            adam: AdamConfig::default(),
-            seed: 1,
-            schedule: nets::LrSchedule::Constant,
-            fresh: None,
-        };
+        let net = NetConfig { arch: args.net.into(), head, input: ds.manifest.image_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments };
+        let cfg = TrainConfig { net, loss: LossKind::Path, epochs, patience, batch: 140, adam, seed: 1, schedule, fresh: None };
         // One folder per network and model: a run of another --net never reads this one's.
         let (result, paths) = run_model(&dir.join(nets::Arch::from(args.net).name()).join(id), id, what, &cfg, &ds)?;
         println!("{id}: test dtw_px {:.3} ± {:.3} ({} epochs, {:.0} s)", result.overall.mean, result.overall.std, result.epochs, result.train_seconds);
@@ -114,12 +166,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     write_results(args, &ds, &results, &predictions)
 }
 
-/// Reads the ten-digit s-MNIST set, generating it first when absent.
-fn ensure_dataset(dir: &Path, per_digit: usize) -> anyhow::Result<Dataset> {
-    let want = GenOptions { per_digit, digits: (0..10).collect(), ..GenOptions::new(DatasetKind::Smnist) };
+/// Reads the ten-digit set of `kind`, generating it first when absent.
+fn ensure_dataset(dir: &Path, kind: DatasetKind, per_digit: usize) -> anyhow::Result<Dataset> {
+    let want = GenOptions { per_digit, digits: (0..10).collect(), ..GenOptions::new(kind) };
     let lock = DirLock::acquire(dir)?;
     if !dir.join("manifest.json").exists() {
-        println!("generating {} ({per_digit} per digit, digits 0-9)", dir.display());
+        println!("generating {} ({}, {per_digit} per digit, digits 0-9)", dir.display(), kind.name());
         synth::generate(&want, &|_| {})?.write(dir, synth::IfExists::Refuse)?;
     }
     drop(lock);
@@ -232,15 +284,16 @@ fn smooth_mean(r: &ModelResult) -> f64 {
 }
 
 fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions: &[Vec<nalgebra::DMatrix<f64>>]) -> anyhow::Result<()> {
-    let stem = format!("ten_digits_{}_{}", args.scale.name(), nets::Arch::from(args.net).name());
-    let command = format!("cargo xtask ten-digits --scale {} --net {}", args.scale.name(), nets::Arch::from(args.net).name());
+    let stem = format!("ten_digits_{}_{}", tagged(args, "_"), nets::Arch::from(args.net).name());
+    let data_flag = if args.data == Data::Smnist { String::new() } else { format!(" --data {}", args.data.prefix()) };
+    let command = format!("cargo xtask ten-digits{data_flag} --scale {} --net {}", args.scale.name(), nets::Arch::from(args.net).name());
     let reference = smooth_mean(&results[1]);
     let [floor_single, floor_segments] = fit_floors(ds)?;
     let floor = |m: &BTreeMap<String, metrics::Summary>| -> BTreeMap<String, f64> { m.iter().map(|(d, s)| (d.clone(), s.mean)).collect() };
     let doc = serde_json::json!({
         "command": command,
         "machine": crate::bench::machine(),
-        "dataset": { "kind": "smnist", "digits": ds.manifest.digits, "per_digit": ds.manifest.per_digit, "test_samples": ds.manifest.splits.test.len() },
+        "dataset": { "kind": ds.manifest.kind.name(), "digits": ds.manifest.digits, "per_digit": ds.manifest.per_digit, "test_samples": ds.manifest.splits.test.len() },
         "goal": "every digit's dtw_px with the segmented model within 1.5x the single-AL-DMP model's mean over 0, 6, 8, 9",
         "reference_dtw_px": reference,
         "models": results,
@@ -249,11 +302,13 @@ fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     write_atomic(&args.out.join(format!("{stem}.json")), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
     let mut md = format!(
-        "# All ten digits: segmented AL-DMPs against one AL-DMP and one time DMP\n\nWritten by `{command}` on {}. s-MNIST, digits 0-9, {} per digit, {} test images; all three models are {} trained the same way (Adam with the original settings, batch 140, early stopping on the validation loss). `dtw_px` (DTW cost / (n + m), px) of the whole predicted path against the whole ground-truth path, test split, mean ± std. Goal: every digit with the segmented model within 1.5 × the single-AL-DMP model's mean over 0, 6, 8, 9 ({reference:.3} px here, so {:.3} px).\n\n",
+        "# All ten digits: segmented AL-DMPs against one AL-DMP and one time DMP\n\nWritten by `{command}` on {}. {}, digits 0-9, {} per digit, {} test images; all three models are {} trained the same way ({}, batch 140, early stopping on the validation loss). `dtw_px` (DTW cost / (n + m), px) of the whole predicted path against the whole ground-truth path, test split, mean ± std. Goal: every digit with the segmented model within 1.5 × the single-AL-DMP model's mean over 0, 6, 8, 9 ({reference:.3} px here, so {:.3} px).\n\n",
         crate::bench::machine(),
+        args.data.label(),
         ds.manifest.per_digit,
         ds.manifest.splits.test.len(),
         nets::Arch::from(args.net).name(),
+        args.data.recipe().2,
         1.5 * reference
     );
     md += "| digit | segmented | one AL-DMP | one time DMP | segmented / reference | goal met | fit floor: one AL-DMP | fit floor: segments |\n|---|---|---|---|---|---|---|---|\n";
@@ -300,11 +355,11 @@ fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions
 fn examples_png(out: &Path, ds: &Dataset, segmented: &[nalgebra::DMatrix<f64>], single: &[nalgebra::DMatrix<f64>]) -> anyhow::Result<()> {
     let test = &ds.manifest.splits.test;
     let (digits, images) = (ds.u8(synth::Array::Digit)?, ds.u8(synth::Array::Images)?);
-    let n = synth::PATCH;
+    let (n, max) = (ds.manifest.image_size, u32::from(ds.manifest.kind.pixel_max()));
     let mut panels = Vec::new();
     for d in 0..10u8 {
         for (r, &i) in test.iter().enumerate().filter(|&(_, &i)| digits[i] == d).take(2) {
-            let pixels = images[i * n * n..(i + 1) * n * n].iter().map(|&v| v.saturating_mul(70)).collect();
+            let pixels = images[i * n * n..(i + 1) * n * n].iter().map(|&v| (u32::from(v) * 70 / max) as u8).collect();
             let curve =
                 |label: &str, m: &nalgebra::DMatrix<f64>, color| Curve { label: label.into(), points: robot::plot::xy_points(m), color, mark_start: true };
             panels.push(ImagePanel {

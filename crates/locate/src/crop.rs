@@ -67,7 +67,7 @@ impl Crop {
                 for sy in 0..sub {
                     for sx in 0..sub {
                         let u = [gx as f64 + (sx as f64 + 0.5) / sub as f64, gy as f64 + (sy as f64 + 0.5) / sub as f64];
-                        acc += bilinear(img, self.to_image(u, n), outside);
+                        acc += img.bilinear(self.to_image(u, n), outside);
                     }
                 }
                 out.set(gx, gy, (acc / (sub * sub) as f64) as f32);
@@ -75,22 +75,4 @@ impl Crop {
         }
         out
     }
-}
-
-/// The image at a point (pixel centres at +0.5; the edge pixels extend to the image's edge),
-/// `outside` beyond the edge.
-fn bilinear(img: &Gray, p: [f64; 2], outside: f32) -> f64 {
-    if !(p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= img.width as f64 && p[1] <= img.height as f64) {
-        return outside as f64;
-    }
-    let (fx, fy) = (p[0] - 0.5, p[1] - 0.5);
-    let (x0, y0) = (fx.floor(), fy.floor());
-    let (ax, ay) = (fx - x0, fy - y0);
-    let at = |x: f64, y: f64| -> f64 {
-        let (x, y) = (x.clamp(0.0, img.width as f64 - 1.0), y.clamp(0.0, img.height as f64 - 1.0));
-        img.get(x as usize, y as usize) as f64
-    };
-    let top = at(x0, y0) * (1.0 - ax) + at(x0 + 1.0, y0) * ax;
-    let bottom = at(x0, y0 + 1.0) * (1.0 - ax) + at(x0 + 1.0, y0 + 1.0) * ax;
-    top * (1.0 - ay) + bottom * ay
 }

@@ -35,6 +35,24 @@ impl Gray {
         self.data[y * self.width + x]
     }
 
+    /// The image at a point (pixel centres at +0.5; the edge pixels extend to the image's edge),
+    /// `outside` beyond the edge.
+    pub fn bilinear(&self, p: [f64; 2], outside: f32) -> f64 {
+        if !(p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= self.width as f64 && p[1] <= self.height as f64) {
+            return outside as f64;
+        }
+        let (fx, fy) = (p[0] - 0.5, p[1] - 0.5);
+        let (x0, y0) = (fx.floor(), fy.floor());
+        let (ax, ay) = (fx - x0, fy - y0);
+        let at = |x: f64, y: f64| -> f64 {
+            let (x, y) = (x.clamp(0.0, self.width as f64 - 1.0), y.clamp(0.0, self.height as f64 - 1.0));
+            self.get(x as usize, y as usize) as f64
+        };
+        let top = at(x0, y0) * (1.0 - ax) + at(x0 + 1.0, y0) * ax;
+        let bottom = at(x0, y0 + 1.0) * (1.0 - ax) + at(x0 + 1.0, y0 + 1.0) * ax;
+        top * (1.0 - ay) + bottom * ay
+    }
+
     /// Sets the value at column `x`, row `y`.
     pub fn set(&mut self, x: usize, y: usize, v: f32) {
         self.data[y * self.width + x] = v;

@@ -12,7 +12,7 @@
 //! the training loop with early stopping and
 //! exact resume (`train.rs`), evaluation by DTW (`eval.rs`), and tracing one image into a
 //! path in its own pixels (`trace.rs`: `locate` finds and crops the digit for models trained
-//! on `handwriting` crops).
+//! on `handwriting` crops; `refine.rs` then snaps the path onto the crop's ink and refits it).
 //!
 //! It does not own DMP math (`dmp`), the dataset format (`synth`), the metric (`metrics`),
 //! plots or the command line (`xtask`). Everything runs on candle's CPU device; the `cuda`
@@ -45,6 +45,7 @@ mod loss;
 mod matmul;
 mod model;
 mod optim;
+mod refine;
 mod tape;
 mod trace;
 mod train;
@@ -60,6 +61,7 @@ pub use linear::Linear;
 pub use loss::{PathLoss, Standardizer, parameter_loss};
 pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};
+pub use refine::{SnapOptions, snap, snap_params, stroke_width};
 pub use tape::Tape;
 pub use trace::{Candidate, Frame, LOW_AGREEMENT, MAX_PIXELS, Polarity, Scored, TraceOptions, Traced, candidates, choose, score_candidates, trace};
 pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, RunMeta, Start, Summary, TrainConfig, dataset_hash, train};

@@ -13,6 +13,7 @@ use dmp::Solver;
 use locate::{Crop, Found, Gray, LocateOptions};
 use nalgebra::DMatrix;
 
+use crate::refine::{SnapOptions, snap_params};
 use crate::{Error, Model};
 
 /// The frame a model's paths are in.
@@ -54,6 +55,9 @@ pub struct Traced {
     /// The verifier's logit for the kept crop (above 0: it is taken for a digit), when the
     /// model has a verifier ([`crate::Verifier`]; [`Frame::Crop`] only).
     pub digit_logit: Option<f64>,
+    /// Whether `params` and `path` were snapped onto the ink ([`TraceOptions::snap`]; crop-frame
+    /// AL-DMP models only); otherwise they are the network's own output.
+    pub snapped: bool,
 }
 
 impl Traced {
@@ -122,17 +126,21 @@ pub enum Polarity {
 }
 
 /// How [`trace`] reads an image.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TraceOptions {
     /// Samples of the returned path.
     pub points: usize,
     /// Which way round the image is.
     pub polarity: Polarity,
+    /// Crop-frame AL-DMP models: snap the network's path onto the crop's ink and fit the
+    /// primitives again ([`crate::snap_params`]; the default); `None` keeps the network's
+    /// output as it is.
+    pub snap: Option<SnapOptions>,
 }
 
 impl Default for TraceOptions {
     fn default() -> Self {
-        TraceOptions { points: 400, polarity: Polarity::Auto }
+        TraceOptions { points: 400, polarity: Polarity::Auto, snap: Some(SnapOptions::default()) }
     }
 }
 
@@ -180,7 +188,7 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
             let tensor = Tensor::from_vec(view.data, (1, 1, image.height, image.width), &Device::Cpu)?;
             let params = model.predict(&tensor, 1)?;
             let path = model.path(&solver, &params, opts.points)?;
-            Traced { params, path, frame: Frame::Patch, found: None, crop: None, agreement: None, inverted, digit_logit: None }
+            Traced { params, path, frame: Frame::Patch, found: None, crop: None, agreement: None, inverted, digit_logit: None, snapped: false }
         }
         Frame::Crop => {
             if image.width.min(image.height) < MIN_SIDE {
@@ -189,7 +197,13 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
             let mut scored = score_candidates(model, &solver, image, opts)?;
             let logits: Option<Vec<f64>> = scored.iter().map(|s| s.logit).collect();
             let agreements: Vec<f64> = scored.iter().map(|s| s.agreement).collect();
-            let Scored { candidate: c, params, path, agreement, logit } = scored.swap_remove(choose(&agreements, logits.as_deref()));
+            let Scored { candidate: c, mut params, mut path, agreement, logit } = scored.swap_remove(choose(&agreements, logits.as_deref()));
+            let head = model.train.net.output();
+            let snapped = opts.snap.is_some() && head.layout.kind == dmp::Kind::ArcLength;
+            if let (Some(snap), true) = (&opts.snap, snapped) {
+                params = snap_params(head, &solver, &ink_grid(image, &c), synth::PATCH, &params, opts.points, snap)?;
+                path = model.path(&solver, &params, opts.points)?;
+            }
             Traced {
                 params,
                 path,
@@ -199,6 +213,7 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
                 agreement: Some(agreement),
                 inverted: c.inverted,
                 digit_logit: logit,
+                snapped,
             }
         }
     };
@@ -213,6 +228,22 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
         }
     }
     Ok(traced)
+}
+
+/// The finest side [`ink_grid`] samples a crop at.
+const INK_GRID_MAX: usize = 160;
+
+/// The candidate's square of `image` as its ink, for [`snap_params`]: like the network's grid
+/// (inverted when the candidate was, stretched the same way) but sampled at about one cell per
+/// input pixel (40 to [`INK_GRID_MAX`] cells), so a large digit's strokes keep their detail.
+fn ink_grid(image: &Gray, c: &Candidate) -> Gray {
+    let side = (c.crop.side.round() as usize).clamp(synth::PATCH, INK_GRID_MAX);
+    let mut grid = c.crop.sample(image, side);
+    if c.inverted {
+        grid.invert();
+    }
+    grid.stretch(0.5, 0.99);
+    grid
 }
 
 fn inverted_copy(image: &Gray) -> Gray {

@@ -634,3 +634,33 @@ fn auto_polarity_traces_both_ways_when_dark_clutter_fools_the_guess() {
     let forced = nets::trace(&model, &img, &dark).unwrap();
     assert!(forced.inverted && forced.agreement < auto.agreement);
 }
+
+#[test]
+fn snapping_onto_the_ink_brings_the_shipped_models_path_closer_to_the_true_one() {
+    // Generated scenes, whose true paths are known: a digit at 1× and at 2.5× (a 100 px
+    // patch) at a random place. The snapped path is a refitted AL-DMP (its parameters
+    // integrate to it) and, over the scenes, closer to the truth by DTW than the network's.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-aldmp");
+    let model = nets::Model::load(&dir, nets::Checkpoint::Best, &Device::Cpu).unwrap();
+    let head = model.train.net.output();
+    let solver = Solver::new(model.dmp.clone()).unwrap();
+    let (mut raw, mut snapped) = (Vec::new(), Vec::new());
+    for (digit, scale, seed) in [(0, 1.0, 1), (6, 1.0, 2), (8, 2.5, 3), (9, 2.5, 4), (0, 2.5, 5), (8, 1.0, 6)] {
+        let scene = synth::scene(&synth::SceneOptions { digit, image_size: 200, digit_scale: scale, ink: synth::Ink::LightOnClutter, seed }).unwrap();
+        let n = scene.path.nrows();
+        let dtw = |t: &nets::Traced| {
+            let (p, q) = (dmp::path::flat_rows(&t.path), dmp::path::flat_rows(&scene.path));
+            metrics::dtw(metrics::Points::new(&p, 2).unwrap(), metrics::Points::new(&q, 2).unwrap(), &Default::default()).unwrap().px()
+        };
+        let off = nets::trace(&model, &scene.image, &nets::TraceOptions { points: n, snap: None, ..Default::default() }).unwrap();
+        let on = nets::trace(&model, &scene.image, &nets::TraceOptions { points: n, ..Default::default() }).unwrap();
+        assert!(on.snapped && !off.snapped && on.crop == off.crop, "the same crop, snapped or not");
+        let integrated = head.path(&solver, &on.path_params(head).unwrap(), n).unwrap();
+        assert!((&integrated - &on.path).abs().max() < 1e-6, "the snapped parameters trace the snapped path");
+        raw.push(dtw(&off));
+        snapped.push(dtw(&on));
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    // Measured: 0.072 px against 0.254 (every scene closer).
+    assert!(mean(&snapped) < 0.5 * mean(&raw) && snapped.iter().zip(&raw).all(|(s, r)| s < r), "snapped {snapped:?} against the network's {raw:?}");
+}

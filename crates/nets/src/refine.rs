@@ -1,0 +1,247 @@
+//! Snapping a traced path onto its ink (beyond the paper): the network's path is the shape it
+//! learnt, a pixel or so beside the strokes of a real digit; a few steps of moving each point
+//! across the stroke towards the ink's centre, then fitting the primitive again, put it on the
+//! strokes while keeping it an AL-DMP.
+//!
+//! Each step moves every point along its normal only (never along the path, so the ends do not
+//! retract and the points do not bunch), by a fraction of the offset of the ink's centroid on
+//! the normal line within [`SnapOptions::reach`]; a point with no ink within reach stays. A
+//! light three-point smoothing keeps one noisy point from kinking the path. Written here rather
+//! than taken from an image-processing crate: it is a dozen lines over `locate::Gray`, and what
+//! matters is the coupling to the AL-DMP refit.
+
+use dmp::{AlDmp, Kind, Solver};
+use locate::Gray;
+use nalgebra::DMatrix;
+
+use crate::{Error, Head};
+
+/// How [`snap`] moves a path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SnapOptions {
+    /// Steps.
+    pub steps: usize,
+    /// How far across the stroke the ink is looked for, either way, in stroke widths
+    /// ([`stroke_width`]), and at least one network-grid pixel.
+    pub reach: f64,
+    /// The fraction of the centroid's offset moved per step.
+    pub rate: f64,
+    /// Grid values below this are not ink (the crop is stretched: background 0, ink 1).
+    pub floor: f32,
+}
+
+impl Default for SnapOptions {
+    /// Chosen on generated scenes, whose true paths are known (`cargo xtask eval --scenes`,
+    /// docs/nets.md "Snapping onto the ink"): reach 0.75 stroke widths and 8 steps gave a mean
+    /// DTW over the twelve cells of 0.149 px (0.75 widths, 4 steps: 0.151; 1.0 widths: 0.159;
+    /// 1.5 widths: 0.182; no snapping: 0.258).
+    fn default() -> Self {
+        SnapOptions { steps: 8, reach: 0.75, rate: 0.5, floor: 0.25 }
+    }
+}
+
+/// The mean width of the strokes of `grid` along `paths` (in `grid`'s cells): its ink area
+/// (cells at 0.5 or more) over the paths' length. Thin strokes want a short reach, thick ones a
+/// long one.
+pub fn stroke_width(grid: &Gray, n: usize, paths: &[DMatrix<f64>]) -> f64 {
+    let k = grid.width as f64 / n as f64;
+    let length: f64 = paths.iter().map(|y| (1..y.nrows()).map(|i| (y.row(i) - y.row(i - 1)).norm()).sum::<f64>()).sum::<f64>() * k;
+    let ink = grid.data.iter().filter(|&&v| v >= 0.5).count() as f64;
+    if length > 0.0 { ink / length } else { 0.0 }
+}
+
+/// `path` (rows of points on the network's grid of side `n`) moved onto the ink of `grid`, a
+/// sampling of the same square at any resolution (points are scaled by `grid.width / n`);
+/// `width` is the strokes' width in `grid`'s cells ([`stroke_width`]).
+pub fn snap(grid: &Gray, n: usize, path: &DMatrix<f64>, width: f64, opts: &SnapOptions) -> DMatrix<f64> {
+    let k = grid.width as f64 / n as f64;
+    let mut p: Vec<[f64; 2]> = (0..path.nrows()).map(|i| [path[(i, 0)] * k, path[(i, 1)] * k]).collect();
+    let reach = (opts.reach * width).max(k);
+    let step = 0.25_f64.min(reach / 4.0).max(1e-3);
+    let taps = (reach / step).floor() as i64;
+    for _ in 0..opts.steps {
+        if p.len() < 3 {
+            break;
+        }
+        let moved: Vec<[f64; 2]> = (0..p.len())
+            .map(|i| {
+                let (a, b) = (p[i.saturating_sub(1)], p[(i + 1).min(p.len() - 1)]);
+                let (tx, ty) = (b[0] - a[0], b[1] - a[1]);
+                let len = tx.hypot(ty);
+                if len < 1e-12 {
+                    return p[i];
+                }
+                let normal = [-ty / len, tx / len];
+                let (mut sum, mut weight) = (0.0, 0.0);
+                for t in -taps..=taps {
+                    let u = t as f64 * step;
+                    let v = grid.bilinear([p[i][0] + u * normal[0], p[i][1] + u * normal[1]], 0.0) - opts.floor as f64;
+                    if v > 0.0 {
+                        sum += u * v;
+                        weight += v;
+                    }
+                }
+                if weight <= 0.0 {
+                    return p[i];
+                }
+                let shift = opts.rate * sum / weight;
+                [p[i][0] + shift * normal[0], p[i][1] + shift * normal[1]]
+            })
+            .collect();
+        p = (0..moved.len())
+            .map(|i| {
+                if i == 0 || i + 1 == moved.len() {
+                    return moved[i];
+                }
+                let (a, m, b) = (moved[i - 1], moved[i], moved[i + 1]);
+                [0.25 * a[0] + 0.5 * m[0] + 0.25 * b[0], 0.25 * a[1] + 0.5 * m[1] + 0.25 * b[1]]
+            })
+            .collect();
+    }
+    DMatrix::from_fn(p.len(), 2, |i, j| p[i][j] / k)
+}
+
+/// The AL-DMP output `params` of `head` (on the network's grid of side `n`) with every segment
+/// snapped onto the ink of `grid` ([`snap`]) and fitted again (`AlDmp::fit_path_optimal`); a
+/// segmented head's count logits are kept. Consecutive segments that met before meet again at
+/// the mean of their snapped ends. Time-DMP heads are returned as they are.
+pub fn snap_params(head: Head, solver: &Solver, grid: &Gray, n: usize, params: &[f64], points: usize, opts: &SnapOptions) -> Result<Vec<f64>, Error> {
+    if head.layout.kind != Kind::ArcLength {
+        return Ok(params.to_vec());
+    }
+    let segments = head.segment_params(params);
+    let paths: Vec<DMatrix<f64>> = segments
+        .iter()
+        .map(|seg| Ok(AlDmp::from_vec(seg, head.layout.dim, head.layout.n_basis)?.integrate(solver, &dmp::path::uniform_grid(points))?.y))
+        .collect::<Result<_, Error>>()?;
+    let width = stroke_width(grid, n, &paths);
+    let mut snapped: Vec<_> = paths.iter().map(|y| (y.row(y.nrows() - 1).into_owned(), y.row(0).into_owned(), snap(grid, n, y, width, opts))).collect();
+    for k in 1..snapped.len() {
+        let touched = (&snapped[k - 1].0 - &snapped[k].1).norm() < 1.0;
+        if touched {
+            let (a, b) = (snapped[k - 1].2.nrows() - 1, 0);
+            let mean = (snapped[k - 1].2.row(a) + snapped[k].2.row(b)) * 0.5;
+            snapped[k - 1].2.row_mut(a).copy_from(&mean);
+            snapped[k].2.row_mut(b).copy_from(&mean);
+        }
+    }
+    let mut out = params.to_vec();
+    let p = head.layout.len();
+    for (slot, (_, _, y)) in snapped.iter().enumerate() {
+        out[slot * p..(slot + 1) * p].copy_from_slice(&AlDmp::fit_path_optimal(solver, y)?.to_vec());
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `side`² grid with a horizontal bar of ink: rows whose centres are within `half` of
+    /// `y`, columns 4 to side − 4.
+    fn bar(side: usize, y: f64, half: f64) -> Gray {
+        let mut g = Gray::new(side, side, 0.0);
+        for r in 0..side {
+            for c in 4..side - 4 {
+                if ((r as f64 + 0.5) - y).abs() < half {
+                    g.set(c, r, 1.0);
+                }
+            }
+        }
+        g
+    }
+
+    fn line(x0: f64, x1: f64, y: f64, n: usize) -> DMatrix<f64> {
+        DMatrix::from_fn(n, 2, |i, j| if j == 0 { x0 + (x1 - x0) * i as f64 / (n - 1) as f64 } else { y })
+    }
+
+    #[test]
+    fn stroke_width_is_ink_area_over_length() {
+        // 3 rows (19, 20, 21: centres 19.5, 20.5, 21.5 within 1.6 of 20.5) × 32 columns.
+        let g = bar(40, 20.5, 1.6);
+        let w = stroke_width(&g, 40, &[line(4.0, 36.0, 20.5, 50)]);
+        assert!((w - 3.0).abs() < 1e-9, "{w}");
+        // The same square sampled twice as finely: widths are in the finer cells.
+        let fine = bar(80, 41.0, 3.1);
+        let w = stroke_width(&fine, 40, &[line(2.0, 38.0, 20.5, 50)]);
+        assert!((w - 6.0).abs() < 1e-9, "{w}");
+    }
+
+    #[test]
+    fn a_path_beside_a_bar_moves_onto_its_centre_line_and_keeps_its_ends() {
+        let g = bar(40, 20.5, 1.6);
+        let path = line(8.0, 32.0, 19.2, 60);
+        let out = snap(&g, 40, &path, 3.0, &SnapOptions::default());
+        let worst = (0..out.nrows()).map(|i| (out[(i, 1)] - 20.5).abs()).fold(0.0, f64::max);
+        assert!(worst < 0.05, "every point within 0.05 px of the bar's centre row, worst {worst}");
+        // Moved across the stroke only: the ends stay at their x.
+        assert!((out[(0, 0)] - 8.0).abs() < 1e-9 && (out[(59, 0)] - 32.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn on_a_finer_grid_the_same_path_snaps_the_same_way() {
+        // The bar of the test above sampled at 2 cells per grid pixel: points are scaled in
+        // and out, so the answer is in the network's grid again.
+        let g = bar(80, 41.0, 3.1);
+        let out = snap(&g, 40, &line(8.0, 32.0, 19.2, 60), 6.0, &SnapOptions::default());
+        let worst = (0..out.nrows()).map(|i| (out[(i, 1)] - 20.5).abs()).fold(0.0, f64::max);
+        assert!(worst < 0.05, "worst {worst}");
+    }
+
+    #[test]
+    fn a_path_with_no_ink_in_reach_stays_where_it_is() {
+        let g = bar(40, 20.5, 1.6);
+        let path = line(8.0, 32.0, 10.0, 30);
+        assert!((snap(&g, 40, &path, 3.0, &SnapOptions::default()) - &path).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn a_ring_pulls_a_smaller_circle_out_to_its_radius() {
+        // A ring of radius 12 and width 3 about (20, 20), each pixel its covered fraction
+        // (8 × 8 samples: a thresholded raster has its own centre line, up to half a pixel
+        // off); the path a circle of radius 11.
+        let (c, r) = (20.0, 12.0);
+        let mut g = Gray::new(40, 40, 0.0);
+        for y in 0..40 {
+            for x in 0..40 {
+                let inside = (0..64)
+                    .filter(|k| {
+                        let (u, v) = (x as f64 + (k % 8) as f64 / 8.0 + 1.0 / 16.0, y as f64 + (k / 8) as f64 / 8.0 + 1.0 / 16.0);
+                        ((u - c).hypot(v - c) - r).abs() < 1.5
+                    })
+                    .count();
+                g.set(x, y, inside as f32 / 64.0);
+            }
+        }
+        let n = 200;
+        let path = DMatrix::from_fn(n, 2, |i, j| {
+            let a = std::f64::consts::TAU * i as f64 / (n - 1) as f64;
+            c + 11.0 * if j == 0 { a.cos() } else { a.sin() }
+        });
+        let w = stroke_width(&g, 40, std::slice::from_ref(&path));
+        let out = snap(&g, 40, &path, w, &SnapOptions::default());
+        let radii: Vec<f64> = (0..n).map(|i| (out[(i, 0)] - c).hypot(out[(i, 1)] - c)).collect();
+        let mean = radii.iter().sum::<f64>() / n as f64;
+        let spread = radii.iter().map(|q| (q - r).abs()).fold(0.0, f64::max);
+        assert!((mean - r).abs() < 0.05 && spread < 0.15, "mean radius {mean}, worst {spread} off (was 11)");
+    }
+
+    #[test]
+    fn snapped_parameters_are_an_al_dmp_on_the_ink_and_keep_the_count() {
+        let solver = Solver::new(dmp::Config::default()).unwrap();
+        let layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: solver.config().n_basis };
+        let head = Head { layout, segments: 2 };
+        let g = bar(40, 20.5, 1.6);
+        let fit = |x0: f64, x1: f64| AlDmp::fit_path_optimal(&solver, &line(x0, x1, 19.0, 100)).unwrap().to_vec();
+        let mut params = [fit(8.0, 20.0), fit(20.0, 32.0)].concat();
+        params.extend([-3.0, 4.0]); // count logits: two segments
+        let out = snap_params(head, &solver, &g, 40, &params, 200, &SnapOptions::default()).unwrap();
+        assert_eq!(&out[2 * layout.len()..], &params[2 * layout.len()..], "the count logits are kept");
+        let y = head.path(&solver, &out, 300).unwrap();
+        let worst = (0..y.nrows()).map(|i| (y[(i, 1)] - 20.5).abs()).fold(0.0, f64::max);
+        assert!(worst < 0.1, "the refitted primitives lie on the bar's centre row, worst {worst}");
+        let time = Head { layout: dmp::Layout { kind: Kind::Time, ..layout }, segments: 1 };
+        let p = vec![0.5; time.outputs()];
+        assert_eq!(snap_params(time, &solver, &g, 40, &p, 200, &SnapOptions::default()).unwrap(), p, "time DMPs are left alone");
+    }
+}
