@@ -199,8 +199,8 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
             let agreements: Vec<f64> = scored.iter().map(|s| s.agreement).collect();
             let Scored { candidate: c, mut params, mut path, agreement, logit } = scored.swap_remove(choose(&agreements, logits.as_deref()));
             let head = model.train.net.output();
-            let snapped = opts.snap.is_some() && head.layout.kind == dmp::Kind::ArcLength;
-            if let (Some(snap), true) = (&opts.snap, snapped) {
+            let snap = opts.snap.filter(|_| head.layout.kind == dmp::Kind::ArcLength);
+            if let Some(snap) = &snap {
                 params = snap_params(head, &solver, &ink_grid(image, &c), synth::PATCH, &params, opts.points, snap)?;
                 path = model.path(&solver, &params, opts.points)?;
             }
@@ -213,7 +213,7 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
                 agreement: Some(agreement),
                 inverted: c.inverted,
                 digit_logit: logit,
-                snapped,
+                snapped: snap.is_some(),
             }
         }
     };
