@@ -348,6 +348,41 @@ fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions
     write_atomic(&args.out.join(format!("{stem}.md")), md.as_bytes())?;
     examples_png(&args.out.join(format!("{stem}.png")), ds, &predictions[0], &predictions[1])?;
     println!("wrote {}", args.out.join(format!("{stem}.{{json,md,png}}")).display());
+    write_index(&args.out)
+}
+
+/// `ten_digits.{json,md}` in `out`: every `ten_digits_*.json` there, one row per run and model
+/// (its command, data, mean `dtw_px` per digit), so the comparisons have one place to be read
+/// from; rewritten after each run.
+fn write_index(out: &Path) -> anyhow::Result<()> {
+    let mut runs: Vec<(String, serde_json::Value)> = Vec::new();
+    for entry in std::fs::read_dir(out).with_context(|| format!("reading {}", out.display()))? {
+        let path = entry?.path();
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_string();
+        if name.starts_with("ten_digits_") && name.ends_with(".json") {
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+            runs.push((name, serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?));
+        }
+    }
+    runs.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut md = String::from(
+        "# All ten digits: every run\n\nRewritten by each `cargo xtask ten-digits` run from the `ten_digits_*.json` files beside it (each file has its own command, machine, training and fit floors). Mean `dtw_px` of the whole path over the test split, per digit.\n\n",
+    );
+    md += "| results | data | model | 0 | 1 | 2 | 3 | 4 | 5 | 6 | 7 | 8 | 9 | all |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    let mut rows = Vec::new();
+    for (name, doc) in &runs {
+        let models: Vec<ModelResult> = serde_json::from_value(doc["models"].clone()).with_context(|| format!("{name}: no models"))?;
+        let data = doc["dataset"]["kind"].as_str().unwrap_or("?");
+        for m in &models {
+            let digits: Vec<String> = (0..10).map(|d| m.per_digit.get(&d.to_string()).map_or("—".into(), |s| format!("{:.3}", s.mean))).collect();
+            let stem = name.trim_end_matches(".json");
+            md += &format!("| [{stem}]({stem}.md) | {data} | {} | {} | {:.3} |\n", m.id, digits.join(" | "), m.overall.mean);
+            let per_digit: BTreeMap<&String, f64> = m.per_digit.iter().map(|(d, s)| (d, s.mean)).collect();
+            rows.push(serde_json::json!({ "results": name, "command": doc["command"], "data": data, "model": m.id, "epochs": m.epochs, "dtw_px_mean": m.overall.mean, "per_digit_mean": per_digit }));
+        }
+    }
+    write_atomic(&out.join("ten_digits.json"), (serde_json::to_string_pretty(&serde_json::json!({ "runs": rows }))? + "\n").as_bytes())?;
+    write_atomic(&out.join("ten_digits.md"), md.as_bytes())?;
     Ok(())
 }
 
@@ -377,4 +412,44 @@ fn examples_png(out: &Path, ds: &Dataset, segmented: &[nalgebra::DMatrix<f64>], 
     }
     robot::plot::image_grid_png(out, &panels, 5, 200)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_index_has_a_row_per_run_and_model_and_reads_nothing_else() {
+        let dir = std::env::temp_dir().join(format!("im2path-ten-index-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let summary = |mean: f64| metrics::Summary { count: 2, mean, std: 0.0, median: mean, min: mean, max: mean };
+        let model = |id: &str, mean: f64| ModelResult {
+            id: id.into(),
+            what: String::new(),
+            epochs: 3,
+            best_epoch: 2,
+            early_stopped: false,
+            train_seconds: 1.0,
+            overall: summary(mean),
+            per_digit: [("0".to_string(), summary(mean)), ("5".to_string(), summary(2.0 * mean))].into(),
+            count_accuracy: None,
+        };
+        let run = |kind: &str, a: f64| serde_json::json!({ "command": format!("run {kind}"), "dataset": { "kind": kind }, "models": [model("segmented", a), model("aldmp", a + 0.5)] });
+        std::fs::write(dir.join("ten_digits_b.json"), run("smnist", 0.25).to_string()).unwrap();
+        std::fs::write(dir.join("ten_digits_a.json"), run("handwriting", 0.125).to_string()).unwrap();
+        std::fs::write(dir.join("other.json"), "not read").unwrap();
+        write_index(&dir).unwrap();
+        let md = std::fs::read_to_string(dir.join("ten_digits.md")).unwrap();
+        let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| [")).collect();
+        assert_eq!(rows.len(), 4, "{md}");
+        assert!(rows[0].starts_with("| [ten_digits_a](ten_digits_a.md) | handwriting | segmented | 0.125 | — | — | — | — | 0.250 |"), "{}", rows[0]);
+        assert!(rows[3].ends_with("| 0.750 |"), "{}", rows[3]);
+        let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("ten_digits.json")).unwrap()).unwrap();
+        assert_eq!(doc["runs"].as_array().unwrap().len(), 4);
+        assert_eq!(doc["runs"][1]["per_digit_mean"]["5"], 1.25);
+        // Written again, the index does not read itself.
+        write_index(&dir).unwrap();
+        assert_eq!(std::fs::read_to_string(dir.join("ten_digits.md")).unwrap(), md);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
