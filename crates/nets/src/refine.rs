@@ -33,8 +33,9 @@ pub struct SnapOptions {
 impl Default for SnapOptions {
     /// Chosen on generated scenes, whose true paths are known (`cargo xtask eval --scenes`,
     /// docs/nets.md "Snapping onto the ink"): reach 0.75 stroke widths and 8 steps gave a mean
-    /// DTW over the twelve cells of 0.149 px (0.75 widths, 4 steps: 0.151; 1.0 widths: 0.159;
-    /// 1.5 widths: 0.182; no snapping: 0.258).
+    /// DTW over the twelve cells of 0.149 px (1.0 widths: 0.159; 1.5 widths: 0.182; no
+    /// snapping: 0.258). A fixed reach of 1.5 grid px did better there (0.144) on the scenes'
+    /// thin strokes but worse on the real photos' thick ones, hence the scaling by the width.
     fn default() -> Self {
         SnapOptions { steps: 8, reach: 0.75, rate: 0.5, floor: 0.25 }
     }
