@@ -64,9 +64,8 @@ impl Model {
             Some(false) => nets::Polarity::LightStrokes,
             None => nets::Polarity::Auto,
         };
-        let traced = py
-            .detach(|| nets::trace(model, &gray, &nets::TraceOptions { points, polarity, snap: if snap { nets::TraceOptions::default().snap } else { None } }))
-            .or_raise()?;
+        let traced =
+            py.detach(|| nets::trace(model, &gray, &nets::TraceOptions { points, polarity, snap: snap.then(nets::SnapOptions::default) })).or_raise()?;
         let inverted = traced.inverted;
         let head = model.train.net.output();
         let (layout, params) = (head.layout, traced.path_params(head).or_raise()?);

@@ -75,7 +75,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 model.dataset_kind.name()
             );
         }
-        let snap = if args.no_snap { None } else { nets::TraceOptions::default().snap };
+        let snap = (!args.no_snap).then(nets::SnapOptions::default);
         return if args.real {
             crate::real::run(&model, &dir, &args.results, &args.digits, snap)
         } else {

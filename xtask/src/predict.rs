@@ -236,9 +236,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 /// One image: the prediction (and trajectory), then its files, named after the image.
 fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args: &Args) -> anyhow::Result<()> {
     let Loaded { gray, scale } = load_image(file)?;
-    let traced =
-        nets::trace(model, &gray, &TraceOptions { polarity, snap: if args.no_snap { None } else { TraceOptions::default().snap }, ..TraceOptions::default() })
-            .with_context(|| file.display().to_string())?;
+    let traced = nets::trace(model, &gray, &TraceOptions { polarity, snap: (!args.no_snap).then(nets::SnapOptions::default), ..TraceOptions::default() })
+        .with_context(|| file.display().to_string())?;
     let inverted = traced.inverted;
     if traced.doubtful() {
         let why = match traced.digit_logit {

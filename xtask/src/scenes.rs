@@ -146,7 +146,7 @@ mod tests {
             Cell { image: 200, scale: 1.0, ink: Ink::DarkOnSheet },
             Cell { image: 200, scale: 2.5, ink: Ink::DarkOnSheet },
         ] {
-            let r = measure(&model, cell, 3, nets::TraceOptions::default().snap).unwrap();
+            let r = measure(&model, cell, 3, Some(nets::SnapOptions::default())).unwrap();
             assert!(r.precision_px.median < 1.5 && r.coverage_px.median < 1.5, "{cell:?}: {r:?}");
             assert!(r.locator_px.median < 1.5, "{cell:?}: the digit's box is found to the pixel: {r:?}");
         }

@@ -89,11 +89,12 @@ impl Data {
             Data::Handwriting => DatasetKind::Handwriting,
         }
     }
-    /// The prefix of its run folder and results files (none for s-MNIST, the original layout).
-    fn prefix(self) -> &'static str {
+    /// The prefix of its run folder and results files, and its `--data` value (none for
+    /// s-MNIST, the default and the original layout).
+    fn prefix(self) -> Option<&'static str> {
         match self {
-            Data::Smnist => "",
-            Data::Handwriting => "handwriting",
+            Data::Smnist => None,
+            Data::Handwriting => Some("handwriting"),
         }
     }
     /// The learning rate and its schedule.
@@ -118,8 +119,8 @@ impl Data {
 /// `SCALE`, or `PREFIX-SCALE` / `PREFIX_SCALE` for data other than s-MNIST.
 fn tagged(args: &Args, sep: &str) -> String {
     match args.data.prefix() {
-        "" => args.scale.name().to_string(),
-        prefix => format!("{prefix}{sep}{}", args.scale.name()),
+        None => args.scale.name().to_string(),
+        Some(prefix) => format!("{prefix}{sep}{}", args.scale.name()),
     }
 }
 
@@ -285,7 +286,7 @@ fn smooth_mean(r: &ModelResult) -> f64 {
 
 fn write_results(args: &Args, ds: &Dataset, results: &[ModelResult], predictions: &[Vec<nalgebra::DMatrix<f64>>]) -> anyhow::Result<()> {
     let stem = format!("ten_digits_{}_{}", tagged(args, "_"), nets::Arch::from(args.net).name());
-    let data_flag = if args.data == Data::Smnist { String::new() } else { format!(" --data {}", args.data.prefix()) };
+    let data_flag = args.data.prefix().map_or(String::new(), |p| format!(" --data {p}"));
     let command = format!("cargo xtask ten-digits{data_flag} --scale {} --net {}", args.scale.name(), nets::Arch::from(args.net).name());
     let reference = smooth_mean(&results[1]);
     let [floor_single, floor_segments] = fit_floors(ds)?;

@@ -93,7 +93,7 @@ impl Head {
 }
 
 /// The path of one primitive's parameters at `points` samples.
-fn one_path(layout: Layout, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
+pub(crate) fn one_path(layout: Layout, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
     let grid = dmp::path::uniform_grid(points);
     Ok(match layout.kind {
         Kind::ArcLength => dmp::AlDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &grid)?.y,

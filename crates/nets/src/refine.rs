@@ -110,25 +110,22 @@ pub fn snap_params(head: Head, solver: &Solver, grid: &Gray, n: usize, params: &
     if head.layout.kind != Kind::ArcLength {
         return Ok(params.to_vec());
     }
-    let segments = head.segment_params(params);
-    let paths: Vec<DMatrix<f64>> = segments
-        .iter()
-        .map(|seg| Ok(AlDmp::from_vec(seg, head.layout.dim, head.layout.n_basis)?.integrate(solver, &dmp::path::uniform_grid(points))?.y))
-        .collect::<Result<_, Error>>()?;
+    let paths: Vec<DMatrix<f64>> =
+        head.segment_params(params).into_iter().map(|seg| crate::head::one_path(head.layout, solver, seg, points)).collect::<Result<_, Error>>()?;
     let width = stroke_width(grid, n, &paths);
-    let mut snapped: Vec<_> = paths.iter().map(|y| (y.row(y.nrows() - 1).into_owned(), y.row(0).into_owned(), snap(grid, n, y, width, opts))).collect();
+    let mut snapped: Vec<DMatrix<f64>> = paths.iter().map(|y| snap(grid, n, y, width, opts)).collect();
     for k in 1..snapped.len() {
-        let touched = (&snapped[k - 1].0 - &snapped[k].1).norm() < 1.0;
+        let touched = (paths[k - 1].row(paths[k - 1].nrows() - 1) - paths[k].row(0)).norm() < 1.0;
         if touched {
-            let (a, b) = (snapped[k - 1].2.nrows() - 1, 0);
-            let mean = (snapped[k - 1].2.row(a) + snapped[k].2.row(b)) * 0.5;
-            snapped[k - 1].2.row_mut(a).copy_from(&mean);
-            snapped[k].2.row_mut(b).copy_from(&mean);
+            let end = snapped[k - 1].nrows() - 1;
+            let mean = (snapped[k - 1].row(end) + snapped[k].row(0)) * 0.5;
+            snapped[k - 1].row_mut(end).copy_from(&mean);
+            snapped[k].row_mut(0).copy_from(&mean);
         }
     }
     let mut out = params.to_vec();
     let p = head.layout.len();
-    for (slot, (_, _, y)) in snapped.iter().enumerate() {
+    for (slot, y) in snapped.iter().enumerate() {
         out[slot * p..(slot + 1) * p].copy_from_slice(&AlDmp::fit_path_optimal(solver, y)?.to_vec());
     }
     Ok(out)
