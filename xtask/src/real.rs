@@ -37,12 +37,17 @@ struct Subset {
     sheet: bool,
 }
 
-const SUBSETS: [Subset; 5] = [
+/// The check's subsets, in the order their images are drawn (appending one keeps the images of
+/// the others). `photo-*` and `sheet-320` show the digit at one size, about 28 px, as MNIST
+/// has it; the two `-large` subsets check scale, and their wide strokes put the coverage floor
+/// near or above the 1.5 px goal (`at_one_size` rescales them).
+const SUBSETS: [Subset; 6] = [
     Subset { name: "photo-40", image: 40, digit: 40, sheet: false },
     Subset { name: "photo-80", image: 80, digit: 40, sheet: false },
     Subset { name: "photo-200", image: 200, digit: 40, sheet: false },
     Subset { name: "photo-200-large", image: 200, digit: 100, sheet: false },
-    Subset { name: "sheet-320", image: 320, digit: 60, sheet: true },
+    Subset { name: "sheet-320-large", image: 320, digit: 60, sheet: true },
+    Subset { name: "sheet-320", image: 320, digit: 40, sheet: true },
 ];
 
 #[derive(Debug, Serialize)]

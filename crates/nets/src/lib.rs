@@ -63,7 +63,9 @@ pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};
 pub use refine::{SnapOptions, snap, snap_params, stroke_width};
 pub use tape::Tape;
-pub use trace::{Candidate, Frame, LOW_AGREEMENT, MAX_PIXELS, Polarity, Scored, TraceOptions, Traced, candidates, choose, score_candidates, trace};
+pub use trace::{
+    Candidate, Frame, LOW_AGREEMENT, MAX_PIXELS, Polarity, Scored, TraceOptions, Traced, candidates, choose, refine_window, score_candidates, trace,
+};
 pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, RunMeta, Start, Summary, TrainConfig, dataset_hash, train};
 pub use verify::{Examples, VERIFIER_FILE, Verifier, VerifierDoc, VerifierScores, VerifierTraining};
 

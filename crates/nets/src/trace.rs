@@ -439,6 +439,9 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -
     }
     Ok(kept
         .into_iter()
+        .map(|crop| refine_window(&view, crop, verifier))
+        .collect::<Result<Vec<_>, Error>>()?
+        .into_iter()
         .map(|crop| {
             let half = crop.side * locate::DIGIT_FILL / 2.0;
             let c = [crop.origin[0] + crop.side / 2.0, crop.origin[1] + crop.side / 2.0];
@@ -446,6 +449,39 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -
             Candidate { grid: cut(&view, &crop), found, crop, inverted }
         })
         .collect())
+}
+
+/// Rounds of [`refine_window`]; each halves the step of the last.
+const REFINE_ROUNDS: usize = 3;
+
+/// A window of the search moved to where the verifier takes it most for a digit (`view` is
+/// the image the right way round, light ink on dark): the search's
+/// grid is a quarter of a window apart and 1.25× apart in size, so a digit is often off-centre
+/// in its best window, and a crop with part of its surroundings (a sheet's edge) traces badly.
+/// Each round tries the window shifted by ±`step` of its side in x and y and scaled by
+/// (1 ± `step`), 27 windows in one batch, and keeps the best; the step starts at 1/8 and halves.
+pub fn refine_window(view: &Gray, mut crop: Crop, verifier: &crate::Verifier) -> Result<Crop, Error> {
+    let n = synth::PATCH;
+    let mut step = 0.125;
+    for _ in 0..REFINE_ROUNDS {
+        let mut tried = Vec::with_capacity(27);
+        for scale in [1.0, 1.0 - step, 1.0 + step] {
+            for dy in [0.0, -step, step] {
+                for dx in [0.0, -step, step] {
+                    let side = crop.side * scale;
+                    let c = [crop.origin[0] + crop.side * (0.5 + dx), crop.origin[1] + crop.side * (0.5 + dy)];
+                    tried.push(Crop { origin: [c[0] - side / 2.0, c[1] - side / 2.0], side });
+                }
+            }
+        }
+        let grids: Vec<f32> = tried.iter().flat_map(|c| cut(view, c).data).collect();
+        let logits = verifier.logits(&Tensor::from_vec(grids, (tried.len(), 1, n, n), &Device::Cpu)?)?;
+        // The unmoved window comes first, so a tie keeps it.
+        let best = (0..tried.len()).fold(0, |b, i| if logits[i] > logits[b] { i } else { b });
+        crop = tried[best];
+        step /= 2.0;
+    }
+    Ok(crop)
 }
 
 /// Which candidate [`trace`] keeps, from each one's agreement and, with a verifier, its logit

@@ -150,3 +150,41 @@ fn the_window_search_finds_a_digit_the_locator_ranks_below_clutter() {
     let missed = nets::trace(&model, &img, &nets::TraceOptions::default()).unwrap();
     assert!(worst(&missed) > 6.0, "without the verifier the path is off the 0 somewhere: worst {:.2}", worst(&missed));
 }
+
+/// A window that frames a 0 off-centre and too large, as the search's coarse grid often does
+/// (a quarter of a side apart, 1.25× apart in size): refining it by the verifier's logit moves
+/// it onto the crop the locator would cut around the 0 alone.
+#[test]
+fn refining_a_window_centres_it_on_the_digit() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-aldmp");
+    let model = nets::Model::load(&dir, nets::Checkpoint::Best, &Device::Cpu).unwrap();
+    let (c, r) = ([70.0, 64.0], [11.0, 15.0]);
+    let mut img = locate::Gray::new(140, 140, 0.1);
+    for y in 0..140 {
+        for x in 0..140 {
+            let (u, v) = ((x as f64 + 0.5 - c[0]) / r[0], (y as f64 + 0.5 - c[1]) / r[1]);
+            if ((u.hypot(v) - 1.0) * 14.0).abs() < 1.5 {
+                img.set(x, y, 0.9);
+            }
+            // A bright bar beside it, inside the starting window.
+            if (96..100).contains(&x) && (40..100).contains(&y) {
+                img.set(x, y, 0.9);
+            }
+        }
+    }
+    let truth =
+        locate::Crop::around(&locate::Found { bbox: [c[0] - r[0] - 1.5, c[1] - r[1] - 1.5, c[0] + r[0] + 1.5, c[1] + r[1] + 1.5], ink_pixels: 0, pieces: 1 });
+    let side = truth.side * 1.2;
+    let start = locate::Crop { origin: [c[0] + 0.15 * side - side / 2.0, c[1] - 0.1 * side - side / 2.0], side };
+    let refined = nets::refine_window(&img, start, model.verifier.as_ref().unwrap()).unwrap();
+    let centre = |k: &locate::Crop| [k.origin[0] + k.side / 2.0, k.origin[1] + k.side / 2.0];
+    let off = |k: &locate::Crop| (centre(k)[0] - c[0]).hypot(centre(k)[1] - c[1]);
+    assert!(start.iou(&truth) < 0.6, "the start is off: IoU {:.2}", start.iou(&truth));
+    assert!(
+        refined.iou(&truth) > 0.75 && off(&refined) < 0.08 * truth.side,
+        "IoU {:.2}, centre {:.1} px off (start {:.1})",
+        refined.iou(&truth),
+        off(&refined),
+        off(&start)
+    );
+}
