@@ -249,6 +249,10 @@ pub struct Cell {
     pub train_seconds: f64,
     pub dtw_px: Stat,
     pub dtw_mean_aligned_px: Stat,
+    /// `dtw_px` of the same predictions snapped onto the test image's ink, as `predict` does
+    /// ([`snapped`]); AL-DMP cells of Table I only, whose images are the network's grid.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub snapped_dtw_px: Option<Stat>,
     /// Eq 24 on the test split, raw (the paper's figure) and on standardized parameters
     /// (what the network is trained on); parameter-loss rows only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -485,6 +489,12 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, budget: Budget, (scale_dir,
         let (report, _) = nets::score(&ds, model.train.net.output(), &params, &indices, "test", size)?;
         let eq24 = if row.loss == LossKind::Param { Some(eq24(&model, &params, &data, &indices)) } else { None };
         let stat = |s: &metrics::Summary| Stat { mean: s.mean, std: s.std, n: Some(s.count) };
+        let snapped_dtw_px = if row.table == 1 && row.head == dmp::Kind::ArcLength {
+            let moved = snapped(model.train.net.output(), &model.dmp, &images, &params)?;
+            Some(stat(&nets::score(&ds, model.train.net.output(), &moved, &indices, "test", size)?.0.overall.dtw_px))
+        } else {
+            None
+        };
         cells.push(Cell {
             id: row.cell_id(size),
             table: row.table,
@@ -504,6 +514,7 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, budget: Budget, (scale_dir,
             train_seconds: summary.history.iter().map(|l| l.seconds).sum(),
             dtw_px: stat(&report.overall.dtw_px),
             dtw_mean_aligned_px: stat(&report.overall.dtw_mean_aligned_px),
+            snapped_dtw_px,
             eq24,
             paper: paper.map(|(mean, std)| Stat { mean, std, n: None }),
             same_as: None,
@@ -511,6 +522,28 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, budget: Budget, (scale_dir,
     }
     write_atomic(&result, (serde_json::to_string_pretty(&cells)? + "\n").as_bytes())?;
     Ok(cells)
+}
+
+/// The AL-DMP outputs `params` (raw, `head`'s) of `images` (`n × 1 × 40 × 40`: Table I's s-MNIST images, the
+/// network's own grid, their strokes the only ink) each snapped onto its image's ink and fitted
+/// again (`nets::snap_params` with its defaults, what `predict` does after choosing a crop): how
+/// close a refinement that reads the image again takes the network's paths to the truth.
+fn snapped(head: nets::Head, dmp: &dmp::Config, images: &Tensor, params: &[f64]) -> anyhow::Result<Vec<f64>> {
+    use rayon::prelude::*;
+    let n = synth::PATCH;
+    anyhow::ensure!(images.dims()[1..] == [1, n, n], "snapping reads {n}×{n} images, not {:?}", images.dims());
+    let solver = dmp::Solver::new(dmp.clone())?;
+    let pixels: Vec<f32> = images.flatten_all()?.to_vec1()?;
+    let p = head.outputs();
+    let opts = nets::SnapOptions::default();
+    let moved: Vec<Vec<f64>> = (0..params.len() / p)
+        .into_par_iter()
+        .map(|k| {
+            let grid = locate::Gray { width: n, height: n, data: pixels[k * n * n..(k + 1) * n * n].to_vec() };
+            nets::snap_params(head, &solver, &grid, n, &params[k * p..(k + 1) * p], nets::TraceOptions::default().points, &opts)
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(moved.concat())
 }
 
 /// What an AL-DMP row reads from its dataset: for training, what `nets::Data::load` reads
@@ -569,4 +602,37 @@ fn eq24(model: &Model, predicted: &[f64], data: &nets::Data, indices: &[usize]) 
     }
     let n = indices.len().max(1) as f64;
     Eq24 { raw: raw / n, standardized: standardized / n }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Against the stored true paths of a small s-MNIST set: the path-optimal fits moved 1.5 px
+    /// to the right score well off the truth, and snapped onto their images' strokes they come
+    /// back to about the snap's own floor on these images. That floor is not the fit's: the true
+    /// fits snapped score 0.077 px (0.005–0.01 unsnapped) when written — no mean shift, but
+    /// 0.2–0.4 px rms of local wander where the rendered ink's centre is not the path's.
+    #[test]
+    fn snapping_brings_shifted_fits_back_onto_the_strokes() {
+        let ds = synth::generate(&GenOptions { per_digit: 6, seed: 3, ..GenOptions::new(synth::DatasetKind::Smnist) }, &|_| {}).unwrap();
+        let head = nets::Head { layout: dmp::Layout { kind: dmp::Kind::ArcLength, dim: 2, n_basis: ds.manifest.dmp_config.n_basis }, segments: 1 };
+        let p = head.outputs();
+        let all: Vec<usize> = (0..ds.manifest.samples).collect();
+        let optimal = ds.f64(synth::Array::AldmpOptimal).unwrap();
+        let mut shifted = optimal.clone();
+        for k in &all {
+            // y0 and g, the first and third blocks of 2: moving both moves the whole path.
+            shifted[k * p] += 1.5;
+            shifted[k * p + 4] += 1.5;
+        }
+        let images = nets::Data::load(&ds, dmp::Kind::ArcLength, &Device::Cpu).unwrap().images;
+        let score = |params: &[f64]| nets::score(&ds, head, params, &all, "all", 40).unwrap().0.overall.dtw_px;
+        let (floor, off) = (score(&optimal), score(&shifted));
+        let back = score(&snapped(head, &ds.manifest.dmp_config, &images, &shifted).unwrap());
+        let stay = score(&snapped(head, &ds.manifest.dmp_config, &images, &optimal).unwrap());
+        assert!(off.mean > 0.4, "the shift is visible: {off:?}");
+        assert!(back.mean < 0.25 * off.mean && back.mean < 0.12, "snapped back: {back:?} (shifted {off:?}, floor {floor:?})");
+        assert!(stay.mean < 0.1 && back.mean < stay.mean + 0.03, "the true fits snapped: {stay:?}, the shifted ones: {back:?} (floor {floor:?})");
+    }
 }

@@ -114,12 +114,22 @@ fn recipe_md(cells: &[Cell]) -> String {
          `fresh`: fresh samples from the generator every epoch, as many as the training split holds (seed of epoch e from (seed, e)). \
          `cosine`: lr 1e-3, 3 warm-up epochs, cosine decay to 1 % at the epoch budget. `ours`: both. \
          Our recipes run their whole epoch budget and keep the best validation epoch; validation and test splits are the dataset's own.\n\n\
-         | cell | scale | recipe | dtw_px | epochs (best) | train s |\n|---|---|---|---|---|---|\n",
+         Snapped: the same predictions moved onto the test image's ink (Table I's AL-DMP cells; table1.md, \"Snapped onto the ink\").\n\n\
+         | cell | scale | recipe | dtw_px | snapped | epochs (best) | train s |\n|---|---|---|---|---|---|---|\n",
     );
     for (id, scale) in keys {
         for recipe in super::Recipe::ALL {
             if let Some(c) = cells.iter().find(|c| c.id == id && c.scale == scale && c.recipe == recipe.name()) {
-                let _ = writeln!(md, "| {id} | {scale} | {} | {} | {} ({}) | {:.0} |", c.recipe, stat(&c.dtw_px), c.epochs, c.best_epoch, c.train_seconds);
+                let snapped = c.snapped_dtw_px.as_ref().map_or("—".into(), stat);
+                let _ = writeln!(
+                    md,
+                    "| {id} | {scale} | {} | {} | {snapped} | {} ({}) | {:.0} |",
+                    c.recipe,
+                    stat(&c.dtw_px),
+                    c.epochs,
+                    c.best_epoch,
+                    c.train_seconds
+                );
             }
         }
     }
@@ -232,7 +242,30 @@ fn table1_md(file: &TableFile, all: &[Row]) -> String {
             ours(file, all, &r.id, "quick", "ours")
         );
     }
-    md + &capped_note(file, all) + &details(file, all, 1)
+    md + &capped_note(file, all) + &snapped_md(file) + &details(file, all, 1)
+}
+
+/// The AL-DMP cells with their predictions also snapped onto the test image's ink
+/// ([`Cell::snapped_dtw_px`]).
+fn snapped_md(file: &TableFile) -> String {
+    let with: Vec<&Cell> = file.rows.iter().filter(|c| c.snapped_dtw_px.is_some()).collect();
+    if with.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from(
+        "\n## Snapped onto the ink (beyond the paper)\n\nThe same predictions, each AL-DMP path moved onto its test image's strokes and fitted again \
+         (`nets::snap_params` with its defaults, what `predict` does; docs/nets.md, \"Snapping onto the ink\"): \
+         a step after the network that reads the image again, not a way of training it. \
+         It has a floor of its own on these images: the true paths' own path-optimal fits, snapped, score about 0.077 px \
+         (against 0.006 unsnapped; the rendered strokes' centre wanders 0.2–0.4 px rms about the path; \
+         `snapping_brings_shifted_fits_back_onto_the_strokes` in xtask/src/reproduce/mod.rs), \
+         so it helps a network far above that floor and cannot take one near it lower.\n\n\
+         | cell | scale | recipe | network's paths | snapped onto the ink |\n|---|---|---|---|---|\n",
+    );
+    for c in with {
+        let _ = writeln!(md, "| {} | {} | {} | {} | {} |", c.id, c.scale, c.recipe, stat(&c.dtw_px), c.snapped_dtw_px.as_ref().map_or("—".into(), stat));
+    }
+    md
 }
 
 fn table2_md(file: &TableFile, all: &[Row]) -> String {
