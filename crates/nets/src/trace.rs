@@ -442,13 +442,17 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -
         .map(|crop| refine_window(&view, crop, verifier))
         .collect::<Result<Vec<_>, Error>>()?
         .into_iter()
-        .map(|crop| {
-            let half = crop.side * locate::DIGIT_FILL / 2.0;
-            let c = [crop.origin[0] + crop.side / 2.0, crop.origin[1] + crop.side / 2.0];
-            let found = Found { bbox: [c[0] - half, c[1] - half, c[0] + half, c[1] + half], ink_pixels: 0, pieces: 0 };
-            Candidate { grid: cut(&view, &crop), found, crop, inverted }
-        })
+        .map(|crop| window_candidate(&view, crop, inverted))
         .collect())
+}
+
+/// A window of `view` as a candidate: its box is the window's middle [`locate::DIGIT_FILL`],
+/// where a framed digit lies, not an ink box (`pieces` 0).
+fn window_candidate(view: &Gray, crop: Crop, inverted: bool) -> Candidate {
+    let half = crop.side * locate::DIGIT_FILL / 2.0;
+    let c = [crop.origin[0] + crop.side / 2.0, crop.origin[1] + crop.side / 2.0];
+    let found = Found { bbox: [c[0] - half, c[1] - half, c[0] + half, c[1] + half], ink_pixels: 0, pieces: 0 };
+    Candidate { grid: cut(view, &crop), found, crop, inverted }
 }
 
 /// Rounds of [`refine_window`]; each halves the step of the last.
