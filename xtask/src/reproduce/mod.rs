@@ -613,7 +613,9 @@ mod tests {
     /// back to about the snap's own floor on these images. That floor is not the fit's: the true
     /// fits snapped score 0.077 px (0.005–0.01 unsnapped) when written — no mean shift, but
     /// 0.2–0.4 px rms of local wander: s-MNIST's strokes are binary disc stamps, whose ink
-    /// centre is quantized to the pixel grid. (The shifted fits come back to 0.091.)
+    /// centre is quantized to the pixel grid, an error that is constant along a straight stroke
+    /// (smoothing the snapped path 4 or 16 times as much moved the floor by under 0.004 px).
+    /// The shifted fits come back to 0.091.
     #[test]
     fn snapping_brings_shifted_fits_back_onto_the_strokes() {
         let ds = synth::generate(&GenOptions { per_digit: 6, seed: 3, ..GenOptions::new(synth::DatasetKind::Smnist) }, &|_| {}).unwrap();
