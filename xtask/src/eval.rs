@@ -35,11 +35,12 @@ pub struct Args {
     /// the images of a digit depend on which digits are listed before it).
     #[arg(long, value_delimiter = ',', default_values_t = crate::real::DIGITS)]
     pub digits: Vec<u8>,
-    /// With --real or --scenes: keep the network's own paths, not snapped onto the ink (what
-    /// `predict --no-snap` does).
+    /// With --real, --scenes or a model that finds the digit itself: keep the network's own
+    /// paths, not snapped onto the ink (what `predict --no-snap` does).
     #[arg(long)]
     pub no_snap: bool,
-    /// Where --real and --scenes write their results.
+    /// Where --real, --scenes and a model that finds the digit itself (on --dataset's test
+    /// split: table2_pipeline.{json,md}) write their results.
     #[arg(long, default_value = "docs/results")]
     pub results: PathBuf,
     /// Which split.
@@ -83,8 +84,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         };
     }
     let (Some(run_dir), Some(dataset)) = (&args.run, &args.dataset) else { bail!("--run and --dataset are needed (or --real)") };
+    let model = Model::load(run_dir, args.checkpoint(), &device)?;
+    if nets::Frame::of(model.dataset_kind) == nets::Frame::Crop {
+        // A model that finds the digit itself is measured as `predict` runs it, on whole
+        // images; nothing is written into its folder.
+        let ds = synth::Dataset::read(dataset)?;
+        if args.split != Split::Test {
+            bail!("a model that finds the digit itself is measured on the test split only");
+        }
+        return crate::pipeline::run(&model, run_dir, &ds, dataset, &args.sizes, &args.results, (!args.no_snap).then(nets::SnapOptions::default));
+    }
     // Reports go into the run folder: not while a training writes its checkpoints there.
     let _lock = crate::fsutil::DirLock::acquire(run_dir)?;
+    // Loaded again under the lock: the checkpoint read above may have been mid-write.
     let model = Model::load(run_dir, args.checkpoint(), &device)?;
     let ds = synth::Dataset::read(dataset)?;
     let sizes = args.sizes.clone();

@@ -10,6 +10,7 @@ mod eval;
 mod flags;
 mod fsutil;
 mod gen_data;
+mod pipeline;
 mod predict;
 mod real;
 mod reproduce;
