@@ -27,6 +27,8 @@ struct SizeResult {
     lost: usize,
     /// The mean over the others.
     dtw_px_found: f64,
+    /// The dataset's sample numbers of the lost images.
+    lost_samples: Vec<usize>,
 }
 
 /// Measures `model` on the test split of `ds` at its own size and at `sizes`, and writes
@@ -100,12 +102,14 @@ fn measure(model: &Model, ds: &synth::Dataset, size: usize, snap: Option<nets::S
         })
         .collect::<anyhow::Result<_>>()?;
     let found: Vec<f64> = dtw.iter().copied().filter(|&d| d <= LOST_PX).collect();
+    let lost_samples = (0..dtw.len()).filter(|&k| dtw[k] > LOST_PX).map(|k| index[k]).collect();
     Ok(SizeResult {
         image_px: size,
         n: dtw.len(),
         dtw_px: metrics::summarize(&dtw)?,
         lost: dtw.len() - found.len(),
         dtw_px_found: found.iter().sum::<f64>() / found.len().max(1) as f64,
+        lost_samples,
     })
 }
 

@@ -270,7 +270,9 @@ fn snapped_md(file: &TableFile) -> String {
 
 fn table2_md(file: &TableFile, all: &[Row]) -> String {
     let mut md = header(file, "Table II — input images of different sizes, with background");
-    md += "CIMEDNet is trained at each size; VIMEDNet once at 80×80 and tested at every size.\n\n";
+    md += "CIMEDNet is trained at each size; VIMEDNet once at 80×80 and tested at every size. \
+           Beyond the paper, the shipped model run as `predict` runs it (it finds the digit, crops, traces and snaps the path onto the ink) \
+           on the same TS test images: [table2_pipeline.md](table2_pipeline.md).\n\n";
     md += "| network | test size | TS DMP traj.: paper | full | quick | DMP traj.: paper | full | quick | TS AL-DMP path: paper | full | quick | our recipe, full | our recipe, quick |\n";
     md += "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let t2: Vec<&Row> = all.iter().filter(|r| r.table == 2).collect();
