@@ -175,7 +175,8 @@ fn curve(label: &str, m: &nalgebra::DMatrix<f64>, color: (u8, u8, u8)) -> Curve 
     Curve { label: label.into(), points: robot::plot::xy_points(m), color, mark_start: false }
 }
 
-fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> anyhow::Result<f64> {
+/// DTW cost / (n + m) of two paths, px (rows are points).
+pub(crate) fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> anyhow::Result<f64> {
     let (fa, fb) = (path::flat_rows(a), path::flat_rows(b));
     let r = metrics::dtw(metrics::Points::new(&fa, a.ncols())?, metrics::Points::new(&fb, b.ncols())?, &Default::default())?;
     Ok(r.px())

@@ -88,10 +88,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if nets::Frame::of(model.dataset_kind) == nets::Frame::Crop {
         // A model that finds the digit itself is measured as `predict` runs it, on whole
         // images; nothing is written into its folder.
-        let ds = synth::Dataset::read(dataset)?;
         if args.split != Split::Test {
             bail!("a model that finds the digit itself is measured on the test split only");
         }
+        let ds = synth::Dataset::read(dataset)?;
         return crate::pipeline::run(&model, run_dir, &ds, dataset, &args.sizes, &args.results, (!args.no_snap).then(nets::SnapOptions::default));
     }
     // Reports go into the run folder: not while a training writes its checkpoints there.

@@ -96,9 +96,7 @@ fn measure(model: &Model, ds: &synth::Dataset, size: usize, snap: Option<nets::S
                 truth[(i, 1)] += offsets[2 * k + 1] as f64;
             }
             let traced = nets::trace(model, &gray, &nets::TraceOptions { points: truth.nrows(), snap, ..Default::default() })?;
-            let flat = dmp::path::flat_rows;
-            let (p, t) = (flat(&traced.path), flat(&truth));
-            Ok(metrics::dtw(metrics::Points::new(&p, 2)?, metrics::Points::new(&t, 2)?, &Default::default())?.px())
+            crate::demo::dtw_px(&traced.path, &truth)
         })
         .collect::<anyhow::Result<_>>()?;
     let found: Vec<f64> = dtw.iter().copied().filter(|&d| d <= LOST_PX).collect();
