@@ -84,19 +84,20 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         };
     }
     let (Some(run_dir), Some(dataset)) = (&args.run, &args.dataset) else { bail!("--run and --dataset are needed (or --real)") };
-    let model = Model::load(run_dir, args.checkpoint(), &device)?;
-    if nets::Frame::of(model.dataset_kind) == nets::Frame::Crop {
+    let trained_on = Model::trained_on(run_dir, args.checkpoint())?;
+    if nets::Frame::of(trained_on) == nets::Frame::Crop {
         // A model that finds the digit itself is measured as `predict` runs it, on whole
         // images; nothing is written into its folder.
         if args.split != Split::Test {
             bail!("a model that finds the digit itself is measured on the test split only");
         }
+        let model = Model::load(run_dir, args.checkpoint(), &device)?;
         let ds = synth::Dataset::read(dataset)?;
         return crate::pipeline::run(&model, run_dir, &ds, dataset, &args.sizes, &args.results, (!args.no_snap).then(nets::SnapOptions::default));
     }
     // Reports go into the run folder: not while a training writes its checkpoints there.
     let _lock = crate::fsutil::DirLock::acquire(run_dir)?;
-    // Loaded again under the lock: the checkpoint read above may have been mid-write.
+    // Loaded under the lock: not mid-write.
     let model = Model::load(run_dir, args.checkpoint(), &device)?;
     let ds = synth::Dataset::read(dataset)?;
     let sizes = args.sizes.clone();

@@ -41,6 +41,35 @@ pub(crate) fn load<D: serde::de::DeserializeOwned>(path: &Path, device: &Device)
     parse(&data, &path.display().to_string(), device)
 }
 
+/// Largest header [`read_doc`] reads (the safetensors crate's own limit).
+const MAX_HEADER: u64 = 100_000_000;
+
+/// The JSON document of a checkpoint written by [`save`], read from the file's header alone
+/// (the weights are not read: a 150 M-parameter CIMEDNet's file is 600 MB).
+pub(crate) fn read_doc<D: serde::de::DeserializeOwned>(path: &Path) -> Result<D, Error> {
+    use std::io::Read;
+    let bad = |m: String| Error::Checkpoint(format!("{}: {m}", path.display()));
+    let io = |source| Error::Io { path: path.to_path_buf(), source };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    let mut size = [0u8; 8];
+    file.read_exact(&mut size).map_err(|_| bad(format!("{len} bytes is too short for a checkpoint")))?;
+    let n = u64::from_le_bytes(size);
+    if n > MAX_HEADER || n > len - 8 {
+        return Err(bad(format!("its header claims {n} bytes of {len}: not a checkpoint, or cut short")));
+    }
+    let mut header = vec![0u8; n as usize];
+    file.read_exact(&mut header).map_err(io)?;
+    #[derive(serde::Deserialize)]
+    struct Header {
+        #[serde(rename = "__metadata__")]
+        metadata: Option<HashMap<String, String>>,
+    }
+    let header: Header = serde_json::from_slice(&header).map_err(|e| bad(format!("its header does not read: {e}")))?;
+    let text = header.metadata.and_then(|mut m| m.remove("im2path")).ok_or_else(|| bad("not an im2path checkpoint (no metadata)".into()))?;
+    serde_json::from_str(&text).map_err(|e| bad(e.to_string()))
+}
+
 /// Parses the bytes of a checkpoint file; `name` (the file, or what stands for it) starts
 /// every error message.
 pub(crate) fn parse<D: serde::de::DeserializeOwned>(data: &[u8], name: &str, device: &Device) -> Result<(Vec<(String, Tensor)>, D), Error> {

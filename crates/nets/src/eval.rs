@@ -24,6 +24,16 @@ pub enum Checkpoint {
     Last,
 }
 
+impl Checkpoint {
+    /// Its file in a run folder.
+    pub fn file_name(self) -> &'static str {
+        match self {
+            Checkpoint::Best => crate::train::BEST,
+            Checkpoint::Last => crate::train::LAST,
+        }
+    }
+}
+
 /// A trained network with what it needs to turn outputs into primitives.
 #[derive(Debug)]
 pub struct Model {
@@ -48,10 +58,7 @@ pub struct Model {
 impl Model {
     /// Loads `which` checkpoint of a run or model folder, and the folder's verifier if it has one.
     pub fn load(run: &Path, which: Checkpoint, device: &Device) -> Result<Model, Error> {
-        let file = run.join(match which {
-            Checkpoint::Best => "best.safetensors",
-            Checkpoint::Last => "last.safetensors",
-        });
+        let file = run.join(which.file_name());
         let (tensors, doc) = checkpoint::load::<CheckpointDoc>(&file, device)?;
         let mut model = Model::assemble(tensors, doc, &file.display().to_string())?;
         let verifier = run.join(crate::VERIFIER_FILE);
@@ -59,6 +66,12 @@ impl Model {
             model.verifier = Some(crate::Verifier::load(&verifier, device)?);
         }
         Ok(model)
+    }
+
+    /// The dataset kind `which` checkpoint of a run or model folder was trained on (so which
+    /// frame its paths are in, [`crate::Frame::of`]), from the file's header alone.
+    pub fn trained_on(run: &Path, which: Checkpoint) -> Result<synth::DatasetKind, Error> {
+        Ok(checkpoint::read_doc::<CheckpointDoc>(&run.join(which.file_name()))?.run.dataset_kind)
     }
 
     /// A model from the bytes of a checkpoint file (what [`Model::export`] writes, or a run's
@@ -82,7 +95,7 @@ impl Model {
     /// Writes the network's weights with its run metadata (no optimizer state) to `file`:
     /// what a model folder under `models/` holds, loadable by [`Model::load`].
     pub fn export(run: &Path, file: &Path) -> Result<(), Error> {
-        let (tensors, doc) = checkpoint::load::<CheckpointDoc>(&run.join("best.safetensors"), &Device::Cpu)?;
+        let (tensors, doc) = checkpoint::load::<CheckpointDoc>(&run.join(Checkpoint::Best.file_name()), &Device::Cpu)?;
         let weights: Vec<(String, Tensor)> = tensors.into_iter().filter(|(n, _)| !is_optimizer_state(n)).collect();
         checkpoint::save(file, &weights, &CheckpointDoc { run: doc.run, state: None })
     }

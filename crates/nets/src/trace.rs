@@ -194,10 +194,7 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
             if image.width.min(image.height) < MIN_SIDE {
                 return Err(Error::InputTooSmall { arch: "a digit finder", width: image.width, height: image.height, min: MIN_SIDE });
             }
-            let mut scored = score_candidates(model, &solver, image, opts)?;
-            let logits: Option<Vec<f64>> = scored.iter().map(|s| s.logit).collect();
-            let agreements: Vec<f64> = scored.iter().map(|s| s.agreement).collect();
-            let Scored { candidate: c, mut params, mut path, agreement, logit } = scored.swap_remove(choose(&agreements, logits.as_deref()));
+            let Scored { candidate: c, mut params, mut path, agreement, logit } = best_candidate(model, &solver, image, opts)?;
             let head = model.train.net.output();
             let snap = opts.snap.filter(|_| head.layout.kind == dmp::Kind::ArcLength);
             if let Some(snap) = &snap {
@@ -337,13 +334,50 @@ pub struct Scored {
     pub logit: Option<f64>,
 }
 
+/// The candidate [`trace`] keeps: the [`choose`]n one of [`score_candidates`] or, when that one
+/// agrees under [`LOW_AGREEMENT`] with the ink (the digit was probably missed: in a small image
+/// the locator's box often holds the digit's patch and the background beside it), the best of
+/// the window search ([`window_candidates`]) if it agrees better by [`SWITCH_MARGIN`].
+fn best_candidate(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<Scored, Error> {
+    let (searched, mut scored) = score_candidates_searched(model, solver, image, opts)?;
+    let kept = scored.swap_remove(choose_scored(&scored));
+    let Some(v) = model.verifier.as_ref().filter(|_| !searched && kept.agreement < LOW_AGREEMENT) else {
+        return Ok(kept);
+    };
+    let mut windows = Vec::new();
+    for &inverted in &ways(image, opts.polarity) {
+        windows.extend(window_candidates(image, inverted, v)?);
+    }
+    if windows.is_empty() {
+        return Ok(kept);
+    }
+    let mut scored = score(model, solver, windows, opts.points)?;
+    let window = scored.swap_remove(choose_scored(&scored));
+    Ok(if window.agreement > kept.agreement + SWITCH_MARGIN { window } else { kept })
+}
+
+/// [`choose`] over scored candidates.
+fn choose_scored(scored: &[Scored]) -> usize {
+    let logits: Option<Vec<f64>> = scored.iter().map(|s| s.logit).collect();
+    let agreements: Vec<f64> = scored.iter().map(|s| s.agreement).collect();
+    choose(&agreements, logits.as_deref())
+}
+
 /// Traces every candidate of `image` ([`candidates`]) in one batch, a crop-frame model's way.
 pub fn score_candidates(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<Vec<Scored>, Error> {
+    Ok(score_candidates_searched(model, solver, image, opts)?.1)
+}
+
+/// [`score_candidates`], and whether the window search ran (the verifier accepted none of the
+/// locator's candidates).
+fn score_candidates_searched(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<(bool, Vec<Scored>), Error> {
     let ways = ways(image, opts.polarity);
     let mut scored = score(model, solver, candidates_in(image, &ways)?, opts.points)?;
+    let mut searched = false;
     if let Some(v) = &model.verifier
         && !scored.iter().any(|s| s.logit.is_some_and(|z| z >= 0.0))
     {
+        searched = true;
         let mut windows = Vec::new();
         for &inverted in &ways {
             windows.extend(window_candidates(image, inverted, v)?);
@@ -352,7 +386,7 @@ pub fn score_candidates(model: &Model, solver: &Solver, image: &Gray, opts: &Tra
             scored.extend(score(model, solver, windows, opts.points)?);
         }
     }
-    Ok(scored)
+    Ok((searched, scored))
 }
 
 /// The network's output, its path, the agreement and the verifier's logit for each of `all`.
@@ -387,6 +421,10 @@ const WINDOW_STRIDE: f64 = 0.25;
 const WINDOWS_PER_SIZE: usize = 4000;
 /// Windows kept from the search per way round.
 const WINDOWS_KEPT: usize = 3;
+/// A window is kept only if it overlaps every better kept one less than this (IoU). Not
+/// lower: the verifier often likes a window around one loop of an 8 more than the whole 8's,
+/// which holds it (IoU about 0.5), and [`choose`] needs the whole one to pick it by agreement.
+const WINDOW_OVERLAP: f64 = 0.6;
 
 /// When the verifier takes none of the locator's candidates for a digit (one touching clutter
 /// merges with it into one box, and no candidate frames the digit alone): every square window
@@ -433,7 +471,7 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -
         if kept.len() == WINDOWS_KEPT {
             break;
         }
-        if kept.iter().all(|k| k.iou(&crops[i]) < 0.3) {
+        if kept.iter().all(|k| k.iou(&crops[i]) < WINDOW_OVERLAP) {
             kept.push(crops[i]);
         }
     }

@@ -457,8 +457,8 @@ impl Trainer {
 }
 
 /// File names in a run folder.
-const LAST: &str = "last.safetensors";
-const BEST: &str = "best.safetensors";
+pub(crate) const LAST: &str = "last.safetensors";
+pub(crate) const BEST: &str = "best.safetensors";
 /// Name prefixes of Adam's first and second moments in `last.safetensors`.
 const ADAM_M: &str = "adam.m.";
 const ADAM_V: &str = "adam.v.";

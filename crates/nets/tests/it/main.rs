@@ -224,12 +224,23 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
     let other = TrainConfig { seed: 6, ..cfg.clone() };
     assert!(nets::train(&b, &other, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap_err().to_string().contains("refusing to resume"));
 
-    // A truncated checkpoint is an error naming the file.
+    // The header alone says what the run was trained on, as the whole file does.
+    assert_eq!(Model::trained_on(&a, nets::Checkpoint::Best).unwrap(), DatasetKind::Smnist);
+    assert_eq!(ma.dataset_kind, DatasetKind::Smnist);
+    // A truncated checkpoint is an error naming the file; cut inside its header, for the
+    // header reader too, and a file that is not a checkpoint is refused before its claimed
+    // header size is allocated.
     let file = a.join("best.safetensors");
     let bytes = std::fs::read(&file).unwrap();
     std::fs::write(&file, &bytes[..bytes.len() / 3]).unwrap();
     let err = Model::load(&a, nets::Checkpoint::Best, &dev).unwrap_err().to_string();
     assert!(err.contains("best.safetensors"), "{err}");
+    std::fs::write(&file, &bytes[..20]).unwrap();
+    let err = Model::trained_on(&a, nets::Checkpoint::Best).unwrap_err().to_string();
+    assert!(err.contains("best.safetensors") && err.contains("cut short"), "{err}");
+    std::fs::write(&file, u64::MAX.to_le_bytes()).unwrap();
+    let err = Model::trained_on(&a, nets::Checkpoint::Best).unwrap_err().to_string();
+    assert!(err.contains("best.safetensors") && err.contains("not a checkpoint"), "{err}");
     // Weights of one network do not load into another.
     let (tensors, _) = (ma.net.params().iter().map(|(n, v)| (n.clone(), v.as_tensor().clone())).collect::<Vec<_>>(), ());
     let wrong = Net::from_tensors(net(Arch::Cimednet, Kind::Time, 40), tensors).unwrap_err().to_string();

@@ -188,3 +188,54 @@ fn refining_a_window_centres_it_on_the_digit() {
         off(&start)
     );
 }
+
+/// DTW between two paths (rows of points), px.
+fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> f64 {
+    let rows = |m: &nalgebra::DMatrix<f64>| (0..m.nrows()).flat_map(|i| [m[(i, 0)], m[(i, 1)]]).collect::<Vec<f64>>();
+    let (fa, fb) = (rows(a), rows(b));
+    metrics::dtw(metrics::Points::new(&fa, 2).unwrap(), metrics::Points::new(&fb, 2).unwrap(), &Default::default()).unwrap().px()
+}
+
+/// Table II's small test images: a 40 px s-MNIST patch pasted on a light 60 px background.
+/// In a few, the locator's kept candidate holds part of the patch and the light frame beside
+/// it, or the window search keeps a window around one loop of an 8; the network's path there
+/// misses the digit (agreement under `LOW_AGREEMENT`, over 2 px off the true path). `trace`
+/// then searches windows and keeps the best if it agrees better. Of these 400 images the kept
+/// candidate misses 2, and 1 stays lost. Without that step both are lost, and with the
+/// search's old overlap rule (IoU 0.3, which dropped the whole 8's window beside its loop's)
+/// one more is.
+#[test]
+fn a_candidate_that_misses_the_digit_gives_way_to_the_window_search() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-aldmp");
+    let model = nets::Model::load(&dir, nets::Checkpoint::Best, &Device::Cpu).unwrap();
+    let solver = dmp::Solver::new(model.dmp.clone()).unwrap();
+    let opts = synth::GenOptions { per_digit: 100, seed: 1, image_size: 60, ..synth::GenOptions::new(synth::DatasetKind::SmnistTsBg) };
+    let ds = synth::generate(&opts, &|_| {}).unwrap();
+    let (images, offsets) = (ds.u8(synth::Array::Images).unwrap(), ds.i32(synth::Array::Offsets).unwrap());
+    let (mut missed, mut lost) = (Vec::new(), Vec::new());
+    for i in 0..ds.len() {
+        let gray = locate::Gray { width: 60, height: 60, data: images[i * 3600..(i + 1) * 3600].iter().map(|&v| v as f32 / 255.0).collect() };
+        let mut truth = ds.path(i).unwrap();
+        for k in 0..truth.nrows() {
+            truth[(k, 0)] += offsets[2 * i] as f64;
+            truth[(k, 1)] += offsets[2 * i + 1] as f64;
+        }
+        let opts = nets::TraceOptions { points: truth.nrows(), ..Default::default() };
+        let scored = nets::score_candidates(&model, &solver, &gray, &opts).unwrap();
+        let agreements: Vec<f64> = scored.iter().map(|s| s.agreement).collect();
+        let logits: Option<Vec<f64>> = scored.iter().map(|s| s.logit).collect();
+        let kept = &scored[choose(&agreements, logits.as_deref())];
+        let mut before = kept.path.clone();
+        for k in 0..before.nrows() {
+            let p = kept.candidate.crop.to_image([before[(k, 0)], before[(k, 1)]], synth::PATCH);
+            (before[(k, 0)], before[(k, 1)]) = (p[0], p[1]);
+        }
+        if kept.agreement < nets::LOW_AGREEMENT && dtw_px(&before, &truth) > 2.0 {
+            missed.push(i);
+        }
+        if dtw_px(&nets::trace(&model, &gray, &opts).unwrap().path, &truth) > 2.0 {
+            lost.push(i);
+        }
+    }
+    assert!(missed.len() >= 2 && lost.len() <= 1, "{} of 400 missed by the kept candidate ({missed:?}), {} lost ({lost:?})", missed.len(), lost.len());
+}
