@@ -347,6 +347,34 @@ pub(crate) const SNAPPED: &str =
 /// What they say of an unsnapped one.
 pub(crate) const UNSNAPPED: &str = "The network's own paths, not snapped onto the ink (`--no-snap`).";
 
+/// `p` as results files show it: relative to the repository when it lies in it, so the files
+/// do not depend on where the checkout is.
+pub(crate) fn repo_relative(p: &Path) -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let (p, r) = (p.canonicalize().unwrap_or_else(|_| p.to_path_buf()), root.canonicalize().unwrap_or(root));
+    p.strip_prefix(&r).map_or_else(|_| p.display().to_string(), |q| q.display().to_string())
+}
+
+/// The command line that writes these results: the flags that differ from the defaults,
+/// paths relative to the repository where they lie in it.
+fn command(model_dir: &Path, results: &Path, digits: &[u8], snapped: bool) -> String {
+    let shown = repo_relative;
+    let mut c = String::from("cargo xtask eval --real");
+    if shown(model_dir) != shown(&crate::predict::default_model_dir()) {
+        c += &format!(" --model {}", shown(model_dir));
+    }
+    if digits != [0, 6, 8, 9] {
+        c += &format!(" --digits {}", digits.iter().map(u8::to_string).collect::<Vec<_>>().join(","));
+    }
+    if !snapped {
+        c += " --no-snap";
+    }
+    if shown(results) != "docs/results" {
+        c += &format!(" --results {}", shown(results));
+    }
+    c
+}
+
 fn write_results(
     model: &Model,
     model_dir: &Path,
@@ -357,12 +385,12 @@ fn write_results(
     snapped: bool,
 ) -> anyhow::Result<()> {
     let mut md = String::from("# Real handwriting: MNIST digits on real photos\n\n");
-    let command = if snapped { "cargo xtask eval --real" } else { "cargo xtask eval --real --no-snap" };
+    let command = command(model_dir, results, digits, snapped);
     md += &format!("Written by `{command}` (see `xtask/src/real.rs` for how the images are made). ");
     md += "Precision = mean distance from path points to the nearest ink pixel; coverage = mean distance from ink pixels (≥ 0.5) to the nearest path point; both in input-image pixels. Goal: both under 1.5 px on every subset.\n\n";
     md += &format!(
         "Model: `{}` ({} trained on `{}`). {}\n\n",
-        model_dir.display(),
+        repo_relative(model_dir),
         model.train.net.arch.name(),
         model.dataset_kind.name(),
         if snapped { SNAPPED } else { UNSNAPPED }
@@ -413,7 +441,7 @@ fn write_results(
     }
     md += "\n`real_handwriting.png`: per subset the best, median and worst example (by the larger of the two figures).\n";
     let doc = serde_json::json!({
-        "command": command, "model": model_dir, "trained_on": model.dataset_kind.name(), "snapped": snapped,
+        "command": command, "model": repo_relative(model_dir), "trained_on": model.dataset_kind.name(), "snapped": snapped,
         "machine": crate::reproduce::machine(), "subsets": subsets, "samples": measured,
     });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;

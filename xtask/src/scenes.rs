@@ -98,7 +98,7 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path, snap: Option<nets::S
     let measured: Vec<CellResult> = cells().into_iter().map(|c| measure(model, c, PER_DIGIT, snap)).collect::<anyhow::Result<_>>()?;
     let mut md = String::from("# Generated scenes: the digit at an unknown place and size\n\n");
     let command = if snap.is_some() { "cargo xtask eval --scenes" } else { "cargo xtask eval --scenes --no-snap" };
-    md += &format!("Written by `{command}` with the model `{}`. ", model_dir.display());
+    md += &format!("Written by `{command}` with the model `{}`. ", crate::real::repo_relative(model_dir));
     md += if snap.is_some() { crate::real::SNAPPED } else { crate::real::UNSNAPPED };
     md += " ";
     md += "Each row: 100 scenes (25 each of 0, 6, 8, 9) drawn by `synth::scene` with the paper's shape ranges, the digit at a random place; the model finds, crops and traces it (`nets::trace`). ";
@@ -124,8 +124,7 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path, snap: Option<nets::S
             r.n
         );
     }
-    let doc =
-        serde_json::json!({ "command": command, "snapped": snap.is_some(), "model": model_dir, "machine": crate::reproduce::machine(), "cells": measured });
+    let doc = serde_json::json!({ "command": command, "snapped": snap.is_some(), "model": crate::real::repo_relative(model_dir), "machine": crate::reproduce::machine(), "cells": measured });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
     write_atomic(&results.join("scenes.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     write_atomic(&results.join("scenes.md"), md.as_bytes())?;

@@ -337,7 +337,8 @@ pub struct Scored {
 /// The candidate [`trace`] keeps: the [`choose`]n one of [`score_candidates`] or, when that one
 /// agrees under [`LOW_AGREEMENT`] with the ink (the digit was probably missed: in a small image
 /// the locator's box often holds the digit's patch and the background beside it), the best of
-/// the window search ([`window_candidates`]) if it agrees better by [`SWITCH_MARGIN`].
+/// the window search ([`window_candidates`]) that overlaps it ([`SAME_PLACE`]), if that agrees
+/// better by [`SWITCH_MARGIN`].
 fn best_candidate(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<Scored, Error> {
     let (searched, mut scored) = score_candidates_searched(model, solver, image, opts)?;
     let kept = scored.swap_remove(choose_scored(&scored));
@@ -348,6 +349,9 @@ fn best_candidate(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOpti
     for &inverted in &ways(image, opts.polarity) {
         windows.extend(window_candidates(image, inverted, v)?);
     }
+    // A window elsewhere is not a better framing of what was found: a model of all ten digits
+    // agrees low on some digits it traces well (4s), and a window on clutter may agree more.
+    windows.retain(|w| w.crop.iou(&kept.candidate.crop) >= SAME_PLACE);
     if windows.is_empty() {
         return Ok(kept);
     }
@@ -355,6 +359,10 @@ fn best_candidate(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOpti
     let window = scored.swap_remove(choose_scored(&scored));
     Ok(if window.agreement > kept.agreement + SWITCH_MARGIN { window } else { kept })
 }
+
+/// Least IoU of a window with the kept candidate's crop for [`best_candidate`] to take it
+/// instead (a 35 px window inside a 55 px crop: 0.4).
+const SAME_PLACE: f64 = 0.25;
 
 /// [`choose`] over scored candidates.
 fn choose_scored(scored: &[Scored]) -> usize {
