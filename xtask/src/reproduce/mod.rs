@@ -109,6 +109,8 @@ pub struct Scale {
     pub recipe_t1_epochs: usize,
     /// Epoch budget of our recipes in Table II.
     pub recipe_t2_epochs: usize,
+    /// Epoch budget of `--recipe long` (both tables): `ours` run longer.
+    pub long_epochs: usize,
 }
 
 impl Scale {
@@ -125,6 +127,7 @@ impl Scale {
                 patience: 60,
                 recipe_t1_epochs: 50,
                 recipe_t2_epochs: 30,
+                long_epochs: 150,
             },
             "full" => Scale {
                 name: "full",
@@ -136,6 +139,7 @@ impl Scale {
                 patience: 60,
                 recipe_t1_epochs: 80,
                 recipe_t2_epochs: 80,
+                long_epochs: 300,
             },
             "tiny" => Scale {
                 name: "tiny",
@@ -147,6 +151,7 @@ impl Scale {
                 patience: 60,
                 recipe_t1_epochs: 2,
                 recipe_t2_epochs: 1,
+                long_epochs: 3,
             },
             _ => return None,
         })
@@ -177,11 +182,14 @@ pub enum Recipe {
     Cosine,
     /// Both levers.
     Ours,
+    /// `ours` over a longer epoch budget (the scale's `long_epochs`), the cosine stretched
+    /// to it: whether `ours` stopped short of what the network can learn.
+    Long,
 }
 
 impl Recipe {
     /// All, in the order the ablation table lists them.
-    pub const ALL: [Recipe; 4] = [Recipe::Paper, Recipe::Fresh, Recipe::Cosine, Recipe::Ours];
+    pub const ALL: [Recipe; 5] = [Recipe::Paper, Recipe::Fresh, Recipe::Cosine, Recipe::Ours, Recipe::Long];
 
     /// The name in flags, folders and results files.
     pub fn name(self) -> &'static str {
@@ -190,6 +198,7 @@ impl Recipe {
             Recipe::Fresh => "fresh",
             Recipe::Cosine => "cosine",
             Recipe::Ours => "ours",
+            Recipe::Long => "long",
         }
     }
 
@@ -209,13 +218,17 @@ impl Recipe {
         if self == Recipe::Paper {
             return cfg;
         }
-        cfg.epochs = if row.table == 1 { scale.recipe_t1_epochs } else { scale.recipe_t2_epochs };
+        cfg.epochs = match (self, row.table) {
+            (Recipe::Long, _) => scale.long_epochs,
+            (_, 1) => scale.recipe_t1_epochs,
+            _ => scale.recipe_t2_epochs,
+        };
         // The schedule runs to its end; the best validation epoch is kept.
         cfg.patience = cfg.epochs;
-        if matches!(self, Recipe::Fresh | Recipe::Ours) {
+        if matches!(self, Recipe::Fresh | Recipe::Ours | Recipe::Long) {
             cfg.fresh = Some(nets::FreshData { per_digit: train_samples.div_ceil(digits.max(1)), seed: cfg.seed ^ crate::train::FRESH_SEED });
         }
-        if matches!(self, Recipe::Cosine | Recipe::Ours) {
+        if matches!(self, Recipe::Cosine | Recipe::Ours | Recipe::Long) {
             cfg.adam.lr = 1e-3;
             cfg.schedule = nets::LrSchedule::WarmupCosine { warmup: 3, floor: 0.01 };
         }
@@ -607,6 +620,39 @@ fn eq24(model: &Model, predicted: &[f64], data: &nets::Data, indices: &[usize]) 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Each recipe's settings as `recipe.md` states them: `paper` leaves the row's protocol as
+    /// it is; `long` is `ours` (fresh samples, warm-up + cosine, no early stop) over a budget
+    /// longer than `ours`'s at every scale.
+    #[test]
+    fn recipes_change_the_protocol_as_documented() {
+        let row = rows::all().into_iter().find(|r| r.id == "t1-imednet-aldmp-path").unwrap();
+        let paper = TrainConfig {
+            net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: 25, dim: 2, segments: 1 },
+            loss: row.loss,
+            epochs: 1000,
+            patience: 60,
+            batch: 140,
+            adam: AdamConfig::default(),
+            seed: 1,
+            schedule: nets::LrSchedule::Constant,
+            fresh: None,
+        };
+        for name in ["quick", "full", "tiny"] {
+            let scale = Scale::from_name(name).unwrap();
+            let same = Recipe::Paper.apply(paper.clone(), &row, &scale, 14_000, 4);
+            assert_eq!((same.epochs, same.patience, same.adam.lr, same.fresh.is_none()), (1000, 60, paper.adam.lr, true), "{name}");
+            let ours = Recipe::Ours.apply(paper.clone(), &row, &scale, 14_000, 4);
+            let long = Recipe::Long.apply(paper.clone(), &row, &scale, 14_000, 4);
+            assert_eq!((ours.epochs, long.epochs), (scale.recipe_t1_epochs, scale.long_epochs), "{name}");
+            assert!(long.epochs > ours.epochs, "{name}: long {} epochs, ours {}", long.epochs, ours.epochs);
+            for cfg in [&ours, &long] {
+                assert_eq!((cfg.patience, cfg.adam.lr), (cfg.epochs, 1e-3), "{name}: no early stop, lr 1e-3");
+                assert!(matches!(cfg.schedule, nets::LrSchedule::WarmupCosine { warmup: 3, .. }), "{name}");
+                assert_eq!(cfg.fresh.as_ref().map(|f| f.per_digit), Some(3500), "{name}: as many fresh samples as the split holds");
+            }
+        }
+    }
 
     /// Against the stored true paths of a small s-MNIST set: the path-optimal fits moved 1.5 px
     /// to the right score well off the truth, and snapped onto their images' strokes they come

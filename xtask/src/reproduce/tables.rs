@@ -113,6 +113,7 @@ fn recipe_md(cells: &[Cell]) -> String {
          `paper`: the dataset's fixed training split, constant lr 5e-4, early stopping (patience 60). \
          `fresh`: fresh samples from the generator every epoch, as many as the training split holds (seed of epoch e from (seed, e)). \
          `cosine`: lr 1e-3, 3 warm-up epochs, cosine decay to 1 % at the epoch budget. `ours`: both. \
+         `long`: `ours` over a longer budget (300 epochs at full scale, 150 at quick), the cosine stretched to it. \
          Our recipes run their whole epoch budget and keep the best validation epoch; validation and test splits are the dataset's own.\n\n\
          Snapped: the same predictions moved onto the test image's ink (Table I's AL-DMP cells; table1.md, \"Snapped onto the ink\").\n\n\
          | cell | scale | recipe | dtw_px | snapped | epochs (best) | train s |\n|---|---|---|---|---|---|---|\n",
