@@ -160,6 +160,16 @@ fn ours(file: &TableFile, all: &[Row], id: &str, scale: &str, recipe: &str) -> S
     find(file, id, scale, recipe).map_or("—".into(), |c| if budget_capped(c, all) { format!("{} {CAPPED}", stat(&c.dtw_px)) } else { stat(&c.dtw_px) })
 }
 
+/// The "our recipe" column of cell `id` at `scale`: the better of `ours` and `long`, the latter
+/// named.
+fn best_recipe(file: &TableFile, all: &[Row], id: &str, scale: &str) -> String {
+    let best = ["ours", "long"].into_iter().filter_map(|r| find(file, id, scale, r)).min_by(|a, b| a.dtw_px.mean.total_cmp(&b.dtw_px.mean));
+    match best {
+        Some(c) if c.recipe == "long" => format!("{} ({}, {} epochs)", ours(file, all, id, scale, "long"), c.recipe, c.epochs),
+        _ => ours(file, all, id, scale, "ours"),
+    }
+}
+
 /// The footnote under a table with [`budget_capped`] cells.
 fn capped_note(file: &TableFile, all: &[Row]) -> String {
     if !file.rows.iter().any(|c| budget_capped(c, all)) {
@@ -228,7 +238,8 @@ fn header(file: &TableFile, title: &str) -> String {
 fn table1_md(file: &TableFile, all: &[Row]) -> String {
     let mut md = header(file, "Table I — DMP and AL-DMP heads, four losses, s-MNIST digits 0, 6, 8, 9 (40×40)");
     md += "Ours under the paper's protocol (`full`, `quick`), and under our recipe (fresh samples every epoch, \
-           lr 1e-3 with warm-up and cosine decay; AL-DMP path-loss rows only; levers in [recipe.md](recipe.md)).\n\n";
+           lr 1e-3 with warm-up and cosine decay; AL-DMP path-loss rows only; levers in [recipe.md](recipe.md)): \
+           `ours` (80 epochs at full scale, 50 at quick) or, where it is better, `long` (the same over 300 and 150), named.\n\n";
     md += "| network | row | paper | full | quick | our recipe, full | our recipe, quick |\n|---|---|---|---|---|---|---|\n";
     for r in all.iter().filter(|r| r.table == 1) {
         let _ = writeln!(
@@ -239,8 +250,8 @@ fn table1_md(file: &TableFile, all: &[Row]) -> String {
             paper(r, 40),
             ours(file, all, &r.id, "full", "paper"),
             ours(file, all, &r.id, "quick", "paper"),
-            ours(file, all, &r.id, "full", "ours"),
-            ours(file, all, &r.id, "quick", "ours")
+            best_recipe(file, all, &r.id, "full"),
+            best_recipe(file, all, &r.id, "quick")
         );
     }
     md + &capped_note(file, all) + &snapped_md(file) + &details(file, all, 1)
@@ -293,7 +304,7 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
                     let id = r.cell_id(size);
                     let _ = write!(line, " {} | {} | {} |", paper(r, size), ours(file, all, &id, "full", "paper"), ours(file, all, &id, "quick", "paper"));
                     if head == dmp::Kind::ArcLength {
-                        let _ = write!(line, " {} | {} |", ours(file, all, &id, "full", "ours"), ours(file, all, &id, "quick", "ours"));
+                        let _ = write!(line, " {} | {} |", best_recipe(file, all, &id, "full"), best_recipe(file, all, &id, "quick"));
                     }
                 }
                 None if head == dmp::Kind::ArcLength => line += " — | — | — | — | — |",
