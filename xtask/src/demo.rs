@@ -63,7 +63,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
         std::fs::remove_dir_all(&run_dir).with_context(|| format!("removing the previous {}", run_dir.display()))?;
     }
     let cfg = TrainConfig {
-        net: NetConfig { arch: Arch::Vimednet, head: Kind::ArcLength, input: 40, n_basis: 25, dim: 2, segments: 1 },
+        net: NetConfig { arch: Arch::Vimednet, head: Kind::ArcLength, input: 40, n_basis: 25, dim: 2, segments: 1, code_width: None },
         loss: LossKind::Path,
         epochs: 40,
         patience: 40,

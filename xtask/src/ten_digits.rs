@@ -156,7 +156,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut results = Vec::new();
     let mut predictions = Vec::new();
     for (id, head, segments, what) in MODELS {
-        let net = NetConfig { arch: args.net.into(), head, input: ds.manifest.image_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments };
+        let net = NetConfig {
+            arch: args.net.into(),
+            head,
+            input: ds.manifest.image_size,
+            n_basis: ds.manifest.dmp_config.n_basis,
+            dim: 2,
+            segments,
+            code_width: None,
+        };
         let cfg = TrainConfig { net, loss: LossKind::Path, epochs, patience, batch: 140, adam, seed: 1, schedule, fresh: None };
         // One folder per network and model: a run of another --net never reads this one's.
         let (result, paths) = run_model(&dir.join(nets::Arch::from(args.net).name()).join(id), id, what, &cfg, &ds)?;

@@ -29,6 +29,10 @@ pub struct Args {
     /// corners as up to this many smooth segments and their count; 3 covers every digit).
     #[arg(long, default_value_t = 1)]
     pub segments: usize,
+    /// Width of the decoder's narrow layers (beyond the paper: IMEDNet's 200-20-35-P becomes
+    /// 200-W-W-P; docs/nets.md). Default: the paper's sizes.
+    #[arg(long)]
+    pub code_width: Option<usize>,
     /// Dataset folder (from gen-data).
     #[arg(long)]
     pub dataset: Option<PathBuf>,
@@ -90,7 +94,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => bail!("--dataset DIR is required (make one with `cargo xtask gen-data`)"),
     };
     let (input, n_basis) = dataset.as_ref().map_or((args.input, 25), |d| (d.manifest.image_size, d.manifest.dmp_config.n_basis));
-    let net = NetConfig { arch, head, input, n_basis, dim: 2, segments: args.segments };
+    let net = NetConfig { arch, head, input, n_basis, dim: 2, segments: args.segments, code_width: args.code_width };
     net.validate()?;
     if args.dry_run {
         print_table(&net);

@@ -14,6 +14,11 @@
 //!   with padding 1 (20→35, 35→35). Any input of at least 20×20 works.
 //!
 //! P = 56 for an AL-DMP head and 54 for a time-DMP head (N = 25, d = 2).
+//!
+//! A *code width* W ([`crate::NetConfig::code_width`]) widens the narrow decoder layers after
+//! the 200-wide one, the paper's bottleneck: IMEDNet's and CIMEDNet's 200-20-35-P become
+//! 200-W-W-P, VIMEDNet's 35-200-35-P becomes 35-200-W-P. Nothing before them changes, so the
+//! cost of a step barely moves (`docs/results/recipe.md` measures what it buys).
 
 use serde::{Deserialize, Serialize};
 
@@ -84,8 +89,9 @@ pub enum Layer {
     Tanh,
 }
 
-/// The layer table of `arch` for square inputs of side `input` and `outputs` parameters.
-pub fn table(arch: Arch, input: usize, outputs: usize) -> Vec<Layer> {
+/// The layer table of `arch` for square inputs of side `input` and `outputs` parameters;
+/// `code_width` widens the decoder's narrow layers (the module doc), `None` keeps the paper's.
+pub fn table(arch: Arch, input: usize, outputs: usize, code_width: Option<usize>) -> Vec<Layer> {
     use Layer::*;
     let fc = |sizes: &[usize]| -> Vec<Layer> {
         let mut v = Vec::new();
@@ -100,13 +106,15 @@ pub fn table(arch: Arch, input: usize, outputs: usize) -> Vec<Layer> {
     match arch {
         Arch::Imednet => {
             let mut v = vec![Flatten];
-            v.extend(fc(&[input * input, 1500, 1300, 1000, 600, 200, 20, 35, outputs]));
+            let (a, b) = code_width.map_or((20, 35), |w| (w, w));
+            v.extend(fc(&[input * input, 1500, 1300, 1000, 600, 200, a, b, outputs]));
             v
         }
         Arch::Cimednet => {
             let side = input - 8;
             let mut v = vec![Conv { cin: 1, cout: 10, k: 5, pad: 0 }, Tanh, Conv { cin: 10, cout: 20, k: 5, pad: 0 }, Tanh, Flatten];
-            v.extend(fc(&[20 * side * side, 600, 200, 20, 35, outputs]));
+            let (a, b) = code_width.map_or((20, 35), |w| (w, w));
+            v.extend(fc(&[20 * side * side, 600, 200, a, b, outputs]));
             v
         }
         Arch::Vimednet => {
@@ -126,7 +134,7 @@ pub fn table(arch: Arch, input: usize, outputs: usize) -> Vec<Layer> {
                 GlobalMaxPool,
                 Tanh,
             ];
-            v.extend(fc(&[35, 200, 35, outputs]));
+            v.extend(fc(&[35, 200, code_width.unwrap_or(35), outputs]));
             v
         }
     }

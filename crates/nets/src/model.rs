@@ -30,7 +30,15 @@ pub struct NetConfig {
     /// head for paths with sharp corners, [`crate::Head`]). Older checkpoints have none: 1.
     #[serde(default = "one_segment")]
     pub segments: usize,
+    /// Width of the decoder's narrow layers ([`crate::table`]); `None`, the paper's sizes.
+    /// Older checkpoints have none, and a paper-sized network writes none, so its header is
+    /// unchanged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub code_width: Option<usize>,
 }
+
+/// The widest code layers a configuration may ask for (a 2,000-wide pair is 4 M weights).
+pub const MAX_CODE_WIDTH: usize = 2000;
 
 fn one_segment() -> usize {
     1
@@ -50,7 +58,7 @@ impl NetConfig {
 
     /// The layer table.
     pub fn layers(&self) -> Vec<Layer> {
-        table(self.arch, self.input, self.output().outputs())
+        table(self.arch, self.input, self.output().outputs(), self.code_width)
     }
 
     /// Checks that the input size suits the architecture.
@@ -58,6 +66,11 @@ impl NetConfig {
         self.output().validate()?;
         if self.arch == Arch::Imednet && self.input != 40 {
             return Err(Error::Config(format!("IMEDNet takes 40×40 inputs (its first layer is 1600 wide), not {0}×{0}", self.input)));
+        }
+        if let Some(w) = self.code_width
+            && !(1..=MAX_CODE_WIDTH).contains(&w)
+        {
+            return Err(Error::Config(format!("code width {w}: must be 1…{MAX_CODE_WIDTH}")));
         }
         if self.input < self.arch.min_input() {
             return Err(Error::InputTooSmall { arch: self.arch.name(), width: self.input, height: self.input, min: self.arch.min_input() });

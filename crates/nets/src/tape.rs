@@ -302,7 +302,7 @@ mod tests {
     fn gradients_equal_autograd_for_every_architecture() {
         let dev = Device::Cpu;
         for (arch, side) in [(Arch::Imednet, 40), (Arch::Cimednet, 14), (Arch::Vimednet, 47)] {
-            let cfg = NetConfig { arch, head: dmp::Kind::ArcLength, input: side, n_basis: 25, dim: 2, segments: 1 };
+            let cfg = NetConfig { arch, head: dmp::Kind::ArcLength, input: side, n_basis: 25, dim: 2, segments: 1, code_width: None };
             let net = Net::new(cfg.clone(), 3, &dev).unwrap();
             let adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), AdamConfig::default()).unwrap();
             let (b, points, p) = (5, 30, cfg.output().outputs());
@@ -338,7 +338,7 @@ mod tests {
     #[test]
     fn steps_written_back_equal_autograd_steps() {
         let dev = Device::Cpu;
-        let cfg = NetConfig { arch: Arch::Vimednet, head: dmp::Kind::ArcLength, input: 24, n_basis: 25, dim: 2, segments: 1 };
+        let cfg = NetConfig { arch: Arch::Vimednet, head: dmp::Kind::ArcLength, input: 24, n_basis: 25, dim: 2, segments: 1, code_width: None };
         let (b, points) = (6, 20);
         let (images, target) = (values(b * 24 * 24, 5, 0.0, 1.0), values(b * points * 2, 6, 0.0, 40.0));
         let pl = path_loss(dmp::Kind::ArcLength, points);

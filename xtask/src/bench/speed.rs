@@ -39,12 +39,12 @@ const INFER_SIZES: &[usize] = &[60, 80, 120, 200, 360, 680];
 const INFER_BATCHES: &[usize] = &[1, 32];
 
 fn net_config(arch: Arch, input: usize) -> NetConfig {
-    NetConfig { arch, head: dmp::Kind::ArcLength, input, n_basis: 25, dim: 2, segments: 1 }
+    NetConfig { arch, head: dmp::Kind::ArcLength, input, n_basis: 25, dim: 2, segments: 1, code_width: None }
 }
 
 /// The layer table both sides build.
 fn layers(arch: Arch, input: usize) -> Value {
-    json!(nets::table(arch, input, loss_params()))
+    json!(nets::table(arch, input, loss_params(), None))
 }
 
 /// The peer's result for one job, or the reason it is missing.

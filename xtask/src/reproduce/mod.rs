@@ -185,11 +185,20 @@ pub enum Recipe {
     /// `ours` over a longer epoch budget (the scale's `long_epochs`), the cosine stretched
     /// to it: whether `ours` stopped short of what the network can learn.
     Long,
+    /// `long` with the decoder's narrow layers widened to [`WIDE_CODE`] (`nets::table`): whether
+    /// the paper's 20-wide bottleneck limits the accuracy once overfitting is gone.
+    Wide,
 }
+
+/// The code width of [`Recipe::Wide`]: as wide as the layer before the bottleneck.
+pub const WIDE_CODE: usize = 200;
 
 impl Recipe {
     /// All, in the order the ablation table lists them.
-    pub const ALL: [Recipe; 5] = [Recipe::Paper, Recipe::Fresh, Recipe::Cosine, Recipe::Ours, Recipe::Long];
+    pub const ALL: [Recipe; 6] = [Recipe::Paper, Recipe::Fresh, Recipe::Cosine, Recipe::Ours, Recipe::Long, Recipe::Wide];
+
+    /// The recipes the tables' "our recipe" columns choose the best of.
+    pub const OURS: [Recipe; 3] = [Recipe::Ours, Recipe::Long, Recipe::Wide];
 
     /// The name in flags, folders and results files.
     pub fn name(self) -> &'static str {
@@ -199,6 +208,7 @@ impl Recipe {
             Recipe::Cosine => "cosine",
             Recipe::Ours => "ours",
             Recipe::Long => "long",
+            Recipe::Wide => "wide",
         }
     }
 
@@ -219,18 +229,21 @@ impl Recipe {
             return cfg;
         }
         cfg.epochs = match (self, row.table) {
-            (Recipe::Long, _) => scale.long_epochs,
+            (Recipe::Long | Recipe::Wide, _) => scale.long_epochs,
             (_, 1) => scale.recipe_t1_epochs,
             _ => scale.recipe_t2_epochs,
         };
         // The schedule runs to its end; the best validation epoch is kept.
         cfg.patience = cfg.epochs;
-        if matches!(self, Recipe::Fresh | Recipe::Ours | Recipe::Long) {
+        if matches!(self, Recipe::Fresh | Recipe::Ours | Recipe::Long | Recipe::Wide) {
             cfg.fresh = Some(nets::FreshData { per_digit: train_samples.div_ceil(digits.max(1)), seed: cfg.seed ^ crate::train::FRESH_SEED });
         }
-        if matches!(self, Recipe::Cosine | Recipe::Ours | Recipe::Long) {
+        if matches!(self, Recipe::Cosine | Recipe::Ours | Recipe::Long | Recipe::Wide) {
             cfg.adam.lr = 1e-3;
             cfg.schedule = nets::LrSchedule::WarmupCosine { warmup: 3, floor: 0.01 };
+        }
+        if self == Recipe::Wide {
+            cfg.net.code_width = Some(WIDE_CODE);
         }
         cfg
     }
@@ -454,7 +467,7 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, budget: Budget, (scale_dir,
     }
     let device = Device::Cpu;
     let cfg = TrainConfig {
-        net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments: 1 },
+        net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments: 1, code_width: None },
         loss: row.loss,
         epochs: cap,
         patience: scale.patience,
@@ -628,7 +641,7 @@ mod tests {
     fn recipes_change_the_protocol_as_documented() {
         let row = rows::all().into_iter().find(|r| r.id == "t1-imednet-aldmp-path").unwrap();
         let paper = TrainConfig {
-            net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: 25, dim: 2, segments: 1 },
+            net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: 25, dim: 2, segments: 1, code_width: None },
             loss: row.loss,
             epochs: 1000,
             patience: 60,
@@ -644,9 +657,15 @@ mod tests {
             assert_eq!((same.epochs, same.patience, same.adam.lr, same.fresh.is_none()), (1000, 60, paper.adam.lr, true), "{name}");
             let ours = Recipe::Ours.apply(paper.clone(), &row, &scale, 14_000, 4);
             let long = Recipe::Long.apply(paper.clone(), &row, &scale, 14_000, 4);
-            assert_eq!((ours.epochs, long.epochs), (scale.recipe_t1_epochs, scale.long_epochs), "{name}");
+            let wide = Recipe::Wide.apply(paper.clone(), &row, &scale, 14_000, 4);
+            assert_eq!((ours.epochs, long.epochs, wide.epochs), (scale.recipe_t1_epochs, scale.long_epochs, scale.long_epochs), "{name}");
             assert!(long.epochs > ours.epochs, "{name}: long {} epochs, ours {}", long.epochs, ours.epochs);
-            for cfg in [&ours, &long] {
+            // Only `wide` changes the network, and only its code width.
+            assert_eq!(wide.net, NetConfig { code_width: Some(WIDE_CODE), ..paper.net.clone() }, "{name}");
+            for cfg in [&same, &ours, &long] {
+                assert_eq!(cfg.net, paper.net, "{name}");
+            }
+            for cfg in [&ours, &long, &wide] {
                 assert_eq!((cfg.patience, cfg.adam.lr), (cfg.epochs, 1e-3), "{name}: no early stop, lr 1e-3");
                 assert!(matches!(cfg.schedule, nets::LrSchedule::WarmupCosine { warmup: 3, .. }), "{name}");
                 assert_eq!(cfg.fresh.as_ref().map(|f| f.per_digit), Some(3500), "{name}: as many fresh samples as the split holds");

@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
-use super::{Cell, Row, Stat};
+use super::{Cell, Recipe, Row, Stat, WIDE_CODE};
 use crate::fsutil::write_atomic;
 
 /// A results file: `{"command", "machine", "rows": [...]}`.
@@ -40,7 +40,7 @@ fn read_table(path: &Path) -> anyhow::Result<Option<TableFile>> {
 fn finished(scale_dir: &Path, all: &[Row]) -> anyhow::Result<Vec<Cell>> {
     let mut cells = Vec::new();
     for row in all {
-        for recipe in super::Recipe::ALL {
+        for recipe in Recipe::ALL {
             let path = scale_dir.join(recipe.folder(row)).join("result.json");
             if !path.exists() {
                 continue;
@@ -101,25 +101,29 @@ fn recipe_md(cells: &[Cell]) -> String {
     let mut keys: Vec<(String, String)> = Vec::new();
     for c in cells {
         let key = (c.id.clone(), c.scale.clone());
-        if c.recipe != "paper" && !keys.contains(&key) {
+        if c.recipe != Recipe::Paper.name() && !keys.contains(&key) {
             keys.push(key);
         }
     }
     if keys.is_empty() {
         return String::new();
     }
-    let mut md = String::from(
+    let mut md = format!(
         "# Our recipe, lever by lever\n\nWritten by `cargo xtask reproduce --recipe RECIPE --scale SCALE --only ROW_ID`. \
          `paper`: the dataset's fixed training split, constant lr 5e-4, early stopping (patience 60). \
          `fresh`: fresh samples from the generator every epoch, as many as the training split holds (seed of epoch e from (seed, e)). \
-         `cosine`: lr 1e-3, 3 warm-up epochs, cosine decay to 1 % at the epoch budget. `ours`: both. \
-         `long`: `ours` over a longer budget (300 epochs at full scale, 150 at quick), the cosine stretched to it. \
+         `cosine`: lr 1e-3, 3 warm-up epochs, cosine decay to 1 % at the epoch budget. `ours`: both ({}). \
+         `long`: `ours` over a longer budget ({}), the cosine stretched to it. \
+         `wide`: `long` with the decoder's narrow layers {WIDE_CODE} wide (IMEDNet's 200-20-35-P becomes 200-{WIDE_CODE}-{WIDE_CODE}-P; \
+         nothing else changes). \
          Our recipes run their whole epoch budget and keep the best validation epoch; validation and test splits are the dataset's own.\n\n\
          Snapped: the same predictions moved onto the test image's ink (Table I's AL-DMP cells; table1.md, \"Snapped onto the ink\").\n\n\
          | cell | scale | recipe | dtw_px | snapped | epochs (best) | train s |\n|---|---|---|---|---|---|---|\n",
+        budgets(|s| s.recipe_t1_epochs),
+        budgets(|s| s.long_epochs),
     );
     for (id, scale) in keys {
-        for recipe in super::Recipe::ALL {
+        for recipe in Recipe::ALL {
             if let Some(c) = cells.iter().find(|c| c.id == id && c.scale == scale && c.recipe == recipe.name()) {
                 let snapped = c.snapped_dtw_px.as_ref().map_or("—".into(), stat);
                 let _ = writeln!(
@@ -137,6 +141,12 @@ fn recipe_md(cells: &[Cell]) -> String {
     md
 }
 
+/// "A epochs at full scale, B at quick": an epoch budget of [`super::Scale`], for the prose.
+fn budgets(budget: impl Fn(&super::Scale) -> usize) -> String {
+    let of = |name| super::Scale::from_name(name).map_or(0, |s| budget(&s));
+    format!("{} epochs at full scale, {} at quick", of("full"), of("quick"))
+}
+
 fn stat(s: &Stat) -> String {
     format!("{:.3} ± {:.3}", s.mean, s.std)
 }
@@ -150,7 +160,7 @@ fn find<'a>(file: &'a TableFile, id: &str, scale: &str, recipe: &str) -> Option<
 fn budget_capped(c: &Cell, all: &[Row]) -> bool {
     let Some(row) = all.iter().find(|r| r.cells.iter().any(|&(s, _)| r.cell_id(s) == c.id)) else { return false };
     let scale_cap = super::Scale::from_name(&c.scale).map_or(c.epoch_cap, |s| s.epochs(row));
-    c.recipe == "paper" && !c.early_stopped && c.epochs == c.epoch_cap && c.epoch_cap < scale_cap
+    c.recipe == Recipe::Paper.name() && !c.early_stopped && c.epochs == c.epoch_cap && c.epoch_cap < scale_cap
 }
 
 /// The marker and footnote of [`budget_capped`] cells.
@@ -160,13 +170,13 @@ fn ours(file: &TableFile, all: &[Row], id: &str, scale: &str, recipe: &str) -> S
     find(file, id, scale, recipe).map_or("—".into(), |c| if budget_capped(c, all) { format!("{} {CAPPED}", stat(&c.dtw_px)) } else { stat(&c.dtw_px) })
 }
 
-/// The "our recipe" column of cell `id` at `scale`: the better of `ours` and `long`, the latter
-/// named.
+/// The "our recipe" column of cell `id` at `scale`: the best of [`Recipe::OURS`]; any but
+/// `ours` is named with its epochs.
 fn best_recipe(file: &TableFile, all: &[Row], id: &str, scale: &str) -> String {
-    let best = ["ours", "long"].into_iter().filter_map(|r| find(file, id, scale, r)).min_by(|a, b| a.dtw_px.mean.total_cmp(&b.dtw_px.mean));
+    let best = Recipe::OURS.into_iter().filter_map(|r| find(file, id, scale, r.name())).min_by(|a, b| a.dtw_px.mean.total_cmp(&b.dtw_px.mean));
     match best {
-        Some(c) if c.recipe == "long" => format!("{} ({}, {} epochs)", ours(file, all, id, scale, "long"), c.recipe, c.epochs),
-        _ => ours(file, all, id, scale, "ours"),
+        Some(c) if c.recipe != Recipe::Ours.name() => format!("{} ({}, {} epochs)", ours(file, all, id, scale, &c.recipe), c.recipe, c.epochs),
+        _ => ours(file, all, id, scale, Recipe::Ours.name()),
     }
 }
 
@@ -213,7 +223,7 @@ fn details(file: &TableFile, all: &[Row], table: u8) -> String {
         .iter()
         .filter(|r| r.table == table)
         .flat_map(|r| r.cells.iter().map(move |&(s, _)| r.cell_id(s)))
-        .filter(|id| find(file, id, "full", "paper").is_none())
+        .filter(|id| find(file, id, "full", Recipe::Paper.name()).is_none())
         .collect();
     if !missing.is_empty() {
         let _ = write!(md, "\nCells not yet measured at full scale: {}.\n", missing.join(", "));
@@ -239,7 +249,7 @@ fn table1_md(file: &TableFile, all: &[Row]) -> String {
     let mut md = header(file, "Table I — DMP and AL-DMP heads, four losses, s-MNIST digits 0, 6, 8, 9 (40×40)");
     md += "Ours under the paper's protocol (`full`, `quick`), and under our recipe (fresh samples every epoch, \
            lr 1e-3 with warm-up and cosine decay; AL-DMP path-loss rows only; levers in [recipe.md](recipe.md)): \
-           `ours` (80 epochs at full scale, 50 at quick) or, where it is better, `long` (the same over 300 and 150), named.\n\n";
+           `ours` or, where it is better, `long` or `wide` (recipe.md), named.\n\n";
     md += "| network | row | paper | full | quick | our recipe, full | our recipe, quick |\n|---|---|---|---|---|---|---|\n";
     for r in all.iter().filter(|r| r.table == 1) {
         let _ = writeln!(
@@ -248,8 +258,8 @@ fn table1_md(file: &TableFile, all: &[Row]) -> String {
             r.net.name(),
             r.label(),
             paper(r, 40),
-            ours(file, all, &r.id, "full", "paper"),
-            ours(file, all, &r.id, "quick", "paper"),
+            ours(file, all, &r.id, "full", Recipe::Paper.name()),
+            ours(file, all, &r.id, "quick", Recipe::Paper.name()),
             best_recipe(file, all, &r.id, "full"),
             best_recipe(file, all, &r.id, "quick")
         );
@@ -302,7 +312,13 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
             match t2.iter().find(|r| r.net.name() == net && r.head == head && r.ts == ts && r.cells.iter().any(|(s, _)| *s == size)) {
                 Some(r) => {
                     let id = r.cell_id(size);
-                    let _ = write!(line, " {} | {} | {} |", paper(r, size), ours(file, all, &id, "full", "paper"), ours(file, all, &id, "quick", "paper"));
+                    let _ = write!(
+                        line,
+                        " {} | {} | {} |",
+                        paper(r, size),
+                        ours(file, all, &id, "full", Recipe::Paper.name()),
+                        ours(file, all, &id, "quick", Recipe::Paper.name())
+                    );
                     if head == dmp::Kind::ArcLength {
                         let _ = write!(line, " {} | {} |", best_recipe(file, all, &id, "full"), best_recipe(file, all, &id, "quick"));
                     }
@@ -315,4 +331,51 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
         md.push('\n');
     }
     md + &capped_note(file, all) + &details(file, all, 2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The "our recipe" column names the best of `ours`, `long` and `wide`, with its epochs,
+    /// and shows `ours` plain when it is the best.
+    #[test]
+    fn the_our_recipe_column_shows_the_best_recipe_by_name() {
+        let all = super::super::rows::all();
+        let id = "t1-imednet-aldmp-path";
+        let cell = |recipe: Recipe, mean: f64, epochs: usize| Cell {
+            id: id.into(),
+            table: 1,
+            net: "imednet".into(),
+            head: "aldmp".into(),
+            loss: "path".into(),
+            ts: false,
+            train_size: 40,
+            test_size: 40,
+            scale: "full".into(),
+            recipe: recipe.name().into(),
+            epochs,
+            epoch_cap: epochs,
+            best_epoch: epochs,
+            early_stopped: false,
+            train_samples: 14_000,
+            train_seconds: 1.0,
+            dtw_px: Stat { mean, std: 0.01, n: Some(3000) },
+            dtw_mean_aligned_px: Stat { mean, std: 0.01, n: Some(3000) },
+            snapped_dtw_px: None,
+            eq24: None,
+            paper: None,
+            same_as: None,
+        };
+        let file = |rows| TableFile { command: String::new(), machine: String::new(), rows };
+        let three = file(vec![cell(Recipe::Ours, 0.084, 80), cell(Recipe::Long, 0.059, 300), cell(Recipe::Wide, 0.045, 300)]);
+        assert_eq!(best_recipe(&three, &all, id, "full"), "0.045 ± 0.010 (wide, 300 epochs)");
+        let long_best = file(vec![cell(Recipe::Ours, 0.084, 80), cell(Recipe::Long, 0.059, 300), cell(Recipe::Wide, 0.07, 300)]);
+        assert_eq!(best_recipe(&long_best, &all, id, "full"), "0.059 ± 0.010 (long, 300 epochs)");
+        let ours_best = file(vec![cell(Recipe::Ours, 0.05, 80), cell(Recipe::Paper, 0.01, 300)]);
+        assert_eq!(best_recipe(&ours_best, &all, id, "full"), "0.050 ± 0.010");
+        assert_eq!(best_recipe(&ours_best, &all, id, "quick"), "—");
+        // The prose's budgets are the scales' own.
+        assert_eq!(budgets(|s| s.long_epochs), "300 epochs at full scale, 150 at quick");
+    }
 }

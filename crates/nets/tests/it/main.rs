@@ -110,7 +110,7 @@ fn every_net_and_head_runs_forward_and_backward() {
     let c = Net::new(net(Arch::Cimednet, Kind::ArcLength, 40), 1, &dev).unwrap();
     assert!(c.forward(&Tensor::zeros((1, 1, 60, 60), DType::F32, &dev).unwrap()).unwrap_err().to_string().contains("40×40"));
     // The original's sizes (docs/nets.md): CIMEDNet flattens 20·32·32 = 20480 values.
-    assert!(nets::table(Arch::Cimednet, 40, 56).contains(&nets::Layer::Linear { fin: 20480, fout: 600 }));
+    assert!(nets::table(Arch::Cimednet, 40, 56, None).contains(&nets::Layer::Linear { fin: 20480, fout: 600 }));
 }
 
 #[test]
@@ -674,4 +674,48 @@ fn snapping_onto_the_ink_brings_the_shipped_models_path_closer_to_the_true_one()
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     // Measured: 0.072 px against 0.254 (every scene closer).
     assert!(mean(&snapped) < 0.5 * mean(&raw) && snapped.iter().zip(&raw).all(|(s, r)| s < r), "snapped {snapped:?} against the network's {raw:?}");
+}
+
+/// A code width replaces exactly the decoder's narrow layers (the layer table's own count,
+/// against sizes written out by hand), survives a checkpoint, and leaves a paper-sized
+/// network's header as it was (no `code_width` key), so older checkpoints read as `None`.
+#[test]
+fn a_code_width_widens_only_the_decoders_narrow_layers_and_survives_a_checkpoint() {
+    use nets::Layer::Linear;
+    let (p, w) = (56, 64);
+    let fc = |fin: usize, fout: usize| fin * fout + fout;
+    // (arch, input, the paper's narrow layers, the same widened), as (fin, fout) pairs.
+    let cases = [
+        (Arch::Imednet, 40, vec![(200, 20), (20, 35), (35, p)], vec![(200, w), (w, w), (w, p)]),
+        (Arch::Cimednet, 40, vec![(200, 20), (20, 35), (35, p)], vec![(200, w), (w, w), (w, p)]),
+        (Arch::Vimednet, 40, vec![(200, 35), (35, p)], vec![(200, w), (w, p)]),
+    ];
+    for (arch, input, paper, wide) in cases {
+        let (a, b) = (nets::table(arch, input, p, None), nets::table(arch, input, p, Some(w)));
+        let linears = |t: &[nets::Layer]| t.iter().filter_map(|l| if let Linear { fin, fout } = *l { Some((fin, fout)) } else { None }).collect::<Vec<_>>();
+        let (la, lb) = (linears(&a), linears(&b));
+        assert_eq!(la[la.len() - paper.len()..], paper[..], "{arch:?}: the paper's decoder");
+        assert_eq!(lb[lb.len() - wide.len()..], wide[..], "{arch:?}: widened");
+        assert_eq!(la[..la.len() - paper.len()], lb[..lb.len() - wide.len()], "{arch:?}: the layers before are unchanged");
+        assert_eq!(a.len(), b.len(), "{arch:?}: same depth");
+        let delta = wide.iter().map(|&(i, o)| fc(i, o)).sum::<usize>() as i64 - paper.iter().map(|&(i, o)| fc(i, o)).sum::<usize>() as i64;
+        assert_eq!(nets::parameter_count(&b) as i64 - nets::parameter_count(&a) as i64, delta, "{arch:?}");
+    }
+    let zero = nets::NetConfig { code_width: Some(0), ..net(Arch::Imednet, Kind::ArcLength, 40) };
+    assert!(zero.validate().unwrap_err().to_string().contains("code width 0"));
+
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let dev = cpu();
+    for (code_width, dir) in [(None, temp_dir("paper-code")), (Some(w), temp_dir("wide-code"))] {
+        let mut cfg = train_config(Arch::Vimednet, LossKind::Path, 1);
+        cfg.net.code_width = code_width;
+        nets::train(&dir, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
+        let model = Model::load(&dir, nets::Checkpoint::Last, &dev).unwrap();
+        assert_eq!(model.net.config().code_width, code_width);
+        let bytes = std::fs::read(dir.join("last.safetensors")).unwrap();
+        let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+        let header = &meta.metadata().as_ref().unwrap()["im2path"];
+        assert_eq!(header.contains("code_width"), code_width.is_some(), "{header}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 }

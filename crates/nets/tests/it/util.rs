@@ -29,5 +29,5 @@ pub fn noise<S: Into<candle_core::Shape>>(shape: S, lo: f32, hi: f32, seed: u64)
 }
 
 pub fn net(arch: Arch, head: Kind, input: usize) -> NetConfig {
-    NetConfig { arch, head, input, n_basis: 25, dim: 2, segments: 1 }
+    NetConfig { arch, head, input, n_basis: 25, dim: 2, segments: 1, code_width: None }
 }
