@@ -103,17 +103,17 @@ pub fn table(arch: Arch, input: usize, outputs: usize, code_width: Option<usize>
         }
         v
     };
+    // IMEDNet's and CIMEDNet's code layers after the 200-wide one: the paper's 20-35, or W-W.
+    let (a, b) = code_width.map_or((20, 35), |w| (w, w));
     match arch {
         Arch::Imednet => {
             let mut v = vec![Flatten];
-            let (a, b) = code_width.map_or((20, 35), |w| (w, w));
             v.extend(fc(&[input * input, 1500, 1300, 1000, 600, 200, a, b, outputs]));
             v
         }
         Arch::Cimednet => {
             let side = input - 8;
             let mut v = vec![Conv { cin: 1, cout: 10, k: 5, pad: 0 }, Tanh, Conv { cin: 10, cout: 20, k: 5, pad: 0 }, Tanh, Flatten];
-            let (a, b) = code_width.map_or((20, 35), |w| (w, w));
             v.extend(fc(&[20 * side * side, 600, 200, a, b, outputs]));
             v
         }

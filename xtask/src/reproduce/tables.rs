@@ -167,7 +167,12 @@ fn budget_capped(c: &Cell, all: &[Row]) -> bool {
 const CAPPED: &str = "‡";
 
 fn ours(file: &TableFile, all: &[Row], id: &str, scale: &str, recipe: &str) -> String {
-    find(file, id, scale, recipe).map_or("—".into(), |c| if budget_capped(c, all) { format!("{} {CAPPED}", stat(&c.dtw_px)) } else { stat(&c.dtw_px) })
+    find(file, id, scale, recipe).map_or("—".into(), |c| cell_stat(c, all))
+}
+
+/// `c`'s `dtw_px`, marked when [`budget_capped`].
+fn cell_stat(c: &Cell, all: &[Row]) -> String {
+    if budget_capped(c, all) { format!("{} {CAPPED}", stat(&c.dtw_px)) } else { stat(&c.dtw_px) }
 }
 
 /// The "our recipe" column of cell `id` at `scale`: the best of [`Recipe::OURS`]; any but
@@ -175,8 +180,9 @@ fn ours(file: &TableFile, all: &[Row], id: &str, scale: &str, recipe: &str) -> S
 fn best_recipe(file: &TableFile, all: &[Row], id: &str, scale: &str) -> String {
     let best = Recipe::OURS.into_iter().filter_map(|r| find(file, id, scale, r.name())).min_by(|a, b| a.dtw_px.mean.total_cmp(&b.dtw_px.mean));
     match best {
-        Some(c) if c.recipe != Recipe::Ours.name() => format!("{} ({}, {} epochs)", ours(file, all, id, scale, &c.recipe), c.recipe, c.epochs),
-        _ => ours(file, all, id, scale, Recipe::Ours.name()),
+        Some(c) if c.recipe != Recipe::Ours.name() => format!("{} ({}, {} epochs)", cell_stat(c, all), c.recipe, c.epochs),
+        Some(c) => cell_stat(c, all),
+        None => "—".into(),
     }
 }
 
