@@ -53,6 +53,11 @@ pub struct Args {
     /// Use the last checkpoint instead of the best.
     #[arg(long)]
     pub last: bool,
+    /// More runs of the same head, DMP constants and input size: the networks' raw outputs
+    /// are averaged with --run's and the mean is scored (an ensemble); reports are named
+    /// `…_ensemble_K`.
+    #[arg(long, value_delimiter = ',', conflicts_with_all = ["real", "scenes"])]
+    pub ensemble: Vec<PathBuf>,
     /// cpu or cuda.
     #[arg(long, value_enum, default_value_t = Device::Cpu)]
     pub device: Device,
@@ -99,6 +104,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let _lock = crate::fsutil::DirLock::acquire(run_dir)?;
     // Loaded under the lock: not mid-write.
     let model = Model::load(run_dir, args.checkpoint(), &device)?;
+    let members = load_members(&model, run_dir, &args.ensemble, args.checkpoint(), &device)?;
     let ds = synth::Dataset::read(dataset)?;
     let sizes = args.sizes.clone();
     let mut jobs: Vec<(String, Tensor, Vec<usize>)> = Vec::new();
@@ -122,8 +128,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     println!("| images | samples | dtw_px (mean ± std) | dtw_mean_aligned_px (mean ± std) |\n|---|---|---|---|");
     for (name, images, indices) in jobs {
-        let (report, predicted) = nets::evaluate(&model, &ds, &images, &indices, args.split.name())?;
-        write_report(run_dir, &name, &report, &model, dataset)?;
+        let params = ensemble_params(&model, &members, &ds, &images)?;
+        let (report, predicted) = nets::score(&ds, model.train.net.output(), &params, &indices, args.split.name(), images.dim(3)?)?;
+        let name = if members.is_empty() { name } else { format!("{name}_ensemble_{}", members.len() + 1) };
+        write_report_of(run_dir, &args.ensemble, &name, &report, &model, dataset)?;
         examples_png(&run_dir.join(format!("{name}.png")), &ds, &report, &predicted)?;
         let (a, b) = (&report.overall.dtw_px, &report.overall.dtw_mean_aligned_px);
         println!("| {0}×{0} | {1} | {2:.4} ± {3:.4} | {4:.4} ± {5:.4} |", report.image_size, report.samples.len(), a.mean, a.std, b.mean, b.std);
@@ -132,10 +140,50 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The ensemble's other members, checked against `model` (of `run`, whose lock the caller
+/// holds): the same output head (so their raw outputs mean the same thing) and the same DMP
+/// constants.
+fn load_members(model: &Model, run: &Path, runs: &[PathBuf], checkpoint: nets::Checkpoint, device: &candle_core::Device) -> anyhow::Result<Vec<Model>> {
+    let same = |a: &Path, b: &Path| a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok() == Some(a));
+    let mut members = Vec::new();
+    for dir in runs {
+        let _lock = if same(dir, run) { None } else { Some(crate::fsutil::DirLock::acquire(dir)?) };
+        let m = Model::load(dir, checkpoint, device).with_context(|| format!("loading the ensemble member {}", dir.display()))?;
+        if m.train.net.output() != model.train.net.output() || m.train.net.input != model.train.net.input {
+            bail!("{}: its network's head or input size differs from the first run's; an ensemble averages outputs of one kind", dir.display());
+        }
+        m.dmp.ensure_same(&model.dmp, "the first run").with_context(|| format!("ensemble member {}", dir.display()))?;
+        members.push(m);
+    }
+    Ok(members)
+}
+
+/// The mean of the raw outputs of `model` and `members` for `images` (`model`'s alone when
+/// there are no members).
+fn ensemble_params(model: &Model, members: &[Model], ds: &synth::Dataset, images: &Tensor) -> anyhow::Result<Vec<f64>> {
+    let mut sum = nets::predict_for(model, ds, images)?;
+    for m in members {
+        for (s, p) in sum.iter_mut().zip(nets::predict_for(m, ds, images)?) {
+            *s += p;
+        }
+    }
+    let k = (members.len() + 1) as f64;
+    Ok(sum.into_iter().map(|s| s / k).collect())
+}
+
 pub(crate) fn write_report(run: &Path, name: &str, report: &nets::Report, model: &Model, dataset: &Path) -> anyhow::Result<()> {
+    write_report_of(run, &[], name, report, model, dataset)
+}
+
+/// [`write_report`] of the ensemble of `run` and `members`.
+fn write_report_of(run: &Path, members: &[PathBuf], name: &str, report: &nets::Report, model: &Model, dataset: &Path) -> anyhow::Result<()> {
     let t = &model.train;
+    let mut command = format!("cargo xtask eval --run {} --dataset {}", run.display(), dataset.display());
+    if !members.is_empty() {
+        command += &format!(" --ensemble {}", members.iter().map(|m| m.display().to_string()).collect::<Vec<_>>().join(","));
+    }
     let doc = serde_json::json!({
-        "command": format!("cargo xtask eval --run {} --dataset {}", run.display(), dataset.display()),
+        "command": command,
         "net": t.net.arch.name(), "head": t.net.head, "loss": t.loss,
         "report": report,
     });

@@ -54,6 +54,10 @@ pub struct Args {
     /// L2 weight decay (the original: 2.5e-5).
     #[arg(long, default_value_t = 2.5e-5)]
     pub weight_decay: f64,
+    /// Adam's epsilon, added to the root of the second moment (the original: 1e-3; PyTorch's
+    /// default is 1e-8). Once the gradients are smaller than it, it shrinks every step.
+    #[arg(long, default_value_t = 1e-3)]
+    pub adam_eps: f64,
     /// Seed of the initialization and shuffles.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -110,7 +114,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         epochs: args.epochs,
         patience: args.patience,
         batch: args.batch,
-        adam: AdamConfig { lr: args.lr, weight_decay: args.weight_decay, ..AdamConfig::default() },
+        adam: AdamConfig { lr: args.lr, weight_decay: args.weight_decay, eps: args.adam_eps, ..AdamConfig::default() },
         seed: args.seed,
         schedule: match args.lr_schedule {
             Schedule::Constant => LrSchedule::Constant,

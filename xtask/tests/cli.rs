@@ -476,3 +476,37 @@ fn verifier_rejects_bad_arguments_without_writing() {
     assert!(!dir.join(".model.lock").exists(), "the folder's lock is released");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_ensemble_averages_its_members_and_refuses_a_member_of_another_head() {
+    let dir = std::env::temp_dir().join(format!("im2path-ensemble-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        let (ok, stdout, stderr) = xtask(args, &dir);
+        assert!(ok, "{args:?}: {stdout}\n{stderr}");
+        stdout
+    };
+    run(&["gen-data", "--per-digit", "8", "--digits", "0,6", "--out", "ds"]);
+    for (out, seed, head) in [("a", "1", "aldmp"), ("b", "2", "aldmp"), ("d", "1", "dmp")] {
+        run(&["train", "--net", "imednet", "--head", head, "--dataset", "ds", "--out", out, "--epochs", "1", "--seed", seed]);
+    }
+    let per_sample = |file: &str| -> Vec<f64> {
+        let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap();
+        doc["report"]["samples"].as_array().unwrap().iter().map(|s| s["dtw_px"].as_f64().unwrap()).collect()
+    };
+    run(&["eval", "--run", "a", "--dataset", "ds"]);
+    let alone = per_sample("a/eval_test.json");
+    // The mean of a network and itself is that network: every sample scores the same.
+    run(&["eval", "--run", "a", "--ensemble", "a", "--dataset", "ds"]);
+    assert_eq!(per_sample("a/eval_test_ensemble_2.json"), alone);
+    run(&["eval", "--run", "b", "--dataset", "ds"]);
+    run(&["eval", "--run", "a", "--ensemble", "b", "--dataset", "ds"]);
+    let mixed = per_sample("a/eval_test_ensemble_2.json");
+    assert_ne!(mixed, alone);
+    assert_ne!(mixed, per_sample("b/eval_test.json"));
+    let (ok, stdout, stderr) = xtask(&["eval", "--run", "a", "--ensemble", "d", "--dataset", "ds"], &dir);
+    assert!(!ok, "{stdout}");
+    assert!(stderr.contains("head") && stderr.contains('d'), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -53,6 +53,17 @@ pub use geometry::{DigitPath, PATCH, PATH_STEP};
 pub use scene::{Ink, Scene, SceneOptions, scene, strokes};
 pub use schema::Array;
 
+/// The radius of s-MNIST's disc stamp, px: a pixel is ink when its centre lies closer than
+/// this to a point of the path.
+pub const SMNIST_RADIUS: f64 = 1.0;
+
+/// s-MNIST's 40×40 binary image of a path (`n × 2`, patch pixels, dense along the path: the
+/// generator's points are [`PATH_STEP`] apart), exactly as the generator draws it: whether
+/// each pixel is ink, row-major.
+pub fn smnist_image(points: &nalgebra::DMatrix<f64>) -> Vec<bool> {
+    render::binary(points, PATCH, SMNIST_RADIUS).data.iter().map(|&v| v > 0.5).collect()
+}
+
 /// The datasets of the paper (section VI-A).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]

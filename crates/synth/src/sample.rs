@@ -76,7 +76,8 @@ pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool
         return targets(ctx, digit, digit_path, image, [0, 0], -1, Vec::new(), &mut rng);
     }
     let points = &digit_path.points;
-    let patch = if ctx.kind.grayscale() { render::grayscale(points, PATCH, 0.5 + rng.random::<f64>()) } else { render::binary(points, PATCH, 1.0) };
+    let patch =
+        if ctx.kind.grayscale() { render::grayscale(points, PATCH, 0.5 + rng.random::<f64>()) } else { render::binary(points, PATCH, crate::SMNIST_RADIUS) };
     let (mut image, mut offset, mut background) = (render::to_u8(&patch, ctx.kind.pixel_max()), [0, 0], -1);
     let mut sized = Vec::new();
     if ctx.kind.background() {

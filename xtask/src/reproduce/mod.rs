@@ -9,6 +9,7 @@
 //! of other scales already in the results files.
 
 mod figures;
+mod floor;
 mod rows;
 mod tables;
 
@@ -61,6 +62,17 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Instead of training: measure how far apart the AL-DMPs that draw exactly the same
+    /// Table I image lie (a floor for any predictor that knows only that), on this scale's
+    /// s-MNIST test split, and write floor.{json,md}.
+    #[arg(long, conflicts_with_all = ["only", "list", "max_epochs"])]
+    pub floor: bool,
+    /// With --floor: how many test samples to walk.
+    #[arg(long, default_value_t = 200, requires = "floor")]
+    pub floor_samples: usize,
+    /// With --floor: steps of each walk after its burn-in (200 paths are kept of them).
+    #[arg(long, default_value_t = 2000, requires = "floor")]
+    pub floor_steps: usize,
 }
 
 /// `--table`.
@@ -222,29 +234,47 @@ impl Recipe {
         if self == Recipe::Paper { row.id.clone() } else { format!("{}-{}", row.id, self.name()) }
     }
 
+    /// Whether each epoch trains on fresh samples from the generator.
+    fn fresh_samples(self) -> bool {
+        matches!(self, Recipe::Fresh | Recipe::Ours | Recipe::Long | Recipe::Wide)
+    }
+
+    /// Whether the learning rate is 1e-3 with a warm-up and a cosine decay.
+    fn cosine_lr(self) -> bool {
+        matches!(self, Recipe::Cosine | Recipe::Ours | Recipe::Long | Recipe::Wide)
+    }
+
+    /// The epoch budget of a recipe of ours for `row` (no early stop: the schedule runs out).
+    fn epoch_budget(self, row: &Row, scale: &Scale) -> usize {
+        match (self, row.table) {
+            (Recipe::Long | Recipe::Wide, _) => scale.long_epochs,
+            (_, 1) => scale.recipe_t1_epochs,
+            _ => scale.recipe_t2_epochs,
+        }
+    }
+
+    /// The decoder's code width (`nets::table`); `None` keeps the paper's.
+    pub fn code_width(self) -> Option<usize> {
+        (self == Recipe::Wide).then_some(WIDE_CODE)
+    }
+
     /// `cfg` (the paper's settings for this row) changed by the recipe; `train_samples` is
     /// the size of the dataset's training split (each epoch draws as many fresh ones).
     fn apply(self, mut cfg: TrainConfig, row: &Row, scale: &Scale, train_samples: usize, digits: usize) -> TrainConfig {
         if self == Recipe::Paper {
             return cfg;
         }
-        cfg.epochs = match (self, row.table) {
-            (Recipe::Long | Recipe::Wide, _) => scale.long_epochs,
-            (_, 1) => scale.recipe_t1_epochs,
-            _ => scale.recipe_t2_epochs,
-        };
+        cfg.epochs = self.epoch_budget(row, scale);
         // The schedule runs to its end; the best validation epoch is kept.
         cfg.patience = cfg.epochs;
-        if matches!(self, Recipe::Fresh | Recipe::Ours | Recipe::Long | Recipe::Wide) {
+        if self.fresh_samples() {
             cfg.fresh = Some(nets::FreshData { per_digit: train_samples.div_ceil(digits.max(1)), seed: cfg.seed ^ crate::train::FRESH_SEED });
         }
-        if matches!(self, Recipe::Cosine | Recipe::Ours | Recipe::Long | Recipe::Wide) {
+        if self.cosine_lr() {
             cfg.adam.lr = 1e-3;
             cfg.schedule = nets::LrSchedule::WarmupCosine { warmup: 3, floor: 0.01 };
         }
-        if self == Recipe::Wide {
-            cfg.net.code_width = Some(WIDE_CODE);
-        }
+        cfg.net.code_width = self.code_width();
         cfg
     }
 }
@@ -330,6 +360,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let budget = Budget { max_epochs: args.max_epochs };
     let all = rows::all();
+    if args.floor {
+        crate::set_threads(args.threads)?;
+        let row = all.iter().find(|r| r.table == 1 && !r.ts).expect("Table I has plain s-MNIST rows");
+        let ds = ensure_dataset(&args.root.join(scale.name), row, &scale, "[floor]")?;
+        let opts = floor::FloorOptions { samples: args.floor_samples, steps: args.floor_steps, thin: (args.floor_steps / 200).max(1), ..Default::default() };
+        return floor::write(&args.results, &ds, &scale, &opts);
+    }
     if let Some(bad) = args.only.iter().find(|id| !all.iter().any(|r| &r.id == *id)) {
         bail!("--only: no row {bad:?} (`cargo xtask reproduce --list` prints the ids)");
     }

@@ -29,7 +29,7 @@ pub fn read_cells(path: &Path) -> anyhow::Result<Vec<Cell>> {
 }
 
 /// A results file `table{1,2}.json`, or `None` where there is none yet.
-fn read_table(path: &Path) -> anyhow::Result<Option<TableFile>> {
+pub(super) fn read_table(path: &Path) -> anyhow::Result<Option<TableFile>> {
     if !path.exists() {
         return Ok(None);
     }

@@ -44,6 +44,30 @@ fn paths_are_smooth_inside_the_patch_and_covered_by_the_stroke() {
     println!("sharpest turn between 0.2-px steps inside a segment: {worst_turn:.2}°");
 }
 
+/// `smnist_image` against the generator's stored images and against brute force (every pixel
+/// centre's distance to every path point).
+#[test]
+fn smnist_image_redraws_the_generators_images() {
+    let ds = synth::generate(&opts(DatasetKind::Smnist, 4, &ALL_DIGITS), &|_| {}).unwrap();
+    let images = ds.u8(synth::Array::Images).unwrap();
+    for i in 0..ds.len() {
+        let p = ds.path(i).unwrap();
+        let drawn = synth::smnist_image(&p);
+        let brute: Vec<bool> = (0..1600)
+            .map(|k| {
+                let (cx, cy) = ((k % 40) as f64 + 0.5, (k / 40) as f64 + 0.5);
+                (0..p.nrows()).any(|r| (p[(r, 0)] - cx).hypot(p[(r, 1)] - cy) < synth::SMNIST_RADIUS)
+            })
+            .collect();
+        assert_eq!(drawn, brute, "sample {i}: the stamp against brute force");
+        let stored: Vec<bool> = images[i * 1600..(i + 1) * 1600].iter().map(|&v| v == 1).collect();
+        let differ = drawn.iter().zip(&stored).filter(|(a, b)| a != b).count();
+        // The stored path is f32: a pixel centre within ~1e-6 px of the stamp's edge could
+        // flip; none did when this was written.
+        assert_eq!(differ, 0, "sample {i}: {differ} pixels differ from the stored image");
+    }
+}
+
 #[test]
 fn aldmp_targets_reproduce_the_path() {
     let ds = synth::generate(&opts(DatasetKind::Smnist, 5, &[0, 6, 8, 9]), &|_| {}).unwrap();
