@@ -49,6 +49,9 @@ pub struct SampleFloor {
     pub spread_px: f64,
     /// Mean `dtw_px` of the kept paths from the fit the walk started at.
     pub from_fit_px: f64,
+    /// `spread_px` of the walk's first eighth, quarter and half (the paths kept by then):
+    /// whether it still grows with the walk's length.
+    pub spread_prefix_px: [f64; 3],
     /// Share of the proposed steps that kept the image.
     pub acceptance: f64,
     /// Paths kept.
@@ -65,6 +68,7 @@ pub fn write(results: &std::path::Path, ds: &Dataset, scale: &super::Scale, opts
         super::Stat { mean: s.mean, std: s.std, n: Some(s.count) }
     };
     let (spread, from_fit, acceptance) = (stat(|s| s.spread_px), stat(|s| s.from_fit_px), stat(|s| s.acceptance));
+    let prefixes = [stat(|s| s.spread_prefix_px[0]), stat(|s| s.spread_prefix_px[1]), stat(|s| s.spread_prefix_px[2])];
     let seconds = started.elapsed().as_secs_f64();
     let command = format!("cargo xtask reproduce --floor --scale {} --floor-samples {} --floor-steps {}", scale.name, opts.samples, opts.steps);
     println!(
@@ -73,7 +77,7 @@ pub fn write(results: &std::path::Path, ds: &Dataset, scale: &super::Scale, opts
     );
     let doc = serde_json::json!({
         "command": command, "machine": crate::reproduce::machine(), "scale": scale.name, "options": opts, "seconds": seconds,
-        "spread_px": spread, "from_fit_px": from_fit, "acceptance": acceptance, "samples": samples,
+        "spread_px": spread, "spread_prefix_px": prefixes, "from_fit_px": from_fit, "acceptance": acceptance, "samples": samples,
     });
     crate::fsutil::write_atomic(&results.join("floor.json"), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
     let table1 = super::tables::read_table(&results.join("table1.json"))?;
@@ -114,6 +118,16 @@ fn markdown(command: &str, samples: &[SampleFloor], opts: &FloorOptions, seconds
         md += &row(&d.to_string(), &samples.iter().filter(|s| s.digit == d).collect::<Vec<_>>());
     }
     md += &row("**all**", &samples.iter().collect::<Vec<_>>());
+    let mean = |f: &dyn Fn(&SampleFloor) -> f64| samples.iter().map(f).sum::<f64>() / samples.len().max(1) as f64;
+    let _ = writeln!(
+        md,
+        "\nThe spread over the first eighth, quarter and half of each walk and over all of it: {:.4}, {:.4}, {:.4}, {:.4} px \
+         (each the mean over the samples). Where it still grows, longer walks reach paths farther apart that draw the same image.",
+        mean(&|s| s.spread_prefix_px[0]),
+        mean(&|s| s.spread_prefix_px[1]),
+        mean(&|s| s.spread_prefix_px[2]),
+        mean(&|s| s.spread_px)
+    );
     if let Some(t) = table1 {
         md += "\nTable I's AL-DMP path-loss cells at full scale (table1.json), for comparison:\n\n| cell | recipe | dtw_px |\n|---|---|---|\n";
         for c in t.rows.iter().filter(|c| c.scale == "full" && c.head == "aldmp" && c.loss == "path" && c.same_as.is_none()) {
@@ -161,8 +175,13 @@ pub fn measure(ds: &Dataset, opts: &FloorOptions) -> anyhow::Result<Vec<SampleFl
             let truth_points = ds.path(i)?.nrows();
             let walk = Walk { layout, solver: &solver, scale: &scale, points: truth_points };
             let seed = opts.seed ^ (k as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-            let (spread_px, from_fit_px, acceptance, kept) = walk.run(&fits[i * p..(i + 1) * p], opts, seed)?.summary()?;
-            Ok(SampleFloor { index: i, digit: digits[i], spread_px, from_fit_px, acceptance, kept })
+            let result = walk.run(&fits[i * p..(i + 1) * p], opts, seed)?;
+            let (spread_px, from_fit_px, acceptance, kept) = result.summary(result.kept.len())?;
+            let mut spread_prefix_px = [0.0; 3];
+            for (k, part) in [8, 4, 2].into_iter().enumerate() {
+                spread_prefix_px[k] = result.summary(result.kept.len().div_ceil(part))?.0;
+            }
+            Ok(SampleFloor { index: i, digit: digits[i], spread_px, from_fit_px, spread_prefix_px, acceptance, kept })
         })
         .collect()
 }
@@ -178,21 +197,17 @@ struct Walk<'a> {
 }
 
 impl Walk<'_> {
-    /// The path of `params` sampled densely enough to draw (≤ 0.1 px apart) and at the
-    /// truth's point count.
-    fn paths(&self, params: &[f64]) -> anyhow::Result<(DMatrix<f64>, DMatrix<f64>)> {
-        let head = nets::Head { layout: self.layout, segments: 1 };
-        let coarse = head.path(self.solver, params, self.points)?;
-        let length: f64 = (1..coarse.nrows()).map(|r| (coarse[(r, 0)] - coarse[(r - 1, 0)]).hypot(coarse[(r, 1)] - coarse[(r - 1, 1)])).sum();
-        let dense = head.path(self.solver, params, ((length / 0.1).ceil() as usize + 1).max(self.points))?;
-        Ok((dense, coarse))
+    /// The path of `params` at the truth's point count: about [`synth::PATH_STEP`] apart, as
+    /// the generator's points are when it draws the image.
+    fn path(&self, params: &[f64]) -> anyhow::Result<DMatrix<f64>> {
+        Ok(nets::Head { layout: self.layout, segments: 1 }.path(self.solver, params, self.points)?)
     }
 
     /// Walks from `fit` through the AL-DMPs that draw the image `fit` draws.
     fn run(&self, fit: &[f64], opts: &FloorOptions, seed: u64) -> anyhow::Result<WalkResult> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let (dense, start) = self.paths(fit)?;
-        let image = synth::smnist_image(&dense);
+        let start = self.path(fit)?;
+        let image = synth::smnist_image(&start);
         let mut state = fit.to_vec();
         let mut current = start.clone();
         // Relative step size, tuned during the burn-in towards a quarter of steps accepted
@@ -202,11 +217,11 @@ impl Walk<'_> {
         let mut kept = Vec::new();
         for step in 0..opts.burn_in + opts.steps {
             let proposal: Vec<f64> = state.iter().zip(self.scale).map(|(x, s)| x + sigma * s * normal(&mut rng)).collect();
-            let (dense, coarse) = self.paths(&proposal)?;
-            let ok = coarse.iter().all(|v| v.is_finite()) && synth::smnist_image(&dense) == image;
+            let path = self.path(&proposal)?;
+            let ok = path.iter().all(|v| v.is_finite()) && synth::smnist_image(&path) == image;
             if ok {
                 state = proposal;
-                current = coarse;
+                current = path;
             }
             if step < opts.burn_in {
                 sigma *= if ok { 1.1 } else { 0.97 };
@@ -233,13 +248,14 @@ struct WalkResult {
 }
 
 impl WalkResult {
-    /// (spread, distance from the fit, acceptance, paths kept).
-    fn summary(&self) -> anyhow::Result<(f64, f64, f64, usize)> {
-        let n = self.kept.len();
+    /// (spread, distance from the fit, acceptance, paths) of the first `n` paths kept.
+    fn summary(&self, n: usize) -> anyhow::Result<(f64, f64, f64, usize)> {
+        let kept = &self.kept[..n.min(self.kept.len())];
+        let n = kept.len();
         anyhow::ensure!(n > 0, "the walk kept no paths");
-        let mean = self.kept.iter().fold(DMatrix::zeros(self.start.nrows(), 2), |acc, (_, k)| acc + k) / n as f64;
-        let spread = self.kept.iter().map(|(_, k)| dtw_px(k, &mean)).sum::<anyhow::Result<f64>>()? / n as f64;
-        let from_fit = self.kept.iter().map(|(_, k)| dtw_px(k, &self.start)).sum::<anyhow::Result<f64>>()? / n as f64;
+        let mean = kept.iter().fold(DMatrix::zeros(self.start.nrows(), 2), |acc, (_, k)| acc + k) / n as f64;
+        let spread = kept.iter().map(|(_, k)| dtw_px(k, &mean)).sum::<anyhow::Result<f64>>()? / n as f64;
+        let from_fit = kept.iter().map(|(_, k)| dtw_px(k, &self.start)).sum::<anyhow::Result<f64>>()? / n as f64;
         Ok((spread, from_fit, self.acceptance, n))
     }
 }
@@ -262,7 +278,7 @@ mod tests {
     use super::*;
 
     /// On a small s-MNIST set: every path the walk keeps draws exactly its sample's image
-    /// (checked by drawing it again, densely), the walk moves (the paths differ from the fit),
+    /// (checked by integrating its parameters and drawing it again), the walk moves (the paths differ from the fit),
     /// and the image pins them: a path shifted by half a pixel draws another image, and no
     /// kept path is that far from the fit.
     #[test]
@@ -278,21 +294,21 @@ mod tests {
         for i in 0..ds.len() {
             let walk = Walk { layout, solver: &solver, scale: &scale, points: ds.path(i).unwrap().nrows() };
             let fit = &fits[i * p..(i + 1) * p];
-            let image = synth::smnist_image(&walk.paths(fit).unwrap().0);
+            let image = synth::smnist_image(&walk.path(fit).unwrap());
             let result = walk.run(fit, &opts, 11 + i as u64).unwrap();
             assert_eq!(result.kept.len(), 30);
             for (params, path) in &result.kept {
-                let (dense, coarse) = walk.paths(params).unwrap();
-                assert_eq!(synth::smnist_image(&dense), image, "sample {i}: a kept path draws another image");
-                assert_eq!(&coarse, path);
+                let again = walk.path(params).unwrap();
+                assert_eq!(synth::smnist_image(&again), image, "sample {i}: a kept path draws another image");
+                assert_eq!(&again, path);
             }
-            let (spread, from_fit, acceptance, _) = result.summary().unwrap();
+            let (spread, from_fit, acceptance, _) = result.summary(result.kept.len()).unwrap();
             assert!(spread > 1e-3 && from_fit > 1e-3, "sample {i}: the walk did not move ({spread}, {from_fit})");
             assert!((0.05..0.9).contains(&acceptance), "sample {i}: acceptance {acceptance}");
             let shifted = result.start.map(|v| v + 0.5);
-            let mut dense_shifted = walk.paths(fit).unwrap().0;
-            dense_shifted.column_mut(0).add_scalar_mut(0.5);
-            assert_ne!(synth::smnist_image(&dense_shifted), image, "sample {i}: half a pixel must show");
+            let mut moved = result.start.clone();
+            moved.column_mut(0).add_scalar_mut(0.5);
+            assert_ne!(synth::smnist_image(&moved), image, "sample {i}: half a pixel must show");
             let worst = result.kept.iter().map(|(_, k)| dtw_px(k, &result.start).unwrap()).fold(0.0, f64::max);
             assert!(worst < dtw_px(&shifted, &result.start).unwrap(), "sample {i}: a kept path {worst} px from the fit");
         }

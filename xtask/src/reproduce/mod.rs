@@ -200,17 +200,26 @@ pub enum Recipe {
     /// `long` with the decoder's narrow layers widened to [`WIDE_CODE`] (`nets::table`): whether
     /// the paper's 20-wide bottleneck limits the accuracy once overfitting is gone.
     Wide,
+    /// `wide` with the code [`WIDER_CODE`] wide and mini-batches of [`WIDER_BATCH`] (twice
+    /// the steps per epoch): how far a wider decoder and more steps take it.
+    Wider,
 }
 
 /// The code width of [`Recipe::Wide`]: as wide as the layer before the bottleneck.
 pub const WIDE_CODE: usize = 200;
 
+/// The code width of [`Recipe::Wider`].
+pub const WIDER_CODE: usize = 600;
+
+/// The mini-batch of [`Recipe::Wider`] (the paper's is 140).
+pub const WIDER_BATCH: usize = 70;
+
 impl Recipe {
     /// All, in the order the ablation table lists them.
-    pub const ALL: [Recipe; 6] = [Recipe::Paper, Recipe::Fresh, Recipe::Cosine, Recipe::Ours, Recipe::Long, Recipe::Wide];
+    pub const ALL: [Recipe; 7] = [Recipe::Paper, Recipe::Fresh, Recipe::Cosine, Recipe::Ours, Recipe::Long, Recipe::Wide, Recipe::Wider];
 
     /// The recipes the tables' "our recipe" columns choose the best of.
-    pub const OURS: [Recipe; 3] = [Recipe::Ours, Recipe::Long, Recipe::Wide];
+    pub const OURS: [Recipe; 4] = [Recipe::Ours, Recipe::Long, Recipe::Wide, Recipe::Wider];
 
     /// The name in flags, folders and results files.
     pub fn name(self) -> &'static str {
@@ -221,6 +230,7 @@ impl Recipe {
             Recipe::Ours => "ours",
             Recipe::Long => "long",
             Recipe::Wide => "wide",
+            Recipe::Wider => "wider",
         }
     }
 
@@ -236,26 +246,35 @@ impl Recipe {
 
     /// Whether each epoch trains on fresh samples from the generator.
     fn fresh_samples(self) -> bool {
-        matches!(self, Recipe::Fresh | Recipe::Ours | Recipe::Long | Recipe::Wide)
+        matches!(self, Recipe::Fresh | Recipe::Ours | Recipe::Long | Recipe::Wide | Recipe::Wider)
     }
 
     /// Whether the learning rate is 1e-3 with a warm-up and a cosine decay.
     fn cosine_lr(self) -> bool {
-        matches!(self, Recipe::Cosine | Recipe::Ours | Recipe::Long | Recipe::Wide)
+        matches!(self, Recipe::Cosine | Recipe::Ours | Recipe::Long | Recipe::Wide | Recipe::Wider)
     }
 
     /// The epoch budget of a recipe of ours for `row` (no early stop: the schedule runs out).
     fn epoch_budget(self, row: &Row, scale: &Scale) -> usize {
         match (self, row.table) {
-            (Recipe::Long | Recipe::Wide, _) => scale.long_epochs,
+            (Recipe::Long | Recipe::Wide | Recipe::Wider, _) => scale.long_epochs,
             (_, 1) => scale.recipe_t1_epochs,
             _ => scale.recipe_t2_epochs,
         }
     }
 
     /// The decoder's code width (`nets::table`); `None` keeps the paper's.
-    pub fn code_width(self) -> Option<usize> {
-        (self == Recipe::Wide).then_some(WIDE_CODE)
+    fn code_width(self) -> Option<usize> {
+        match self {
+            Recipe::Wide => Some(WIDE_CODE),
+            Recipe::Wider => Some(WIDER_CODE),
+            _ => None,
+        }
+    }
+
+    /// The mini-batch size; `None` keeps the paper's.
+    fn batch(self) -> Option<usize> {
+        (self == Recipe::Wider).then_some(WIDER_BATCH)
     }
 
     /// `cfg` (the paper's settings for this row) changed by the recipe; `train_samples` is
@@ -275,6 +294,7 @@ impl Recipe {
             cfg.schedule = nets::LrSchedule::WarmupCosine { warmup: 3, floor: 0.01 };
         }
         cfg.net.code_width = self.code_width();
+        cfg.batch = self.batch().unwrap_or(cfg.batch);
         cfg
     }
 }
@@ -695,14 +715,25 @@ mod tests {
             let ours = Recipe::Ours.apply(paper.clone(), &row, &scale, 14_000, 4);
             let long = Recipe::Long.apply(paper.clone(), &row, &scale, 14_000, 4);
             let wide = Recipe::Wide.apply(paper.clone(), &row, &scale, 14_000, 4);
-            assert_eq!((ours.epochs, long.epochs, wide.epochs), (scale.recipe_t1_epochs, scale.long_epochs, scale.long_epochs), "{name}");
+            let wider = Recipe::Wider.apply(paper.clone(), &row, &scale, 14_000, 4);
+            assert_eq!(
+                (ours.epochs, long.epochs, wide.epochs, wider.epochs),
+                (scale.recipe_t1_epochs, scale.long_epochs, scale.long_epochs, scale.long_epochs),
+                "{name}"
+            );
             assert!(long.epochs > ours.epochs, "{name}: long {} epochs, ours {}", long.epochs, ours.epochs);
-            // Only `wide` changes the network, and only its code width.
+            // Only `wide` and `wider` change the network, and only its code width; only
+            // `wider` the batch.
             assert_eq!(wide.net, NetConfig { code_width: Some(WIDE_CODE), ..paper.net.clone() }, "{name}");
+            assert_eq!(wider.net, NetConfig { code_width: Some(WIDER_CODE), ..paper.net.clone() }, "{name}");
+            assert_eq!(wider.batch, WIDER_BATCH, "{name}");
             for cfg in [&same, &ours, &long] {
                 assert_eq!(cfg.net, paper.net, "{name}");
             }
-            for cfg in [&ours, &long, &wide] {
+            for cfg in [&same, &ours, &long, &wide] {
+                assert_eq!(cfg.batch, 140, "{name}");
+            }
+            for cfg in [&ours, &long, &wide, &wider] {
                 assert_eq!((cfg.patience, cfg.adam.lr), (cfg.epochs, 1e-3), "{name}: no early stop, lr 1e-3");
                 assert!(matches!(cfg.schedule, nets::LrSchedule::WarmupCosine { warmup: 3, .. }), "{name}");
                 assert_eq!(cfg.fresh.as_ref().map(|f| f.per_digit), Some(3500), "{name}: as many fresh samples as the split holds");

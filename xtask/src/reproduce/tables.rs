@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
-use super::{Cell, Recipe, Row, Stat, WIDE_CODE};
+use super::{Cell, Recipe, Row, Stat, WIDE_CODE, WIDER_BATCH, WIDER_CODE};
 use crate::fsutil::write_atomic;
 
 /// A results file: `{"command", "machine", "rows": [...]}`.
@@ -115,7 +115,8 @@ fn recipe_md(cells: &[Cell]) -> String {
          `cosine`: lr 1e-3, 3 warm-up epochs, cosine decay to 1 % at the epoch budget. `ours`: both ({}). \
          `long`: `ours` over a longer budget ({}), the cosine stretched to it. \
          `wide`: `long` with the decoder's narrow layers {WIDE_CODE} wide (IMEDNet's 200-20-35-P becomes 200-{WIDE_CODE}-{WIDE_CODE}-P; \
-         nothing else changes). \
+         nothing else changes). `wider`: `wide` with the code {WIDER_CODE} wide and mini-batches of {WIDER_BATCH} instead of 140 \
+         (twice the steps per epoch). \
          Our recipes run their whole epoch budget and keep the best validation epoch; validation and test splits are the dataset's own.\n\n\
          Snapped: the same predictions moved onto the test image's ink (Table I's AL-DMP cells; table1.md, \"Snapped onto the ink\").\n\n\
          | cell | scale | recipe | dtw_px | snapped | epochs (best) | train s |\n|---|---|---|---|---|---|---|\n",
