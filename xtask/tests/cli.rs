@@ -7,6 +7,21 @@ fn xtask(args: &[&str], dir: &std::path::Path) -> (bool, String, String) {
     (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
 }
 
+/// [`xtask`] that must succeed; its stdout.
+fn xtask_ok(args: &[&str], dir: &std::path::Path) -> String {
+    let (ok, stdout, stderr) = xtask(args, dir);
+    assert!(ok, "{args:?}: {stdout}\n{stderr}");
+    stdout
+}
+
+/// An empty scratch folder of this test process.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("im2path-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
 #[test]
 fn gen_data_rejects_bad_arguments_without_writing() {
     let dir = std::env::temp_dir().join(format!("im2path-cli-{}", std::process::id()));
@@ -382,14 +397,8 @@ fn a_missing_peer_is_named_in_the_table_and_the_bench_still_runs() {
 
 #[test]
 fn a_segmented_run_trains_evaluates_and_gives_a_trajectory_that_rests_at_its_corners() {
-    let dir = std::env::temp_dir().join(format!("im2path-segments-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let run = |args: &[&str]| {
-        let (ok, stdout, stderr) = xtask(args, &dir);
-        assert!(ok, "{args:?}: {stdout}\n{stderr}");
-        stdout
-    };
+    let dir = scratch("segments");
+    let run = |args: &[&str]| xtask_ok(args, &dir);
     run(&["gen-data", "--per-digit", "8", "--digits", "4,7", "--out", "ds"]);
     run(&["train", "--net", "imednet", "--segments", "3", "--dataset", "ds", "--out", "run", "--epochs", "2"]);
     run(&["eval", "--run", "run", "--dataset", "ds"]);
@@ -479,14 +488,8 @@ fn verifier_rejects_bad_arguments_without_writing() {
 
 #[test]
 fn an_ensemble_averages_its_members_and_refuses_a_member_of_another_head() {
-    let dir = std::env::temp_dir().join(format!("im2path-ensemble-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let run = |args: &[&str]| {
-        let (ok, stdout, stderr) = xtask(args, &dir);
-        assert!(ok, "{args:?}: {stdout}\n{stderr}");
-        stdout
-    };
+    let dir = scratch("ensemble");
+    let run = |args: &[&str]| xtask_ok(args, &dir);
     run(&["gen-data", "--per-digit", "8", "--digits", "0,6", "--out", "ds"]);
     for (out, seed, head) in [("a", "1", "aldmp"), ("b", "2", "aldmp"), ("d", "1", "dmp")] {
         run(&["train", "--net", "imednet", "--head", head, "--dataset", "ds", "--out", out, "--epochs", "1", "--seed", seed]);
