@@ -513,3 +513,24 @@ fn an_ensemble_averages_its_members_and_refuses_a_member_of_another_head() {
     assert!(stderr.contains("head") && stderr.contains('d'), "{stderr}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_floor_walks_a_tiny_scale_and_refuses_an_empty_walk() {
+    let dir = scratch("floor");
+    let (ok, _, stderr) = xtask(&["reproduce", "--floor", "--scale", "tiny", "--floor-samples", "0", "--root", "r", "--results", "r"], &dir);
+    assert!(!ok && stderr.trim().lines().count() == 1 && stderr.contains("--floor-samples 0"), "{stderr}");
+    assert!(!dir.join("r").exists(), "an empty walk writes nothing");
+    xtask_ok(&["reproduce", "--floor", "--scale", "tiny", "--floor-samples", "2", "--floor-steps", "40", "--root", "r", "--results", "r"], &dir);
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("r/floor.json")).unwrap()).unwrap();
+    let samples = doc["samples"].as_array().unwrap();
+    assert_eq!(samples.len(), 2);
+    for s in samples {
+        let spread = s["spread_px"].as_f64().unwrap();
+        // The image pins the paths to well under a pixel; the walk moved.
+        assert!(spread > 0.0 && spread < 0.5, "{s}");
+        assert_eq!(s["kept"].as_u64(), Some(40));
+    }
+    let md = std::fs::read_to_string(dir.join("r/floor.md")).unwrap();
+    assert!(md.contains("| **all** | 2 |"), "{md}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -65,7 +65,7 @@ pub struct Args {
     /// Instead of training: measure how far apart the AL-DMPs that draw exactly the same
     /// Table I image lie (a floor for any predictor that knows only that), on this scale's
     /// s-MNIST test split, and write floor.{json,md}.
-    #[arg(long, conflicts_with_all = ["only", "list", "max_epochs"])]
+    #[arg(long, conflicts_with_all = ["only", "list", "max_epochs", "recipe", "table"])]
     pub floor: bool,
     /// With --floor: how many test samples to walk.
     #[arg(long, default_value_t = 200, requires = "floor")]
@@ -381,6 +381,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let budget = Budget { max_epochs: args.max_epochs };
     let all = rows::all();
     if args.floor {
+        if args.floor_samples == 0 || args.floor_steps == 0 {
+            bail!("--floor needs at least one sample and one step (--floor-samples {}, --floor-steps {})", args.floor_samples, args.floor_steps);
+        }
         crate::set_threads(args.threads)?;
         let row = all.iter().find(|r| r.table == 1 && !r.ts).expect("Table I has plain s-MNIST rows");
         let ds = ensure_dataset(&args.root.join(scale.name), row, &scale, "[floor]")?;
