@@ -15,11 +15,11 @@ use dmp::{Kind, Layout, Solver};
 use nalgebra::DMatrix;
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use synth::Dataset;
 
 /// The walk's size.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct FloorOptions {
     /// Test samples walked.
     pub samples: usize,
@@ -40,7 +40,7 @@ impl Default for FloorOptions {
 }
 
 /// One sample's walk.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SampleFloor {
     pub index: usize,
     pub digit: u8,
@@ -80,14 +80,37 @@ pub fn write(results: &std::path::Path, ds: &Dataset, scale: &super::Scale, opts
         "spread_px": spread, "spread_prefix_px": prefixes, "from_fit_px": from_fit, "acceptance": acceptance, "samples": samples,
     });
     crate::fsutil::write_atomic(&results.join("floor.json"), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
+    write_md(results)
+}
+
+/// What `floor.md` is made of, read back from `floor.json`.
+#[derive(Deserialize)]
+struct FloorFile {
+    command: String,
+    machine: String,
+    seconds: f64,
+    options: FloorOptions,
+    samples: Vec<SampleFloor>,
+}
+
+/// Rewrites `floor.md` from `floor.json` beside the current `table1.json` (the tables call
+/// this too, so its comparison follows them); nothing when no floor was measured.
+pub fn write_md(results: &std::path::Path) -> anyhow::Result<()> {
+    let path = results.join("floor.json");
+    if !path.exists() {
+        return Ok(());
+    }
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let file: FloorFile = serde_json::from_str(&text).with_context(|| format!("{}: not a floor file (rerun `reproduce --floor`)", path.display()))?;
+    anyhow::ensure!(!file.samples.is_empty(), "{}: holds no samples", path.display());
     let table1 = super::tables::read_table(&results.join("table1.json"))?;
-    crate::fsutil::write_atomic(&results.join("floor.md"), markdown(&command, &samples, opts, seconds, table1.as_ref()).as_bytes())?;
-    Ok(())
+    crate::fsutil::write_atomic(&results.join("floor.md"), markdown(&file, table1.as_ref()).as_bytes())
 }
 
 /// `floor.md`: the spread per digit and overall, beside Table I's AL-DMP path-loss cells.
-fn markdown(command: &str, samples: &[SampleFloor], opts: &FloorOptions, seconds: f64, table1: Option<&super::tables::TableFile>) -> String {
+fn markdown(file: &FloorFile, table1: Option<&super::tables::TableFile>) -> String {
     use std::fmt::Write as _;
+    let (command, samples, opts, seconds) = (&file.command, &file.samples[..], &file.options, file.seconds);
     let mut md = format!(
         "# How far apart are the AL-DMPs that draw the same image?\n\n\
          Written by `{command}` on {} ({seconds:.0} s). s-MNIST's images are binary (a pixel is ink when its centre lies \
@@ -98,8 +121,8 @@ fn markdown(command: &str, samples: &[SampleFloor], opts: &FloorOptions, seconds
          among them; `from fit`: from the fit the walk started at. The walk explores only what it reaches in its steps, so \
          both are lower bounds on how ambiguous the image is for a predictor that knows only that an AL-DMP drew it; one \
          that knows how the generator makes its digits can do better. docs/results/README.md discusses it.\n\n\
-         | digit | samples | spread, px | from fit, px | steps kept |\n|---|---|---|---|---|\n",
-        crate::reproduce::machine(),
+         | digit | samples | spread, px | from fit, px | steps accepted |\n|---|---|---|---|---|\n",
+        file.machine,
         synth::SMNIST_RADIUS,
         samples.len(),
         opts.burn_in,

@@ -82,7 +82,7 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
     if !md.is_empty() {
         write_atomic(&results.join("recipe.md"), md.as_bytes())?;
     }
-    Ok(())
+    super::floor::write_md(results)
 }
 
 /// The ablation of our levers: every AL-DMP path-loss cell measured under more than one recipe.
