@@ -531,6 +531,35 @@ fn the_floor_walks_a_tiny_scale_and_refuses_an_empty_walk() {
         assert_eq!(s["kept"].as_u64(), Some(40));
     }
     let md = std::fs::read_to_string(dir.join("r/floor.md")).unwrap();
-    assert!(md.contains("| **all** | 2 |"), "{md}");
+    assert!(md.contains("| **all** | 2 |") && !md.contains("## The digits s-MNIST draws"), "{md}");
+    // The generator's prior writes its own file; floor.md then holds both.
+    xtask_ok(
+        &[
+            "reproduce",
+            "--floor",
+            "--floor-prior",
+            "generator",
+            "--scale",
+            "tiny",
+            "--floor-samples",
+            "2",
+            "--floor-steps",
+            "40",
+            "--root",
+            "r",
+            "--results",
+            "r",
+        ],
+        &dir,
+    );
+    let generator: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("r/floor_generator.json")).unwrap()).unwrap();
+    assert_eq!(generator["options"]["prior"], "generator");
+    assert!(generator["command"].as_str().unwrap().contains("--floor-prior generator"), "{generator}");
+    for s in generator["samples"].as_array().unwrap() {
+        let (spread, held) = (s["spread_px"].as_f64().unwrap(), s["held_out_px"]["barycentre"].as_f64().unwrap());
+        assert!(spread > 0.0 && spread < 0.5 && held > 0.0 && held < 0.5, "{s}");
+    }
+    let md = std::fs::read_to_string(dir.join("r/floor.md")).unwrap();
+    assert!(md.contains("## Any AL-DMP") && md.contains("## The digits s-MNIST draws"), "{md}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -2,7 +2,8 @@
 //!
 //! This crate owns the ten digits (lines and elliptic arcs with the original generator's
 //! shapes and random ranges, `digits.rs`), turning them into pixel paths sampled every
-//! ~0.2 px and split at sharp corners (`geometry.rs`), rendering (binary disc stamp,
+//! ~0.2 px and split at sharp corners (`geometry.rs`), the random numbers each digit is drawn from and the path
+//! drawn again from them (`latent.rs`), rendering (binary disc stamp,
 //! antialiased grayscale, compositing, `render.rs`), cluttered backgrounds (`background.rs`),
 //! every per-sample target — resampled path, quintic and TS trajectories, AL-DMP and time-DMP
 //! parameters fitted with `dmp` (`sample.rs`) — and the dataset folder format
@@ -35,6 +36,7 @@ mod folder;
 mod generate;
 mod geometry;
 pub mod handwriting;
+mod latent;
 mod pchip;
 mod preview;
 mod render;
@@ -50,6 +52,7 @@ pub use digits::has_corners;
 pub use folder::IfExists;
 pub use generate::{MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, check_options, estimated_bytes, generate};
 pub use geometry::{DigitPath, PATCH, PATH_STEP};
+pub use latent::{smnist_latent, smnist_latent_len, smnist_path};
 pub use scene::{Ink, Scene, SceneOptions, scene, strokes};
 pub use schema::Array;
 

@@ -7,9 +7,9 @@ use rand_chacha::ChaCha8Rng;
 use robot::{Quintic, Schedule, Warped};
 
 use crate::background::{BackgroundSource, photo_crop};
-use crate::geometry::{Affine, DigitPath, Jitter, PATCH, digit_path};
+use crate::geometry::{DigitPath, Jitter, PATCH};
 use crate::render::{self, Canvas};
-use crate::{Composite, DatasetKind, Error, digits};
+use crate::{Composite, DatasetKind, Error};
 
 /// Everything generated for one sample.
 #[derive(Clone, Debug)]
@@ -64,10 +64,8 @@ pub(crate) fn rng_for(seed: u64, stream: u64, index: u64) -> ChaCha8Rng {
 /// Generates sample `index` (its own RNG stream, so the result does not depend on threads).
 pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool) -> Result<Sample, Error> {
     let mut rng = rng_for(ctx.seed, 1, index as u64);
-    let layout = digits::layout(digit, &mut rng);
     let jitter = if ctx.kind == DatasetKind::Handwriting { Jitter::WIDE } else { Jitter::PAPER };
-    let affine = Affine::random(&mut rng, &jitter);
-    let mut digit_path = digit_path(&layout, &affine);
+    let mut digit_path = crate::latent::draw(digit, &jitter, &mut rng);
 
     // Images.
     if ctx.kind == DatasetKind::Handwriting {

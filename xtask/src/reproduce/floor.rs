@@ -1,14 +1,22 @@
-//! How close to the truth can any AL-DMP predictor get from Table I's images?
+//! How close to the truth can any predictor get from Table I's images?
 //!
 //! s-MNIST's images are binary: a pixel is ink when its centre lies within
 //! [`synth::SMNIST_RADIUS`] of the path. Many paths draw the same image, and no network can
-//! tell them apart. For a test sample this walks through the AL-DMPs that draw exactly its
-//! image (a random walk from the sample's path-optimal fit that only takes steps keeping
-//! every pixel), and measures how far those paths lie from their mean, by the metric of the
-//! tables. A predictor that knows only that the image was drawn by some AL-DMP near the fit
-//! can do no better on average than that mean; one that knows more of how the digits are
-//! made (the generator's shapes) can. The walk explores only the neighbourhood it can reach
-//! in its steps, so the spread is a lower bound on the ambiguity of the image.
+//! tell them apart. For a test sample this walks through the states that draw exactly its
+//! image (a random walk that only takes steps keeping every pixel), and measures how far their
+//! paths lie from their mean, by the metric of the tables. What the walk moves through is the
+//! prior ([`FloorPrior`]):
+//! - `aldmp`: every AL-DMP, from the sample's path-optimal fit. A predictor that knows only
+//!   that an AL-DMP near the fit drew the image can do no better on average than the mean.
+//! - `generator`: the generator's own random numbers (`synth::smnist_latent`), from the
+//!   sample's own. Its prior is uniform, so the walk keeps a flat sample of the digits that
+//!   s-MNIST could have drawn for this image, and the truth is one of them: the mean is the
+//!   best guess (for squared error; near it for DTW) of a predictor that knows exactly how
+//!   the digits are made, and the spread is what that guess scores. It is the floor of the
+//!   task itself, which no network trained on these digits goes below.
+//!
+//! A walk explores only what it reaches in its steps, so each spread is a lower bound; the
+//! spread over the walk's first eighth, quarter and half shows whether it is still growing.
 
 use anyhow::Context;
 use dmp::{Kind, Layout, Solver};
@@ -18,9 +26,34 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use synth::Dataset;
 
+/// What the walk moves through (module doc).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum FloorPrior {
+    /// Every AL-DMP near the sample's fit.
+    #[default]
+    Aldmp,
+    /// The digits s-MNIST's generator draws.
+    Generator,
+}
+
+impl FloorPrior {
+    /// The results file's stem: `floor` (the first floor measured keeps its name) or
+    /// `floor_generator`.
+    fn stem(self) -> &'static str {
+        match self {
+            FloorPrior::Aldmp => "floor",
+            FloorPrior::Generator => "floor_generator",
+        }
+    }
+}
+
 /// The walk's size.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct FloorOptions {
+    /// What the walk moves through (absent in files written before there was a choice).
+    #[serde(default)]
+    pub prior: FloorPrior,
     /// Test samples walked.
     pub samples: usize,
     /// Steps spent tuning the step size before any path is kept.
@@ -35,7 +68,7 @@ pub struct FloorOptions {
 
 impl Default for FloorOptions {
     fn default() -> FloorOptions {
-        FloorOptions { samples: 200, burn_in: 400, steps: 2000, thin: 10, seed: 1 }
+        FloorOptions { prior: FloorPrior::Aldmp, samples: 200, burn_in: 2000, steps: 2000, thin: 10, seed: 1 }
     }
 }
 
@@ -47,7 +80,12 @@ pub struct SampleFloor {
     /// Mean `dtw_px` of the kept paths from their pointwise mean: what the mean predictor
     /// scores against a truth drawn among them.
     pub spread_px: f64,
-    /// Mean `dtw_px` of the kept paths from the fit the walk started at.
+    /// Guesses made from half the kept paths, scored on the other half (absent in files
+    /// written before they were measured).
+    #[serde(default)]
+    pub held_out_px: Option<HeldOut>,
+    /// Mean `dtw_px` of the kept paths from the path the walk started at (the fit for
+    /// `aldmp`, the truth for `generator`).
     pub from_fit_px: f64,
     /// `spread_px` of the walk's first eighth, quarter and half (the paths kept by then):
     /// whether it still grows with the walk's length.
@@ -58,32 +96,52 @@ pub struct SampleFloor {
     pub kept: usize,
 }
 
-/// Measures and writes `floor.{json,md}` into `results`.
+/// Two guesses made from the even-numbered kept paths, each scored by its mean `dtw_px` from
+/// the odd-numbered ones.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub struct HeldOut {
+    /// Their pointwise mean (the best guess for squared error).
+    pub mean: f64,
+    /// The mean refined by DTW barycentre averaging (a better guess for DTW).
+    pub barycentre: f64,
+}
+
+/// Measures and writes `floor.{json,md}` (`floor_generator.json` under the generator's
+/// prior) into `results`.
 pub fn write(results: &std::path::Path, ds: &Dataset, scale: &super::Scale, opts: &FloorOptions) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let samples = measure(ds, opts)?;
-    let stat = |f: fn(&SampleFloor) -> f64| -> super::Stat {
-        let v: Vec<f64> = samples.iter().map(f).collect();
-        let s = metrics::summarize(&v).expect("at least one sample");
-        super::Stat { mean: s.mean, std: s.std, n: Some(s.count) }
-    };
+    let stat = |f: fn(&SampleFloor) -> f64| stat_of(&samples.iter().map(f).collect::<Vec<_>>());
     let (spread, from_fit, acceptance) = (stat(|s| s.spread_px), stat(|s| s.from_fit_px), stat(|s| s.acceptance));
     let prefixes = [stat(|s| s.spread_prefix_px[0]), stat(|s| s.spread_prefix_px[1]), stat(|s| s.spread_prefix_px[2])];
+    let held_out = |f: fn(&HeldOut) -> f64| stat_of(&samples.iter().filter_map(|s| s.held_out_px.as_ref().map(f)).collect::<Vec<_>>());
+    let (held_mean, held_barycentre) = (held_out(|h| h.mean), held_out(|h| h.barycentre));
     let seconds = started.elapsed().as_secs_f64();
-    let command = format!("cargo xtask reproduce --floor --scale {} --floor-samples {} --floor-steps {}", scale.name, opts.samples, opts.steps);
+    let prior = match opts.prior {
+        FloorPrior::Aldmp => String::new(),
+        other => format!(" --floor-prior {}", clap::ValueEnum::to_possible_value(&other).expect("no skipped values").get_name()),
+    };
+    let command = format!("cargo xtask reproduce --floor{prior} --scale {} --floor-samples {} --floor-steps {}", scale.name, opts.samples, opts.steps);
     println!(
-        "floor: spread {:.4} ± {:.4} px, from the fit {:.4} ± {:.4} px, acceptance {:.2}, {seconds:.0} s",
-        spread.mean, spread.std, from_fit.mean, from_fit.std, acceptance.mean
+        "floor ({:?}): spread {:.4} ± {:.4} px, held out {:.4} (mean) {:.4} (barycentre), from the start {:.4} ± {:.4} px, acceptance {:.2}, {seconds:.0} s",
+        opts.prior, spread.mean, spread.std, held_mean.mean, held_barycentre.mean, from_fit.mean, from_fit.std, acceptance.mean
     );
     let doc = serde_json::json!({
         "command": command, "machine": crate::reproduce::machine(), "scale": scale.name, "options": opts, "seconds": seconds,
-        "spread_px": spread, "spread_prefix_px": prefixes, "from_fit_px": from_fit, "acceptance": acceptance, "samples": samples,
+        "spread_px": spread, "held_out_mean_px": held_mean, "held_out_barycentre_px": held_barycentre, "spread_prefix_px": prefixes, "from_fit_px": from_fit, "acceptance": acceptance, "samples": samples,
     });
-    crate::fsutil::write_atomic(&results.join("floor.json"), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
+    let file = results.join(format!("{}.json", opts.prior.stem()));
+    crate::fsutil::write_atomic(&file, (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
     write_md(results)
 }
 
-/// What `floor.md` is made of, read back from `floor.json`.
+/// Mean and spread of one figure over the samples (walks keep at least one path each).
+fn stat_of(v: &[f64]) -> super::Stat {
+    let s = metrics::summarize(v).expect("at least one sample");
+    super::Stat { mean: s.mean, std: s.std, n: Some(s.count) }
+}
+
+/// What `floor.md` is made of, read back from a floor file.
 #[derive(Deserialize)]
 struct FloorFile {
     command: String,
@@ -93,37 +151,80 @@ struct FloorFile {
     samples: Vec<SampleFloor>,
 }
 
-/// Rewrites `floor.md` from `floor.json` beside the current `table1.json` (the tables call
+/// Rewrites `floor.md` from the floor files beside the current `table1.json` (the tables call
 /// this too, so its comparison follows them); nothing when no floor was measured.
 pub fn write_md(results: &std::path::Path) -> anyhow::Result<()> {
-    let path = results.join("floor.json");
-    if !path.exists() {
+    let mut files = Vec::new();
+    for prior in [FloorPrior::Aldmp, FloorPrior::Generator] {
+        let path = results.join(format!("{}.json", prior.stem()));
+        if !path.exists() {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let file: FloorFile = serde_json::from_str(&text).with_context(|| format!("{}: not a floor file (rerun `reproduce --floor`)", path.display()))?;
+        anyhow::ensure!(!file.samples.is_empty(), "{}: holds no samples", path.display());
+        anyhow::ensure!(file.options.prior == prior, "{}: holds the {:?} floor", path.display(), file.options.prior);
+        files.push(file);
+    }
+    if files.is_empty() {
         return Ok(());
     }
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let file: FloorFile = serde_json::from_str(&text).with_context(|| format!("{}: not a floor file (rerun `reproduce --floor`)", path.display()))?;
-    anyhow::ensure!(!file.samples.is_empty(), "{}: holds no samples", path.display());
     let table1 = super::tables::read_table(&results.join("table1.json"))?;
-    crate::fsutil::write_atomic(&results.join("floor.md"), markdown(&file, table1.as_ref()).as_bytes())
+    crate::fsutil::write_atomic(&results.join("floor.md"), markdown(&files, table1.as_ref()).as_bytes())
 }
 
-/// `floor.md`: the spread per digit and overall, beside Table I's AL-DMP path-loss cells.
-fn markdown(file: &FloorFile, table1: Option<&super::tables::TableFile>) -> String {
+/// `floor.md`: per prior, the spread per digit and overall; then Table I's AL-DMP path-loss
+/// cells beside them.
+fn markdown(files: &[FloorFile], table1: Option<&super::tables::TableFile>) -> String {
+    use std::fmt::Write as _;
+    let mut md = format!(
+        "# How far apart are the paths that draw the same image?\n\n\
+         s-MNIST's images are binary (a pixel is ink when its centre lies within {} px of the path), so many paths draw \
+         exactly the same image and no network can tell them apart. For each test sample, a random walk takes only steps \
+         that keep every pixel of its image. `spread`: the mean `dtw_px` of the kept paths from their pointwise mean, what \
+         the best single guess scores against a truth drawn among them; `from start`: from the path the walk started at. \
+         A walk explores only what it reaches in its steps, so both are lower bounds. docs/results/README.md discusses it.\n",
+        synth::SMNIST_RADIUS,
+    );
+    for file in files {
+        md += &section(file);
+    }
+    if let Some(t) = table1 {
+        md += "\nTable I's AL-DMP path-loss cells at full scale (table1.json), for comparison:\n\n| cell | recipe | dtw_px |\n|---|---|---|\n";
+        for c in t.rows.iter().filter(|c| c.scale == "full" && c.head == "aldmp" && c.loss == "path" && c.same_as.is_none()) {
+            let _ = writeln!(md, "| {} | {} | {:.3} ± {:.3} |", c.id, c.recipe, c.dtw_px.mean, c.dtw_px.std);
+        }
+    }
+    md
+}
+
+/// One prior's part of `floor.md`.
+fn section(file: &FloorFile) -> String {
     use std::fmt::Write as _;
     let (command, samples, opts, seconds) = (&file.command, &file.samples[..], &file.options, file.seconds);
+    let (title, what) = match opts.prior {
+        FloorPrior::Aldmp => (
+            "Any AL-DMP",
+            "The walk starts at the sample's path-optimal AL-DMP fit and moves through AL-DMP parameters: the floor of a \
+             predictor that knows only that an AL-DMP drew the image; one that knows how the generator makes its digits can \
+             do better.",
+        ),
+        FloorPrior::Generator => (
+            "The digits s-MNIST draws",
+            "The walk starts at the sample's own random numbers (its shape's and its affine jitter's, 8–12 uniforms in [0, 1), \
+             synth's latent.rs) and moves through them. Their prior is flat, so the walk keeps a fair sample of the digits the \
+             generator could have drawn for this image, the truth among them: `spread` is what the best guess of a predictor \
+             that knows exactly how the digits are made scores, the floor of the task itself.",
+        ),
+    };
     let mut md = format!(
-        "# How far apart are the AL-DMPs that draw the same image?\n\n\
-         Written by `{command}` on {} ({seconds:.0} s). s-MNIST's images are binary (a pixel is ink when its centre lies \
-         within {} px of the path), so many paths draw exactly the same image and no network can tell them apart. For each \
-         of {} test samples, a random walk starts at the sample's path-optimal AL-DMP fit and takes only steps that keep \
-         every pixel of its image ({} steps to tune the step size, then {}, keeping every {}th state). `spread`: the mean \
-         `dtw_px` of the kept paths from their pointwise mean, what the best single guess scores against a truth drawn \
-         among them; `from fit`: from the fit the walk started at. The walk explores only what it reaches in its steps, so \
-         both are lower bounds on how ambiguous the image is for a predictor that knows only that an AL-DMP drew it; one \
-         that knows how the generator makes its digits can do better. docs/results/README.md discusses it.\n\n\
-         | digit | samples | spread, px | from fit, px | steps accepted |\n|---|---|---|---|---|\n",
+        "\n## {title}\n\nWritten by `{command}` on {} ({seconds:.0} s). {what} {} test samples, {} steps to tune the step size, \
+         then {}, keeping every {}th state. `held out`: a guess made from the even-numbered kept paths, scored on the \
+         odd-numbered ones, either their mean or the mean refined by DTW barycentre averaging (each of its points moved, five \
+         times, to the mean of the points DTW aligns with it), which suits the DTW metric better.\n\n\
+         | digit | samples | spread, px | held out: mean, px | held out: barycentre, px | from start, px | steps accepted |\n\
+         |---|---|---|---|---|---|---|\n",
         file.machine,
-        synth::SMNIST_RADIUS,
         samples.len(),
         opts.burn_in,
         opts.steps,
@@ -132,7 +233,21 @@ fn markdown(file: &FloorFile, table1: Option<&super::tables::TableFile>) -> Stri
     let row = |label: &str, of: &[&SampleFloor]| {
         let stat = |f: fn(&SampleFloor) -> f64| metrics::summarize(&of.iter().map(|s| f(s)).collect::<Vec<_>>()).expect("a digit with samples");
         let (a, b, c) = (stat(|s| s.spread_px), stat(|s| s.from_fit_px), stat(|s| s.acceptance));
-        format!("| {label} | {} | {:.4} ± {:.4} | {:.4} ± {:.4} | {:.0} % |\n", of.len(), a.mean, a.std, b.mean, b.std, 100.0 * c.mean)
+        let held = |f: fn(&HeldOut) -> f64| match of.iter().map(|s| s.held_out_px.as_ref().map(f)).collect::<Option<Vec<f64>>>() {
+            Some(v) => metrics::summarize(&v).map(|h| format!("{:.4} ± {:.4}", h.mean, h.std)).expect("a digit with samples"),
+            None => "—".to_string(),
+        };
+        format!(
+            "| {label} | {} | {:.4} ± {:.4} | {} | {} | {:.4} ± {:.4} | {:.0} % |\n",
+            of.len(),
+            a.mean,
+            a.std,
+            held(|h| h.mean),
+            held(|h| h.barycentre),
+            b.mean,
+            b.std,
+            100.0 * c.mean
+        )
     };
     let mut digits: Vec<u8> = samples.iter().map(|s| s.digit).collect();
     digits.sort_unstable();
@@ -151,16 +266,11 @@ fn markdown(file: &FloorFile, table1: Option<&super::tables::TableFile>) -> Stri
         mean(&|s| s.spread_prefix_px[2]),
         mean(&|s| s.spread_px)
     );
-    if let Some(t) = table1 {
-        md += "\nTable I's AL-DMP path-loss cells at full scale (table1.json), for comparison:\n\n| cell | recipe | dtw_px |\n|---|---|---|\n";
-        for c in t.rows.iter().filter(|c| c.scale == "full" && c.head == "aldmp" && c.loss == "path" && c.same_as.is_none()) {
-            let _ = writeln!(md, "| {} | {} | {:.3} ± {:.3} |", c.id, c.recipe, c.dtw_px.mean, c.dtw_px.std);
-        }
-    }
     md
 }
 
-/// Walks `opts.samples` test samples of `ds` (an s-MNIST set: binary images, one AL-DMP each).
+/// Walks `opts.samples` test samples of `ds` (an s-MNIST set: binary images, one AL-DMP each)
+/// through the space `opts.prior` names.
 pub fn measure(ds: &Dataset, opts: &FloorOptions) -> anyhow::Result<Vec<SampleFloor>> {
     let kind = ds.manifest.kind;
     anyhow::ensure!(
@@ -173,81 +283,144 @@ pub fn measure(ds: &Dataset, opts: &FloorOptions) -> anyhow::Result<Vec<SampleFl
     let fits = ds.f64(synth::Array::AldmpOptimal).context("reading the path-optimal AL-DMP fits")?;
     anyhow::ensure!(fits.len() == ds.len() * p, "aldmp_optimal holds {} values, not {} samples of {p}", fits.len(), ds.len());
     let digits = ds.u8(synth::Array::Digit)?;
-    let train = &ds.manifest.splits.train;
-    // Each parameter's spread over the training split scales its steps.
-    let scale: Vec<f64> = (0..p)
-        .map(|j| {
-            let v: Vec<f64> = train.iter().map(|&i| fits[i * p + j]).collect();
-            let mean = v.iter().sum::<f64>() / v.len() as f64;
-            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt().max(1e-9)
-        })
-        .collect();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
+    // Each AL-DMP parameter's spread over the training split scales its steps.
+    let scale = nets::Standardizer::fit(&fits, p, &ds.manifest.splits.train)?.std;
     let test = &ds.manifest.splits.test;
-    let mut chosen: Vec<usize> = test.clone();
-    for k in 0..chosen.len().min(opts.samples) {
-        let j = rng.random_range(k..chosen.len());
-        chosen.swap(k, j);
-    }
-    chosen.truncate(opts.samples.min(test.len()));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
+    let chosen: Vec<usize> = rand::seq::index::sample(&mut rng, test.len(), opts.samples.min(test.len())).into_iter().map(|k| test[k]).collect();
     let solver = Solver::new(ds.manifest.dmp_config.clone())?;
     chosen
         .par_iter()
         .enumerate()
         .map(|(k, &i)| {
-            let truth_points = ds.path(i)?.nrows();
-            let walk = Walk { layout, solver: &solver, scale: &scale, points: truth_points };
+            let points = ds.path(i)?.nrows();
             let seed = opts.seed ^ (k as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-            let result = walk.run(&fits[i * p..(i + 1) * p], opts, seed)?;
+            let result = match opts.prior {
+                FloorPrior::Aldmp => {
+                    Walk { space: &AlDmpSpace { layout, solver: &solver, scale: &scale, points } }.run(&fits[i * p..(i + 1) * p], opts, seed)?
+                }
+                FloorPrior::Generator => {
+                    let latent = synth::smnist_latent(ds.manifest.seed, i, digits[i])?;
+                    let unit = vec![1.0; latent.len()];
+                    Walk { space: &GeneratorSpace { digit: digits[i], scale: &unit, points } }.run(&latent, opts, seed)?
+                }
+            };
             let (spread_px, from_fit_px, acceptance, kept) = result.summary(result.kept.len())?;
+            let (mean, barycentre) = result.held_out()?;
+            let held_out_px = Some(HeldOut { mean, barycentre });
             let mut spread_prefix_px = [0.0; 3];
             for (k, part) in [8, 4, 2].into_iter().enumerate() {
                 spread_prefix_px[k] = result.summary(result.kept.len().div_ceil(part))?.0;
             }
-            Ok(SampleFloor { index: i, digit: digits[i], spread_px, from_fit_px, spread_prefix_px, acceptance, kept })
+            Ok(SampleFloor { index: i, digit: digits[i], spread_px, held_out_px, from_fit_px, spread_prefix_px, acceptance, kept })
         })
         .collect()
 }
 
-/// One sample's walk through the AL-DMPs that draw its image.
-struct Walk<'a> {
+/// The states a walk steps through, and what each draws.
+trait Space {
+    /// Step scale of each coordinate.
+    fn scale(&self) -> &[f64];
+    /// The binary image `state` draws and its path at the compared point count; `None` where
+    /// the state lies outside the space or draws no finite path.
+    fn draw(&self, state: &[f64]) -> anyhow::Result<Option<(Vec<bool>, DMatrix<f64>)>>;
+}
+
+/// AL-DMP parameters: every AL-DMP is allowed.
+struct AlDmpSpace<'a> {
     layout: Layout,
     solver: &'a Solver,
-    /// Step scale of each parameter.
     scale: &'a [f64],
     /// Points of the paths compared (the truth's count, as evaluation samples them).
     points: usize,
 }
 
-impl Walk<'_> {
-    /// The path of `params` at the truth's point count: about [`synth::PATH_STEP`] apart, as
-    /// the generator's points are when it draws the image.
-    fn path(&self, params: &[f64]) -> anyhow::Result<DMatrix<f64>> {
-        Ok(nets::Head { layout: self.layout, segments: 1 }.path(self.solver, params, self.points)?)
+impl Space for AlDmpSpace<'_> {
+    fn scale(&self) -> &[f64] {
+        self.scale
     }
 
-    /// Walks from `fit` through the AL-DMPs that draw the image `fit` draws.
-    fn run(&self, fit: &[f64], opts: &FloorOptions, seed: u64) -> anyhow::Result<WalkResult> {
+    /// The path at the truth's point count is about [`synth::PATH_STEP`] apart, as the
+    /// generator's points are when it draws the image, so it draws the image itself.
+    fn draw(&self, params: &[f64]) -> anyhow::Result<Option<(Vec<bool>, DMatrix<f64>)>> {
+        let path = nets::Head { layout: self.layout, segments: 1 }.path(self.solver, params, self.points)?;
+        Ok(path.iter().all(|v| v.is_finite()).then(|| (synth::smnist_image(&path), path)))
+    }
+}
+
+/// The generator's own random numbers (`synth::smnist_latent`): only the digits s-MNIST
+/// draws, each as likely as the generator makes it (uniform numbers, so a flat prior).
+struct GeneratorSpace<'a> {
+    digit: u8,
+    scale: &'a [f64],
+    /// Points of the paths compared: the generator's path resampled to the truth's count.
+    points: usize,
+}
+
+impl Space for GeneratorSpace<'_> {
+    fn scale(&self) -> &[f64] {
+        self.scale
+    }
+
+    fn draw(&self, latent: &[f64]) -> anyhow::Result<Option<(Vec<bool>, DMatrix<f64>)>> {
+        if latent.iter().any(|u| !(0.0..1.0).contains(u)) {
+            return Ok(None);
+        }
+        let drawn = synth::smnist_path(self.digit, latent)?.points;
+        let clean = dmp::path::dedup_consecutive(&drawn)?;
+        let (_, s) = dmp::path::arc_length_parameters(&clean);
+        let compared = dmp::path::interpolate_at(&clean, &s, &dmp::path::uniform_grid(self.points));
+        Ok(Some((synth::smnist_image(&drawn), compared)))
+    }
+}
+
+/// One sample's walk through the states of `space` that draw its image.
+struct Walk<'a, S: Space> {
+    space: &'a S,
+}
+
+impl<S: Space> Walk<'_, S> {
+    /// Walks from `start` through the states that draw the image `start` draws.
+    ///
+    /// The proposal adapts during the burn-in (it is fixed afterwards, so the kept states are
+    /// a Metropolis walk of their own): its first quarter steps along the space's scales, the
+    /// others along the covariance of the states visited so far (adaptive Metropolis), which
+    /// follows a posterior much narrower in some directions than in others. Throughout the
+    /// burn-in the step size is tuned towards a quarter of steps accepted (the multipliers
+    /// balance at 24 %).
+    fn run(&self, start: &[f64], opts: &FloorOptions, seed: u64) -> anyhow::Result<WalkResult> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let start = self.path(fit)?;
-        let image = synth::smnist_image(&start);
-        let mut state = fit.to_vec();
-        let mut current = start.clone();
-        // Relative step size, tuned during the burn-in towards a quarter of steps accepted
-        // (the multipliers balance at 24 %).
+        let (image, start_path) = self.space.draw(start)?.context("the walk's start draws no path")?;
+        let d = start.len();
+        let mut state = start.to_vec();
+        let mut current = start_path.clone();
+        let mut factor = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(self.space.scale()));
         let mut sigma = 1e-3;
+        let round = (opts.burn_in / 4).max(1);
+        let mut visited: Vec<Vec<f64>> = Vec::with_capacity(opts.burn_in);
         let (mut accepted, mut proposed) = (0usize, 0usize);
         let mut kept = Vec::new();
         for step in 0..opts.burn_in + opts.steps {
-            let proposal: Vec<f64> = state.iter().zip(self.scale).map(|(x, s)| x + sigma * s * normal(&mut rng)).collect();
-            let path = self.path(&proposal)?;
-            let ok = path.iter().all(|v| v.is_finite()) && synth::smnist_image(&path) == image;
-            if ok {
+            if step > 0 && step < opts.burn_in && step % round == 0 {
+                if let Some(l) = covariance_factor(&visited[visited.len() / 2..]) {
+                    if step == round {
+                        sigma = 2.38 / (d as f64).sqrt();
+                    }
+                    factor = l;
+                }
+            }
+            let z = nalgebra::DVector::from_fn(d, |_, _| normal(&mut rng));
+            let delta = &factor * z;
+            let proposal: Vec<f64> = state.iter().zip(delta.iter()).map(|(x, dx)| x + sigma * dx).collect();
+            let drawn = self.space.draw(&proposal)?;
+            let ok = drawn.as_ref().is_some_and(|(im, _)| *im == image);
+            if let (true, Some((_, path))) = (ok, drawn) {
                 state = proposal;
                 current = path;
             }
             if step < opts.burn_in {
                 sigma *= if ok { 1.1 } else { 0.97 };
+                visited.push(state.clone());
             } else {
                 proposed += 1;
                 accepted += ok as usize;
@@ -256,31 +429,93 @@ impl Walk<'_> {
                 }
             }
         }
-        Ok(WalkResult { start, kept, acceptance: accepted as f64 / proposed.max(1) as f64 })
+        Ok(WalkResult { start: start_path, kept, acceptance: accepted as f64 / proposed.max(1) as f64 })
     }
+}
+
+/// The lower Cholesky factor of the covariance of `states`, with a small ridge so that
+/// directions they did not move in still get steps; `None` where there are too few states or
+/// they did not move at all.
+fn covariance_factor(states: &[Vec<f64>]) -> Option<DMatrix<f64>> {
+    let (n, d) = (states.len(), states.first()?.len());
+    if n < 2 {
+        return None;
+    }
+    let x = DMatrix::from_fn(n, d, |i, j| states[i][j]);
+    let mean = x.row_mean();
+    let centred = DMatrix::from_fn(n, d, |i, j| x[(i, j)] - mean[j]);
+    let mut cov = centred.transpose() * &centred / (n - 1) as f64;
+    let ridge = 1e-6 * cov.diagonal().max();
+    if ridge <= 0.0 || !ridge.is_finite() {
+        return None;
+    }
+    for j in 0..d {
+        cov[(j, j)] += ridge;
+    }
+    Some(nalgebra::Cholesky::new(cov)?.l())
 }
 
 /// What one walk found.
 struct WalkResult {
-    /// The fit's path, at the truth's point count.
+    /// The start's path, at the compared point count.
     start: DMatrix<f64>,
-    /// The kept states: parameters and their path at the truth's point count.
+    /// The kept states: their coordinates and their path at the compared point count.
     kept: Vec<(Vec<f64>, DMatrix<f64>)>,
     /// Share of the proposed steps after the burn-in that kept the image.
     acceptance: f64,
 }
 
 impl WalkResult {
-    /// (spread, distance from the fit, acceptance, paths) of the first `n` paths kept.
+    /// (spread, distance from the start, acceptance, paths) of the first `n` paths kept.
     fn summary(&self, n: usize) -> anyhow::Result<(f64, f64, f64, usize)> {
         let kept = &self.kept[..n.min(self.kept.len())];
         let n = kept.len();
         anyhow::ensure!(n > 0, "the walk kept no paths");
         let mean = kept.iter().fold(DMatrix::zeros(self.start.nrows(), 2), |acc, (_, k)| acc + k) / n as f64;
         let spread = kept.iter().map(|(_, k)| dtw_px(k, &mean)).sum::<anyhow::Result<f64>>()? / n as f64;
-        let from_fit = kept.iter().map(|(_, k)| dtw_px(k, &self.start)).sum::<anyhow::Result<f64>>()? / n as f64;
-        Ok((spread, from_fit, self.acceptance, n))
+        let from_start = kept.iter().map(|(_, k)| dtw_px(k, &self.start)).sum::<anyhow::Result<f64>>()? / n as f64;
+        Ok((spread, from_start, self.acceptance, n))
     }
+
+    /// Guesses made from the even-numbered kept paths, scored on the odd ones (so a guess
+    /// cannot fit the paths it is scored on): (their pointwise mean, the mean refined by DTW
+    /// barycentre averaging).
+    fn held_out(&self) -> anyhow::Result<(f64, f64)> {
+        let (fit, score): (Vec<_>, Vec<_>) = self.kept.iter().enumerate().partition(|(k, _)| k % 2 == 0);
+        let fit: Vec<&DMatrix<f64>> = fit.into_iter().map(|(_, (_, p))| p).collect();
+        let score: Vec<&DMatrix<f64>> = score.into_iter().map(|(_, (_, p))| p).collect();
+        anyhow::ensure!(!score.is_empty(), "too few paths kept to hold any out");
+        let mean = fit.iter().fold(DMatrix::zeros(self.start.nrows(), 2), |acc, k| acc + *k) / fit.len() as f64;
+        let refined = barycentre(&mean, &fit, 5)?;
+        let at = |g: &DMatrix<f64>| score.iter().map(|k| dtw_px(k, g)).sum::<anyhow::Result<f64>>().map(|c| c / score.len() as f64);
+        Ok((at(&mean)?, at(&refined)?))
+    }
+}
+
+/// DTW barycentre averaging: `rounds` times, each point of the guess moves to the mean of the
+/// points of `paths` that DTW aligns with it.
+fn barycentre(guess: &DMatrix<f64>, paths: &[&DMatrix<f64>], rounds: usize) -> anyhow::Result<DMatrix<f64>> {
+    let mut g = guess.clone();
+    let with_path = metrics::DtwOptions { with_path: true, ..Default::default() };
+    for _ in 0..rounds {
+        let mut sum = DMatrix::<f64>::zeros(g.nrows(), 2);
+        let mut count = vec![0usize; g.nrows()];
+        let fg = dmp::path::flat_rows(&g);
+        for p in paths {
+            let fp = dmp::path::flat_rows(p);
+            let d = metrics::dtw(metrics::Points::new(&fg, 2)?, metrics::Points::new(&fp, 2)?, &with_path)?;
+            for (i, j) in d.path.context("DTW returns its path when asked")? {
+                sum[(i, 0)] += p[(j, 0)];
+                sum[(i, 1)] += p[(j, 1)];
+                count[i] += 1;
+            }
+        }
+        for i in 0..g.nrows() {
+            g[(i, 0)] = sum[(i, 0)] / count[i] as f64;
+            g[(i, 1)] = sum[(i, 1)] / count[i] as f64;
+        }
+    }
+    Ok(g)
 }
 
 /// The tables' metric between two paths.
@@ -300,40 +535,100 @@ fn normal(rng: &mut impl RngExt) -> f64 {
 mod tests {
     use super::*;
 
-    /// On a small s-MNIST set: every path the walk keeps draws exactly its sample's image
-    /// (checked by integrating its parameters and drawing it again), the walk moves (the paths differ from the fit),
-    /// and the image pins them: a path shifted by half a pixel draws another image, and no
-    /// kept path is that far from the fit.
+    fn tiny_set() -> Dataset {
+        synth::generate(&synth::GenOptions { per_digit: 2, digits: vec![0, 8], ..synth::GenOptions::new(synth::DatasetKind::Smnist) }, &|_| {}).unwrap()
+    }
+
+    /// What every walk must do, checked on its result: it kept 30 states, it moved, its
+    /// acceptance is neither all nor nothing, and the image pins the paths: one shifted by
+    /// half a pixel draws another image, and no kept path is that far from the start.
+    fn check_walk(result: &WalkResult, image: &[bool], what: &str) {
+        assert_eq!(result.kept.len(), 30);
+        let (spread, from_start, acceptance, _) = result.summary(result.kept.len()).unwrap();
+        assert!(spread > 1e-3 && from_start > 1e-3, "{what}: the walk did not move ({spread}, {from_start})");
+        assert!((0.05..0.9).contains(&acceptance), "{what}: acceptance {acceptance}");
+        let shifted = result.start.map(|v| v + 0.5);
+        let mut moved = result.start.clone();
+        moved.column_mut(0).add_scalar_mut(0.5);
+        assert_ne!(synth::smnist_image(&moved), image, "{what}: half a pixel must show");
+        let worst = result.kept.iter().map(|(_, k)| dtw_px(k, &result.start).unwrap()).fold(0.0, f64::max);
+        assert!(worst < dtw_px(&shifted, &result.start).unwrap(), "{what}: a kept path {worst} px from the start");
+    }
+
+    /// On a small s-MNIST set, through AL-DMP parameters: every path the walk keeps draws
+    /// exactly its sample's image (checked by integrating its parameters and drawing it
+    /// again), and the walk behaves (`check_walk`).
     #[test]
     fn the_walk_keeps_only_paths_that_draw_the_same_image() {
-        let ds =
-            synth::generate(&synth::GenOptions { per_digit: 2, digits: vec![0, 8], ..synth::GenOptions::new(synth::DatasetKind::Smnist) }, &|_| {}).unwrap();
+        let ds = tiny_set();
         let layout = Layout { kind: Kind::ArcLength, dim: 2, n_basis: ds.manifest.dmp_config.n_basis };
         let p = layout.len();
         let fits = ds.f64(synth::Array::AldmpOptimal).unwrap();
         let solver = Solver::new(ds.manifest.dmp_config.clone()).unwrap();
         let scale: Vec<f64> = (0..p).map(|j| (0..ds.len()).map(|i| fits[i * p + j].abs()).fold(0.0, f64::max).max(1e-9) / 4.0).collect();
-        let opts = FloorOptions { samples: 1, burn_in: 100, steps: 300, thin: 10, seed: 3 };
+        let opts = FloorOptions { samples: 1, burn_in: 100, steps: 300, thin: 10, seed: 3, prior: FloorPrior::Aldmp };
         for i in 0..ds.len() {
-            let walk = Walk { layout, solver: &solver, scale: &scale, points: ds.path(i).unwrap().nrows() };
+            let points = ds.path(i).unwrap().nrows();
+            let space = AlDmpSpace { layout, solver: &solver, scale: &scale, points };
             let fit = &fits[i * p..(i + 1) * p];
-            let image = synth::smnist_image(&walk.path(fit).unwrap());
-            let result = walk.run(fit, &opts, 11 + i as u64).unwrap();
-            assert_eq!(result.kept.len(), 30);
+            let head = nets::Head { layout, segments: 1 };
+            let image = synth::smnist_image(&head.path(&solver, fit, points).unwrap());
+            let result = Walk { space: &space }.run(fit, &opts, 11 + i as u64).unwrap();
             for (params, path) in &result.kept {
-                let again = walk.path(params).unwrap();
+                let again = head.path(&solver, params, points).unwrap();
                 assert_eq!(synth::smnist_image(&again), image, "sample {i}: a kept path draws another image");
                 assert_eq!(&again, path);
             }
-            let (spread, from_fit, acceptance, _) = result.summary(result.kept.len()).unwrap();
-            assert!(spread > 1e-3 && from_fit > 1e-3, "sample {i}: the walk did not move ({spread}, {from_fit})");
-            assert!((0.05..0.9).contains(&acceptance), "sample {i}: acceptance {acceptance}");
-            let shifted = result.start.map(|v| v + 0.5);
-            let mut moved = result.start.clone();
-            moved.column_mut(0).add_scalar_mut(0.5);
-            assert_ne!(synth::smnist_image(&moved), image, "sample {i}: half a pixel must show");
-            let worst = result.kept.iter().map(|(_, k)| dtw_px(k, &result.start).unwrap()).fold(0.0, f64::max);
-            assert!(worst < dtw_px(&shifted, &result.start).unwrap(), "sample {i}: a kept path {worst} px from the fit");
+            check_walk(&result, &image, &format!("AL-DMP walk, sample {i}"));
         }
+    }
+
+    /// Through the generator's numbers: the walk starts at the sample's stored image, every
+    /// state it keeps lies in [0, 1) and draws that image again (checked with the generator
+    /// and the stamp directly), and the walk behaves (`check_walk`).
+    #[test]
+    fn the_generators_walk_keeps_only_digits_that_draw_the_same_image() {
+        let ds = tiny_set();
+        let (digits, images) = (ds.u8(synth::Array::Digit).unwrap(), ds.u8(synth::Array::Images).unwrap());
+        let opts = FloorOptions { samples: 1, burn_in: 100, steps: 300, thin: 10, seed: 3, prior: FloorPrior::Generator };
+        for i in 0..ds.len() {
+            let stored: Vec<bool> = images[i * 1600..(i + 1) * 1600].iter().map(|&v| v > 0).collect();
+            let latent = synth::smnist_latent(ds.manifest.seed, i, digits[i]).unwrap();
+            let unit = vec![1.0; latent.len()];
+            let space = GeneratorSpace { digit: digits[i], scale: &unit, points: ds.path(i).unwrap().nrows() };
+            let result = Walk { space: &space }.run(&latent, &opts, 11 + i as u64).unwrap();
+            for (u, _) in &result.kept {
+                assert!(u.iter().all(|x| (0.0..1.0).contains(x)), "sample {i}: {u:?}");
+                let drawn = synth::smnist_path(digits[i], u).unwrap().points;
+                assert_eq!(synth::smnist_image(&drawn), stored, "sample {i}: a kept digit draws another image");
+            }
+            check_walk(&result, &stored, &format!("generator walk, sample {i}"));
+        }
+    }
+
+    /// Three copies of a circle's arc, each starting 8 steps further along: their pointwise
+    /// mean averages points 8 steps apart and cuts inside the circle; the barycentre aligns
+    /// each with its match first, so its points lie back on the circle, and it scores better
+    /// against the copies.
+    #[test]
+    fn the_barycentre_averages_aligned_points_not_same_numbered_ones() {
+        let (r, step) = (10.0, 0.02);
+        let arc = |from: usize| {
+            DMatrix::from_fn(120, 2, |i, c| {
+                let a = (from + i) as f64 * step;
+                if c == 0 { r * a.cos() } else { r * a.sin() }
+            })
+        };
+        let copies = [arc(0), arc(8), arc(16)];
+        let refs: Vec<&DMatrix<f64>> = copies.iter().collect();
+        let mean = (&copies[0] + &copies[1] + &copies[2]) / 3.0;
+        let refined = barycentre(&mean, &refs, 5).unwrap();
+        // Off the circle, over the points away from the ends (where the copies differ in reach).
+        let off = |g: &DMatrix<f64>| (20..100).map(|i| (g.row(i).norm() - r).abs()).fold(0.0, f64::max);
+        let inside = r * (1.0 - (8.0 * step).cos()) * 2.0 / 3.0;
+        assert!((off(&mean) - inside).abs() < 1e-9, "the mean cuts inside by {} (expected {inside})", off(&mean));
+        assert!(off(&refined) < 0.05 * inside, "the barycentre is {} off the circle (the mean {inside})", off(&refined));
+        let score = |g: &DMatrix<f64>| copies.iter().map(|c| dtw_px(c, g).unwrap()).sum::<f64>();
+        assert!(score(&refined) < score(&mean), "{} vs {}", score(&refined), score(&mean));
     }
 }

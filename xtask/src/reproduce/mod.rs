@@ -62,9 +62,9 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Instead of training: measure how far apart the AL-DMPs that draw exactly the same
-    /// Table I image lie (a floor for any predictor that knows only that), on this scale's
-    /// s-MNIST test split, and write floor.{json,md}.
+    /// Instead of training: measure how far apart the paths that draw exactly the same
+    /// Table I image lie (a floor for any predictor), on this scale's s-MNIST test split, and
+    /// write floor.md with floor.json or floor_generator.json (--floor-prior).
     #[arg(long, conflicts_with_all = ["only", "list", "max_epochs", "recipe", "table"])]
     pub floor: bool,
     /// With --floor: how many test samples to walk.
@@ -73,6 +73,10 @@ pub struct Args {
     /// With --floor: steps of each walk after its burn-in (200 paths are kept of them).
     #[arg(long, default_value_t = 2000, requires = "floor")]
     pub floor_steps: usize,
+    /// With --floor: what the walk moves through: any AL-DMP (floor.json), or the digits
+    /// the generator draws (floor_generator.json: the floor of the task itself).
+    #[arg(long, value_enum, default_value_t = floor::FloorPrior::Aldmp, requires = "floor")]
+    pub floor_prior: floor::FloorPrior,
 }
 
 /// `--table`.
@@ -387,7 +391,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         crate::set_threads(args.threads)?;
         let row = all.iter().find(|r| r.table == 1 && !r.ts).expect("Table I has plain s-MNIST rows");
         let ds = ensure_dataset(&args.root.join(scale.name), row, &scale, "[floor]")?;
-        let opts = floor::FloorOptions { samples: args.floor_samples, steps: args.floor_steps, thin: (args.floor_steps / 200).max(1), ..Default::default() };
+        let opts = floor::FloorOptions {
+            prior: args.floor_prior,
+            samples: args.floor_samples,
+            steps: args.floor_steps,
+            burn_in: (args.floor_steps / 4).max(400),
+            thin: (args.floor_steps / 200).max(1),
+            seed: 1,
+        };
         return floor::write(&args.results, &ds, &scale, &opts);
     }
     if let Some(bad) = args.only.iter().find(|id| !all.iter().any(|r| &r.id == *id)) {
