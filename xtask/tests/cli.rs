@@ -561,5 +561,11 @@ fn the_floor_walks_a_tiny_scale_and_refuses_an_empty_walk() {
     }
     let md = std::fs::read_to_string(dir.join("r/floor.md")).unwrap();
     assert!(md.contains("## Any AL-DMP") && md.contains("## The digits s-MNIST draws"), "{md}");
+    // Table I then names the floor of the task: the mean of the samples' refined guesses.
+    let guesses: Vec<f64> = generator["samples"].as_array().unwrap().iter().map(|s| s["held_out_px"]["barycentre"].as_f64().unwrap()).collect();
+    let floor = guesses.iter().sum::<f64>() / guesses.len() as f64;
+    xtask_ok(&["reproduce", "--scale", "tiny", "--only", "t1-imednet-aldmp-path", "--root", "r", "--results", "r"], &dir);
+    let table1 = std::fs::read_to_string(dir.join("r/table1.md")).unwrap();
+    assert!(table1.contains(&format!("exact generator scores {floor:.3} px")), "{floor}: {table1}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -156,21 +156,35 @@ struct FloorFile {
 pub fn write_md(results: &std::path::Path) -> anyhow::Result<()> {
     let mut files = Vec::new();
     for prior in [FloorPrior::Aldmp, FloorPrior::Generator] {
-        let path = results.join(format!("{}.json", prior.stem()));
-        if !path.exists() {
-            continue;
-        }
-        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-        let file: FloorFile = serde_json::from_str(&text).with_context(|| format!("{}: not a floor file (rerun `reproduce --floor`)", path.display()))?;
-        anyhow::ensure!(!file.samples.is_empty(), "{}: holds no samples", path.display());
-        anyhow::ensure!(file.options.prior == prior, "{}: holds the {:?} floor", path.display(), file.options.prior);
-        files.push(file);
+        files.extend(read(results, prior)?);
     }
     if files.is_empty() {
         return Ok(());
     }
     let table1 = super::tables::read_table(&results.join("table1.json"))?;
     crate::fsutil::write_atomic(&results.join("floor.md"), markdown(&files, table1.as_ref()).as_bytes())
+}
+
+/// The floor file of `prior` in `results`, if one was written.
+fn read(results: &std::path::Path, prior: FloorPrior) -> anyhow::Result<Option<FloorFile>> {
+    let path = results.join(format!("{}.json", prior.stem()));
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let file: FloorFile = serde_json::from_str(&text).with_context(|| format!("{}: not a floor file (rerun `reproduce --floor`)", path.display()))?;
+    anyhow::ensure!(!file.samples.is_empty(), "{}: holds no samples", path.display());
+    anyhow::ensure!(file.options.prior == prior, "{}: holds the {:?} floor", path.display(), file.options.prior);
+    Ok(Some(file))
+}
+
+/// The floor of the task where it was measured: the generator walk's best guess (the refined
+/// one, held out), averaged over its samples; `None` without `floor_generator.json` or where
+/// that file predates the held-out guesses.
+pub fn task_floor(results: &std::path::Path) -> anyhow::Result<Option<f64>> {
+    let Some(file) = read(results, FloorPrior::Generator)? else { return Ok(None) };
+    let guesses: Option<Vec<f64>> = file.samples.iter().map(|s| s.held_out_px.map(|h| h.barycentre)).collect();
+    Ok(guesses.map(|g| g.iter().sum::<f64>() / g.len() as f64))
 }
 
 /// `floor.md`: per prior, the spread per digit and overall; then Table I's AL-DMP path-loss
@@ -317,10 +331,25 @@ pub fn measure(ds: &Dataset, opts: &FloorOptions) -> anyhow::Result<Vec<SampleFl
         .collect()
 }
 
+/// How a walk proposes its steps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Proposal {
+    /// Along each coordinate, by its scale.
+    Scaled,
+    /// After the burn-in's first quarter, along the covariance of the states visited so far
+    /// (adaptive Metropolis): for a few coordinates whose posterior is much narrower in some
+    /// directions than in others. With many coordinates the burn-in cannot estimate the
+    /// covariance: on the 56 AL-DMP parameters it shrank the steps to the few directions the
+    /// burn-in had moved in, and the walk stalled (a spread of 0.018 px, 0.042 from the fit).
+    Adaptive,
+}
+
 /// The states a walk steps through, and what each draws.
 trait Space {
     /// Step scale of each coordinate.
     fn scale(&self) -> &[f64];
+    /// How the walk proposes its steps.
+    fn proposal(&self) -> Proposal;
     /// The binary image `state` draws and its path at the compared point count; `None` where
     /// the state lies outside the space or draws no finite path.
     fn draw(&self, state: &[f64]) -> anyhow::Result<Option<(Vec<bool>, DMatrix<f64>)>>;
@@ -338,6 +367,10 @@ struct AlDmpSpace<'a> {
 impl Space for AlDmpSpace<'_> {
     fn scale(&self) -> &[f64] {
         self.scale
+    }
+
+    fn proposal(&self) -> Proposal {
+        Proposal::Scaled
     }
 
     /// The path at the truth's point count is about [`synth::PATH_STEP`] apart, as the
@@ -362,6 +395,10 @@ impl Space for GeneratorSpace<'_> {
         self.scale
     }
 
+    fn proposal(&self) -> Proposal {
+        Proposal::Adaptive
+    }
+
     fn draw(&self, latent: &[f64]) -> anyhow::Result<Option<(Vec<bool>, DMatrix<f64>)>> {
         if latent.iter().any(|u| !(0.0..1.0).contains(u)) {
             return Ok(None);
@@ -382,12 +419,10 @@ struct Walk<'a, S: Space> {
 impl<S: Space> Walk<'_, S> {
     /// Walks from `start` through the states that draw the image `start` draws.
     ///
-    /// The proposal adapts during the burn-in (it is fixed afterwards, so the kept states are
-    /// a Metropolis walk of their own): its first quarter steps along the space's scales, the
-    /// others along the covariance of the states visited so far (adaptive Metropolis), which
-    /// follows a posterior much narrower in some directions than in others. Throughout the
-    /// burn-in the step size is tuned towards a quarter of steps accepted (the multipliers
-    /// balance at 24 %).
+    /// The proposal adapts during the burn-in only, so the kept states are a Metropolis walk
+    /// of their own: the step size is tuned towards a quarter of steps accepted (the
+    /// multipliers balance at 24 %), and for [`Proposal::Adaptive`] the steps follow the
+    /// covariance of the states visited, refreshed after each quarter of the burn-in.
     fn run(&self, start: &[f64], opts: &FloorOptions, seed: u64) -> anyhow::Result<WalkResult> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let (image, start_path) = self.space.draw(start)?.context("the walk's start draws no path")?;
@@ -401,7 +436,7 @@ impl<S: Space> Walk<'_, S> {
         let (mut accepted, mut proposed) = (0usize, 0usize);
         let mut kept = Vec::new();
         for step in 0..opts.burn_in + opts.steps {
-            if step > 0 && step < opts.burn_in && step % round == 0 {
+            if self.space.proposal() == Proposal::Adaptive && step > 0 && step < opts.burn_in && step % round == 0 {
                 if let Some(l) = covariance_factor(&visited[visited.len() / 2..]) {
                     if step == round {
                         sigma = 2.38 / (d as f64).sqrt();

@@ -74,7 +74,7 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
         cells.sort_by_key(order);
         let file = TableFile { command: COMMAND.into(), machine: machine(), rows: cells };
         write_atomic(&path, (serde_json::to_string_pretty(&file)? + "\n").as_bytes())?;
-        let md = if table == 1 { table1_md(&file, all) } else { table2_md(&file, all) };
+        let md = if table == 1 { table1_md(&file, all, super::floor::task_floor(results)?) } else { table2_md(&file, all) };
         write_atomic(&results.join(format!("table{table}.md")), md.as_bytes())?;
         recipe_cells.extend(file.rows.iter().filter(|c| c.head == "aldmp" && c.loss == "path").cloned());
     }
@@ -252,8 +252,16 @@ fn header(file: &TableFile, title: &str) -> String {
     )
 }
 
-fn table1_md(file: &TableFile, all: &[Row]) -> String {
+/// Table I's markdown; `floor` is the floor of the task where it was measured (floor.md).
+fn table1_md(file: &TableFile, all: &[Row], floor: Option<f64>) -> String {
     let mut md = header(file, "Table I — DMP and AL-DMP heads, four losses, s-MNIST digits 0, 6, 8, 9 (40×40)");
+    if let Some(floor) = floor {
+        let _ = write!(
+            md,
+            "The floor of the task: on these images the best guess made with s-MNIST's exact generator scores {floor:.3} px \
+             ([floor.md](floor.md)), so no predictor can be expected to average below it.\n\n"
+        );
+    }
     md += "Ours under the paper's protocol (`full`, `quick`), and under our recipe (fresh samples every epoch, \
            lr 1e-3 with warm-up and cosine decay; AL-DMP path-loss rows only; levers in [recipe.md](recipe.md)): \
            `ours` or, where it is better, `long` or `wide` (recipe.md), named.\n\n";
