@@ -26,20 +26,32 @@ pub fn write(results: &Path, scale_dir: &Path, scale: &Scale) -> anyhow::Result<
         println!("wrote {}", out.display());
     }
     for net in ["imednet", "cimednet"] {
-        let (dmp_run, aldmp_run) = (scale_dir.join(format!("t1-{net}-dmp-path-ts")), scale_dir.join(format!("t1-{net}-aldmp-path-ts")));
-        // A TS AL-DMP row taken from its plain twin (`same_as`) has no weights of its own: the
-        // twin's were trained on the same inputs.
-        let aldmp_weights = [aldmp_run.clone(), scale_dir.join(format!("t1-{net}-aldmp-path"))].into_iter().find(|d| d.join("best.safetensors").exists());
-        if let (true, Some(aldmp_weights)) = (dmp_run.join("result.json").exists() && aldmp_run.join("result.json").exists(), aldmp_weights) {
+        let dmp_run = scale_dir.join(format!("t1-{net}-dmp-path-ts"));
+        if let (true, Some((aldmp_weights, recipe))) = (dmp_run.join("result.json").exists(), aldmp_weights(scale_dir, net)) {
             let ds = Dataset::read(&scale_dir.join("datasets").join("smnist-ts-40"))?;
             let models = [Model::load(&dmp_run, nets::Checkpoint::Best, &Device::Cpu)?, Model::load(&aldmp_weights, nets::Checkpoint::Best, &Device::Cpu)?];
             let out = results.join(format!("fig1_{}.png", scale.name));
-            fig1(&out, net, &models, &ds).with_context(|| format!("drawing {}", out.display()))?;
+            fig1(&out, net, &models, recipe, &ds).with_context(|| format!("drawing {}", out.display()))?;
             println!("wrote {}", out.display());
             break;
         }
     }
     Ok(())
+}
+
+/// The AL-DMP path-loss model Fig. 1 draws for `net`, with its recipe: the paper protocol's TS
+/// row where it is finished, else the first of our recipes' (`Recipe::OURS`, the last first:
+/// the most accurate) whose run folder is here. A TS row taken from its plain twin (`same_as`)
+/// has no weights of its own: the twin's, trained on the same inputs, stand in.
+fn aldmp_weights(scale_dir: &Path, net: &str) -> Option<(std::path::PathBuf, super::Recipe)> {
+    let rows = super::rows::all();
+    let ts = rows.iter().find(|r| r.id == format!("t1-{net}-aldmp-path-ts"))?;
+    let plain = rows.iter().find(|r| r.id == format!("t1-{net}-aldmp-path"))?;
+    std::iter::once(super::Recipe::Paper).chain(super::Recipe::OURS.into_iter().rev()).find_map(|recipe| {
+        let finished = scale_dir.join(recipe.folder(ts)).join("result.json").exists();
+        let weights = [recipe.folder(ts), recipe.folder(plain)].into_iter().map(|f| scale_dir.join(f)).find(|d| d.join("best.safetensors").exists());
+        weights.filter(|_| finished).map(|w| (w, recipe))
+    })
 }
 
 /// The path `model` predicts for one `(1, 1, H, W)` image, at `points` samples.
@@ -93,7 +105,11 @@ fn fig3(out: &Path, model: &Model, ds: &Dataset) -> anyhow::Result<()> {
 
 /// Four test samples of s-MNIST-TS: the DMP network's and the AL-DMP network's paths against
 /// the ground truth (the paper's Fig. 1 point: a time DMP cannot follow varying speed).
-fn fig1(out: &Path, net: &str, models: &[Model; 2], ds: &Dataset) -> anyhow::Result<()> {
+fn fig1(out: &Path, net: &str, models: &[Model; 2], recipe: super::Recipe, ds: &Dataset) -> anyhow::Result<()> {
+    let aldmp_label = match recipe {
+        super::Recipe::Paper => "AL-DMP (path loss)".to_string(),
+        other => format!("AL-DMP (path loss, recipe {})", other.name()),
+    };
     let solver = Solver::new(models[0].dmp.clone())?;
     let size = ds.manifest.image_size;
     let images = ds.u8(synth::Array::Images)?;
@@ -110,7 +126,7 @@ fn fig1(out: &Path, net: &str, models: &[Model; 2], ds: &Dataset) -> anyhow::Res
             curves: vec![
                 Curve { label: "ground truth".into(), points: robot::plot::xy_points(&truth), color: (120, 120, 120), mark_start: true },
                 Curve { label: "DMP (trajectory loss)".into(), points: robot::plot::xy_points(&dmp_path?), color: (31, 119, 180), mark_start: false },
-                Curve { label: "AL-DMP (path loss)".into(), points: robot::plot::xy_points(&aldmp_path?), color: PREDICTION, mark_start: false },
+                Curve { label: aldmp_label.clone(), points: robot::plot::xy_points(&aldmp_path?), color: PREDICTION, mark_start: false },
             ],
             y_down: true,
         });
