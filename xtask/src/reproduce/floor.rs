@@ -297,9 +297,12 @@ pub fn measure(ds: &Dataset, opts: &FloorOptions) -> anyhow::Result<Vec<SampleFl
     let fits = ds.f64(synth::Array::AldmpOptimal).context("reading the path-optimal AL-DMP fits")?;
     anyhow::ensure!(fits.len() == ds.len() * p, "aldmp_optimal holds {} values, not {} samples of {p}", fits.len(), ds.len());
     let digits = ds.u8(synth::Array::Digit)?;
+    let images = ds.u8(synth::Array::Images)?;
+    anyhow::ensure!(images.len() == ds.len() * 1600, "images hold {} values, not {} images of 40×40", images.len(), ds.len());
     // Each AL-DMP parameter's spread over the training split scales its steps.
     let scale = nets::Standardizer::fit(&fits, p, &ds.manifest.splits.train)?.std;
     let test = &ds.manifest.splits.test;
+    anyhow::ensure!(!test.is_empty(), "the dataset's test split is empty: nothing to walk");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
     let chosen: Vec<usize> = rand::seq::index::sample(&mut rng, test.len(), opts.samples.min(test.len())).into_iter().map(|k| test[k]).collect();
     let solver = Solver::new(ds.manifest.dmp_config.clone())?;
@@ -315,6 +318,14 @@ pub fn measure(ds: &Dataset, opts: &FloorOptions) -> anyhow::Result<Vec<SampleFl
                 }
                 FloorPrior::Generator => {
                     let latent = synth::smnist_latent(ds.manifest.seed, i, digits[i])?;
+                    // The walk must start at the image the dataset holds, not one an older
+                    // generator would have drawn from the same seed.
+                    let stored = &images[i * 1600..(i + 1) * 1600];
+                    let drawn = synth::smnist_image(&synth::smnist_path(digits[i], &latent)?.points);
+                    anyhow::ensure!(
+                        drawn.iter().zip(stored).all(|(&d, &s)| d == (s > 0)),
+                        "test sample {i}: its seed's numbers draw another image than the dataset holds (made by another generator version?)"
+                    );
                     let unit = vec![1.0; latent.len()];
                     Walk { space: &GeneratorSpace { digit: digits[i], scale: &unit, points } }.run(&latent, opts, seed)?
                 }
@@ -639,6 +650,19 @@ mod tests {
             }
             check_walk(&result, &stored, &format!("generator walk, sample {i}"));
         }
+    }
+
+    /// A dataset whose seed does not draw its images (as an older generator's would not) is
+    /// refused, not walked from images it does not hold.
+    #[test]
+    fn the_generators_walk_refuses_images_its_seed_does_not_draw() {
+        let mut ds =
+            synth::generate(&synth::GenOptions { per_digit: 10, digits: vec![8], ..synth::GenOptions::new(synth::DatasetKind::Smnist) }, &|_| {}).unwrap();
+        let opts = FloorOptions { samples: 1, burn_in: 10, steps: 10, thin: 1, seed: 3, prior: FloorPrior::Generator };
+        assert_eq!(measure(&ds, &opts).unwrap().len(), 1);
+        ds.manifest.seed ^= 1;
+        let err = measure(&ds, &opts).unwrap_err().to_string();
+        assert!(err.contains("another image"), "{err}");
     }
 
     /// Three copies of a circle's arc, each starting 8 steps further along: their pointwise
