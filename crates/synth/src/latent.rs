@@ -18,11 +18,16 @@ use crate::{Error, digits};
 /// Uniforms in [0, 1) from `next_u64` as `rand` makes them: the top 53 bits times 2⁻⁵³.
 const SCALE: f64 = 1.0 / (1u64 << 53) as f64;
 
-/// A digit's path from `rng`: the shape's draws, then the jitter's, in the order the golden
-/// hashes pin. The one place that order lives; [`crate::sample`] and [`smnist_path`] use it.
-pub(crate) fn draw(digit: u8, jitter: &Jitter, rng: &mut impl rand::Rng) -> DigitPath {
+/// A digit's random draws from `rng`: the shape's, then the jitter's, in the order the golden
+/// hashes pin. The one place that order lives; [`draw`] and the latent functions use it.
+fn shape(digit: u8, jitter: &Jitter, rng: &mut impl rand::Rng) -> (digits::Layout, Affine) {
     let layout = digits::layout(digit, rng);
-    let affine = Affine::random(rng, jitter);
+    (layout, Affine::random(rng, jitter))
+}
+
+/// A digit's path from `rng` ([`shape`], then the pixel path); [`crate::sample`] uses it.
+pub(crate) fn draw(digit: u8, jitter: &Jitter, rng: &mut impl rand::Rng) -> DigitPath {
+    let (layout, affine) = shape(digit, jitter, rng);
     digit_path(&layout, &affine)
 }
 
@@ -44,11 +49,7 @@ impl<R: rand::Rng> TryRng for Recording<R> {
         Ok(w)
     }
     fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Infallible> {
-        for chunk in dst.chunks_mut(8) {
-            let w = self.try_next_u64()?.to_le_bytes();
-            chunk.copy_from_slice(&w[..chunk.len()]);
-        }
-        Ok(())
+        rand::rand_core::utils::fill_bytes_via_next_word(dst, || self.try_next_u64())
     }
 }
 
@@ -70,11 +71,7 @@ impl TryRng for Replay<'_> {
         }))
     }
     fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Infallible> {
-        for chunk in dst.chunks_mut(8) {
-            let w = self.try_next_u64()?.to_le_bytes();
-            chunk.copy_from_slice(&w[..chunk.len()]);
-        }
-        Ok(())
+        rand::rand_core::utils::fill_bytes_via_next_word(dst, || self.try_next_u64())
     }
 }
 
@@ -89,7 +86,7 @@ fn check_digit(digit: u8) -> Result<(), Error> {
 pub fn smnist_latent_len(digit: u8) -> Result<usize, Error> {
     check_digit(digit)?;
     let mut rng = Recording { inner: rand_chacha::ChaCha8Rng::seed_from_u64(0), words: Vec::new() };
-    draw(digit, &Jitter::PAPER, &mut rng);
+    shape(digit, &Jitter::PAPER, &mut rng);
     Ok(rng.words.len())
 }
 
@@ -98,7 +95,7 @@ pub fn smnist_latent_len(digit: u8) -> Result<usize, Error> {
 pub fn smnist_latent(seed: u64, index: usize, digit: u8) -> Result<Vec<f64>, Error> {
     check_digit(digit)?;
     let mut rng = Recording { inner: crate::sample::rng_for(seed, 1, index as u64), words: Vec::new() };
-    draw(digit, &Jitter::PAPER, &mut rng);
+    shape(digit, &Jitter::PAPER, &mut rng);
     Ok(rng.words.iter().map(|&w| (w >> 11) as f64 * SCALE).collect())
 }
 
@@ -106,20 +103,19 @@ pub fn smnist_latent(seed: u64, index: usize, digit: u8) -> Result<Vec<f64>, Err
 /// number is used to 2⁻⁵³, as the generator's own draws are; one outside [0, 1) or a count
 /// other than [`smnist_latent_len`] is an error.
 pub fn smnist_path(digit: u8, latent: &[f64]) -> Result<DigitPath, Error> {
-    let want = smnist_latent_len(digit)?;
-    if latent.len() != want {
-        return Err(Error::Options(format!("digit {digit} is drawn from {want} numbers, not {}", latent.len())));
-    }
+    check_digit(digit)?;
     if let Some(u) = latent.iter().find(|u| !(0.0..1.0).contains(*u)) {
         return Err(Error::Options(format!("latent number {u} is outside [0, 1)")));
     }
     let words: Vec<u64> = latent.iter().map(|&u| ((u / SCALE) as u64) << 11).collect();
     let mut rng = Replay { words: words.iter(), overrun: false };
-    let path = draw(digit, &Jitter::PAPER, &mut rng);
+    // The draws alone are cheap; the count is checked before the pixel path is made.
+    let (layout, affine) = shape(digit, &Jitter::PAPER, &mut rng);
     if rng.overrun || rng.words.len() != 0 {
-        return Err(Error::Internal(format!("digit {digit}: the replay did not use its {want} numbers exactly")));
+        let want = smnist_latent_len(digit)?;
+        return Err(Error::Options(format!("digit {digit} is drawn from {want} numbers, not {}", latent.len())));
     }
-    Ok(path)
+    Ok(digit_path(&layout, &affine))
 }
 
 #[cfg(test)]

@@ -443,11 +443,12 @@ impl<S: Space> Walk<'_, S> {
         let mut factor = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(self.space.scale()));
         let mut sigma = 1e-3;
         let round = (opts.burn_in / 4).max(1);
-        let mut visited: Vec<Vec<f64>> = Vec::with_capacity(opts.burn_in);
+        let adaptive = self.space.proposal() == Proposal::Adaptive;
+        let mut visited: Vec<Vec<f64>> = Vec::with_capacity(if adaptive { opts.burn_in } else { 0 });
         let (mut accepted, mut proposed) = (0usize, 0usize);
         let mut kept = Vec::new();
         for step in 0..opts.burn_in + opts.steps {
-            if self.space.proposal() == Proposal::Adaptive && step > 0 && step < opts.burn_in && step % round == 0 {
+            if adaptive && step > 0 && step < opts.burn_in && step % round == 0 {
                 if let Some(l) = covariance_factor(&visited[visited.len() / 2..]) {
                     if step == round {
                         sigma = 2.38 / (d as f64).sqrt();
@@ -466,7 +467,9 @@ impl<S: Space> Walk<'_, S> {
             }
             if step < opts.burn_in {
                 sigma *= if ok { 1.1 } else { 0.97 };
-                visited.push(state.clone());
+                if adaptive {
+                    visited.push(state.clone());
+                }
             } else {
                 proposed += 1;
                 accepted += ok as usize;
