@@ -520,10 +520,9 @@ impl WalkResult {
         let kept = &self.kept[..n.min(self.kept.len())];
         let n = kept.len();
         anyhow::ensure!(n > 0, "the walk kept no paths");
-        let mean = kept.iter().fold(DMatrix::zeros(self.start.nrows(), 2), |acc, (_, k)| acc + k) / n as f64;
-        let spread = kept.iter().map(|(_, k)| dtw_px(k, &mean)).sum::<anyhow::Result<f64>>()? / n as f64;
-        let from_start = kept.iter().map(|(_, k)| dtw_px(k, &self.start)).sum::<anyhow::Result<f64>>()? / n as f64;
-        Ok((spread, from_start, self.acceptance, n))
+        let paths: Vec<&DMatrix<f64>> = kept.iter().map(|(_, p)| p).collect();
+        let mean = pointwise_mean(&paths);
+        Ok((mean_dtw_px(&paths, &mean)?, mean_dtw_px(&paths, &self.start)?, self.acceptance, n))
     }
 
     /// Guesses made from the even-numbered kept paths, scored on the odd ones (so a guess
@@ -534,11 +533,20 @@ impl WalkResult {
         let fit: Vec<&DMatrix<f64>> = fit.into_iter().map(|(_, (_, p))| p).collect();
         let score: Vec<&DMatrix<f64>> = score.into_iter().map(|(_, (_, p))| p).collect();
         anyhow::ensure!(!score.is_empty(), "too few paths kept to hold any out");
-        let mean = fit.iter().fold(DMatrix::zeros(self.start.nrows(), 2), |acc, k| acc + *k) / fit.len() as f64;
+        let mean = pointwise_mean(&fit);
         let refined = barycentre(&mean, &fit, 5)?;
-        let at = |g: &DMatrix<f64>| score.iter().map(|k| dtw_px(k, g)).sum::<anyhow::Result<f64>>().map(|c| c / score.len() as f64);
-        Ok((at(&mean)?, at(&refined)?))
+        Ok((mean_dtw_px(&score, &mean)?, mean_dtw_px(&score, &refined)?))
     }
+}
+
+/// The pointwise mean of paths of one point count (at least one path).
+fn pointwise_mean(paths: &[&DMatrix<f64>]) -> DMatrix<f64> {
+    paths.iter().fold(DMatrix::zeros(paths[0].nrows(), 2), |acc, k| acc + *k) / paths.len() as f64
+}
+
+/// The mean `dtw_px` of `paths` from `guess`: what the guess scores against them.
+fn mean_dtw_px(paths: &[&DMatrix<f64>], guess: &DMatrix<f64>) -> anyhow::Result<f64> {
+    Ok(paths.iter().map(|k| dtw_px(k, guess)).sum::<anyhow::Result<f64>>()? / paths.len() as f64)
 }
 
 /// DTW barycentre averaging: `rounds` times, each point of the guess moves to the mean of the
