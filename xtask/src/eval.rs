@@ -17,10 +17,10 @@ use crate::fsutil::write_atomic;
 pub struct Args {
     /// Run folder (from train) or model folder (models/…); with --real, default: the shipped
     /// models/vimednet-aldmp.
-    #[arg(long, visible_alias = "model", required_unless_present_any = ["real", "scenes"])]
+    #[arg(long, visible_alias = "model", required_unless_present_any = ["real", "scenes", "pen"])]
     pub run: Option<PathBuf>,
     /// Dataset folder.
-    #[arg(long, required_unless_present_any = ["real", "scenes"])]
+    #[arg(long, required_unless_present_any = ["real", "scenes", "pen"])]
     pub dataset: Option<PathBuf>,
     /// Measure on real handwriting instead (MNIST digits on real photos, built from data/ in
     /// the repository; path-to-ink precision and coverage) and write
@@ -31,6 +31,19 @@ pub struct Args {
     /// and size; DTW, locator error) and write docs/results/scenes.{json,md}.
     #[arg(long, conflicts_with_all = ["dataset", "sizes"])]
     pub scenes: bool,
+    /// Measure the motion on real writers instead: their tablet recordings in DIR (default
+    /// ../shared/pen-dev; not part of the repository), drawn in two renderings and traced as
+    /// `predict` traces them, against the writer's own pen path (DTW, shape, start, strokes);
+    /// writes docs/results/pen.{json,md,png} (pen_tuning.* with --part tuning).
+    #[arg(long, num_args = 0..=1, default_missing_value = crate::pen::DEFAULT_DIR, conflicts_with_all = ["dataset", "sizes", "real", "scenes"])]
+    pub pen: Option<PathBuf>,
+    /// With --pen: the writers measured, the tuning part (every decision is made on it) or
+    /// the report part (nothing is decided on it).
+    #[arg(long, value_enum, default_value_t = PenPart::Report)]
+    pub part: PenPart,
+    /// With --pen: more model folders measured beside --run, as baselines.
+    #[arg(long)]
+    pub baseline: Vec<PathBuf>,
     /// With --real: the digits to measure, comma-separated (the check has 50 of each of 0–9;
     /// the images of a digit depend on which digits are listed before it).
     #[arg(long, value_delimiter = ',', default_values_t = crate::real::DIGITS)]
@@ -63,6 +76,15 @@ pub struct Args {
     pub device: Device,
 }
 
+/// `eval --part`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PenPart {
+    /// The validation writers: decisions are made here.
+    Tuning,
+    /// The test writers: only reported.
+    Report,
+}
+
 impl Args {
     fn checkpoint(&self) -> nets::Checkpoint {
         if self.last { nets::Checkpoint::Last } else { nets::Checkpoint::Best }
@@ -71,10 +93,26 @@ impl Args {
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let device = args.device.open()?;
+    if let Some(dir) = &args.pen {
+        let first = args.run.clone().unwrap_or_else(crate::predict::default_model_dir);
+        let mut models = Vec::new();
+        for path in std::iter::once(first).chain(args.baseline.iter().cloned()) {
+            let model = Model::load(&path, args.checkpoint(), &device).with_context(|| format!("loading the model {}", path.display()))?;
+            if !model.dataset_kind.crop_frame() {
+                bail!("{}: --pen needs a model that finds the digit itself; this one was trained on {}", path.display(), model.dataset_kind.name());
+            }
+            models.push((path, model));
+        }
+        let part = match args.part {
+            PenPart::Tuning => synth::pen::WriterPart::Validation,
+            PenPart::Report => synth::pen::WriterPart::Test,
+        };
+        return crate::pen::run(&models, dir, part, &args.results, (!args.no_snap).then(nets::SnapOptions::default));
+    }
     if args.real || args.scenes {
         let dir = args.run.clone().unwrap_or_else(crate::predict::default_model_dir);
         let model = Model::load(&dir, args.checkpoint(), &device).with_context(|| format!("loading the model {}", dir.display()))?;
-        if model.dataset_kind != synth::DatasetKind::Handwriting {
+        if !model.dataset_kind.crop_frame() {
             bail!(
                 "{}: --real and --scenes need a model that finds the digit itself (trained on handwriting crops); this one was trained on {}",
                 dir.display(),

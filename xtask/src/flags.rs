@@ -159,6 +159,9 @@ pub enum Dataset {
     All,
     /// Beyond the paper: the crops `predict` cuts from photos.
     Handwriting,
+    /// Beyond the paper: real digits from tablet recordings (--pen-dir), split by writer, with
+    /// the writer's strokes as targets.
+    Pen,
 }
 
 impl Dataset {
@@ -172,6 +175,7 @@ impl Dataset {
             Dataset::GrayBg => vec![DatasetKind::GrayBg],
             Dataset::All => DatasetKind::ALL.to_vec(),
             Dataset::Handwriting => vec![DatasetKind::Handwriting],
+            Dataset::Pen => vec![DatasetKind::Pen],
         }
     }
 }

@@ -45,9 +45,19 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// The folder of tablet recordings that `--dataset pen` reads (not part of the repository).
+    #[arg(long, default_value = crate::pen::DEFAULT_DIR)]
+    pub pen_dir: PathBuf,
+    /// `--dataset pen`: renders of each training writer's instance (validation and test
+    /// writers get 4).
+    #[arg(long, default_value_t = 24)]
+    pub renders: usize,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    if args.dataset == Dataset::Pen {
+        return run_pen(args);
+    }
     // Everything is checked before anything is generated or written.
     let kinds = args.dataset.kinds();
     // Ranges, duplicates and sizes are `synth::check_options`'s, below.
@@ -123,5 +133,43 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             total - generated
         );
     }
+    Ok(())
+}
+
+/// `--dataset pen`: real digits from the recordings in `--pen-dir`.
+fn run_pen(args: &Args) -> anyhow::Result<()> {
+    let recordings = crate::pen::read(&args.pen_dir)?;
+    let opts = synth::pen::PenGenOptions { renders_train: args.renders, digits: args.digits.clone(), seed: args.seed, ..Default::default() };
+    crate::set_threads(args.threads)?;
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("datasets/pen"));
+    let _lock = crate::fsutil::DirLock::acquire(&out)?;
+    if out.exists() && !args.force {
+        bail!("{} already exists (pass --force to replace it)", out.display());
+    }
+    let start = Instant::now();
+    let dataset = synth::pen::generate(&recordings, &opts, &|_| {})?;
+    dataset.write(&out, if args.force { synth::IfExists::Replace } else { synth::IfExists::Refuse })?;
+    let pen = dataset.manifest.pen.as_ref().expect("a pen dataset names its writers");
+    // How many smooth pieces the samples have, per digit: a segmented head needs as many slots
+    // as the largest count (train --segments).
+    let offsets = dataset.i64(synth::Array::SegmentOffsets)?;
+    let digit = dataset.u8(synth::Array::Digit)?;
+    let mut counts = std::collections::BTreeMap::<u8, std::collections::BTreeMap<i64, usize>>::new();
+    for (i, d) in digit.iter().enumerate() {
+        *counts.entry(*d).or_default().entry(offsets[i + 1] - offsets[i]).or_default() += 1;
+    }
+    for (d, c) in &counts {
+        println!("digit {d}: pieces (count: samples) {c:?}");
+    }
+    println!(
+        "wrote {} ({} samples of {:?} instances, writers train {:?}, validation {:?}, test {:?}) in {:.1} s",
+        out.display(),
+        dataset.len(),
+        pen.instances,
+        pen.writers.train,
+        pen.writers.validation,
+        pen.writers.test,
+        start.elapsed().as_secs_f64()
+    );
     Ok(())
 }

@@ -11,6 +11,7 @@ mod flags;
 mod fsutil;
 mod gen_data;
 mod pipeline;
+mod pen;
 mod predict;
 mod real;
 mod reproduce;

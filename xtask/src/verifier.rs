@@ -294,7 +294,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     };
     let mut model = Model::load(&args.model, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| format!("loading {}", args.model.display()))?;
     anyhow::ensure!(
-        model.dataset_kind == synth::DatasetKind::Handwriting,
+        model.dataset_kind.crop_frame(),
         "{} reads whole images (the paper's frame); only a crop-frame model has candidates to verify",
         args.model.display()
     );

@@ -92,6 +92,61 @@ impl Head {
     }
 }
 
+/// A gap between one segment's goal and the next one's start above which the pen was lifted
+/// between them, in the network's frame (the crop's 40-px grid). Segments split at a corner of
+/// one stroke are trained to meet exactly (their targets share the corner point); the pen
+/// lifts of real writers' digits leave gaps of several pixels (`synth::pen`).
+pub const PEN_LIFT_GAP: f64 = 1.5;
+
+impl Head {
+    /// For each segment the output has, whether the pen is lifted before it (always true for
+    /// the first): its start `y0` lies more than `gap` from the previous segment's goal `g`
+    /// ([`PEN_LIFT_GAP`] in the network's frame).
+    pub fn pen_lifts(&self, params: &[f64], gap: f64) -> Vec<bool> {
+        let d = self.layout.dim;
+        let segments = self.segment_params(params);
+        // AL-DMP layout: y0 (d), y0' (d), g (d), w (column-major).
+        let (start, goal) = (|p: &[f64]| p[..d].to_vec(), |p: &[f64]| p[2 * d..3 * d].to_vec());
+        (0..segments.len())
+            .map(|k| {
+                k == 0 || {
+                    let (a, b) = (goal(segments[k - 1]), start(segments[k]));
+                    a.iter().zip(&b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt() > gap
+                }
+            })
+            .collect()
+    }
+
+    /// The output's strokes in writing order, each its segments' paths joined (about `points`
+    /// samples in all, shared as [`Head::path`] shares them), split where [`Head::pen_lifts`]
+    /// says the pen was lifted; with the index of each stroke's first segment.
+    pub fn strokes(&self, solver: &Solver, params: &[f64], points: usize, gap: f64) -> Result<Vec<(usize, DMatrix<f64>)>, Error> {
+        if params.len() != self.outputs() {
+            return Err(Error::Input(format!("{} output values, the head has {}", params.len(), self.outputs())));
+        }
+        if self.segments <= 1 {
+            return Ok(vec![(0, self.path(solver, params, points)?)]);
+        }
+        let lifts = self.pen_lifts(params, gap);
+        let p = self.layout.len();
+        let mut out = Vec::new();
+        let mut k = 0;
+        while k < lifts.len() {
+            let end = (k + 1..lifts.len()).find(|&j| lifts[j]).unwrap_or(lifts.len());
+            // The stroke's segments as a head of their own (count logits set to pick them all).
+            let sub = Head { layout: self.layout, segments: end - k };
+            let mut v: Vec<f64> = params[k * p..end * p].to_vec();
+            if sub.segments > 1 {
+                v.extend((0..sub.segments).map(|j| if j + 1 == sub.segments { 1.0 } else { 0.0 }));
+            }
+            let share = (points * (end - k)).div_ceil(lifts.len()).max(2);
+            out.push((k, sub.path(solver, &v, share)?));
+            k = end;
+        }
+        Ok(out)
+    }
+}
+
 /// The path of one primitive's parameters at `points` samples.
 pub(crate) fn one_path(layout: Layout, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
     let grid = dmp::path::uniform_grid(points);

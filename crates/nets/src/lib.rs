@@ -55,7 +55,7 @@ pub use activation::tanh;
 pub use conv::{Conv2d, conv2d, max_pool2};
 pub use data::{Data, SegmentTargets, sized_images};
 pub use eval::{Checkpoint, Model, Report, SampleError, evaluate, predict_for, score};
-pub use head::Head;
+pub use head::{Head, PEN_LIFT_GAP};
 pub use layers::{Arch, Layer, parameter_count, table, verifier_table};
 pub use linear::Linear;
 pub use loss::{PathLoss, Standardizer, parameter_loss};

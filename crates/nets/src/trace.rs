@@ -29,7 +29,7 @@ pub enum Frame {
 impl Frame {
     /// The frame of a model trained on `kind`.
     pub fn of(kind: synth::DatasetKind) -> Frame {
-        if kind == synth::DatasetKind::Handwriting { Frame::Crop } else { Frame::Patch }
+        if kind.crop_frame() { Frame::Crop } else { Frame::Patch }
     }
 }
 

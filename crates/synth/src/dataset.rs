@@ -71,6 +71,10 @@ pub struct Manifest {
     pub composite: Composite,
     /// Shape and element type of every array in `data.safetensors`.
     pub arrays: BTreeMap<String, ArrayInfo>,
+    /// For real pen data (`DatasetKind::Pen`): the source, the writers of each part and the
+    /// renders per instance; absent for generated digits.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pen: Option<crate::pen::PenInfo>,
 }
 
 /// The split indices.
@@ -175,7 +179,8 @@ impl Dataset {
     pub fn validate(&self) -> Result<(), String> {
         let m = &self.manifest;
         let n = m.samples;
-        if m.digits.is_empty() || m.per_digit.checked_mul(m.digits.len()) != Some(n) {
+        // A pen dataset's count follows its recordings (`Manifest::pen`), not a fixed number per digit.
+        if m.digits.is_empty() || (m.pen.is_none() && m.per_digit.checked_mul(m.digits.len()) != Some(n)) {
             return Err(format!("samples = {n} is not per_digit ({}) × {} digits", m.per_digit, m.digits.len()));
         }
         if m.counts_per_digit.values().sum::<usize>() != n {

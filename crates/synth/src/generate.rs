@@ -200,6 +200,44 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         })
         .collect::<Result<_, _>>()?;
 
+    let arrays = assemble(&samples, &split_of, &splits, &opts.sizes, opts.resample_points, opts.dmp.time_samples());
+
+    let mut counts_per_digit = BTreeMap::new();
+    for s in &samples {
+        *counts_per_digit.entry(s.digit.to_string()).or_insert(0) += 1;
+    }
+    let manifest = Manifest {
+        format: "im2path-dataset".into(),
+        format_version: FORMAT_VERSION,
+        generator_version: GENERATOR_VERSION.into(),
+        kind,
+        seed: opts.seed,
+        digits: opts.digits.clone(),
+        per_digit: opts.per_digit,
+        samples: n,
+        counts_per_digit,
+        image_size,
+        pixel_max: kind.pixel_max(),
+        patch_size: PATCH,
+        path_step_px: PATH_STEP,
+        resample_points: opts.resample_points,
+        temporally_scaled: kind.temporally_scaled(),
+        dmp_config: opts.dmp.clone(),
+        splits,
+        backgrounds: BackgroundInfo { source: source_name.into(), train_ids, test_ids, photos },
+        sizes: opts.sizes.clone(),
+        composite: opts.composite,
+        arrays: arrays.iter().map(|(k, t)| (k.name(), ArrayInfo { dtype: Elem::label(t.dtype).into(), shape: t.shape.clone() })).collect(),
+        pen: None,
+    };
+    Ok(Dataset { manifest, arrays })
+}
+
+/// The arrays of the schema from generated samples (`split_of`: 0 train, 1 validation, 2
+/// test), with the variable-size test images of `sizes` where they were drawn.
+pub(crate) fn assemble(samples: &[Sample], split_of: &[u8], splits: &Splits, sizes: &[usize], m: usize, t: usize) -> BTreeMap<Array, Tensor> {
+    let n = samples.len();
+    let image_size = (samples[0].image.len() as f64).sqrt() as usize;
     let mut arrays = BTreeMap::new();
     let mut put = |a: Array, t: Tensor| {
         debug_assert_eq!(t.dtype, a.elem().dtype(), "{a:?}");
@@ -224,8 +262,6 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
     let corners: Vec<i64> = samples.iter().flat_map(|s| s.path.corners.iter().map(|&c| c as i64)).collect();
     put(Array::CornerOffsets, tensor(offsets_of(samples.iter().map(|s| s.path.corners.len()).collect()), vec![n + 1]));
     put(Array::CornerIndices, tensor(corners.iter().copied(), vec![corners.len()]));
-    let m = opts.resample_points;
-    let t = opts.dmp.time_samples();
     put(Array::PathsResampled, tensor(samples.iter().flat_map(|s| rows_f32(&s.resampled)), vec![n, m, 2]));
     put(Array::Trajectories, tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory)), vec![n, t, 2]));
     put(Array::TrajectoriesTs, tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory_ts)), vec![n, t, 2]));
@@ -240,44 +276,17 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
     put(Array::SegmentOffsets, tensor(segments, vec![n + 1]));
     put(Array::DmpFit, tensor(samples.iter().flat_map(|s| s.dmp_fit.iter().copied()), vec![n, p_t]));
     put(Array::DmpFitTs, tensor(samples.iter().flat_map(|s| s.dmp_fit_ts.iter().copied()), vec![n, p_t]));
-    if !opts.sizes.is_empty() {
+    if !sizes.is_empty() {
         let test = &splits.test;
         put(Array::SizedIndex, tensor(test.iter().map(|&i| i as i64), vec![test.len()]));
-        for (k, &size) in opts.sizes.iter().enumerate() {
+        for (k, &size) in sizes.iter().enumerate() {
             let images = test.iter().flat_map(|&i| samples[i].sized[k].1.iter().copied());
             put(Array::SizedImages(size), tensor(images, vec![test.len(), size, size]));
             put(Array::SizedOffsets(size), tensor(test.iter().flat_map(|&i| samples[i].sized[k].2), vec![test.len(), 2]));
         }
     }
 
-    let mut counts_per_digit = BTreeMap::new();
-    for s in &samples {
-        *counts_per_digit.entry(s.digit.to_string()).or_insert(0) += 1;
-    }
-    let manifest = Manifest {
-        format: "im2path-dataset".into(),
-        format_version: FORMAT_VERSION,
-        generator_version: GENERATOR_VERSION.into(),
-        kind,
-        seed: opts.seed,
-        digits: opts.digits.clone(),
-        per_digit: opts.per_digit,
-        samples: n,
-        counts_per_digit,
-        image_size,
-        pixel_max: kind.pixel_max(),
-        patch_size: PATCH,
-        path_step_px: PATH_STEP,
-        resample_points: m,
-        temporally_scaled: kind.temporally_scaled(),
-        dmp_config: opts.dmp.clone(),
-        splits,
-        backgrounds: BackgroundInfo { source: source_name.into(), train_ids, test_ids, photos },
-        sizes: opts.sizes.clone(),
-        composite: opts.composite,
-        arrays: arrays.iter().map(|(k, t)| (k.name(), ArrayInfo { dtype: Elem::label(t.dtype).into(), shape: t.shape.clone() })).collect(),
-    };
-    Ok(Dataset { manifest, arrays })
+    arrays
 }
 
 fn rows_f32(m: &nalgebra::DMatrix<f64>) -> impl Iterator<Item = f32> + '_ {

@@ -86,7 +86,7 @@ impl Affine {
         Affine { m, t: [tx, ty] }
     }
 
-    fn apply(&self, p: [f64; 2]) -> [f64; 2] {
+    pub(crate) fn apply(&self, p: [f64; 2]) -> [f64; 2] {
         let c = PATCH as f64 / 2.0;
         let (x, y) = (p[0] - c, p[1] - c);
         [c + self.t[0] + self.m[0][0] * x + self.m[0][1] * y, c + self.t[1] + self.m[1][0] * x + self.m[1][1] * y]

@@ -38,6 +38,7 @@ mod geometry;
 pub mod handwriting;
 mod latent;
 mod pchip;
+pub mod pen;
 mod preview;
 mod render;
 mod sample;
@@ -86,6 +87,9 @@ pub enum DatasetKind {
     /// `locate` onto the 40×40 grid (targets in that crop's coordinates), exactly as
     /// `predict` cuts a photo. See [`handwriting`].
     Handwriting,
+    /// Beyond the paper: real digits from tablet recordings, drawn and cut as `Handwriting`
+    /// draws its digits, with the writer's own strokes as targets. See [`pen`].
+    Pen,
 }
 
 impl DatasetKind {
@@ -101,12 +105,13 @@ impl DatasetKind {
             DatasetKind::SmnistTsBg => "smnist-ts-bg",
             DatasetKind::GrayBg => "gray-bg",
             DatasetKind::Handwriting => "handwriting",
+            DatasetKind::Pen => "pen",
         }
     }
 
     /// Parses [`DatasetKind::name`].
     pub fn from_name(name: &str) -> Option<DatasetKind> {
-        DatasetKind::ALL.into_iter().chain([DatasetKind::Handwriting]).find(|k| k.name() == name)
+        DatasetKind::ALL.into_iter().chain([DatasetKind::Handwriting, DatasetKind::Pen]).find(|k| k.name() == name)
     }
 
     /// Whether the digit sits on a cluttered background.
@@ -121,7 +126,13 @@ impl DatasetKind {
 
     /// Whether the stroke is antialiased grayscale of varying width.
     pub fn grayscale(self) -> bool {
-        matches!(self, DatasetKind::GrayBg | DatasetKind::Handwriting)
+        matches!(self, DatasetKind::GrayBg | DatasetKind::Handwriting | DatasetKind::Pen)
+    }
+
+    /// Whether the targets are in the frame of the crop `locate` cuts (the kinds models for
+    /// real photos train on), not the 40×40 patch.
+    pub fn crop_frame(self) -> bool {
+        matches!(self, DatasetKind::Handwriting | DatasetKind::Pen)
     }
 
     /// Largest pixel value: 1 for plain binary images, 255 otherwise.

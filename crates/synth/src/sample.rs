@@ -71,7 +71,8 @@ pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool
     if ctx.kind == DatasetKind::Handwriting {
         let (image, grid_points) = crate::handwriting::cut(&digit_path.points, &mut rng);
         digit_path.points = grid_points;
-        return targets(ctx, digit, digit_path, image, [0, 0], -1, Vec::new(), &mut rng);
+        let drawn = Drawn { digit, path: digit_path, image, offset: [0, 0], background: -1, sized: Vec::new(), pieces: None };
+        return targets(ctx.solver, ctx.resample_points, drawn, &mut rng);
     }
     let points = &digit_path.points;
     let patch =
@@ -102,25 +103,30 @@ pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool
         }
     }
 
-    targets(ctx, digit, digit_path, image, offset, background, sized, &mut rng)
+    targets(ctx.solver, ctx.resample_points, Drawn { digit, path: digit_path, image, offset, background, sized, pieces: None }, &mut rng)
+}
+
+/// A sample's images and path, before its targets.
+pub(crate) struct Drawn {
+    pub digit: u8,
+    pub path: DigitPath,
+    pub image: Vec<u8>,
+    pub offset: [i32; 2],
+    pub background: i32,
+    pub sized: Vec<(usize, Vec<u8>, [i32; 2])>,
+    /// The smooth pieces the segment targets fit, where they are not `path` split at its
+    /// corners (real strokes with pen lifts between them, `pen.rs`).
+    pub pieces: Option<Vec<DMatrix<f64>>>,
 }
 
 /// Every target of a sample whose images are made: fits, schedules and resampled paths.
-fn targets(
-    ctx: &Context<'_>,
-    digit: u8,
-    digit_path: DigitPath,
-    image: Vec<u8>,
-    offset: [i32; 2],
-    background: i32,
-    sized: Vec<(usize, Vec<u8>, [i32; 2])>,
-    rng: &mut ChaCha8Rng,
-) -> Result<Sample, Error> {
+pub(crate) fn targets(solver: &Solver, resample_points: usize, drawn: Drawn, rng: &mut ChaCha8Rng) -> Result<Sample, Error> {
+    let Drawn { digit, path: digit_path, image, offset, background, sized, pieces } = drawn;
     let points = &digit_path.points;
     let clean = path::dedup_consecutive(points)?;
     let (_, s) = path::arc_length_parameters(&clean);
-    let resampled = path::interpolate_at(&clean, &s, &path::uniform_grid(ctx.resample_points));
-    let cfg = ctx.solver.config();
+    let resampled = path::interpolate_at(&clean, &s, &path::uniform_grid(resample_points));
+    let cfg = solver.config();
     let times = cfg.time_grid();
     let quintic = Quintic::new(cfg.tau).map_err(|e| Error::Internal(e.to_string()))?;
     let ts_a = 2.0 * rng.random::<f64>() - 1.0;
@@ -130,19 +136,21 @@ fn targets(
         path::interpolate_at(&clean, &s, &sv)
     };
     let (trajectory, trajectory_ts) = (along(&quintic), along(&warped));
-    let aldmp_fit = AlDmp::fit(ctx.solver, &clean)?.to_vec();
-    let aldmp_optimal = AlDmp::fit_path_optimal(ctx.solver, &clean)?.to_vec();
-    let segment_aldmp_optimal = if digit_path.corners.is_empty() {
+    let aldmp_fit = AlDmp::fit(solver, &clean)?.to_vec();
+    let aldmp_optimal = AlDmp::fit_path_optimal(solver, &clean)?.to_vec();
+    let segment_aldmp_optimal = if let Some(pieces) = &pieces {
+        pieces.iter().map(|p| AlDmp::fit_path_optimal(solver, &path::dedup_consecutive(p)?).map(|a| a.to_vec())).collect::<Result<_, _>>()?
+    } else if digit_path.corners.is_empty() {
         vec![aldmp_optimal.clone()]
     } else {
         digit_path
             .segments()
             .into_iter()
-            .map(|r| AlDmp::fit_path_optimal(ctx.solver, &digit_path.segment_points(r)).map(|p| p.to_vec()))
+            .map(|r| AlDmp::fit_path_optimal(solver, &digit_path.segment_points(r)).map(|p| p.to_vec()))
             .collect::<Result<_, _>>()?
     };
-    let dmp_fit = TimeDmp::fit(ctx.solver, &trajectory)?.to_vec();
-    let dmp_fit_ts = TimeDmp::fit(ctx.solver, &trajectory_ts)?.to_vec();
+    let dmp_fit = TimeDmp::fit(solver, &trajectory)?.to_vec();
+    let dmp_fit_ts = TimeDmp::fit(solver, &trajectory_ts)?.to_vec();
     Ok(Sample {
         digit,
         path: digit_path,
