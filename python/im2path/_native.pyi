@@ -92,6 +92,7 @@ def generate(
 
 class Prediction:
     path: F64
+    strokes: list[F64]
     frame: str
     aldmp: Optional[AlDmp]
     segments: list[AlDmp]
@@ -103,7 +104,9 @@ class Prediction:
     crop: Optional[Tuple[float, float, float]]
     agreement: Optional[float]
     digit_logit: Optional[float]
+    confidence: Optional[float]
     doubtful: bool
+    def document(self, image: str, model: Optional[str] = None) -> str: ...
 
 class Model:
     @staticmethod

@@ -10,11 +10,13 @@ use pyo3::prelude::*;
 use crate::convert::{self, OrRaise, invalid};
 use crate::primitives;
 
-/// The shipped model (`models/vimednet-aldmp/best.safetensors`), carried inside the module
-/// so that an installed package needs no checkout.
-const SHIPPED: &[u8] = include_bytes!("../../models/vimednet-aldmp/best.safetensors");
-/// Its digit verifier (`models/vimednet-aldmp/verifier.safetensors`, `nets::Verifier`).
-const SHIPPED_VERIFIER: &[u8] = include_bytes!("../../models/vimednet-aldmp/verifier.safetensors");
+/// The shipped default model (`models/vimednet-pen/best.safetensors`, `im2path::DEFAULT_MODEL`),
+/// carried inside the module so that an installed package needs no checkout.
+const SHIPPED: &[u8] = include_bytes!("../../models/vimednet-pen/best.safetensors");
+/// Its digit verifier (`models/vimednet-pen/verifier.safetensors`, `nets::Verifier`).
+const SHIPPED_VERIFIER: &[u8] = include_bytes!("../../models/vimednet-pen/verifier.safetensors");
+/// What documents name the carried model.
+const SHIPPED_NAME: &str = "shipped: models/vimednet-pen";
 
 /// The shipped model with its verifier, from the bytes carried in the module.
 fn shipped(device: &Device) -> Result<nets::Model, nets::Error> {
@@ -23,28 +25,28 @@ fn shipped(device: &Device) -> Result<nets::Model, nets::Error> {
     Ok(model)
 }
 
-/// A trained image-to-path network with its DMP constants and output standardization.
+/// A trained image-to-path network with its DMP constants and output standardization
+/// (`im2path::Predictor`: the same code as `cargo xtask predict`).
 #[pyclass(name = "Model", module = "im2path", frozen)]
 #[derive(Debug)]
 pub struct Model {
-    inner: nets::Model,
-    source: String,
+    inner: im2path::Predictor,
 }
 
 #[pymethods]
 impl Model {
     /// Loads a model folder (`models/...`) or a run folder of `cargo xtask train` (its best
-    /// checkpoint); without a path, the shipped VIMEDNet, which finds the digit at any place
-    /// and size in a photo.
+    /// checkpoint); without a path, the shipped default model, which finds the digit at any
+    /// place and size in a photo and writes it the way people write it.
     #[staticmethod]
     #[pyo3(signature = (path = None))]
     fn load(py: Python<'_>, path: Option<PathBuf>) -> PyResult<Model> {
         let device = Device::Cpu;
-        let (inner, source) = py.detach(|| match &path {
-            Some(dir) => (nets::Model::load(dir, nets::Checkpoint::Best, &device), dir.display().to_string()),
-            None => (shipped(&device), "shipped: models/vimednet-aldmp".to_string()),
+        let inner = py.detach(|| match &path {
+            Some(dir) => im2path::Predictor::load(Some(dir)),
+            None => shipped(&device).map(|m| im2path::Predictor::from_model(m, SHIPPED_NAME)).map_err(im2path::Error::from),
         });
-        Ok(Model { inner: inner.or_raise()?, source })
+        Ok(Model { inner: inner.or_raise()? })
     }
 
     /// Traces the digit in `image`, a 2-D gray array (uint8 0–255, or floats in [0, 1]):
@@ -55,54 +57,48 @@ impl Model {
     #[pyo3(signature = (image, *, invert = None, points = 400, snap = true))]
     fn predict(&self, py: Python<'_>, image: &Bound<'_, PyAny>, invert: Option<bool>, points: usize, snap: bool) -> PyResult<Prediction> {
         let gray = gray(image)?;
-        if !(2..=100_000).contains(&points) {
-            return Err(invalid(format!("points must be 2 to 100000, got {points}")));
-        }
-        let model = &self.inner;
         let polarity = match invert {
             Some(true) => nets::Polarity::DarkInk,
             Some(false) => nets::Polarity::LightStrokes,
             None => nets::Polarity::Auto,
         };
-        let traced =
-            py.detach(|| nets::trace(model, &gray, &nets::TraceOptions { points, polarity, snap: snap.then(nets::SnapOptions::default) })).or_raise()?;
-        let inverted = traced.inverted;
+        let opts = im2path::PredictOptions { points, polarity, snap: snap.then(nets::SnapOptions::default), ..im2path::PredictOptions::default() };
+        let predictor = &self.inner;
+        let inner = py.detach(|| predictor.predict(&gray, &opts)).or_raise()?;
+        let model = predictor.model();
         let head = model.train.net.output();
-        let (layout, params) = (head.layout, traced.path_params(head).or_raise()?);
-        let primitive = match layout.kind {
-            dmp::Kind::ArcLength => Primitive::AlDmp(
-                head.segment_params(&params).into_iter().map(|p| dmp::AlDmp::from_vec(p, layout.dim, layout.n_basis)).collect::<Result<_, _>>().or_raise()?,
-            ),
-            dmp::Kind::Time => Primitive::Time(dmp::TimeDmp::from_vec(&params, layout.dim, layout.n_basis).or_raise()?),
+        let time = match head.layout.kind {
+            dmp::Kind::Time => Some(dmp::TimeDmp::from_vec(&inner.traced.path_params(head).or_raise()?, head.layout.dim, head.layout.n_basis).or_raise()?),
+            dmp::Kind::ArcLength => None,
         };
-        Ok(Prediction { traced, primitive, config: model.dmp.clone(), inverted })
+        Ok(Prediction { inner, time, size: [gray.width as u32, gray.height as u32], source: predictor.source().to_string() })
     }
 
     /// "vimednet", "cimednet" or "imednet".
     #[getter]
     fn net(&self) -> &'static str {
-        self.inner.train.net.arch.name()
+        self.inner.model().train.net.arch.name()
     }
     /// "aldmp" (a path over normalized arc length) or "dmp" (a time DMP).
     #[getter]
     fn head(&self) -> &'static str {
-        match self.inner.train.net.head {
+        match self.inner.model().train.net.head {
             dmp::Kind::ArcLength => "aldmp",
             dmp::Kind::Time => "dmp",
         }
     }
-    /// The dataset kind it was trained on; "handwriting" models find the digit anywhere.
+    /// The dataset kind it was trained on; "handwriting" and "pen" models find the digit anywhere.
     #[getter]
     fn trained_on(&self) -> &'static str {
-        self.inner.dataset_kind.name()
+        self.inner.model().dataset_kind.name()
     }
     /// The DMP constants of its outputs.
     #[getter]
     fn config(&self) -> primitives::Config {
-        primitives::Config { inner: self.inner.dmp.clone() }
+        primitives::Config { inner: self.inner.model().dmp.clone() }
     }
     fn __repr__(&self) -> String {
-        format!("Model(net={:?}, head={:?}, trained_on={:?}, source={:?})", self.net(), self.head(), self.trained_on(), self.source)
+        format!("Model(net={:?}, head={:?}, trained_on={:?}, source={:?})", self.net(), self.head(), self.trained_on(), self.inner.source())
     }
 }
 
@@ -145,37 +141,43 @@ fn too_large(w: usize, h: usize) -> PyResult<()> {
     Ok(())
 }
 
-/// The predicted primitive, in the frame of the path.
-#[derive(Debug, Clone)]
-enum Primitive {
-    /// One AL-DMP, or a segmented head's segments in order.
-    AlDmp(Vec<dmp::AlDmp>),
-    Time(dmp::TimeDmp),
-}
-
-/// What `Model.predict` found: the path, its primitive and where the digit was.
+/// What `Model.predict` found: the strokes, their primitives and where the digit was
+/// (`im2path::Prediction`).
 #[pyclass(name = "Prediction", module = "im2path", frozen)]
 #[derive(Debug)]
 pub struct Prediction {
-    traced: nets::Traced,
-    primitive: Primitive,
-    config: dmp::Config,
-    inverted: bool,
+    inner: im2path::Prediction,
+    time: Option<dmp::TimeDmp>,
+    size: [u32; 2],
+    source: String,
+}
+
+impl Prediction {
+    fn aldmps(&self) -> Vec<primitives::AlDmp> {
+        let config = &self.inner.dmp;
+        self.inner.strokes.iter().flat_map(|s| &s.segments).map(|a| primitives::AlDmp { inner: a.clone(), config: config.clone() }).collect()
+    }
 }
 
 #[pymethods]
 impl Prediction {
     /// The path, `(points, 2)`: input-image pixels for models that find the digit (x right, y
     /// down, origin at the top-left corner of the top-left pixel, pixel centres at +0.5), the
-    /// 40×40 patch's pixels for the paper's models (`frame`).
+    /// 40×40 patch's pixels for the paper's models (`frame`); the strokes one after another.
     #[getter]
     fn path<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        convert::matrix(py, self.traced.path.clone())
+        convert::matrix(py, self.inner.path_px.clone())
+    }
+    /// The strokes in writing order, each `(points, 2)` in the frame of `path`: the pen is
+    /// down along each and lifted between them.
+    #[getter]
+    fn strokes<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
+        self.inner.strokes.iter().map(|s| convert::matrix(py, s.path_px.clone())).collect()
     }
     /// "image" or "patch": the frame of `path` and of the primitive.
     #[getter]
     fn frame(&self) -> &'static str {
-        match self.traced.frame {
+        match self.inner.traced.frame {
             nets::Frame::Crop => "image",
             nets::Frame::Patch => "patch",
         }
@@ -184,75 +186,84 @@ impl Prediction {
     /// a time-DMP model or a path of several segments (`segments`).
     #[getter]
     fn aldmp(&self) -> Option<primitives::AlDmp> {
-        match &self.primitive {
-            Primitive::AlDmp(p) if p.len() == 1 => Some(primitives::AlDmp { inner: p[0].clone(), config: self.config.clone() }),
-            _ => None,
-        }
+        let all = self.aldmps();
+        if all.len() == 1 { all.into_iter().next() } else { None }
     }
-    /// The path's AL-DMP segments in order, in the frame of `path` (one for a single-primitive
-    /// model; a segmented model's path joins them at its corners); empty for a time DMP.
+    /// The AL-DMP segments of every stroke in order, in the frame of `path`; empty for a time
+    /// DMP.
     #[getter]
     fn segments(&self) -> Vec<primitives::AlDmp> {
-        match &self.primitive {
-            Primitive::AlDmp(p) => p.iter().map(|a| primitives::AlDmp { inner: a.clone(), config: self.config.clone() }).collect(),
-            Primitive::Time(_) => Vec::new(),
-        }
+        self.aldmps()
     }
     /// The predicted time DMP in the frame of `path`, or None for an AL-DMP model.
     #[getter]
     fn time_dmp(&self) -> Option<primitives::TimeDmp> {
-        match &self.primitive {
-            Primitive::Time(p) => Some(primitives::TimeDmp { inner: p.clone(), config: self.config.clone() }),
-            Primitive::AlDmp(_) => None,
-        }
+        self.time.as_ref().map(|p| primitives::TimeDmp { inner: p.clone(), config: self.inner.dmp.clone() })
+    }
+    /// How sure the verifier is that a digit was found, 0–1, or None.
+    #[getter]
+    fn confidence(&self) -> Option<f64> {
+        self.inner.confidence()
+    }
+    /// The `NAME.path.json` document `cargo xtask predict` writes for this prediction, as
+    /// JSON text: `image` and `model` are the names it records (the command line records the
+    /// file and the model folder as given).
+    #[pyo3(signature = (image, model = None))]
+    fn document(&self, image: &str, model: Option<&str>) -> String {
+        im2path::PathDocument::new(&self.inner, image, self.size, model.unwrap_or(&self.source)).to_json()
     }
     /// The output parameters, in the network's own frame (the crop's 40×40 grid): snapped onto
     /// the ink when `snapped`, else the network's raw output.
     #[getter]
     fn parameters<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
-        convert::vector(py, self.traced.params.clone())
+        convert::vector(py, self.inner.traced.params.clone())
     }
     /// Whether the image was inverted (dark ink on paper).
     #[getter]
     fn inverted(&self) -> bool {
-        self.inverted
+        self.inner.traced.inverted
     }
     /// Whether the path was snapped onto the ink (`predict(snap=True)` with a crop-frame
     /// AL-DMP model).
     #[getter]
     fn snapped(&self) -> bool {
-        self.traced.snapped
+        self.inner.traced.snapped
     }
     /// The digit's ink box `(x0, y0, x1, y1)` in image pixels, or None (patch models).
     #[getter]
     fn bbox(&self) -> Option<(f64, f64, f64, f64)> {
-        self.traced.found.as_ref().map(|f| (f.bbox[0], f.bbox[1], f.bbox[2], f.bbox[3]))
+        self.inner.traced.found.as_ref().map(|f| (f.bbox[0], f.bbox[1], f.bbox[2], f.bbox[3]))
     }
     /// The square the network read, `(x0, y0, side)` in image pixels, or None.
     #[getter]
     fn crop(&self) -> Option<(f64, f64, f64)> {
-        self.traced.crop.map(|c| (c.origin[0], c.origin[1], c.side))
+        self.inner.traced.crop.map(|c| (c.origin[0], c.origin[1], c.side))
     }
     /// How well the path agrees with its crop's ink, 0–1, or None (patch models).
     #[getter]
     fn agreement(&self) -> Option<f64> {
-        self.traced.agreement
+        self.inner.traced.agreement
     }
     /// The digit verifier's logit for the crop the path was traced in (above 0: taken for a
     /// digit), or None (a model without a verifier).
     #[getter]
     fn digit_logit(&self) -> Option<f64> {
-        self.traced.digit_logit
+        self.inner.traced.digit_logit
     }
     /// True when the digit was probably not found: the verifier took nothing in the image for
     /// a digit (without a verifier: the agreement is under 0.2).
     #[getter]
     fn doubtful(&self) -> bool {
-        self.traced.doubtful()
+        self.inner.traced.doubtful()
     }
     fn __repr__(&self) -> String {
-        let agreement = self.traced.agreement.map_or_else(|| "None".to_string(), |a| format!("{a:.3}"));
-        let inverted = if self.inverted { "True" } else { "False" };
-        format!("Prediction(frame={:?}, points={}, agreement={agreement}, inverted={inverted})", self.frame(), self.traced.path.nrows())
+        let agreement = self.inner.traced.agreement.map_or_else(|| "None".to_string(), |a| format!("{a:.3}"));
+        let inverted = if self.inner.traced.inverted { "True" } else { "False" };
+        format!(
+            "Prediction(frame={:?}, strokes={}, points={}, agreement={agreement}, inverted={inverted})",
+            self.frame(),
+            self.inner.strokes.len(),
+            self.inner.path_px.nrows()
+        )
     }
 }

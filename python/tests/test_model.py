@@ -27,15 +27,19 @@ def model():
 
 
 def test_predict_equals_the_command_line_on_the_same_png(model, xtask, tmp_path):
+    # Both run im2path::Predictor and write im2path::PathDocument: the same document to the
+    # last bit, strokes, segments and raw parameters included.
     pixels = ring_image(dark_ink=True)
     write_png_gray(tmp_path / "ring.png", pixels)
     xtask("predict", str(tmp_path / "ring.png"), "--out", str(tmp_path / "out"))
-    doc = json.loads((tmp_path / "out" / "ring.path.json").read_text())
+    text = (tmp_path / "out" / "ring.path.json").read_text()
+    doc = json.loads(text)
     p = model.predict(pixels)
-    assert p.inverted and doc["inverted"]
-    assert p.digit_logit == doc["localization"]["digit_logit"], "the same verifier, carried in the module"
+    assert p.inverted and doc["inverted"] and doc["version"] == 2
+    assert p.document(str(tmp_path / "ring.png"), doc["model"]) == text
+    assert len(p.strokes) == len(doc["strokes"]) >= 1
     np.testing.assert_array_equal(p.parameters, doc["parameters"])
-    np.testing.assert_allclose(p.path, doc["path_px"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(p.path, doc["path_px"], rtol=0, atol=0)
 
 
 def test_the_ring_is_found_where_it_was_drawn_and_the_aldmp_is_in_image_pixels(model):
@@ -49,7 +53,7 @@ def test_the_ring_is_found_where_it_was_drawn_and_the_aldmp_is_in_image_pixels(m
     assert np.median(np.abs(r - 1.0)) * 14 < 2.0
     y, _, _ = p.aldmp.integrate(np.linspace(0.0, 1.0, 300))
     np.testing.assert_allclose(y, p.path, atol=1e-6)
-    assert p.time_dmp is None and model.head == "aldmp" and model.trained_on == "handwriting"
+    assert p.time_dmp is None and model.head == "aldmp" and model.trained_on == "pen"
 
 
 def test_snapping_puts_the_path_on_the_rings_centre_line_and_can_be_turned_off(model, xtask, tmp_path):

@@ -17,7 +17,6 @@ use candle_core::{Device, Tensor};
 use dmp::{AlDmp, Config, Kind, Solver, path, shapes::Shape};
 use indicatif::{ProgressBar, ProgressStyle};
 use nets::{AdamConfig, Arch, Event, LossKind, Model, NetConfig, TrainConfig};
-use robot::Limits;
 use robot::plot::{Curve, Panel};
 use synth::{DatasetKind, GenOptions};
 
@@ -105,9 +104,10 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let pixels: Vec<u8> = dataset.u8(synth::Array::Images)?[test[0] * 1600..(test[0] + 1) * 1600].iter().map(|&v| v * 255).collect();
     let png = image::GrayImage::from_raw(40, 40, pixels).context("building the input image")?;
     png.save(&input).with_context(|| format!("writing {}", input.display()))?;
-    let light = nets::TraceOptions { polarity: nets::Polarity::LightStrokes, ..nets::TraceOptions::default() };
-    let traced = nets::trace(&model, &crate::predict::load_image(&input)?.gray, &light)?;
-    let (params, path) = (traced.params, traced.path);
+    let predictor = im2path::Predictor::from_model(model, run_dir.display().to_string());
+    let light = im2path::PredictOptions { polarity: nets::Polarity::LightStrokes, ..im2path::PredictOptions::default() };
+    let prediction = predictor.predict(&crate::predict::load_image(&input)?.gray, &light)?;
+    let path = prediction.path_px.clone();
     let truth = dataset.path(test[0])?;
     let panel = Panel {
         title: format!("{}: network prediction vs ground truth", input.display()),
@@ -115,8 +115,8 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
         y_down: true,
     };
     robot::plot::paths_png(&out.join("prediction.png"), &[panel], 480)?;
-    let aldmp = AlDmp::from_vec(&params, 2, 25)?;
-    let (trajectory, t) = crate::predict::build_trajectory(&solver, std::slice::from_ref(&aldmp), None, Limits::from_metres(0.05, 0.5, 0.002), 0.01, 0.002)?;
+    let (trajectory, _) = prediction.trajectory(&im2path::TrajectoryOptions::default())?;
+    let t = trajectory.duration();
     crate::predict::write_trajectory_files(out, "demo", &trajectory, t, 0.01, "base_link")?;
     println!("wrote {} and {}", out.join("prediction.png").display(), run_dir.join("eval_test.png").display());
 

@@ -133,10 +133,14 @@ pub fn traced_strokes(model: &Model, image: &locate::Gray, snap: Option<nets::Sn
 }
 
 /// Every digit of the writers of `part`, in both renderings, traced by `model`.
-pub fn measure(model: &Model, recordings: &[synth::pen::Recording], part: WriterPart, snap: Option<nets::SnapOptions>) -> anyhow::Result<Vec<(Row, locate::Gray, Vec<DMatrix<f64>>, Vec<DMatrix<f64>>)>> {
+pub fn measure(
+    model: &Model,
+    recordings: &[synth::pen::Recording],
+    part: WriterPart,
+    snap: Option<nets::SnapOptions>,
+) -> anyhow::Result<Vec<(Row, locate::Gray, Vec<DMatrix<f64>>, Vec<DMatrix<f64>>)>> {
     let (_, digits) = synth::pen::digits_by_part(recordings, &(0..10).collect::<Vec<u8>>());
-    let jobs: Vec<(&synth::pen::PenDigit, Rendering)> =
-        digits.iter().filter(|(_, p)| *p == part).flat_map(|(d, _)| Rendering::ALL.map(|r| (*d, r))).collect();
+    let jobs: Vec<(&synth::pen::PenDigit, Rendering)> = digits.iter().filter(|(_, p)| *p == part).flat_map(|(d, _)| Rendering::ALL.map(|r| (*d, r))).collect();
     jobs.par_iter()
         .map(|(d, rendering)| {
             let shown = synth::pen::render(d, *rendering, CHECK_SEED)?;
@@ -239,7 +243,8 @@ fn markdown(r: &Report) -> String {
         },
         r.writers.join(", ")
     );
-    s += "| model | rendering | n | DTW px | DTW, direction forgiven | shape px | start error, median px | strokes equal |\n|---|---|---|---|---|---|---|---|\n";
+    s +=
+        "| model | rendering | n | DTW px | DTW, direction forgiven | shape px | start error, median px | strokes equal |\n|---|---|---|---|---|---|---|---|\n";
     for (m, per) in &r.models {
         for (rendering, sum) in per {
             let a = &sum.all;
@@ -287,7 +292,11 @@ fn draw(measured: &[(Row, locate::Gray, Vec<DMatrix<f64>>, Vec<DMatrix<f64>>)], 
         }
         for (tag, m) in [("best", of[0]), ("median", of[of.len() / 2]), ("worst", of[of.len() - 1])] {
             let curves = |strokes: &[DMatrix<f64>], label: &str, color| {
-                strokes.iter().enumerate().map(move |(k, s)| Curve { label: format!("{label} {}", k + 1), points: robot::plot::xy_points(s), color, mark_start: true }).collect::<Vec<_>>()
+                strokes
+                    .iter()
+                    .enumerate()
+                    .map(move |(k, s)| Curve { label: format!("{label} {}", k + 1), points: robot::plot::xy_points(s), color, mark_start: true })
+                    .collect::<Vec<_>>()
             };
             let mut cs = curves(&m.2, "writer", (31, 119, 180));
             cs.extend(curves(&m.3, "ours", (214, 39, 40)));

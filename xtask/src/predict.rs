@@ -6,11 +6,11 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, bail};
-use dmp::{AlDmp, Kind, Solver};
-use nets::{Model, Polarity, TraceOptions};
+use dmp::Kind;
+use im2path::{PredictOptions, Predictor, TrajectoryOptions};
+use nets::Polarity;
 use rayon::prelude::*;
 use robot::plot::{Curve, ImagePanel};
-use robot::{Limits, WritingPlane};
 
 use crate::fsutil::write_atomic;
 
@@ -65,19 +65,14 @@ pub struct Args {
     pub frame_id: String,
 }
 
-/// Largest input the network is run on ([`nets::MAX_PIXELS`]; a 4000×4000 photo took 6.3 GB):
-/// larger images are downscaled to this size, with a note.
-const MAX_PIXELS: u64 = nets::MAX_PIXELS as u64;
-/// Largest image decoded at all (64 megapixels, 256 MB as gray f32); larger ones are refused.
-pub const MAX_DECODE_PIXELS: u64 = 64_000_000;
-
-/// The shipped model `predict` uses without `--model`.
+/// The shipped model `predict` uses without `--model` (`im2path::DEFAULT_MODEL`).
 pub fn default_model_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map_or_else(|| PathBuf::from("models"), |root| root.join("models")).join("vimednet-aldmp")
+    im2path::default_model_dir()
 }
 
 /// Loads the model in `dir` (a model or run folder), or the shipped one without a folder;
-/// errors say which was meant.
+/// errors say which was meant (the tests' way to the shipped models).
+#[cfg(test)]
 pub fn load_model(dir: Option<&Path>) -> anyhow::Result<(PathBuf, Model)> {
     let path = dir.map_or_else(default_model_dir, Path::to_path_buf);
     let model = Model::load(&path, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| {
@@ -90,61 +85,21 @@ pub fn load_model(dir: Option<&Path>) -> anyhow::Result<(PathBuf, Model)> {
     Ok((path, model))
 }
 
-/// An input image as the networks see it.
-#[derive(Debug)]
-pub struct Loaded {
-    /// Values in [0, 1], as the file has them (`nets::trace` decides the polarity).
-    pub gray: locate::Gray,
-    /// Network pixels per input pixel: 1, or less when the image was downscaled.
-    pub scale: f64,
-}
-
-/// Reads an image for the networks. The format comes from the content, not the extension;
-/// the size is checked from the header before decoding (refused over [`MAX_DECODE_PIXELS`],
-/// downscaled over [`MAX_PIXELS`]); an alpha channel is composited onto white (paper).
-pub fn load_image(path: &Path) -> anyhow::Result<Loaded> {
-    let open = || -> anyhow::Result<image::ImageReader<std::io::BufReader<std::fs::File>>> {
-        let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
-        if file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
-            bail!("{}: the file is empty", path.display());
-        }
-        // No path given to the reader, so the format comes from the content alone.
-        let reader = image::ImageReader::new(std::io::BufReader::new(file));
-        let reader = reader.with_guessed_format().with_context(|| format!("reading {}", path.display()))?;
-        if !matches!(reader.format(), Some(image::ImageFormat::Png | image::ImageFormat::Jpeg)) {
-            bail!("{}: not a PNG or JPEG image", path.display());
-        }
-        Ok(reader)
-    };
-    let (w, h) = open()?.into_dimensions().with_context(|| format!("{}: unreadable image header", path.display()))?;
-    if w as u64 * h as u64 > MAX_DECODE_PIXELS {
-        bail!("{}: {w}×{h} is larger than the {} megapixel limit; crop it around the digit", path.display(), MAX_DECODE_PIXELS / 1_000_000);
-    }
-    let img = open()?.decode().with_context(|| format!("{}: cannot decode the image (truncated or corrupt?)", path.display()))?;
-    let mut gray: image::ImageBuffer<image::Luma<f32>, Vec<f32>> = if img.color().has_alpha() {
-        let la = img.to_luma_alpha32f();
-        image::ImageBuffer::from_fn(w, h, |x, y| {
-            let [v, a] = la.get_pixel(x, y).0;
-            image::Luma([a * v + (1.0 - a)])
-        })
-    } else {
-        img.to_luma32f()
-    };
-    drop(img);
-    let mut scale = 1.0;
-    if w as u64 * h as u64 > MAX_PIXELS {
-        scale = (MAX_PIXELS as f64 / (w as f64 * h as f64)).sqrt();
-        let (nw, nh) = (((w as f64 * scale).floor() as u32).max(1), ((h as f64 * scale).floor() as u32).max(1));
+/// Reads an image for the networks (`im2path::load_image`), with a note where it was
+/// downscaled.
+pub fn load_image(path: &Path) -> anyhow::Result<im2path::Loaded> {
+    let loaded = im2path::load_image(path)?;
+    if loaded.scale < 1.0 {
+        let (w, h) = loaded.original;
         eprintln!(
-            "note: {}: {w}×{h} downscaled to {nw}×{nh} (×{scale:.3}) to bound memory; the digit shrinks by the same factor, and the path is given back in input pixels",
-            path.display()
+            "note: {}: {w}×{h} downscaled to {}×{} (×{:.3}) to bound memory; the digit shrinks by the same factor, and the path is given back in input pixels",
+            path.display(),
+            loaded.gray.width,
+            loaded.gray.height,
+            loaded.scale
         );
-        gray = image::imageops::resize(&gray, nw, nh, image::imageops::FilterType::Triangle);
-        scale = nw as f64 / w as f64;
     }
-    let (w, h) = gray.dimensions();
-    let gray = locate::Gray::from_vec(w as usize, h as usize, gray.into_raw()).with_context(|| path.display().to_string())?;
-    Ok(Loaded { gray, scale })
+    Ok(loaded)
 }
 
 /// The image files of `inputs`: files as given, and the PNG/JPEG files of folders (by
@@ -187,12 +142,15 @@ fn stem(path: &Path) -> String {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     // Every option is checked before the first image is read, and each image's files are
     // written only once its prediction (and trajectory) has been computed.
-    let (dir, model) = load_model(args.model.as_deref())?;
+    let dir = args.model.clone().unwrap_or_else(default_model_dir);
+    let predictor = Predictor::load(Some(&dir))
+        .with_context(|| if args.model.is_none() { "the shipped model (or give --model DIR)".to_string() } else { "--model".to_string() })?;
+    let trajectory = trajectory_options(args);
     if args.trajectory {
-        if model.train.net.head != Kind::ArcLength {
+        if predictor.model().train.net.head != Kind::ArcLength {
             bail!("--trajectory needs an AL-DMP head; this run predicts time DMPs");
         }
-        check_trajectory_flags(args)?;
+        trajectory.check().map_err(|e| anyhow::anyhow!("{}", flag_message(&e.to_string())))?;
     }
     let inputs: Vec<PathBuf> = args.inputs.iter().chain(&args.image).cloned().collect();
     let files = expand(&inputs)?;
@@ -201,6 +159,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         (_, true) => Polarity::LightStrokes,
         _ => Polarity::Auto,
     };
+    let opts = PredictOptions { polarity, snap: (!args.no_snap).then(nets::SnapOptions::default), ..PredictOptions::default() };
     let _lock = crate::fsutil::DirLock::acquire(&args.out)?;
     let bar = indicatif::ProgressBar::new(files.len() as u64);
     if files.len() == 1 {
@@ -210,7 +169,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let failures: Vec<String> = files
         .par_iter()
         .filter_map(|file| {
-            let result = predict_file(&model, &dir, file, polarity, args);
+            let result = predict_file(&predictor, &dir, file, &opts, args.trajectory.then_some(&trajectory), args);
             bar.set_position(done.fetch_add(1, Ordering::Relaxed) + 1);
             result.err().map(|e| format!("{e:#}"))
         })
@@ -233,12 +192,48 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
 }
 
+/// The trajectory flags as the library's options.
+fn trajectory_options(args: &Args) -> TrajectoryOptions {
+    TrajectoryOptions {
+        duration: args.duration,
+        max_speed: args.max_speed,
+        max_accel: args.max_accel,
+        dt: args.dt,
+        metres_per_px: args.scale,
+        ..TrajectoryOptions::default()
+    }
+}
+
+/// A library message about an option, with the flag it came from.
+fn flag_message(message: &str) -> String {
+    let flags = [
+        ("the pixel size", "--scale"),
+        ("the controller step", "--dt"),
+        ("the speed limit", "--max-speed"),
+        ("the acceleration limit", "--max-accel"),
+        ("the duration", "--duration"),
+    ];
+    flags.iter().fold(message.to_string(), |m, (what, flag)| m.replace(what, flag))
+}
+
+/// The document `predict` writes for `file` (also what the Python module's
+/// `Prediction.document` gives for the same image and model).
+pub fn document(prediction: &im2path::Prediction, file: &Path, original: (u32, u32), dir: &Path) -> im2path::PathDocument {
+    im2path::PathDocument::new(prediction, &file.display().to_string(), [original.0, original.1], &dir.display().to_string())
+}
+
 /// One image: the prediction (and trajectory), then its files, named after the image.
-fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args: &Args) -> anyhow::Result<()> {
-    let Loaded { gray, scale } = load_image(file)?;
-    let traced = nets::trace(model, &gray, &TraceOptions { polarity, snap: (!args.no_snap).then(nets::SnapOptions::default), ..TraceOptions::default() })
-        .with_context(|| file.display().to_string())?;
-    let inverted = traced.inverted;
+fn predict_file(
+    predictor: &Predictor,
+    dir: &Path,
+    file: &Path,
+    opts: &PredictOptions,
+    trajectory: Option<&TrajectoryOptions>,
+    args: &Args,
+) -> anyhow::Result<()> {
+    let loaded = load_image(file)?;
+    let prediction = predictor.predict_loaded(&loaded, opts).with_context(|| file.display().to_string())?;
+    let traced = &prediction.traced;
     if traced.doubtful() {
         let why = match traced.digit_logit {
             Some(z) => format!("the verifier takes nothing in it for a digit (logit {z:.1} < 0)"),
@@ -246,67 +241,48 @@ fn predict_file(model: &Model, dir: &Path, file: &Path, polarity: Polarity, args
         };
         eprintln!("warning: {}: {why}; the digit was probably not found", file.display());
     }
-    // The network works in the pixels of its (possibly downscaled) input; a metre on the
-    // writing plane stays `--scale` per input pixel, and the parameters are in the network's
-    // frame, whose unit is `traced.scale()` network-input pixels.
-    let metres_per_unit = args.scale * traced.scale() / scale;
-    let trajectory = if args.trajectory {
-        let solver = Solver::new(model.dmp.clone())?;
-        let segments: Vec<AlDmp> =
-            model.train.net.output().segment_params(&traced.params).into_iter().map(|p| AlDmp::from_vec(p, 2, model.dmp.n_basis)).collect::<Result<_, _>>()?;
-        let limits = Limits::from_metres(args.max_speed, args.max_accel, metres_per_unit);
-        Some(build_trajectory(&solver, &segments, args.duration, limits, args.dt, metres_per_unit).with_context(|| file.display().to_string())?)
-    } else {
-        None
+    let trajectory = match trajectory {
+        Some(t) => {
+            let (trajectory, shortest) = prediction.trajectory(t).with_context(|| file.display().to_string())?;
+            if let Some(d) = t.duration.filter(|&d| d < shortest) {
+                eprintln!(
+                    "warning: --duration {d} s is shorter than {shortest:.3} s, the shortest within --max-speed and --max-accel; the trajectory exceeds them"
+                );
+            }
+            Some(trajectory)
+        }
+        None => None,
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let name = stem(file);
-    let points = robot::plot::xy_points(&traced.path);
-    let input_points = robot::plot::xy_points(&(&traced.path / scale));
+    let doc = document(&prediction, file, loaded.original, dir);
+    write_atomic(&args.out.join(format!("{name}.path.json")), doc.to_json().as_bytes())?;
+    let gray = &loaded.gray;
     let (w, h) = (gray.width, gray.height);
-    let in_input = |p: [f64; 2]| [p[0] / scale, p[1] / scale];
-    let localization = traced.found.as_ref().zip(traced.crop).map(|(f, c)| {
-        serde_json::json!({
-            "bbox_px": [f.bbox[0] / scale, f.bbox[1] / scale, f.bbox[2] / scale, f.bbox[3] / scale],
-            "centre_px": in_input(f.centre()), "digit_size_px": f.size() / scale,
-            "crop": { "origin_px": in_input(c.origin), "side_px": c.side / scale, "grid": synth::PATCH },
-            "agreement": traced.agreement, "digit_logit": traced.digit_logit, "doubtful": traced.doubtful(),
-        })
-    });
-    let frame = match traced.frame {
-        nets::Frame::Crop => "input-image pixels (x right, y down, origin at the top-left corner of the top-left pixel; pixel centres at +0.5)",
-        nets::Frame::Patch => {
-            "pixels of the 40×40 digit patch (x right, y down, origin at its top-left corner); this model does not locate the patch in a larger image"
-        }
-    };
-    let doc = serde_json::json!({
-        "image": file, "image_size": [(w as f64 / scale).round(), (h as f64 / scale).round()], "downscale": scale, "inverted": inverted,
-        "model": dir, "net": model.train.net.arch.name(), "head": model.train.net.head, "trained_on": model.dataset_kind.name(),
-        "frame": frame, "path_px": input_points, "localization": localization,
-        "layout": "dmp::Layout (AL-DMP: y0, y0', g, w column-major; time DMP: y0, g, w)",
-        "dmp_config": model.dmp,
-        "parameters": traced.params,
-        "snapped": traced.snapped,
-        "segments": model.train.net.output().count(&traced.params),
-        "parameters_frame": "the network's frame: the crop's 40×40 grid (input pixels = crop origin + grid × side / 40), or the patch",
-    });
-    write_atomic(&args.out.join(format!("{name}.path.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     let pixels: Vec<u8> = gray.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
-    let panel = ImagePanel {
-        title: format!("{} ({w}×{h}{})", file.display(), if inverted { ", dark ink" } else { "" }),
-        width: w,
-        height: h,
-        pixels,
-        curves: vec![Curve { label: "predicted path".into(), points, color: (214, 39, 40), mark_start: true }],
-    };
+    // Strokes numbered in writing order, each start marked, in the network's pixels.
+    let colours = [(214, 39, 40), (31, 119, 180), (44, 160, 44), (255, 127, 14), (148, 103, 189), (140, 86, 75)];
+    let curves = prediction
+        .strokes
+        .iter()
+        .enumerate()
+        .map(|(k, s)| Curve {
+            label: format!("stroke {}", k + 1),
+            points: robot::plot::xy_points(&(&s.path_px * loaded.scale)),
+            color: colours[k % colours.len()],
+            mark_start: true,
+        })
+        .collect();
+    let panel =
+        ImagePanel { title: format!("{} ({w}×{h}{})", file.display(), if traced.inverted { ", dark ink" } else { "" }), width: w, height: h, pixels, curves };
     let mut panels = vec![panel];
     // A small digit in a large image: a second panel zoomed onto the square the network read.
     if let Some(c) = traced.crop.filter(|c| c.side < 0.5 * w.min(h) as f64) {
-        panels.push(zoomed(&panels[0], c, &format!("zoom: the {:.0} px square around the digit", c.side / scale)));
+        panels.push(zoomed(&panels[0], c, &format!("zoom: the {:.0} px square around the digit", c.side / loaded.scale)));
     }
     robot::plot::image_grid_png(&args.out.join(format!("{name}.overlay.png")), &panels, panels.len(), 480)?;
     match trajectory {
-        Some((trajectory, t)) => write_trajectory_files(&args.out, &name, &trajectory, t, args.dt, &args.frame_id)?,
+        Some(trajectory) => write_trajectory_files(&args.out, &name, &trajectory, trajectory.duration(), args.dt, &args.frame_id)?,
         None => println!("{}: wrote {name}.path.json and {name}.overlay.png in {}", file.display(), args.out.display()),
     }
     Ok(())
@@ -321,51 +297,6 @@ fn zoomed(panel: &ImagePanel, crop: locate::Crop, title: &str) -> ImagePanel {
     let pixels = (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y))).map(|(x, y)| panel.pixels[y * panel.width + x]).collect();
     let curves = panel.curves.iter().map(|c| Curve { points: c.points.iter().map(|p| [p[0] - x0 as f64, p[1] - y0 as f64]).collect(), ..c.clone() }).collect();
     ImagePanel { title: title.into(), width: x1 - x0, height: y1 - y0, pixels, curves }
-}
-
-/// The trajectory flags, each named in its own message and in the units it was given in.
-fn check_trajectory_flags(args: &Args) -> anyhow::Result<()> {
-    let positive = |name: &str, v: f64, unit: &str| -> anyhow::Result<()> {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("--{name} must be finite and positive, got {v} {unit}");
-        }
-        Ok(())
-    };
-    positive("scale", args.scale, "m/px")?;
-    positive("dt", args.dt, "s")?;
-    positive("max-speed", args.max_speed, "m/s")?;
-    positive("max-accel", args.max_accel, "m/s²")?;
-    if let Some(t) = args.duration {
-        positive("duration", t, "s")?;
-    }
-    Ok(())
-}
-
-/// Samples each of `segments` (one AL-DMP, or a segmented model's segments in order) on its
-/// own quintic schedule at `dt`, so the robot rests at every corner, and maps them onto the
-/// default writing plane at `scale` m/px, the pen down across the corners of one stroke
-/// ([`robot::Compose`]). Each segment takes the shortest duration within `limits`; an explicit
-/// `duration` is the whole trajectory's writing time, shared in that proportion, and one
-/// shorter than the limits allow is kept, with a warning naming the limit it breaks. Returns
-/// the trajectory and its duration.
-pub fn build_trajectory(
-    solver: &Solver,
-    segments: &[AlDmp],
-    duration: Option<f64>,
-    limits: Limits,
-    dt: f64,
-    scale: f64,
-) -> anyhow::Result<(robot::Trajectory, f64)> {
-    let (pieces, shortest) = robot::sample_segments(solver, segments, limits, duration, dt)?;
-    if let Some(t) = duration.filter(|&t| t < shortest) {
-        eprintln!("warning: --duration {t} s is shorter than {shortest:.3} s, the shortest within --max-speed and --max-accel; the trajectory exceeds them");
-    }
-    let plane = WritingPlane { scale, ..WritingPlane::default() };
-    // Segments of one stroke meet at its corners to within the fit (a fraction of a pixel):
-    // within a pixel the pen stays down.
-    let trajectory = plane.compose(&pieces, &robot::Compose { transit: 0.3, dt, touch: scale })?;
-    let t = trajectory.duration();
-    Ok((trajectory, t))
 }
 
 /// Writes `NAME.trajectory.{csv,json,png}` into `out`.

@@ -480,8 +480,7 @@ pub struct PenInfo {
 }
 
 /// The source every pen dataset and model card names.
-pub const SOURCE: &str =
-    "DigiLeTs (CognitiveModeling/DigiLeTs, data/raw/complete; Fabi, Otte, Butz et al., \"Extending the Omniglot Challenge: Imitating Handwriting Styles on a New Sequential Dataset\")";
+pub const SOURCE: &str = "DigiLeTs (CognitiveModeling/DigiLeTs, data/raw/complete; Fabi, Otte, Butz et al., \"Extending the Omniglot Challenge: Imitating Handwriting Styles on a New Sequential Dataset\")";
 
 /// The digits of `recordings` that `opts` keeps, with the part of each (by [`WriterSplit::of`]).
 pub fn digits_by_part<'a>(recordings: &'a [Recording], digits: &[u8]) -> (WriterSplit, Vec<(&'a PenDigit, WriterPart)>) {
@@ -590,7 +589,10 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         backgrounds: crate::dataset::BackgroundInfo { source: "none".into(), train_ids: Vec::new(), test_ids: Vec::new(), photos: Vec::new() },
         sizes: Vec::new(),
         composite: crate::Composite::Patch,
-        arrays: arrays.iter().map(|(k, t)| (k.name(), crate::dataset::ArrayInfo { dtype: crate::schema::Elem::label(t.dtype).into(), shape: t.shape.clone() })).collect(),
+        arrays: arrays
+            .iter()
+            .map(|(k, t)| (k.name(), crate::dataset::ArrayInfo { dtype: crate::schema::Elem::label(t.dtype).into(), shape: t.shape.clone() }))
+            .collect(),
         pen: Some(pen),
     };
     Ok(crate::Dataset { manifest, arrays })
@@ -684,7 +686,9 @@ fn jpeg(values: &[f32], side: usize, quality: u8) -> Result<Vec<f32>, Error> {
     let bytes: Vec<u8> = values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
     let mut out = Vec::new();
     let internal = |e: image::ImageError| Error::Internal(format!("JPEG round trip: {e}"));
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality).encode(&bytes, side as u32, side as u32, image::ExtendedColorType::L8).map_err(internal)?;
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality)
+        .encode(&bytes, side as u32, side as u32, image::ExtendedColorType::L8)
+        .map_err(internal)?;
     let decoded = image::load_from_memory_with_format(&out, image::ImageFormat::Jpeg).map_err(internal)?.to_luma8();
     Ok(decoded.into_raw().into_iter().map(|v| v as f32 / 255.0).collect())
 }

@@ -1,0 +1,168 @@
+//! `NAME.path.json`: what a user keeps of a prediction, typed and versioned.
+//!
+//! Version 2 (this one) holds the strokes in writing order, each with its path and its AL-DMP
+//! segments; version 1 (before strokes; written without a version field) held one path and
+//! the raw parameters. [`PathDocument::from_json`] reads both: a version 1 document becomes
+//! one stroke. An unknown version is refused with its number named.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Prediction};
+
+/// The version [`PathDocument`] writes.
+pub const PATH_DOCUMENT_VERSION: u32 = 2;
+
+/// One stroke of a [`PathDocument`]: the pen is down along it and lifted after it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StrokeDoc {
+    /// Its path, input-image pixels, `[x, y]` per point.
+    pub path_px: Vec<[f64; 2]>,
+    /// Its AL-DMP segments in order, each in `dmp::Layout`'s flat order (y0, y0', g, w
+    /// column-major), input-image pixels; empty for a time-DMP model.
+    pub segments: Vec<Vec<f64>>,
+}
+
+/// Where the digit was found.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Localization {
+    /// Its ink box `[x0, y0, x1, y1]`, input-image pixels.
+    pub bbox_px: [f64; 4],
+    /// The square the network read: top-left corner and side, input-image pixels.
+    pub crop_origin_px: [f64; 2],
+    /// Its side, input-image pixels.
+    pub crop_side_px: f64,
+    /// How well the path agrees with the crop's ink, 0–1.
+    pub agreement: Option<f64>,
+    /// The verifier's logit (above 0: a digit).
+    pub digit_logit: Option<f64>,
+}
+
+/// `NAME.path.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PathDocument {
+    /// Always "im2path-path".
+    pub format: String,
+    /// [`PATH_DOCUMENT_VERSION`].
+    pub version: u32,
+    /// The input file, as given.
+    pub image: String,
+    /// Its size, pixels (width, height).
+    pub image_size: [u32; 2],
+    /// Network pixels per input pixel (below 1 where the image was downscaled).
+    pub downscale: f64,
+    /// Whether it was read as dark ink on light paper.
+    pub inverted: bool,
+    /// The model folder.
+    pub model: String,
+    /// The frame of every path: input-image pixels (models that find the digit) or the 40×40
+    /// patch (the paper's models).
+    pub frame: nets::Frame,
+    /// The digit read, where the model reads one (none yet: the verifier says only whether
+    /// it is a digit).
+    pub label: Option<u8>,
+    /// How sure the model is that a digit was found, 0–1 (the verifier's logistic).
+    pub confidence: Option<f64>,
+    /// True when the digit was probably not found.
+    pub doubtful: bool,
+    /// The strokes in writing order.
+    pub strokes: Vec<StrokeDoc>,
+    /// All strokes' points one after another (what version 1 called the path).
+    pub path_px: Vec<[f64; 2]>,
+    /// Where the digit was found (models that find it).
+    pub localization: Option<Localization>,
+    /// The output vector as the network's head lays it out (`nets::Head`: each slot's
+    /// `dmp::Layout`, then a segmented head's count logits), in the network's own frame (the
+    /// crop's 40-px grid: input pixels = crop origin + grid × side / 40), snapped where
+    /// `snapped`.
+    pub parameters: Vec<f64>,
+    /// Whether the segments were snapped onto the ink.
+    pub snapped: bool,
+    /// The DMP constants of every segment.
+    pub dmp_config: dmp::Config,
+}
+
+fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<[f64; 2]> {
+    (0..m.nrows()).map(|i| [m[(i, 0)], m[(i, 1)]]).collect()
+}
+
+impl PathDocument {
+    /// The document of `prediction` for `image` (its name and its size in pixels).
+    pub fn new(prediction: &Prediction, image: &str, image_size: [u32; 2], model: &str) -> PathDocument {
+        let t = &prediction.traced;
+        let k = 1.0 / prediction.input_scale;
+        let localization = t.found.as_ref().zip(t.crop).map(|(f, c)| Localization {
+            bbox_px: f.bbox.map(|v| v * k),
+            crop_origin_px: c.origin.map(|v| v * k),
+            crop_side_px: c.side * k,
+            agreement: t.agreement,
+            digit_logit: t.digit_logit,
+        });
+        PathDocument {
+            format: "im2path-path".into(),
+            version: PATH_DOCUMENT_VERSION,
+            image: image.into(),
+            image_size,
+            downscale: prediction.input_scale,
+            inverted: t.inverted,
+            model: model.into(),
+            frame: t.frame,
+            label: None,
+            confidence: prediction.confidence(),
+            doubtful: t.doubtful(),
+            strokes: prediction
+                .strokes
+                .iter()
+                .map(|s| StrokeDoc { path_px: rows(&s.path_px), segments: s.segments.iter().map(|a| a.to_vec()).collect() })
+                .collect(),
+            path_px: rows(&prediction.path_px),
+            localization,
+            parameters: t.params.clone(),
+            snapped: t.snapped,
+            dmp_config: prediction.dmp.clone(),
+        }
+    }
+
+    /// The JSON users keep (pretty, the version near the top).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a path document holds only finite numbers and strings")
+    }
+
+    /// Reads a document of this version or of version 1 (upgraded: its path becomes one
+    /// stroke, without segments).
+    pub fn from_json(text: &str) -> Result<PathDocument, Error> {
+        let bad = |m: String| Error::Options(format!("not a path document: {m}"));
+        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| bad(e.to_string()))?;
+        match value.get("version").and_then(|v| v.as_u64()) {
+            Some(v) if v == PATH_DOCUMENT_VERSION as u64 => serde_json::from_value(value).map_err(|e| bad(e.to_string())),
+            Some(v) => Err(bad(format!("version {v}; this im2path reads versions 1 and {PATH_DOCUMENT_VERSION}"))),
+            None => Self::from_v1(&value).ok_or_else(|| bad("no version field, and not a version 1 document (path_px, image, model, dmp_config)".into())),
+        }
+    }
+
+    /// A version 1 document (no version field).
+    fn from_v1(v: &serde_json::Value) -> Option<PathDocument> {
+        let path_px: Vec<[f64; 2]> = serde_json::from_value(v.get("path_px")?.clone()).ok()?;
+        let size: [f64; 2] = serde_json::from_value(v.get("image_size")?.clone()).ok()?;
+        let frame = if v.get("frame")?.as_str()?.starts_with("input-image") { nets::Frame::Crop } else { nets::Frame::Patch };
+        let logit = v.get("localization").and_then(|l| l.get("digit_logit")).and_then(|z| z.as_f64());
+        Some(PathDocument {
+            format: "im2path-path".into(),
+            version: 1,
+            image: v.get("image")?.as_str()?.into(),
+            image_size: [size[0] as u32, size[1] as u32],
+            downscale: v.get("downscale")?.as_f64()?,
+            inverted: v.get("inverted")?.as_bool()?,
+            model: v.get("model")?.as_str()?.into(),
+            frame,
+            label: None,
+            confidence: logit.map(|z| 1.0 / (1.0 + (-z).exp())),
+            doubtful: v.get("localization").and_then(|l| l.get("doubtful")).and_then(|d| d.as_bool()).unwrap_or(false),
+            strokes: vec![StrokeDoc { path_px: path_px.clone(), segments: Vec::new() }],
+            path_px,
+            localization: None,
+            parameters: serde_json::from_value(v.get("parameters")?.clone()).ok()?,
+            snapped: v.get("snapped")?.as_bool()?,
+            dmp_config: serde_json::from_value(v.get("dmp_config")?.clone()).ok()?,
+        })
+    }
+}

@@ -1,0 +1,66 @@
+//! The one image decoder: PNG or JPEG by content, checked from the header before decoding,
+//! colour to gray, alpha onto white paper, downscaled over `nets::MAX_PIXELS`.
+
+use std::path::Path;
+
+use crate::Error;
+
+/// Largest image decoded at all (64 megapixels, 256 MB as gray f32); larger ones are refused.
+pub const MAX_DECODE_PIXELS: u64 = 64_000_000;
+
+/// An input image as the networks see it.
+#[derive(Debug)]
+pub struct Loaded {
+    /// Values in [0, 1], as the file has them (`nets::trace` decides the polarity).
+    pub gray: locate::Gray,
+    /// Network pixels per input pixel: 1, or less when the image was downscaled.
+    pub scale: f64,
+    /// The file's own size, pixels (width, height).
+    pub original: (u32, u32),
+}
+
+/// Reads an image for the networks. The format comes from the content, not the extension;
+/// the size is checked from the header before decoding (refused over [`MAX_DECODE_PIXELS`],
+/// downscaled to `nets::MAX_PIXELS` above it, which [`Loaded::scale`] records); an alpha
+/// channel is composited onto white (paper).
+pub fn load_image(path: &Path) -> Result<Loaded, Error> {
+    let fail = |message: String, source: Option<Box<dyn std::error::Error + Send + Sync>>| Error::Image { path: path.to_path_buf(), message, source };
+    let open = || -> Result<image::ImageReader<std::io::BufReader<std::fs::File>>, Error> {
+        let file = std::fs::File::open(path).map_err(|e| fail("cannot open the file".into(), Some(Box::new(e))))?;
+        if file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
+            return Err(fail("the file is empty".into(), None));
+        }
+        // No path given to the reader, so the format comes from the content alone.
+        let reader =
+            image::ImageReader::new(std::io::BufReader::new(file)).with_guessed_format().map_err(|e| fail("cannot read the file".into(), Some(Box::new(e))))?;
+        if !matches!(reader.format(), Some(image::ImageFormat::Png | image::ImageFormat::Jpeg)) {
+            return Err(fail("not a PNG or JPEG image".into(), None));
+        }
+        Ok(reader)
+    };
+    let (w, h) = open()?.into_dimensions().map_err(|e| fail("unreadable image header".into(), Some(Box::new(e))))?;
+    if w as u64 * h as u64 > MAX_DECODE_PIXELS {
+        return Err(fail(format!("{w}×{h} is larger than the {} megapixel limit; crop it around the digit", MAX_DECODE_PIXELS / 1_000_000), None));
+    }
+    let img = open()?.decode().map_err(|e| fail("cannot decode the image (truncated or corrupt?)".into(), Some(Box::new(e))))?;
+    let mut gray: image::ImageBuffer<image::Luma<f32>, Vec<f32>> = if img.color().has_alpha() {
+        let la = img.to_luma_alpha32f();
+        image::ImageBuffer::from_fn(w, h, |x, y| {
+            let [v, a] = la.get_pixel(x, y).0;
+            image::Luma([a * v + (1.0 - a)])
+        })
+    } else {
+        img.to_luma32f()
+    };
+    drop(img);
+    let mut scale = 1.0;
+    if w as u64 * h as u64 > nets::MAX_PIXELS as u64 {
+        let s = (nets::MAX_PIXELS as f64 / (w as f64 * h as f64)).sqrt();
+        let (nw, nh) = (((w as f64 * s).floor() as u32).max(1), ((h as f64 * s).floor() as u32).max(1));
+        gray = image::imageops::resize(&gray, nw, nh, image::imageops::FilterType::Triangle);
+        scale = nw as f64 / w as f64;
+    }
+    let (gw, gh) = gray.dimensions();
+    let gray = locate::Gray::from_vec(gw as usize, gh as usize, gray.into_raw()).map_err(|e| fail("not an image".into(), Some(Box::new(e))))?;
+    Ok(Loaded { gray, scale, original: (w, h) })
+}

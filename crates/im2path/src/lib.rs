@@ -1,0 +1,43 @@
+//! im2path as a library: one image of handwriting → strokes in writing order, each one or
+//! more AL-DMP segments with the pen lifted between strokes → a robot trajectory.
+//!
+//! This crate is the one implementation of that pipeline: `cargo xtask predict`, the demo,
+//! the evaluations and the Python module all call it, so they give the same answer for the
+//! same image. It owns
+//! - [`Predictor`]: a model folder (shipped or a training run) loaded once; [`Predictor::predict`]
+//!   finds the digit (`locate`, `nets::trace`), runs the network, snaps onto the ink and
+//!   splits the output into strokes at its pen lifts ([`nets::Head::strokes`]);
+//! - [`Prediction::trajectory`]: every segment on its own quintic, composed on a writing
+//!   plane with pen-up moves between strokes (`robot`);
+//! - [`PathDocument`]: `NAME.path.json`, the typed, versioned artifact users keep;
+//! - [`load_image`]: the one image decoder (PNG, JPEG; bounded in memory).
+//!
+//! It does not own the math (`dmp`), the networks (`nets`), finding ink (`locate`) or the
+//! robot's schedules (`robot`); it knows nothing of command-line flags.
+//!
+//! ```no_run
+//! use im2path::{PredictOptions, Predictor, TrajectoryOptions};
+//!
+//! let predictor = Predictor::load(None)?; // the shipped default model
+//! let image = im2path::load_image(std::path::Path::new("photo.jpg"))?;
+//! let prediction = predictor.predict(&image.gray, &PredictOptions::default())?;
+//! for stroke in &prediction.strokes {
+//!     println!("a stroke of {} points, {} segment(s)", stroke.path_px.nrows(), stroke.segments.len());
+//! }
+//! let trajectory = prediction.trajectory(&TrajectoryOptions::default())?;
+//! println!("{} samples over {:.2} s", trajectory.len(), trajectory.duration());
+//! # Ok::<(), im2path::Error>(())
+//! ```
+#![deny(missing_docs)]
+
+mod document;
+mod error;
+mod image_io;
+mod predictor;
+mod trajectory;
+
+pub use document::{PATH_DOCUMENT_VERSION, PathDocument, StrokeDoc};
+pub use error::Error;
+pub use image_io::{Loaded, MAX_DECODE_PIXELS, load_image};
+pub use predictor::{DEFAULT_MODEL, PredictOptions, Prediction, Predictor, Stroke, default_model_dir};
+pub use trajectory::TrajectoryOptions;

@@ -1,0 +1,143 @@
+//! [`Predictor`]: a model loaded once, and an image traced into strokes with pen lifts.
+
+use std::path::{Path, PathBuf};
+
+use dmp::Kind;
+use nalgebra::DMatrix;
+
+use crate::{Error, Loaded};
+
+/// The folder name, under `models/`, of the model [`Predictor::load`] loads without a folder.
+pub const DEFAULT_MODEL: &str = "vimednet-pen";
+
+/// `models/DEFAULT_MODEL` of this checkout.
+pub fn default_model_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models").join(DEFAULT_MODEL)
+}
+
+/// How [`Predictor::predict`] reads an image.
+#[derive(Clone, Debug)]
+pub struct PredictOptions {
+    /// Light strokes on dark, dark ink on paper, or both tried (the default).
+    pub polarity: nets::Polarity,
+    /// Snap every segment onto the ink and fit it again (the default), or keep the network's
+    /// own output (`None`).
+    pub snap: Option<nets::SnapOptions>,
+    /// Samples of the whole path (`Prediction::traced`), shared among the strokes.
+    pub points: usize,
+    /// The gap (the network's 40-px grid) above which consecutive segments are separate strokes.
+    pub pen_lift_gap: f64,
+}
+
+impl Default for PredictOptions {
+    fn default() -> PredictOptions {
+        PredictOptions { polarity: nets::Polarity::Auto, snap: Some(nets::SnapOptions::default()), points: 400, pen_lift_gap: nets::PEN_LIFT_GAP }
+    }
+}
+
+/// One stroke: the pen down from its first point to its last, lifted before the next.
+#[derive(Clone, Debug)]
+pub struct Stroke {
+    /// Its path, input-image pixels (x right, y down, origin at the top-left corner).
+    pub path_px: DMatrix<f64>,
+    /// Its AL-DMP segments in order (split at its sharp corners), in input-image pixels.
+    pub segments: Vec<dmp::AlDmp>,
+}
+
+/// What [`Predictor::predict`] found.
+#[derive(Clone, Debug)]
+pub struct Prediction {
+    /// The search's and the network's result, in the pixels of the image the network read.
+    pub traced: nets::Traced,
+    /// The strokes in writing order (one, without segments, for a time-DMP model).
+    pub strokes: Vec<Stroke>,
+    /// The whole path, the strokes one after another, input-image pixels.
+    pub path_px: DMatrix<f64>,
+    /// Network pixels per input pixel (below 1 where the image was downscaled).
+    pub input_scale: f64,
+    /// The DMP constants of every primitive.
+    pub dmp: dmp::Config,
+    /// The pen-lift gap in input pixels ([`PredictOptions::pen_lift_gap`] × the crop's scale).
+    pub pen_lift_gap_px: f64,
+}
+
+impl Prediction {
+    /// The digit verifier's confidence that the square read holds a digit, 0–1
+    /// (the logistic of its logit), where the model has a verifier.
+    pub fn confidence(&self) -> Option<f64> {
+        self.traced.digit_logit.map(|z| 1.0 / (1.0 + (-z).exp()))
+    }
+}
+
+/// A trained model ready to trace images.
+#[derive(Debug)]
+pub struct Predictor {
+    model: nets::Model,
+    source: String,
+}
+
+impl Predictor {
+    /// Loads a model folder (`models/...`, or a run folder of training: its best checkpoint),
+    /// or without one the shipped default ([`default_model_dir`]).
+    pub fn load(dir: Option<&Path>) -> Result<Predictor, Error> {
+        let path = dir.map_or_else(default_model_dir, Path::to_path_buf);
+        let model =
+            nets::Model::load(&path, nets::Checkpoint::Best, &candle_core::Device::Cpu).map_err(|source| Error::Model { path: path.clone(), source })?;
+        Ok(Predictor { model, source: path.display().to_string() })
+    }
+
+    /// A model already in memory (e.g. from bytes), named `source` in documents.
+    pub fn from_model(model: nets::Model, source: impl Into<String>) -> Predictor {
+        Predictor { model, source: source.into() }
+    }
+
+    /// The network, its head and training settings.
+    pub fn model(&self) -> &nets::Model {
+        &self.model
+    }
+
+    /// Where the model came from.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// Traces the digit of `image` (values in [0, 1], any size up to `nets::MAX_PIXELS`).
+    pub fn predict(&self, image: &locate::Gray, opts: &PredictOptions) -> Result<Prediction, Error> {
+        self.predict_scaled(image, 1.0, opts)
+    }
+
+    /// [`Predictor::predict`] on a decoded file, the results in the file's own pixels.
+    pub fn predict_loaded(&self, loaded: &Loaded, opts: &PredictOptions) -> Result<Prediction, Error> {
+        self.predict_scaled(&loaded.gray, loaded.scale, opts)
+    }
+
+    fn predict_scaled(&self, image: &locate::Gray, input_scale: f64, opts: &PredictOptions) -> Result<Prediction, Error> {
+        if !(2..=100_000).contains(&opts.points) {
+            return Err(Error::Options(format!("points must be 2 to 100000, got {}", opts.points)));
+        }
+        if !(opts.pen_lift_gap.is_finite() && opts.pen_lift_gap > 0.0) {
+            return Err(Error::Options(format!("the pen-lift gap must be positive, got {}", opts.pen_lift_gap)));
+        }
+        let model = &self.model;
+        let traced = nets::trace(model, image, &nets::TraceOptions { points: opts.points, polarity: opts.polarity, snap: opts.snap })?;
+        let head = model.train.net.output();
+        let to_input = 1.0 / input_scale;
+        let gap = opts.pen_lift_gap * traced.scale();
+        let path_px = &traced.path * to_input;
+        let strokes = if head.layout.kind == Kind::ArcLength {
+            let solver = dmp::Solver::new(model.dmp.clone())?;
+            let params = traced.path_params(head)?;
+            let segments: Vec<dmp::AlDmp> = head
+                .segment_params(&params)
+                .into_iter()
+                .map(|p| head.layout.similar(p, to_input, &[0.0, 0.0]).and_then(|q| dmp::AlDmp::from_vec(&q, head.layout.dim, head.layout.n_basis)))
+                .collect::<Result<_, _>>()?;
+            let parts = head.strokes(&solver, &params, opts.points, gap)?;
+            let firsts: Vec<usize> = parts.iter().map(|(k, _)| *k).chain([segments.len()]).collect();
+            parts.into_iter().enumerate().map(|(j, (k, path))| Stroke { path_px: path * to_input, segments: segments[k..firsts[j + 1]].to_vec() }).collect()
+        } else {
+            vec![Stroke { path_px: path_px.clone(), segments: Vec::new() }]
+        };
+        Ok(Prediction { traced, strokes, path_px, input_scale, dmp: model.dmp.clone(), pen_lift_gap_px: gap * to_input })
+    }
+}

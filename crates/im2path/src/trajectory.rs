@@ -1,0 +1,70 @@
+//! [`Prediction::trajectory`]: every segment on its own quintic schedule (the robot rests at
+//! each corner), composed on a writing plane with pen-up moves between strokes.
+
+use crate::{Error, Prediction};
+
+/// How the robot writes a prediction.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrajectoryOptions {
+    /// The whole writing time, seconds, shared among the segments in proportion to their
+    /// shortest durations; `None`: the shortest within the limits.
+    pub duration: Option<f64>,
+    /// Speed limit on the writing plane, m/s.
+    pub max_speed: f64,
+    /// Acceleration limit on the writing plane, m/s².
+    pub max_accel: f64,
+    /// Controller step, seconds.
+    pub dt: f64,
+    /// Metres per input-image pixel on the writing plane.
+    pub metres_per_px: f64,
+    /// Seconds of each move between two strokes (pen up, across, down).
+    pub transit: f64,
+}
+
+impl Default for TrajectoryOptions {
+    /// 5 cm/s, 0.5 m/s², 10 ms, 2 mm per pixel, 0.3 s between strokes.
+    fn default() -> TrajectoryOptions {
+        TrajectoryOptions { duration: None, max_speed: 0.05, max_accel: 0.5, dt: 0.01, metres_per_px: 0.002, transit: 0.3 }
+    }
+}
+
+impl TrajectoryOptions {
+    /// Checks every option, naming it and its unit.
+    pub fn check(&self) -> Result<(), Error> {
+        let positive = |name: &str, v: f64, unit: &str| {
+            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(Error::Options(format!("{name} must be finite and positive, got {v} {unit}"))) }
+        };
+        positive("the pixel size", self.metres_per_px, "m/px")?;
+        positive("the controller step", self.dt, "s")?;
+        positive("the speed limit", self.max_speed, "m/s")?;
+        positive("the acceleration limit", self.max_accel, "m/s²")?;
+        positive("the transit time", self.transit, "s")?;
+        if let Some(t) = self.duration {
+            positive("the duration", t, "s")?;
+        }
+        Ok(())
+    }
+}
+
+impl Prediction {
+    /// The robot trajectory of every stroke's segments, in writing order, on the default
+    /// writing plane: the pen down across one stroke's corners, lifted between strokes.
+    /// Returns the trajectory and the shortest writing time within the limits (an explicit
+    /// duration shorter than it is kept, and the limits are then exceeded).
+    pub fn trajectory(&self, opts: &TrajectoryOptions) -> Result<(robot::Trajectory, f64), Error> {
+        opts.check()?;
+        let segments: Vec<dmp::AlDmp> = self.strokes.iter().flat_map(|s| s.segments.iter().cloned()).collect();
+        if segments.is_empty() {
+            return Err(Error::Options("a trajectory needs an AL-DMP model; this one predicts a time DMP".into()));
+        }
+        let solver = dmp::Solver::new(self.dmp.clone())?;
+        let limits = robot::Limits::from_metres(opts.max_speed, opts.max_accel, opts.metres_per_px);
+        let (pieces, shortest) = robot::sample_segments(&solver, &segments, limits, opts.duration, opts.dt)?;
+        let plane = robot::WritingPlane { scale: opts.metres_per_px, ..robot::WritingPlane::default() };
+        // Segments of one stroke meet within the fit (a fraction of a pixel); strokes start at
+        // more than the pen-lift gap from where the previous one ended (`Prediction::strokes`).
+        let touch = self.pen_lift_gap_px * opts.metres_per_px;
+        let trajectory = plane.compose(&pieces, &robot::Compose { transit: opts.transit, dt: opts.dt, touch })?;
+        Ok((trajectory, shortest))
+    }
+}
