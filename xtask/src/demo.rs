@@ -5,7 +5,7 @@
 //!    with the path loss → DTW on its test split;
 //! 3. one test image written as a PNG → the trained network → AL-DMP → quintic robot
 //!    trajectory on a writing plane → CSV/JSON and figures;
-//! 4. the shipped model (`models/vimednet-aldmp`) on built-in scenes — a digit of a few sizes
+//! 4. the shipped default model (`models/vimednet-pen`) on built-in scenes — a digit of a few sizes
 //!    at unknown places, light on clutter and dark ink on a sheet — through `predict`:
 //!    overlays and robot trajectories.
 

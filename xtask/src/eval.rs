@@ -16,7 +16,7 @@ use crate::fsutil::write_atomic;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Run folder (from train) or model folder (models/…); with --real, default: the shipped
-    /// models/vimednet-aldmp.
+    /// models/vimednet-pen.
     #[arg(long, visible_alias = "model", required_unless_present_any = ["real", "scenes", "pen"])]
     pub run: Option<PathBuf>,
     /// Dataset folder.

@@ -24,7 +24,7 @@ pub struct Args {
     #[arg(long)]
     pub image: Vec<PathBuf>,
     /// Model folder: a run folder from train, or a shipped model under models/ (default: the
-    /// shipped models/vimednet-aldmp, which finds the digit at any place and size).
+    /// shipped models/vimednet-pen, which finds any digit at any place and size and writes it in the writer's strokes).
     #[arg(long, visible_alias = "run")]
     pub model: Option<PathBuf>,
     /// Output folder: NAME.path.json and NAME.overlay.png (and NAME.trajectory.*) per image.
@@ -73,9 +73,9 @@ pub fn default_model_dir() -> PathBuf {
 /// Loads the model in `dir` (a model or run folder), or the shipped one without a folder;
 /// errors say which was meant (the tests' way to the shipped models).
 #[cfg(test)]
-pub fn load_model(dir: Option<&Path>) -> anyhow::Result<(PathBuf, Model)> {
+pub fn load_model(dir: Option<&Path>) -> anyhow::Result<(PathBuf, nets::Model)> {
     let path = dir.map_or_else(default_model_dir, Path::to_path_buf);
-    let model = Model::load(&path, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| {
+    let model = nets::Model::load(&path, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| {
         if dir.is_none() {
             format!("loading the shipped model {} (or give --model DIR)", path.display())
         } else {

@@ -23,7 +23,7 @@ pub struct Args {
     #[arg(long)]
     pub dataset: PathBuf,
     /// The model folder to write.
-    #[arg(long, default_value = "models/vimednet-aldmp")]
+    #[arg(long, default_value = concat!("models/", "vimednet-pen"))]
     pub out: PathBuf,
 }
 
@@ -117,7 +117,7 @@ mod tests {
     #[test]
     fn the_shipped_models_measure_what_their_metadata_says() {
         let default = crate::predict::default_model_dir();
-        for dir in [default.clone(), default.with_file_name("vimednet-aldmp-ten")] {
+        for dir in [default.clone(), default.with_file_name("vimednet-aldmp"), default.with_file_name("vimednet-aldmp-ten")] {
             let (dir, model) = crate::predict::load_model(Some(&dir)).unwrap();
             let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("model.json")).unwrap()).unwrap();
             assert_eq!(meta["dataset"]["hash"].as_str().unwrap(), model.dataset_hash, "model.json describes these weights");

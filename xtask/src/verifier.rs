@@ -32,7 +32,7 @@ use crate::real::read_gray;
 pub struct Args {
     /// The model folder (a crop-frame model); the verifier is written into it
     /// (`verifier.safetensors`).
-    #[arg(long, default_value = "models/vimednet-aldmp")]
+    #[arg(long, default_value = "models/vimednet-pen")]
     pub model: PathBuf,
     /// Generated scenes (a tenth held out).
     #[arg(long, default_value_t = 6000)]

@@ -408,7 +408,7 @@ fn a_segmented_run_trains_evaluates_and_gives_a_trajectory_that_rests_at_its_cor
     digit.save(dir.join("cross.png")).unwrap();
     run(&["predict", "--run", "run", "cross.png", "--out", "out", "--trajectory"]);
     let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("out/cross.path.json")).unwrap()).unwrap();
-    let segments = doc["segments"].as_u64().unwrap() as usize;
+    let segments: usize = doc["strokes"].as_array().unwrap().iter().map(|s| s["segments"].as_array().unwrap().len()).sum();
     assert!((1..=3).contains(&segments), "{segments} segments");
     // Each segment has its own quintic: the robot is at rest at as many instants inside the
     // trajectory as there are joins (corners, or pen moves between strokes, which rest at

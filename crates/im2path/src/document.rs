@@ -27,6 +27,10 @@ pub struct StrokeDoc {
 pub struct Localization {
     /// Its ink box `[x0, y0, x1, y1]`, input-image pixels.
     pub bbox_px: [f64; 4],
+    /// The box's centre, input-image pixels.
+    pub centre_px: [f64; 2],
+    /// The digit's size (the box's longer side), input-image pixels.
+    pub digit_size_px: f64,
     /// The square the network read: top-left corner and side, input-image pixels.
     pub crop_origin_px: [f64; 2],
     /// Its side, input-image pixels.
@@ -35,6 +39,8 @@ pub struct Localization {
     pub agreement: Option<f64>,
     /// The verifier's logit (above 0: a digit).
     pub digit_logit: Option<f64>,
+    /// True when the digit was probably not found.
+    pub doubtful: bool,
 }
 
 /// `NAME.path.json`.
@@ -92,10 +98,13 @@ impl PathDocument {
         let k = 1.0 / prediction.input_scale;
         let localization = t.found.as_ref().zip(t.crop).map(|(f, c)| Localization {
             bbox_px: f.bbox.map(|v| v * k),
+            centre_px: f.centre().map(|v| v * k),
+            digit_size_px: f.size() * k,
             crop_origin_px: c.origin.map(|v| v * k),
             crop_side_px: c.side * k,
             agreement: t.agreement,
             digit_logit: t.digit_logit,
+            doubtful: t.doubtful(),
         });
         PathDocument {
             format: "im2path-path".into(),

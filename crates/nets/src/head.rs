@@ -100,21 +100,22 @@ pub const PEN_LIFT_GAP: f64 = 1.5;
 
 impl Head {
     /// For each segment the output has, whether the pen is lifted before it (always true for
-    /// the first): its start `y0` lies more than `gap` from the previous segment's goal `g`
-    /// ([`PEN_LIFT_GAP`] in the network's frame).
-    pub fn pen_lifts(&self, params: &[f64], gap: f64) -> Vec<bool> {
+    /// the first): its start `y0` lies more than `gap` from where the previous segment's path
+    /// ends (integrated to s = 1: a path-optimal AL-DMP's goal `g` is a free parameter, often
+    /// far from its last point). `gap` is in the frame of `params` ([`PEN_LIFT_GAP`] in the
+    /// network's).
+    pub fn pen_lifts(&self, solver: &Solver, params: &[f64], gap: f64) -> Result<Vec<bool>, Error> {
         let d = self.layout.dim;
         let segments = self.segment_params(params);
-        // AL-DMP layout: y0 (d), y0' (d), g (d), w (column-major).
-        let (start, goal) = (|p: &[f64]| p[..d].to_vec(), |p: &[f64]| p[2 * d..3 * d].to_vec());
-        (0..segments.len())
-            .map(|k| {
-                k == 0 || {
-                    let (a, b) = (goal(segments[k - 1]), start(segments[k]));
-                    a.iter().zip(&b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt() > gap
-                }
-            })
-            .collect()
+        let mut out = Vec::with_capacity(segments.len());
+        let mut end: Option<Vec<f64>> = None;
+        for p in &segments {
+            let start = &p[..d];
+            out.push(end.as_ref().is_none_or(|e| e.iter().zip(start).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt() > gap));
+            let y = one_path(self.layout, solver, p, 2)?;
+            end = Some((0..d).map(|c| y[(1, c)]).collect());
+        }
+        Ok(out)
     }
 
     /// The output's strokes in writing order, each its segments' paths joined (about `points`
@@ -127,7 +128,7 @@ impl Head {
         if self.segments <= 1 {
             return Ok(vec![(0, self.path(solver, params, points)?)]);
         }
-        let lifts = self.pen_lifts(params, gap);
+        let lifts = self.pen_lifts(solver, params, gap)?;
         let p = self.layout.len();
         let mut out = Vec::new();
         let mut k = 0;

@@ -196,8 +196,9 @@ pub enum WriterPart {
 }
 
 impl WriterSplit {
-    /// The fixed split of `writers`: ordered by a hash of the id (so adding a writer moves no
-    /// other), about 20 % to test and 15 % to validation (at least one each), the rest train.
+    /// The fixed split of `writers`: ordered by a hash of the id (so the split does not depend
+    /// on the files' order or names beyond the id), the first 20 % to test and the next 15 %
+    /// to validation (rounded, at least one each), the rest train.
     pub fn of(writers: &[String]) -> WriterSplit {
         let mut ids: Vec<String> = writers.to_vec();
         ids.sort();
@@ -410,22 +411,24 @@ impl Pieces {
     }
 }
 
-/// A random affine map about the patch centre for augmenting real strokes: rotation,
-/// per-axis scale, slant and shift with half-widths `rotation_deg`, `scale`, `shear`, `shift_px`.
+/// Augments real strokes: a random affine map about the patch centre (rotation ±10°, scale
+/// ±15 % in x and ±10 % in y, slant ±0.25, shift ±2 px), then a smooth displacement field.
 pub(crate) fn augment(strokes: &[DMatrix<f64>], rng: &mut ChaCha8Rng) -> Vec<DMatrix<f64>> {
     let jitter = crate::geometry::Jitter { rotation_deg: 10.0, shift_px: 2.0, scale: [0.15, 0.1], shear: 0.25 };
     let affine = crate::geometry::Affine::random(rng, &jitter);
-    // A smooth wobble along each stroke (up to 0.6 px, a few periods), so that no two renders
-    // of one instance share its exact shape.
-    let (amp, freq, phase) = (0.6 * rng.random::<f64>(), 0.1 + 0.2 * rng.random::<f64>(), rng.random_range(0.0..std::f64::consts::TAU));
+    // A smooth displacement field (up to 0.6 px, a period of 20–60 px) on top, so that no two
+    // renders of one instance share its exact shape; a field of the place, so that strokes
+    // that meet still meet.
+    let amp = 0.6 * rng.random::<f64>();
+    let freq = [rng.random_range(0.1..0.3), rng.random_range(0.1..0.3)];
+    let phase = [rng.random_range(0.0..std::f64::consts::TAU), rng.random_range(0.0..std::f64::consts::TAU)];
     strokes
         .iter()
         .map(|s| {
             let mut out = s.clone();
             for i in 0..s.nrows() {
                 let q = affine.apply([s[(i, 0)], s[(i, 1)]]);
-                let a = freq * i as f64 * PATH_STEP + phase;
-                (out[(i, 0)], out[(i, 1)]) = (q[0] + amp * a.sin(), q[1] + amp * (1.3 * a).cos());
+                (out[(i, 0)], out[(i, 1)]) = (q[0] + amp * (freq[0] * q[1] + phase[0]).sin(), q[1] + amp * (freq[1] * q[0] + phase[1]).sin());
             }
             out
         })

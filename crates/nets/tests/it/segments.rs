@@ -161,3 +161,44 @@ fn a_tiny_segmented_model_learns_two_corner_digits() {
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// A segmented head's raw output of `segments` (each an AL-DMP), with the count logit picking
+/// all of them.
+fn output(head: Head, segments: &[dmp::AlDmp]) -> Vec<f64> {
+    let mut v: Vec<f64> = segments.iter().flat_map(|a| a.to_vec()).collect();
+    v.resize(head.segments * head.layout.len(), 0.0);
+    v.extend((0..head.segments).map(|k| if k + 1 == segments.len() { 1.0 } else { 0.0 }));
+    v
+}
+
+#[test]
+fn segments_that_start_away_from_the_last_goal_are_new_strokes() {
+    // A 7 drawn in two strokes: the top bar with the leg (two segments meeting at the elbow),
+    // then the crossbar, started 9 px away from where the leg ended.
+    let solver = Solver::new(dmp::Config::default()).unwrap();
+    let line = |a: [f64; 2], b: [f64; 2]| {
+        let pts =
+            dmp::path::points_from_rows(&(0..=50).map(|i| i as f64 / 50.0).map(|t| [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]).collect::<Vec<_>>());
+        dmp::AlDmp::fit_path_optimal(&solver, &pts).unwrap()
+    };
+    let (bar, leg, cross) = (line([10.0, 8.0], [28.0, 8.0]), line([28.0, 8.0], [16.0, 32.0]), line([15.0, 20.0], [26.0, 20.0]));
+    let head = Head { layout: AL, segments: 3 };
+    let out = output(head, &[bar.clone(), leg.clone(), cross.clone()]);
+    assert_eq!(head.pen_lifts(&solver, &out, nets::PEN_LIFT_GAP).unwrap(), [true, false, true]);
+    let strokes = head.strokes(&solver, &out, 300, nets::PEN_LIFT_GAP).unwrap();
+    assert_eq!(strokes.iter().map(|(k, _)| *k).collect::<Vec<_>>(), [0, 2], "each stroke's first segment");
+    // The first stroke runs from the bar's start through the elbow to the leg's end; the
+    // second is the crossbar alone (each end within the fit, a small fraction of a pixel).
+    let near = |p: nalgebra::RowDVector<f64>, q: [f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() < 0.05;
+    let (first, second) = (&strokes[0].1, &strokes[1].1);
+    assert!(near(first.row(0).into_owned(), [10.0, 8.0]) && near(first.row(first.nrows() - 1).into_owned(), [16.0, 32.0]));
+    assert!(near(second.row(0).into_owned(), [15.0, 20.0]) && near(second.row(second.nrows() - 1).into_owned(), [26.0, 20.0]));
+    // The elbow lies on the first stroke: its closest point is within the fit of it.
+    let elbow = (0..first.nrows()).map(|i| ((first[(i, 0)] - 28.0).powi(2) + (first[(i, 1)] - 8.0).powi(2)).sqrt()).fold(f64::INFINITY, f64::min);
+    assert!(elbow < 0.3, "{elbow}");
+    // With a gap larger than the crossbar's jump, the pen never lifts: one stroke.
+    assert_eq!(head.strokes(&solver, &out, 300, 20.0).unwrap().len(), 1);
+    // A single-primitive head is one stroke.
+    let one = Head { layout: head.layout, segments: 1 };
+    assert_eq!(one.strokes(&solver, &bar.to_vec(), 100, nets::PEN_LIFT_GAP).unwrap().len(), 1);
+}
