@@ -202,7 +202,8 @@ pub fn run(models: &[(PathBuf, Model)], dir: &Path, part: WriterPart, results: &
     let mut figure = None;
     for (k, (path, model)) in models.iter().enumerate() {
         let measured = measure(model, &recordings, part, snap)?;
-        let name = path.display().to_string();
+        let name =
+            if *path == crate::predict::default_model_dir() { format!("models/{} (the default)", im2path::DEFAULT_MODEL) } else { path.display().to_string() };
         let mut per = BTreeMap::new();
         for r in Rendering::ALL {
             let rows: Vec<&Row> = measured.iter().map(|m| &m.0).filter(|row| row.rendering == r).collect();

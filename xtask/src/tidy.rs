@@ -110,8 +110,12 @@ fn docs_and_comments_cite_only_what_the_repository_holds() {
     }
     files.push(root.join("README.md"));
     let (design, style, shared) = (["DESIGN", ".md"].concat(), ["STYLE", ".md"].concat(), ["shared", "/"].concat());
+    // One folder outside the repository may be named: the pen recordings' default place
+    // (`gen-data --dataset pen`, `eval --pen`), a data folder a user points elsewhere, not a
+    // document cited. Rationale: the commands need a default, and the data may not be copied in.
+    let pen_dir = ["shared", "/pen-dev"].concat();
     for file in files {
-        let text = std::fs::read_to_string(&file).unwrap();
+        let text = std::fs::read_to_string(&file).unwrap().replace(&pen_dir, "PEN-DIR");
         for banned in [&design, &style, &shared] {
             assert!(!text.contains(banned.as_str()), "{} cites {banned}, which is not in the repository", file.display());
         }

@@ -24,7 +24,7 @@
 //! for stroke in &prediction.strokes {
 //!     println!("a stroke of {} points, {} segment(s)", stroke.path_px.nrows(), stroke.segments.len());
 //! }
-//! let trajectory = prediction.trajectory(&TrajectoryOptions::default())?;
+//! let (trajectory, _shortest) = prediction.trajectory(&TrajectoryOptions::default())?;
 //! println!("{} samples over {:.2} s", trajectory.len(), trajectory.duration());
 //! # Ok::<(), im2path::Error>(())
 //! ```

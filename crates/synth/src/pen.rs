@@ -1,5 +1,5 @@
-//! Real handwriting with the writer's own pen trajectory: tablet recordings (the DigiLeTs
-//! format, `../shared/pen-dev/README.md` in the development checkout) read into strokes in
+//! Real handwriting with the writer's own pen trajectory: tablet recordings (the DigiLeTs raw
+//! format, below) read into strokes in
 //! writing order, a split by writer, the strokes in patch pixels, split at sharp corners,
 //! and a dataset of rendered crops whose targets are the writer's strokes.
 //!
