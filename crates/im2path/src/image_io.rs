@@ -38,7 +38,11 @@ pub fn load_image(path: &Path) -> Result<Loaded, Error> {
         }
         Ok(reader)
     };
-    let (w, h) = open()?.into_dimensions().map_err(|e| fail("unreadable image header".into(), Some(Box::new(e))))?;
+    let reader = open()?;
+    if reader.format() == Some(image::ImageFormat::Jpeg) && jpeg_is_truncated(path).map_err(|e| fail("cannot read the file".into(), Some(Box::new(e))))? {
+        return Err(fail("truncated JPEG: the file ends before its last scan's end-of-image marker (cut off while copying?)".into(), None));
+    }
+    let (w, h) = reader.into_dimensions().map_err(|e| fail("unreadable image header".into(), Some(Box::new(e))))?;
     if w as u64 * h as u64 > MAX_DECODE_PIXELS {
         return Err(fail(format!("{w}×{h} is larger than the {} megapixel limit; crop it around the digit", MAX_DECODE_PIXELS / 1_000_000), None));
     }
@@ -63,4 +67,18 @@ pub fn load_image(path: &Path) -> Result<Loaded, Error> {
     let (gw, gh) = gray.dimensions();
     let gray = locate::Gray::from_vec(gw as usize, gh as usize, gray.into_raw()).map_err(|e| fail("not an image".into(), Some(Box::new(e))))?;
     Ok(Loaded { gray, scale, original: (w, h) })
+}
+
+/// Whether a JPEG file ends before its image does: no end-of-image marker (`FF D9`) after its
+/// last start-of-scan (`FF DA`). Inside a scan a 0xFF data byte is always followed by 0x00, so
+/// the marker cannot occur by chance; a thumbnail's own markers come before the last scan, and
+/// bytes some phones append after the end of the image are not looked at. The decoder itself
+/// fills a cut-off scan with grey and says nothing.
+fn jpeg_is_truncated(path: &Path) -> std::io::Result<bool> {
+    let bytes = std::fs::read(path)?;
+    let last_scan = bytes.windows(2).rposition(|w| w == [0xFF, 0xDA]);
+    Ok(match last_scan {
+        Some(at) => !bytes[at..].windows(2).any(|w| w == [0xFF, 0xD9]),
+        None => true,
+    })
 }

@@ -12,7 +12,9 @@ pub const DEFAULT_MODEL: &str = "vimednet-pen";
 
 /// `models/DEFAULT_MODEL` of this checkout.
 pub fn default_model_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models").join(DEFAULT_MODEL)
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    // crates/im2path → the workspace root.
+    crate_dir.parent().and_then(Path::parent).unwrap_or(crate_dir).join("models").join(DEFAULT_MODEL)
 }
 
 /// How [`Predictor::predict`] reads an image.

@@ -109,3 +109,25 @@ fn the_shipped_model_writes_a_two_stroke_seven_in_two_strokes_from_where_the_wri
     let second = (p.strokes[1].path_px.row(0) - shown.strokes[1].row(0)).norm();
     assert!(second < 3.0, "the crossbar starts {second:.2} px from the writer's");
 }
+
+#[test]
+fn a_jpeg_cut_off_halfway_is_one_error_naming_the_file() {
+    let dir = std::env::temp_dir().join(format!("im2path-jpeg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let img = image::GrayImage::from_fn(64, 48, |x, y| image::Luma([((x * 3 + y * 5) % 256) as u8]));
+    let whole = dir.join("whole.jpg");
+    img.save(&whole).unwrap();
+    let loaded = im2path::load_image(&whole).unwrap();
+    assert_eq!((loaded.gray.width, loaded.gray.height, loaded.scale), (64, 48, 1.0));
+    // Bytes after the end of the image (as some phones append) are not a truncation.
+    let mut bytes = std::fs::read(&whole).unwrap();
+    let appended = dir.join("appended.jpg");
+    std::fs::write(&appended, [bytes.as_slice(), b"trailing data"].concat()).unwrap();
+    assert!(im2path::load_image(&appended).is_ok());
+    bytes.truncate(bytes.len() / 2);
+    let cut = dir.join("cut.jpg");
+    std::fs::write(&cut, &bytes).unwrap();
+    let err = im2path::load_image(&cut).unwrap_err().to_string();
+    assert!(err.contains("cut.jpg") && err.contains("truncated"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
