@@ -101,7 +101,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             if !model.dataset_kind.crop_frame() {
                 bail!("{}: --pen needs a model that finds the digit itself; this one was trained on {}", path.display(), model.dataset_kind.name());
             }
-            models.push((path, model));
+            let name = path.display().to_string();
+            models.push((path, im2path::Predictor::from_model(model, name)));
         }
         let part = match args.part {
             PenPart::Tuning => synth::pen::WriterPart::Validation,

@@ -36,7 +36,6 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use nalgebra::DMatrix;
-use nets::Model;
 use rayon::prelude::*;
 use robot::plot::{Curve, ImagePanel};
 use serde::{Deserialize, Serialize};
@@ -122,19 +121,10 @@ fn compare(ours: &[DMatrix<f64>], writer: &[DMatrix<f64>]) -> anyhow::Result<[f6
     Ok([dtw, undirected, shape, start])
 }
 
-/// Traces `image` with `model` as `predict` does; the strokes in image pixels.
-pub fn traced_strokes(model: &Model, image: &locate::Gray, snap: Option<nets::SnapOptions>) -> anyhow::Result<Vec<DMatrix<f64>>> {
-    let traced = nets::trace(model, image, &nets::TraceOptions { snap, ..nets::TraceOptions::default() })?;
-    let head = model.train.net.output();
-    let solver = dmp::Solver::new(model.dmp.clone())?;
-    let params = traced.path_params(head)?;
-    let strokes = head.strokes(&solver, &params, 400, nets::PEN_LIFT_GAP * traced.scale())?;
-    Ok(strokes.into_iter().map(|(_, p)| p).collect())
-}
-
-/// Every digit of the writers of `part`, in both renderings, traced by `model`.
+/// Every digit of the writers of `part`, in both renderings, traced by `predictor` as
+/// `predict` traces (`im2path::Predictor`, default options but `snap`).
 pub fn measure(
-    model: &Model,
+    predictor: &im2path::Predictor,
     recordings: &[synth::pen::Recording],
     part: WriterPart,
     snap: Option<nets::SnapOptions>,
@@ -144,7 +134,9 @@ pub fn measure(
     jobs.par_iter()
         .map(|(d, rendering)| {
             let shown = synth::pen::render(d, *rendering, CHECK_SEED)?;
-            let ours = traced_strokes(model, &shown.image, snap).with_context(|| format!("writer {} instance {}", d.writer, d.instance))?;
+            let opts = im2path::PredictOptions { snap, ..im2path::PredictOptions::default() };
+            let predicted = predictor.predict(&shown.image, &opts).with_context(|| format!("writer {} instance {}", d.writer, d.instance))?;
+            let ours: Vec<DMatrix<f64>> = predicted.strokes.into_iter().map(|s| s.path_px).collect();
             let [dtw_px, dtw_undirected_px, shape_px, start_px] = compare(&ours, &shown.strokes)?;
             let row = Row {
                 writer: d.writer.clone(),
@@ -183,9 +175,9 @@ pub struct ModelSummary {
 }
 
 /// `eval --pen`: `models` (the first is the one drawn) on the writers of `part`.
-pub fn run(models: &[(PathBuf, Model)], dir: &Path, part: WriterPart, results: &Path, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
+pub fn run(models: &[(PathBuf, im2path::Predictor)], dir: &Path, part: WriterPart, results: &Path, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
     let recordings = read(dir)?;
-    let (split, _) = synth::pen::digits_by_part(&recordings, &[]);
+    let split = synth::pen::WriterSplit::of(&recordings.iter().map(|r| r.writer.clone()).collect::<Vec<_>>());
     let writers = match part {
         WriterPart::Train => split.train.clone(),
         WriterPart::Validation => split.validation.clone(),
@@ -200,8 +192,8 @@ pub fn run(models: &[(PathBuf, Model)], dir: &Path, part: WriterPart, results: &
         rows: BTreeMap::new(),
     };
     let mut figure = None;
-    for (k, (path, model)) in models.iter().enumerate() {
-        let measured = measure(model, &recordings, part, snap)?;
+    for (k, (path, predictor)) in models.iter().enumerate() {
+        let measured = measure(predictor, &recordings, part, snap)?;
         let name =
             if *path == crate::predict::default_model_dir() { format!("models/{} (the default)", im2path::DEFAULT_MODEL) } else { path.display().to_string() };
         let mut per = BTreeMap::new();

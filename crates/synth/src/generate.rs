@@ -200,12 +200,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         })
         .collect::<Result<_, _>>()?;
 
-    let arrays = assemble(&samples, &split_of, &splits, &opts.sizes, opts.resample_points, opts.dmp.time_samples());
-
-    let mut counts_per_digit = BTreeMap::new();
-    for s in &samples {
-        *counts_per_digit.entry(s.digit.to_string()).or_insert(0) += 1;
-    }
+    let arrays = assemble(&samples, &split_of, &splits, image_size, &opts.sizes, opts.resample_points, opts.dmp.time_samples());
     let manifest = Manifest {
         format: "im2path-dataset".into(),
         format_version: FORMAT_VERSION,
@@ -215,7 +210,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         digits: opts.digits.clone(),
         per_digit: opts.per_digit,
         samples: n,
-        counts_per_digit,
+        counts_per_digit: counts_per_digit(&samples),
         image_size,
         pixel_max: kind.pixel_max(),
         patch_size: PATCH,
@@ -227,17 +222,39 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         backgrounds: BackgroundInfo { source: source_name.into(), train_ids, test_ids, photos },
         sizes: opts.sizes.clone(),
         composite: opts.composite,
-        arrays: arrays.iter().map(|(k, t)| (k.name(), ArrayInfo { dtype: Elem::label(t.dtype).into(), shape: t.shape.clone() })).collect(),
+        arrays: describe(&arrays),
         pen: None,
     };
     Ok(Dataset { manifest, arrays })
 }
 
+/// How many samples of each digit there are (the manifest's `counts_per_digit`).
+pub(crate) fn counts_per_digit(samples: &[Sample]) -> BTreeMap<String, usize> {
+    let mut counts = BTreeMap::new();
+    for s in samples {
+        *counts.entry(s.digit.to_string()).or_insert(0) += 1;
+    }
+    counts
+}
+
+/// Every array's element type and shape (the manifest's `arrays`).
+pub(crate) fn describe(arrays: &BTreeMap<Array, Tensor>) -> BTreeMap<String, ArrayInfo> {
+    arrays.iter().map(|(k, t)| (k.name(), ArrayInfo { dtype: Elem::label(t.dtype).into(), shape: t.shape.clone() })).collect()
+}
+
 /// The arrays of the schema from generated samples (`split_of`: 0 train, 1 validation, 2
-/// test), with the variable-size test images of `sizes` where they were drawn.
-pub(crate) fn assemble(samples: &[Sample], split_of: &[u8], splits: &Splits, sizes: &[usize], m: usize, t: usize) -> BTreeMap<Array, Tensor> {
+/// test; images `image_size`² px, `m` resampled points, `t` time samples), with the
+/// variable-size test images of `sizes` where they were drawn.
+pub(crate) fn assemble(
+    samples: &[Sample],
+    split_of: &[u8],
+    splits: &Splits,
+    image_size: usize,
+    sizes: &[usize],
+    m: usize,
+    t: usize,
+) -> BTreeMap<Array, Tensor> {
     let n = samples.len();
-    let image_size = (samples[0].image.len() as f64).sqrt() as usize;
     let mut arrays = BTreeMap::new();
     let mut put = |a: Array, t: Tensor| {
         debug_assert_eq!(t.dtype, a.elem().dtype(), "{a:?}");

@@ -409,6 +409,19 @@ impl Pieces {
         }
         dmp::path::points_from_rows(&rows)
     }
+
+    /// `joined` (a matrix with the rows of [`Pieces::joined`], e.g. its points moved into
+    /// another frame) split back into the pieces, with the row each piece starts at.
+    pub fn unjoin(&self, joined: &DMatrix<f64>) -> (Vec<DMatrix<f64>>, Vec<usize>) {
+        let (mut at, mut parts, mut starts) = (0usize, Vec::new(), Vec::new());
+        for (k, (p, &new)) in self.points.iter().zip(&self.pen_down_before).enumerate() {
+            let from = if new || k == 0 { at } else { at - 1 };
+            parts.push(joined.rows(from, p.nrows()).into_owned());
+            starts.push(from);
+            at = from + p.nrows();
+        }
+        (parts, starts)
+    }
 }
 
 /// Augments real strokes: a random affine map about the patch centre (rotation ±10°, scale
@@ -508,10 +521,12 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
     }
     let solver = dmp::Solver::new(opts.dmp.clone())?;
     let (writers, digits) = digits_by_part(recordings, &opts.digits);
-    let mut jobs: Vec<(&PenDigit, WriterPart)> = Vec::new();
-    for &(d, part) in &digits {
+    // Render j of instance k is job i (instance order, then render order): the random stream
+    // of job i draws its augmentation, ink and crop.
+    let mut jobs: Vec<usize> = Vec::new();
+    for (k, &(_, part)) in digits.iter().enumerate() {
         let renders = if part == WriterPart::Train { opts.renders_train } else { opts.renders_eval };
-        jobs.extend(std::iter::repeat_n((d, part), renders));
+        jobs.extend(std::iter::repeat_n(k, renders));
     }
     if jobs.is_empty() {
         return Err(Error::Options("the recordings hold none of the digits asked for".into()));
@@ -526,43 +541,28 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
             Ok((strokes, c))
         })
         .collect::<Result<_, Error>>()?;
-    let mut of_job: Vec<usize> = Vec::new();
-    for (k, &(_, part)) in digits.iter().enumerate() {
-        let renders = if part == WriterPart::Train { opts.renders_train } else { opts.renders_eval };
-        of_job.extend(std::iter::repeat_n(k, renders));
-    }
     let done = std::sync::atomic::AtomicU64::new(0);
     let samples: Vec<crate::sample::Sample> = jobs
         .par_iter()
         .enumerate()
-        .map(|(i, (d, _))| {
+        .map(|(i, &k)| {
             let mut rng = crate::sample::rng_for(opts.seed, 11, i as u64);
-            let (strokes, corners) = &canonical[of_job[i]];
+            let (strokes, corners) = &canonical[k];
             let pieces = Pieces::split(&augment(strokes, &mut rng), corners);
-            let joined = pieces.joined();
-            let (image, grid) = crate::handwriting::cut(&joined, &mut rng);
-            let (mut at, mut starts, mut parts) = (0usize, Vec::new(), Vec::new());
-            for (k, (p, &new)) in pieces.points.iter().zip(&pieces.pen_down_before).enumerate() {
-                let from = if new || k == 0 { at } else { at - 1 };
-                parts.push(grid.rows(from, p.nrows()).into_owned());
-                starts.push(from);
-                at = from + p.nrows();
-            }
+            let (image, grid) = crate::handwriting::cut(&pieces.joined(), &mut rng);
+            let (parts, starts) = pieces.unjoin(&grid);
             let path = crate::DigitPath { points: grid, corners: starts[1..].to_vec() };
-            let drawn = crate::sample::Drawn { digit: d.label as u8, path, image, offset: [0, 0], background: -1, sized: Vec::new(), pieces: Some(parts) };
+            let digit = digits[k].0.label as u8;
+            let drawn = crate::sample::Drawn { digit, path, image, offset: [0, 0], background: -1, sized: Vec::new(), pieces: Some(parts) };
             let s = crate::sample::targets(&solver, opts.resample_points, drawn, &mut rng);
             progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
             s
         })
         .collect::<Result<_, _>>()?;
-    let split_of: Vec<u8> = jobs.iter().map(|(_, p)| *p as u8).collect();
+    let split_of: Vec<u8> = jobs.iter().map(|&k| digits[k].1 as u8).collect();
     let of = |k: u8| (0..jobs.len()).filter(|&i| split_of[i] == k).collect::<Vec<usize>>();
     let splits = crate::dataset::Splits { train: of(0), validation: of(1), test: of(2) };
-    let arrays = crate::generate::assemble(&samples, &split_of, &splits, &[], opts.resample_points, opts.dmp.time_samples());
-    let mut counts_per_digit = std::collections::BTreeMap::new();
-    for s in &samples {
-        *counts_per_digit.entry(s.digit.to_string()).or_insert(0) += 1;
-    }
+    let arrays = crate::generate::assemble(&samples, &split_of, &splits, PATCH, &[], opts.resample_points, opts.dmp.time_samples());
     let count = |p: WriterPart| digits.iter().filter(|(_, q)| *q == p).count();
     let pen = PenInfo {
         source: SOURCE.into(),
@@ -580,7 +580,7 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         digits: opts.digits.clone(),
         per_digit: opts.renders_train,
         samples: samples.len(),
-        counts_per_digit,
+        counts_per_digit: crate::generate::counts_per_digit(&samples),
         image_size: PATCH,
         pixel_max: kind.pixel_max(),
         patch_size: PATCH,
@@ -592,10 +592,7 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         backgrounds: crate::dataset::BackgroundInfo { source: "none".into(), train_ids: Vec::new(), test_ids: Vec::new(), photos: Vec::new() },
         sizes: Vec::new(),
         composite: crate::Composite::Patch,
-        arrays: arrays
-            .iter()
-            .map(|(k, t)| (k.name(), crate::dataset::ArrayInfo { dtype: crate::schema::Elem::label(t.dtype).into(), shape: t.shape.clone() }))
-            .collect(),
+        arrays: crate::generate::describe(&arrays),
         pen: Some(pen),
     };
     Ok(crate::Dataset { manifest, arrays })

@@ -1,6 +1,7 @@
 //! Real pen recordings: reading (good, bad and truncated instances), the writer split, where
 //! strokes are split, the dataset's targets and the measuring renderings.
 
+use crate::util::temp_dir;
 use nalgebra::DMatrix;
 use synth::pen::{self, CornerOptions, Pieces, ProblemKind, Rendering, WriterPart, WriterSplit};
 
@@ -26,16 +27,9 @@ fn ring(cx: f64, cy: f64, rx: f64, ry: f64, n: usize) -> Vec<(f64, f64)> {
     (0..=n).map(|i| i as f64 / n as f64 * std::f64::consts::TAU).map(|a| (cx - rx * a.sin(), cy + ry * a.cos())).collect()
 }
 
-fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("im2path-pen-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 #[test]
 fn a_recording_is_read_into_strokes_in_writing_order_and_bad_instances_are_reported_without_stopping() {
-    let dir = temp_dir("read");
+    let dir = temp_dir("pen-read");
     let seven_bar = [(0.3, 0.8), (0.5, 0.8), (0.7, 0.8)];
     let seven_leg = [(0.7, 0.8), (0.55, 0.5), (0.4, 0.2)];
     let mut text = instance(&[&seven_bar, &seven_leg], 7);
@@ -138,6 +132,7 @@ fn strokes_are_split_only_at_corners_one_aldmp_cannot_follow() {
         assert!(c.windows(2).all(|w| w[0] < w[1]), "{name}: {c:?}");
         let pieces = Pieces::split(std::slice::from_ref(shape), std::slice::from_ref(&c));
         assert_eq!(&pieces.joined(), shape, "{name}: the pieces joined give the stroke back, each corner once");
+        assert_eq!(pieces.unjoin(shape).0, pieces.points, "{name}: and split back into the same pieces");
         assert_eq!(pieces.pen_down_before.iter().filter(|&&b| b).count(), 1, "{name}: one stroke");
         if !c.is_empty() {
             // Every split is at one of the zig-zag's turns: legs of 15.13 px take 76 points each.
@@ -157,7 +152,7 @@ fn strokes_are_split_only_at_corners_one_aldmp_cannot_follow() {
 
 #[test]
 fn a_pen_dataset_trains_on_the_writers_pieces_and_keeps_writers_apart() {
-    let dir = temp_dir("dataset");
+    let dir = temp_dir("pen-dataset");
     let zero = ring(0.5, 0.5, 0.18, 0.25, 40);
     let bar = [(0.3, 0.8), (0.7, 0.8)];
     let leg = [(0.7, 0.8), (0.4, 0.2)];
