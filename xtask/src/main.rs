@@ -13,6 +13,7 @@ mod gen_data;
 mod pen;
 mod pipeline;
 mod predict;
+mod reader;
 mod real;
 mod reproduce;
 mod scenes;
@@ -74,6 +75,8 @@ enum Command {
     TenDigits(ten_digits::Args),
     /// Train the digit verifier that ranks a crop-frame model's candidates, into its folder.
     Verifier(verifier::Args),
+    /// Train the digit reader that labels a crop-frame model's digits, into its folder.
+    Reader(reader::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -111,5 +114,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Reproduce(args) => reproduce::run(&args),
         Command::TenDigits(args) => ten_digits::run(&args),
         Command::Verifier(args) => verifier::run(&args),
+        Command::Reader(args) => reader::run(&args),
     }
 }

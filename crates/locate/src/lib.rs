@@ -38,10 +38,12 @@
 mod crop;
 mod find;
 mod gray;
+mod order;
 
 pub use crop::{Crop, DIGIT_FILL};
 pub use find::{Found, LocateOptions, dark_ink, find, find_all};
 pub use gray::Gray;
+pub use order::reading_order;
 
 /// What can go wrong.
 #[derive(Debug, thiserror::Error)]

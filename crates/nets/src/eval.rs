@@ -53,10 +53,14 @@ pub struct Model {
     /// The digit verifier `trace` ranks the locator's candidates with, when the model folder
     /// has one ([`crate::VERIFIER_FILE`]).
     pub verifier: Option<crate::Verifier>,
+    /// The digit reader that labels what is traced, when the model folder has one
+    /// ([`crate::READER_FILE`]).
+    pub reader: Option<crate::Reader>,
 }
 
 impl Model {
-    /// Loads `which` checkpoint of a run or model folder, and the folder's verifier if it has one.
+    /// Loads `which` checkpoint of a run or model folder, and the folder's verifier and reader
+    /// where it has them.
     pub fn load(run: &Path, which: Checkpoint, device: &Device) -> Result<Model, Error> {
         let file = run.join(which.file_name());
         let (tensors, doc) = checkpoint::load::<CheckpointDoc>(&file, device)?;
@@ -64,6 +68,10 @@ impl Model {
         let verifier = run.join(crate::VERIFIER_FILE);
         if verifier.is_file() {
             model.verifier = Some(crate::Verifier::load(&verifier, device)?);
+        }
+        let reader = run.join(crate::READER_FILE);
+        if reader.is_file() {
+            model.reader = Some(crate::Reader::load(&reader, device)?);
         }
         Ok(model)
     }
@@ -89,7 +97,7 @@ impl Model {
         if standardizer.mean.len() != train.net.output().outputs() {
             return Err(bad("standardization does not match the head".into()));
         }
-        Ok(Model { net, train, standardizer, dmp, dataset_kind, dataset_hash, verifier: None })
+        Ok(Model { net, train, standardizer, dmp, dataset_kind, dataset_hash, verifier: None, reader: None })
     }
 
     /// Writes the network's weights with its run metadata (no optimizer state) to `file`:

@@ -161,6 +161,25 @@ pub fn verifier_table(n: usize) -> Vec<Layer> {
     ]
 }
 
+/// The layer table of the digit reader ([`crate::Reader`]) for `n × n` crops: the verifier's
+/// shape, twice as wide, to ten logits (one per digit).
+pub fn reader_table(n: usize) -> Vec<Layer> {
+    use Layer::*;
+    let side = ((n - 4) / 2 - 4) / 2;
+    vec![
+        Conv { cin: 1, cout: 16, k: 5, pad: 0 },
+        MaxPool2,
+        Tanh,
+        Conv { cin: 16, cout: 32, k: 5, pad: 0 },
+        MaxPool2,
+        Tanh,
+        Flatten,
+        Linear { fin: 32 * side * side, fout: 64 },
+        Tanh,
+        Linear { fin: 64, fout: 10 },
+    ]
+}
+
 /// Parameter count of a table (weights and biases).
 pub fn parameter_count(layers: &[Layer]) -> usize {
     layers

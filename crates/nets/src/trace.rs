@@ -146,7 +146,7 @@ impl Default for TraceOptions {
 
 /// The crop's grid as the network reads it (`Crop::grid`), quantized as the training images
 /// were stored (u8), so both see the same levels.
-fn cut(image: &Gray, crop: &Crop) -> Gray {
+pub(crate) fn cut(image: &Gray, crop: &Crop) -> Gray {
     let mut grid = crop.grid(image, synth::PATCH);
     quantize(&mut grid);
     grid
@@ -178,7 +178,7 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
         return Err(Error::Input(format!("{}×{} is over the {MAX_PIXELS}-pixel limit (2048×2048); downscale it", image.width, image.height)));
     }
     let solver = Solver::new(model.dmp.clone())?;
-    let mut traced = match Frame::of(model.dataset_kind) {
+    let traced = match Frame::of(model.dataset_kind) {
         Frame::Patch => {
             let inverted = match opts.polarity {
                 Polarity::Auto => locate::dark_ink(image, &LocateOptions::default()),
@@ -194,37 +194,44 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
             if image.width.min(image.height) < MIN_SIDE {
                 return Err(Error::InputTooSmall { arch: "a digit finder", width: image.width, height: image.height, min: MIN_SIDE });
             }
-            let Scored { candidate: c, mut params, mut path, agreement, logit } = best_candidate(model, &solver, image, opts)?;
-            let head = model.train.net.output();
-            let snap = opts.snap.filter(|_| head.layout.kind == dmp::Kind::ArcLength);
-            if let Some(snap) = &snap {
-                params = snap_params(head, &solver, &ink_grid(image, &c), synth::PATCH, &params, opts.points, snap)?;
-                path = model.path(&solver, &params, opts.points)?;
-            }
-            Traced {
-                params,
-                path,
-                frame: Frame::Crop,
-                found: Some(c.found),
-                crop: Some(c.crop),
-                agreement: Some(agreement),
-                inverted: c.inverted,
-                digit_logit: logit,
-                snapped: snap.is_some(),
-            }
+            let scored = best_candidate(model, &solver, image, opts)?;
+            return finish(model, &solver, image, scored, opts);
         }
     };
     if traced.params.iter().any(|v| !v.is_finite()) {
         return Err(Error::Input("the network's output is not finite (are its weights?)".into()));
     }
-    if let Some(c) = traced.crop {
-        let path = &mut traced.path;
-        for i in 0..path.nrows() {
-            let p = c.to_image([path[(i, 0)], path[(i, 1)]], synth::PATCH);
-            (path[(i, 0)], path[(i, 1)]) = (p[0], p[1]);
-        }
-    }
     Ok(traced)
+}
+
+/// A crop-frame model's kept candidate as its result: snapped onto the ink where `opts` says,
+/// the path mapped from the crop's grid into input-image pixels.
+pub(crate) fn finish(model: &Model, solver: &Solver, image: &Gray, scored: Scored, opts: &TraceOptions) -> Result<Traced, Error> {
+    let Scored { candidate: c, mut params, mut path, agreement, logit } = scored;
+    let head = model.train.net.output();
+    let snap = opts.snap.filter(|_| head.layout.kind == dmp::Kind::ArcLength);
+    if let Some(snap) = &snap {
+        params = snap_params(head, solver, &ink_grid(image, &c), synth::PATCH, &params, opts.points, snap)?;
+        path = model.path(solver, &params, opts.points)?;
+    }
+    if params.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Input("the network's output is not finite (are its weights?)".into()));
+    }
+    for i in 0..path.nrows() {
+        let p = c.crop.to_image([path[(i, 0)], path[(i, 1)]], synth::PATCH);
+        (path[(i, 0)], path[(i, 1)]) = (p[0], p[1]);
+    }
+    Ok(Traced {
+        params,
+        path,
+        frame: Frame::Crop,
+        found: Some(c.found),
+        crop: Some(c.crop),
+        agreement: Some(agreement),
+        inverted: c.inverted,
+        digit_logit: logit,
+        snapped: snap.is_some(),
+    })
 }
 
 /// The finest side [`ink_grid`] samples a crop at.
@@ -243,7 +250,7 @@ fn ink_grid(image: &Gray, c: &Candidate) -> Gray {
     grid
 }
 
-fn inverted_copy(image: &Gray) -> Gray {
+pub(crate) fn inverted_copy(image: &Gray) -> Gray {
     let mut view = image.clone();
     view.invert();
     view
@@ -290,7 +297,7 @@ fn candidates_in(image: &Gray, ways: &[bool]) -> Result<Vec<Candidate>, Error> {
 }
 
 /// The ways round `polarity` allows, in order: whether to invert.
-fn ways(image: &Gray, polarity: Polarity) -> Vec<bool> {
+pub(crate) fn ways(image: &Gray, polarity: Polarity) -> Vec<bool> {
     match polarity {
         Polarity::Auto => {
             let dark = locate::dark_ink(image, &LocateOptions::default());
@@ -398,7 +405,7 @@ fn score_candidates_searched(model: &Model, solver: &Solver, image: &Gray, opts:
 }
 
 /// The network's output, its path, the agreement and the verifier's logit for each of `all`.
-fn score(model: &Model, solver: &Solver, all: Vec<Candidate>, points: usize) -> Result<Vec<Scored>, Error> {
+pub(crate) fn score(model: &Model, solver: &Solver, all: Vec<Candidate>, points: usize) -> Result<Vec<Scored>, Error> {
     let n = synth::PATCH;
     let stacked: Vec<f32> = all.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
     let batch = Tensor::from_vec(stacked, (all.len(), 1, n, n), &Device::Cpu)?;

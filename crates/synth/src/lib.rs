@@ -37,6 +37,7 @@ mod generate;
 mod geometry;
 pub mod handwriting;
 mod latent;
+pub mod numbers;
 mod pchip;
 pub mod pen;
 mod preview;

@@ -1,0 +1,177 @@
+//! Every digit of an image, not just the most digit-like one: what a photo of a number needs.
+//!
+//! [`trace_every`] asks the locator for many candidates (each strong ink piece alone with the
+//! pieces that nearly touch it, and the usual looser merges), keeps those the verifier takes
+//! for digits, lets the most digit-like of overlapping ones stand for their place, and traces
+//! each kept one as [`crate::trace`] traces its single digit (snapped onto the ink). The
+//! reader, where the model has one, labels each. The digits come back in reading order
+//! ([`locate::reading_order`]). Bounded: at most [`EveryOptions::max_candidates`] pieces are
+//! read, and [`Every::truncated`] says when more were there.
+
+use candle_core::{Device, Tensor};
+use dmp::Solver;
+use locate::{Crop, Found, Gray, LocateOptions};
+use rayon::prelude::*;
+
+use crate::trace::{Candidate, Scored, cut, finish, inverted_copy, score, ways};
+use crate::{Error, Label, Model, TraceOptions, Traced};
+
+/// How [`trace_every`] looks for digits.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EveryOptions {
+    /// Most digits returned: the most digit-like by the verifier (a hint, not a requirement:
+    /// fewer are returned where fewer are found).
+    pub max_digits: usize,
+    /// Most locator candidates read per way round (a page of text holds thousands of pieces:
+    /// the strongest are read, the rest skipped and [`Every::truncated`] set).
+    pub max_candidates: usize,
+    /// Smallest digit, input pixels (its box's longer side): smaller ink is text or noise.
+    pub min_size: f64,
+    /// Two accepted candidates whose boxes overlap by more than this share of the smaller
+    /// one's area are one digit framed twice: the more digit-like stands.
+    pub same_digit: f64,
+    /// Pieces whose boxes lie within this share of the box's side join it (a digit's strokes
+    /// touch or nearly do; the digits of a number stand further apart).
+    pub merge_gap: f64,
+}
+
+impl Default for EveryOptions {
+    fn default() -> EveryOptions {
+        EveryOptions { max_digits: 32, max_candidates: 96, min_size: 12.0, same_digit: 0.4, merge_gap: 0.12 }
+    }
+}
+
+impl EveryOptions {
+    /// Checks every option, naming it.
+    pub fn check(&self) -> Result<(), Error> {
+        if self.max_digits == 0 || self.max_candidates == 0 {
+            return Err(Error::Config(format!("the most digits ({}) and candidates ({}) must be at least 1", self.max_digits, self.max_candidates)));
+        }
+        let share = |v: f64| v.is_finite() && (0.0..=1.0).contains(&v);
+        if !(self.min_size.is_finite() && self.min_size >= 0.0) || !share(self.same_digit) || !share(self.merge_gap) {
+            return Err(Error::Config(format!(
+                "the smallest digit must be ≥ 0 px and the overlap and merge shares 0–1; got {}, {}, {}",
+                self.min_size, self.same_digit, self.merge_gap
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// One digit [`trace_every`] found.
+#[derive(Clone, Debug)]
+pub struct EveryDigit {
+    /// Its trace, as [`crate::trace`] gives a single digit's.
+    pub traced: Traced,
+    /// The reader's label, where the model has a reader.
+    pub label: Option<Label>,
+}
+
+/// What [`trace_every`] found.
+#[derive(Clone, Debug)]
+pub struct Every {
+    /// The digits, in reading order.
+    pub digits: Vec<EveryDigit>,
+    /// Candidates the verifier read.
+    pub candidates: usize,
+    /// Whether the locator had more candidates than [`EveryOptions::max_candidates`] (the
+    /// weakest were not read).
+    pub truncated: bool,
+}
+
+/// Finds, traces and labels every digit of `image` (see the module's documentation). A
+/// crop-frame model with a verifier only; an image without ink, or with nothing the verifier
+/// takes for a digit, gives no digits (not an error).
+pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &EveryOptions) -> Result<Every, Error> {
+    every.check()?;
+    let Some(verifier) = model.verifier.as_ref().filter(|_| model.dataset_kind.crop_frame()) else {
+        return Err(Error::Config("finding every digit needs a crop-frame model with a verifier (verifier.safetensors in its folder)".into()));
+    };
+    if image.width * image.height > crate::MAX_PIXELS || image.width.min(image.height) < crate::trace::MIN_SIDE {
+        return Err(Error::Input(format!("{}×{}: give an image of {} px or more a side, at most {} pixels", image.width, image.height, crate::trace::MIN_SIDE, crate::MAX_PIXELS)));
+    }
+    let solver = Solver::new(model.dmp.clone())?;
+    let (mut read, mut truncated) = (0, false);
+    for inverted in ways(image, opts.polarity) {
+        let (candidates, cut_short) = candidates(image, inverted, every)?;
+        truncated |= cut_short;
+        read += candidates.len();
+        if candidates.is_empty() {
+            continue;
+        }
+        let n = synth::PATCH;
+        let stacked: Vec<f32> = candidates.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
+        let logits = verifier.logits(&Tensor::from_vec(stacked, (candidates.len(), 1, n, n), &Device::Cpu)?)?;
+        let kept = distinct(&candidates, &logits, every);
+        if kept.is_empty() {
+            continue;
+        }
+        let kept: Vec<Candidate> = kept.into_iter().map(|i| candidates[i].clone()).collect();
+        let labels = match &model.reader {
+            Some(r) => {
+                let stacked: Vec<f32> = kept.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
+                r.read(&Tensor::from_vec(stacked, (kept.len(), 1, n, n), &Device::Cpu)?)?.into_iter().map(Some).collect()
+            }
+            None => vec![None; kept.len()],
+        };
+        let scored: Vec<Scored> = score(model, &solver, kept, opts.points)?;
+        let traced: Vec<Traced> = scored.into_par_iter().map(|s| finish(model, &solver, image, s, opts)).collect::<Result<_, _>>()?;
+        let boxes: Vec<[f64; 4]> = traced.iter().map(|t| t.found.as_ref().map_or([0.0; 4], |f| f.bbox)).collect();
+        let mut digits: Vec<Option<EveryDigit>> = traced.into_iter().zip(labels).map(|(traced, label)| Some(EveryDigit { traced, label })).collect();
+        let digits = locate::reading_order(&boxes).into_iter().filter_map(|i| digits[i].take()).collect();
+        return Ok(Every { digits, candidates: read, truncated });
+    }
+    Ok(Every { digits: Vec::new(), candidates: read, truncated })
+}
+
+/// The locator's candidates one way round: pieces merged within [`EveryOptions::merge_gap`],
+/// and the locator's usual merges, each once, none under [`EveryOptions::min_size`]; and
+/// whether the locator had more than it was asked for.
+fn candidates(image: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<Candidate>, bool), Error> {
+    let view = if inverted { inverted_copy(image) } else { image.clone() };
+    let tight = LocateOptions { merge_gap: every.merge_gap, ..LocateOptions::default() };
+    let mut found: Vec<Found> = match locate::find_all(&view, &tight, every.max_candidates) {
+        Ok(f) => f,
+        Err(locate::Error::NoInk { .. }) => return Ok((Vec::new(), false)),
+        Err(e) => return Err(e.into()),
+    };
+    let truncated = found.len() == every.max_candidates;
+    for f in locate::find_all(&view, &LocateOptions::default(), (every.max_candidates / 4).max(1)).unwrap_or_default() {
+        if !found.iter().any(|c| c.bbox == f.bbox) {
+            found.push(f);
+        }
+    }
+    found.retain(|f| f.size() >= every.min_size);
+    let candidate = |found: Found| {
+        let crop = Crop::around(&found);
+        let grid = cut(&view, &crop);
+        Candidate { found, crop, inverted, grid }
+    };
+    Ok((found.into_iter().map(candidate).collect(), truncated))
+}
+
+/// The candidates that stand for a digit each: accepted by the verifier (logit ≥ 0), from the
+/// most digit-like down, each overlapping every better kept one by at most
+/// [`EveryOptions::same_digit`] of the smaller box; at most [`EveryOptions::max_digits`].
+fn distinct(candidates: &[Candidate], logits: &[f64], every: &EveryOptions) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..candidates.len()).filter(|&i| logits[i] >= 0.0).collect();
+    order.sort_by(|&a, &b| logits[b].total_cmp(&logits[a]));
+    let mut kept: Vec<usize> = Vec::new();
+    for i in order {
+        if kept.len() == every.max_digits {
+            break;
+        }
+        if kept.iter().all(|&k| overlap(&candidates[k].found.bbox, &candidates[i].found.bbox) <= every.same_digit) {
+            kept.push(i);
+        }
+    }
+    kept
+}
+
+/// The intersection of two boxes over the smaller one's area (0 apart, 1 when one holds the other).
+pub fn overlap(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    let area = |b: &[f64; 4]| (b[2] - b[0]).max(0.0) * (b[3] - b[1]).max(0.0);
+    let inter = [a[0].max(b[0]), a[1].max(b[1]), a[2].min(b[2]), a[3].min(b[3])];
+    let smaller = area(a).min(area(b));
+    if smaller <= 0.0 { 0.0 } else { area(&inter) / smaller }
+}

@@ -1,0 +1,301 @@
+//! The digit reader: which digit a crop holds.
+//!
+//! A crop-frame model traces a digit without knowing which it is; a number read from a photo
+//! needs its labels. The reader is a small classifier ([`reader_table`](crate::reader_table))
+//! over the same 40 × 40 crops the tracer and the verifier read, trained on a crop dataset's
+//! images and digit labels (`cargo xtask reader`), its training split's writers only. A model
+//! folder carries it as [`READER_FILE`] beside the verifier. It does not judge whether a crop
+//! is a digit at all: that is the verifier's.
+
+use std::path::Path;
+
+use candle_core::{D, Device, Tensor, Var};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::layers::reader_table;
+use crate::model::Stack;
+use crate::optim::{Adam, AdamConfig};
+use crate::{Error, VerifierTraining, checkpoint};
+
+/// The reader's file in a model folder.
+pub const READER_FILE: &str = "reader.safetensors";
+
+/// Parameter names of the reader: `reader.{i}.weight` / `reader.{i}.bias`.
+const PREFIX: &str = "reader.";
+
+/// How a reader is trained: the verifier's settings (epochs, batch, learning rate with cosine
+/// decay, seed).
+pub type ReaderTraining = VerifierTraining;
+
+/// How well a reader labels held-out crops.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReaderScores {
+    /// Crops scored.
+    pub examples: usize,
+    /// Share labelled right.
+    pub accuracy: f64,
+    /// Per digit 0–9: its crops' share labelled right (NaN without crops of it).
+    pub per_digit: Vec<f64>,
+}
+
+impl ReaderScores {
+    /// Scores predicted labels against the true ones.
+    pub fn of(predicted: &[u8], truth: &[u8]) -> ReaderScores {
+        let right = |d: Option<u8>| {
+            let pairs: Vec<_> = predicted.iter().zip(truth).filter(|&(_, &t)| d.is_none_or(|d| t == d)).collect();
+            if pairs.is_empty() { f64::NAN } else { pairs.iter().filter(|(p, t)| p == t).count() as f64 / pairs.len() as f64 }
+        };
+        ReaderScores { examples: truth.len(), accuracy: right(None), per_digit: (0..10).map(|d| right(Some(d))).collect() }
+    }
+}
+
+/// What a reader's file records besides its weights.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReaderDoc {
+    /// Side of the square crops it reads.
+    pub grid: usize,
+    /// How it was trained.
+    pub training: ReaderTraining,
+    /// What it was trained on (a dataset folder and its writers, say), for the model card.
+    pub source: String,
+    /// Its figures on the held-out crops of its training run.
+    pub validation: Option<ReaderScores>,
+}
+
+/// Labelled crops: `n` images of `grid × grid` values in [0, 1], row after row, and their digits.
+#[derive(Clone, Debug, Default)]
+pub struct Labelled {
+    /// Side of each crop.
+    pub grid: usize,
+    /// The crops, `n · grid²` values.
+    pub images: Vec<f32>,
+    /// Per crop: its digit, 0–9.
+    pub labels: Vec<u8>,
+}
+
+impl Labelled {
+    /// Adds one crop.
+    pub fn push(&mut self, image: &[f32], digit: u8) -> Result<(), Error> {
+        if image.len() != self.grid * self.grid || digit > 9 {
+            return Err(Error::Input(format!("a reader example of {} values and digit {digit}; needs {}² values and a digit 0–9", image.len(), self.grid)));
+        }
+        self.images.extend_from_slice(image);
+        self.labels.push(digit);
+        Ok(())
+    }
+
+    /// Number of crops.
+    pub fn len(&self) -> usize {
+        self.labels.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+
+    fn tensor(&self, rows: &[usize], device: &Device) -> Result<Tensor, Error> {
+        let g2 = self.grid * self.grid;
+        let data: Vec<f32> = rows.iter().flat_map(|&r| self.images[r * g2..(r + 1) * g2].iter().copied()).collect();
+        Ok(Tensor::from_vec(data, (rows.len(), 1, self.grid, self.grid), device)?)
+    }
+}
+
+/// The digit a reader takes a crop for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Label {
+    /// The most likely digit.
+    pub digit: u8,
+    /// Its probability, 0–1 (the softmax of the ten logits).
+    pub probability: f64,
+}
+
+/// A trained (or fresh) reader.
+pub struct Reader {
+    doc: ReaderDoc,
+    stack: Stack,
+}
+
+impl std::fmt::Debug for Reader {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Reader").field("doc", &self.doc).finish()
+    }
+}
+
+impl Reader {
+    /// A fresh reader for `grid × grid` crops, weights drawn from `training.seed`.
+    pub fn new(grid: usize, training: ReaderTraining, source: String, device: &Device) -> Result<Reader, Error> {
+        if grid < 16 {
+            return Err(Error::Config(format!("a reader reads crops of at least 16×16, not {grid}×{grid}")));
+        }
+        let layers = reader_table(grid);
+        let tensors = Stack::init(&layers, PREFIX, training.seed, device)?;
+        let stack = Stack::from_tensors(&layers, PREFIX, tensors, "reader")?;
+        Ok(Reader { doc: ReaderDoc { grid, training, source, validation: None }, stack })
+    }
+
+    /// What its file records.
+    pub fn doc(&self) -> &ReaderDoc {
+        &self.doc
+    }
+
+    /// Loads a reader file ([`Reader::save`]).
+    pub fn load(file: &Path, device: &Device) -> Result<Reader, Error> {
+        let data = std::fs::read(file).map_err(|source| Error::Io { path: file.to_path_buf(), source })?;
+        Reader::from_bytes(&data, &file.display().to_string(), device)
+    }
+
+    /// A reader from the bytes of its file; `name` starts every error.
+    pub fn from_bytes(data: &[u8], name: &str, device: &Device) -> Result<Reader, Error> {
+        let (tensors, doc): (_, ReaderDoc) = checkpoint::parse(data, name, device)?;
+        if doc.grid < 16 {
+            return Err(Error::Checkpoint(format!("{name}: a reader for {0}×{0} crops", doc.grid)));
+        }
+        let stack = Stack::from_tensors(&reader_table(doc.grid), PREFIX, tensors, "reader").map_err(|e| Error::Checkpoint(format!("{name}: {e}")))?;
+        Ok(Reader { doc, stack })
+    }
+
+    /// Writes the weights and the document to `file`, atomically.
+    pub fn save(&self, file: &Path) -> Result<(), Error> {
+        let tensors: Vec<(String, Tensor)> = self.stack.params().iter().map(|(n, v)| (n.clone(), v.as_tensor().clone())).collect();
+        checkpoint::save(file, &tensors, &self.doc)
+    }
+
+    /// The ten logits per crop of `crops` `(n, 1, grid, grid)`.
+    fn logits(&self, crops: &Tensor) -> Result<Tensor, Error> {
+        let g = self.doc.grid;
+        match crops.dims() {
+            &[_, 1, h, w] if h == g && w == g => {}
+            d => return Err(Error::Input(format!("a reader reads (n, 1, {g}, {g}) crops, got {d:?}"))),
+        }
+        Ok(self.stack.forward(crops)?)
+    }
+
+    /// The label of each crop of `crops` `(n, 1, grid, grid)`.
+    pub fn read(&self, crops: &Tensor) -> Result<Vec<Label>, Error> {
+        let z = self.logits(crops)?.detach().to_vec2::<f32>()?;
+        Ok(z.iter().map(|row| label_of(row)).collect())
+    }
+
+    /// Trains a fresh reader on `train` and scores it on `validation`; `observe` hears each
+    /// epoch's mean training loss (the cross-entropy, nats).
+    pub fn train(train: &Labelled, validation: &Labelled, training: ReaderTraining, source: String, observe: &mut dyn FnMut(usize, f64)) -> Result<Reader, Error> {
+        let device = Device::Cpu;
+        if train.is_empty() {
+            return Err(Error::Data("a reader needs labelled crops to learn from; none were given".into()));
+        }
+        let mut reader = Reader::new(train.grid, training.clone(), source, &device)?;
+        let vars: Vec<Var> = reader.stack.params().iter().map(|(_, v)| v.clone()).collect();
+        let mut adam = Adam::new(vars, AdamConfig { lr: training.lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 })?;
+        let mut rng = ChaCha8Rng::seed_from_u64(training.seed);
+        let mut order: Vec<usize> = (0..train.len()).collect();
+        let steps_per_epoch = train.len().div_ceil(training.batch.max(1));
+        let total = (training.epochs * steps_per_epoch).max(1);
+        for epoch in 0..training.epochs {
+            order.shuffle(&mut rng);
+            let mut sum = 0.0;
+            for (s, rows) in order.chunks(training.batch.max(1)).enumerate() {
+                let step = epoch * steps_per_epoch + s;
+                adam.set_lr(training.lr * 0.5 * (1.0 + (std::f64::consts::PI * step as f64 / total as f64).cos()));
+                let x = train.tensor(rows, &device)?;
+                let labels: Vec<u8> = rows.iter().map(|&r| train.labels[r]).collect();
+                let loss = cross_entropy(&reader.logits(&x)?, &labels)?;
+                sum += loss.to_scalar::<f32>()? as f64 * rows.len() as f64;
+                adam.step(&loss.backward()?)?;
+            }
+            observe(epoch, sum / train.len() as f64);
+        }
+        if !validation.is_empty() {
+            let all: Vec<usize> = (0..validation.len()).collect();
+            let mut predicted = Vec::with_capacity(validation.len());
+            for rows in all.chunks(512) {
+                predicted.extend(reader.read(&validation.tensor(rows, &device)?)?.into_iter().map(|l| l.digit));
+            }
+            reader.doc.validation = Some(ReaderScores::of(&predicted, &validation.labels));
+        }
+        Ok(reader)
+    }
+}
+
+/// The most likely digit of ten logits and its softmax probability.
+fn label_of(z: &[f32]) -> Label {
+    let best = (0..z.len()).fold(0, |b, i| if z[i] > z[b] { i } else { b });
+    let total: f64 = z.iter().map(|&v| ((v - z[best]) as f64).exp()).sum();
+    Label { digit: best as u8, probability: 1.0 / total }
+}
+
+/// The mean softmax cross-entropy of logits `z` `(n, 10)` for `labels`:
+/// `logsumexp(z) − z[label]` per row, the maximum subtracted first so nothing overflows.
+fn cross_entropy(z: &Tensor, labels: &[u8]) -> Result<Tensor, Error> {
+    let (n, k) = z.dims2()?;
+    let one_hot: Vec<f32> = labels.iter().flat_map(|&l| (0..k).map(move |j| if j == l as usize { 1.0 } else { 0.0 })).collect();
+    let one_hot = Tensor::from_vec(one_hot, (n, k), z.device())?;
+    let top = z.max_keepdim(D::Minus1)?.detach();
+    let shifted = z.broadcast_sub(&top)?;
+    let lse = shifted.exp()?.sum_keepdim(D::Minus1)?.log()?;
+    let picked = (shifted * one_hot)?.sum_keepdim(D::Minus1)?;
+    Ok(((lse - picked)?.sum_all()? / n as f64)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The loss equals `−ln softmax(z)[label]` computed in f64, for logits far apart too.
+    #[test]
+    fn cross_entropy_is_the_textbook_one() {
+        let rows: [[f32; 10]; 3] = [[0.0; 10], [-40.0, 3.0, 0.5, 0.0, 1.0, 2.0, -1.0, 60.0, 0.0, 0.1], [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]];
+        let labels = [3u8, 7, 0];
+        let z = Tensor::from_vec(rows.iter().flatten().copied().collect::<Vec<f32>>(), (3, 10), &Device::Cpu).unwrap();
+        let got = cross_entropy(&z, &labels).unwrap().to_scalar::<f32>().unwrap() as f64;
+        let want: f64 = rows
+            .iter()
+            .zip(labels)
+            .map(|(r, l)| {
+                let total: f64 = r.iter().map(|&v| (v as f64).exp()).sum();
+                -((r[l as usize] as f64).exp() / total).ln()
+            })
+            .sum::<f64>()
+            / 3.0;
+        assert!((got - want).abs() < 1e-4 * want.max(1.0), "{got} vs {want}");
+        let l = label_of(&rows[2]);
+        let total: f64 = rows[2].iter().map(|&v| (v as f64).exp()).sum();
+        assert_eq!(l.digit, 9);
+        assert!((l.probability - 10f64.exp() / total).abs() < 1e-9);
+    }
+
+    /// Crops whose class is where a bright bar lies (ten places, noisy): a trained reader
+    /// labels held-out ones right, a fresh one near chance.
+    #[test]
+    fn learns_a_separable_task() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let grid = 20;
+        let make = |n: usize, rng: &mut ChaCha8Rng| {
+            use rand::RngExt;
+            let mut set = Labelled { grid, ..Labelled::default() };
+            for i in 0..n {
+                let d = (i % 10) as u8;
+                let mut img: Vec<f32> = (0..grid * grid).map(|_| rng.random::<f32>() * 0.3).collect();
+                let row = 1 + 2 * d as usize;
+                for x in 3..17 {
+                    img[row * grid + x] = 1.0;
+                }
+                set.push(&img, d).unwrap();
+            }
+            set
+        };
+        let (train, held) = (make(600, &mut rng), make(200, &mut rng));
+        let training = ReaderTraining { epochs: 6, batch: 32, lr: 3e-3, seed: 1 };
+        let fresh = Reader::new(grid, training.clone(), "toy".into(), &Device::Cpu).unwrap();
+        let rows: Vec<usize> = (0..held.len()).collect();
+        let before: Vec<u8> = fresh.read(&held.tensor(&rows, &Device::Cpu).unwrap()).unwrap().iter().map(|l| l.digit).collect();
+        let reader = Reader::train(&train, &held, training, "toy".into(), &mut |_, _| {}).unwrap();
+        let after = reader.doc().validation.clone().unwrap();
+        assert!(ReaderScores::of(&before, &held.labels).accuracy < 0.4);
+        assert!(after.accuracy > 0.95, "{after:?}");
+        assert_eq!(after.examples, 200);
+    }
+}
