@@ -164,6 +164,7 @@ fn scenes(dir: &Path) -> anyhow::Result<()> {
         dt: 0.01,
         scale: 0.0005,
         frame_id: "base_link".into(),
+        max_digits: 32,
     };
     crate::predict::run(&args)?;
     println!("look at {}/*.overlay.png (the path drawn on each scene) and *.trajectory.png", args.out.display());

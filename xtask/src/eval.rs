@@ -17,10 +17,10 @@ use crate::fsutil::write_atomic;
 pub struct Args {
     /// Run folder (from train) or model folder (models/…); with --real, default: the shipped
     /// models/vimednet-pen.
-    #[arg(long, visible_alias = "model", required_unless_present_any = ["real", "scenes", "pen"])]
+    #[arg(long, visible_alias = "model", required_unless_present_any = ["real", "scenes", "pen", "numbers"])]
     pub run: Option<PathBuf>,
     /// Dataset folder.
-    #[arg(long, required_unless_present_any = ["real", "scenes", "pen"])]
+    #[arg(long, required_unless_present_any = ["real", "scenes", "pen", "numbers"])]
     pub dataset: Option<PathBuf>,
     /// Measure on real handwriting instead (MNIST digits on real photos, built from data/ in
     /// the repository; path-to-ink precision and coverage) and write
@@ -37,7 +37,12 @@ pub struct Args {
     /// writes docs/results/pen.{json,md,png} (pen_tuning.* with --part tuning).
     #[arg(long, num_args = 0..=1, default_missing_value = crate::pen::DEFAULT_DIR, conflicts_with_all = ["dataset", "sizes", "real", "scenes"])]
     pub pen: Option<PathBuf>,
-    /// With --pen: the writers measured, the tuning part (every decision is made on it) or
+    /// Photos of numbers (2–6 digits by one held-out writer of this folder of pen recordings,
+    /// default ../shared/pen-dev, on a sheet in a cluttered 480×320 photo), read as `predict`
+    /// reads them; writes docs/results/numbers.{json,md,png} (numbers_tuning.* with --part tuning).
+    #[arg(long, num_args = 0..=1, default_missing_value = crate::pen::DEFAULT_DIR, conflicts_with_all = ["dataset", "sizes", "real", "scenes", "pen"])]
+    pub numbers: Option<PathBuf>,
+    /// With --pen or --numbers: the writers measured, the tuning part (every decision is made on it) or
     /// the report part (nothing is decided on it).
     #[arg(long, value_enum, default_value_t = PenPart::Report)]
     pub part: PenPart,
@@ -93,6 +98,15 @@ impl Args {
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let device = args.device.open()?;
+    let part = match args.part {
+        PenPart::Tuning => synth::pen::WriterPart::Validation,
+        PenPart::Report => synth::pen::WriterPart::Test,
+    };
+    if let Some(dir) = &args.numbers {
+        let path = args.run.clone().unwrap_or_else(crate::predict::default_model_dir);
+        let predictor = im2path::Predictor::load(Some(&path))?;
+        return crate::numbers::run(&predictor, dir, part, &args.results);
+    }
     if let Some(dir) = &args.pen {
         let first = args.run.clone().unwrap_or_else(crate::predict::default_model_dir);
         let mut models = Vec::new();
@@ -104,10 +118,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             let name = path.display().to_string();
             models.push((path, im2path::Predictor::from_model(model, name)));
         }
-        let part = match args.part {
-            PenPart::Tuning => synth::pen::WriterPart::Validation,
-            PenPart::Report => synth::pen::WriterPart::Test,
-        };
         return crate::pen::run(&models, dir, part, &args.results, (!args.no_snap).then(nets::SnapOptions::default));
     }
     if args.real || args.scenes {

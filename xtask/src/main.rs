@@ -10,6 +10,7 @@ mod eval;
 mod flags;
 mod fsutil;
 mod gen_data;
+mod numbers;
 mod pen;
 mod pipeline;
 mod predict;

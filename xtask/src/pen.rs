@@ -108,7 +108,7 @@ fn joined(strokes: &[DMatrix<f64>]) -> Vec<f64> {
 }
 
 /// The figures of one traced digit against the writer's strokes.
-fn compare(ours: &[DMatrix<f64>], writer: &[DMatrix<f64>]) -> anyhow::Result<[f64; 4]> {
+pub fn compare(ours: &[DMatrix<f64>], writer: &[DMatrix<f64>]) -> anyhow::Result<[f64; 4]> {
     let (a, b) = (joined(ours), joined(writer));
     let pa = metrics::Points::new(&a, 2)?;
     let pb = metrics::Points::new(&b, 2)?;

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, bail};
 use dmp::Kind;
-use im2path::{PredictOptions, Predictor, TrajectoryOptions};
+use im2path::{PredictOptions, Predictor, ReadOptions, TrajectoryOptions};
 use nets::Polarity;
 use rayon::prelude::*;
 use robot::plot::{Curve, ImagePanel};
@@ -63,6 +63,9 @@ pub struct Args {
     /// Frame id written into the trajectory JSON (the frame the writing plane is given in).
     #[arg(long, default_value = "base_link")]
     pub frame_id: String,
+    /// Most digits read per image (a hint: the most digit-like are kept; fewer where fewer are found).
+    #[arg(long, visible_alias = "digits", default_value_t = 32)]
+    pub max_digits: usize,
 }
 
 /// The shipped model `predict` uses without `--model` (`im2path::DEFAULT_MODEL`).
@@ -159,7 +162,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         (_, true) => Polarity::LightStrokes,
         _ => Polarity::Auto,
     };
-    let opts = PredictOptions { polarity, snap: (!args.no_snap).then(nets::SnapOptions::default), ..PredictOptions::default() };
+    let predict = PredictOptions { polarity, snap: (!args.no_snap).then(nets::SnapOptions::default), ..PredictOptions::default() };
+    let opts = ReadOptions { predict, every: nets::EveryOptions { max_digits: args.max_digits, ..Default::default() }, ..ReadOptions::default() };
+    opts.every.check().map_err(|e| anyhow::anyhow!("--max-digits: {e}"))?;
     let _lock = crate::fsutil::DirLock::acquire(&args.out)?;
     let bar = indicatif::ProgressBar::new(files.len() as u64);
     if files.len() == 1 {
@@ -217,33 +222,29 @@ fn flag_message(message: &str) -> String {
 }
 
 /// The document `predict` writes for `file` (also what the Python module's
-/// `Prediction.document` gives for the same image and model).
-pub fn document(prediction: &im2path::Prediction, file: &Path, original: (u32, u32), dir: &Path) -> im2path::PathDocument {
-    im2path::PathDocument::new(prediction, &file.display().to_string(), [original.0, original.1], &dir.display().to_string())
+/// `Reading.document` gives for the same image and model).
+pub fn document(reading: &im2path::Reading, file: &Path, original: (u32, u32), dir: &Path, opts: &ReadOptions) -> im2path::PathDocument {
+    im2path::PathDocument::new(reading, &file.display().to_string(), [original.0, original.1], &dir.display().to_string(), opts.min_label_probability)
 }
 
-/// One image: the prediction (and trajectory), then its files, named after the image.
-fn predict_file(
-    predictor: &Predictor,
-    dir: &Path,
-    file: &Path,
-    opts: &PredictOptions,
-    trajectory: Option<&TrajectoryOptions>,
-    args: &Args,
-) -> anyhow::Result<()> {
+/// One image: the reading (and trajectory), then its files, named after the image.
+fn predict_file(predictor: &Predictor, dir: &Path, file: &Path, opts: &ReadOptions, trajectory: Option<&TrajectoryOptions>, args: &Args) -> anyhow::Result<()> {
     let loaded = load_image(file)?;
-    let prediction = predictor.predict_loaded(&loaded, opts).with_context(|| file.display().to_string())?;
-    let traced = &prediction.traced;
-    if traced.doubtful() {
-        let why = match traced.digit_logit {
-            Some(z) => format!("the verifier takes nothing in it for a digit (logit {z:.1} < 0)"),
-            None => format!("the path agrees poorly with the image (agreement {:.2} < {})", traced.agreement.unwrap_or(0.0), nets::LOW_AGREEMENT),
+    let reading = predictor.read_loaded(&loaded, opts).with_context(|| file.display().to_string())?;
+    for (k, d) in reading.digits.iter().enumerate().filter(|(_, d)| d.traced.doubtful()) {
+        let why = match d.traced.digit_logit {
+            Some(z) => format!("the verifier doubts it (logit {z:.1} < 0)"),
+            None => format!("the path agrees poorly with the image (agreement {:.2} < {})", d.traced.agreement.unwrap_or(0.0), nets::LOW_AGREEMENT),
         };
-        eprintln!("warning: {}: {why}; the digit was probably not found", file.display());
+        eprintln!("warning: {}: digit {}: {why}; it was probably not found", file.display(), k + 1);
     }
-    let trajectory = match trajectory {
+    let doc = document(&reading, file, loaded.original, dir, opts);
+    if let Some(note) = &doc.note {
+        eprintln!("note: {}: {note}", file.display());
+    }
+    let trajectory = match trajectory.filter(|_| !reading.digits.is_empty()) {
         Some(t) => {
-            let (trajectory, shortest) = prediction.trajectory(t).with_context(|| file.display().to_string())?;
+            let (trajectory, shortest) = reading.trajectory(t).with_context(|| file.display().to_string())?;
             if let Some(d) = t.duration.filter(|&d| d < shortest) {
                 eprintln!(
                     "warning: --duration {d} s is shorter than {shortest:.3} s, the shortest within --max-speed and --max-accel; the trajectory exceeds them"
@@ -255,36 +256,51 @@ fn predict_file(
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let name = stem(file);
-    let doc = document(&prediction, file, loaded.original, dir);
     write_atomic(&args.out.join(format!("{name}.path.json")), doc.to_json().as_bytes())?;
+    overlay(&args.out.join(format!("{name}.overlay.png")), file, &loaded, &reading)?;
+    match trajectory {
+        Some(trajectory) => write_trajectory_files(&args.out, &name, &trajectory, trajectory.duration(), args.dt, &args.frame_id)?,
+        None => println!(
+            "{}: read {:?} ({} digit{}); wrote {name}.path.json and {name}.overlay.png in {}",
+            file.display(),
+            doc.text,
+            doc.digits.len(),
+            if doc.digits.len() == 1 { "" } else { "s" },
+            args.out.display()
+        ),
+    }
+    Ok(())
+}
+
+/// The image with every digit's strokes drawn on it, numbered digit.stroke in reading and
+/// writing order, each start marked; a small single digit gets a second panel zoomed onto it.
+fn overlay(out: &Path, file: &Path, loaded: &im2path::Loaded, reading: &im2path::Reading) -> anyhow::Result<()> {
     let gray = &loaded.gray;
     let (w, h) = (gray.width, gray.height);
     let pixels: Vec<u8> = gray.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
-    // Strokes numbered in writing order, each start marked, in the network's pixels.
     let colours = [(214, 39, 40), (31, 119, 180), (44, 160, 44), (255, 127, 14), (148, 103, 189), (140, 86, 75)];
-    let curves = prediction
-        .strokes
-        .iter()
-        .enumerate()
-        .map(|(k, s)| Curve {
-            label: format!("stroke {}", k + 1),
-            points: robot::plot::xy_points(&(&s.path_px * loaded.scale)),
-            color: colours[k % colours.len()],
-            mark_start: true,
-        })
-        .collect();
-    let panel =
-        ImagePanel { title: format!("{} ({w}×{h}{})", file.display(), if traced.inverted { ", dark ink" } else { "" }), width: w, height: h, pixels, curves };
+    let several = reading.digits.len() > 1;
+    let mut curves = Vec::new();
+    for (d, digit) in reading.digits.iter().enumerate() {
+        let label = digit.label.map_or("?".to_string(), |l| l.digit.to_string());
+        for (k, s) in digit.strokes.iter().enumerate() {
+            curves.push(Curve {
+                label: if several { format!("digit {} ({label}) stroke {}", d + 1, k + 1) } else { format!("stroke {}", k + 1) },
+                points: robot::plot::xy_points(&(&s.path_px * loaded.scale)),
+                color: colours[(curves.len()) % colours.len()],
+                mark_start: true,
+            });
+        }
+    }
+    let inverted = reading.digits.first().is_some_and(|d| d.traced.inverted);
+    let panel = ImagePanel { title: format!("{} ({w}×{h}{})", file.display(), if inverted { ", dark ink" } else { "" }), width: w, height: h, pixels, curves };
     let mut panels = vec![panel];
-    // A small digit in a large image: a second panel zoomed onto the square the network read.
-    if let Some(c) = traced.crop.filter(|c| c.side < 0.5 * w.min(h) as f64) {
+    if let [digit] = reading.digits.as_slice()
+        && let Some(c) = digit.traced.crop.filter(|c| c.side < 0.5 * w.min(h) as f64)
+    {
         panels.push(zoomed(&panels[0], c, &format!("zoom: the {:.0} px square around the digit", c.side / loaded.scale)));
     }
-    robot::plot::image_grid_png(&args.out.join(format!("{name}.overlay.png")), &panels, panels.len(), 480)?;
-    match trajectory {
-        Some(trajectory) => write_trajectory_files(&args.out, &name, &trajectory, trajectory.duration(), args.dt, &args.frame_id)?,
-        None => println!("{}: wrote {name}.path.json and {name}.overlay.png in {}", file.display(), args.out.display()),
-    }
+    robot::plot::image_grid_png(out, &panels, panels.len(), 480)?;
     Ok(())
 }
 

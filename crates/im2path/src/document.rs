@@ -1,16 +1,18 @@
 //! `NAME.path.json`: what a user keeps of a prediction, typed and versioned.
 //!
-//! Version 2 (this one) holds the strokes in writing order, each with its path and its AL-DMP
-//! segments; version 1 (before strokes; written without a version field) held one path and
-//! the raw parameters. [`PathDocument::from_json`] reads both: a version 1 document becomes
-//! one stroke. An unknown version is refused with its number named.
+//! Version 3 (this one) holds every digit found, in reading order, each with its label, its
+//! box and its strokes in writing order (each stroke its path and its AL-DMP segments).
+//! Version 2 held one digit's fields at the top level; version 1 (before strokes; written
+//! without a version field) one path and the raw parameters. [`PathDocument::from_json`] reads
+//! all three: an older document becomes one digit (a version 1 path one stroke). An unknown
+//! version is refused with its number named.
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Error, Prediction};
+use crate::{Error, Prediction, Reading};
 
 /// The version [`PathDocument`] writes.
-pub const PATH_DOCUMENT_VERSION: u32 = 2;
+pub const PATH_DOCUMENT_VERSION: u32 = 3;
 
 /// One stroke of a [`PathDocument`]: the pen is down along it and lifted after it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -43,9 +45,71 @@ pub struct Localization {
     pub doubtful: bool,
 }
 
-/// `NAME.path.json`.
+/// `NAME.path.json`: every digit of one image.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PathDocument {
+    /// Always "im2path-path".
+    pub format: String,
+    /// [`PATH_DOCUMENT_VERSION`], or the version it was read from.
+    pub version: u32,
+    /// The input file, as given.
+    pub image: String,
+    /// Its size, pixels (width, height).
+    pub image_size: [u32; 2],
+    /// Network pixels per input pixel (below 1 where the image was downscaled).
+    pub downscale: f64,
+    /// The model folder.
+    pub model: String,
+    /// The frame of every path: input-image pixels (models that find the digit) or the 40×40
+    /// patch (the paper's models).
+    pub frame: nets::Frame,
+    /// The number read, one character per digit (`?` where the label is unsure).
+    pub text: String,
+    /// The digits in reading order: left to right, lines top to bottom.
+    pub digits: Vec<DigitDoc>,
+    /// Candidates the verifier read while looking for digits.
+    pub candidates: usize,
+    /// Whether the image held more candidates than were read (a page of text, say).
+    pub truncated: bool,
+    /// What the reader of this document should know (no digit found, candidates skipped).
+    pub note: Option<String>,
+    /// The DMP constants of every segment.
+    pub dmp_config: dmp::Config,
+}
+
+/// One digit of a [`PathDocument`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DigitDoc {
+    /// The digit read, where the reader is sure enough (`crate::ReadOptions::min_label_probability`).
+    pub label: Option<u8>,
+    /// The reader's probability for its most likely digit, 0–1 (also where `label` is none).
+    pub label_probability: Option<f64>,
+    /// How sure the model is that this is a digit, 0–1 (the verifier's logistic).
+    pub confidence: Option<f64>,
+    /// True when the digit was probably not found.
+    pub doubtful: bool,
+    /// Whether it was read as dark ink on light paper.
+    pub inverted: bool,
+    /// Its ink box `[x0, y0, x1, y1]`, input-image pixels (models that find the digit).
+    pub bbox_px: Option<[f64; 4]>,
+    /// The strokes in writing order.
+    pub strokes: Vec<StrokeDoc>,
+    /// All strokes' points one after another.
+    pub path_px: Vec<[f64; 2]>,
+    /// Where the digit was found (models that find it).
+    pub localization: Option<Localization>,
+    /// The output vector as the network's head lays it out (`nets::Head`: each slot's
+    /// `dmp::Layout`, then a segmented head's count logits), in the network's own frame (the
+    /// crop's 40-px grid: input pixels = crop origin + grid × side / 40), snapped where
+    /// `snapped`.
+    pub parameters: Vec<f64>,
+    /// Whether the segments were snapped onto the ink.
+    pub snapped: bool,
+}
+
+/// Version 2 of `NAME.path.json` (one digit at the top level), as read.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct DocumentV2 {
     /// Always "im2path-path".
     pub format: String,
     /// [`PATH_DOCUMENT_VERSION`].
@@ -91,9 +155,9 @@ fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<[f64; 2]> {
     (0..m.nrows()).map(|i| [m[(i, 0)], m[(i, 1)]]).collect()
 }
 
-impl PathDocument {
-    /// The document of `prediction` for `image` (its name and its size in pixels).
-    pub fn new(prediction: &Prediction, image: &str, image_size: [u32; 2], model: &str) -> PathDocument {
+impl DigitDoc {
+    /// The entry of `prediction`, labelled where the reader is `min_label_probability` sure.
+    pub fn new(prediction: &Prediction, min_label_probability: f64) -> DigitDoc {
         let t = &prediction.traced;
         let k = 1.0 / prediction.input_scale;
         let localization = t.found.as_ref().zip(t.crop).map(|(f, c)| Localization {
@@ -106,18 +170,13 @@ impl PathDocument {
             digit_logit: t.digit_logit,
             doubtful: t.doubtful(),
         });
-        PathDocument {
-            format: "im2path-path".into(),
-            version: PATH_DOCUMENT_VERSION,
-            image: image.into(),
-            image_size,
-            downscale: prediction.input_scale,
-            inverted: t.inverted,
-            model: model.into(),
-            frame: t.frame,
-            label: None,
+        DigitDoc {
+            label: prediction.digit(min_label_probability),
+            label_probability: prediction.label.map(|l| l.probability),
             confidence: prediction.confidence(),
             doubtful: t.doubtful(),
+            inverted: t.inverted,
+            bbox_px: localization.as_ref().map(|l| l.bbox_px),
             strokes: prediction
                 .strokes
                 .iter()
@@ -127,7 +186,33 @@ impl PathDocument {
             localization,
             parameters: t.params.clone(),
             snapped: t.snapped,
-            dmp_config: prediction.dmp.clone(),
+        }
+    }
+}
+
+impl PathDocument {
+    /// The document of `reading` for `image` (its name and its size in pixels), labels where
+    /// the reader is `min_label_probability` sure.
+    pub fn new(reading: &Reading, image: &str, image_size: [u32; 2], model: &str, min_label_probability: f64) -> PathDocument {
+        let note = match (reading.digits.len(), reading.truncated) {
+            (0, _) => Some(format!("no digit found: the verifier took none of {} candidates for a digit", reading.candidates)),
+            (_, true) => Some(format!("the image holds more ink pieces than the {} read; the weakest were skipped", reading.candidates)),
+            _ => None,
+        };
+        PathDocument {
+            format: "im2path-path".into(),
+            version: PATH_DOCUMENT_VERSION,
+            image: image.into(),
+            image_size,
+            downscale: reading.input_scale,
+            model: model.into(),
+            frame: reading.frame,
+            text: reading.text(min_label_probability),
+            digits: reading.digits.iter().map(|d| DigitDoc::new(d, min_label_probability)).collect(),
+            candidates: reading.candidates,
+            truncated: reading.truncated,
+            note,
+            dmp_config: reading.dmp.clone(),
         }
     }
 
@@ -136,25 +221,62 @@ impl PathDocument {
         serde_json::to_string_pretty(self).expect("a path document holds only finite numbers and strings")
     }
 
-    /// Reads a document of this version or of version 1 (upgraded: its path becomes one
-    /// stroke, without segments).
+    /// Reads a document of this version, or of version 1 or 2 (upgraded: one digit; a version
+    /// 1 path one stroke without segments).
     pub fn from_json(text: &str) -> Result<PathDocument, Error> {
         let bad = |m: String| Error::Options(format!("not a path document: {m}"));
         let value: serde_json::Value = serde_json::from_str(text).map_err(|e| bad(e.to_string()))?;
         match value.get("version").and_then(|v| v.as_u64()) {
-            Some(v) if v == PATH_DOCUMENT_VERSION as u64 => serde_json::from_value(value).map_err(|e| bad(e.to_string())),
-            Some(v) => Err(bad(format!("version {v}; this im2path reads versions 1 and {PATH_DOCUMENT_VERSION}"))),
-            None => Self::from_v1(&value).ok_or_else(|| bad("no version field, and not a version 1 document (path_px, image, model, dmp_config)".into())),
+            Some(3) => serde_json::from_value(value).map_err(|e| bad(e.to_string())),
+            Some(2) => serde_json::from_value::<DocumentV2>(value).map(DocumentV2::upgrade).map_err(|e| bad(e.to_string())),
+            Some(v) => Err(bad(format!("version {v}; this im2path reads versions 1 to {PATH_DOCUMENT_VERSION}"))),
+            None => DocumentV2::from_v1(&value)
+                .map(DocumentV2::upgrade)
+                .ok_or_else(|| bad("no version field, and not a version 1 document (path_px, image, model, dmp_config)".into())),
+        }
+    }
+}
+
+impl DocumentV2 {
+    /// The same digit as a version 3 document (keeping the version it was read from).
+    fn upgrade(self) -> PathDocument {
+        let digit = DigitDoc {
+            label: self.label,
+            label_probability: None,
+            confidence: self.confidence,
+            doubtful: self.doubtful,
+            inverted: self.inverted,
+            bbox_px: self.localization.as_ref().map(|l| l.bbox_px),
+            strokes: self.strokes,
+            path_px: self.path_px,
+            localization: self.localization,
+            parameters: self.parameters,
+            snapped: self.snapped,
+        };
+        PathDocument {
+            format: self.format,
+            version: self.version,
+            image: self.image,
+            image_size: self.image_size,
+            downscale: self.downscale,
+            model: self.model,
+            frame: self.frame,
+            text: self.label.map_or("?".into(), |d| d.to_string()),
+            digits: vec![digit],
+            candidates: 0,
+            truncated: false,
+            note: None,
+            dmp_config: self.dmp_config,
         }
     }
 
     /// A version 1 document (no version field).
-    fn from_v1(v: &serde_json::Value) -> Option<PathDocument> {
+    fn from_v1(v: &serde_json::Value) -> Option<DocumentV2> {
         let path_px: Vec<[f64; 2]> = serde_json::from_value(v.get("path_px")?.clone()).ok()?;
         let size: [f64; 2] = serde_json::from_value(v.get("image_size")?.clone()).ok()?;
         let frame = if v.get("frame")?.as_str()?.starts_with("input-image") { nets::Frame::Crop } else { nets::Frame::Patch };
         let logit = v.get("localization").and_then(|l| l.get("digit_logit")).and_then(|z| z.as_f64());
-        Some(PathDocument {
+        Some(DocumentV2 {
             format: "im2path-path".into(),
             version: 1,
             image: v.get("image")?.as_str()?.into(),

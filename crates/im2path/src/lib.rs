@@ -36,8 +36,8 @@ mod image_io;
 mod predictor;
 mod trajectory;
 
-pub use document::{PATH_DOCUMENT_VERSION, PathDocument, StrokeDoc};
+pub use document::{DigitDoc, PATH_DOCUMENT_VERSION, PathDocument, StrokeDoc};
 pub use error::Error;
 pub use image_io::{Loaded, MAX_DECODE_PIXELS, load_image};
-pub use predictor::{DEFAULT_MODEL, PredictOptions, Prediction, Predictor, Stroke, default_model_dir};
+pub use predictor::{DEFAULT_MODEL, MIN_LABEL_PROBABILITY, PredictOptions, Prediction, Predictor, ReadOptions, Reading, Stroke, default_model_dir};
 pub use trajectory::TrajectoryOptions;

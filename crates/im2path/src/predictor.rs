@@ -61,9 +61,16 @@ pub struct Prediction {
     pub dmp: dmp::Config,
     /// The pen-lift gap in input pixels ([`PredictOptions::pen_lift_gap`] × the crop's scale).
     pub pen_lift_gap_px: f64,
+    /// The digit the model's reader takes it for (`nets::Reader`), where the model has one.
+    pub label: Option<nets::Label>,
 }
 
 impl Prediction {
+    /// The digit read, where the reader is at least `min_probability` sure of it.
+    pub fn digit(&self, min_probability: f64) -> Option<u8> {
+        self.label.filter(|l| l.probability >= min_probability).map(|l| l.digit)
+    }
+
     /// The digit verifier's confidence that the square read holds a digit, 0–1
     /// (the logistic of its logit), where the model has a verifier.
     pub fn confidence(&self) -> Option<f64> {
@@ -114,14 +121,15 @@ impl Predictor {
     }
 
     fn predict_scaled(&self, image: &locate::Gray, input_scale: f64, opts: &PredictOptions) -> Result<Prediction, Error> {
-        if !(2..=100_000).contains(&opts.points) {
-            return Err(Error::Options(format!("points must be 2 to 100000, got {}", opts.points)));
-        }
-        if !(opts.pen_lift_gap.is_finite() && opts.pen_lift_gap > 0.0) {
-            return Err(Error::Options(format!("the pen-lift gap must be positive, got {}", opts.pen_lift_gap)));
-        }
+        check(opts)?;
+        let traced = nets::trace(&self.model, image, &trace_options(opts))?;
+        let label = nets::read_label(&self.model, image, &traced)?;
+        self.prediction(traced, label, input_scale, opts)
+    }
+
+    /// A trace as a prediction: its strokes split at the pen lifts, in input pixels.
+    fn prediction(&self, traced: nets::Traced, label: Option<nets::Label>, input_scale: f64, opts: &PredictOptions) -> Result<Prediction, Error> {
         let model = &self.model;
-        let traced = nets::trace(model, image, &nets::TraceOptions { points: opts.points, polarity: opts.polarity, snap: opts.snap })?;
         let head = model.train.net.output();
         let to_input = 1.0 / input_scale;
         let gap = opts.pen_lift_gap * traced.scale();
@@ -140,6 +148,112 @@ impl Predictor {
         } else {
             vec![Stroke { path_px: path_px.clone(), segments: Vec::new() }]
         };
-        Ok(Prediction { traced, strokes, path_px, input_scale, dmp: model.dmp.clone(), pen_lift_gap_px: gap * to_input })
+        Ok(Prediction { traced, strokes, path_px, input_scale, dmp: model.dmp.clone(), pen_lift_gap_px: gap * to_input, label })
+    }
+
+    /// Every digit of `image` in reading order ([`Reading`]; values in [0, 1]).
+    pub fn read(&self, image: &locate::Gray, opts: &ReadOptions) -> Result<Reading, Error> {
+        self.read_scaled(image, 1.0, opts)
+    }
+
+    /// [`Predictor::read`] on a decoded file, the results in the file's own pixels.
+    pub fn read_loaded(&self, loaded: &Loaded, opts: &ReadOptions) -> Result<Reading, Error> {
+        self.read_scaled(&loaded.gray, loaded.scale, opts)
+    }
+
+    /// Every digit `nets::trace_every` finds. Where it finds one or none, the single-digit
+    /// search ([`Predictor::predict`], with its window search and its choice among framings)
+    /// is the answer instead, kept when the verifier accepts it (none found) or when it frames
+    /// the same digit (one found): an image of one digit reads as `predict` reads it.
+    fn read_scaled(&self, image: &locate::Gray, input_scale: f64, opts: &ReadOptions) -> Result<Reading, Error> {
+        check(&opts.predict)?;
+        opts.every.check()?;
+        let trace = trace_options(&opts.predict);
+        // A model without a verifier (or a paper model, which reads the whole image) cannot
+        // tell digits from clutter: it reads the one digit `predict` finds.
+        let searches = self.model.verifier.is_some() && self.model.dataset_kind.crop_frame();
+        let every = if searches { Some(nets::trace_every(&self.model, image, &trace, &opts.every)?) } else { None };
+        let (candidates, truncated) = every.as_ref().map_or((0, false), |e| (e.candidates, e.truncated));
+        let mut found: Vec<(nets::Traced, Option<nets::Label>)> = every.map_or_else(Vec::new, |e| e.digits.into_iter().map(|d| (d.traced, d.label)).collect());
+        if found.len() <= 1 {
+            let single = match nets::trace(&self.model, image, &trace) {
+                Ok(t) => Some(t),
+                Err(nets::Error::Locate(locate::Error::NoInk { .. })) => None,
+                Err(e) => return Err(e.into()),
+            };
+            if let Some(t) = single {
+                let same = |f: &nets::Traced| f.found.as_ref().zip(t.found.as_ref()).is_some_and(|(a, b)| nets::overlap(&a.bbox, &b.bbox) > opts.every.same_digit);
+                let keep = match found.first() {
+                    None => !searches || !t.doubtful(),
+                    Some((f, _)) => same(f),
+                };
+                if keep {
+                    let label = nets::read_label(&self.model, image, &t)?;
+                    found = vec![(t, label)];
+                }
+            }
+        }
+        let digits = found.into_iter().map(|(t, label)| self.prediction(t, label, input_scale, &opts.predict)).collect::<Result<_, _>>()?;
+        Ok(Reading { digits, candidates, truncated, input_scale, frame: nets::Frame::of(self.model.dataset_kind), dmp: self.model.dmp.clone() })
+    }
+}
+
+/// Checks the options of a prediction, naming each.
+fn check(opts: &PredictOptions) -> Result<(), Error> {
+    if !(2..=100_000).contains(&opts.points) {
+        return Err(Error::Options(format!("points must be 2 to 100000, got {}", opts.points)));
+    }
+    if !(opts.pen_lift_gap.is_finite() && opts.pen_lift_gap > 0.0) {
+        return Err(Error::Options(format!("the pen-lift gap must be positive, got {}", opts.pen_lift_gap)));
+    }
+    Ok(())
+}
+
+fn trace_options(opts: &PredictOptions) -> nets::TraceOptions {
+    nets::TraceOptions { points: opts.points, polarity: opts.polarity, snap: opts.snap }
+}
+
+/// How [`Predictor::read`] reads an image of one or more digits.
+#[derive(Clone, Debug)]
+pub struct ReadOptions {
+    /// How each digit is traced.
+    pub predict: PredictOptions,
+    /// How the digits are looked for.
+    pub every: nets::EveryOptions,
+    /// A digit's label is given only where the reader is at least this sure (else `None`).
+    pub min_label_probability: f64,
+}
+
+impl Default for ReadOptions {
+    fn default() -> ReadOptions {
+        ReadOptions { predict: PredictOptions::default(), every: nets::EveryOptions::default(), min_label_probability: MIN_LABEL_PROBABILITY }
+    }
+}
+
+/// The reader's least probability for a label in [`ReadOptions::default`].
+pub const MIN_LABEL_PROBABILITY: f64 = 0.6;
+
+/// What [`Predictor::read`] found: every digit, in reading order.
+#[derive(Clone, Debug)]
+pub struct Reading {
+    /// The digits, left to right, lines top to bottom.
+    pub digits: Vec<Prediction>,
+    /// Candidates the verifier read.
+    pub candidates: usize,
+    /// Whether there were more candidates than were read (`nets::EveryOptions::max_candidates`).
+    pub truncated: bool,
+    /// Network pixels per input pixel.
+    pub input_scale: f64,
+    /// The frame of every digit's paths.
+    pub frame: nets::Frame,
+    /// The DMP constants of every primitive.
+    pub dmp: dmp::Config,
+}
+
+impl Reading {
+    /// The number read: each digit's label, `?` where the reader is under `min_probability`
+    /// sure (or the model has no reader).
+    pub fn text(&self, min_probability: f64) -> String {
+        self.digits.iter().map(|d| d.digit(min_probability).map_or('?', |k| char::from(b'0' + k))).collect()
     }
 }

@@ -52,19 +52,39 @@ impl Prediction {
     /// Returns the trajectory and the shortest writing time within the limits (an explicit
     /// duration shorter than it is kept, and the limits are then exceeded).
     pub fn trajectory(&self, opts: &TrajectoryOptions) -> Result<(robot::Trajectory, f64), Error> {
-        opts.check()?;
-        let segments: Vec<dmp::AlDmp> = self.strokes.iter().flat_map(|s| s.segments.iter().cloned()).collect();
-        if segments.is_empty() {
-            return Err(Error::Options("a trajectory needs an AL-DMP model; this one predicts a time DMP".into()));
-        }
-        let solver = dmp::Solver::new(self.dmp.clone())?;
-        let limits = robot::Limits::from_metres(opts.max_speed, opts.max_accel, opts.metres_per_px);
-        let (pieces, shortest) = robot::sample_segments(&solver, &segments, limits, opts.duration, opts.dt)?;
-        let plane = robot::WritingPlane { scale: opts.metres_per_px, ..robot::WritingPlane::default() };
-        // Segments of one stroke meet within the fit (a fraction of a pixel); strokes start at
-        // more than the pen-lift gap from where the previous one ended (`Prediction::strokes`).
-        let touch = self.pen_lift_gap_px * opts.metres_per_px;
-        let trajectory = plane.compose(&pieces, &robot::Compose { transit: opts.transit, dt: opts.dt, touch })?;
-        Ok((trajectory, shortest))
+        compose(std::slice::from_ref(self), opts)
     }
+}
+
+impl crate::Reading {
+    /// One robot trajectory for the whole number: every digit's strokes in reading order, each
+    /// digit where it is on the page (so the digits keep their places and sizes), the pen
+    /// lifted between strokes and between digits. See [`Prediction::trajectory`].
+    pub fn trajectory(&self, opts: &TrajectoryOptions) -> Result<(robot::Trajectory, f64), Error> {
+        if self.digits.is_empty() {
+            return Err(Error::Options("no digit was found, so there is nothing to write".into()));
+        }
+        compose(&self.digits, opts)
+    }
+}
+
+/// The segments of `digits`' strokes one after another, each on its quintic schedule, composed
+/// on the writing plane with a pen-up move wherever a segment starts away from the last one's
+/// end.
+fn compose(digits: &[Prediction], opts: &TrajectoryOptions) -> Result<(robot::Trajectory, f64), Error> {
+    opts.check()?;
+    let segments: Vec<dmp::AlDmp> = digits.iter().flat_map(|d| d.strokes.iter()).flat_map(|s| s.segments.iter().cloned()).collect();
+    if segments.is_empty() {
+        return Err(Error::Options("a trajectory needs an AL-DMP model; this one predicts a time DMP".into()));
+    }
+    let solver = dmp::Solver::new(digits[0].dmp.clone())?;
+    let limits = robot::Limits::from_metres(opts.max_speed, opts.max_accel, opts.metres_per_px);
+    let (pieces, shortest) = robot::sample_segments(&solver, &segments, limits, opts.duration, opts.dt)?;
+    let plane = robot::WritingPlane { scale: opts.metres_per_px, ..robot::WritingPlane::default() };
+    // Segments of one stroke meet within the fit (a fraction of a pixel); strokes start at
+    // more than the pen-lift gap from where the previous one ended (`Prediction::strokes`),
+    // and digits further still.
+    let gap = digits.iter().map(|d| d.pen_lift_gap_px).fold(f64::INFINITY, f64::min);
+    let trajectory = plane.compose(&pieces, &robot::Compose { transit: opts.transit, dt: opts.dt, touch: gap * opts.metres_per_px })?;
+    Ok((trajectory, shortest))
 }

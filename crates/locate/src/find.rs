@@ -23,6 +23,10 @@ pub struct LocateOptions {
     pub merge_gap: f64,
     /// Pieces of fewer pixels are noise.
     pub min_pixels: usize,
+    /// Candidates of [`find_all`] whose box's longer side is under this many pixels are not
+    /// returned (nor counted against its `k`): small print beside a number, say.
+    #[serde(default)]
+    pub min_side: f64,
 }
 
 impl LocateOptions {
@@ -34,7 +38,7 @@ impl LocateOptions {
 
 impl Default for LocateOptions {
     fn default() -> Self {
-        LocateOptions { background_radius: None, threshold: 0.3, seed: 0.6, min_contrast: 0.1, merge_gap: 0.3, min_pixels: 4 }
+        LocateOptions { background_radius: None, threshold: 0.3, seed: 0.6, min_contrast: 0.1, merge_gap: 0.3, min_pixels: 4, min_side: 0.0 }
     }
 }
 
@@ -133,7 +137,9 @@ pub fn find_all(img: &Gray, opts: &LocateOptions, k: usize) -> Result<Vec<Found>
         for (i, _) in taken.iter().enumerate().filter(|(_, t)| **t) {
             used[i] |= side(&pieces[i].bbox) >= OWN_CANDIDATE * digit.size();
         }
-        found.push(digit);
+        if digit.size() >= opts.min_side {
+            found.push(digit);
+        }
     }
     Ok(found)
 }

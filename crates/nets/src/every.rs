@@ -37,7 +37,7 @@ pub struct EveryOptions {
 
 impl Default for EveryOptions {
     fn default() -> EveryOptions {
-        EveryOptions { max_digits: 32, max_candidates: 96, min_size: 12.0, same_digit: 0.4, merge_gap: 0.12 }
+        EveryOptions { max_digits: 32, max_candidates: 256, min_size: 12.0, same_digit: 0.4, merge_gap: 0.12 }
     }
 }
 
@@ -103,6 +103,11 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
         let stacked: Vec<f32> = candidates.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
         let logits = verifier.logits(&Tensor::from_vec(stacked, (candidates.len(), 1, n, n), &Device::Cpu)?)?;
         let kept = distinct(&candidates, &logits, every);
+        if std::env::var_os("IM2PATH_DEBUG").is_some() {
+            for (i, c) in candidates.iter().enumerate() {
+                eprintln!("cand {i} inv {inverted} bbox {:?} logit {:.2} kept {}", c.found.bbox.map(|v| v.round()), logits[i], kept.contains(&i));
+            }
+        }
         if kept.is_empty() {
             continue;
         }
@@ -129,16 +134,22 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
 /// whether the locator had more than it was asked for.
 fn candidates(image: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<Candidate>, bool), Error> {
     let view = if inverted { inverted_copy(image) } else { image.clone() };
-    let tight = LocateOptions { merge_gap: every.merge_gap, ..LocateOptions::default() };
-    let mut found: Vec<Found> = match locate::find_all(&view, &tight, every.max_candidates) {
-        Ok(f) => f,
-        Err(locate::Error::NoInk { .. }) => return Ok((Vec::new(), false)),
-        Err(e) => return Err(e.into()),
-    };
-    let truncated = found.len() == every.max_candidates;
-    for f in locate::find_all(&view, &LocateOptions::default(), (every.max_candidates / 4).max(1)).unwrap_or_default() {
-        if !found.iter().any(|c| c.bbox == f.bbox) {
-            found.push(f);
+    // Each piece alone (digits of a number often nearly touch), pieces merged when they
+    // nearly touch (a digit's strokes), and the locator's usual merges.
+    let mut found: Vec<Found> = Vec::new();
+    let mut truncated = false;
+    for (merge_gap, k) in [(0.0, every.max_candidates), (every.merge_gap, every.max_candidates / 2), (LocateOptions::default().merge_gap, every.max_candidates / 4)] {
+        let opts = LocateOptions { merge_gap, min_side: every.min_size, ..LocateOptions::default() };
+        let more = match locate::find_all(&view, &opts, k.max(1)) {
+            Ok(f) => f,
+            Err(locate::Error::NoInk { .. }) => return Ok((Vec::new(), false)),
+            Err(e) => return Err(e.into()),
+        };
+        truncated |= more.len() == k.max(1);
+        for f in more {
+            if !found.iter().any(|c| c.bbox == f.bbox) {
+                found.push(f);
+            }
         }
     }
     found.retain(|f| f.size() >= every.min_size);
@@ -150,11 +161,25 @@ fn candidates(image: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec
     Ok((found.into_iter().map(candidate).collect(), truncated))
 }
 
-/// The candidates that stand for a digit each: accepted by the verifier (logit ≥ 0), from the
-/// most digit-like down, each overlapping every better kept one by at most
-/// [`EveryOptions::same_digit`] of the smaller box; at most [`EveryOptions::max_digits`].
+/// The candidates that stand for a digit each: accepted by the verifier (logit ≥ 0) and not a
+/// box around two or more accepted smaller ones (neighbouring digits merged), from the most
+/// digit-like down, each overlapping every better kept one by at most
+/// [`EveryOptions::same_digit`] of the smaller box; at most [`EveryOptions::max_digits`]. Of
+/// several, those under [`SMALL_BESIDE`] of the tallest one's height are dropped (a speck or
+/// a word of small print beside a number's digits).
 fn distinct(candidates: &[Candidate], logits: &[f64], every: &EveryOptions) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..candidates.len()).filter(|&i| logits[i] >= 0.0).collect();
+    let accepted: Vec<usize> = (0..candidates.len()).filter(|&i| logits[i] >= 0.0).collect();
+    let area = |b: &[f64; 4]| (b[2] - b[0]) * (b[3] - b[1]);
+    let holds_two = |i: usize| {
+        let b = &candidates[i].found.bbox;
+        let inside: Vec<usize> = accepted
+            .iter()
+            .copied()
+            .filter(|&j| j != i && area(&candidates[j].found.bbox) < 0.7 * area(b) && overlap(b, &candidates[j].found.bbox) > 0.8)
+            .collect();
+        inside.iter().any(|&a| inside.iter().any(|&c| overlap(&candidates[a].found.bbox, &candidates[c].found.bbox) < 0.2))
+    };
+    let mut order: Vec<usize> = accepted.iter().copied().filter(|&i| !holds_two(i)).collect();
     order.sort_by(|&a, &b| logits[b].total_cmp(&logits[a]));
     let mut kept: Vec<usize> = Vec::new();
     for i in order {
@@ -165,8 +190,47 @@ fn distinct(candidates: &[Candidate], logits: &[f64], every: &EveryOptions) -> V
             kept.push(i);
         }
     }
+    let height = |i: usize| candidates[i].found.bbox[3] - candidates[i].found.bbox[1];
+    let tallest = kept.iter().map(|&i| height(i)).fold(0.0, f64::max);
+    kept.retain(|&i| height(i) >= SMALL_BESIDE * tallest);
+    join_lines(candidates, logits, every, kept)
+}
+
+/// The candidates the verifier doubts (a lone 1's square crop holds its neighbours' ink) but
+/// that sit in a line of kept digits, added to `kept`: from the most digit-like down, a
+/// candidate with a logit of at least [`IN_LINE_LOGIT`] that overlaps no kept digit by more
+/// than [`EveryOptions::same_digit`], whose height is 0.7–1.4 of a kept digit's beside it
+/// (at most 1.5 of that one's heights apart), and whose centre is within a third of that
+/// height of its centre's height.
+fn join_lines(candidates: &[Candidate], logits: &[f64], every: &EveryOptions, mut kept: Vec<usize>) -> Vec<usize> {
+    let b = |i: usize| candidates[i].found.bbox;
+    let mut doubted: Vec<usize> = (0..candidates.len()).filter(|&i| (IN_LINE_LOGIT..0.0).contains(&logits[i])).collect();
+    doubted.sort_by(|&a, &c| logits[c].total_cmp(&logits[a]));
+    loop {
+        let beside = |i: usize| {
+            let (bi, hi) = (b(i), b(i)[3] - b(i)[1]);
+            kept.iter().any(|&k| {
+                let (bk, hk) = (b(k), b(k)[3] - b(k)[1]);
+                let gap = (bi[0] - bk[2]).max(bk[0] - bi[2]).max(0.0);
+                let dy = ((bi[1] + bi[3]) - (bk[1] + bk[3])).abs() / 2.0;
+                (0.7..=1.4).contains(&(hi / hk)) && gap <= 1.5 * hk && dy <= hk / 3.0
+            })
+        };
+        let fits = |i: usize| kept.len() < every.max_digits && kept.iter().all(|&k| overlap(&b(k), &b(i)) <= every.same_digit) && beside(i);
+        let Some(pos) = doubted.iter().position(|&i| fits(i)) else { break };
+        kept.push(doubted.remove(pos));
+    }
     kept
 }
+
+/// See [`join_lines`]: the least verifier logit of a doubted candidate taken for a digit
+/// because it sits in a line of digits.
+const IN_LINE_LOGIT: f64 = -8.0;
+
+/// See [`distinct`]: the least height of a digit beside others, as a share of the tallest's
+/// (chosen on the tuning writers of `eval --numbers`: small print is under 0.4 of a number's
+/// digits there, a writer's small 0 above 0.5).
+const SMALL_BESIDE: f64 = 0.45;
 
 /// The intersection of two boxes over the smaller one's area (0 apart, 1 when one holds the other).
 pub fn overlap(a: &[f64; 4], b: &[f64; 4]) -> f64 {
@@ -174,4 +238,14 @@ pub fn overlap(a: &[f64; 4], b: &[f64; 4]) -> f64 {
     let inter = [a[0].max(b[0]), a[1].max(b[1]), a[2].min(b[2]), a[3].min(b[3])];
     let smaller = area(a).min(area(b));
     if smaller <= 0.0 { 0.0 } else { area(&inter) / smaller }
+}
+
+/// The reader's label for the square `traced` read (a crop-frame trace), where the model has a
+/// reader: the crop cut again the way round it was read.
+pub fn read_label(model: &Model, image: &Gray, traced: &Traced) -> Result<Option<Label>, Error> {
+    let (Some(reader), Some(crop)) = (model.reader.as_ref(), traced.crop) else { return Ok(None) };
+    let view = if traced.inverted { inverted_copy(image) } else { image.clone() };
+    let n = synth::PATCH;
+    let grid = cut(&view, &crop);
+    Ok(reader.read(&Tensor::from_vec(grid.data, (1, 1, n, n), &Device::Cpu)?)?.into_iter().next())
 }
