@@ -7,7 +7,8 @@ The project's Rust crates as a Python module, numpy arrays in and out:
 - ``dtw``: exact dynamic time warping, the metric of the paper's tables;
 - ``generate``: the paper's datasets (and ours), the same arrays and bytes as
   ``cargo xtask gen-data``;
-- ``Model``: a trained network; ``Model.load().predict(image)`` traces a photo's digit;
+- ``Model``: a trained network; ``Model.load().predict(image)`` reads every digit of a photo
+  (a ``Reading``: one ``Prediction`` per digit, in reading order, with its label and strokes);
 - ``im2path.robot``: time-parameterized trajectories from an AL-DMP.
 
 Every error is an ``im2path.Error`` with the message the command line prints.
@@ -21,6 +22,7 @@ from ._native import (
     Error,
     Model,
     Prediction,
+    Reading,
     TimeDmp,
     __version__,
     dataset_kinds,
@@ -37,6 +39,7 @@ __all__ = [
     "Error",
     "Model",
     "Prediction",
+    "Reading",
     "TimeDmp",
     "__version__",
     "dataset_kinds",

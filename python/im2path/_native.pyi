@@ -106,12 +106,21 @@ class Prediction:
     digit_logit: Optional[float]
     confidence: Optional[float]
     doubtful: bool
+    label: Optional[int]
+    label_probability: Optional[float]
+
+class Reading:
+    digits: list[Prediction]
+    text: str
+    truncated: bool
     def document(self, image: str, model: Optional[str] = None) -> str: ...
+    def __len__(self) -> int: ...
+    def __getitem__(self, index: int) -> Prediction: ...
 
 class Model:
     @staticmethod
     def load(path: Optional[Union[str, PathLike[str]]] = None) -> Model: ...
-    def predict(self, image: ArrayLike, *, invert: Optional[bool] = None, points: int = 400, snap: bool = True) -> Prediction: ...
+    def predict(self, image: ArrayLike, *, invert: Optional[bool] = None, points: int = 400, snap: bool = True, max_digits: int = 32) -> Reading: ...
     net: str
     head: str
     trained_on: str

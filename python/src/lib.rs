@@ -42,6 +42,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(data::dataset_kinds, m)?)?;
     m.add_class::<model::Model>()?;
     m.add_class::<model::Prediction>()?;
+    m.add_class::<model::Reading>()?;
     m.add_function(wrap_pyfunction!(trajectory::sample, m)?)?;
     m.add_function(wrap_pyfunction!(trajectory::shortest_duration, m)?)?;
     m.add_function(wrap_pyfunction!(trajectory::write, m)?)?;

@@ -15,13 +15,16 @@ use crate::primitives;
 const SHIPPED: &[u8] = include_bytes!("../../models/vimednet-pen/best.safetensors");
 /// Its digit verifier (`models/vimednet-pen/verifier.safetensors`, `nets::Verifier`).
 const SHIPPED_VERIFIER: &[u8] = include_bytes!("../../models/vimednet-pen/verifier.safetensors");
+/// Its digit reader (`models/vimednet-pen/reader.safetensors`, `nets::Reader`).
+const SHIPPED_READER: &[u8] = include_bytes!("../../models/vimednet-pen/reader.safetensors");
 /// What documents name the carried model.
 const SHIPPED_NAME: &str = "shipped: models/vimednet-pen";
 
-/// The shipped model with its verifier, from the bytes carried in the module.
+/// The shipped model with its verifier and reader, from the bytes carried in the module.
 fn shipped(device: &Device) -> Result<nets::Model, nets::Error> {
     let mut model = nets::Model::from_checkpoint_bytes(SHIPPED, "the shipped model", device)?;
     model.verifier = Some(nets::Verifier::from_bytes(SHIPPED_VERIFIER, "the shipped verifier", device)?);
+    model.reader = Some(nets::Reader::from_bytes(SHIPPED_READER, "the shipped reader", device)?);
     Ok(model)
 }
 
@@ -49,29 +52,39 @@ impl Model {
         Ok(Model { inner: inner.or_raise()? })
     }
 
-    /// Traces the digit in `image`, a 2-D gray array (uint8 0–255, or floats in [0, 1]):
-    /// light strokes on dark, or dark ink on paper: both are tried and the path that lies
-    /// better on its ink wins, unless `invert` says (True: dark ink, False: light strokes).
-    /// The path has `points` samples. With `snap` (the default, as `cargo xtask predict`) the
-    /// network's path is moved onto the ink and fitted again; `snap=False` keeps its own.
-    #[pyo3(signature = (image, *, invert = None, points = 400, snap = true))]
-    fn predict(&self, py: Python<'_>, image: &Bound<'_, PyAny>, invert: Option<bool>, points: usize, snap: bool) -> PyResult<Prediction> {
+    /// Reads every digit in `image`, a 2-D gray array (uint8 0–255, or floats in [0, 1]), in
+    /// reading order (left to right, lines top to bottom), as `cargo xtask predict` does: a
+    /// `Reading`, a sequence of one `Prediction` per digit (one for an image of one digit,
+    /// none where nothing is taken for a digit). Light strokes on dark or dark ink on paper:
+    /// both are tried, unless `invert` says (True: dark ink, False: light strokes). Each path
+    /// has `points` samples. With `snap` (the default) each network path is moved onto the
+    /// ink and fitted again; `snap=False` keeps its own. `max_digits` is a hint: at most that
+    /// many, the most digit-like.
+    #[pyo3(signature = (image, *, invert = None, points = 400, snap = true, max_digits = 32))]
+    fn predict(&self, py: Python<'_>, image: &Bound<'_, PyAny>, invert: Option<bool>, points: usize, snap: bool, max_digits: usize) -> PyResult<Reading> {
         let gray = gray(image)?;
         let polarity = match invert {
             Some(true) => nets::Polarity::DarkInk,
             Some(false) => nets::Polarity::LightStrokes,
             None => nets::Polarity::Auto,
         };
-        let opts = im2path::PredictOptions { points, polarity, snap: snap.then(nets::SnapOptions::default), ..im2path::PredictOptions::default() };
+        let predict = im2path::PredictOptions { points, polarity, snap: snap.then(nets::SnapOptions::default), ..im2path::PredictOptions::default() };
+        let opts = im2path::ReadOptions { predict, every: nets::EveryOptions { max_digits, ..Default::default() }, ..im2path::ReadOptions::default() };
         let predictor = &self.inner;
-        let inner = py.detach(|| predictor.predict(&gray, &opts)).or_raise()?;
+        let reading = py.detach(|| predictor.read(&gray, &opts)).or_raise()?;
         let model = predictor.model();
         let head = model.train.net.output();
-        let time = match head.layout.kind {
-            dmp::Kind::Time => Some(dmp::TimeDmp::from_vec(&inner.traced.path_params(head).or_raise()?, head.layout.dim, head.layout.n_basis).or_raise()?),
-            dmp::Kind::ArcLength => None,
-        };
-        Ok(Prediction { inner, time, size: [gray.width as u32, gray.height as u32], source: predictor.source().to_string() })
+        let size = [gray.width as u32, gray.height as u32];
+        let mut digits = Vec::with_capacity(reading.digits.len());
+        for inner in &reading.digits {
+            let time = match head.layout.kind {
+                dmp::Kind::Time => Some(dmp::TimeDmp::from_vec(&inner.traced.path_params(head).or_raise()?, head.layout.dim, head.layout.n_basis).or_raise()?),
+                dmp::Kind::ArcLength => None,
+            };
+            let prediction = Prediction { inner: inner.clone(), time, min_label_probability: opts.min_label_probability };
+            digits.push(Py::new(py, prediction)?);
+        }
+        Ok(Reading { inner: reading, digits, size, source: predictor.source().to_string(), min_label_probability: opts.min_label_probability })
     }
 
     /// "vimednet", "cimednet" or "imednet".
@@ -141,15 +154,65 @@ fn too_large(w: usize, h: usize) -> PyResult<()> {
     Ok(())
 }
 
-/// What `Model.predict` found: the strokes, their primitives and where the digit was
-/// (`im2path::Prediction`).
+/// What `Model.predict` found in one image: every digit, in reading order (`im2path::Reading`).
+#[pyclass(name = "Reading", module = "im2path", frozen, sequence)]
+#[derive(Debug)]
+pub struct Reading {
+    inner: im2path::Reading,
+    digits: Vec<Py<Prediction>>,
+    size: [u32; 2],
+    source: String,
+    min_label_probability: f64,
+}
+
+#[pymethods]
+impl Reading {
+    /// The digits in reading order, one `Prediction` each.
+    #[getter]
+    fn digits(&self, py: Python<'_>) -> Vec<Py<Prediction>> {
+        self.digits.iter().map(|d| d.clone_ref(py)).collect()
+    }
+    /// The number read, one character per digit: its label, or "?" where the reader is unsure.
+    #[getter]
+    fn text(&self) -> String {
+        self.inner.text(self.min_label_probability)
+    }
+    /// Whether the image held more candidates than were read (the weakest were skipped).
+    #[getter]
+    fn truncated(&self) -> bool {
+        self.inner.truncated
+    }
+    /// The `NAME.path.json` document `cargo xtask predict` writes for this image, as JSON
+    /// text: `image` and `model` are the names it records (the command line records the file
+    /// and the model folder as given).
+    #[pyo3(signature = (image, model = None))]
+    fn document(&self, image: &str, model: Option<&str>) -> String {
+        im2path::PathDocument::new(&self.inner, image, self.size, model.unwrap_or(&self.source), self.min_label_probability).to_json()
+    }
+    fn __len__(&self) -> usize {
+        self.digits.len()
+    }
+    fn __getitem__(&self, py: Python<'_>, index: isize) -> PyResult<Py<Prediction>> {
+        let n = self.digits.len() as isize;
+        let i = if index < 0 { index + n } else { index };
+        if !(0..n).contains(&i) {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!("digit {index} of a reading of {n}")));
+        }
+        Ok(self.digits[i as usize].clone_ref(py))
+    }
+    fn __repr__(&self) -> String {
+        format!("Reading(text={:?}, digits={})", self.text(), self.digits.len())
+    }
+}
+
+/// One digit `Model.predict` found: its strokes, their primitives, where it was and which
+/// digit it is (`im2path::Prediction`).
 #[pyclass(name = "Prediction", module = "im2path", frozen)]
 #[derive(Debug)]
 pub struct Prediction {
     inner: im2path::Prediction,
     time: Option<dmp::TimeDmp>,
-    size: [u32; 2],
-    source: String,
+    min_label_probability: f64,
 }
 
 impl Prediction {
@@ -205,12 +268,15 @@ impl Prediction {
     fn confidence(&self) -> Option<f64> {
         self.inner.confidence()
     }
-    /// The `NAME.path.json` document `cargo xtask predict` writes for this prediction, as
-    /// JSON text: `image` and `model` are the names it records (the command line records the
-    /// file and the model folder as given).
-    #[pyo3(signature = (image, model = None))]
-    fn document(&self, image: &str, model: Option<&str>) -> String {
-        im2path::PathDocument::new(&self.inner, image, self.size, model.unwrap_or(&self.source)).to_json()
+    /// The digit read (0–9), or None where the reader is unsure (or the model has none).
+    #[getter]
+    fn label(&self) -> Option<u8> {
+        self.inner.digit(self.min_label_probability)
+    }
+    /// The reader's probability for its most likely digit, 0–1, or None (no reader).
+    #[getter]
+    fn label_probability(&self) -> Option<f64> {
+        self.inner.label.map(|l| l.probability)
     }
     /// The output parameters, in the network's own frame (the crop's 40×40 grid): snapped onto
     /// the ink when `snapped`, else the network's raw output.

@@ -34,16 +34,21 @@ def test_predict_equals_the_command_line_on_the_same_png(model, xtask, tmp_path)
     xtask("predict", str(tmp_path / "ring.png"), "--out", str(tmp_path / "out"))
     text = (tmp_path / "out" / "ring.path.json").read_text()
     doc = json.loads(text)
-    p = model.predict(pixels)
-    assert p.inverted and doc["inverted"] and doc["version"] == 2
-    assert p.document(str(tmp_path / "ring.png"), doc["model"]) == text
-    assert len(p.strokes) == len(doc["strokes"]) >= 1
-    np.testing.assert_array_equal(p.parameters, doc["parameters"])
-    np.testing.assert_allclose(p.path, doc["path_px"], rtol=0, atol=0)
+    reading = model.predict(pixels)
+    assert doc["version"] == 3 and len(reading) == len(doc["digits"]) == 1
+    p, digit = reading[0], doc["digits"][0]
+    assert p.inverted and digit["inverted"]
+    assert reading.document(str(tmp_path / "ring.png"), doc["model"]) == text
+    assert len(p.strokes) == len(digit["strokes"]) >= 1
+    np.testing.assert_array_equal(p.parameters, digit["parameters"])
+    np.testing.assert_allclose(p.path, digit["path_px"], rtol=0, atol=0)
+    assert reading.text == doc["text"] and p.label == digit["label"]
 
 
 def test_the_ring_is_found_where_it_was_drawn_and_the_aldmp_is_in_image_pixels(model):
-    p = model.predict(ring_image(), points=300)
+    reading = model.predict(ring_image(), points=300)
+    assert len(reading) == 1, "one ring, one digit"
+    p = reading[0]
     assert p.frame == "image" and not p.inverted and not p.doubtful and p.digit_logit > 0
     assert p.path.shape == (300, 2)
     x0, y0, x1, y1 = p.bbox
@@ -62,22 +67,22 @@ def test_snapping_puts_the_path_on_the_rings_centre_line_and_can_be_turned_off(m
     def error(p):
         r = np.hypot((p.path[:, 0] - 70) / 14, (p.path[:, 1] - 50) / 20)
         return np.abs(r - 1.0) * 14
-    on, off = model.predict(ring_image(), points=300), model.predict(ring_image(), points=300, snap=False)
+    on, off = model.predict(ring_image(), points=300)[0], model.predict(ring_image(), points=300, snap=False)[0]
     assert on.snapped and not off.snapped and on.crop == off.crop
     assert np.max(error(on)) < 0.1, "snapped: every point within 0.1 px of the centre line"
     assert np.median(error(off)) > 2 * np.median(error(on)), "the network's own path lies further off"
     write_png_gray(tmp_path / "ring.png", ring_image())
     xtask("predict", str(tmp_path / "ring.png"), "--no-snap", "--out", str(tmp_path / "out"))
     doc = json.loads((tmp_path / "out" / "ring.path.json").read_text())
-    assert doc["snapped"] is False
-    np.testing.assert_array_equal(model.predict(ring_image(), snap=False).parameters, doc["parameters"])
+    assert doc["digits"][0]["snapped"] is False
+    np.testing.assert_array_equal(model.predict(ring_image(), snap=False)[0].parameters, doc["digits"][0]["parameters"])
 
 
 def test_polarity_can_be_forced(model):
     light = ring_image()
-    assert not model.predict(light).inverted
-    assert model.predict(255 - light, invert=True).inverted
-    np.testing.assert_allclose(model.predict(light.astype(np.float64) / 255).path, model.predict(light).path, atol=1e-4)
+    assert not model.predict(light)[0].inverted
+    assert model.predict(255 - light, invert=True)[0].inverted
+    np.testing.assert_allclose(model.predict(light.astype(np.float64) / 255)[0].path, model.predict(light)[0].path, atol=1e-4)
 
 
 def test_a_sampled_trajectory_follows_the_quintic_schedule():

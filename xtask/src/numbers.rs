@@ -81,7 +81,14 @@ fn measure(predictor: &im2path::Predictor, photo: &NumberPhoto, writer: &str) ->
         let th: Vec<f64> = photo.digits.iter().map(|d| d.bbox[3] - d.bbox[1]).collect();
         for (j, d) in reading.digits.iter().enumerate() {
             let b = boxes[j];
-            eprintln!("DBG {} h {:.0} truth_h {:.0} logit {:.2} label {:?}", if matched_to.contains(&Some(j)) { "hit" } else { "spur" }, b[3] - b[1], th[0], d.traced.digit_logit.unwrap_or(0.0), d.label.map(|l| (l.digit, (l.probability * 100.0).round())));
+            eprintln!(
+                "DBG {} h {:.0} truth_h {:.0} logit {:.2} label {:?}",
+                if matched_to.contains(&Some(j)) { "hit" } else { "spur" },
+                b[3] - b[1],
+                th[0],
+                d.traced.digit_logit.unwrap_or(0.0),
+                d.label.map(|l| (l.digit, (l.probability * 100.0).round()))
+            );
         }
     }
     let in_order = matched == photo.digits.len() && boxes.len() == matched && matched_to.iter().flatten().enumerate().all(|(k, &j)| k == j);
@@ -94,7 +101,8 @@ fn measure(predictor: &im2path::Predictor, photo: &NumberPhoto, writer: &str) ->
     }
     let truth: String = photo.digits.iter().map(|d| char::from(b'0' + d.label)).collect();
     let read = reading.text(opts.min_label_probability);
-    let row = Photo { writer: writer.into(), exact: read == truth, truth, read, found: boxes.len(), matched, spurious: boxes.len() - matched, in_order, dtw_px, ms };
+    let row =
+        Photo { writer: writer.into(), exact: read == truth, truth, read, found: boxes.len(), matched, spurious: boxes.len() - matched, in_order, dtw_px, ms };
     Ok((row, reading))
 }
 
@@ -172,7 +180,9 @@ fn markdown(r: &Report) -> String {
         r.ms_per_photo.median,
         r.ms_per_photo.max
     );
-    s += &format!("A found digit is one whose box overlaps the true box by IoU ≥ {MATCH_IOU}; a string is in the right order when all its digits and nothing else were found, left to right. Misread strings:\n\n| truth | read | found | spurious |\n|---|---|---|---|\n");
+    s += &format!(
+        "A found digit is one whose box overlaps the true box by IoU ≥ {MATCH_IOU}; a string is in the right order when all its digits and nothing else were found, left to right. Misread strings:\n\n| truth | read | found | spurious |\n|---|---|---|---|\n"
+    );
     for p in r.rows.iter().filter(|p| !p.exact).take(30) {
         s += &format!("| {} | {} | {} | {} |\n", p.truth, p.read, p.found, p.spurious);
     }
@@ -189,7 +199,12 @@ fn draw(shown: &[(NumberPhoto, im2path::Reading, String)], out: &Path) -> anyhow
                 .iter()
                 .enumerate()
                 .flat_map(|(d, digit)| {
-                    digit.strokes.iter().map(move |s| Curve { label: format!("{}", d + 1), points: robot::plot::xy_points(&s.path_px), color: colours[d % colours.len()], mark_start: true })
+                    digit.strokes.iter().map(move |s| Curve {
+                        label: format!("{}", d + 1),
+                        points: robot::plot::xy_points(&s.path_px),
+                        color: colours[d % colours.len()],
+                        mark_start: true,
+                    })
                 })
                 .collect();
             ImagePanel {

@@ -28,6 +28,14 @@ pub struct Args {
     /// Seed of the weights and the order.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Also learn from the digits of number photos (`synth::numbers`) by the training writers
+    /// of this folder of pen recordings, cut as `predict` cuts a number's digits (with their
+    /// neighbours' ink at the crop's sides).
+    #[arg(long, num_args = 0..=1, default_missing_value = crate::pen::DEFAULT_DIR)]
+    pub numbers: Option<PathBuf>,
+    /// With --numbers: photos drawn.
+    #[arg(long, default_value_t = 1500)]
+    pub photos: usize,
     /// Where reader.{json,md} go.
     #[arg(long, default_value = "docs/results")]
     pub results: PathBuf,
@@ -68,10 +76,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         m.image_size
     );
     let (images, digits) = (ds.u8(Array::Images)?, ds.u8(Array::Digit)?);
-    let train = labelled(&images, &digits, synth::PATCH, &m.splits.train)?;
+    let mut train = labelled(&images, &digits, synth::PATCH, &m.splits.train)?;
+    if let Some(dir) = &args.numbers {
+        let before = train.len();
+        number_crops(dir, args.photos, &mut train)?;
+        eprintln!("{} crops of digits in number photos by the training writers", train.len() - before);
+    }
     let held = labelled(&images, &digits, synth::PATCH, &m.splits.validation)?;
     let _lock = crate::fsutil::DirLock::acquire(&args.model)?;
-    let mut model = nets::Model::load(&args.model, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| format!("loading {}", args.model.display()))?;
+    let mut model =
+        nets::Model::load(&args.model, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| format!("loading {}", args.model.display()))?;
     let source = match &m.pen {
         Some(p) => format!("{} ({} training writers: {})", args.dataset.display(), p.writers.train.len(), p.writers.train.join(", ")),
         None => format!("{} ({} crops)", args.dataset.display(), m.kind.name()),
@@ -84,7 +98,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     reader.save(&args.model.join(nets::READER_FILE))?;
     model.reader = Some(reader);
     let results = Results {
-        command: format!("cargo xtask reader --model {} --dataset {} --epochs {} --seed {}", args.model.display(), args.dataset.display(), args.epochs, args.seed),
+        command: format!(
+            "cargo xtask reader --model {} --dataset {} --epochs {} --seed {}{}",
+            args.model.display(),
+            args.dataset.display(),
+            args.epochs,
+            args.seed,
+            args.numbers.as_ref().map_or(String::new(), |d| format!(" --numbers {} --photos {}", d.display(), args.photos))
+        ),
         machine: crate::bench::machine(),
         dataset: args.dataset.display().to_string(),
         train_crops: train.len(),
@@ -98,6 +119,28 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     eprintln!("wrote {} and reader.{{json,md}} in {}", args.model.join(nets::READER_FILE).display(), args.results.display());
     Ok(())
 }
+
+/// Adds the digits of `photos` number photos by the training writers of `dir` to `set`.
+fn number_crops(dir: &Path, photos: usize, set: &mut Labelled) -> anyhow::Result<()> {
+    use rayon::prelude::*;
+    let recordings = crate::pen::read(dir)?;
+    let strings = synth::numbers::strings(&recordings, synth::pen::WriterPart::Train, photos, NUMBER_SEED);
+    let crops: Vec<Vec<(Vec<f32>, u8)>> = strings
+        .par_iter()
+        .enumerate()
+        .map(|(i, digits)| -> anyhow::Result<Vec<(Vec<f32>, u8)>> {
+            let photo = synth::numbers::number_photo(digits, &synth::numbers::NumberOptions { seed: NUMBER_SEED * 1000 + i as u64, ..Default::default() })?;
+            Ok(photo.digits.iter().map(|d| (nets::candidate_at(&photo.image, d.bbox, true).grid.data, d.label)).collect())
+        })
+        .collect::<anyhow::Result<_>>()?;
+    for (image, digit) in crops.into_iter().flatten() {
+        set.push(&image, digit)?;
+    }
+    Ok(())
+}
+
+/// Seed of the training photos of `--numbers` (`eval --numbers` draws its own).
+const NUMBER_SEED: u64 = 303;
 
 /// Records the reader in the folder's `model.json`, when it has one.
 fn update_model_json(dir: &Path, results: &Results) -> anyhow::Result<()> {

@@ -206,7 +206,7 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
     run(&["predict", "--run", "run", "dark.png", "good.png", "--out", "polarity"]);
     let path_of = |name: &str| -> (Vec<Vec<f64>>, bool) {
         let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join(format!("polarity/{name}.path.json"))).unwrap()).unwrap();
-        (serde_json::from_value(v["path_px"].clone()).unwrap(), v["inverted"].as_bool().unwrap())
+        (serde_json::from_value(v["digits"][0]["path_px"].clone()).unwrap(), v["digits"][0]["inverted"].as_bool().unwrap())
     };
     let ((a, inv_a), (b, inv_b)) = (path_of("dark"), path_of("good"));
     assert!(inv_a && !inv_b, "dark ink is inverted, light strokes are not");
@@ -316,8 +316,10 @@ fn predict_with_the_shipped_model_finds_a_drawn_zero_in_either_polarity() {
     assert!(!stderr.contains("warning"), "{stderr}");
     let read =
         |name: &str| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(dir.join(format!("out/{name}.path.json"))).unwrap()).unwrap() };
-    let (light, darkv) = (read("zero"), read("zero-dark"));
-    assert_eq!(light["frame"], "crop", "paths in input-image pixels, the crop mapped back");
+    let (light_doc, dark_doc) = (read("zero"), read("zero-dark"));
+    assert_eq!(light_doc["frame"], "crop", "paths in input-image pixels, the crop mapped back");
+    assert_eq!((light_doc["version"].as_u64(), light_doc["digits"].as_array().unwrap().len()), (Some(3), 1), "one ring, one digit");
+    let (light, darkv) = (&light_doc["digits"][0], &dark_doc["digits"][0]);
     assert!(!light["inverted"].as_bool().unwrap() && darkv["inverted"].as_bool().unwrap());
     let centre: Vec<f64> = serde_json::from_value(light["localization"]["centre_px"].clone()).unwrap();
     assert!((centre[0] - cx).abs() < 1.0 && (centre[1] - cy).abs() < 1.0, "found at {centre:?}");
@@ -339,25 +341,28 @@ fn predict_with_the_shipped_model_finds_a_drawn_zero_in_either_polarity() {
     let other: Vec<Vec<f64>> = serde_json::from_value(darkv["path_px"].clone()).unwrap();
     let moved = path.iter().zip(&other).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max);
     assert!(moved < 1e-3, "dark ink moved the path by {moved} px");
-    // A photo without a digit and one too small to hold one are one line each, naming them.
+    // A photo too small to hold a digit is one line, naming it; a blank one is read as it is:
+    // no digit, an empty `digits` array and a note that names it (exit 0).
     image::GrayImage::from_pixel(120, 90, image::Luma([128])).save(dir.join("blank.png")).unwrap();
     image::GrayImage::from_pixel(12, 12, image::Luma([0])).save(dir.join("tiny.png")).unwrap();
-    for (name, needle) in [("blank.png", "no ink found"), ("tiny.png", "got 12×12")] {
-        let (ok, _, stderr) = xtask(&["predict", name, "--out", "bad"], &dir);
-        let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
-        assert!(!ok && lines.len() == 1 && lines[0].contains(name) && lines[0].contains(needle), "{name}: {stderr:?}");
-    }
+    let (ok, _, stderr) = xtask(&["predict", "tiny.png", "--out", "bad"], &dir);
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert!(!ok && lines.len() == 1 && lines[0].contains("tiny.png") && lines[0].contains("got 12×12"), "{stderr:?}");
     assert!(!dir.join("bad").exists());
-    // A real photo with no digit in it still gets a path, with a warning that names it, and
-    // says so in its file: with the 0/6/8/9 model, whose verifier rejects the brick wall (the
-    // ten-digit verifier the default model carries takes its mortar for a digit: a known
-    // limit, models/vimednet-pen/README.md).
+    let (ok, _, stderr) = xtask(&["predict", "blank.png", "--out", "blank"], &dir);
+    assert!(ok && stderr.contains("blank.png") && stderr.contains("no digit found"), "{stderr}");
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("blank/blank.path.json")).unwrap()).unwrap();
+    assert_eq!((doc["digits"].as_array().map(Vec::len), doc["text"].as_str()), (Some(0), Some("")));
+    // A real photo with no digit in it: with the 0/6/8/9 model, whose verifier rejects the
+    // brick wall, no digit, and a note that names it (the ten-digit verifier the default
+    // model carries takes its mortar for a digit: a known limit, models/vimednet-pen/README.md).
     let photo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/photos/brick.png");
     let former = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/vimednet-aldmp");
     let (ok, _, stderr) = xtask(&["predict", photo.to_str().unwrap(), "--model", former.to_str().unwrap(), "--out", "nodigit"], &dir);
-    assert!(ok && stderr.contains("warning") && stderr.contains("brick.png") && stderr.contains("probably not found"), "{stderr}");
+    assert!(ok && stderr.contains("brick.png") && stderr.contains("no digit found"), "{stderr}");
     let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("nodigit/brick.path.json")).unwrap()).unwrap();
-    assert_eq!(doc["localization"]["doubtful"], serde_json::Value::Bool(true));
+    assert_eq!(doc["digits"].as_array().map(Vec::len), Some(0));
+    assert!(doc["note"].as_str().unwrap().contains("no digit found"));
     assert_eq!(light["localization"]["doubtful"], serde_json::Value::Bool(false));
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -411,7 +416,7 @@ fn a_segmented_run_trains_evaluates_and_gives_a_trajectory_that_rests_at_its_cor
     digit.save(dir.join("cross.png")).unwrap();
     run(&["predict", "--run", "run", "cross.png", "--out", "out", "--trajectory"]);
     let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("out/cross.path.json")).unwrap()).unwrap();
-    let segments: usize = doc["strokes"].as_array().unwrap().iter().map(|s| s["segments"].as_array().unwrap().len()).sum();
+    let segments: usize = doc["digits"][0]["strokes"].as_array().unwrap().iter().map(|s| s["segments"].as_array().unwrap().len()).sum();
     assert!((1..=3).contains(&segments), "{segments} segments");
     // Each segment has its own quintic: the robot is at rest at as many instants inside the
     // trajectory as there are joins (corners, or pen moves between strokes, which rest at

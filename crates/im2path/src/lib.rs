@@ -4,11 +4,13 @@
 //! This crate is the one implementation of that pipeline: `cargo xtask predict`, the demo,
 //! the evaluations and the Python module all call it, so they give the same answer for the
 //! same image. It owns
-//! - [`Predictor`]: a model folder (shipped or a training run) loaded once; [`Predictor::predict`]
-//!   finds the digit (`locate`, `nets::trace`), runs the network, snaps onto the ink and
-//!   splits the output into strokes at its pen lifts ([`nets::Head::strokes`]);
-//! - [`Prediction::trajectory`]: every segment on its own quintic, composed on a writing
-//!   plane with pen-up moves between strokes (`robot`);
+//! - [`Predictor`]: a model folder (shipped or a training run) loaded once; [`Predictor::read`]
+//!   finds every digit (`locate`, `nets::trace_every`) in reading order and labels each;
+//!   [`Predictor::predict`] the single most digit-like one (`nets::trace`); each is run through
+//!   the network, snapped onto the ink and split into strokes at its pen lifts
+//!   ([`nets::Head::strokes`]);
+//! - [`Prediction::trajectory`], [`Reading::trajectory`]: every segment on its own quintic,
+//!   composed on a writing plane with pen-up moves between strokes and digits (`robot`);
 //! - [`PathDocument`]: `NAME.path.json`, the typed, versioned artifact users keep;
 //! - [`load_image`]: the one image decoder (PNG, JPEG; bounded in memory).
 //!
@@ -16,15 +18,13 @@
 //! robot's schedules (`robot`); it knows nothing of command-line flags.
 //!
 //! ```no_run
-//! use im2path::{PredictOptions, Predictor, TrajectoryOptions};
+//! use im2path::{Predictor, ReadOptions, TrajectoryOptions};
 //!
 //! let predictor = Predictor::load(None)?; // the shipped default model
 //! let image = im2path::load_image(std::path::Path::new("photo.jpg"))?;
-//! let prediction = predictor.predict(&image.gray, &PredictOptions::default())?;
-//! for stroke in &prediction.strokes {
-//!     println!("a stroke of {} points, {} segment(s)", stroke.path_px.nrows(), stroke.segments.len());
-//! }
-//! let (trajectory, _shortest) = prediction.trajectory(&TrajectoryOptions::default())?;
+//! let reading = predictor.read_loaded(&image, &ReadOptions::default())?; // every digit, in reading order
+//! println!("read {:?}: {} digit(s), the first in {} stroke(s)", reading.text(0.6), reading.digits.len(), reading.digits[0].strokes.len());
+//! let (trajectory, _shortest) = reading.trajectory(&TrajectoryOptions::default())?; // pen up between strokes and digits
 //! println!("{} samples over {:.2} s", trajectory.len(), trajectory.duration());
 //! # Ok::<(), im2path::Error>(())
 //! ```

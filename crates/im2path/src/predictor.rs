@@ -182,7 +182,8 @@ impl Predictor {
                 Err(e) => return Err(e.into()),
             };
             if let Some(t) = single {
-                let same = |f: &nets::Traced| f.found.as_ref().zip(t.found.as_ref()).is_some_and(|(a, b)| nets::overlap(&a.bbox, &b.bbox) > opts.every.same_digit);
+                let same =
+                    |f: &nets::Traced| f.found.as_ref().zip(t.found.as_ref()).is_some_and(|(a, b)| nets::overlap(&a.bbox, &b.bbox) > opts.every.same_digit);
                 let keep = match found.first() {
                     None => !searches || !t.doubtful(),
                     Some((f, _)) => same(f),

@@ -16,28 +16,47 @@ const V1: &str = r#"{
   "dmp_config": DMP
 }"#;
 
-fn v1() -> String {
-    V1.replace("DMP", &serde_json::to_string(&dmp::Config::default()).unwrap())
+/// A version 2 `path.json` (one digit at the top level), as `predict` wrote it before numbers.
+const V2: &str = r#"{
+  "format": "im2path-path", "version": 2, "image": "seven.png", "image_size": [40, 40], "downscale": 1.0,
+  "inverted": false, "model": "models/vimednet-pen", "frame": "crop", "label": null, "confidence": 0.9,
+  "doubtful": false,
+  "strokes": [{"path_px": [[1.0, 2.0], [3.0, 4.0]], "segments": [[0.5]]}, {"path_px": [[5.0, 6.0], [7.0, 8.0]], "segments": []}],
+  "path_px": [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0], [7.0, 8.0]],
+  "localization": {"bbox_px": [1.0, 2.0, 7.0, 8.0], "centre_px": [4.0, 5.0], "digit_size_px": 6.0, "crop_origin_px": [0.0, 0.0],
+                   "crop_side_px": 10.0, "agreement": 0.5, "digit_logit": 2.2, "doubtful": false},
+  "parameters": [1.0, 2.0, 3.0], "snapped": true, "dmp_config": DMP
+}"#;
+
+fn with_dmp(text: &str) -> String {
+    text.replace("DMP", &serde_json::to_string(&dmp::Config::default()).unwrap())
 }
 
 #[test]
-fn a_version_1_document_is_read_as_one_stroke_and_an_unknown_version_is_refused() {
-    let doc = PathDocument::from_json(&v1()).unwrap();
-    assert_eq!(doc.version, 1);
-    assert_eq!(doc.strokes.len(), 1);
-    assert_eq!(doc.strokes[0].path_px, vec![[10.0, 20.0], [11.0, 21.5], [12.0, 23.0]]);
-    assert_eq!(doc.path_px, doc.strokes[0].path_px);
-    assert_eq!((doc.image_size, doc.inverted, doc.snapped, doc.frame), ([120, 80], true, true, nets::Frame::Crop));
-    assert!((doc.confidence.unwrap() - 1.0 / (1.0 + (-2.0f64).exp())).abs() < 1e-12);
+fn older_documents_are_read_as_one_digit_and_an_unknown_version_is_refused() {
+    let doc = PathDocument::from_json(&with_dmp(V1)).unwrap();
+    assert_eq!((doc.version, doc.digits.len()), (1, 1));
+    let d = &doc.digits[0];
+    assert_eq!(d.strokes.len(), 1);
+    assert_eq!(d.strokes[0].path_px, vec![[10.0, 20.0], [11.0, 21.5], [12.0, 23.0]]);
+    assert_eq!(d.path_px, d.strokes[0].path_px);
+    assert_eq!((doc.image_size, d.inverted, d.snapped, doc.frame), ([120, 80], true, true, nets::Frame::Crop));
+    assert!((d.confidence.unwrap() - 1.0 / (1.0 + (-2.0f64).exp())).abs() < 1e-12);
     assert_eq!(doc.dmp_config, dmp::Config::default());
 
-    let mut v2: serde_json::Value = serde_json::from_str(&doc.to_json()).unwrap();
-    assert_eq!(v2["version"], 1, "an upgraded document keeps the version it was read from");
-    v2["version"] = serde_json::json!(2);
-    let again = PathDocument::from_json(&v2.to_string()).unwrap();
-    assert_eq!(again.strokes, doc.strokes);
-    v2["version"] = serde_json::json!(9);
-    let err = PathDocument::from_json(&v2.to_string()).unwrap_err().to_string();
+    let v2 = PathDocument::from_json(&with_dmp(V2)).unwrap();
+    assert_eq!((v2.version, v2.digits.len(), v2.text.as_str()), (2, 1, "?"));
+    let d = &v2.digits[0];
+    assert_eq!((d.strokes.len(), d.strokes[0].segments.clone(), d.bbox_px), (2, vec![vec![0.5]], Some([1.0, 2.0, 7.0, 8.0])));
+    assert_eq!((d.parameters.clone(), d.confidence, d.label), (vec![1.0, 2.0, 3.0], Some(0.9), None));
+
+    // Version 3 round-trips through its own JSON; another version is refused by number.
+    let mut v3: serde_json::Value = serde_json::from_str(&v2.to_json()).unwrap();
+    v3["version"] = serde_json::json!(3);
+    let again = PathDocument::from_json(&v3.to_string()).unwrap();
+    assert_eq!(again.digits, v2.digits);
+    v3["version"] = serde_json::json!(9);
+    let err = PathDocument::from_json(&v3.to_string()).unwrap_err().to_string();
     assert!(err.contains("version 9"), "{err}");
     assert!(PathDocument::from_json("{\"image\": 1}").is_err());
 }
@@ -67,7 +86,7 @@ fn the_trajectory_lifts_the_pen_between_strokes_and_not_at_a_corner() {
         snapped: false,
     };
     let strokes = vec![Stroke { path_px: p1, segments: vec![bar, leg] }, Stroke { path_px: p3.clone(), segments: vec![cross] }];
-    let prediction = Prediction { traced, strokes, path_px: p2, input_scale: 1.0, dmp: dmp::Config::default(), pen_lift_gap_px: 1.5 };
+    let prediction = Prediction { traced, strokes, path_px: p2, input_scale: 1.0, dmp: dmp::Config::default(), pen_lift_gap_px: 1.5, label: None };
     let opts = TrajectoryOptions::default();
     let (t, _) = prediction.trajectory(&opts).unwrap();
     // Runs of pen-down samples: exactly two (the first stroke across its corner, then the
@@ -130,4 +149,51 @@ fn a_jpeg_cut_off_halfway_is_one_error_naming_the_file() {
     let err = im2path::load_image(&cut).unwrap_err().to_string();
     assert!(err.contains("cut.jpg") && err.contains("truncated"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Three rings ("000") of known centres, dark ink on a lit sheet: all three are found, in
+/// reading order, each traced on its own ring; one trajectory writes them with the pen lifted
+/// between them; the document lists them in the same order.
+#[test]
+fn a_number_of_three_rings_is_read_left_to_right_and_written_in_one_trajectory() {
+    let centres = [(60.0f64, 60.0f64), (110.0, 58.0), (160.0, 62.0)];
+    let (a, b) = (11.0f64, 16.0f64);
+    let on_ring = |x: f64, y: f64| centres.iter().any(|&(cx, cy)| ((((x - cx) / a).powi(2) + ((y - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b) < 1.4);
+    let (w, h) = (220usize, 120usize);
+    let data: Vec<f32> = (0..w * h)
+        .map(|i| ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5))
+        .map(|(x, y)| if on_ring(x, y) { 0.15 } else { 0.9 - 0.1 * x / w as f64 } as f32)
+        .collect();
+    let image = locate::Gray { width: w, height: h, data };
+    let predictor = Predictor::load(None).unwrap();
+    let reading = predictor.read(&image, &im2path::ReadOptions::default()).unwrap();
+    assert_eq!(reading.digits.len(), 3, "three rings, three digits");
+    for (d, &(cx, cy)) in reading.digits.iter().zip(&centres) {
+        let path = &d.path_px;
+        let off = (0..path.nrows()).map(|i| ((((path[(i, 0)] - cx) / a).powi(2) + ((path[(i, 1)] - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b));
+        let worst = off.fold(0.0, f64::max);
+        assert!(worst < 2.0, "the digit at ({cx}, {cy}) is traced {worst:.2} px off its ring");
+        assert!(d.traced.inverted, "dark ink");
+    }
+    let (t, _) = reading.trajectory(&TrajectoryOptions::default()).unwrap();
+    let runs = t.pen_down.windows(2).filter(|w| !w[0] && w[1]).count() + usize::from(t.pen_down[0]);
+    let strokes: usize = reading.digits.iter().map(|d| d.strokes.len()).sum();
+    assert_eq!(runs, strokes, "the pen goes down once per stroke, {strokes} in all");
+    let doc = PathDocument::new(&reading, "rings.png", [w as u32, h as u32], "shipped", im2path::MIN_LABEL_PROBABILITY);
+    let xs: Vec<f64> = doc.digits.iter().map(|d| d.bbox_px.unwrap()[0]).collect();
+    assert!(xs.windows(2).all(|p| p[0] < p[1]), "left to right: {xs:?}");
+    assert_eq!(doc.text.chars().count(), 3);
+    assert!(doc.note.is_none());
+}
+
+/// A blank sheet: no digit, no error, and the document says so.
+#[test]
+fn a_blank_image_reads_as_no_digit_with_a_note() {
+    let image = locate::Gray::new(120, 90, 0.8);
+    let predictor = Predictor::load(None).unwrap();
+    let reading = predictor.read(&image, &im2path::ReadOptions::default()).unwrap();
+    assert!(reading.digits.is_empty());
+    let doc = PathDocument::new(&reading, "blank.png", [120, 90], "shipped", im2path::MIN_LABEL_PROBABILITY);
+    assert!(doc.note.unwrap().contains("no digit found") && doc.text.is_empty());
+    assert!(reading.trajectory(&TrajectoryOptions::default()).is_err());
 }

@@ -87,8 +87,11 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
     let Some(verifier) = model.verifier.as_ref().filter(|_| model.dataset_kind.crop_frame()) else {
         return Err(Error::Config("finding every digit needs a crop-frame model with a verifier (verifier.safetensors in its folder)".into()));
     };
-    if image.width * image.height > crate::MAX_PIXELS || image.width.min(image.height) < crate::trace::MIN_SIDE {
-        return Err(Error::Input(format!("{}×{}: give an image of {} px or more a side, at most {} pixels", image.width, image.height, crate::trace::MIN_SIDE, crate::MAX_PIXELS)));
+    if image.width * image.height > crate::MAX_PIXELS {
+        return Err(Error::Input(format!("{}×{} is over the {}-pixel limit (2048×2048); downscale it", image.width, image.height, crate::MAX_PIXELS)));
+    }
+    if image.width.min(image.height) < crate::trace::MIN_SIDE {
+        return Err(Error::InputTooSmall { arch: "a digit finder", width: image.width, height: image.height, min: crate::trace::MIN_SIDE });
     }
     let solver = Solver::new(model.dmp.clone())?;
     let (mut read, mut truncated) = (0, false);
@@ -138,7 +141,9 @@ fn candidates(image: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec
     // nearly touch (a digit's strokes), and the locator's usual merges.
     let mut found: Vec<Found> = Vec::new();
     let mut truncated = false;
-    for (merge_gap, k) in [(0.0, every.max_candidates), (every.merge_gap, every.max_candidates / 2), (LocateOptions::default().merge_gap, every.max_candidates / 4)] {
+    for (merge_gap, k) in
+        [(0.0, every.max_candidates), (every.merge_gap, every.max_candidates / 2), (LocateOptions::default().merge_gap, every.max_candidates / 4)]
+    {
         let opts = LocateOptions { merge_gap, min_side: every.min_size, ..LocateOptions::default() };
         let more = match locate::find_all(&view, &opts, k.max(1)) {
             Ok(f) => f,
@@ -248,4 +253,13 @@ pub fn read_label(model: &Model, image: &Gray, traced: &Traced) -> Result<Option
     let n = synth::PATCH;
     let grid = cut(&view, &crop);
     Ok(reader.read(&Tensor::from_vec(grid.data, (1, 1, n, n), &Device::Cpu)?)?.into_iter().next())
+}
+
+/// The crop of `image` a candidate at `bbox` gets, as [`trace_every`] cuts it (inverted first
+/// where `inverted`): for training a reader or verifier on the crops it will see.
+pub fn candidate_at(image: &Gray, bbox: [f64; 4], inverted: bool) -> Candidate {
+    let view = if inverted { inverted_copy(image) } else { image.clone() };
+    let found = Found { bbox, ink_pixels: 0, pieces: 0 };
+    let crop = Crop::around(&found);
+    Candidate { grid: cut(&view, &crop), found, crop, inverted }
 }

@@ -182,7 +182,13 @@ impl Reader {
 
     /// Trains a fresh reader on `train` and scores it on `validation`; `observe` hears each
     /// epoch's mean training loss (the cross-entropy, nats).
-    pub fn train(train: &Labelled, validation: &Labelled, training: ReaderTraining, source: String, observe: &mut dyn FnMut(usize, f64)) -> Result<Reader, Error> {
+    pub fn train(
+        train: &Labelled,
+        validation: &Labelled,
+        training: ReaderTraining,
+        source: String,
+        observe: &mut dyn FnMut(usize, f64),
+    ) -> Result<Reader, Error> {
         let device = Device::Cpu;
         if train.is_empty() {
             return Err(Error::Data("a reader needs labelled crops to learn from; none were given".into()));

@@ -83,14 +83,23 @@ pub fn number_photo(digits: &[&PenDigit], opts: &NumberOptions) -> Result<Number
     let (w, h) = (opts.width, opts.height);
     let [lo, hi] = opts.digit_height;
     if digits.is_empty() || w.max(h) > crate::MAX_IMAGE_SIDE || !(lo > 4.0 && hi >= lo) {
-        return Err(Error::Options(format!("a number photo needs digits, sides up to {} px and digit heights over 4 px; got {} digits, {w}×{h}, {lo}–{hi} px", crate::MAX_IMAGE_SIDE, digits.len())));
+        return Err(Error::Options(format!(
+            "a number photo needs digits, sides up to {} px and digit heights over 4 px; got {} digits, {w}×{h}, {lo}–{hi} px",
+            crate::MAX_IMAGE_SIDE,
+            digits.len()
+        )));
     }
     let mut rng = rng_for(opts.seed, 14, digits.len() as u64);
     let height = rng.random_range(lo..=hi);
     let placed = lay_out(digits, height, &mut rng);
     let (nx, ny) = (placed.iter().map(|d| d.bbox[2]).fold(0.0, f64::max), placed.iter().map(|d| d.bbox[3]).fold(0.0, f64::max));
     if nx + 2.0 * height > w as f64 || ny + 2.0 * height > h as f64 {
-        return Err(Error::Options(format!("a {}-digit number {height:.0} px tall needs about {:.0}×{:.0} px; the photo is {w}×{h}", digits.len(), nx + 2.0 * height, ny + 2.0 * height)));
+        return Err(Error::Options(format!(
+            "a {}-digit number {height:.0} px tall needs about {:.0}×{:.0} px; the photo is {w}×{h}",
+            digits.len(),
+            nx + 2.0 * height,
+            ny + 2.0 * height
+        )));
     }
     // The number somewhere on the photo, a sheet around it with a margin of 0.6–2 digit heights.
     let shift = [height + rng.random::<f64>() * (w as f64 - nx - 2.0 * height), height + rng.random::<f64>() * (h as f64 - ny - 2.0 * height)];
