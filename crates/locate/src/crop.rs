@@ -1,6 +1,5 @@
 //! The square crop around a found digit, and resampling it onto a network's grid.
 
-use crate::gray::quantile;
 use crate::{Found, Gray};
 
 /// The fraction of the crop's side that the digit's longer side takes (MNIST's 20 px digit
@@ -36,7 +35,13 @@ impl Crop {
     /// contrast stretched, the median (its background) to 0 and the 99th percentile (its ink)
     /// to 1 ([`Gray::stretch`]). `synth`'s training crops and `nets::trace` both call this.
     pub fn grid(&self, img: &Gray, n: usize) -> Gray {
-        let mut grid = self.sample(img, n);
+        self.grid_over(img, n, img.median())
+    }
+
+    /// [`Crop::grid`] with the value of parts outside the image given (`img.median()`, computed
+    /// once by a caller cutting many crops of one image).
+    pub fn grid_over(&self, img: &Gray, n: usize, outside: f32) -> Gray {
+        let mut grid = self.sample_over(img, n, outside);
         grid.stretch(0.5, 0.99);
         grid
     }
@@ -57,7 +62,11 @@ impl Crop {
     /// of bilinear samples over its area (enough of them to cover every input pixel when
     /// shrinking). Parts outside the image take the image's median (its background).
     pub fn sample(&self, img: &Gray, n: usize) -> Gray {
-        let outside = quantile(&img.data, 0.5);
+        self.sample_over(img, n, img.median())
+    }
+
+    /// [`Crop::sample`] with the value of parts outside the image given.
+    pub fn sample_over(&self, img: &Gray, n: usize, outside: f32) -> Gray {
         let cell = self.side / n as f64;
         let sub = (cell.ceil() as usize + 1).clamp(2, 16);
         let mut out = Gray::new(n, n, 0.0);

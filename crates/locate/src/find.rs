@@ -84,6 +84,21 @@ pub fn find(img: &Gray, opts: &LocateOptions) -> Result<Found, Error> {
 /// into an earlier candidate starts none of its own. For a caller that can check a candidate (a
 /// network tracing its crop) where clutter competes with the digit.
 pub fn find_all(img: &Gray, opts: &LocateOptions, k: usize) -> Result<Vec<Found>, Error> {
+    Ok(find_all_gaps(img, opts, &[(opts.merge_gap, k)])?.remove(0))
+}
+
+/// [`find_all`] for several merge gaps at once: for each `(merge_gap, k)` of `gaps`, the `k`
+/// best candidates with pieces merged within that gap (`opts.merge_gap` is not used). The ink
+/// is found once, so asking for the pieces alone and merged costs one search.
+pub fn find_all_gaps(img: &Gray, opts: &LocateOptions, gaps: &[(f64, usize)]) -> Result<Vec<Vec<Found>>, Error> {
+    let (pieces, scores) = scored_pieces(img, opts)?;
+    let mut order: Vec<usize> = (0..pieces.len()).collect();
+    order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
+    Ok(gaps.iter().map(|&(merge_gap, k)| candidates(&pieces, &order, merge_gap, k, opts.min_side)).collect())
+}
+
+/// The ink's pieces of `img` and how digit-like each is.
+fn scored_pieces(img: &Gray, opts: &LocateOptions) -> Result<(Vec<Piece>, Vec<f64>), Error> {
     if img.width == 0 || img.height == 0 || img.data.len() != img.width * img.height {
         return Err(Error::BadImage(format!("{}×{} with {} values", img.width, img.height, img.data.len())));
     }
@@ -118,30 +133,34 @@ pub fn find_all(img: &Gray, opts: &LocateOptions, k: usize) -> Result<Vec<Found>
         let span = w.max(h) / img.width.min(img.height) as f64;
         p.strength(&evidence, img) * (3.0 * p.roundness(img.width)).min(1.0) / (1.0 + (span / 0.75).powi(4))
     };
-    let mut order: Vec<usize> = (0..pieces.len()).collect();
-    order.sort_by(|&a, &b| score(&pieces[b]).total_cmp(&score(&pieces[a])));
+    let scores = pieces.iter().map(score).collect();
+    Ok((pieces, scores))
+}
+
+/// The `k` best candidates of `pieces` (`order`: best first), pieces merged within `merge_gap`.
+fn candidates(pieces: &[Piece], order: &[usize], merge_gap: f64, k: usize, min_side: f64) -> Vec<Found> {
     let mut found: Vec<Found> = Vec::new();
     // Pieces already part of a candidate do not start one of their own.
     let mut used = vec![false; pieces.len()];
-    for &main in &order {
+    for &main in order {
         if found.len() == k {
             break;
         }
         if used[main] {
             continue;
         }
-        let taken = grow(&pieces, main, opts.merge_gap);
-        let digit = merged(&pieces, &taken);
+        let taken = grow(pieces, main, merge_gap);
+        let digit = merged(pieces, &taken);
         // A piece much smaller than the box it was merged into may be a digit of its own
         // beside larger clutter: it keeps its chance to start a candidate.
         for (i, _) in taken.iter().enumerate().filter(|(_, t)| **t) {
             used[i] |= side(&pieces[i].bbox) >= OWN_CANDIDATE * digit.size();
         }
-        if digit.size() >= opts.min_side {
+        if digit.size() >= min_side {
             found.push(digit);
         }
     }
-    Ok(found)
+    found
 }
 
 /// A merged piece whose side is under this fraction of its candidate's may start a

@@ -64,6 +64,11 @@ impl Gray {
         quantile(&self.data, 0.5) > 0.5
     }
 
+    /// The median value (nearest rank): a photo's background.
+    pub fn median(&self) -> f32 {
+        quantile(&self.data, 0.5)
+    }
+
     /// `1 − v` for every pixel.
     pub fn invert(&mut self) {
         self.data.iter_mut().for_each(|v| *v = 1.0 - *v);

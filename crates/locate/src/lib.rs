@@ -41,7 +41,7 @@ mod gray;
 mod order;
 
 pub use crop::{Crop, DIGIT_FILL};
-pub use find::{Found, LocateOptions, dark_ink, find, find_all};
+pub use find::{Found, LocateOptions, dark_ink, find, find_all, find_all_gaps};
 pub use gray::Gray;
 pub use order::reading_order;
 

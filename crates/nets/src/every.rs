@@ -13,7 +13,7 @@ use dmp::Solver;
 use locate::{Crop, Found, Gray, LocateOptions};
 use rayon::prelude::*;
 
-use crate::trace::{Candidate, Scored, cut, finish, inverted_copy, score, ways};
+use crate::trace::{Candidate, Scored, cut, cut_over, finish, inverted_copy, score, ways};
 use crate::{Error, Label, Model, TraceOptions, Traced};
 
 /// How [`trace_every`] looks for digits.
@@ -139,28 +139,26 @@ fn candidates(image: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec
     let view = if inverted { inverted_copy(image) } else { image.clone() };
     // Each piece alone (digits of a number often nearly touch), pieces merged when they
     // nearly touch (a digit's strokes), and the locator's usual merges.
+    let gaps = [(0.0, every.max_candidates), (every.merge_gap, every.max_candidates / 2), (LocateOptions::default().merge_gap, every.max_candidates / 4)];
+    let gaps = gaps.map(|(g, k)| (g, k.max(1)));
+    let opts = LocateOptions { min_side: every.min_size, ..LocateOptions::default() };
+    let all = match locate::find_all_gaps(&view, &opts, &gaps) {
+        Ok(f) => f,
+        Err(locate::Error::NoInk { .. }) => return Ok((Vec::new(), false)),
+        Err(e) => return Err(e.into()),
+    };
+    let truncated = all.iter().zip(&gaps).any(|(f, (_, k))| f.len() == *k);
     let mut found: Vec<Found> = Vec::new();
-    let mut truncated = false;
-    for (merge_gap, k) in
-        [(0.0, every.max_candidates), (every.merge_gap, every.max_candidates / 2), (LocateOptions::default().merge_gap, every.max_candidates / 4)]
-    {
-        let opts = LocateOptions { merge_gap, min_side: every.min_size, ..LocateOptions::default() };
-        let more = match locate::find_all(&view, &opts, k.max(1)) {
-            Ok(f) => f,
-            Err(locate::Error::NoInk { .. }) => return Ok((Vec::new(), false)),
-            Err(e) => return Err(e.into()),
-        };
-        truncated |= more.len() == k.max(1);
-        for f in more {
-            if !found.iter().any(|c| c.bbox == f.bbox) {
-                found.push(f);
-            }
+    for f in all.into_iter().flatten() {
+        if !found.iter().any(|c| c.bbox == f.bbox) {
+            found.push(f);
         }
     }
     found.retain(|f| f.size() >= every.min_size);
+    let outside = view.median();
     let candidate = |found: Found| {
         let crop = Crop::around(&found);
-        let grid = cut(&view, &crop);
+        let grid = cut_over(&view, &crop, outside);
         Candidate { found, crop, inverted, grid }
     };
     Ok((found.into_iter().map(candidate).collect(), truncated))

@@ -152,7 +152,14 @@ impl Head {
 pub(crate) fn one_path(layout: Layout, solver: &Solver, params: &[f64], points: usize) -> Result<DMatrix<f64>, Error> {
     let grid = dmp::path::uniform_grid(points);
     Ok(match layout.kind {
-        Kind::ArcLength => dmp::AlDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &grid)?.y,
+        // The path is linear in the parameters on a fixed grid (`Y = Φ p`, docs/dmp.md): Φ of
+        // each grid is computed once per process, and a path is then a product instead of an
+        // integration (the same values to rounding: `dmp`'s tests hold Φ to the integrator).
+        Kind::ArcLength => {
+            dmp::AlDmp::from_vec(params, layout.dim, layout.n_basis)?;
+            static PHI: std::sync::OnceLock<dmp::PhiCache> = std::sync::OnceLock::new();
+            PHI.get_or_init(dmp::PhiCache::new).get(solver, Kind::ArcLength, &grid, layout.dim)?.apply(params)?
+        }
         Kind::Time => {
             let t: Vec<f64> = grid.iter().map(|u| u * solver.config().tau).collect();
             dmp::TimeDmp::from_vec(params, layout.dim, layout.n_basis)?.integrate(solver, &t)?.y

@@ -147,7 +147,12 @@ impl Default for TraceOptions {
 /// The crop's grid as the network reads it (`Crop::grid`), quantized as the training images
 /// were stored (u8), so both see the same levels.
 pub(crate) fn cut(image: &Gray, crop: &Crop) -> Gray {
-    let mut grid = crop.grid(image, synth::PATCH);
+    cut_over(image, crop, image.median())
+}
+
+/// [`cut`] with the image's median given (computed once for many crops of one image).
+pub(crate) fn cut_over(image: &Gray, crop: &Crop, outside: f32) -> Gray {
+    let mut grid = crop.grid_over(image, synth::PATCH, outside);
     quantize(&mut grid);
     grid
 }
@@ -317,9 +322,10 @@ fn candidates_one_way(image: &Gray, inverted: bool) -> Result<Vec<Candidate>, lo
             found.push(f);
         }
     }
+    let outside = view.median();
     let candidate = |found: Found| {
         let crop = Crop::around(&found);
-        let grid = cut(&view, &crop);
+        let grid = cut_over(&view, &crop, outside);
         Candidate { found, crop, inverted, grid }
     };
     Ok(found.into_iter().map(candidate).collect())
@@ -519,6 +525,7 @@ const REFINE_ROUNDS: usize = 3;
 /// (1 ± `step`), 27 windows in one batch, and keeps the best; the step starts at 1/8 and halves.
 pub fn refine_window(view: &Gray, mut crop: Crop, verifier: &crate::Verifier) -> Result<Crop, Error> {
     let n = synth::PATCH;
+    let outside = view.median();
     let mut step = 0.125;
     for _ in 0..REFINE_ROUNDS {
         let mut tried = Vec::with_capacity(27);
@@ -531,7 +538,7 @@ pub fn refine_window(view: &Gray, mut crop: Crop, verifier: &crate::Verifier) ->
                 }
             }
         }
-        let grids: Vec<f32> = tried.iter().flat_map(|c| cut(view, c).data).collect();
+        let grids: Vec<f32> = tried.iter().flat_map(|c| cut_over(view, c, outside).data).collect();
         let logits = verifier.logits(&Tensor::from_vec(grids, (tried.len(), 1, n, n), &Device::Cpu)?)?;
         // The unmoved window comes first, so a tie keeps it.
         let best = (0..tried.len()).fold(0, |b, i| if logits[i] > logits[b] { i } else { b });
