@@ -78,6 +78,26 @@ def test_snapping_puts_the_path_on_the_rings_centre_line_and_can_be_turned_off(m
     np.testing.assert_array_equal(model.predict(ring_image(), snap=False)[0].parameters, doc["digits"][0]["parameters"])
 
 
+def test_a_number_is_read_left_to_right_as_the_command_line_reads_it(model, xtask, tmp_path):
+    # Three dark rings side by side on a 240 × 120 sheet, given right to left: read left to
+    # right, each on its own ring, the same document as the command line's.
+    centres = [(180.0, 62.0), (120.0, 58.0), (60.0, 60.0)]
+    rings = [ring_image(size=240, centre=c, radii=(11.0, 16.0)).astype(np.int32) for c in centres]
+    pixels = np.max(rings, axis=0)[:120].astype(np.uint8)
+    pixels = 255 - pixels
+    reading = model.predict(pixels)
+    assert len(reading) == 3 and len(reading.text) == 3
+    xs = [p.bbox[0] for p in reading]
+    assert xs == sorted(xs) and abs((reading[0].bbox[0] + reading[0].bbox[2]) / 2 - 60) < 3
+    for p, (cx, cy) in zip(reading, sorted(centres)):
+        r = np.hypot((p.path[:, 0] - cx) / 11, (p.path[:, 1] - cy) / 16)
+        assert np.max(np.abs(r - 1.0)) * 11 < 2.0
+    write_png_gray(tmp_path / "rings.png", pixels)
+    xtask("predict", str(tmp_path / "rings.png"), "--out", str(tmp_path / "out"))
+    text = (tmp_path / "out" / "rings.path.json").read_text()
+    assert reading.document(str(tmp_path / "rings.png"), json.loads(text)["model"]) == text
+
+
 def test_polarity_can_be_forced(model):
     light = ring_image()
     assert not model.predict(light)[0].inverted

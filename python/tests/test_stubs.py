@@ -76,7 +76,7 @@ def test_stubs_and_module_name_the_same_things():
         if isinstance(node, ast.ClassDef):
             cls = getattr(_native, node.name)
             attrs = {i.target.id for i in node.body if isinstance(i, ast.AnnAssign)}
-            defs = {i.name for i in node.body if isinstance(i, ast.FunctionDef)} - {"__init__"}
+            defs = {i.name for i in node.body if isinstance(i, ast.FunctionDef) and not i.name.startswith("_")}
             inherited = set(dir(Exception)) if issubclass(cls, Exception) else set()
             runtime = {n for n in dir(cls) if not n.startswith("_")} - inherited
             assert attrs | defs == runtime, node.name
