@@ -77,20 +77,6 @@ fn measure(predictor: &im2path::Predictor, photo: &NumberPhoto, writer: &str) ->
         matched_to.push(m);
     }
     let matched = matched_to.iter().flatten().count();
-    if std::env::var_os("IM2PATH_DEBUG_NUM").is_some() {
-        let th: Vec<f64> = photo.digits.iter().map(|d| d.bbox[3] - d.bbox[1]).collect();
-        for (j, d) in reading.digits.iter().enumerate() {
-            let b = boxes[j];
-            eprintln!(
-                "DBG {} h {:.0} truth_h {:.0} logit {:.2} label {:?}",
-                if matched_to.contains(&Some(j)) { "hit" } else { "spur" },
-                b[3] - b[1],
-                th[0],
-                d.traced.digit_logit.unwrap_or(0.0),
-                d.label.map(|l| (l.digit, (l.probability * 100.0).round()))
-            );
-        }
-    }
     let in_order = matched == photo.digits.len() && boxes.len() == matched && matched_to.iter().flatten().enumerate().all(|(k, &j)| k == j);
     let mut dtw_px = Vec::new();
     for (t, m) in photo.digits.iter().zip(&matched_to) {
@@ -116,11 +102,6 @@ pub fn run(predictor: &im2path::Predictor, dir: &Path, part: WriterPart, results
     for (i, digits) in numbers.iter().enumerate() {
         let photo = number_photo(digits, &NumberOptions { seed: seed * 1000 + i as u64, ..NumberOptions::default() })?;
         // One photo at a time (as a user's folder is read): the time is one photo's.
-        if std::env::var("IM2PATH_PHOTO").is_ok_and(|v| v == i.to_string()) {
-            let bytes: Vec<u8> = photo.image.data.iter().map(|v| (v * 255.0).round() as u8).collect();
-            image::save_buffer("/tmp/photo.png", &bytes, 480, 320, image::ExtendedColorType::L8)?;
-            eprintln!("truth {:?}", photo.digits.iter().map(|d| (d.label, d.bbox.map(|v| v.round()))).collect::<Vec<_>>());
-        }
         let (row, reading) = measure(predictor, &photo, &digits[0].writer).with_context(|| format!("photo {i}"))?;
         if shown.len() < 8 && (i % 15 == 0 || !row.exact) {
             shown.push((photo, reading, format!("{}: {} read {}", i, row.truth, row.read)));

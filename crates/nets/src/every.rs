@@ -105,12 +105,8 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
         let n = synth::PATCH;
         let stacked: Vec<f32> = candidates.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
         let logits = verifier.logits(&Tensor::from_vec(stacked, (candidates.len(), 1, n, n), &Device::Cpu)?)?;
-        let kept = distinct(&candidates, &logits, every);
-        if std::env::var_os("IM2PATH_DEBUG").is_some() {
-            for (i, c) in candidates.iter().enumerate() {
-                eprintln!("cand {i} inv {inverted} bbox {:?} logit {:.2} kept {}", c.found.bbox.map(|v| v.round()), logits[i], kept.contains(&i));
-            }
-        }
+        let view = if inverted { inverted_copy(image) } else { image.clone() };
+        let kept = distinct(&view, &candidates, &logits, every);
         if kept.is_empty() {
             continue;
         }
@@ -169,8 +165,9 @@ fn candidates(image: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec
 /// digit-like down, each overlapping every better kept one by at most
 /// [`EveryOptions::same_digit`] of the smaller box; at most [`EveryOptions::max_digits`]. Of
 /// several, those under [`SMALL_BESIDE`] of the tallest one's height are dropped (a speck or
-/// a word of small print beside a number's digits).
-fn distinct(candidates: &[Candidate], logits: &[f64], every: &EveryOptions) -> Vec<usize> {
+/// a word of small print beside a number's digits), and so are those with ink close above or
+/// below them ([`crowded`], more than [`CROWDED`]: a word inside a page of text).
+fn distinct(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &EveryOptions) -> Vec<usize> {
     let accepted: Vec<usize> = (0..candidates.len()).filter(|&i| logits[i] >= 0.0).collect();
     let area = |b: &[f64; 4]| (b[2] - b[0]) * (b[3] - b[1]);
     let holds_two = |i: usize| {
@@ -196,6 +193,7 @@ fn distinct(candidates: &[Candidate], logits: &[f64], every: &EveryOptions) -> V
     let height = |i: usize| candidates[i].found.bbox[3] - candidates[i].found.bbox[1];
     let tallest = kept.iter().map(|&i| height(i)).fold(0.0, f64::max);
     kept.retain(|&i| height(i) >= SMALL_BESIDE * tallest);
+    kept.retain(|&i| crowded(view, &candidates[i].found.bbox) <= CROWDED);
     join_lines(candidates, logits, every, kept)
 }
 
@@ -229,6 +227,43 @@ fn join_lines(candidates: &[Candidate], logits: &[f64], every: &EveryOptions, mu
 /// See [`join_lines`]: the least verifier logit of a doubted candidate taken for a digit
 /// because it sits in a line of digits.
 const IN_LINE_LOGIT: f64 = -8.0;
+
+/// The share of ink in the bands above and below `bbox` (each from 0.1 to [`CROWD_REACH`] of
+/// its height away, as wide as it), in `view` (light ink): near 0 for a number's digit on a
+/// sheet, more for a word inside a page of text. Ink is what lies above the midpoint of the
+/// box's median (its paper) and its brightest 1 %.
+fn crowded(view: &Gray, bbox: &[f64; 4]) -> f64 {
+    let [x0, y0, x1, y1] = *bbox;
+    let h = y1 - y0;
+    let clip = |v: f64, n: usize| (v.max(0.0) as usize).min(n);
+    let (cx0, cx1) = (clip(x0, view.width), clip(x1, view.width));
+    let inside: Vec<f32> = (clip(y0, view.height)..clip(y1, view.height)).flat_map(|y| (cx0..cx1).map(move |x| view.get(x, y))).collect();
+    if inside.len() < 4 {
+        return 0.0;
+    }
+    let mut sorted = inside.clone();
+    sorted.sort_by(f32::total_cmp);
+    let (paper, ink) = (sorted[sorted.len() / 2], sorted[(sorted.len() * 99) / 100]);
+    let level = paper + 0.5 * (ink - paper);
+    let bands = [(y0 - CROWD_REACH * h, y0 - 0.1 * h), (y1 + 0.1 * h, y1 + CROWD_REACH * h)];
+    let (mut inked, mut total) = (0usize, 0usize);
+    for (a, b) in bands {
+        for y in clip(a, view.height)..clip(b, view.height) {
+            for x in cx0..cx1 {
+                total += 1;
+                inked += usize::from(view.get(x, y) > level);
+            }
+        }
+    }
+    if total == 0 { 0.0 } else { inked as f64 / total as f64 }
+}
+
+/// See [`crowded`]: how far above and below a digit its bands reach, in its heights.
+const CROWD_REACH: f64 = 0.5;
+/// See [`distinct`]: the most ink in a kept digit's bands ([`crowded`]). Chosen with
+/// [`CROWD_REACH`] on the tuning writers of `eval --numbers` (reach 0.4–0.8 × limit 0.02–0.12
+/// tried; 0.5 × 0.09 found the most strings whole, 87.5 %, at 99.1 % precision).
+const CROWDED: f64 = 0.09;
 
 /// See [`distinct`]: the least height of a digit beside others, as a share of the tallest's
 /// (chosen on the tuning writers of `eval --numbers`: small print is under 0.4 of a number's
