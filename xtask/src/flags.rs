@@ -138,6 +138,8 @@ pub enum Suite {
     Infer,
     /// DTW of 500-point pairs (peer: dtaidistance).
     Dtw,
+    /// `predict`'s time per photo: one digit at 200 and 640 px, a cold start, numbers.
+    Predict,
     /// All of them.
     All,
 }

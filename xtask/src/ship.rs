@@ -81,10 +81,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "machine": crate::reproduce::machine(),
     });
     let mut doc = doc;
-    if let Some(record) = kept_verifier(&args.out) {
-        // Shipping new weights into a folder with a verifier keeps it (it reads crops, not the
-        // network) and its record.
-        doc["verifier"] = record;
+    // Shipping new weights into a folder with a verifier or a reader keeps them (they read
+    // crops, not the network) and their records.
+    for (file, key) in [(nets::VERIFIER_FILE, "verifier"), (nets::READER_FILE, "reader")] {
+        if let Some(record) = kept_record(&args.out, file, key) {
+            doc[key] = record;
+        }
     }
     write_atomic(&args.out.join("model.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     let size = std::fs::metadata(args.out.join("best.safetensors"))?.len();
@@ -100,14 +102,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The verifier record of the model folder `out`'s current `model.json`, when its verifier
-/// file is there too.
-fn kept_verifier(out: &std::path::Path) -> Option<serde_json::Value> {
-    if !out.join(nets::VERIFIER_FILE).is_file() {
+/// The record `key` of the model folder `out`'s current `model.json`, when `file` is there too.
+fn kept_record(out: &std::path::Path, file: &str, key: &str) -> Option<serde_json::Value> {
+    if !out.join(file).is_file() {
         return None;
     }
     let old: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("model.json")).ok()?).ok()?;
-    old.get("verifier").cloned()
+    old.get(key).cloned()
 }
 
 #[cfg(test)]

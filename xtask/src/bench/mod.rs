@@ -2,6 +2,7 @@
 //! the machine they ran on, to `docs/results/bench.json` and `bench.md`.
 
 mod peer;
+mod predict;
 mod speed;
 
 use std::path::Path;
@@ -30,12 +31,14 @@ pub fn run(out: &Path, suite: Suite, peers: &[Peer]) -> anyhow::Result<()> {
         Suite::Train => speed::train(out, peers),
         Suite::Infer => speed::infer(out, peers),
         Suite::Dtw => speed::dtw(out, peers),
+        Suite::Predict => predict::run(out),
         Suite::All => {
             micro(out)?;
             gen_data(out)?;
             speed::train(out, peers)?;
             speed::infer(out, peers)?;
-            speed::dtw(out, peers)
+            speed::dtw(out, peers)?;
+            predict::run(out)
         }
     }
 }
