@@ -65,6 +65,8 @@ pub struct Row {
     pub start_px: f64,
     pub strokes_writer: usize,
     pub strokes_ours: usize,
+    /// How many digits `predict` read in the image (one is right).
+    pub digits_read: usize,
 }
 
 /// Summary of a set of rows.
@@ -76,6 +78,8 @@ pub struct Summary {
     pub shape_px: f64,
     pub start_px_median: f64,
     pub strokes_equal: f64,
+    /// Share of images read as exactly one digit.
+    pub one_digit: f64,
 }
 
 fn summarize(rows: &[&Row]) -> Summary {
@@ -90,6 +94,7 @@ fn summarize(rows: &[&Row]) -> Summary {
         shape_px: mean(|r| r.shape_px),
         start_px_median: starts.get(starts.len() / 2).copied().unwrap_or(f64::NAN),
         strokes_equal: rows.iter().filter(|r| r.strokes_ours == r.strokes_writer).count() as f64 / n,
+        one_digit: rows.iter().filter(|r| r.digits_read == 1).count() as f64 / n,
     }
 }
 
@@ -134,9 +139,18 @@ pub fn measure(
     jobs.par_iter()
         .map(|(d, rendering)| {
             let shown = synth::pen::render(d, *rendering, CHECK_SEED)?;
-            let opts = im2path::PredictOptions { snap, ..im2path::PredictOptions::default() };
-            let predicted = predictor.predict(&shown.image, &opts).with_context(|| format!("writer {} instance {}", d.writer, d.instance))?;
-            let ours: Vec<DMatrix<f64>> = predicted.strokes.into_iter().map(|s| s.path_px).collect();
+            // As `predict` reads it: every digit found (one is right), their strokes in reading
+            // order; where none is found, the single-digit search's (and `digits_read` says 0).
+            let predict = im2path::PredictOptions { snap, ..im2path::PredictOptions::default() };
+            let read = im2path::ReadOptions { predict: predict.clone(), ..im2path::ReadOptions::default() };
+            let context = || format!("writer {} instance {}", d.writer, d.instance);
+            let reading = predictor.read(&shown.image, &read).with_context(context)?;
+            let digits_read = reading.digits.len();
+            let ours: Vec<DMatrix<f64>> = if digits_read == 0 {
+                predictor.predict(&shown.image, &predict).with_context(context)?.strokes.into_iter().map(|s| s.path_px).collect()
+            } else {
+                reading.digits.into_iter().flat_map(|p| p.strokes).map(|s| s.path_px).collect()
+            };
             let [dtw_px, dtw_undirected_px, shape_px, start_px] = compare(&ours, &shown.strokes)?;
             let row = Row {
                 writer: d.writer.clone(),
@@ -149,6 +163,7 @@ pub fn measure(
                 start_px,
                 strokes_writer: shown.strokes.len(),
                 strokes_ours: ours.len(),
+                digits_read,
             };
             Ok((row, shown.image, shown.strokes, ours))
         })
@@ -224,7 +239,7 @@ fn markdown(r: &Report) -> String {
         "# The writer's own motion: DTW to the pen path on held-out writers\n\nProduced by `cargo xtask {}` on the development machine (2 cores, AMD EPYC, no GPU).\n\
          Data: tablet recordings of {} ({} part: writers {}; the split is `synth::pen::WriterSplit::of`, by writer).\n\n\
          Each digit is drawn from the writer's strokes (`synth::pen::render`): `plain-40` about 24 px tall, white on black in a 40 px image; \
-         `sheet-200` about 28 px tall, dark ink on a lit sheet in a 200 px JPEG. It is traced as `predict` traces it (defaults, snapped), and our strokes \
+         `sheet-200` about 28 px tall, dark ink on a lit sheet in a 200 px JPEG. It is read as `predict` reads it (every digit found, defaults, snapped; an image read as more than one digit gives all their strokes, in reading order), and our strokes \
          and the writer's, each resampled every {STEP_PX} px and joined in writing order, are compared: DTW (cost / (n + m), the paper's), the same with \
          our direction reversed where closer, the order-free shape distance (mean closest-point distance both ways), the start-point error and whether \
          the stroke counts agree.\n\n",
@@ -237,18 +252,19 @@ fn markdown(r: &Report) -> String {
         r.writers.join(", ")
     );
     s +=
-        "| model | rendering | n | DTW px | DTW, direction forgiven | shape px | start error, median px | strokes equal |\n|---|---|---|---|---|---|---|---|\n";
+        "| model | rendering | n | DTW px | DTW, direction forgiven | shape px | start error, median px | strokes equal | read as one digit |\n|---|---|---|---|---|---|---|---|---|\n";
     for (m, per) in &r.models {
         for (rendering, sum) in per {
             let a = &sum.all;
             s += &format!(
-                "| `{m}` | {rendering} | {} | {:.2} | {:.2} | {:.2} | {:.1} | {:.0} % |\n",
+                "| `{m}` | {rendering} | {} | {:.2} | {:.2} | {:.2} | {:.1} | {:.0} % | {:.1} % |\n",
                 a.n,
                 a.dtw_px,
                 a.dtw_undirected_px,
                 a.shape_px,
                 a.start_px_median,
-                100.0 * a.strokes_equal
+                100.0 * a.strokes_equal,
+                100.0 * a.one_digit
             );
         }
     }
