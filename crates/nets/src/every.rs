@@ -128,9 +128,9 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
     Ok(Every { digits: Vec::new(), candidates: read, truncated })
 }
 
-/// The locator's candidates one way round: pieces merged within [`EveryOptions::merge_gap`],
-/// and the locator's usual merges, each once, none under [`EveryOptions::min_size`]; and
-/// whether the locator had more than it was asked for.
+/// The locator's candidates one way round: each piece alone, pieces merged within
+/// [`EveryOptions::merge_gap`], and the locator's usual merges, each box once, none under
+/// [`EveryOptions::min_size`]; and whether the locator had more than it was asked for.
 fn candidates(image: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<Candidate>, bool), Error> {
     let view = if inverted { inverted_copy(image) } else { image.clone() };
     // Each piece alone (digits of a number often nearly touch), pieces merged when they
