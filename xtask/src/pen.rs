@@ -251,8 +251,7 @@ fn markdown(r: &Report) -> String {
         },
         r.writers.join(", ")
     );
-    s +=
-        "| model | rendering | n | DTW px | DTW, direction forgiven | shape px | start error, median px | strokes equal | read as one digit |\n|---|---|---|---|---|---|---|---|---|\n";
+    s += "| model | rendering | n | DTW px | DTW, direction forgiven | shape px | start error, median px | strokes equal | read as one digit |\n|---|---|---|---|---|---|---|---|---|\n";
     for (m, per) in &r.models {
         for (rendering, sum) in per {
             let a = &sum.all;
