@@ -96,7 +96,8 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
     let solver = Solver::new(model.dmp.clone())?;
     let (mut read, mut truncated) = (0, false);
     for inverted in ways(image, opts.polarity) {
-        let (candidates, cut_short) = candidates(image, inverted, every)?;
+        let view = if inverted { inverted_copy(image) } else { image.clone() };
+        let (candidates, cut_short) = candidates(&view, inverted, every)?;
         truncated |= cut_short;
         read += candidates.len();
         if candidates.is_empty() {
@@ -105,7 +106,6 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
         let n = synth::PATCH;
         let stacked: Vec<f32> = candidates.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
         let logits = verifier.logits(&Tensor::from_vec(stacked, (candidates.len(), 1, n, n), &Device::Cpu)?)?;
-        let view = if inverted { inverted_copy(image) } else { image.clone() };
         let kept = distinct(&view, &candidates, &logits, every);
         if kept.is_empty() {
             continue;
@@ -131,14 +131,14 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
 /// The locator's candidates one way round: each piece alone, pieces merged within
 /// [`EveryOptions::merge_gap`], and the locator's usual merges, each box once, none under
 /// [`EveryOptions::min_size`]; and whether the locator had more than it was asked for.
-fn candidates(image: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<Candidate>, bool), Error> {
-    let view = if inverted { inverted_copy(image) } else { image.clone() };
+/// `view` is the image the right way round (light ink; `inverted` says whether it was flipped).
+fn candidates(view: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<Candidate>, bool), Error> {
     // Each piece alone (digits of a number often nearly touch), pieces merged when they
     // nearly touch (a digit's strokes), and the locator's usual merges.
     let gaps = [(0.0, every.max_candidates), (every.merge_gap, every.max_candidates / 2), (LocateOptions::default().merge_gap, every.max_candidates / 4)];
     let gaps = gaps.map(|(g, k)| (g, k.max(1)));
     let opts = LocateOptions { min_side: every.min_size, ..LocateOptions::default() };
-    let all = match locate::find_all_gaps(&view, &opts, &gaps) {
+    let all = match locate::find_all_gaps(view, &opts, &gaps) {
         Ok(f) => f,
         Err(locate::Error::NoInk { .. }) => return Ok((Vec::new(), false)),
         Err(e) => return Err(e.into()),
@@ -154,7 +154,7 @@ fn candidates(image: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec
     let outside = view.median();
     let candidate = |found: Found| {
         let crop = Crop::around(&found);
-        let grid = cut_over(&view, &crop, outside);
+        let grid = cut_over(view, &crop, outside);
         Candidate { found, crop, inverted, grid }
     };
     Ok((found.into_iter().map(candidate).collect(), truncated))
