@@ -61,9 +61,25 @@ pub(crate) fn rng_for(seed: u64, stream: u64, index: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(mix(seed ^ mix(stream ^ mix(index))))
 }
 
+/// The random stream sample `index` of a dataset of `kind` draws its digit from.
+///
+/// The paper's five kinds share one stream on purpose: at one seed and size, sample *i* of
+/// each is the same drawn digit shown five ways (with time scaling, clutter, grey ink), and
+/// they share the split, so a comparison between them is paired and a model trained on one
+/// kind's training split never meets its training digits in another kind's test split of the
+/// same size. `Handwriting` trains models that are then tested on the paper's kinds (the shipped
+/// pipeline on Table II's test images), so it draws from a stream of its own: its digits are
+/// independent of every paper dataset's at any seed (tested: `crates/synth/tests/it/streams.rs`).
+pub(crate) fn digit_stream(kind: DatasetKind) -> u64 {
+    match kind {
+        DatasetKind::Handwriting => 15,
+        _ => 1,
+    }
+}
+
 /// Generates sample `index` (its own RNG stream, so the result does not depend on threads).
 pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool) -> Result<Sample, Error> {
-    let mut rng = rng_for(ctx.seed, 1, index as u64);
+    let mut rng = rng_for(ctx.seed, digit_stream(ctx.kind), index as u64);
     let jitter = if ctx.kind == DatasetKind::Handwriting { Jitter::WIDE } else { Jitter::PAPER };
     let mut digit_path = crate::latent::draw(digit, &jitter, &mut rng);
 

@@ -14,9 +14,12 @@ proptest! {
         let n = coords.len() / dim;
         let points = DMatrix::from_row_slice(n, dim, &coords[..n * dim]);
         let solver = solver();
+        // A path of two or more points that moves at all must fit; anything else may be refused.
+        let moves = (1..n).any(|i| (0..dim).any(|d| points[(i, d)] != points[(0, d)]));
         for result in [AlDmp::fit(&solver, &points), AlDmp::fit_path_optimal(&solver, &points)] {
-            if let Ok(p) = result {
-                prop_assert!(p.to_vec().iter().all(|v| v.is_finite()));
+            match result {
+                Ok(p) => prop_assert!(p.to_vec().iter().all(|v| v.is_finite())),
+                Err(e) => prop_assert!(!moves, "a moving path of {n} points was refused: {e}"),
             }
         }
     }

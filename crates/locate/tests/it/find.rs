@@ -102,16 +102,17 @@ fn dark_ink_is_told_from_the_strokes_not_from_the_median() {
 }
 
 #[test]
-fn find_all_ranks_the_candidates_and_the_first_is_what_find_returns() {
+fn find_all_ranks_the_stronger_digit_first_with_boxes_of_its_size() {
     use locate::find_all;
     let mut img = Gray::new(240, 160, 0.05);
     ring(&mut img, [60.0, 80.0], 20.0, 2.0, 0.9);
     ring(&mut img, [180.0, 80.0], 12.0, 1.0, 0.6);
     let all = find_all(&img, &LocateOptions::default(), 5).unwrap();
     assert_eq!(all.len(), 2, "{all:?}");
-    assert_eq!(all[0], find(&img, &LocateOptions::default()).unwrap());
+    // The stronger, larger ring first; each box the ring's outer diameter (2 (r + w/2) + 1 px).
     let centres: Vec<[f64; 2]> = all.iter().map(|f| f.centre()).collect();
     assert!((centres[0][0] - 60.0).abs() < 1.0 && (centres[1][0] - 180.0).abs() < 1.0, "{centres:?}");
+    assert!((all[0].size() - 43.0).abs() <= 1.5 && (all[1].size() - 26.0).abs() <= 1.5, "{all:?}");
     assert_eq!(find_all(&img, &LocateOptions::default(), 1).unwrap().len(), 1);
 }
 

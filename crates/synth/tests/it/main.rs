@@ -3,6 +3,7 @@
 
 mod numbers;
 mod pen;
+mod streams;
 mod util;
 
 use dmp::{AlDmp, Config, Solver, path};
@@ -420,21 +421,38 @@ fn corrupt_datasets_are_refused_with_the_array_and_index() {
 
 proptest::proptest! {
     #![proptest_config(proptest::prelude::ProptestConfig { cases: 64, ..Default::default() })]
-    /// Arbitrary corruptions of the path offsets and the splits never panic: either the
-    /// validator refuses them, or every sample's path reads.
+    /// An arbitrary path offset never panics: the validator refuses it, or every sample's path
+    /// reads; and reading a path, validated or not, returns an error rather than panicking.
     #[test]
-    fn corrupted_offsets_and_splits_never_panic(
-        at in 0usize..21, value in -50i64..5000, split_at in 0usize..3, index in 0usize..40,
-    ) {
+    fn corrupted_offsets_never_panic(at in 0usize..21, value in -50i64..5000) {
         let mut d = synth::generate(&opts(DatasetKind::Smnist, 10, &[0, 6]), &|_| {}).unwrap();
-        d.arrays.get_mut(&synth::Array::PathOffsets).unwrap().bytes[at * 8..at * 8 + 8].copy_from_slice(&value.to_le_bytes());
-        let sp = &mut d.manifest.splits;
-        [&mut sp.train, &mut sp.validation, &mut sp.test][split_at].push(index);
-        if d.validate().is_ok() {
-            for i in 0..d.len() {
-                proptest::prop_assert!(d.path(i).is_ok());
+        let bytes = &mut d.arrays.get_mut(&synth::Array::PathOffsets).unwrap().bytes[at * 8..at * 8 + 8];
+        let original = i64::from_le_bytes((&*bytes).try_into().unwrap());
+        bytes.copy_from_slice(&value.to_le_bytes());
+        let valid = d.validate().is_ok();
+        // Offsets must run from 0 to the point count and never fall: changing the first or the
+        // last one, or making one fall, is refused.
+        if value != original && (at == 0 || at == 20 || value < 0) {
+            proptest::prop_assert!(!valid, "offset {at} = {value} (was {original}) passed validation");
+        }
+        for i in 0..d.len() {
+            let read = d.path(i);
+            if valid {
+                proptest::prop_assert!(read.is_ok());
             }
         }
+    }
+
+    /// A split naming a sample twice or out of range is refused, and the sample count and
+    /// every path are unchanged by the attempt.
+    #[test]
+    fn corrupted_splits_are_refused(split_at in 0usize..3, index in 0usize..40) {
+        let mut d = synth::generate(&opts(DatasetKind::Smnist, 10, &[0, 6]), &|_| {}).unwrap();
+        let sp = &mut d.manifest.splits;
+        [&mut sp.train, &mut sp.validation, &mut sp.test][split_at].push(index);
+        let err = d.validate().unwrap_err();
+        let expected = if index < 20 { "in two splits" } else { "out of range" };
+        proptest::prop_assert!(err.contains(expected), "{err}");
     }
 }
 
