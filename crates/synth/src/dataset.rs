@@ -26,6 +26,10 @@ pub const GENERATOR_VERSION: &str = concat!("im2path-synth ", env!("CARGO_PKG_VE
 /// (version 1 folders blended only the strokes, so their targets were not observable).
 pub const FORMAT_VERSION: u32 = 2;
 
+fn stream_before_the_field() -> u64 {
+    1
+}
+
 /// `manifest.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
@@ -39,6 +43,11 @@ pub struct Manifest {
     pub kind: DatasetKind,
     /// Seed of the generator.
     pub seed: u64,
+    /// The random stream each sample's digit is drawn from (with `seed` and the sample's
+    /// index): two datasets with the same stream and seed hold the same drawn digit at the same
+    /// index. Folders written before this field drew every kind's digits from stream 1.
+    #[serde(default = "stream_before_the_field")]
+    pub digit_stream: u64,
     /// Digits included.
     pub digits: Vec<u8>,
     /// Samples per digit.

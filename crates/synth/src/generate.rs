@@ -122,8 +122,8 @@ pub fn check_options(opts: &GenOptions) -> Result<(), Error> {
     Ok(())
 }
 
-/// The 70/15/15 split: a seeded permutation cut at 70 % and 85 %.
-fn split(n: usize, seed: u64) -> Splits {
+/// The 70/15/15 split of `n` samples made with `seed`: a seeded permutation cut at 70 % and 85 %.
+pub fn split(n: usize, seed: u64) -> Splits {
     use rand::RngExt;
     let mut rng = rng_for(seed, 2, 0);
     let mut order: Vec<usize> = (0..n).collect();
@@ -137,6 +137,23 @@ fn split(n: usize, seed: u64) -> Splits {
     }
     let [train, validation, test] = parts;
     Splits { train, validation, test }
+}
+
+/// Whether sample `index` of the dataset `test` holds a digit that the dataset `train` drew for
+/// its training split: the same stream and seed draw the same digit at the same index, and the
+/// digits cycle alike. `train` may be a manifest without its split indices (a model card's):
+/// its split is made again from its size and seed.
+pub fn trained_on_draw(train: &Manifest, test: &Manifest, index: usize) -> bool {
+    if train.kind == crate::DatasetKind::Pen || test.kind == crate::DatasetKind::Pen {
+        return false;
+    }
+    let same_draws = train.digit_stream == test.digit_stream && train.seed == test.seed && index < train.samples;
+    let same_digit = || train.digits[index % train.digits.len()] == test.digits[index % test.digits.len()];
+    let in_train = || {
+        let splits = if train.splits.train.is_empty() { split(train.samples, train.seed) } else { train.splits.clone() };
+        splits.train.binary_search(&index).is_ok()
+    };
+    same_draws && same_digit() && in_train()
 }
 
 /// Generates a dataset in memory; `progress` is called with the number of samples finished.
@@ -207,6 +224,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         generator_version: GENERATOR_VERSION.into(),
         kind,
         seed: opts.seed,
+        digit_stream: sample::digit_stream(kind),
         digits: opts.digits.clone(),
         per_digit: opts.per_digit,
         samples: n,

@@ -49,10 +49,10 @@ pub mod schema;
 use std::path::PathBuf;
 
 pub use background::{BackgroundSource, Photo, load_photos};
-pub use dataset::{Dataset, FORMAT_VERSION, GENERATOR_VERSION, Manifest, Tensor};
+pub use dataset::{Dataset, FORMAT_VERSION, GENERATOR_VERSION, Manifest, Splits, Tensor};
 pub use digits::has_corners;
 pub use folder::IfExists;
-pub use generate::{MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, check_options, estimated_bytes, generate};
+pub use generate::{MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, check_options, estimated_bytes, generate, split, trained_on_draw};
 pub use geometry::{DigitPath, PATCH, PATH_STEP};
 pub use latent::{smnist_latent, smnist_latent_len, smnist_path};
 pub use scene::{Ink, Scene, SceneOptions, scene, strokes};

@@ -577,6 +577,7 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         generator_version: crate::GENERATOR_VERSION.into(),
         kind,
         seed: opts.seed,
+        digit_stream: 11,
         digits: opts.digits.clone(),
         per_digit: opts.renders_train,
         samples: samples.len(),

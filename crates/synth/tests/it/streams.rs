@@ -71,3 +71,29 @@ fn the_paper_kinds_share_their_draws_by_design_and_the_count_sees_it() {
     assert!(matches >= a.len() * 9 / 10, "{matches} of {}", a.len());
     assert_eq!(a.manifest.splits.test, b.manifest.splits.test);
 }
+
+#[test]
+fn trained_on_draw_names_exactly_the_test_digits_whose_drawn_shape_the_training_split_holds() {
+    // A larger s-MNIST set as the "training" data of a model, s-MNIST-TS-BG as the test set:
+    // same stream and seed, so a test digit is seen exactly when its index is in the larger set's
+    // training split; checked against the paths themselves (the same draw is an affine image).
+    let train = synth::generate(&GenOptions { per_digit: 50, digits: DIGITS.to_vec(), seed: 1, ..GenOptions::new(DatasetKind::Smnist) }, &|_| {}).unwrap();
+    let test = dataset(DatasetKind::SmnistTsBg);
+    let mut card = train.manifest.clone();
+    card.splits = synth::Splits { train: vec![], validation: vec![], test: vec![] };
+    assert_eq!(synth::split(train.len(), 1), train.manifest.splits, "the split made again from size and seed");
+    let (seen, unseen): (Vec<usize>, Vec<usize>) = test.manifest.splits.test.iter().partition(|&&i| synth::trained_on_draw(&card, &test.manifest, i));
+    assert!(!seen.is_empty() && !unseen.is_empty(), "{} seen, {} unseen", seen.len(), unseen.len());
+    let same_shape = |i: usize| {
+        affine_residual(&path::resample_uniform(&train.path(i).unwrap(), 48).unwrap(), &path::resample_uniform(&test.path(i).unwrap(), 48).unwrap()) < 1e-6
+    };
+    for &i in &seen {
+        assert!(same_shape(i) && train.manifest.splits.train.contains(&i), "sample {i}");
+    }
+    for &i in &unseen {
+        assert!(!train.manifest.splits.train.contains(&i), "sample {i}");
+    }
+    // Handwriting draws from its own stream: nothing of the paper's sets is seen.
+    let hw = dataset(DatasetKind::Handwriting);
+    assert!((0..test.len()).all(|i| !synth::trained_on_draw(&hw.manifest, &test.manifest, i)));
+}
