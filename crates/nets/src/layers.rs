@@ -145,38 +145,31 @@ pub fn table(arch: Arch, input: usize, outputs: usize, code_width: Option<usize>
 /// VIMEDNet it keeps where things are in the crop (no global pooling): a digit the locator
 /// framed fills the crop's middle, clutter does not.
 pub fn verifier_table(n: usize) -> Vec<Layer> {
-    use Layer::*;
-    let side = ((n - 4) / 2 - 4) / 2;
-    vec![
-        Conv { cin: 1, cout: 8, k: 5, pad: 0 },
-        MaxPool2,
-        Tanh,
-        Conv { cin: 8, cout: 16, k: 5, pad: 0 },
-        MaxPool2,
-        Tanh,
-        Flatten,
-        Linear { fin: 16 * side * side, fout: 32 },
-        Tanh,
-        Linear { fin: 32, fout: 1 },
-    ]
+    classifier_table(n, 8, 1)
 }
 
 /// The layer table of the digit reader ([`crate::Reader`]) for `n × n` crops: the verifier's
 /// shape, twice as wide, to ten logits (one per digit).
 pub fn reader_table(n: usize) -> Vec<Layer> {
+    classifier_table(n, 16, 10)
+}
+
+/// Two 5 × 5 convolutions of `width` and `2 width` channels, each pooled and squashed, then a
+/// hidden layer of `4 width` to `outputs` logits.
+fn classifier_table(n: usize, width: usize, outputs: usize) -> Vec<Layer> {
     use Layer::*;
     let side = ((n - 4) / 2 - 4) / 2;
     vec![
-        Conv { cin: 1, cout: 16, k: 5, pad: 0 },
+        Conv { cin: 1, cout: width, k: 5, pad: 0 },
         MaxPool2,
         Tanh,
-        Conv { cin: 16, cout: 32, k: 5, pad: 0 },
+        Conv { cin: width, cout: 2 * width, k: 5, pad: 0 },
         MaxPool2,
         Tanh,
         Flatten,
-        Linear { fin: 32 * side * side, fout: 64 },
+        Linear { fin: 2 * width * side * side, fout: 4 * width },
         Tanh,
-        Linear { fin: 64, fout: 10 },
+        Linear { fin: 4 * width, fout: outputs },
     ]
 }
 

@@ -34,6 +34,7 @@
 
 mod activation;
 mod checkpoint;
+mod classifier;
 mod conv;
 mod cpu;
 mod data;
@@ -54,6 +55,7 @@ mod train;
 mod verify;
 
 pub use activation::tanh;
+pub use classifier::Crops;
 pub use conv::{Conv2d, conv2d, max_pool2};
 pub use data::{Data, SegmentTargets, sized_images};
 pub use eval::{Checkpoint, Model, Report, SampleError, evaluate, predict_for, score};

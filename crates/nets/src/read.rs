@@ -9,22 +9,15 @@
 
 use std::path::Path;
 
-use candle_core::{D, Device, Tensor, Var};
-use rand::SeedableRng;
-use rand::seq::SliceRandom;
-use rand_chacha::ChaCha8Rng;
+use candle_core::{D, Device, Tensor};
 use serde::{Deserialize, Serialize};
 
+use crate::classifier::{Classifier, Crops};
 use crate::layers::reader_table;
-use crate::model::Stack;
-use crate::optim::{Adam, AdamConfig};
-use crate::{Error, VerifierTraining, checkpoint};
+use crate::{Error, VerifierTraining};
 
 /// The reader's file in a model folder.
 pub const READER_FILE: &str = "reader.safetensors";
-
-/// Parameter names of the reader: `reader.{i}.weight` / `reader.{i}.bias`.
-const PREFIX: &str = "reader.";
 
 /// How a reader is trained: the verifier's settings (epochs, batch, learning rate with cosine
 /// decay, seed).
@@ -65,42 +58,16 @@ pub struct ReaderDoc {
     pub validation: Option<ReaderScores>,
 }
 
-/// Labelled crops: `n` images of `grid × grid` values in [0, 1], row after row, and their digits.
-#[derive(Clone, Debug, Default)]
-pub struct Labelled {
-    /// Side of each crop.
-    pub grid: usize,
-    /// The crops, `n · grid²` values.
-    pub images: Vec<f32>,
-    /// Per crop: its digit, 0–9.
-    pub labels: Vec<u8>,
-}
+/// Crops labelled with their digit, 0–9.
+pub type Labelled = Crops<u8>;
 
-impl Labelled {
-    /// Adds one crop.
+impl Crops<u8> {
+    /// Adds one crop of `digit`.
     pub fn push(&mut self, image: &[f32], digit: u8) -> Result<(), Error> {
-        if image.len() != self.grid * self.grid || digit > 9 {
-            return Err(Error::Input(format!("a reader example of {} values and digit {digit}; needs {}² values and a digit 0–9", image.len(), self.grid)));
+        if digit > 9 {
+            return Err(Error::Input(format!("a reader example of digit {digit}; digits are 0–9")));
         }
-        self.images.extend_from_slice(image);
-        self.labels.push(digit);
-        Ok(())
-    }
-
-    /// Number of crops.
-    pub fn len(&self) -> usize {
-        self.labels.len()
-    }
-
-    /// Whether there are none.
-    pub fn is_empty(&self) -> bool {
-        self.labels.is_empty()
-    }
-
-    fn tensor(&self, rows: &[usize], device: &Device) -> Result<Tensor, Error> {
-        let g2 = self.grid * self.grid;
-        let data: Vec<f32> = rows.iter().flat_map(|&r| self.images[r * g2..(r + 1) * g2].iter().copied()).collect();
-        Ok(Tensor::from_vec(data, (rows.len(), 1, self.grid, self.grid), device)?)
+        self.push_checked(image, digit, WHAT)
     }
 }
 
@@ -116,7 +83,7 @@ pub struct Label {
 /// A trained (or fresh) reader.
 pub struct Reader {
     doc: ReaderDoc,
-    stack: Stack,
+    net: Classifier,
 }
 
 impl std::fmt::Debug for Reader {
@@ -128,13 +95,8 @@ impl std::fmt::Debug for Reader {
 impl Reader {
     /// A fresh reader for `grid × grid` crops, weights drawn from `training.seed`.
     pub fn new(grid: usize, training: ReaderTraining, source: String, device: &Device) -> Result<Reader, Error> {
-        if grid < 16 {
-            return Err(Error::Config(format!("a reader reads crops of at least 16×16, not {grid}×{grid}")));
-        }
-        let layers = reader_table(grid);
-        let tensors = Stack::init(&layers, PREFIX, training.seed, device)?;
-        let stack = Stack::from_tensors(&layers, PREFIX, tensors, "reader")?;
-        Ok(Reader { doc: ReaderDoc { grid, training, source, validation: None }, stack })
+        let net = Classifier::new(reader_table, grid, WHAT, training.seed, device)?;
+        Ok(Reader { doc: ReaderDoc { grid, training, source, validation: None }, net })
     }
 
     /// What its file records.
@@ -150,34 +112,18 @@ impl Reader {
 
     /// A reader from the bytes of its file; `name` starts every error.
     pub fn from_bytes(data: &[u8], name: &str, device: &Device) -> Result<Reader, Error> {
-        let (tensors, doc): (_, ReaderDoc) = checkpoint::parse(data, name, device)?;
-        if doc.grid < 16 {
-            return Err(Error::Checkpoint(format!("{name}: a reader for {0}×{0} crops", doc.grid)));
-        }
-        let stack = Stack::from_tensors(&reader_table(doc.grid), PREFIX, tensors, "reader").map_err(|e| Error::Checkpoint(format!("{name}: {e}")))?;
-        Ok(Reader { doc, stack })
+        let (net, doc) = Classifier::from_bytes(reader_table, WHAT, |d: &ReaderDoc| d.grid, data, name, device)?;
+        Ok(Reader { doc, net })
     }
 
     /// Writes the weights and the document to `file`, atomically.
     pub fn save(&self, file: &Path) -> Result<(), Error> {
-        let tensors: Vec<(String, Tensor)> = self.stack.params().iter().map(|(n, v)| (n.clone(), v.as_tensor().clone())).collect();
-        checkpoint::save(file, &tensors, &self.doc)
-    }
-
-    /// The ten logits per crop of `crops` `(n, 1, grid, grid)`.
-    fn logits(&self, crops: &Tensor) -> Result<Tensor, Error> {
-        let g = self.doc.grid;
-        match crops.dims() {
-            &[_, 1, h, w] if h == g && w == g => {}
-            d => return Err(Error::Input(format!("a reader reads (n, 1, {g}, {g}) crops, got {d:?}"))),
-        }
-        Ok(self.stack.forward(crops)?)
+        self.net.save(file, &self.doc)
     }
 
     /// The label of each crop of `crops` `(n, 1, grid, grid)`.
     pub fn read(&self, crops: &Tensor) -> Result<Vec<Label>, Error> {
-        let z = self.logits(crops)?.detach().to_vec2::<f32>()?;
-        Ok(z.iter().map(|row| label_of(row)).collect())
+        labels(&self.net.forward(crops)?.detach())
     }
 
     /// Trains a fresh reader on `train` and scores it on `validation`; `observe` hears each
@@ -189,41 +135,29 @@ impl Reader {
         source: String,
         observe: &mut dyn FnMut(usize, f64),
     ) -> Result<Reader, Error> {
-        let device = Device::Cpu;
         if train.is_empty() {
             return Err(Error::Data("a reader needs labelled crops to learn from; none were given".into()));
         }
-        let mut reader = Reader::new(train.grid, training.clone(), source, &device)?;
-        let vars: Vec<Var> = reader.stack.params().iter().map(|(_, v)| v.clone()).collect();
-        let mut adam = Adam::new(vars, AdamConfig { lr: training.lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 })?;
-        let mut rng = ChaCha8Rng::seed_from_u64(training.seed);
-        let mut order: Vec<usize> = (0..train.len()).collect();
-        let steps_per_epoch = train.len().div_ceil(training.batch.max(1));
-        let total = (training.epochs * steps_per_epoch).max(1);
-        for epoch in 0..training.epochs {
-            order.shuffle(&mut rng);
-            let mut sum = 0.0;
-            for (s, rows) in order.chunks(training.batch.max(1)).enumerate() {
-                let step = epoch * steps_per_epoch + s;
-                adam.set_lr(training.lr * 0.5 * (1.0 + (std::f64::consts::PI * step as f64 / total as f64).cos()));
-                let x = train.tensor(rows, &device)?;
-                let labels: Vec<u8> = rows.iter().map(|&r| train.labels[r]).collect();
-                let loss = cross_entropy(&reader.logits(&x)?, &labels)?;
-                sum += loss.to_scalar::<f32>()? as f64 * rows.len() as f64;
-                adam.step(&loss.backward()?)?;
-            }
-            observe(epoch, sum / train.len() as f64);
-        }
+        let mut reader = Reader::new(train.grid, training.clone(), source, &Device::Cpu)?;
+        let loss = |z: &Tensor, rows: &[usize]| cross_entropy(z, &rows.iter().map(|&r| train.labels[r]).collect::<Vec<u8>>());
+        reader.net.fit(train, &training, loss, observe)?;
         if !validation.is_empty() {
-            let all: Vec<usize> = (0..validation.len()).collect();
             let mut predicted = Vec::with_capacity(validation.len());
-            for rows in all.chunks(512) {
-                predicted.extend(reader.read(&validation.tensor(rows, &device)?)?.into_iter().map(|l| l.digit));
+            for z in reader.net.forward_all(validation)? {
+                predicted.extend(labels(&z)?.into_iter().map(|l| l.digit));
             }
             reader.doc.validation = Some(ReaderScores::of(&predicted, &validation.labels));
         }
         Ok(reader)
     }
+}
+
+/// Its name in errors and parameter names (`reader.{i}.weight`).
+const WHAT: &str = "reader";
+
+/// The label of each row of logits `(n, 10)`.
+fn labels(z: &Tensor) -> Result<Vec<Label>, Error> {
+    Ok(z.to_vec2::<f32>()?.iter().map(|row| label_of(row)).collect())
 }
 
 /// The most likely digit of ten logits and its softmax probability.
@@ -248,6 +182,9 @@ fn cross_entropy(z: &Tensor, labels: &[u8]) -> Result<Tensor, Error> {
 
 #[cfg(test)]
 mod tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
     use super::*;
 
     /// The loss equals `−ln softmax(z)[label]` computed in f64, for logits far apart too.

@@ -11,22 +11,15 @@
 
 use std::path::Path;
 
-use candle_core::{Device, Tensor, Var};
-use rand::SeedableRng;
-use rand::seq::SliceRandom;
-use rand_chacha::ChaCha8Rng;
+use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
+use crate::Error;
+use crate::classifier::{Classifier, Crops};
 use crate::layers::{parameter_count, verifier_table};
-use crate::model::Stack;
-use crate::optim::{Adam, AdamConfig};
-use crate::{Error, checkpoint};
 
 /// The verifier's file in a model folder.
 pub const VERIFIER_FILE: &str = "verifier.safetensors";
-
-/// Parameter names of the verifier: `verifier.{i}.weight` / `verifier.{i}.bias`.
-const PREFIX: &str = "verifier.";
 
 /// How a verifier is trained.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -100,49 +93,20 @@ pub struct VerifierDoc {
     pub validation: Option<VerifierScores>,
 }
 
-/// Labelled crops: `n` images of `grid × grid` values in [0, 1], row after row.
-#[derive(Clone, Debug, Default)]
-pub struct Examples {
-    /// Side of each crop.
-    pub grid: usize,
-    /// The crops, `n · grid²` values.
-    pub images: Vec<f32>,
-    /// Per crop: a digit (true) or clutter.
-    pub labels: Vec<bool>,
-}
+/// Crops labelled digit (true) or clutter.
+pub type Examples = Crops<bool>;
 
-impl Examples {
-    /// Adds one crop.
+impl Crops<bool> {
+    /// Adds one crop: a digit (true) or clutter.
     pub fn push(&mut self, image: &[f32], digit: bool) -> Result<(), Error> {
-        if image.len() != self.grid * self.grid {
-            return Err(Error::Input(format!("a verifier example of {} values, not {}²", image.len(), self.grid)));
-        }
-        self.images.extend_from_slice(image);
-        self.labels.push(digit);
-        Ok(())
-    }
-
-    /// Number of crops.
-    pub fn len(&self) -> usize {
-        self.labels.len()
-    }
-
-    /// Whether there are none.
-    pub fn is_empty(&self) -> bool {
-        self.labels.is_empty()
-    }
-
-    fn tensor(&self, rows: &[usize], device: &Device) -> Result<Tensor, Error> {
-        let g2 = self.grid * self.grid;
-        let data: Vec<f32> = rows.iter().flat_map(|&r| self.images[r * g2..(r + 1) * g2].iter().copied()).collect();
-        Ok(Tensor::from_vec(data, (rows.len(), 1, self.grid, self.grid), device)?)
+        self.push_checked(image, digit, "verifier")
     }
 }
 
 /// A trained (or fresh) verifier.
 pub struct Verifier {
     doc: VerifierDoc,
-    stack: Stack,
+    net: Classifier,
 }
 
 impl std::fmt::Debug for Verifier {
@@ -154,13 +118,8 @@ impl std::fmt::Debug for Verifier {
 impl Verifier {
     /// A fresh verifier for `grid × grid` crops, weights drawn from `training.seed`.
     pub fn new(grid: usize, training: VerifierTraining, device: &Device) -> Result<Verifier, Error> {
-        if grid < 16 {
-            return Err(Error::Config(format!("a verifier reads crops of at least 16×16, not {grid}×{grid}")));
-        }
-        let layers = verifier_table(grid);
-        let tensors = Stack::init(&layers, PREFIX, training.seed, device)?;
-        let stack = Stack::from_tensors(&layers, PREFIX, tensors, "verifier")?;
-        Ok(Verifier { doc: VerifierDoc { grid, training, validation: None }, stack })
+        let net = Classifier::new(verifier_table, grid, WHAT, training.seed, device)?;
+        Ok(Verifier { doc: VerifierDoc { grid, training, validation: None }, net })
     }
 
     /// What its file records.
@@ -176,30 +135,19 @@ impl Verifier {
 
     /// A verifier from the bytes of its file; `name` starts every error.
     pub fn from_bytes(data: &[u8], name: &str, device: &Device) -> Result<Verifier, Error> {
-        let (tensors, doc): (_, VerifierDoc) = checkpoint::parse(data, name, device)?;
-        if doc.grid < 16 {
-            return Err(Error::Checkpoint(format!("{name}: a verifier for {0}×{0} crops", doc.grid)));
-        }
-        let stack = Stack::from_tensors(&verifier_table(doc.grid), PREFIX, tensors, "verifier").map_err(|e| Error::Checkpoint(format!("{name}: {e}")))?;
-        Ok(Verifier { doc, stack })
+        let (net, doc) = Classifier::from_bytes(verifier_table, WHAT, |d: &VerifierDoc| d.grid, data, name, device)?;
+        Ok(Verifier { doc, net })
     }
 
     /// Writes the weights and the document to `file`, atomically.
     pub fn save(&self, file: &Path) -> Result<(), Error> {
-        let tensors: Vec<(String, Tensor)> = self.stack.params().iter().map(|(n, v)| (n.clone(), v.as_tensor().clone())).collect();
-        checkpoint::save(file, &tensors, &self.doc)
+        self.net.save(file, &self.doc)
     }
 
     /// One logit per crop of `crops` `(n, 1, grid, grid)`: above 0 it takes the crop for a
     /// digit.
     pub fn logits(&self, crops: &Tensor) -> Result<Vec<f64>, Error> {
-        let g = self.doc.grid;
-        match crops.dims() {
-            &[_, 1, h, w] if h == g && w == g => {}
-            d => return Err(Error::Input(format!("a verifier reads (n, 1, {g}, {g}) crops, got {d:?}"))),
-        }
-        let z = self.stack.forward(crops)?.detach();
-        Ok(z.flatten_all()?.to_vec1::<f32>()?.into_iter().map(f64::from).collect())
+        flat(&self.net.forward(crops)?.detach())
     }
 
     /// Trains a fresh verifier on `train` (digits weighted to balance the two classes) and
@@ -211,39 +159,28 @@ impl Verifier {
             return Err(Error::Data(format!("a verifier needs digits and clutter to learn from; {digits} of {} examples are digits", train.len())));
         }
         let mut verifier = Verifier::new(train.grid, training.clone(), &device)?;
-        let vars: Vec<Var> = verifier.stack.params().iter().map(|(_, v)| v.clone()).collect();
-        let mut adam = Adam::new(vars, AdamConfig { lr: training.lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 })?;
         let digit_weight = (train.len() - digits) as f32 / digits as f32;
-        let mut rng = ChaCha8Rng::seed_from_u64(training.seed);
-        let mut order: Vec<usize> = (0..train.len()).collect();
-        let steps_per_epoch = train.len().div_ceil(training.batch);
-        let total = (training.epochs * steps_per_epoch).max(1);
-        for epoch in 0..training.epochs {
-            order.shuffle(&mut rng);
-            let mut sum = 0.0;
-            for (s, rows) in order.chunks(training.batch).enumerate() {
-                let step = epoch * steps_per_epoch + s;
-                adam.set_lr(training.lr * 0.5 * (1.0 + (std::f64::consts::PI * step as f64 / total as f64).cos()));
-                let x = train.tensor(rows, &device)?;
-                let y: Vec<f32> = rows.iter().map(|&r| if train.labels[r] { 1.0 } else { 0.0 }).collect();
-                let w: Vec<f32> = y.iter().map(|&y| if y > 0.5 { digit_weight } else { 1.0 }).collect();
-                let (y, w) = (Tensor::from_vec(y, (rows.len(), 1), &device)?, Tensor::from_vec(w, (rows.len(), 1), &device)?);
-                let loss = logistic_loss(&verifier.stack.forward(&x)?, &y, &w)?;
-                sum += loss.to_scalar::<f32>()? as f64 * rows.len() as f64;
-                adam.step(&loss.backward()?)?;
-            }
-            observe(epoch, sum / train.len() as f64);
-        }
+        let loss = |z: &Tensor, rows: &[usize]| {
+            let y: Vec<f32> = rows.iter().map(|&r| if train.labels[r] { 1.0 } else { 0.0 }).collect();
+            let w: Vec<f32> = y.iter().map(|&y| if y > 0.5 { digit_weight } else { 1.0 }).collect();
+            let (y, w) = (Tensor::from_vec(y, (rows.len(), 1), &device)?, Tensor::from_vec(w, (rows.len(), 1), &device)?);
+            logistic_loss(z, &y, &w)
+        };
+        verifier.net.fit(train, &training, loss, observe)?;
         if !validation.is_empty() {
-            let all: Vec<usize> = (0..validation.len()).collect();
-            let mut logits = Vec::with_capacity(validation.len());
-            for rows in all.chunks(512) {
-                logits.extend(verifier.logits(&validation.tensor(rows, &device)?)?);
-            }
+            let logits = verifier.net.forward_all(validation)?.iter().map(flat).collect::<Result<Vec<_>, _>>()?.concat();
             verifier.doc.validation = Some(VerifierScores::of(&logits, &validation.labels));
         }
         Ok(verifier)
     }
+}
+
+/// Its name in errors and parameter names (`verifier.{i}.weight`).
+const WHAT: &str = "verifier";
+
+/// A `(n, 1)` tensor of logits as numbers.
+fn flat(z: &Tensor) -> Result<Vec<f64>, Error> {
+    Ok(z.flatten_all()?.to_vec1::<f32>()?.into_iter().map(f64::from).collect())
 }
 
 /// The weighted mean of the logistic loss of logits `z` for labels `y` (0 or 1): per example
