@@ -76,8 +76,12 @@ pub struct Args {
     #[arg(long)]
     pub fresh_per_digit: Option<usize>,
     /// Continue the run in --out from its last checkpoint.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "init")]
     pub resume: bool,
+    /// Start from these weights (another run's or model's best.safetensors, the same
+    /// network) instead of drawing them from --seed: fine-tuning.
+    #[arg(long)]
+    pub init: Option<PathBuf>,
     /// Print the layer table and parameter counts, then exit.
     #[arg(long)]
     pub dry_run: bool,
@@ -150,8 +154,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         )?;
         Ok(())
     };
+    let start = match (&args.init, args.resume) {
+        (Some(file), _) => nets::Start::FineTune(file.clone()),
+        (None, true) => nets::Start::Resume,
+        (None, false) => nets::Start::Fresh,
+    };
     let mut history = Vec::new();
-    let summary = nets::train(&out, &cfg, &dataset, if args.resume { nets::Start::Resume } else { nets::Start::Fresh }, &device, &mut |event| match event {
+    let summary = nets::train(&out, &cfg, &dataset, start, &device, &mut |event| match event {
         Event::EpochStart { epoch, batches } => {
             bar.reset();
             bar.set_length(batches as u64);

@@ -158,6 +158,10 @@ pub struct RunMeta {
     pub dataset_kind: synth::DatasetKind,
     /// Side of the training images.
     pub image_size: usize,
+    /// The checkpoint the first weights came from ([`Start::FineTune`]); none when they were
+    /// drawn from the seed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<String>,
 }
 
 impl RunMeta {
@@ -169,6 +173,7 @@ impl RunMeta {
             dataset_hash: dataset_hash(ds),
             dataset_kind: ds.manifest.kind,
             image_size: ds.manifest.image_size,
+            init: None,
         }
     }
 
@@ -283,13 +288,18 @@ fn fresh_dataset(ds: &Dataset, fresh: FreshData, epoch: usize) -> Result<Dataset
 }
 
 /// Whether [`train`] starts a run or continues one.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Start {
     /// A new run in an empty (or absent) folder; a folder holding a run is refused.
     Fresh,
     /// Continue the run in the folder from its `last.safetensors`, exactly where it stopped;
     /// refused when its settings differ.
     Resume,
+    /// A new run (as `Fresh`) whose first weights are read from this checkpoint, another
+    /// run's or model's `best.safetensors`, instead of drawn from the seed: fine-tuning. The
+    /// network must be the same (layer for layer); the file is named in the run's
+    /// [`RunMeta::init`].
+    FineTune(PathBuf),
 }
 
 /// Settings a run cannot start with are refused before anything is read or written.
@@ -408,9 +418,21 @@ impl Trainer {
         Ok(Trainer { dir: dir.to_path_buf(), net, adam, state })
     }
 
+    /// A new run in `dir` (as [`Trainer::fresh`]) from the weights of checkpoint `init`.
+    fn fine_tune(dir: &Path, cfg: &TrainConfig, init: &Path, device: &Device) -> Result<Trainer, Error> {
+        let (tensors, _): (_, serde_json::Value) = checkpoint::load(init, device)?;
+        let (weights, _, _) = split_optimizer_state(tensors);
+        let net = Net::from_tensors(cfg.net.clone(), weights)
+            .map_err(|e| Error::Checkpoint(format!("{}: not weights of this network to start from ({e})", init.display())))?;
+        let mut t = Trainer::fresh(dir, cfg, device)?;
+        t.adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), cfg.adam)?;
+        t.net = net;
+        Ok(t)
+    }
+
     /// The run in `dir` as its last checkpoint left it, refused if it was trained otherwise
     /// than `meta` says (only the epoch budget may change, unless a schedule depends on it).
-    fn resume(dir: &Path, cfg: &TrainConfig, meta: &RunMeta, device: &Device) -> Result<Trainer, Error> {
+    fn resume(dir: &Path, cfg: &TrainConfig, meta: &RunMeta, device: &Device) -> Result<(Trainer, Option<String>), Error> {
         let last = dir.join(LAST);
         if !last.exists() {
             return Err(Error::Checkpoint(format!("nothing to resume: {} does not exist (start without --resume)", last.display())));
@@ -433,7 +455,7 @@ impl Trainer {
             net.params().iter().map(|(name, _)| find(name).ok_or_else(|| Error::Checkpoint(format!("no optimizer state for {name}")))).collect()
         };
         adam.restore(order(m)?, order(v)?, state.steps)?;
-        Ok(Trainer { dir: dir.to_path_buf(), net, adam, state })
+        Ok((Trainer { dir: dir.to_path_buf(), net, adam, state }, saved.init))
     }
 
     /// Writes `last` (weights, Adam moments, state) and, after a new best, `best` (weights).
@@ -634,10 +656,18 @@ fn index_tensor(rows: &[usize], device: &Device) -> Result<Tensor, Error> {
 /// Trains (or, with [`Start::Resume`], continues) a run in `dir`.
 pub fn train(dir: &Path, cfg: &TrainConfig, ds: &Dataset, start: Start, device: &Device, observe: &mut dyn FnMut(Event<'_>)) -> Result<Summary, Error> {
     check_settings(cfg, ds)?;
-    let setup = Setup::new(cfg, ds, device)?;
+    let mut setup = Setup::new(cfg, ds, device)?;
     let mut t = match start {
         Start::Fresh => Trainer::fresh(dir, cfg, device)?,
-        Start::Resume => Trainer::resume(dir, cfg, &setup.meta, device)?,
+        Start::Resume => {
+            let (t, init) = Trainer::resume(dir, cfg, &setup.meta, device)?;
+            setup.meta.init = init;
+            t
+        }
+        Start::FineTune(init) => {
+            setup.meta.init = Some(init.display().to_string());
+            Trainer::fine_tune(dir, cfg, &init, device)?
+        }
     };
     write_atomic(&dir.join("config.json"), serde_json::to_string_pretty(&setup.meta).unwrap_or_default().as_bytes())?;
     let mut early_stopped = false;

@@ -719,3 +719,31 @@ fn a_code_width_widens_only_the_decoders_narrow_layers_and_survives_a_checkpoint
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
+
+#[test]
+fn fine_tuning_starts_from_the_given_weights_and_records_them() {
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let dev = cpu();
+    let (a, b) = (temp_dir("pretrained"), temp_dir("fine-tuned"));
+    let cfg = train_config(Arch::Vimednet, LossKind::Path, 2);
+    nets::train(&a, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
+    // One epoch at a learning rate far below f32's resolution of the weights: they stay the
+    // weights of a's best checkpoint, which a fresh draw from the same seed is not.
+    let still = TrainConfig { epochs: 1, adam: AdamConfig { lr: 1e-30, ..cfg.adam }, ..cfg.clone() };
+    let init = a.join("best.safetensors");
+    nets::train(&b, &still, &ds, nets::Start::FineTune(init.clone()), &dev, &mut |_| {}).unwrap();
+    let (ma, mb) = (Model::load(&a, nets::Checkpoint::Best, &dev).unwrap(), Model::load(&b, nets::Checkpoint::Last, &dev).unwrap());
+    let fresh = nets::Net::new(cfg.net.clone(), cfg.seed, &dev).unwrap();
+    for (((name, va), (_, vb)), (_, v0)) in ma.net.params().iter().zip(mb.net.params()).zip(fresh.params()) {
+        assert_eq!(max_diff(va.as_tensor(), vb.as_tensor()), 0.0, "{name} moved");
+        assert!(max_diff(va.as_tensor(), v0.as_tensor()) > 0.0 || name.ends_with("bias"), "{name} is the seed's draw");
+    }
+    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(b.join("config.json")).unwrap()).unwrap();
+    assert_eq!(meta["init"], init.display().to_string());
+    // Another network's weights are refused, naming the file.
+    let other = TrainConfig { net: net(Arch::Cimednet, Kind::ArcLength, 40), ..still };
+    let err = nets::train(&temp_dir("mismatch"), &other, &ds, nets::Start::FineTune(init.clone()), &dev, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains("best.safetensors") && err.contains("not weights of this network"), "{err}");
+    std::fs::remove_dir_all(a).unwrap();
+    std::fs::remove_dir_all(b).unwrap();
+}
