@@ -22,7 +22,7 @@ import im2path
         (lambda: im2path.dtw(np.zeros((3, 2)), np.zeros((3, 3))), "point dimensions differ: 2 vs 3"),
         (lambda: im2path.dtw(np.zeros((3, 2)), np.full((3, 2), np.inf)), "not finite"),
         (lambda: im2path.generate("mnist", 2), "unknown dataset kind"),
-        (lambda: im2path.generate("smnist", 0), "per-digit 0 is out of range"),
+        (lambda: im2path.generate("smnist", 0), "per_digit 0 is out of range"),
         (lambda: im2path.generate("smnist", 2, [0, 11]), "11"),
         (lambda: im2path.generate("smnist", 2, sizes=[60]), "has no background"),
         (lambda: im2path.Model.load("/nonexistent/model"), "/nonexistent/model/best.safetensors"),

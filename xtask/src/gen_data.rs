@@ -103,7 +103,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         })
         .collect();
     for (_, opts) in &jobs {
-        synth::check_options(opts)?;
+        synth::check_options(opts).map_err(on_flags)?;
     }
     crate::set_threads(args.threads)?;
     let _locks: Vec<crate::fsutil::DirLock> = kinds.iter().map(|&k| crate::fsutil::DirLock::acquire(&folder(k))).collect::<anyhow::Result<_>>()?;
@@ -123,7 +123,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let generated = start.elapsed().as_secs_f64();
         bar.finish_and_clear();
         let out = folder(kind);
-        dataset.write(&out, if args.force { synth::IfExists::Replace } else { synth::IfExists::Refuse })?;
+        write(&dataset, &out, args.force)?;
         let total = start.elapsed().as_secs_f64();
         println!(
             "wrote {} ({} samples) in {total:.2} s: generated in {generated:.2} s ({:.0} samples/s), written in {:.2} s",
@@ -148,7 +148,7 @@ fn run_pen(args: &Args) -> anyhow::Result<()> {
     }
     let start = Instant::now();
     let dataset = synth::pen::generate(&recordings, &opts, &|_| {})?;
-    dataset.write(&out, if args.force { synth::IfExists::Replace } else { synth::IfExists::Refuse })?;
+    write(&dataset, &out, args.force)?;
     let pen = dataset.manifest.pen.as_ref().expect("a pen dataset names its writers");
     // How many smooth pieces the samples have, per digit: a segmented head needs as many slots
     // as the largest count (train --segments).
@@ -172,4 +172,25 @@ fn run_pen(args: &Args) -> anyhow::Result<()> {
         start.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// Writes `dataset` to `out`: an existing dataset folder is replaced only with --force.
+fn write(dataset: &synth::Dataset, out: &std::path::Path, force: bool) -> anyhow::Result<()> {
+    match dataset.write(out, if force { synth::IfExists::Replace } else { synth::IfExists::Refuse }) {
+        Err(synth::Error::Exists(dir)) => anyhow::bail!("{} already exists (pass --force to replace it)", dir.display()),
+        written => Ok(written?),
+    }
+}
+
+/// `synth`'s option errors name its `GenOptions` fields; here they name the flags.
+fn on_flags(e: synth::Error) -> anyhow::Error {
+    const FLAGS: [(&str, &str); 5] =
+        [("per_digit ", "--per-digit "), ("digits ", "--digits "), ("sizes ", "--sizes "), ("image_size ", "--image-size "), ("seed ", "--seed ")];
+    match e {
+        synth::Error::Options(m) => {
+            let m = FLAGS.iter().find_map(|(field, flag)| m.strip_prefix(field).map(|rest| format!("{flag}{rest}"))).unwrap_or(m);
+            anyhow::anyhow!("invalid option: {m}")
+        }
+        e => e.into(),
+    }
 }

@@ -160,7 +160,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         (None, false) => nets::Start::Fresh,
     };
     let mut history = Vec::new();
-    let summary = nets::train(&out, &cfg, &dataset, start, &device, &mut |event| match event {
+    let trained = nets::train(&out, &cfg, &dataset, start, &device, &mut |event| match event {
         Event::EpochStart { epoch, batches } => {
             bar.reset();
             bar.set_length(batches as u64);
@@ -202,7 +202,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
     });
     bar.finish_and_clear();
-    let summary = summary?;
+    let summary = match trained {
+        Err(nets::Error::RunExists(dir)) => anyhow::bail!("{} already holds a run: pass --resume to continue it, or choose another --out", dir.display()),
+        r => r?,
+    };
     plot(&out, &summary.history)?;
     println!(
         "{} after {} epochs: best validation loss {:.5} at epoch {}; run in {} (best.safetensors, last.safetensors, log.jsonl, loss.png)",

@@ -150,7 +150,7 @@ impl Data {
 pub fn sized_images(ds: &Dataset, size: usize, device: &Device) -> Result<(Tensor, Vec<usize>), Error> {
     let name = synth::Array::SizedImages(size);
     if ds.shape(name).is_none() {
-        return Err(Error::Data(format!("the dataset has no {size}×{size} test images (generate it with --sizes {size}); it has {:?}", ds.manifest.sizes)));
+        return Err(Error::Data(format!("the dataset has no {size}×{size} test images (it was generated without that size); it has {:?}", ds.manifest.sizes)));
     }
     let index: Vec<usize> = ds.i64(synth::Array::SizedIndex)?.into_iter().map(|i| i as usize).collect();
     let scale = 1.0 / ds.manifest.pixel_max as f32;

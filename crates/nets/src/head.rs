@@ -40,7 +40,7 @@ impl Head {
             return Err(Error::Config(format!("segments must be 1 to {}, got {}", Head::MAX_SEGMENTS, self.segments)));
         }
         if self.segments > 1 && self.layout.kind != Kind::ArcLength {
-            return Err(Error::Config("a segmented head needs AL-DMP segments (--head aldmp)".into()));
+            return Err(Error::Config("a segmented head needs AL-DMP segments, not time DMPs".into()));
         }
         Ok(())
     }

@@ -105,6 +105,9 @@ pub enum Error {
     /// No digit could be found in an image.
     #[error(transparent)]
     Locate(#[from] locate::Error),
+    /// A new run was asked for in a folder that holds one.
+    #[error("{} already holds a run: resume it, or choose another folder", .0.display())]
+    RunExists(PathBuf),
     /// A checkpoint is missing, truncated or for another network.
     #[error("checkpoint: {0}")]
     Checkpoint(String),

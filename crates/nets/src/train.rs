@@ -306,19 +306,19 @@ pub enum Start {
 fn check_settings(cfg: &TrainConfig, ds: &Dataset) -> Result<(), Error> {
     cfg.net.validate()?;
     if cfg.batch == 0 || cfg.epochs == 0 || cfg.patience == 0 {
-        return Err(Error::Config("--batch, --epochs and --patience must be at least 1".into()));
+        return Err(Error::Config("the batch, the epochs and the patience must each be at least 1".into()));
     }
     // A batch's activations grow with its size (CIMEDNet at 120 px holds ~20 MB per sample):
     // checked here rather than found out by the out-of-memory killer.
     if cfg.batch > MAX_BATCH {
-        return Err(Error::Config(format!("--batch {} is over the limit of {MAX_BATCH} (the original uses 140)", cfg.batch)));
+        return Err(Error::Config(format!("a batch of {} is over the limit of {MAX_BATCH} (the original uses 140)", cfg.batch)));
     }
     let a = &cfg.adam;
     if !(a.lr.is_finite() && a.lr > 0.0) {
-        return Err(Error::Config(format!("--lr must be finite and positive, got {}", a.lr)));
+        return Err(Error::Config(format!("the learning rate must be finite and positive, got {}", a.lr)));
     }
     if !(a.weight_decay.is_finite() && a.weight_decay >= 0.0) {
-        return Err(Error::Config(format!("--weight-decay must be finite and at least 0, got {}", a.weight_decay)));
+        return Err(Error::Config(format!("the weight decay must be finite and at least 0, got {}", a.weight_decay)));
     }
     let m = &ds.manifest;
     if m.splits.train.is_empty() || m.splits.validation.is_empty() {
@@ -335,7 +335,7 @@ fn check_settings(cfg: &TrainConfig, ds: &Dataset) -> Result<(), Error> {
         return Err(Error::Config("the network's basis size differs from the dataset's DMP constants".into()));
     }
     if cfg.net.segments > 1 && cfg.loss != LossKind::Path {
-        return Err(Error::Config("a segmented head trains on the path loss only (--loss path)".into()));
+        return Err(Error::Config("a segmented head trains on the path loss only".into()));
     }
     if cfg.net.segments > 1 && cfg.fresh.is_some() {
         return Err(Error::Config("fresh samples every epoch are not available for a segmented head yet".into()));
@@ -409,7 +409,7 @@ impl Trainer {
     /// A new run in `dir`, which must not hold one.
     fn fresh(dir: &Path, cfg: &TrainConfig, device: &Device) -> Result<Trainer, Error> {
         if dir.join(LAST).exists() {
-            return Err(Error::Config(format!("{} already holds a run; pass --resume or choose another folder", dir.display())));
+            return Err(Error::RunExists(dir.to_path_buf()));
         }
         std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
         let net = Net::new(cfg.net.clone(), cfg.seed, device)?;
@@ -435,7 +435,7 @@ impl Trainer {
     fn resume(dir: &Path, cfg: &TrainConfig, meta: &RunMeta, device: &Device) -> Result<(Trainer, Option<String>), Error> {
         let last = dir.join(LAST);
         if !last.exists() {
-            return Err(Error::Checkpoint(format!("nothing to resume: {} does not exist (start without --resume)", last.display())));
+            return Err(Error::Checkpoint(format!("nothing to resume: {} does not exist (start a new run)", last.display())));
         }
         let (tensors, doc) = checkpoint::load::<CheckpointDoc>(&last, device)?;
         let mut saved = doc.run;

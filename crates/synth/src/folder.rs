@@ -29,7 +29,10 @@ impl Dataset {
             return Err(Error::Exists(dir.to_path_buf()));
         }
         if dir.exists() && !is_dataset_folder(dir) {
-            return Err(Error::Options(format!("{} is not a dataset folder (no im2path manifest.json in it); --force replaces only datasets", dir.display())));
+            return Err(Error::Options(format!(
+                "{} is not a dataset folder (no im2path manifest.json in it); only a dataset folder is ever replaced",
+                dir.display()
+            )));
         }
         let io = |path: &Path| {
             let path = path.to_path_buf();

@@ -77,19 +77,19 @@ pub fn estimated_bytes(opts: &GenOptions) -> u64 {
 pub fn check_options(opts: &GenOptions) -> Result<(), Error> {
     let bad = |m: String| Err(Error::Options(m));
     if opts.per_digit == 0 || opts.per_digit > MAX_PER_DIGIT {
-        return bad(format!("--per-digit {} is out of range: 1 to {MAX_PER_DIGIT} (the paper uses 5000)", opts.per_digit));
+        return bad(format!("per_digit {} is out of range: 1 to {MAX_PER_DIGIT} (the paper uses 5000)", opts.per_digit));
     }
     if let Some((k, d)) = opts.digits.iter().enumerate().find(|(k, d)| opts.digits[..*k].contains(d)) {
-        return bad(format!("--digits lists {d} twice (at positions {} and {})", opts.digits.iter().position(|x| x == d).unwrap_or(0) + 1, k + 1));
+        return bad(format!("digits lists {d} twice (at positions {} and {})", opts.digits.iter().position(|x| x == d).unwrap_or(0) + 1, k + 1));
     }
     if let Some((k, s)) = opts.sizes.iter().enumerate().find(|(k, s)| opts.sizes[..*k].contains(s)) {
-        return bad(format!("--sizes lists {s} twice (entry {})", k + 1));
+        return bad(format!("sizes lists {s} twice (entry {})", k + 1));
     }
     if let Some(&s) = opts.sizes.iter().chain(opts.kind.background().then_some(&opts.image_size)).find(|&&s| s > MAX_IMAGE_SIDE) {
         return bad(format!("image size {s} is over the limit of {MAX_IMAGE_SIDE} px (the paper's largest test size is 680)"));
     }
     if opts.digits.is_empty() {
-        return bad("--digits must name at least one digit".into());
+        return bad("digits must name at least one digit".into());
     }
     if let Some(d) = opts.digits.iter().find(|&&d| d > 9) {
         return bad(format!("unknown digit {d}: digits are 0-9"));
@@ -101,7 +101,7 @@ pub fn check_options(opts: &GenOptions) -> Result<(), Error> {
         return bad(format!("size {s} is smaller than the {PATCH}-px digit patch"));
     }
     if !opts.sizes.is_empty() && !opts.kind.background() {
-        return bad("--sizes needs a dataset with background".into());
+        return bad("sizes needs a dataset with background".into());
     }
     if opts.resample_points < 2 {
         return bad("resample_points must be at least 2".into());

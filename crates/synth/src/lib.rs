@@ -256,7 +256,7 @@ pub enum Error {
         message: String,
     },
     /// The dataset folder exists and `force` was not given.
-    #[error("{} already exists (pass --force to replace it)", .0.display())]
+    #[error("{} already exists (it is replaced only when asked to: IfExists::Replace)", .0.display())]
     Exists(PathBuf),
     /// An array asked for is not in the dataset or has another type.
     #[error("dataset has no {dtype} array named {name:?}")]

@@ -200,7 +200,7 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
     // "Killed" after epoch 2: a run with a smaller budget, then resumed to 3.
     nets::train(&b, &TrainConfig { epochs: 2, ..cfg.clone() }, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let err = nets::train(&b, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap_err().to_string();
-    assert!(err.contains("--resume"), "{err}");
+    assert!(err.contains("already holds a run"), "{err}");
     nets::train(&b, &cfg, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap();
     let (ma, mb) = (Model::load(&a, nets::Checkpoint::Last, &dev).unwrap(), Model::load(&b, nets::Checkpoint::Last, &dev).unwrap());
     for ((na, va), (nb, vb)) in ma.net.params().iter().zip(mb.net.params()) {
@@ -485,11 +485,11 @@ fn meaningless_training_settings_are_refused_before_anything_is_written() {
     let moved = std::mem::take(&mut no_validation.manifest.splits.validation);
     no_validation.manifest.splits.train.extend(moved);
     let cases: [(TrainConfig, &synth::Dataset, &str); 6] = [
-        (TrainConfig { adam: AdamConfig { lr: 0.0, ..base.adam }, ..base.clone() }, &ds, "--lr must be finite and positive"),
-        (TrainConfig { adam: AdamConfig { lr: f64::NAN, ..base.adam }, ..base.clone() }, &ds, "--lr"),
-        (TrainConfig { adam: AdamConfig { weight_decay: -1e-3, ..base.adam }, ..base.clone() }, &ds, "--weight-decay"),
-        (TrainConfig { patience: 0, ..base.clone() }, &ds, "--patience"),
-        (TrainConfig { batch: 1_000_000, ..base.clone() }, &ds, "--batch 1000000 is over the limit"),
+        (TrainConfig { adam: AdamConfig { lr: 0.0, ..base.adam }, ..base.clone() }, &ds, "the learning rate must be finite and positive"),
+        (TrainConfig { adam: AdamConfig { lr: f64::NAN, ..base.adam }, ..base.clone() }, &ds, "learning rate"),
+        (TrainConfig { adam: AdamConfig { weight_decay: -1e-3, ..base.adam }, ..base.clone() }, &ds, "weight decay"),
+        (TrainConfig { patience: 0, ..base.clone() }, &ds, "patience"),
+        (TrainConfig { batch: 1_000_000, ..base.clone() }, &ds, "a batch of 1000000 is over the limit"),
         (base.clone(), &no_validation, "validation splits must both hold samples"),
     ];
     for (cfg, data, needle) in cases {

@@ -265,7 +265,7 @@ fn the_memory_estimate_counts_images_backgrounds_and_targets() {
 #[test]
 fn bad_options_are_errors() {
     for (o, needle) in [
-        (opts(DatasetKind::Smnist, 0, &[0]), "per-digit"),
+        (opts(DatasetKind::Smnist, 0, &[0]), "per_digit 0 is out of range"),
         (opts(DatasetKind::Smnist, 1, &[12]), "unknown digit 12"),
         (opts(DatasetKind::Smnist, 1, &[]), "at least one digit"),
         (GenOptions { sizes: vec![30], ..opts(DatasetKind::SmnistBg, 1, &[0]) }, "smaller than"),
