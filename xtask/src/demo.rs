@@ -88,8 +88,8 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let test = dataset.manifest.splits.test.clone();
     let idx = Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &Device::Cpu)?;
     let (report, predicted) = nets::evaluate(&model, &dataset, &data.images.index_select(&idx, 0)?, &test, "test")?;
-    crate::eval::write_report(&run_dir, "eval_test", &report, &model, &dataset_dir)?;
-    crate::eval::examples_png(&run_dir.join("eval_test.png"), &dataset, &report, &predicted)?;
+    experiments::eval::write_report(&run_dir, "eval_test", &report, &model, &dataset_dir)?;
+    experiments::eval::examples_png(&run_dir.join("eval_test.png"), &dataset, &report, &predicted)?;
     println!(
         "test split ({} images): dtw_px {:.3} ± {:.3}, dtw_mean_aligned_px {:.3} ± {:.3}",
         report.samples.len(),

@@ -71,26 +71,25 @@ pub enum Device {
     Cuda,
 }
 
+impl From<Device> for experiments::Device {
+    fn from(d: Device) -> experiments::Device {
+        match d {
+            Device::Cpu => experiments::Device::Cpu,
+            Device::Cuda => experiments::Device::Cuda,
+        }
+    }
+}
+
 impl Device {
-    /// The candle device for training. CUDA is refused: there max pooling falls back to
-    /// candle's `max_pool2d`, whose backward scales gradients by 1/4 (VIMEDNet's three pools
-    /// would get gradients up to 64× too small), and our kernels are CPU-only.
-    pub fn open_for_training(self) -> anyhow::Result<candle_core::Device> {
+    /// The device for training (`experiments::Device::open_for_training`), refused for CUDA
+    /// with the flag named.
+    pub fn check_for_training(self) -> anyhow::Result<()> {
         if self == Device::Cuda {
             anyhow::bail!(
                 "--device cuda is refused for training: candle's max-pool backward on CUDA scales gradients by 1/4, and the fixed kernels run on the CPU only"
             );
         }
-        self.open()
-    }
-
-    /// The candle device (inference only needs the forward pass, which is correct everywhere).
-    pub fn open(self) -> anyhow::Result<candle_core::Device> {
-        use anyhow::Context;
-        match self {
-            Device::Cpu => Ok(candle_core::Device::Cpu),
-            Device::Cuda => candle_core::Device::new_cuda(0).context("--device cuda (build with `--features nets/cuda`)"),
-        }
+        Ok(())
     }
 }
 
@@ -105,13 +104,12 @@ pub enum Split {
     Test,
 }
 
-impl Split {
-    /// The lowercase name, as in report file names.
-    pub fn name(self) -> &'static str {
-        match self {
-            Split::Train => "train",
-            Split::Validation => "validation",
-            Split::Test => "test",
+impl From<Split> for experiments::Split {
+    fn from(s: Split) -> experiments::Split {
+        match s {
+            Split::Train => experiments::Split::Train,
+            Split::Validation => experiments::Split::Validation,
+            Split::Test => experiments::Split::Test,
         }
     }
 }

@@ -46,7 +46,7 @@ pub struct Args {
     #[arg(long)]
     pub threads: Option<usize>,
     /// The folder of tablet recordings that `--dataset pen` reads (not part of the repository).
-    #[arg(long, default_value = crate::pen::DEFAULT_DIR)]
+    #[arg(long, default_value = experiments::pen::DEFAULT_DIR)]
     pub pen_dir: PathBuf,
     /// `--dataset pen`: renders of each training writer's instance (validation and test
     /// writers get 4).
@@ -106,7 +106,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         synth::check_options(opts)?;
     }
     crate::set_threads(args.threads)?;
-    let _locks: Vec<crate::fsutil::DirLock> = kinds.iter().map(|&k| crate::fsutil::DirLock::acquire(&folder(k))).collect::<anyhow::Result<_>>()?;
+    let _locks: Vec<experiments::fsutil::DirLock> = kinds.iter().map(|&k| experiments::fsutil::DirLock::acquire(&folder(k))).collect::<anyhow::Result<_>>()?;
     for &kind in &kinds {
         if folder(kind).exists() && !args.force {
             bail!("{} already exists (pass --force to replace it)", folder(kind).display());
@@ -138,11 +138,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
 /// `--dataset pen`: real digits from the recordings in `--pen-dir`.
 fn run_pen(args: &Args) -> anyhow::Result<()> {
-    let recordings = crate::pen::read(&args.pen_dir)?;
+    let recordings = experiments::pen::read(&args.pen_dir)?;
     let opts = synth::pen::PenGenOptions { renders_train: args.renders, digits: args.digits.clone(), seed: args.seed, ..Default::default() };
     crate::set_threads(args.threads)?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("datasets/pen"));
-    let _lock = crate::fsutil::DirLock::acquire(&out)?;
+    let _lock = experiments::fsutil::DirLock::acquire(&out)?;
     if out.exists() && !args.force {
         bail!("{} already exists (pass --force to replace it)", out.display());
     }

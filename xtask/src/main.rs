@@ -8,20 +8,12 @@ mod bench;
 mod demo;
 mod eval;
 mod flags;
-mod fsutil;
 mod gen_data;
-mod numbers;
-mod pen;
-mod pipeline;
 mod predict;
 mod reader;
-mod real;
 mod reproduce;
-mod scenes;
 mod ship;
 mod ten_digits;
-#[cfg(test)]
-mod tidy;
 mod train;
 mod verifier;
 

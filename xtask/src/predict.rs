@@ -12,7 +12,7 @@ use nets::Polarity;
 use rayon::prelude::*;
 use robot::plot::{Curve, ImagePanel};
 
-use crate::fsutil::write_atomic;
+use experiments::fsutil::write_atomic;
 
 /// Flags of `predict`.
 #[derive(Debug, clap::Args)]
@@ -71,21 +71,6 @@ pub struct Args {
 /// The shipped model `predict` uses without `--model` (`im2path::DEFAULT_MODEL`).
 pub fn default_model_dir() -> PathBuf {
     im2path::default_model_dir()
-}
-
-/// Loads the model in `dir` (a model or run folder), or the shipped one without a folder;
-/// errors say which was meant (the tests' way to the shipped models).
-#[cfg(test)]
-pub fn load_model(dir: Option<&Path>) -> anyhow::Result<(PathBuf, nets::Model)> {
-    let path = dir.map_or_else(default_model_dir, Path::to_path_buf);
-    let model = nets::Model::load(&path, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| {
-        if dir.is_none() {
-            format!("loading the shipped model {} (or give --model DIR)", path.display())
-        } else {
-            format!("loading the model {}", path.display())
-        }
-    })?;
-    Ok((path, model))
 }
 
 /// Reads an image for the networks (`im2path::load_image`), with a note where it was
@@ -165,7 +150,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let predict = PredictOptions { polarity, snap: (!args.no_snap).then(nets::SnapOptions::default), ..PredictOptions::default() };
     let opts = ReadOptions { predict, every: nets::EveryOptions { max_digits: args.max_digits, ..Default::default() }, ..ReadOptions::default() };
     opts.every.check().map_err(|e| anyhow::anyhow!("--max-digits: {e}"))?;
-    let _lock = crate::fsutil::DirLock::acquire(&args.out)?;
+    let _lock = experiments::fsutil::DirLock::acquire(&args.out)?;
     let bar = indicatif::ProgressBar::new(files.len() as u64);
     if files.len() == 1 {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());

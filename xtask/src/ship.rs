@@ -1,17 +1,6 @@
-//! `cargo xtask ship`: a trained run → a model folder under `models/` that `predict` can use
-//! without a run folder: the weights without optimizer state (`best.safetensors`, with the
-//! run's metadata) and `model.json` with what a user needs to trust it — the layer table,
-//! DMP constants, standardization, training configuration, dataset manifest and hash, the
-//! test DTW per digit, the scenes per input and digit size, and a check figure that the
-//! test suite re-measures.
+//! `cargo xtask ship`: a trained run turned into a model folder (`experiments::ship`).
 
 use std::path::PathBuf;
-
-use anyhow::{Context, bail};
-use nets::Model;
-use synth::{DatasetKind, GenOptions};
-
-use crate::fsutil::write_atomic;
 
 /// Flags of `ship`.
 #[derive(Debug, clap::Args)]
@@ -27,107 +16,6 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-/// The small generated set whose DTW `model.json` records and the test suite re-measures:
-/// `handwriting`, digits 0, 6, 8, 9, this many per digit, this seed, every sample.
-pub const CHECK_PER_DIGIT: usize = 10;
-/// Seed of the check set (not the training seed, 1).
-pub const CHECK_SEED: u64 = 7;
-
-/// The mean DTW (px, crop grid) of `model` on the check set.
-pub fn check_dtw(model: &Model) -> anyhow::Result<nets::Report> {
-    let opts = GenOptions { per_digit: CHECK_PER_DIGIT, seed: CHECK_SEED, ..GenOptions::new(DatasetKind::Handwriting) };
-    let ds = synth::generate(&opts, &|_| {})?;
-    let data = nets::Data::load(&ds, model.train.net.head, &candle_core::Device::Cpu)?;
-    let all: Vec<usize> = (0..ds.len()).collect();
-    Ok(nets::evaluate(model, &ds, &data.images, &all, "check")?.0)
-}
-
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let ds = synth::Dataset::read(&args.dataset)?;
-    let run_model = Model::load(&args.run, nets::Checkpoint::Best, &candle_core::Device::Cpu)?;
-    if run_model.dataset_hash != nets::dataset_hash(&ds) {
-        bail!("{} was not trained on {} (dataset hashes differ)", args.run.display(), args.dataset.display());
-    }
-    let _lock = crate::fsutil::DirLock::acquire(&args.out)?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    Model::export(&args.run, &args.out.join("best.safetensors"))?;
-    let model = Model::load(&args.out, nets::Checkpoint::Best, &candle_core::Device::Cpu)?;
-    let data = nets::Data::load(&ds, model.train.net.head, &candle_core::Device::Cpu)?;
-    let test = ds.manifest.splits.test.clone();
-    let idx = candle_core::Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &candle_core::Device::Cpu)?;
-    let (report, _) = nets::evaluate(&model, &ds, &data.images.index_select(&idx, 0)?, &test, "test")?;
-    let scenes: Vec<crate::scenes::CellResult> = if model.dataset_kind.crop_frame() {
-        crate::scenes::cells().into_iter().map(|c| crate::scenes::measure(&model, c, 25, Some(nets::SnapOptions::default()))).collect::<anyhow::Result<_>>()?
-    } else {
-        Vec::new()
-    };
-    let check = check_dtw(&model)?;
-    // The manifest without its split indices (tens of thousands of numbers; the dataset's
-    // own manifest has them).
-    let mut manifest = serde_json::to_value(&ds.manifest)?;
-    manifest.as_object_mut().map(|m| m.remove("splits"));
-    let log: Vec<serde_json::Value> = std::fs::read_to_string(args.run.join("log.jsonl"))?.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
-    let doc = serde_json::json!({
-        "format": "im2path-model", "name": args.out.file_name().map(|n| n.to_string_lossy().to_string()),
-        "weights": "best.safetensors (f32; the same metadata as a run's checkpoint, without optimizer state)",
-        "frame": nets::Frame::of(model.dataset_kind),
-        "net": model.train.net, "parameters": model.net.parameter_count(), "layers": model.train.net.layers(),
-        "dmp_config": model.dmp, "standardizer": model.standardizer,
-        "train": model.train, "epochs_run": log.len(),
-        "dataset": { "manifest": manifest, "hash": model.dataset_hash, "folder": args.dataset },
-        "test_split": { "dtw_px": report.overall, "per_digit": report.per_digit, "unit": "pixels of the 40×40 crop grid" },
-        "scenes": scenes,
-        "check": { "kind": "handwriting", "per_digit": CHECK_PER_DIGIT, "seed": CHECK_SEED, "dtw_px_mean": check.overall.dtw_px.mean },
-        "machine": crate::reproduce::machine(),
-    });
-    let mut doc = doc;
-    // Shipping new weights into a folder with a verifier or a reader keeps them (they read
-    // crops, not the network) and their records.
-    for (file, key) in [(nets::VERIFIER_FILE, "verifier"), (nets::READER_FILE, "reader")] {
-        if let Some(record) = kept_record(&args.out, file, key) {
-            doc[key] = record;
-        }
-    }
-    write_atomic(&args.out.join("model.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    let size = std::fs::metadata(args.out.join("best.safetensors"))?.len();
-    println!(
-        "shipped {} ({} KB): test dtw_px {:.4} ± {:.4} on {} samples; check set {:.4}",
-        args.out.display(),
-        size / 1024,
-        report.overall.dtw_px.mean,
-        report.overall.dtw_px.std,
-        test.len(),
-        check.overall.dtw_px.mean
-    );
-    Ok(())
-}
-
-/// The record `key` of the model folder `out`'s current `model.json`, when `file` is there too.
-fn kept_record(out: &std::path::Path, file: &str, key: &str) -> Option<serde_json::Value> {
-    if !out.join(file).is_file() {
-        return None;
-    }
-    let old: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("model.json")).ok()?).ok()?;
-    old.get(key).cloned()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_shipped_models_measure_what_their_metadata_says() {
-        let default = crate::predict::default_model_dir();
-        for dir in [default.clone(), default.with_file_name("vimednet-aldmp"), default.with_file_name("vimednet-aldmp-ten")] {
-            let (dir, model) = crate::predict::load_model(Some(&dir)).unwrap();
-            let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("model.json")).unwrap()).unwrap();
-            assert_eq!(meta["dataset"]["hash"].as_str().unwrap(), model.dataset_hash, "model.json describes these weights");
-            let want = meta["check"]["dtw_px_mean"].as_f64().unwrap();
-            let got = check_dtw(&model).unwrap().overall.dtw_px.mean;
-            assert!((got - want).abs() <= 1e-6 * want, "{}: the check set gives {got}, model.json says {want}", dir.display());
-            // And the weights are the size the README promises (well under 20 MB).
-            assert!(std::fs::metadata(dir.join("best.safetensors")).unwrap().len() < 1_000_000);
-            assert!(model.verifier.is_some(), "{} carries its digit verifier", dir.display());
-        }
-    }
+    experiments::ship::run(&experiments::ship::Options { run: args.run.clone(), dataset: args.dataset.clone(), out: args.out.clone() })
 }

@@ -9,9 +9,7 @@ use nets::{AdamConfig, Arch, Event, FreshData, LossKind, LrSchedule, NetConfig, 
 
 use crate::flags::{Device, Head, Loss, Net, Schedule};
 
-/// Mixed into the training seed for the fresh samples' seed, so that they never repeat the
-/// dataset's own samples (generated from small seeds such as 1).
-pub const FRESH_SEED: u64 = 0x5EED_F4E5_0000_0000;
+use experiments::FRESH_SEED;
 
 /// Flags of `train`.
 #[derive(Debug, clap::Args)]
@@ -90,7 +88,8 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let device = args.device.open_for_training()?;
+    args.device.check_for_training()?;
+    let device = experiments::Device::from(args.device).open_for_training()?;
     let (arch, head, loss) = (Arch::from(args.net), dmp::Kind::from(args.head), LossKind::from(args.loss));
     let dataset = match &args.dataset {
         Some(dir) => Some(synth::Dataset::read(dir)?),
@@ -106,7 +105,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let dataset = dataset.expect("checked above");
     let out = args.out.clone().context("--out DIR is required")?;
-    let _lock = crate::fsutil::DirLock::acquire(&out)?;
+    let _lock = experiments::fsutil::DirLock::acquire(&out)?;
     crate::set_threads(args.threads)?;
     let cfg = TrainConfig {
         net,

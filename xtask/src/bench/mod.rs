@@ -15,7 +15,7 @@ use crate::flags::Suite;
 use anyhow::{Context, bail};
 use serde_json::json;
 
-use crate::fsutil::write_atomic;
+use experiments::fsutil::write_atomic;
 
 /// (package, bench target, criterion group, functions).
 const BENCHES: &[(&str, &str, &str, &[&str])] = &[
@@ -162,12 +162,4 @@ fn human(ns: f64) -> String {
     }
 }
 
-/// "N cores, CPU model", from the OS.
-pub fn machine() -> String {
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    let model = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
-        .unwrap_or_else(|| "unknown CPU".into());
-    format!("{cores} cores, {model}, no GPU")
-}
+pub use experiments::machine;

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::fsutil::write_atomic;
+use experiments::fsutil::write_atomic;
 
 #[derive(Serialize)]
 struct Row {
@@ -54,9 +54,9 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
         let ms = time(&predictor, &images)?;
         rows.push(Row { photos: name.into(), n: ms.len(), ms: metrics::summarize(&ms)? });
     }
-    let pen = Path::new(crate::pen::DEFAULT_DIR);
+    let pen = Path::new(experiments::pen::DEFAULT_DIR);
     if pen.is_dir() {
-        let recordings = crate::pen::read(pen)?;
+        let recordings = experiments::pen::read(pen)?;
         let strings = synth::numbers::strings(&recordings, synth::pen::WriterPart::Validation, 30, 101);
         let photos: Vec<locate::Gray> = strings
             .iter()

@@ -11,7 +11,7 @@ use serde_json::{Value, json};
 
 use super::machine;
 use super::peer::{self, Peer};
-use crate::fsutil::write_atomic;
+use experiments::fsutil::write_atomic;
 
 /// Batch of a training step (the paper's).
 const BATCH: usize = 140;

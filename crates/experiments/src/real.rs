@@ -179,7 +179,7 @@ pub fn precision_coverage(path: &[[f64; 2]], ink: &[[f64; 2]]) -> anyhow::Result
 }
 
 /// The 28×28 MNIST image `k` of digit `d`, values in [0, 1].
-pub(crate) fn cell(digits: &Gray, d: usize, k: usize) -> Gray {
+pub fn cell(digits: &Gray, d: usize, k: usize) -> Gray {
     let mut g = Gray::new(28, 28, 0.0);
     for y in 0..28 {
         for x in 0..28 {
@@ -235,7 +235,8 @@ fn scene(mnist: &Gray, photo: &Gray, s: Subset, rng: &mut SplitMix) -> (Gray, Ve
     (img, ink)
 }
 
-pub(crate) fn jpeg_round_trip(img: &Gray, quality: u8) -> Gray {
+/// `img` encoded as a JPEG at `quality` and decoded again.
+pub fn jpeg_round_trip(img: &Gray, quality: u8) -> Gray {
     let pixels: Vec<u8> = img.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
     let mut bytes = Vec::new();
     let encoder = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality);
@@ -244,7 +245,8 @@ pub(crate) fn jpeg_round_trip(img: &Gray, quality: u8) -> Gray {
     Gray { width: img.width, height: img.height, data: decoded.into_raw() }
 }
 
-pub(crate) fn read_gray(path: &Path) -> anyhow::Result<Gray> {
+/// Reads an image file as gray levels.
+pub fn read_gray(path: &Path) -> anyhow::Result<Gray> {
     let img = image::open(path).with_context(|| format!("reading {}", path.display()))?.to_luma32f();
     let (w, h) = img.dimensions();
     Ok(Gray { width: w as usize, height: h as usize, data: img.into_raw() })
@@ -342,14 +344,14 @@ fn at_one_size(measured: &[Measured]) -> String {
 }
 
 /// What the results files say of a snapped path.
-pub(crate) const SNAPPED: &str =
+pub const SNAPPED: &str =
     "Paths snapped onto the ink, as `predict` does (`nets::snap_params`, docs/nets.md \"Snapping onto the ink\"; `--no-snap` gives the network's own).";
 /// What they say of an unsnapped one.
-pub(crate) const UNSNAPPED: &str = "The network's own paths, not snapped onto the ink (`--no-snap`).";
+pub const UNSNAPPED: &str = "The network's own paths, not snapped onto the ink (`--no-snap`).";
 
 /// `p` as results files show it: relative to the repository when it lies in it, so the files
 /// do not depend on where the checkout is.
-pub(crate) fn repo_relative(p: &Path) -> String {
+pub fn repo_relative(p: &Path) -> String {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let (p, r) = (p.canonicalize().unwrap_or_else(|_| p.to_path_buf()), root.canonicalize().unwrap_or(root));
     p.strip_prefix(&r).map_or_else(|_| p.display().to_string(), |q| q.display().to_string())
@@ -360,7 +362,7 @@ pub(crate) fn repo_relative(p: &Path) -> String {
 fn command(model_dir: &Path, results: &Path, digits: &[u8], snapped: bool) -> String {
     let shown = repo_relative;
     let mut c = String::from("cargo xtask eval --real");
-    if shown(model_dir) != shown(&crate::predict::default_model_dir()) {
+    if shown(model_dir) != shown(&crate::default_model_dir()) {
         c += &format!(" --model {}", shown(model_dir));
     }
     if digits != [0, 6, 8, 9] {
@@ -442,7 +444,7 @@ fn write_results(
     md += "\n`real_handwriting.png`: per subset the best, median and worst example (by the larger of the two figures).\n";
     let doc = serde_json::json!({
         "command": command, "model": repo_relative(model_dir), "trained_on": model.dataset_kind.name(), "snapped": snapped,
-        "machine": crate::reproduce::machine(), "subsets": subsets, "samples": measured,
+        "machine": crate::machine(), "subsets": subsets, "samples": measured,
     });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
     write_atomic(&results.join("real_handwriting.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
@@ -462,37 +464,4 @@ fn write_results(
     robot::plot::image_grid_png(&results.join("real_handwriting.png"), &panels, 3, 300)?;
     println!("wrote {} (and .json, .png)", results.join("real_handwriting.md").display());
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A 5 px wide bar thins to its middle row, and away from its ends its coverage floor is
-    /// the mean distance of its rows from the middle one: (2 + 1 + 0 + 1 + 2) / 5 = 1.2 px.
-    #[test]
-    fn a_bar_thins_to_its_middle_row() {
-        let ink: Vec<[f64; 2]> = (0..5).flat_map(|y| (0..40).map(move |x| [x as f64 + 10.5, y as f64 + 20.5])).collect();
-        let skel = skeleton(&ink);
-        let middle = skel.iter().filter(|p| p[1] == 22.5).count();
-        assert!(middle >= 34 && middle == skel.len(), "{skel:?}");
-        let inner: Vec<[f64; 2]> = ink.iter().copied().filter(|p| (20.0..40.0).contains(&p[0])).collect();
-        let (_, floor) = precision_coverage(&skel, &inner).unwrap();
-        assert!((floor - 1.2).abs() < 1e-9, "{floor}");
-    }
-
-    /// A ring stays one closed ring: thinning keeps a loop's topology.
-    #[test]
-    fn a_ring_thins_to_a_closed_ring() {
-        let ink: Vec<[f64; 2]> =
-            (0..41 * 41).map(|i| [(i % 41) as f64 + 0.5, (i / 41) as f64 + 0.5]).filter(|p| ((p[0] - 20.5).hypot(p[1] - 20.5) - 15.0).abs() <= 2.5).collect();
-        let skel = skeleton(&ink);
-        // Every angle of the ring has a skeleton pixel near radius 15.
-        for k in 0..36 {
-            let a = k as f64 * std::f64::consts::TAU / 36.0;
-            let q = [20.5 + 15.0 * a.cos(), 20.5 + 15.0 * a.sin()];
-            assert!(skel.iter().any(|p| (p[0] - q[0]).hypot(p[1] - q[1]) < 1.5), "gap at {k}");
-        }
-        assert!(skel.len() < ink.len() / 3, "{} of {}", skel.len(), ink.len());
-    }
 }

@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use synth::Dataset;
 
 /// What the walk moves through (module doc).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FloorPrior {
     /// Every AL-DMP near the sample's fit.
@@ -38,6 +38,14 @@ pub enum FloorPrior {
 }
 
 impl FloorPrior {
+    /// The name in results files and commands: `aldmp` or `generator`.
+    pub fn name(self) -> &'static str {
+        match self {
+            FloorPrior::Aldmp => "aldmp",
+            FloorPrior::Generator => "generator",
+        }
+    }
+
     /// The results file's stem: `floor` (the first floor measured keeps its name) or
     /// `floor_generator`.
     fn stem(self) -> &'static str {
@@ -75,7 +83,9 @@ impl Default for FloorOptions {
 /// One sample's walk.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SampleFloor {
+    /// The test sample.
     pub index: usize,
+    /// Its digit.
     pub digit: u8,
     /// Mean `dtw_px` of the kept paths from their pointwise mean: what the mean predictor
     /// scores against a truth drawn among them.
@@ -119,7 +129,7 @@ pub fn write(results: &std::path::Path, ds: &Dataset, scale: &super::Scale, opts
     let seconds = started.elapsed().as_secs_f64();
     let prior = match opts.prior {
         FloorPrior::Aldmp => String::new(),
-        other => format!(" --floor-prior {}", clap::ValueEnum::to_possible_value(&other).expect("no skipped values").get_name()),
+        other => format!(" --floor-prior {}", other.name()),
     };
     let command = format!("cargo xtask reproduce --floor{prior} --scale {} --floor-samples {} --floor-steps {}", scale.name, opts.samples, opts.steps);
     println!(
@@ -127,7 +137,7 @@ pub fn write(results: &std::path::Path, ds: &Dataset, scale: &super::Scale, opts
         opts.prior, spread.mean, spread.std, held_mean.mean, held_barycentre.mean, from_fit.mean, from_fit.std, acceptance.mean
     );
     let doc = serde_json::json!({
-        "command": command, "machine": crate::reproduce::machine(), "scale": scale.name, "options": opts, "seconds": seconds,
+        "command": command, "machine": crate::machine(), "scale": scale.name, "options": opts, "seconds": seconds,
         "spread_px": spread, "held_out_mean_px": held_mean, "held_out_barycentre_px": held_barycentre, "spread_prefix_px": prefixes, "from_fit_px": from_fit, "acceptance": acceptance, "samples": samples,
     });
     let file = results.join(format!("{}.json", opts.prior.stem()));
@@ -344,7 +354,7 @@ pub fn measure(ds: &Dataset, opts: &FloorOptions) -> anyhow::Result<Vec<SampleFl
 
 /// How a walk proposes its steps.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Proposal {
+pub enum Proposal {
     /// Along each coordinate, by its scale.
     Scaled,
     /// After the burn-in's first quarter, along the covariance of the states visited so far
@@ -356,7 +366,7 @@ enum Proposal {
 }
 
 /// The states a walk steps through, and what each draws.
-trait Space {
+pub trait Space {
     /// Step scale of each coordinate.
     fn scale(&self) -> &[f64];
     /// How the walk proposes its steps.
@@ -367,12 +377,16 @@ trait Space {
 }
 
 /// AL-DMP parameters: every AL-DMP is allowed.
-struct AlDmpSpace<'a> {
-    layout: Layout,
-    solver: &'a Solver,
-    scale: &'a [f64],
+#[derive(Debug)]
+pub struct AlDmpSpace<'a> {
+    /// The parameters' layout (one AL-DMP).
+    pub layout: Layout,
+    /// Integrates the parameters.
+    pub solver: &'a Solver,
+    /// Step scale of each parameter.
+    pub scale: &'a [f64],
     /// Points of the paths compared (the truth's count, as evaluation samples them).
-    points: usize,
+    pub points: usize,
 }
 
 impl Space for AlDmpSpace<'_> {
@@ -394,11 +408,14 @@ impl Space for AlDmpSpace<'_> {
 
 /// The generator's own random numbers (`synth::smnist_latent`): only the digits s-MNIST
 /// draws, each as likely as the generator makes it (uniform numbers, so a flat prior).
-struct GeneratorSpace<'a> {
-    digit: u8,
-    scale: &'a [f64],
+#[derive(Debug)]
+pub struct GeneratorSpace<'a> {
+    /// The digit drawn.
+    pub digit: u8,
+    /// Step scale of each number.
+    pub scale: &'a [f64],
     /// Points of the paths compared: the generator's path resampled to the truth's count.
-    points: usize,
+    pub points: usize,
 }
 
 impl Space for GeneratorSpace<'_> {
@@ -423,8 +440,10 @@ impl Space for GeneratorSpace<'_> {
 }
 
 /// One sample's walk through the states of `space` that draw its image.
-struct Walk<'a, S: Space> {
-    space: &'a S,
+#[derive(Debug)]
+pub struct Walk<'a, S: Space> {
+    /// The states walked through.
+    pub space: &'a S,
 }
 
 impl<S: Space> Walk<'_, S> {
@@ -434,7 +453,7 @@ impl<S: Space> Walk<'_, S> {
     /// of their own: the step size is tuned towards a quarter of steps accepted (the
     /// multipliers balance at 24 %), and for [`Proposal::Adaptive`] the steps follow the
     /// covariance of the states visited, refreshed after each quarter of the burn-in.
-    fn run(&self, start: &[f64], opts: &FloorOptions, seed: u64) -> anyhow::Result<WalkResult> {
+    pub fn run(&self, start: &[f64], opts: &FloorOptions, seed: u64) -> anyhow::Result<WalkResult> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let (image, start_path) = self.space.draw(start)?.context("the walk's start draws no path")?;
         let d = start.len();
@@ -505,18 +524,19 @@ fn covariance_factor(states: &[Vec<f64>]) -> Option<DMatrix<f64>> {
 }
 
 /// What one walk found.
-struct WalkResult {
+#[derive(Debug)]
+pub struct WalkResult {
     /// The start's path, at the compared point count.
-    start: DMatrix<f64>,
+    pub start: DMatrix<f64>,
     /// The kept states: their coordinates and their path at the compared point count.
-    kept: Vec<(Vec<f64>, DMatrix<f64>)>,
+    pub kept: Vec<(Vec<f64>, DMatrix<f64>)>,
     /// Share of the proposed steps after the burn-in that kept the image.
-    acceptance: f64,
+    pub acceptance: f64,
 }
 
 impl WalkResult {
     /// (spread, distance from the start, acceptance, paths) of the first `n` paths kept.
-    fn summary(&self, n: usize) -> anyhow::Result<(f64, f64, f64, usize)> {
+    pub fn summary(&self, n: usize) -> anyhow::Result<(f64, f64, f64, usize)> {
         let kept = &self.kept[..n.min(self.kept.len())];
         let n = kept.len();
         anyhow::ensure!(n > 0, "the walk kept no paths");
@@ -528,7 +548,7 @@ impl WalkResult {
     /// Guesses made from the even-numbered kept paths, scored on the odd ones (so a guess
     /// cannot fit the paths it is scored on): (their pointwise mean, the mean refined by DTW
     /// barycentre averaging).
-    fn held_out(&self) -> anyhow::Result<(f64, f64)> {
+    pub fn held_out(&self) -> anyhow::Result<(f64, f64)> {
         let (fit, score): (Vec<_>, Vec<_>) = self.kept.iter().enumerate().partition(|(k, _)| k % 2 == 0);
         let fit: Vec<&DMatrix<f64>> = fit.into_iter().map(|(_, (_, p))| p).collect();
         let score: Vec<&DMatrix<f64>> = score.into_iter().map(|(_, (_, p))| p).collect();
@@ -551,7 +571,7 @@ fn mean_dtw_px(paths: &[&DMatrix<f64>], guess: &DMatrix<f64>) -> anyhow::Result<
 
 /// DTW barycentre averaging: `rounds` times, each point of the guess moves to the mean of the
 /// points of `paths` that DTW aligns with it.
-fn barycentre(guess: &DMatrix<f64>, paths: &[&DMatrix<f64>], rounds: usize) -> anyhow::Result<DMatrix<f64>> {
+pub fn barycentre(guess: &DMatrix<f64>, paths: &[&DMatrix<f64>], rounds: usize) -> anyhow::Result<DMatrix<f64>> {
     let mut g = guess.clone();
     let with_path = metrics::DtwOptions { with_path: true, ..Default::default() };
     for _ in 0..rounds {
@@ -575,8 +595,8 @@ fn barycentre(guess: &DMatrix<f64>, paths: &[&DMatrix<f64>], rounds: usize) -> a
     Ok(g)
 }
 
-/// The tables' metric between two paths.
-fn dtw_px(a: &DMatrix<f64>, b: &DMatrix<f64>) -> anyhow::Result<f64> {
+/// The tables' metric between two planar paths.
+pub fn dtw_px(a: &DMatrix<f64>, b: &DMatrix<f64>) -> anyhow::Result<f64> {
     let (fa, fb) = (dmp::path::flat_rows(a), dmp::path::flat_rows(b));
     Ok(metrics::dtw(metrics::Points::new(&fa, 2)?, metrics::Points::new(&fb, 2)?, &Default::default())?.px())
 }
@@ -586,119 +606,4 @@ fn normal(rng: &mut impl RngExt) -> f64 {
     let u: f64 = 1.0 - rng.random::<f64>();
     let v: f64 = rng.random::<f64>();
     (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn tiny_set() -> Dataset {
-        synth::generate(&synth::GenOptions { per_digit: 2, digits: vec![0, 8], ..synth::GenOptions::new(synth::DatasetKind::Smnist) }, &|_| {}).unwrap()
-    }
-
-    /// What every walk must do, checked on its result: it kept 30 states, it moved, its
-    /// acceptance is neither all nor nothing, and the image pins the paths: one shifted by
-    /// half a pixel draws another image, and no kept path is that far from the start.
-    fn check_walk(result: &WalkResult, image: &[bool], what: &str) {
-        assert_eq!(result.kept.len(), 30);
-        let (spread, from_start, acceptance, _) = result.summary(result.kept.len()).unwrap();
-        assert!(spread > 1e-3 && from_start > 1e-3, "{what}: the walk did not move ({spread}, {from_start})");
-        assert!((0.05..0.9).contains(&acceptance), "{what}: acceptance {acceptance}");
-        let shifted = result.start.map(|v| v + 0.5);
-        let mut moved = result.start.clone();
-        moved.column_mut(0).add_scalar_mut(0.5);
-        assert_ne!(synth::smnist_image(&moved), image, "{what}: half a pixel must show");
-        let worst = result.kept.iter().map(|(_, k)| dtw_px(k, &result.start).unwrap()).fold(0.0, f64::max);
-        assert!(worst < dtw_px(&shifted, &result.start).unwrap(), "{what}: a kept path {worst} px from the start");
-    }
-
-    /// On a small s-MNIST set, through AL-DMP parameters: every path the walk keeps draws
-    /// exactly its sample's image (checked by integrating its parameters and drawing it
-    /// again), and the walk behaves (`check_walk`).
-    #[test]
-    fn the_walk_keeps_only_paths_that_draw_the_same_image() {
-        let ds = tiny_set();
-        let layout = Layout { kind: Kind::ArcLength, dim: 2, n_basis: ds.manifest.dmp_config.n_basis };
-        let p = layout.len();
-        let fits = ds.f64(synth::Array::AldmpOptimal).unwrap();
-        let solver = Solver::new(ds.manifest.dmp_config.clone()).unwrap();
-        let scale: Vec<f64> = (0..p).map(|j| (0..ds.len()).map(|i| fits[i * p + j].abs()).fold(0.0, f64::max).max(1e-9) / 4.0).collect();
-        let opts = FloorOptions { samples: 1, burn_in: 100, steps: 300, thin: 10, seed: 3, prior: FloorPrior::Aldmp };
-        for i in 0..ds.len() {
-            let points = ds.path(i).unwrap().nrows();
-            let space = AlDmpSpace { layout, solver: &solver, scale: &scale, points };
-            let fit = &fits[i * p..(i + 1) * p];
-            let head = nets::Head { layout, segments: 1 };
-            let image = synth::smnist_image(&head.path(&solver, fit, points).unwrap());
-            let result = Walk { space: &space }.run(fit, &opts, 11 + i as u64).unwrap();
-            for (params, path) in &result.kept {
-                let again = head.path(&solver, params, points).unwrap();
-                assert_eq!(synth::smnist_image(&again), image, "sample {i}: a kept path draws another image");
-                assert_eq!(&again, path);
-            }
-            check_walk(&result, &image, &format!("AL-DMP walk, sample {i}"));
-        }
-    }
-
-    /// Through the generator's numbers: the walk starts at the sample's stored image, every
-    /// state it keeps lies in [0, 1) and draws that image again (checked with the generator
-    /// and the stamp directly), and the walk behaves (`check_walk`).
-    #[test]
-    fn the_generators_walk_keeps_only_digits_that_draw_the_same_image() {
-        let ds = tiny_set();
-        let (digits, images) = (ds.u8(synth::Array::Digit).unwrap(), ds.u8(synth::Array::Images).unwrap());
-        let opts = FloorOptions { samples: 1, burn_in: 100, steps: 300, thin: 10, seed: 3, prior: FloorPrior::Generator };
-        for i in 0..ds.len() {
-            let stored: Vec<bool> = images[i * 1600..(i + 1) * 1600].iter().map(|&v| v > 0).collect();
-            let latent = synth::smnist_latent(ds.manifest.seed, i, digits[i]).unwrap();
-            let unit = vec![1.0; latent.len()];
-            let space = GeneratorSpace { digit: digits[i], scale: &unit, points: ds.path(i).unwrap().nrows() };
-            let result = Walk { space: &space }.run(&latent, &opts, 11 + i as u64).unwrap();
-            for (u, _) in &result.kept {
-                assert!(u.iter().all(|x| (0.0..1.0).contains(x)), "sample {i}: {u:?}");
-                let drawn = synth::smnist_path(digits[i], u).unwrap().points;
-                assert_eq!(synth::smnist_image(&drawn), stored, "sample {i}: a kept digit draws another image");
-            }
-            check_walk(&result, &stored, &format!("generator walk, sample {i}"));
-        }
-    }
-
-    /// A dataset whose seed does not draw its images (as an older generator's would not) is
-    /// refused, not walked from images it does not hold.
-    #[test]
-    fn the_generators_walk_refuses_images_its_seed_does_not_draw() {
-        let mut ds =
-            synth::generate(&synth::GenOptions { per_digit: 10, digits: vec![8], ..synth::GenOptions::new(synth::DatasetKind::Smnist) }, &|_| {}).unwrap();
-        let opts = FloorOptions { samples: 1, burn_in: 10, steps: 10, thin: 1, seed: 3, prior: FloorPrior::Generator };
-        assert_eq!(measure(&ds, &opts).unwrap().len(), 1);
-        ds.manifest.seed ^= 1;
-        let err = measure(&ds, &opts).unwrap_err().to_string();
-        assert!(err.contains("another image"), "{err}");
-    }
-
-    /// Three copies of a circle's arc, each starting 8 steps further along: their pointwise
-    /// mean averages points 8 steps apart and cuts inside the circle; the barycentre aligns
-    /// each with its match first, so its points lie back on the circle, and it scores better
-    /// against the copies.
-    #[test]
-    fn the_barycentre_averages_aligned_points_not_same_numbered_ones() {
-        let (r, step) = (10.0, 0.02);
-        let arc = |from: usize| {
-            DMatrix::from_fn(120, 2, |i, c| {
-                let a = (from + i) as f64 * step;
-                if c == 0 { r * a.cos() } else { r * a.sin() }
-            })
-        };
-        let copies = [arc(0), arc(8), arc(16)];
-        let refs: Vec<&DMatrix<f64>> = copies.iter().collect();
-        let mean = (&copies[0] + &copies[1] + &copies[2]) / 3.0;
-        let refined = barycentre(&mean, &refs, 5).unwrap();
-        // Off the circle, over the points away from the ends (where the copies differ in reach).
-        let off = |g: &DMatrix<f64>| (20..100).map(|i| (g.row(i).norm() - r).abs()).fold(0.0, f64::max);
-        let inside = r * (1.0 - (8.0 * step).cos()) * 2.0 / 3.0;
-        assert!((off(&mean) - inside).abs() < 1e-9, "the mean cuts inside by {} (expected {inside})", off(&mean));
-        assert!(off(&refined) < 0.05 * inside, "the barycentre is {} off the circle (the mean {inside})", off(&refined));
-        let score = |g: &DMatrix<f64>| copies.iter().map(|c| dtw_px(c, g).unwrap()).sum::<f64>();
-        assert!(score(&refined) < score(&mean), "{} vs {}", score(&refined), score(&mean));
-    }
 }

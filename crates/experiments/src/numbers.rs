@@ -92,6 +92,7 @@ fn measure(predictor: &im2path::Predictor, photo: &NumberPhoto, writer: &str) ->
     Ok((row, reading))
 }
 
+/// Reads photos of numbers by the writers of `part` of the recordings in `dir` with `predictor`, and writes `results/numbers{,_tuning}.{json,md,png}`.
 pub fn run(predictor: &im2path::Predictor, dir: &Path, part: WriterPart, results: &Path) -> anyhow::Result<()> {
     let recordings = crate::pen::read(dir)?;
     let seed = SEED[(part == WriterPart::Test) as usize];

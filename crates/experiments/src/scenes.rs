@@ -124,30 +124,10 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path, snap: Option<nets::S
             r.n
         );
     }
-    let doc = serde_json::json!({ "command": command, "snapped": snap.is_some(), "model": crate::real::repo_relative(model_dir), "machine": crate::reproduce::machine(), "cells": measured });
+    let doc = serde_json::json!({ "command": command, "snapped": snap.is_some(), "model": crate::real::repo_relative(model_dir), "machine": crate::machine(), "cells": measured });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
     write_atomic(&results.join("scenes.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     write_atomic(&results.join("scenes.md"), md.as_bytes())?;
     print!("{md}");
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_shipped_model_traces_scenes_at_80_and_200_px_within_a_pixel_and_a_half() {
-        let (_, model) = crate::predict::load_model(None).unwrap();
-        for cell in [
-            Cell { image: 80, scale: 1.0, ink: Ink::LightOnClutter },
-            Cell { image: 80, scale: 1.0, ink: Ink::DarkOnSheet },
-            Cell { image: 200, scale: 1.0, ink: Ink::DarkOnSheet },
-            Cell { image: 200, scale: 2.5, ink: Ink::DarkOnSheet },
-        ] {
-            let r = measure(&model, cell, 3, Some(nets::SnapOptions::default())).unwrap();
-            assert!(r.precision_px.median < 1.5 && r.coverage_px.median < 1.5, "{cell:?}: {r:?}");
-            assert!(r.locator_px.median < 1.5, "{cell:?}: the digit's box is found to the pixel: {r:?}");
-        }
-    }
 }

@@ -13,8 +13,11 @@ use crate::fsutil::write_atomic;
 /// A results file: `{"command", "machine", "rows": [...]}`.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct TableFile {
+    /// The command that writes it.
     pub command: String,
+    /// The machine it was measured on.
     pub machine: String,
+    /// The cells.
     pub rows: Vec<Cell>,
 }
 
@@ -51,7 +54,7 @@ fn finished(scale_dir: &Path, all: &[Row]) -> anyhow::Result<Vec<Cell>> {
     Ok(cells)
 }
 
-pub use crate::bench::machine;
+use crate::machine;
 
 /// Rewrites both tables with this scale's finished cells replacing the same cells already
 /// there (cells of other scales stay).
@@ -143,7 +146,7 @@ fn recipe_md(cells: &[Cell]) -> String {
 }
 
 /// "A epochs at full scale, B at quick": an epoch budget of [`super::Scale`], for the prose.
-fn budgets(budget: impl Fn(&super::Scale) -> usize) -> String {
+pub fn budgets(budget: impl Fn(&super::Scale) -> usize) -> String {
     let of = |name| super::Scale::from_name(name).map_or(0, |s| budget(&s));
     format!("{} epochs at full scale, {} at quick", of("full"), of("quick"))
 }
@@ -178,7 +181,7 @@ fn cell_stat(c: &Cell, all: &[Row]) -> String {
 
 /// The "our recipe" column of cell `id` at `scale`: the best of [`Recipe::OURS`]; any but
 /// `ours` is named with its epochs.
-fn best_recipe(file: &TableFile, all: &[Row], id: &str, scale: &str) -> String {
+pub fn best_recipe(file: &TableFile, all: &[Row], id: &str, scale: &str) -> String {
     let best = Recipe::OURS.into_iter().filter_map(|r| find(file, id, scale, r.name())).min_by(|a, b| a.dtw_px.mean.total_cmp(&b.dtw_px.mean));
     match best {
         Some(c) if c.recipe != Recipe::Ours.name() => format!("{} ({}, {} epochs)", cell_stat(c, all), c.recipe, c.epochs),
@@ -346,51 +349,4 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
         md.push('\n');
     }
     md + &capped_note(file, all) + &details(file, all, 2)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The "our recipe" column names the best of `ours`, `long` and `wide`, with its epochs,
-    /// and shows `ours` plain when it is the best.
-    #[test]
-    fn the_our_recipe_column_shows_the_best_recipe_by_name() {
-        let all = super::super::rows::all();
-        let id = "t1-imednet-aldmp-path";
-        let cell = |recipe: Recipe, mean: f64, epochs: usize| Cell {
-            id: id.into(),
-            table: 1,
-            net: "imednet".into(),
-            head: "aldmp".into(),
-            loss: "path".into(),
-            ts: false,
-            train_size: 40,
-            test_size: 40,
-            scale: "full".into(),
-            recipe: recipe.name().into(),
-            epochs,
-            epoch_cap: epochs,
-            best_epoch: epochs,
-            early_stopped: false,
-            train_samples: 14_000,
-            train_seconds: 1.0,
-            dtw_px: Stat { mean, std: 0.01, n: Some(3000) },
-            dtw_mean_aligned_px: Stat { mean, std: 0.01, n: Some(3000) },
-            snapped_dtw_px: None,
-            eq24: None,
-            paper: None,
-            same_as: None,
-        };
-        let file = |rows| TableFile { command: String::new(), machine: String::new(), rows };
-        let three = file(vec![cell(Recipe::Ours, 0.084, 80), cell(Recipe::Long, 0.059, 300), cell(Recipe::Wide, 0.045, 300)]);
-        assert_eq!(best_recipe(&three, &all, id, "full"), "0.045 ± 0.010 (wide, 300 epochs)");
-        let long_best = file(vec![cell(Recipe::Ours, 0.084, 80), cell(Recipe::Long, 0.059, 300), cell(Recipe::Wide, 0.07, 300)]);
-        assert_eq!(best_recipe(&long_best, &all, id, "full"), "0.059 ± 0.010 (long, 300 epochs)");
-        let ours_best = file(vec![cell(Recipe::Ours, 0.05, 80), cell(Recipe::Paper, 0.01, 300)]);
-        assert_eq!(best_recipe(&ours_best, &all, id, "full"), "0.050 ± 0.010");
-        assert_eq!(best_recipe(&ours_best, &all, id, "quick"), "—");
-        // The prose's budgets are the scales' own.
-        assert_eq!(budgets(|s| s.long_epochs), "300 epochs at full scale, 150 at quick");
-    }
 }

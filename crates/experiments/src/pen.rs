@@ -51,9 +51,13 @@ pub const STEP_PX: f64 = 0.25;
 /// One digit of one writer, traced from one rendering.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Row {
+    /// The writer.
     pub writer: String,
+    /// The instance of the writer's recording.
     pub instance: usize,
+    /// The digit written.
     pub digit: u8,
+    /// How the strokes were drawn into the image.
     pub rendering: Rendering,
     /// DTW to the writer's pen path, cost / (n + m), px.
     pub dtw_px: f64,
@@ -63,7 +67,9 @@ pub struct Row {
     pub shape_px: f64,
     /// Distance between the first points, px.
     pub start_px: f64,
+    /// Strokes the writer drew.
     pub strokes_writer: usize,
+    /// Strokes of the traced path.
     pub strokes_ours: usize,
     /// How many digits `predict` read in the image (one is right).
     pub digits_read: usize,
@@ -72,11 +78,17 @@ pub struct Row {
 /// Summary of a set of rows.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
+    /// Samples.
     pub n: usize,
+    /// Mean DTW to the writer's path, px.
     pub dtw_px: f64,
+    /// Mean DTW to the writer's path in either direction, px.
     pub dtw_undirected_px: f64,
+    /// Mean shape distance, px.
     pub shape_px: f64,
+    /// Median distance between the starts, px.
     pub start_px_median: f64,
+    /// Share of samples with as many strokes as the writer's.
     pub strokes_equal: f64,
     /// Share of images read as exactly one digit.
     pub one_digit: f64,
@@ -173,19 +185,26 @@ pub fn measure(
 /// What `eval --pen` writes.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct Report {
+    /// The command that wrote it.
     pub command: String,
+    /// Where the recordings came from.
     pub source: String,
+    /// The writers' part measured.
     pub part: WriterPart,
+    /// The writers of that part.
     pub writers: Vec<String>,
     /// Per model folder: per rendering, all digits and per digit.
     pub models: BTreeMap<String, BTreeMap<String, ModelSummary>>,
+    /// Each model's rows.
     pub rows: BTreeMap<String, Vec<Row>>,
 }
 
 /// One model on one rendering.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct ModelSummary {
+    /// Over all digits.
     pub all: Summary,
+    /// Per digit.
     pub per_digit: BTreeMap<u8, Summary>,
 }
 
@@ -209,8 +228,7 @@ pub fn run(models: &[(PathBuf, im2path::Predictor)], dir: &Path, part: WriterPar
     let mut figure = None;
     for (k, (path, predictor)) in models.iter().enumerate() {
         let measured = measure(predictor, &recordings, part, snap)?;
-        let name =
-            if *path == crate::predict::default_model_dir() { format!("models/{} (the default)", im2path::DEFAULT_MODEL) } else { path.display().to_string() };
+        let name = if *path == crate::default_model_dir() { format!("models/{} (the default)", im2path::DEFAULT_MODEL) } else { path.display().to_string() };
         let mut per = BTreeMap::new();
         for r in Rendering::ALL {
             let rows: Vec<&Row> = measured.iter().map(|m| &m.0).filter(|row| row.rendering == r).collect();

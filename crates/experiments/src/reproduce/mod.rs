@@ -8,12 +8,10 @@
 //! (`tables.rs`) are rebuilt from every finished row of the scale and merged with the cells
 //! of other scales already in the results files.
 
-mod figures;
-mod floor;
-mod rows;
-mod tables;
-
-pub(crate) use tables::machine;
+pub mod figures;
+pub mod floor;
+pub mod rows;
+pub mod tables;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -28,80 +26,38 @@ pub use rows::Row;
 
 use crate::fsutil::{DirLock, write_atomic};
 
-/// Flags of `reproduce`.
-#[derive(Debug, clap::Args)]
-pub struct Args {
-    /// Which table.
-    #[arg(long, value_enum, default_value_t = TableArg::All)]
-    pub table: TableArg,
-    /// quick (small datasets, capped epochs: minutes per row) or full (the paper's protocol:
-    /// 5000 per digit, patience 60; an hour or more per row on 2 cores).
-    #[arg(long, value_enum, default_value_t = ScaleArg::Quick)]
-    pub scale: ScaleArg,
-    /// paper (the paper's protocol), or a recipe of ours for the AL-DMP path-loss rows.
-    #[arg(long, value_enum, default_value_t = Recipe::Paper)]
+/// What a reproduction trains and where it writes (see [`run`]).
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Which tables' rows: 1, 2 or both.
+    pub tables: Vec<u8>,
+    /// The size of the reproduction.
+    pub scale: Scale,
+    /// The paper's protocol, or a recipe of ours for the AL-DMP path-loss rows.
     pub recipe: Recipe,
-    /// Only these row ids, comma-separated (see `--list`).
-    #[arg(long, value_delimiter = ',')]
+    /// Only these row ids (empty: every row of the tables).
     pub only: Vec<String>,
-    /// Print the rows with their ids and exit.
-    #[arg(long)]
-    pub list: bool,
-    /// Where the rows' folders go.
-    #[arg(long, default_value = "runs/reproduce")]
+    /// Where the rows' folders go (`ROOT/SCALE/ROW_ID/`).
     pub root: PathBuf,
     /// Where table{1,2}.{json,md} and the figures go.
-    #[arg(long, default_value = "docs/results")]
     pub results: PathBuf,
-    /// A time budget for the paper's protocol: stop each row after at most N epochs (when its
-    /// early stopping has not come first). The cell records the cap it ran under and the
-    /// tables mark it; a later run with a larger budget, or none, resumes such a row from its
-    /// last checkpoint and replaces its result, which is then that of an uncapped run.
-    #[arg(long, value_name = "N")]
+    /// A time budget for the paper's protocol: stop each row after at most N epochs (when
+    /// its early stopping has not come first); the cap is recorded in each cell.
     pub max_epochs: Option<usize>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Instead of training: measure how far apart the paths that draw exactly the same
-    /// Table I image lie (a floor for any predictor), on this scale's s-MNIST test split, and
-    /// write floor.md with floor.json or floor_generator.json (--floor-prior).
-    #[arg(long, conflicts_with_all = ["only", "list", "max_epochs", "recipe", "table"])]
-    pub floor: bool,
-    /// With --floor: how many test samples to walk.
-    #[arg(long, default_value_t = 200, requires = "floor")]
-    pub floor_samples: usize,
-    /// With --floor: steps of each walk after its burn-in (200 paths are kept of them).
-    #[arg(long, default_value_t = 2000, requires = "floor")]
-    pub floor_steps: usize,
-    /// With --floor: what the walk moves through: any AL-DMP (floor.json), or the digits
-    /// the generator draws (floor_generator.json: the floor of the task itself).
-    #[arg(long, value_enum, default_value_t = floor::FloorPrior::Aldmp, requires = "floor")]
-    pub floor_prior: floor::FloorPrior,
 }
 
-/// `--table`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum TableArg {
-    /// Table I.
-    #[value(name = "1")]
-    One,
-    /// Table II.
-    #[value(name = "2")]
-    Two,
-    /// Both.
-    All,
-}
-
-/// `--scale`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum ScaleArg {
-    /// Small datasets, capped epochs.
-    Quick,
-    /// The paper's protocol.
-    Full,
-    /// A few samples and one epoch (the test suite's).
-    #[value(hide = true)]
-    Tiny,
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            tables: vec![1, 2],
+            scale: Scale::from_name("quick").expect("quick is a scale"),
+            recipe: Recipe::Paper,
+            only: Vec::new(),
+            root: PathBuf::from("runs/reproduce"),
+            results: PathBuf::from("docs/results"),
+            max_epochs: None,
+        }
+    }
 }
 
 /// The size of a reproduction.
@@ -188,7 +144,7 @@ impl Scale {
 }
 
 /// How a row is trained: the paper's protocol, or one of our levers (`docs/results/recipe.md`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Recipe {
     /// The original settings: the dataset's fixed training split, constant lr 5e-4, patience 60.
     Paper,
@@ -283,7 +239,7 @@ impl Recipe {
 
     /// `cfg` (the paper's settings for this row) changed by the recipe; `train_samples` is
     /// the size of the dataset's training split (each epoch draws as many fresh ones).
-    fn apply(self, mut cfg: TrainConfig, row: &Row, scale: &Scale, train_samples: usize, digits: usize) -> TrainConfig {
+    pub fn apply(self, mut cfg: TrainConfig, row: &Row, scale: &Scale, train_samples: usize, digits: usize) -> TrainConfig {
         if self == Recipe::Paper {
             return cfg;
         }
@@ -291,7 +247,7 @@ impl Recipe {
         // The schedule runs to its end; the best validation epoch is kept.
         cfg.patience = cfg.epochs;
         if self.fresh_samples() {
-            cfg.fresh = Some(nets::FreshData { per_digit: train_samples.div_ceil(digits.max(1)), seed: cfg.seed ^ crate::train::FRESH_SEED });
+            cfg.fresh = Some(nets::FreshData { per_digit: train_samples.div_ceil(digits.max(1)), seed: cfg.seed ^ crate::FRESH_SEED });
         }
         if self.cosine_lr() {
             cfg.adam.lr = 1e-3;
@@ -306,16 +262,25 @@ impl Recipe {
 /// One cell of a table, the layout of `docs/results/table{1,2}.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Cell {
+    /// The cell's id (row id and test size).
     pub id: String,
+    /// Table I or II.
     pub table: u8,
+    /// The network's name.
     pub net: String,
+    /// The head's name.
     pub head: String,
     /// `path` is the trajectory loss for the DMP head.
     pub loss: String,
+    /// Temporally scaled trajectories.
     pub ts: bool,
+    /// Training image size, px.
     pub train_size: usize,
+    /// Test image size, px.
     pub test_size: usize,
+    /// The scale it ran at.
     pub scale: String,
+    /// The recipe it was trained with.
     pub recipe: String,
     /// Epochs trained.
     pub epochs: usize,
@@ -323,11 +288,15 @@ pub struct Cell {
     pub epoch_cap: usize,
     /// Epoch of the best validation loss (the weights evaluated).
     pub best_epoch: usize,
+    /// Whether early stopping ended the training.
     pub early_stopped: bool,
+    /// Training samples.
     pub train_samples: usize,
     /// Sum of the epochs' wall times (training and validation), s.
     pub train_seconds: f64,
+    /// `dtw_px` over the test split.
     pub dtw_px: Stat,
+    /// `dtw_mean_aligned_px` over the test split.
     pub dtw_mean_aligned_px: Stat,
     /// `dtw_px` of the same predictions snapped onto the test image's ink, as `predict` does
     /// ([`snapped`]); AL-DMP cells of Table I only, whose images are the network's grid.
@@ -337,6 +306,7 @@ pub struct Cell {
     /// (what the network is trained on); parameter-loss rows only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub eq24: Option<Eq24>,
+    /// The paper's figure for this cell, where it gives one.
     pub paper: Option<Stat>,
     /// The row whose training and evaluation this cell's are, bit for bit: its dataset holds
     /// the same inputs ([`aldmp_inputs`]), so its result was taken instead of training again.
@@ -347,78 +317,86 @@ pub struct Cell {
 /// Mean ± std over n samples.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Stat {
+    /// Mean.
     pub mean: f64,
+    /// Standard deviation.
     pub std: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Samples, where known.
     pub n: Option<usize>,
 }
 
 /// Eq 24 on the test split.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Eq24 {
+    /// On the raw parameters.
     pub raw: f64,
+    /// On the standardized parameters.
     pub standardized: f64,
 }
 
-pub fn run(args: &Args) -> anyhow::Result<()> {
-    let name = match args.scale {
-        ScaleArg::Quick => "quick",
-        ScaleArg::Full => "full",
-        ScaleArg::Tiny => "tiny",
-    };
-    let scale = Scale::from_name(name).expect("every ScaleArg names a scale");
-    let tables: Vec<u8> = match args.table {
-        TableArg::One => vec![1],
-        TableArg::Two => vec![2],
-        TableArg::All => vec![1, 2],
-    };
-    let recipe = args.recipe;
-    match args.max_epochs {
-        Some(0) => bail!("--max-epochs 0: a row needs at least one epoch"),
-        // Our recipes' learning rate follows the epoch budget (cosine decay), so a cap would
-        // change the schedule rather than stop it early.
-        Some(_) if recipe != Recipe::Paper => {
-            bail!("--max-epochs is for --recipe paper (recipe {} schedules its learning rate over its whole budget)", recipe.name())
-        }
-        _ => {}
+/// Checks `opts` against the rows: every `only` id names a row, and the recipe applies to each.
+pub fn check(opts: &Options) -> anyhow::Result<()> {
+    if opts.max_epochs == Some(0) {
+        bail!("an epoch cap of 0: a row needs at least one epoch");
     }
-    let budget = Budget { max_epochs: args.max_epochs };
+    // Our recipes' learning rate follows the epoch budget (cosine decay), so a cap would
+    // change the schedule rather than stop it early.
+    if opts.max_epochs.is_some() && opts.recipe != Recipe::Paper {
+        bail!("an epoch cap is for the paper's recipe (recipe {} schedules its learning rate over its whole budget)", opts.recipe.name());
+    }
     let all = rows::all();
-    if args.floor {
-        if args.floor_samples == 0 || args.floor_steps == 0 {
-            bail!("--floor needs at least one sample and one step (--floor-samples {}, --floor-steps {})", args.floor_samples, args.floor_steps);
-        }
-        crate::set_threads(args.threads)?;
-        let row = all.iter().find(|r| r.table == 1 && !r.ts).expect("Table I has plain s-MNIST rows");
-        let ds = ensure_dataset(&args.root.join(scale.name), row, &scale, "[floor]")?;
-        let opts = floor::FloorOptions {
-            prior: args.floor_prior,
-            samples: args.floor_samples,
-            steps: args.floor_steps,
-            burn_in: (args.floor_steps / 4).max(400),
-            thin: (args.floor_steps / 200).max(1),
-            seed: 1,
-        };
-        return floor::write(&args.results, &ds, &scale, &opts);
+    if let Some(bad) = opts.only.iter().find(|id| !all.iter().any(|r| &r.id == *id)) {
+        bail!("no row {bad:?} (`cargo xtask reproduce --list` prints the ids)");
     }
-    if let Some(bad) = args.only.iter().find(|id| !all.iter().any(|r| &r.id == *id)) {
-        bail!("--only: no row {bad:?} (`cargo xtask reproduce --list` prints the ids)");
+    if let Some(bad) = all.iter().find(|r| opts.only.contains(&r.id) && !opts.recipe.applies(r)) {
+        bail!("recipe {} is for the AL-DMP path-loss rows; {} is not one", opts.recipe.name(), bad.id);
     }
-    if let Some(bad) = all.iter().find(|r| args.only.contains(&r.id) && !recipe.applies(r)) {
-        bail!("--recipe {} is for the AL-DMP path-loss rows; {} is not one", recipe.name(), bad.id);
+    Ok(())
+}
+
+/// The rows `opts` selects, in table order.
+pub fn selected(opts: &Options) -> Vec<Row> {
+    rows::all()
+        .into_iter()
+        .filter(|r| opts.tables.contains(&r.table) && (opts.only.is_empty() || opts.only.contains(&r.id)) && opts.recipe.applies(r))
+        .collect()
+}
+
+/// Prints the selected rows with their ids and epoch budgets.
+pub fn list(opts: &Options) {
+    let budget = Budget { max_epochs: opts.max_epochs };
+    for r in &selected(opts) {
+        println!("{:<32} table {}  {:<8} {:<40} train {} px, epochs ≤ {}", r.id, r.table, r.net.name(), r.label(), r.train_size, budget.epochs(&opts.scale, r));
     }
-    let selected: Vec<&Row> =
-        all.iter().filter(|r| tables.contains(&r.table) && (args.only.is_empty() || args.only.contains(&r.id)) && recipe.applies(r)).collect();
-    if args.list {
-        for r in &selected {
-            println!("{:<32} table {}  {:<8} {:<40} train {} px, epochs ≤ {}", r.id, r.table, r.net.name(), r.label(), r.train_size, budget.epochs(&scale, r));
-        }
-        return Ok(());
+}
+
+/// Measures the floor of Table I's task (`floor::write`) on the s-MNIST test split of
+/// `scale` (its dataset made under `root/SCALE/datasets/` where missing), into `results`.
+pub fn floor(root: &Path, results: &Path, scale: &Scale, opts: &floor::FloorOptions) -> anyhow::Result<()> {
+    if opts.samples == 0 || opts.steps == 0 {
+        bail!("the floor needs at least one sample and one step ({} samples, {} steps)", opts.samples, opts.steps);
     }
+    let all = rows::all();
+    let row = all.iter().find(|r| r.table == 1 && !r.ts).expect("Table I has plain s-MNIST rows");
+    let ds = ensure_dataset(&root.join(scale.name), row, scale, "[floor]")?;
+    floor::write(results, &ds, scale, opts)
+}
+
+/// Trains, evaluates and tabulates every selected row (resuming what an earlier run left),
+/// then rewrites the tables and figures. The worker pool is the caller's (rayon's global).
+pub fn run(opts: &Options) -> anyhow::Result<()> {
+    check(opts)?;
+    let args = opts;
+    let scale = opts.scale;
+    let tables = &opts.tables;
+    let recipe = opts.recipe;
+    let budget = Budget { max_epochs: opts.max_epochs };
+    let all = rows::all();
+    let selected = selected(opts);
     if selected.is_empty() {
-        bail!("--only names no row of table {tables:?}");
+        bail!("no row of table {tables:?} is selected");
     }
-    crate::set_threads(args.threads)?;
     let dir = args.root.join(scale.name);
     let start = Instant::now();
     let mut failed = Vec::new();
@@ -625,7 +603,7 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, budget: Budget, (scale_dir,
 /// network's own grid, their strokes the only ink) each snapped onto its image's ink and fitted
 /// again (`nets::snap_params` with its defaults, what `predict` does after choosing a crop): how
 /// close a refinement that reads the image again takes the network's paths to the truth.
-fn snapped(head: nets::Head, dmp: &dmp::Config, images: &Tensor, params: &[f64]) -> anyhow::Result<Vec<f64>> {
+pub fn snapped(head: nets::Head, dmp: &dmp::Config, images: &Tensor, params: &[f64]) -> anyhow::Result<Vec<f64>> {
     use rayon::prelude::*;
     let n = synth::PATCH;
     anyhow::ensure!(images.dims()[1..] == [1, n, n], "snapping reads {n}×{n} images, not {:?}", images.dims());
@@ -699,90 +677,4 @@ fn eq24(model: &Model, predicted: &[f64], data: &nets::Data, indices: &[usize]) 
     }
     let n = indices.len().max(1) as f64;
     Eq24 { raw: raw / n, standardized: standardized / n }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Each recipe's settings as `recipe.md` states them: `paper` leaves the row's protocol as
-    /// it is; `long` is `ours` (fresh samples, warm-up + cosine, no early stop) over a budget
-    /// longer than `ours`'s at every scale.
-    #[test]
-    fn recipes_change_the_protocol_as_documented() {
-        let row = rows::all().into_iter().find(|r| r.id == "t1-imednet-aldmp-path").unwrap();
-        let paper = TrainConfig {
-            net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: 25, dim: 2, segments: 1, code_width: None },
-            loss: row.loss,
-            epochs: 1000,
-            patience: 60,
-            batch: 140,
-            adam: AdamConfig::default(),
-            seed: 1,
-            schedule: nets::LrSchedule::Constant,
-            fresh: None,
-        };
-        for name in ["quick", "full", "tiny"] {
-            let scale = Scale::from_name(name).unwrap();
-            let same = Recipe::Paper.apply(paper.clone(), &row, &scale, 14_000, 4);
-            assert_eq!((same.epochs, same.patience, same.adam.lr, same.fresh.is_none()), (1000, 60, paper.adam.lr, true), "{name}");
-            let ours = Recipe::Ours.apply(paper.clone(), &row, &scale, 14_000, 4);
-            let long = Recipe::Long.apply(paper.clone(), &row, &scale, 14_000, 4);
-            let wide = Recipe::Wide.apply(paper.clone(), &row, &scale, 14_000, 4);
-            let wider = Recipe::Wider.apply(paper.clone(), &row, &scale, 14_000, 4);
-            assert_eq!(
-                (ours.epochs, long.epochs, wide.epochs, wider.epochs),
-                (scale.recipe_t1_epochs, scale.long_epochs, scale.long_epochs, scale.long_epochs),
-                "{name}"
-            );
-            assert!(long.epochs > ours.epochs, "{name}: long {} epochs, ours {}", long.epochs, ours.epochs);
-            // Only `wide` and `wider` change the network, and only its code width; only
-            // `wider` the batch.
-            assert_eq!(wide.net, NetConfig { code_width: Some(WIDE_CODE), ..paper.net.clone() }, "{name}");
-            assert_eq!(wider.net, NetConfig { code_width: Some(WIDER_CODE), ..paper.net.clone() }, "{name}");
-            assert_eq!(wider.batch, WIDER_BATCH, "{name}");
-            for cfg in [&same, &ours, &long] {
-                assert_eq!(cfg.net, paper.net, "{name}");
-            }
-            for cfg in [&same, &ours, &long, &wide] {
-                assert_eq!(cfg.batch, 140, "{name}");
-            }
-            for cfg in [&ours, &long, &wide, &wider] {
-                assert_eq!((cfg.patience, cfg.adam.lr), (cfg.epochs, 1e-3), "{name}: no early stop, lr 1e-3");
-                assert!(matches!(cfg.schedule, nets::LrSchedule::WarmupCosine { warmup: 3, .. }), "{name}");
-                assert_eq!(cfg.fresh.as_ref().map(|f| f.per_digit), Some(3500), "{name}: as many fresh samples as the split holds");
-            }
-        }
-    }
-
-    /// Against the stored true paths of a small s-MNIST set: the path-optimal fits moved 1.5 px
-    /// to the right score well off the truth, and snapped onto their images' strokes they come
-    /// back to about the snap's own floor on these images. That floor is not the fit's: the true
-    /// fits snapped score 0.077 px (0.005–0.01 unsnapped) when written — no mean shift, but
-    /// 0.2–0.4 px rms of local wander: s-MNIST's strokes are binary disc stamps, whose ink
-    /// centre is quantized to the pixel grid, an error that is constant along a straight stroke
-    /// (smoothing the snapped path 4 or 16 times as much moved the floor by under 0.004 px).
-    /// The shifted fits come back to 0.091.
-    #[test]
-    fn snapping_brings_shifted_fits_back_onto_the_strokes() {
-        let ds = synth::generate(&GenOptions { per_digit: 6, seed: 3, ..GenOptions::new(synth::DatasetKind::Smnist) }, &|_| {}).unwrap();
-        let head = nets::Head { layout: dmp::Layout { kind: dmp::Kind::ArcLength, dim: 2, n_basis: ds.manifest.dmp_config.n_basis }, segments: 1 };
-        let p = head.outputs();
-        let all: Vec<usize> = (0..ds.manifest.samples).collect();
-        let optimal = ds.f64(synth::Array::AldmpOptimal).unwrap();
-        let mut shifted = optimal.clone();
-        for k in &all {
-            // y0 and g, the first and third blocks of 2: moving both moves the whole path.
-            shifted[k * p] += 1.5;
-            shifted[k * p + 4] += 1.5;
-        }
-        let images = nets::Data::load(&ds, dmp::Kind::ArcLength, &Device::Cpu).unwrap().images;
-        let score = |params: &[f64]| nets::score(&ds, head, params, &all, "all", 40).unwrap().0.overall.dtw_px;
-        let (floor, off) = (score(&optimal), score(&shifted));
-        let back = score(&snapped(head, &ds.manifest.dmp_config, &images, &shifted).unwrap());
-        let stay = score(&snapped(head, &ds.manifest.dmp_config, &images, &optimal).unwrap());
-        assert!(off.mean > 0.4, "the shift is visible: {off:?}");
-        assert!(back.mean < 0.25 * off.mean && back.mean < 0.12, "snapped back: {back:?} (shifted {off:?}, floor {floor:?})");
-        assert!(stay.mean < 0.1 && back.mean < stay.mean + 0.03, "the true fits snapped: {stay:?}, the shifted ones: {back:?} (floor {floor:?})");
-    }
 }

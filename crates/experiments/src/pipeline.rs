@@ -19,16 +19,19 @@ const LOST_PX: f64 = 2.0;
 
 /// What one image size measured.
 #[derive(Debug, Serialize)]
-struct SizeResult {
-    image_px: usize,
-    n: usize,
-    dtw_px: metrics::Summary,
+pub struct SizeResult {
+    /// The image size, px.
+    pub image_px: usize,
+    /// Images measured.
+    pub n: usize,
+    /// DTW to the truth, px.
+    pub dtw_px: metrics::Summary,
     /// Images whose DTW is over [`LOST_PX`].
-    lost: usize,
+    pub lost: usize,
     /// The mean over the others.
-    dtw_px_found: f64,
+    pub dtw_px_found: f64,
     /// The dataset's sample numbers of the lost images.
-    lost_samples: Vec<usize>,
+    pub lost_samples: Vec<usize>,
 }
 
 /// Measures `model` on the test split of `ds` at its own size and at `sizes`, and writes
@@ -82,7 +85,8 @@ fn test_images(ds: &synth::Dataset, size: usize) -> anyhow::Result<(Vec<u8>, Vec
     Ok((ds.u8(synth::Array::SizedImages(size))?, index, ds.i32(synth::Array::SizedOffsets(size))?))
 }
 
-fn measure(model: &Model, ds: &synth::Dataset, size: usize, snap: Option<nets::SnapOptions>) -> anyhow::Result<SizeResult> {
+/// Traces the test images of `ds` at `size` px as `predict` does and measures them against the truth.
+pub fn measure(model: &Model, ds: &synth::Dataset, size: usize, snap: Option<nets::SnapOptions>) -> anyhow::Result<SizeResult> {
     use rayon::prelude::*;
     let (images, index, offsets) = test_images(ds, size)?;
     let (px, scale) = (size * size, 1.0 / ds.manifest.pixel_max as f32);
@@ -96,7 +100,7 @@ fn measure(model: &Model, ds: &synth::Dataset, size: usize, snap: Option<nets::S
                 truth[(i, 1)] += offsets[2 * k + 1] as f64;
             }
             let traced = nets::trace(model, &gray, &nets::TraceOptions { points: truth.nrows(), snap, ..Default::default() })?;
-            crate::demo::dtw_px(&traced.path, &truth)
+            crate::dtw_px(&traced.path, &truth)
         })
         .collect::<anyhow::Result<_>>()?;
     let found: Vec<f64> = dtw.iter().copied().filter(|&d| d <= LOST_PX).collect();
@@ -128,7 +132,7 @@ fn write_results(model_dir: &Path, ds: &synth::Dataset, dataset: &Path, measured
          the path measured by DTW (cost / (n + m), image px = patch px here) against the sample's true path moved by the patch offset the dataset records — \
          used for the truth's frame only. Lost: DTW over {LOST_PX} px (the digit missed or traced in part); the last column is the mean over the others. \
          The paper's VIMEDNet and ours under its protocol are in [table2.md](table2.md).\n\n",
-        crate::reproduce::machine(),
+        crate::machine(),
         m.splits.test.len(),
         m.kind.name(),
         m.per_digit,
@@ -142,33 +146,11 @@ fn write_results(model_dir: &Path, ds: &synth::Dataset, dataset: &Path, measured
             r.image_px, r.n, r.dtw_px.mean, r.dtw_px.std, r.dtw_px.median, r.lost, r.dtw_px_found
         );
     }
-    let doc = serde_json::json!({ "command": command, "machine": crate::reproduce::machine(), "model": model_dir, "snapped": snapped, "sizes": measured });
+    let doc = serde_json::json!({ "command": command, "machine": crate::machine(), "model": model_dir, "snapped": snapped, "sizes": measured });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
     let name = if snapped { "table2_pipeline" } else { "table2_pipeline_no_snap" };
     write_atomic(&results.join(format!("{name}.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     write_atomic(&results.join(format!("{name}.md")), md.as_bytes())?;
     print!("{md}");
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The shipped model on a few with-background images at two sizes: every path lands on its
-    /// digit, so the truth moved by the recorded offset and the traced path share a frame
-    /// (without the offset they would be 10–300 px apart).
-    #[test]
-    fn the_shipped_pipeline_traces_with_background_images_in_the_truths_frame() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/vimednet-aldmp");
-        let model = Model::load(&dir, nets::Checkpoint::Best, &candle_core::Device::Cpu).unwrap();
-        let opts = synth::GenOptions { per_digit: 10, image_size: 80, sizes: vec![200], ..synth::GenOptions::new(synth::DatasetKind::SmnistTsBg) };
-        let ds = synth::generate(&opts, &|_| {}).unwrap();
-        for size in [80, 200] {
-            let r = measure(&model, &ds, size, Some(nets::SnapOptions::default())).unwrap();
-            assert_eq!(r.n, ds.manifest.splits.test.len());
-            assert!(r.lost == 0 && r.dtw_px.max < 0.5 && r.dtw_px.mean < 0.15, "{size} px: {r:?}");
-        }
-        assert!(measure(&model, &ds, 120, None).is_err(), "a size the dataset does not hold is an error");
-    }
 }

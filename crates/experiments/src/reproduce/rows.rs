@@ -15,8 +15,11 @@ pub struct Row {
     pub id: String,
     /// 1 or 2.
     pub table: u8,
+    /// The network.
     pub net: Arch,
+    /// The output head.
     pub head: Kind,
+    /// The loss.
     pub loss: LossKind,
     /// Trained and tested on temporally scaled (TS) targets.
     pub ts: bool,

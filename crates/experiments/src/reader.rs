@@ -1,0 +1,171 @@
+//! `cargo xtask reader`: trains the digit reader (`nets::Reader`) of a crop-frame model on a
+//! crop dataset's training split (for a `pen` dataset: its training writers), scores it on the
+//! validation split (the tuning writers), and writes it into the model folder with
+//! `docs/results/reader.{json,md}`. The test split (the report writers) is not read.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use nets::{Labelled, Reader, ReaderScores, ReaderTraining};
+use serde::Serialize;
+use synth::Array;
+
+use crate::fsutil::write_atomic;
+
+/// The settings of `reader` (see [`run`]).
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// The model folder (a crop-frame model); the reader is written into it
+    /// (`reader.safetensors`).
+    pub model: PathBuf,
+    /// A crop dataset (`gen-data --dataset pen`, 40 px crops with digit labels).
+    pub dataset: PathBuf,
+    /// Passes over the training crops.
+    pub epochs: usize,
+    /// Seed of the weights and the order.
+    pub seed: u64,
+    /// Also learn from the digits of number photos (`synth::numbers`) by the training writers
+    /// of this folder of pen recordings, cut as `predict` cuts a number's digits (with their
+    /// neighbours' ink at the crop's sides).
+    pub numbers: Option<PathBuf>,
+    /// With --numbers: photos drawn.
+    pub photos: usize,
+    /// Where reader.{json,md} go.
+    pub results: PathBuf,
+}
+
+#[derive(Serialize)]
+struct Results {
+    command: String,
+    machine: String,
+    dataset: String,
+    train_crops: usize,
+    training: ReaderTraining,
+    validation: ReaderScores,
+    seconds: f64,
+}
+
+/// The crops of `rows` with their digits.
+fn labelled(images: &[u8], digits: &[u8], grid: usize, rows: &[usize]) -> anyhow::Result<Labelled> {
+    let mut set = Labelled { grid, ..Labelled::default() };
+    let g2 = grid * grid;
+    for &r in rows {
+        let image: Vec<f32> = images[r * g2..(r + 1) * g2].iter().map(|&v| v as f32 / 255.0).collect();
+        set.push(&image, digits[r])?;
+    }
+    Ok(set)
+}
+
+/// Builds the reader's crops, trains it into the model folder and writes `reader.{json,md}`.
+pub fn run(args: &Options) -> anyhow::Result<()> {
+    let started = std::time::Instant::now();
+    let ds = synth::Dataset::read(&args.dataset).with_context(|| format!("reading {}", args.dataset.display()))?;
+    let m = &ds.manifest;
+    anyhow::ensure!(
+        m.kind.crop_frame() && m.image_size == synth::PATCH,
+        "{}: a reader learns from {}-px crops of a crop dataset (pen or handwriting), not {} of {} px",
+        args.dataset.display(),
+        synth::PATCH,
+        m.kind.name(),
+        m.image_size
+    );
+    let (images, digits) = (ds.u8(Array::Images)?, ds.u8(Array::Digit)?);
+    let mut train = labelled(&images, &digits, synth::PATCH, &m.splits.train)?;
+    if let Some(dir) = &args.numbers {
+        let before = train.len();
+        number_crops(dir, args.photos, &mut train)?;
+        eprintln!("{} crops of digits in number photos by the training writers", train.len() - before);
+    }
+    let held = labelled(&images, &digits, synth::PATCH, &m.splits.validation)?;
+    let _lock = crate::fsutil::DirLock::acquire(&args.model)?;
+    let mut model =
+        nets::Model::load(&args.model, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| format!("loading {}", args.model.display()))?;
+    let source = match &m.pen {
+        Some(p) => format!("{} ({} training writers: {})", args.dataset.display(), p.writers.train.len(), p.writers.train.join(", ")),
+        None => format!("{} ({} crops)", args.dataset.display(), m.kind.name()),
+    };
+    eprintln!("{} training crops, {} held out", train.len(), held.len());
+    let training = ReaderTraining { epochs: args.epochs, seed: args.seed, ..ReaderTraining::default() };
+    let reader = Reader::train(&train, &held, training.clone(), source, &mut |e, loss| eprintln!("epoch {:>3}: loss {loss:.4}", e + 1))?;
+    let validation = reader.doc().validation.clone().context("no held-out crops (the dataset's validation split is empty)")?;
+    eprintln!("held out: {:.2} % read right", 100.0 * validation.accuracy);
+    reader.save(&args.model.join(nets::READER_FILE))?;
+    model.reader = Some(reader);
+    let results = Results {
+        command: format!(
+            "cargo xtask reader --model {} --dataset {} --epochs {} --seed {}{}",
+            args.model.display(),
+            args.dataset.display(),
+            args.epochs,
+            args.seed,
+            args.numbers.as_ref().map_or(String::new(), |d| format!(" --numbers {} --photos {}", d.display(), args.photos))
+        ),
+        machine: crate::machine(),
+        dataset: args.dataset.display().to_string(),
+        train_crops: train.len(),
+        training,
+        validation,
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    update_model_json(&args.model, &results)?;
+    write_atomic(&args.results.join("reader.json"), serde_json::to_string_pretty(&results)?.as_bytes())?;
+    write_atomic(&args.results.join("reader.md"), markdown(&results).as_bytes())?;
+    eprintln!("wrote {} and reader.{{json,md}} in {}", args.model.join(nets::READER_FILE).display(), args.results.display());
+    Ok(())
+}
+
+/// Adds the digits of `photos` number photos by the training writers of `dir` to `set`.
+fn number_crops(dir: &Path, photos: usize, set: &mut Labelled) -> anyhow::Result<()> {
+    use rayon::prelude::*;
+    let recordings = crate::pen::read(dir)?;
+    let strings = synth::numbers::strings(&recordings, synth::pen::WriterPart::Train, photos, NUMBER_SEED);
+    let crops: Vec<Vec<(Vec<f32>, u8)>> = strings
+        .par_iter()
+        .enumerate()
+        .map(|(i, digits)| -> anyhow::Result<Vec<(Vec<f32>, u8)>> {
+            let photo = synth::numbers::number_photo(digits, &synth::numbers::NumberOptions { seed: NUMBER_SEED * 1000 + i as u64, ..Default::default() })?;
+            Ok(photo.digits.iter().map(|d| (nets::candidate_at(&photo.image, d.bbox, true).grid.data, d.label)).collect())
+        })
+        .collect::<anyhow::Result<_>>()?;
+    for (image, digit) in crops.into_iter().flatten() {
+        set.push(&image, digit)?;
+    }
+    Ok(())
+}
+
+/// Seed of the training photos of `--numbers` (`eval --numbers` draws its own).
+const NUMBER_SEED: u64 = 303;
+
+/// Records the reader in the folder's `model.json`, when it has one.
+fn update_model_json(dir: &Path, results: &Results) -> anyhow::Result<()> {
+    let file = dir.join("model.json");
+    let Ok(text) = std::fs::read_to_string(&file) else { return Ok(()) };
+    let mut doc: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("reading {}", file.display()))?;
+    let object = doc.as_object_mut().with_context(|| format!("{} is not a JSON object", file.display()))?;
+    let layers = nets::reader_table(synth::PATCH);
+    object.insert(
+        "reader".into(),
+        serde_json::json!({
+            "file": nets::READER_FILE, "layers": layers, "parameters": nets::parameter_count(&layers),
+            "command": results.command, "training": results.training, "validation": results.validation,
+        }),
+    );
+    write_atomic(&file, serde_json::to_string_pretty(&doc)?.as_bytes())
+}
+
+fn markdown(r: &Results) -> String {
+    let per: Vec<String> = r.validation.per_digit.iter().map(|a| format!("{:.1}", 100.0 * a)).collect();
+    format!(
+        "# The digit reader\n\nWritten by `{}` on {} in {:.0} s. The reader (`crates/nets/src/read.rs`) labels the crop the tracer reads; \
+         it was trained on {} crops of the dataset's training split and scored on its validation split (for a pen dataset, the tuning \
+         writers; the report writers are not read here — `eval --numbers` reports on them).\n\n\
+         | held-out crops | read right | 0 | 1 | 2 | 3 | 4 | 5 | 6 | 7 | 8 | 9 |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n| {} | {:.2} % | {} |\n",
+        r.command,
+        r.machine,
+        r.seconds,
+        r.train_crops,
+        r.validation.examples,
+        100.0 * r.validation.accuracy,
+        per.join(" | ")
+    )
+}
