@@ -119,7 +119,7 @@ pub fn skeleton(ink: &[[f64; 2]]) -> Vec<[f64; 2]> {
 /// `nets::TraceOptions::snap`), and writes the results files into `results`.
 pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8], snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
     anyhow::ensure!(!digits.is_empty() && digits.iter().all(|&d| d <= 9), "--digits: give digits 0 to 9, not {digits:?}");
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mnist = read_gray(&root.join("data/mnist-check/digits.png"))?;
     let photos: Vec<Gray> = ["camera", "brick", "gravel"].iter().map(|n| read_gray(&root.join(format!("data/photos/{n}.png")))).collect::<Result<_, _>>()?;
     let mut rng = SplitMix(1);
@@ -352,7 +352,7 @@ pub const UNSNAPPED: &str = "The network's own paths, not snapped onto the ink (
 /// `p` as results files show it: relative to the repository when it lies in it, so the files
 /// do not depend on where the checkout is.
 pub fn repo_relative(p: &Path) -> String {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let (p, r) = (p.canonicalize().unwrap_or_else(|_| p.to_path_buf()), root.canonicalize().unwrap_or(root));
     p.strip_prefix(&r).map_or_else(|_| p.display().to_string(), |q| q.display().to_string())
 }

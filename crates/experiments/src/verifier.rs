@@ -277,7 +277,7 @@ fn examples(args: &Options, src: &Sources) -> anyhow::Result<Built> {
 /// Builds the verifier's examples, trains it into the model folder and writes `verifier.{json,md}`.
 pub fn run(args: &Options) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mnist = read_gray(&root.join("data/mnist-train/digits.png"))?;
     let per_class = mnist.width / 28;
     anyhow::ensure!(!args.digits.is_empty() && args.digits.iter().all(|&d| d <= 9), "the digits accepted: give digits 0 to 9, not {:?}", args.digits);

@@ -10,7 +10,7 @@ use nets::Model;
 /// (without the offset they would be 10–300 px apart).
 #[test]
 fn the_shipped_pipeline_traces_with_background_images_in_the_truths_frame() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/vimednet-aldmp");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-aldmp");
     let model = Model::load(&dir, nets::Checkpoint::Best, &candle_core::Device::Cpu).unwrap();
     let opts = synth::GenOptions { per_digit: 10, image_size: 80, sizes: vec![200], ..synth::GenOptions::new(synth::DatasetKind::SmnistTsBg) };
     let ds = synth::generate(&opts, &|_| {}).unwrap();
