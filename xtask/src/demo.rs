@@ -13,11 +13,11 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
-use candle_core::{Device, Tensor};
 use dmp::{AlDmp, Config, Kind, Solver, path, shapes::Shape};
+use experiments::dtw_px;
 use indicatif::{ProgressBar, ProgressStyle};
 use nets::{AdamConfig, Arch, Event, LossKind, Model, NetConfig, TrainConfig};
-use robot::plot::{Curve, Panel};
+use robot::plot::{Curve, Panel, xy_points as xy};
 use synth::{DatasetKind, GenOptions};
 
 pub fn run(out: &Path) -> anyhow::Result<()> {
@@ -39,9 +39,9 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
         panels.push(Panel {
             title: format!("{}: eqs 16-20 {e20:.3} px, optimal {eopt:.4} px", shape.name()),
             curves: vec![
-                Curve { mark_start: true, ..curve("ground truth", &points, (160, 160, 160)) },
-                curve("eqs 16-20", &y20, (214, 39, 40)),
-                curve("path-optimal", &yopt, (31, 119, 180)),
+                Curve { mark_start: true, ..curve("ground truth", xy(&points), (160, 160, 160)) },
+                curve("eqs 16-20", xy(&y20), (214, 39, 40)),
+                curve("path-optimal", xy(&yopt), (31, 119, 180)),
             ],
             y_down: true,
         });
@@ -73,9 +73,10 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
         schedule: nets::LrSchedule::Constant,
         fresh: None,
     };
+    let cpu = experiments::Device::Cpu.open()?;
     let bar = ProgressBar::new(cfg.epochs as u64)
         .with_style(ProgressStyle::with_template("training VIMEDNet [{bar:30}] epoch {pos}/{len} {msg}").expect("valid template").progress_chars("=> "));
-    let summary = nets::train(&run_dir, &cfg, &dataset, nets::Start::Fresh, &Device::Cpu, &mut |e| {
+    let summary = nets::train(&run_dir, &cfg, &dataset, nets::Start::Fresh, &cpu, &mut |e| {
         if let Event::EpochEnd(log) = e {
             bar.set_position(log.epoch as u64);
             bar.set_message(format!("path loss {:.3} px² (validation {:.3})", log.train_loss, log.val_loss));
@@ -83,11 +84,10 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     })?;
     bar.finish_and_clear();
     println!("trained VIMEDNet for {} epochs: validation path loss {:.3} → {:.3} px²", summary.epochs, summary.history[0].val_loss, summary.best_val);
-    let model = Model::load(&run_dir, nets::Checkpoint::Best, &Device::Cpu)?;
-    let data = nets::Data::load(&dataset, Kind::ArcLength, &Device::Cpu)?;
+    let model = Model::load(&run_dir, nets::Checkpoint::Best, &cpu)?;
+    let data = nets::Data::load(&dataset, Kind::ArcLength, &cpu)?;
     let test = dataset.manifest.splits.test.clone();
-    let idx = Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &Device::Cpu)?;
-    let (report, predicted) = nets::evaluate(&model, &dataset, &data.images.index_select(&idx, 0)?, &test, "test")?;
+    let (report, predicted) = nets::evaluate(&model, &dataset, &experiments::eval::select(&data.images, &test)?, &test, "test")?;
     experiments::eval::write_report(&run_dir, "eval_test", &report, &model, &dataset_dir)?;
     experiments::eval::examples_png(&run_dir.join("eval_test.png"), &dataset, &report, &predicted)?;
     println!(
@@ -111,7 +111,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let truth = dataset.path(test[0])?;
     let panel = Panel {
         title: format!("{}: network prediction vs ground truth", input.display()),
-        curves: vec![Curve { mark_start: true, ..curve("ground truth", &truth, (160, 160, 160)) }, curve("VIMEDNet → AL-DMP", &path, (214, 39, 40))],
+        curves: vec![Curve { mark_start: true, ..curve("ground truth", xy(&truth), (160, 160, 160)) }, curve("VIMEDNet → AL-DMP", xy(&path), (214, 39, 40))],
         y_down: true,
     };
     robot::plot::paths_png(&out.join("prediction.png"), &[panel], 480)?;
@@ -172,13 +172,6 @@ fn scenes(dir: &Path) -> anyhow::Result<()> {
 }
 
 /// A curve without a start mark (`Curve { mark_start: true, ..curve(…) }` adds one).
-fn curve(label: &str, m: &nalgebra::DMatrix<f64>, color: (u8, u8, u8)) -> Curve {
-    Curve { label: label.into(), points: robot::plot::xy_points(m), color, mark_start: false }
-}
-
-/// DTW cost / (n + m) of two paths, px (rows are points).
-pub(crate) fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> anyhow::Result<f64> {
-    let (fa, fb) = (path::flat_rows(a), path::flat_rows(b));
-    let r = metrics::dtw(metrics::Points::new(&fa, a.ncols())?, metrics::Points::new(&fb, b.ncols())?, &Default::default())?;
-    Ok(r.px())
+fn curve(label: &str, points: Vec<[f64; 2]>, color: (u8, u8, u8)) -> Curve {
+    Curve { label: label.into(), points, color, mark_start: false }
 }

@@ -207,6 +207,12 @@ fn ensemble_params(model: &Model, members: &[Model], ds: &synth::Dataset, images
     Ok(sum.into_iter().map(|s| s / k).collect())
 }
 
+/// The images at `indices` of a batch of images (`index_select` along the first axis).
+pub fn select(images: &Tensor, indices: &[usize]) -> anyhow::Result<Tensor> {
+    let idx = Tensor::from_vec(indices.iter().map(|&i| i as u32).collect::<Vec<_>>(), indices.len(), images.device())?;
+    Ok(images.index_select(&idx, 0)?)
+}
+
 /// Writes `run/NAME.{json,md}`: `report` of `model` on `dataset`.
 pub fn write_report(run: &Path, name: &str, report: &nets::Report, model: &Model, dataset: &Path) -> anyhow::Result<()> {
     write_report_of(run, &[], name, report, model, dataset)

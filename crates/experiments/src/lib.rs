@@ -9,6 +9,7 @@
 
 #![deny(missing_docs)]
 
+pub mod bench;
 pub mod eval;
 pub mod fsutil;
 pub mod numbers;

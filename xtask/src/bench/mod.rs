@@ -1,14 +1,12 @@
 //! `cargo xtask bench`: runs the criterion benchmarks and writes their estimates, with
 //! the machine they ran on, to `docs/results/bench.json` and `bench.md`.
 
-mod peer;
 mod predict;
-mod speed;
 
 use std::path::Path;
 use std::process::Command;
 
-pub use peer::Peer;
+use experiments::bench::speed;
 
 use crate::flags::Suite;
 
@@ -23,8 +21,26 @@ const BENCHES: &[(&str, &str, &str, &[&str])] = &[
     ("dmp", "path_loss", "path_loss_batch128_grid200", &["phi_matmul", "per_sample_sensitivity_odes"]),
 ];
 
+/// Which peer a suite compares against (`experiments::bench::peer::Peer`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Peer {
+    /// PyTorch on the CPU, for the train and infer suites.
+    Pytorch,
+    /// dtaidistance's C kernel, for the dtw suite.
+    Dtaidistance,
+}
+
 /// Runs `suite`, comparing with `peers` where the suite has one.
 pub fn run(out: &Path, suite: Suite, peers: &[Peer]) -> anyhow::Result<()> {
+    use experiments::bench::peer::Peer as P;
+    let peers: Vec<P> = peers
+        .iter()
+        .map(|p| match p {
+            Peer::Pytorch => P::Pytorch,
+            Peer::Dtaidistance => P::Dtaidistance,
+        })
+        .collect();
+    let peers = &peers[..];
     match suite {
         Suite::Micro => micro(out),
         Suite::GenData => gen_data(out),

@@ -9,9 +9,9 @@ use candle_core::{Device, Tensor};
 use nets::{Adam, AdamConfig, Arch, Layer, Net, NetConfig, PathLoss, Tape};
 use serde_json::{Value, json};
 
-use super::machine;
 use super::peer::{self, Peer};
-use experiments::fsutil::write_atomic;
+use crate::fsutil::write_atomic;
+use crate::machine;
 
 /// Batch of a training step (the paper's).
 const BATCH: usize = 140;

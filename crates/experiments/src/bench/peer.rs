@@ -12,7 +12,7 @@ use std::process::{Command, Stdio};
 use serde_json::Value;
 
 /// Which peer a suite compares against.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Peer {
     /// PyTorch on the CPU, for the train and infer suites.
     Pytorch,
@@ -22,7 +22,7 @@ pub enum Peer {
 
 /// The script, beside the workspace root.
 fn script() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench/pytorch/peer.py")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../bench/pytorch/peer.py")
 }
 
 /// The Python to run: `$IM2PATH_PYTHON`, else `python3`.
