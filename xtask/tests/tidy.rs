@@ -1,6 +1,7 @@
 //! Repository rules as tests (rust-analyzer's "tidy"): every `.rs` file opens with a `//!`
 //! doc, library crates deny missing docs, no test is ignored or expected to panic, no
-//! trailing whitespace, and the workspace is `cargo fmt`-clean (settings in `rustfmt.toml`).
+//! trailing whitespace, the workspace is `cargo fmt`-clean (settings in `rustfmt.toml`), and
+//! xtask stays a thin front end.
 
 use std::path::{Path, PathBuf};
 
@@ -130,5 +131,26 @@ fn collect(dir: &Path, ext: &str, out: &mut Vec<PathBuf>) {
         } else if path.extension().is_some_and(|e| e == ext) {
             out.push(path);
         }
+    }
+}
+
+#[test]
+fn xtask_is_a_thin_front_end() {
+    // xtask parses flags, calls the library crates and prints; numerics and networks live in
+    // the crates (the experiments in `crates/experiments`), so xtask names none of their
+    // numeric dependencies and no file of it grows long.
+    let root = workspace_root();
+    let manifest = std::fs::read_to_string(root.join("xtask/Cargo.toml")).unwrap();
+    let deps = manifest.split("[dependencies]").nth(1).unwrap_or("").split("\n[").next().unwrap_or("");
+    for banned in ["candle-core", "nalgebra", "faer"] {
+        let named = deps.lines().any(|l| l.trim_start().starts_with(banned) || l.contains(&format!("package = \"{banned}\"")));
+        assert!(!named, "xtask/Cargo.toml names {banned}: that work belongs in a library crate");
+    }
+    let mut sources = Vec::new();
+    rust_files(&root.join("xtask/src"), &mut sources);
+    assert!(!sources.is_empty());
+    for file in sources {
+        let lines = std::fs::read_to_string(&file).unwrap().lines().count();
+        assert!(lines <= 250, "{} has {lines} lines (at most 250: move logic into a library crate)", file.display());
     }
 }

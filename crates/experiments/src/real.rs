@@ -388,7 +388,7 @@ fn write_results(
 ) -> anyhow::Result<()> {
     let mut md = String::from("# Real handwriting: MNIST digits on real photos\n\n");
     let command = command(model_dir, results, digits, snapped);
-    md += &format!("Written by `{command}` (see `xtask/src/real.rs` for how the images are made). ");
+    md += &format!("Written by `{command}` (see `crates/experiments/src/real.rs` for how the images are made). ");
     md += "Precision = mean distance from path points to the nearest ink pixel; coverage = mean distance from ink pixels (≥ 0.5) to the nearest path point; both in input-image pixels. Goal: both under 1.5 px on every subset.\n\n";
     md += &format!(
         "Model: `{}` ({} trained on `{}`). {}\n\n",

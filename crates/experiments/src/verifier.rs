@@ -389,7 +389,7 @@ fn choices(model: &Model, scenes: &[(Scene, Vec<nets::Candidate>)]) -> anyhow::R
 fn markdown(r: &Results) -> String {
     let v = &r.validation;
     let mut md = format!(
-        "# The digit verifier\n\nWritten by `{}` on {} in {:.0} s. See `xtask/src/verifier.rs` for how the scenes are made and labelled, `crates/nets/src/verify.rs` for the network.\n\n\
+        "# The digit verifier\n\nWritten by `{}` on {} in {:.0} s. See `crates/experiments/src/verifier.rs` for how the scenes are made and labelled, `crates/nets/src/verify.rs` for the network.\n\n\
          {} scenes (a tenth held out), {} training crops of which {} frame a digit.\n\n\
          Held out ({} crops, {} digits): {:.1} % of the digits accepted, {:.1} % of the clutter rejected, ROC area {:.4}.\n\n\
          How often `nets::trace` keeps the candidate that frames the digit, on the held-out scenes with one:\n\n\

@@ -298,7 +298,7 @@ fn snapped_md(file: &TableFile) -> String {
          a step after the network that reads the image again, not a way of training it. \
          It has a floor of its own on these images: the true paths' own path-optimal fits, snapped, score about 0.077 px \
          (against 0.006 unsnapped: s-MNIST's strokes are binary disc stamps, whose ink centre is quantized to the pixel grid, and the snapped paths wander 0.2–0.4 px rms about the true ones; \
-         `snapping_brings_shifted_fits_back_onto_the_strokes` in xtask/src/reproduce/mod.rs), \
+         `snapping_brings_shifted_fits_back_onto_the_strokes` in crates/experiments/tests/it/reproduce.rs), \
          so it helps a network far above that floor and cannot take one near it lower.\n\n\
          | cell | scale | recipe | network's paths | snapped onto the ink |\n|---|---|---|---|---|\n",
     );
