@@ -39,11 +39,13 @@ mod crop;
 mod find;
 mod gray;
 mod order;
+mod skeleton;
 
 pub use crop::{Crop, DIGIT_FILL};
 pub use find::{Found, LocateOptions, dark_ink, find, find_all, find_all_gaps};
 pub use gray::Gray;
 pub use order::reading_order;
+pub use skeleton::skeleton;
 
 /// What can go wrong.
 #[derive(Debug, thiserror::Error)]

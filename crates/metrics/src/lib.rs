@@ -21,11 +21,13 @@
 //! ```
 #![deny(missing_docs)]
 
+mod barycentre;
 mod dtw;
 mod nearest;
 mod stats;
 mod wavefront;
 
+pub use barycentre::barycentre;
 pub use dtw::{Dtw, DtwOptions, Points, dtw};
 pub use nearest::mean_nearest;
 pub use stats::{DtwSummary, Summary, evaluate_pairs, summarize, summarize_dtw};

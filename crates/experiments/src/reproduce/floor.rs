@@ -569,30 +569,14 @@ fn mean_dtw_px(paths: &[&DMatrix<f64>], guess: &DMatrix<f64>) -> anyhow::Result<
     Ok(paths.iter().map(|k| dtw_px(k, guess)).sum::<anyhow::Result<f64>>()? / paths.len() as f64)
 }
 
-/// DTW barycentre averaging: `rounds` times, each point of the guess moves to the mean of the
-/// points of `paths` that DTW aligns with it.
+/// DTW barycentre averaging of planar paths (`metrics::barycentre`): `rounds` times, each
+/// point of the guess moves to the mean of the points of `paths` that DTW aligns with it.
 pub fn barycentre(guess: &DMatrix<f64>, paths: &[&DMatrix<f64>], rounds: usize) -> anyhow::Result<DMatrix<f64>> {
-    let mut g = guess.clone();
-    let with_path = metrics::DtwOptions { with_path: true, ..Default::default() };
-    for _ in 0..rounds {
-        let mut sum = DMatrix::<f64>::zeros(g.nrows(), 2);
-        let mut count = vec![0usize; g.nrows()];
-        let fg = dmp::path::flat_rows(&g);
-        for p in paths {
-            let fp = dmp::path::flat_rows(p);
-            let d = metrics::dtw(metrics::Points::new(&fg, 2)?, metrics::Points::new(&fp, 2)?, &with_path)?;
-            for (i, j) in d.path.context("DTW returns its path when asked")? {
-                sum[(i, 0)] += p[(j, 0)];
-                sum[(i, 1)] += p[(j, 1)];
-                count[i] += 1;
-            }
-        }
-        for i in 0..g.nrows() {
-            g[(i, 0)] = sum[(i, 0)] / count[i] as f64;
-            g[(i, 1)] = sum[(i, 1)] / count[i] as f64;
-        }
-    }
-    Ok(g)
+    let fg = dmp::path::flat_rows(guess);
+    let flat: Vec<Vec<f64>> = paths.iter().map(|p| dmp::path::flat_rows(p)).collect();
+    let sequences = flat.iter().map(|f| metrics::Points::new(f, 2)).collect::<Result<Vec<_>, _>>()?;
+    let g = metrics::barycentre(metrics::Points::new(&fg, 2)?, &sequences, rounds)?;
+    Ok(DMatrix::from_row_slice(guess.nrows(), 2, &g))
 }
 
 /// The tables' metric between two planar paths.

@@ -2,3 +2,4 @@
 
 mod crop;
 mod find;
+mod skeleton;

@@ -173,3 +173,19 @@ fn mean_nearest_against_hand_computed_sets() {
     assert!((back - (1.0 + 85f64.sqrt()) / 2.0).abs() < 1e-12);
     assert!(mean_nearest(Points::new(&[], 2).unwrap(), Points::new(&to, 2).unwrap()).is_err());
 }
+
+/// DTW barycentre averaging: the average of copies of one sequence is that sequence (each of
+/// its points aligns with itself), a guess off them moves onto them, and no sequences is an
+/// error, not a NaN.
+#[test]
+fn the_barycentre_of_copies_is_the_copy() {
+    let a = [0.0, 0.0, 1.0, 0.5, 2.0, 1.5, 3.0, 1.0];
+    let pa = Points::new(&a, 2).unwrap();
+    assert_eq!(metrics::barycentre(pa, &[pa, pa, pa], 3).unwrap(), a.to_vec());
+    let off: Vec<f64> = a.iter().map(|v| v + 0.25).collect();
+    let moved = metrics::barycentre(Points::new(&off, 2).unwrap(), &[pa, pa], 2).unwrap();
+    let before = dtw(Points::new(&off, 2).unwrap(), pa, &DtwOptions::default()).unwrap().px();
+    let after = dtw(Points::new(&moved, 2).unwrap(), pa, &DtwOptions::default()).unwrap().px();
+    assert!(after < 1e-12 && before > 0.1, "{before} → {after}");
+    assert_eq!(metrics::barycentre(pa, &[], 1), Err(Error::Empty { which: "b" }));
+}
