@@ -6,6 +6,14 @@
 //! This is the application layer: it runs whole experiments, prints their progress and
 //! writes their results files, like a binary, so its runners return `anyhow::Result`.
 //! Front ends (`cargo xtask`) parse their flags into the option structs here and call it.
+//!
+//! ```
+//! use experiments::reproduce::{Options, selected};
+//!
+//! // The rows a quick reproduction of both tables trains (`reproduce::run` trains them).
+//! let rows = selected(&Options::default());
+//! assert!(rows.iter().any(|r| r.table == 1) && rows.iter().any(|r| r.table == 2));
+//! ```
 
 #![deny(missing_docs)]
 
