@@ -87,6 +87,9 @@ pub enum PenPart {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    if args.real {
+        anyhow::ensure!(!args.digits.is_empty() && args.digits.iter().all(|&d| d <= 9), "--digits: give digits 0 to 9, not {:?}", args.digits);
+    }
     experiments::eval::run(&Options {
         run: args.run.clone(),
         dataset: args.dataset.clone(),

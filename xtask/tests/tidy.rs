@@ -154,3 +154,20 @@ fn xtask_is_a_thin_front_end() {
         assert!(lines <= 250, "{} has {lines} lines (at most 250: move logic into a library crate)", file.display());
     }
 }
+
+#[test]
+fn xtask_and_experiments_have_no_unit_tests() {
+    // Both set `test = false` (their tests are integration tests, so `cargo test` compiles
+    // each once): a unit test in their sources would never run.
+    let root = workspace_root();
+    for dir in ["xtask/src", "crates/experiments/src"] {
+        let mut sources = Vec::new();
+        rust_files(&root.join(dir), &mut sources);
+        for file in sources {
+            let text = std::fs::read_to_string(&file).unwrap();
+            for banned in ["#[cfg(test)]", "#[test]"] {
+                assert!(!text.contains(banned), "{} holds {banned}: put the test under tests/ (it would not run here)", file.display());
+            }
+        }
+    }
+}

@@ -75,7 +75,7 @@ const LOST_PX: f64 = 4.0;
 /// Measures `model` on every subset, tracing as `predict` does (`snap`: see
 /// `nets::TraceOptions::snap`), and writes the results files into `results`.
 pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8], snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
-    anyhow::ensure!(!digits.is_empty() && digits.iter().all(|&d| d <= 9), "--digits: give digits 0 to 9, not {digits:?}");
+    anyhow::ensure!(!digits.is_empty() && digits.iter().all(|&d| d <= 9), "the digits checked: give digits 0 to 9, not {digits:?}");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mnist = read_gray(&root.join("data/mnist-check/digits.png"))?;
     let photos: Vec<Gray> = ["camera", "brick", "gravel"].iter().map(|n| read_gray(&root.join(format!("data/photos/{n}.png")))).collect::<Result<_, _>>()?;
