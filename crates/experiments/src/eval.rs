@@ -15,10 +15,10 @@ use crate::{Device, Split};
 /// What `eval` measures and where it writes (see [`run`]).
 #[derive(Clone, Debug)]
 pub struct Options {
-    /// Run folder (from train) or model folder (models/…); with --real, default: the shipped
-    /// models/vimednet-pen.
+    /// Run folder (from train) or model folder (models/…); for the checks of a model that
+    /// finds the digit itself, `None` is the shipped model ([`crate::default_model_dir`]).
     pub run: Option<PathBuf>,
-    /// Dataset folder.
+    /// Dataset folder (with `run`, when no check is asked for).
     pub dataset: Option<PathBuf>,
     /// Measure on real handwriting instead (MNIST digits on real photos, built from data/ in
     /// the repository; path-to-ink precision and coverage) and write
@@ -27,42 +27,67 @@ pub struct Options {
     /// Measure on generated scenes with a known answer instead (the digit at a random place
     /// and size; DTW, locator error) and write docs/results/scenes.{json,md}.
     pub scenes: bool,
-    /// Measure the motion on real writers instead: their tablet recordings in DIR (default
-    /// ../shared/pen-dev; not part of the repository), drawn in two renderings and traced as
+    /// Measure the motion on real writers instead: their tablet recordings in this folder
+    /// ([`crate::pen::DEFAULT_DIR`] by default; not part of the repository), drawn in two renderings and traced as
     /// `predict` traces them, against the writer's own pen path (DTW, shape, start, strokes);
-    /// writes docs/results/pen.{json,md,png} (pen_tuning.* with --part tuning).
+    /// writes docs/results/pen.{json,md,png} (pen_tuning.* for the tuning part).
     pub pen: Option<PathBuf>,
-    /// Photos of numbers (2–6 digits by one held-out writer of this folder of pen recordings,
-    /// default ../shared/pen-dev, on a sheet in a cluttered 480×320 photo), read as `predict`
-    /// reads them; writes docs/results/numbers.{json,md,png} (numbers_tuning.* with --part tuning).
+    /// Photos of numbers (2–6 digits by one held-out writer of this folder of pen recordings
+    /// on a sheet in a cluttered 480×320 photo), read as `predict`
+    /// reads them; writes docs/results/numbers.{json,md,png} (numbers_tuning.* for the tuning part).
     pub numbers: Option<PathBuf>,
-    /// With --pen or --numbers: the writers measured, the tuning part (every decision is made on it) or
+    /// With `pen` or `numbers`: the writers measured, the tuning part (every decision is made on it) or
     /// the report part (nothing is decided on it).
     pub part: PenPart,
-    /// With --pen: more model folders measured beside --run, as baselines.
+    /// With `pen`: more model folders measured beside `run`, as baselines.
     pub baseline: Vec<PathBuf>,
-    /// With --real: the digits to measure, comma-separated (the check has 50 of each of 0–9;
+    /// With `real`: the digits to measure (the check has 50 of each of 0–9;
     /// the images of a digit depend on which digits are listed before it).
     pub digits: Vec<u8>,
-    /// With --real, --scenes or a model that finds the digit itself: keep the network's own
+    /// With `real`, `scenes` or a model that finds the digit itself: keep the network's own
     /// paths, not snapped onto the ink (what `predict --no-snap` does).
     pub no_snap: bool,
-    /// Where --real, --scenes and a model that finds the digit itself (on --dataset's test
-    /// split: table2_pipeline.{json,md}) write their results.
+    /// Where the checks and a model that finds the digit itself (on `dataset`'s test split:
+    /// table2_pipeline.{json,md}) write their results.
     pub results: PathBuf,
     /// Which split.
     pub split: Split,
-    /// Extra image sizes of the test split to evaluate, comma-separated (needs a dataset
-    /// generated with the same --sizes).
+    /// Extra image sizes of the test split to evaluate (needs a dataset generated with these
+    /// sizes).
     pub sizes: Vec<usize>,
     /// Use the last checkpoint instead of the best.
     pub last: bool,
     /// More runs of the same head, DMP constants and input size: the networks' raw outputs
-    /// are averaged with --run's and the mean is scored (an ensemble); reports are named
+    /// are averaged with `run`'s and the mean is scored (an ensemble); reports are named
     /// `…_ensemble_K`.
     pub ensemble: Vec<PathBuf>,
-    /// cpu or cuda.
+    /// Where the networks run.
     pub device: Device,
+}
+
+impl Default for Options {
+    /// Nothing chosen yet (no run, dataset or check), the best checkpoint of the test split on
+    /// the CPU, the real-handwriting check's digits, results into `docs/results`.
+    fn default() -> Options {
+        Options {
+            run: None,
+            dataset: None,
+            real: false,
+            scenes: false,
+            pen: None,
+            numbers: None,
+            part: PenPart::Report,
+            baseline: Vec::new(),
+            digits: crate::real::DIGITS.to_vec(),
+            no_snap: false,
+            results: PathBuf::from("docs/results"),
+            split: Split::Test,
+            sizes: Vec::new(),
+            last: false,
+            ensemble: Vec::new(),
+            device: Device::Cpu,
+        }
+    }
 }
 
 /// Which writers a pen or number check measures.

@@ -38,6 +38,19 @@ pub struct Options {
     pub out: PathBuf,
 }
 
+impl Default for Options {
+    /// A quick run of IMEDNet on s-MNIST, runs under `runs/ten-digits`, results into `docs/results`.
+    fn default() -> Options {
+        Options {
+            scale: Scale::Quick,
+            data: Data::Smnist,
+            net: nets::Arch::Imednet,
+            runs: PathBuf::from("runs/ten-digits"),
+            out: PathBuf::from("docs/results"),
+        }
+    }
+}
+
 /// How much data and training.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Scale {

@@ -226,7 +226,23 @@ struct Results {
     seconds: f64,
 }
 
-/// Largest `--scenes`: their candidates' crops are held in memory (about 70 KB a scene).
+impl Default for Options {
+    /// The shipped model's settings: `models/vimednet-pen`, 6000 scenes, the real-handwriting
+    /// check's digits, 1000 crops per digit, 12 epochs, seed 1, figures into `docs/results`.
+    fn default() -> Options {
+        Options {
+            model: PathBuf::from("models/vimednet-pen"),
+            scenes: 6000,
+            digits: crate::real::DIGITS.to_vec(),
+            crops_per_digit: 1000,
+            epochs: 12,
+            seed: 1,
+            results: PathBuf::from("docs/results"),
+        }
+    }
+}
+
+/// Largest number of scenes: their candidates' crops are held in memory (about 70 KB a scene).
 pub const MAX_SCENES: usize = 50_000;
 
 /// The scenes with their candidates, and the labelled training and held-out crops.
