@@ -81,8 +81,8 @@ impl From<Device> for experiments::Device {
 }
 
 impl Device {
-    /// The device for training (`experiments::Device::open_for_training`), refused for CUDA
-    /// with the flag named.
+    /// Refuses CUDA for training, naming the flag (as `experiments::Device::open_for_training`
+    /// refuses it, without the flag).
     pub fn check_for_training(self) -> anyhow::Result<()> {
         if self == Device::Cuda {
             anyhow::bail!(
