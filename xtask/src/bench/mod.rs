@@ -1,21 +1,19 @@
 //! `cargo xtask bench`: runs the criterion benchmarks and writes their estimates, with
 //! the machine they ran on, to `docs/results/bench.json` and `bench.md`.
 
-mod peer;
 mod predict;
-mod speed;
 
 use std::path::Path;
 use std::process::Command;
 
-pub use peer::Peer;
+use experiments::bench::speed;
 
 use crate::flags::Suite;
 
 use anyhow::{Context, bail};
 use serde_json::json;
 
-use crate::fsutil::write_atomic;
+use experiments::fsutil::write_atomic;
 
 /// (package, bench target, criterion group, functions).
 const BENCHES: &[(&str, &str, &str, &[&str])] = &[
@@ -23,8 +21,26 @@ const BENCHES: &[(&str, &str, &str, &[&str])] = &[
     ("dmp", "path_loss", "path_loss_batch128_grid200", &["phi_matmul", "per_sample_sensitivity_odes"]),
 ];
 
+/// Which peer a suite compares against (`experiments::bench::peer::Peer`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Peer {
+    /// PyTorch on the CPU, for the train and infer suites.
+    Pytorch,
+    /// dtaidistance's C kernel, for the dtw suite.
+    Dtaidistance,
+}
+
 /// Runs `suite`, comparing with `peers` where the suite has one.
 pub fn run(out: &Path, suite: Suite, peers: &[Peer]) -> anyhow::Result<()> {
+    use experiments::bench::peer::Peer as P;
+    let peers: Vec<P> = peers
+        .iter()
+        .map(|p| match p {
+            Peer::Pytorch => P::Pytorch,
+            Peer::Dtaidistance => P::Dtaidistance,
+        })
+        .collect();
+    let peers = &peers[..];
     match suite {
         Suite::Micro => micro(out),
         Suite::GenData => gen_data(out),
@@ -162,12 +178,4 @@ fn human(ns: f64) -> String {
     }
 }
 
-/// "N cores, CPU model", from the OS.
-pub fn machine() -> String {
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    let model = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
-        .unwrap_or_else(|| "unknown CPU".into());
-    format!("{cores} cores, {model}, no GPU")
-}
+pub use experiments::machine;
