@@ -32,6 +32,34 @@ pub struct SizeResult {
     pub dtw_px_found: f64,
     /// The dataset's sample numbers of the lost images.
     pub lost_samples: Vec<usize>,
+    /// The test digits whose drawn shape the model's training split holds (`synth::trained_on_draw`)
+    /// and the others, apart; absent when the model folder does not say what it was trained on.
+    pub seen: Option<Seen>,
+}
+
+/// DTW to the truth, apart for the test digits whose draws the model trained on and the rest.
+#[derive(Debug, Serialize)]
+pub struct Seen {
+    /// Test digits whose drawn shape is in the model's training split.
+    pub seen_n: usize,
+    /// Their mean DTW, px.
+    pub seen_dtw_px: f64,
+    /// The other test digits.
+    pub unseen_n: usize,
+    /// Their mean DTW, px.
+    pub unseen_dtw_px: f64,
+}
+
+/// The manifest of the dataset a model folder's `model.json` says it was trained on (without
+/// its split indices, which `synth::trained_on_draw` makes again); none for a run folder.
+pub fn training_manifest(model_dir: &Path) -> anyhow::Result<Option<synth::Manifest>> {
+    let file = model_dir.join("model.json");
+    let Ok(text) = std::fs::read_to_string(&file) else { return Ok(None) };
+    let card: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}", file.display()))?;
+    let Some(manifest) = card.pointer("/dataset/manifest") else { return Ok(None) };
+    let mut manifest = manifest.clone();
+    manifest["splits"] = serde_json::json!({ "train": [], "validation": [], "test": [] });
+    Ok(Some(serde_json::from_value(manifest).with_context(|| format!("{}: the training dataset's manifest", file.display()))?))
 }
 
 /// Measures `model` on the test split of `ds` at its own size and at `sizes`, and writes
@@ -50,10 +78,11 @@ pub fn run(
     }
     let mut all = vec![ds.manifest.image_size];
     all.extend(sizes.iter().copied().filter(|&s| s != ds.manifest.image_size));
+    let training = training_manifest(model_dir)?;
     let mut measured = Vec::new();
     for size in all {
         let started = std::time::Instant::now();
-        let r = measure(model, ds, size, snap).with_context(|| format!("{}: {size} px test images", dataset.display()))?;
+        let r = measure(model, training.as_ref(), ds, size, snap).with_context(|| format!("{}: {size} px test images", dataset.display()))?;
         println!(
             "{size} px: dtw_px {:.4} ± {:.4} (median {:.4}), {} of {} lost, {:.0} s",
             r.dtw_px.mean,
@@ -86,7 +115,14 @@ fn test_images(ds: &synth::Dataset, size: usize) -> anyhow::Result<(Vec<u8>, Vec
 }
 
 /// Traces the test images of `ds` at `size` px as `predict` does and measures them against the truth.
-pub fn measure(model: &Model, ds: &synth::Dataset, size: usize, snap: Option<nets::SnapOptions>) -> anyhow::Result<SizeResult> {
+/// `training`: the manifest of the model's training data, to tell seen test digits from unseen.
+pub fn measure(
+    model: &Model,
+    training: Option<&synth::Manifest>,
+    ds: &synth::Dataset,
+    size: usize,
+    snap: Option<nets::SnapOptions>,
+) -> anyhow::Result<SizeResult> {
     use rayon::prelude::*;
     let (images, index, offsets) = test_images(ds, size)?;
     let (px, scale) = (size * size, 1.0 / ds.manifest.pixel_max as f32);
@@ -105,6 +141,11 @@ pub fn measure(model: &Model, ds: &synth::Dataset, size: usize, snap: Option<net
         .collect::<anyhow::Result<_>>()?;
     let found: Vec<f64> = dtw.iter().copied().filter(|&d| d <= LOST_PX).collect();
     let lost_samples = (0..dtw.len()).filter(|&k| dtw[k] > LOST_PX).map(|k| index[k]).collect();
+    let seen = training.map(|train| {
+        let (seen, unseen): (Vec<usize>, Vec<usize>) = (0..dtw.len()).partition(|&k| synth::trained_on_draw(train, &ds.manifest, index[k]));
+        let mean = |ks: &[usize]| ks.iter().map(|&k| dtw[k]).sum::<f64>() / ks.len().max(1) as f64;
+        Seen { seen_n: seen.len(), seen_dtw_px: mean(&seen), unseen_n: unseen.len(), unseen_dtw_px: mean(&unseen) }
+    });
     Ok(SizeResult {
         image_px: size,
         n: dtw.len(),
@@ -112,6 +153,7 @@ pub fn measure(model: &Model, ds: &synth::Dataset, size: usize, snap: Option<net
         lost: dtw.len() - found.len(),
         dtw_px_found: found.iter().sum::<f64>() / found.len().max(1) as f64,
         lost_samples,
+        seen,
     })
 }
 
@@ -139,13 +181,19 @@ fn write_results(model_dir: &Path, ds: &synth::Dataset, dataset: &Path, measured
         m.seed,
         if snapped { ", snap onto the ink" } else { "; `--no-snap`: the network's own paths" }
     );
-    md += "| image px | n | dtw_px | median | lost | dtw_px of the found |\n|---|---|---|---|---|---|\n";
+    md += "| image px | n | dtw_px | median | lost | dtw_px of the found | seen: n, dtw_px | unseen: n, dtw_px |\n|---|---|---|---|---|---|---|---|\n";
     for r in measured {
+        let (seen, unseen) = r
+            .seen
+            .as_ref()
+            .map_or(("—".into(), "—".into()), |s| (format!("{}, {:.3}", s.seen_n, s.seen_dtw_px), format!("{}, {:.3}", s.unseen_n, s.unseen_dtw_px)));
         md += &format!(
-            "| {} | {} | {:.3} ± {:.3} | {:.3} | {} | {:.3} |\n",
+            "| {} | {} | {:.3} ± {:.3} | {:.3} | {} | {:.3} | {seen} | {unseen} |\n",
             r.image_px, r.n, r.dtw_px.mean, r.dtw_px.std, r.dtw_px.median, r.lost, r.dtw_px_found
         );
     }
+    md += "\nSeen: test digits whose drawn shape the model's training split holds (`synth::trained_on_draw` on the two manifests; \
+           the training data's in the model folder's `model.json`). Data drawn since `handwriting` has a stream of its own holds none.\n";
     let doc = serde_json::json!({ "command": command, "machine": crate::machine(), "model": model_dir, "snapped": snapped, "sizes": measured });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
     let name = if snapped { "table2_pipeline" } else { "table2_pipeline_no_snap" };
