@@ -40,6 +40,10 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Instead of training: rewrite table{1,2}.md and recipe.md from the cells the results
+    /// files record (and any finished rows under --root).
+    #[arg(long, conflicts_with_all = ["only", "list", "max_epochs", "recipe", "table", "floor"])]
+    pub tables_only: bool,
     /// Instead of training: measure how far apart the paths that draw exactly the same
     /// Table I image lie (a floor for any predictor), on this scale's s-MNIST test split, and
     /// write floor.md with floor.json or floor_generator.json (--floor-prior).
@@ -181,6 +185,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if args.list {
         experiments::reproduce::list(&opts);
         return Ok(());
+    }
+    if args.tables_only {
+        return experiments::reproduce::rewrite_tables(&opts);
     }
     if experiments::reproduce::selected(&opts).is_empty() {
         bail!("--only names no row of table {:?}", opts.tables);

@@ -294,6 +294,10 @@ pub struct Cell {
     pub train_samples: usize,
     /// Sum of the epochs' wall times (training and validation), s.
     pub train_seconds: f64,
+    /// The best validation loss of the run (at `best_epoch`), what the "our recipe" column
+    /// chooses among recipes by; absent in cells recorded before it was kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best_val_loss: Option<f64>,
     /// `dtw_px` over the test split.
     pub dtw_px: Stat,
     /// `dtw_mean_aligned_px` over the test split.
@@ -381,6 +385,12 @@ pub fn floor(root: &Path, results: &Path, scale: &Scale, opts: &floor::FloorOpti
     let row = all.iter().find(|r| r.table == 1 && !r.ts).expect("Table I has plain s-MNIST rows");
     let ds = ensure_dataset(&root.join(scale.name), row, scale, "[floor]")?;
     floor::write(results, &ds, scale, opts)
+}
+
+/// Rewrites the tables from the cells `opts.results` records and the finished rows of
+/// `opts.scale` under `opts.root`, training nothing.
+pub fn rewrite_tables(opts: &Options) -> anyhow::Result<()> {
+    tables::write(&opts.results, &opts.root.join(opts.scale.name), &rows::all())
 }
 
 /// Trains, evaluates and tabulates every selected row (resuming what an earlier run left),
@@ -587,6 +597,7 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, budget: Budget, (scale_dir,
             early_stopped: summary.early_stopped,
             train_samples: ds.manifest.splits.train.len(),
             train_seconds: summary.history.iter().map(|l| l.seconds).sum(),
+            best_val_loss: Some(summary.best_val),
             dtw_px: stat(&report.overall.dtw_px),
             dtw_mean_aligned_px: stat(&report.overall.dtw_mean_aligned_px),
             snapped_dtw_px,

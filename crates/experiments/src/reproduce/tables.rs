@@ -179,10 +179,17 @@ fn cell_stat(c: &Cell, all: &[Row]) -> String {
     if budget_capped(c, all) { format!("{} {CAPPED}", stat(&c.dtw_px)) } else { stat(&c.dtw_px) }
 }
 
-/// The "our recipe" column of cell `id` at `scale`: the best of [`Recipe::OURS`]; any but
-/// `ours` is named with its epochs.
+/// The "our recipe" column of cell `id` at `scale`: among [`Recipe::OURS`], the one with the
+/// lowest best validation loss (never the test figure shown); any but `ours` is named with
+/// its epochs. Where a candidate recorded no validation loss nothing is chosen, and `ours`
+/// itself is shown.
 pub fn best_recipe(file: &TableFile, all: &[Row], id: &str, scale: &str) -> String {
-    let best = Recipe::OURS.into_iter().filter_map(|r| find(file, id, scale, r.name())).min_by(|a, b| a.dtw_px.mean.total_cmp(&b.dtw_px.mean));
+    let candidates: Vec<&Cell> = Recipe::OURS.into_iter().filter_map(|r| find(file, id, scale, r.name())).collect();
+    let best = if candidates.iter().all(|c| c.best_val_loss.is_some()) {
+        candidates.into_iter().min_by(|a, b| a.best_val_loss.unwrap_or(f64::INFINITY).total_cmp(&b.best_val_loss.unwrap_or(f64::INFINITY)))
+    } else {
+        find(file, id, scale, Recipe::Ours.name())
+    };
     match best {
         Some(c) if c.recipe != Recipe::Ours.name() => format!("{} ({}, {} epochs)", cell_stat(c, all), c.recipe, c.epochs),
         Some(c) => cell_stat(c, all),
@@ -261,13 +268,16 @@ fn table1_md(file: &TableFile, all: &[Row], floor: Option<f64>) -> String {
     if let Some(floor) = floor {
         let _ = write!(
             md,
-            "The floor of the task: on these images the best guess made with s-MNIST's exact generator scores {floor:.3} px \
-             ([floor.md](floor.md)), so no predictor can be expected to average below it.\n\n"
+            "An estimate of the task's floor, not a bound: on these images one guess made with s-MNIST's exact generator (from the paths a random walk \
+             keeps that draw the same image) scores {floor:.3} px ([floor.md](floor.md)). A guess fitted better to DTW would score less and a walk \
+             that mixed further could find more spread, so a predictor may average below it or not reach it.\n\n"
         );
     }
     md += "Ours under the paper's protocol (`full`, `quick`), and under our recipe (fresh samples every epoch, \
            lr 1e-3 with warm-up and cosine decay; AL-DMP path-loss rows only; levers in [recipe.md](recipe.md)): \
-           `ours` or, where it is better, `long` or `wide` (recipe.md), named.\n\n";
+           `ours` or, where its best validation loss is lower, `long` or `wide` (recipe.md), named. The test figures of the recipes \
+           never choose: cells that recorded no validation loss (all before it was kept) show `ours`, and the others' test figures are \
+           recipe.md's ablation.\n\n";
     md += "| network | row | paper | full | quick | our recipe, full | our recipe, quick |\n|---|---|---|---|---|---|---|\n";
     for r in all.iter().filter(|r| r.table == 1) {
         let _ = writeln!(

@@ -3,13 +3,14 @@
 use experiments::reproduce::tables::*;
 use experiments::reproduce::{Cell, Recipe, Stat};
 
-/// The "our recipe" column names the best of `ours`, `long` and `wide`, with its epochs,
-/// and shows `ours` plain when it is the best.
+/// The "our recipe" column names the recipe with the lowest validation loss, whatever the test
+/// figures say, with its epochs, shows `ours` plain when it is chosen, and chooses nothing
+/// (shows `ours`) where a candidate recorded no validation loss.
 #[test]
-fn the_our_recipe_column_shows_the_best_recipe_by_name() {
+fn the_our_recipe_column_chooses_by_validation_loss_not_by_the_test_figure() {
     let all = experiments::reproduce::rows::all();
     let id = "t1-imednet-aldmp-path";
-    let cell = |recipe: Recipe, mean: f64, epochs: usize| Cell {
+    let cell = |recipe: Recipe, mean: f64, epochs: usize, val: Option<f64>| Cell {
         id: id.into(),
         table: 1,
         net: "imednet".into(),
@@ -26,6 +27,7 @@ fn the_our_recipe_column_shows_the_best_recipe_by_name() {
         early_stopped: false,
         train_samples: 14_000,
         train_seconds: 1.0,
+        best_val_loss: val,
         dtw_px: Stat { mean, std: 0.01, n: Some(3000) },
         dtw_mean_aligned_px: Stat { mean, std: 0.01, n: Some(3000) },
         snapped_dtw_px: None,
@@ -34,12 +36,14 @@ fn the_our_recipe_column_shows_the_best_recipe_by_name() {
         same_as: None,
     };
     let file = |rows| TableFile { command: String::new(), machine: String::new(), rows };
-    let three = file(vec![cell(Recipe::Ours, 0.084, 80), cell(Recipe::Long, 0.059, 300), cell(Recipe::Wide, 0.045, 300)]);
-    assert_eq!(best_recipe(&three, &all, id, "full"), "0.045 ± 0.010 (wide, 300 epochs)");
-    let long_best = file(vec![cell(Recipe::Ours, 0.084, 80), cell(Recipe::Long, 0.059, 300), cell(Recipe::Wide, 0.07, 300)]);
-    assert_eq!(best_recipe(&long_best, &all, id, "full"), "0.059 ± 0.010 (long, 300 epochs)");
-    let ours_best = file(vec![cell(Recipe::Ours, 0.05, 80), cell(Recipe::Paper, 0.01, 300)]);
-    assert_eq!(best_recipe(&ours_best, &all, id, "full"), "0.050 ± 0.010");
+    // `wide` has the best test figure, `long` the best validation loss: `long` is shown.
+    let three = file(vec![cell(Recipe::Ours, 0.084, 80, Some(0.9)), cell(Recipe::Long, 0.059, 300, Some(0.5)), cell(Recipe::Wide, 0.045, 300, Some(0.6))]);
+    assert_eq!(best_recipe(&three, &all, id, "full"), "0.059 ± 0.010 (long, 300 epochs)");
+    let ours_best = file(vec![cell(Recipe::Ours, 0.07, 80, Some(0.4)), cell(Recipe::Long, 0.05, 300, Some(0.5)), cell(Recipe::Paper, 0.01, 300, Some(0.1))]);
+    assert_eq!(best_recipe(&ours_best, &all, id, "full"), "0.070 ± 0.010");
+    // One candidate without a validation loss: nothing is chosen.
+    let unrecorded = file(vec![cell(Recipe::Ours, 0.084, 80, None), cell(Recipe::Wide, 0.045, 300, Some(0.1))]);
+    assert_eq!(best_recipe(&unrecorded, &all, id, "full"), "0.084 ± 0.010");
     assert_eq!(best_recipe(&ours_best, &all, id, "quick"), "—");
     // The prose's budgets are the scales' own.
     assert_eq!(budgets(|s| s.long_epochs), "300 epochs at full scale, 150 at quick");
