@@ -24,7 +24,8 @@ pub struct Args {
     #[arg(long, conflicts_with_all = ["dataset", "sizes", "scenes"])]
     pub real: bool,
     /// Measure on generated scenes with a known answer instead (the digit at a random place
-    /// and size; DTW, locator error) and write docs/results/scenes.{json,md}.
+    /// and size; DTW, locator error) and write docs/results/scenes.{json,md} (scenes_tuning.*
+    /// with --part tuning).
     #[arg(long, conflicts_with_all = ["dataset", "sizes"])]
     pub scenes: bool,
     /// Measure the motion on real writers instead: their tablet recordings in DIR (default
@@ -38,8 +39,9 @@ pub struct Args {
     /// reads them; writes docs/results/numbers.{json,md,png} (numbers_tuning.* with --part tuning).
     #[arg(long, num_args = 0..=1, default_missing_value = experiments::pen::DEFAULT_DIR, conflicts_with_all = ["dataset", "sizes", "real", "scenes", "pen"])]
     pub numbers: Option<PathBuf>,
-    /// With --pen or --numbers: the writers measured, the tuning part (every decision is made on it) or
-    /// the report part (nothing is decided on it).
+    /// With --pen, --numbers, --real or --scenes: the part measured (writers; for --real, MNIST
+    /// examples, photos and seed; for --scenes, seeds), the tuning part (every decision is made on it) or the report part
+    /// (nothing is decided on it; real_handwriting_tuning.* for the tuning part).
     #[arg(long, value_enum, default_value_t = PenPart::Report)]
     pub part: PenPart,
     /// With --pen: more model folders measured beside --run, as baselines.

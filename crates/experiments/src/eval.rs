@@ -36,8 +36,9 @@ pub struct Options {
     /// on a sheet in a cluttered 480×320 photo), read as `predict`
     /// reads them; writes docs/results/numbers.{json,md,png} (numbers_tuning.* for the tuning part).
     pub numbers: Option<PathBuf>,
-    /// With `pen` or `numbers`: the writers measured, the tuning part (every decision is made on it) or
-    /// the report part (nothing is decided on it).
+    /// With `pen`, `numbers` or `real`: the part measured (writers; for `real`, MNIST examples,
+    /// photos and seed), the tuning part (every decision is made on it) or the report part
+    /// (nothing is decided on it).
     pub part: PenPart,
     /// With `pen`: more model folders measured beside `run`, as baselines.
     pub baseline: Vec<PathBuf>,
@@ -90,7 +91,8 @@ impl Default for Options {
     }
 }
 
-/// Which writers a pen or number check measures.
+/// Which part of a real check is measured: writers (pen, numbers), or MNIST examples, photos
+/// and seed (real).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PenPart {
     /// The validation writers: decisions are made here.
@@ -142,9 +144,9 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
         }
         let snap = (!args.no_snap).then(nets::SnapOptions::default);
         return if args.real {
-            crate::real::run(&model, &dir, &args.results, &args.digits, snap)
+            crate::real::run(&model, &dir, &args.results, &args.digits, args.part, snap)
         } else {
-            crate::scenes::run(&model, &dir, &args.results, snap)
+            crate::scenes::run(&model, &dir, &args.results, args.part, snap)
         };
     }
     let (Some(run_dir), Some(dataset)) = (&args.run, &args.dataset) else {

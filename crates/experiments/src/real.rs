@@ -18,6 +18,7 @@ use nets::Model;
 use robot::plot::{Curve, ImagePanel};
 use serde::Serialize;
 
+use crate::eval::PenPart;
 use crate::fsutil::write_atomic;
 
 /// The digits the paper's networks cover: what `eval --real` measures unless told otherwise.
@@ -74,18 +75,19 @@ const LOST_PX: f64 = 4.0;
 /// into `results`.
 /// Measures `model` on every subset, tracing as `predict` does (`snap`: see
 /// `nets::TraceOptions::snap`), and writes the results files into `results`.
-pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8], snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
+pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8], part: PenPart, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
     anyhow::ensure!(!digits.is_empty() && digits.iter().all(|&d| d <= 9), "the digits checked: give digits 0 to 9, not {digits:?}");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mnist = read_gray(&root.join("data/mnist-check/digits.png"))?;
-    let photos: Vec<Gray> = ["camera", "brick", "gravel"].iter().map(|n| read_gray(&root.join(format!("data/photos/{n}.png")))).collect::<Result<_, _>>()?;
-    let mut rng = SplitMix(1);
+    let split = Split::of(part);
+    let photos: Vec<Gray> = split.photos.iter().map(|n| read_gray(&root.join(format!("data/photos/{n}.png")))).collect::<Result<_, _>>()?;
+    let mut rng = SplitMix(split.seed);
     let mut measured = Vec::new();
     let mut examples: Vec<(Subset, f64, ImagePanel)> = Vec::new();
     for subset in SUBSETS {
         let jobs: Vec<(u8, usize, Gray, Vec<[f64; 2]>)> = digits
             .iter()
-            .flat_map(|&d| (0..PER_DIGIT).map(move |k| (d, k)))
+            .flat_map(|&d| split.examples.clone().map(move |k| (d, k)))
             .map(|(d, k)| {
                 let digit = cell(&mnist, d as usize, k);
                 let (img, ink) = scene(&digit, &photos[(d as usize + k) % photos.len()], subset, &mut rng);
@@ -102,7 +104,40 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8], snap:
             examples.push((subset, precision_px.max(coverage_px), panel));
         }
     }
-    write_results(model, model_dir, results, &measured, examples, digits, snap.is_some())
+    write_results(model, model_dir, results, &measured, examples, digits, part, snap.is_some())
+}
+
+/// The two parts of the check, apart in everything they are made of: the MNIST examples (the
+/// first half of each digit's 50 or the second), the photos behind them and the seed of the
+/// places and sizes. Every decision is made on the tuning part; the report part is only reported.
+struct Split {
+    examples: std::ops::Range<usize>,
+    photos: &'static [&'static str],
+    seed: u64,
+}
+
+impl Split {
+    fn of(part: PenPart) -> Split {
+        match part {
+            PenPart::Tuning => Split { examples: 0..PER_DIGIT / 2, photos: &["camera"], seed: 11 },
+            PenPart::Report => Split { examples: PER_DIGIT / 2..PER_DIGIT, photos: &["brick", "gravel"], seed: 22 },
+        }
+    }
+
+    /// What the results files say of the part.
+    fn describe(part: PenPart) -> String {
+        let s = Split::of(part);
+        format!(
+            "{} part: MNIST examples {}–{} of each digit's {PER_DIGIT}, on the photo{} {}, places drawn from seed {}{}",
+            if part == PenPart::Tuning { "Tuning" } else { "Report" },
+            s.examples.start,
+            s.examples.end - 1,
+            if s.photos.len() > 1 { "s" } else { "" },
+            s.photos.iter().map(|p| format!("`data/photos/{p}.png`")).collect::<Vec<_>>().join(" and "),
+            s.seed,
+            if part == PenPart::Tuning { "; every decision is made here" } else { "; nothing is decided on it" }
+        )
+    }
 }
 
 /// Traces one image as `predict` does (polarity decided by `nets::trace`) and measures it against `ink`.
@@ -316,9 +351,12 @@ pub fn repo_relative(p: &Path) -> String {
 
 /// The command line that writes these results: the flags that differ from the defaults,
 /// paths relative to the repository where they lie in it.
-fn command(model_dir: &Path, results: &Path, digits: &[u8], snapped: bool) -> String {
+fn command(model_dir: &Path, results: &Path, digits: &[u8], part: PenPart, snapped: bool) -> String {
     let shown = repo_relative;
     let mut c = String::from("cargo xtask eval --real");
+    if part == PenPart::Tuning {
+        c += " --part tuning";
+    }
     if shown(model_dir) != shown(&crate::default_model_dir()) {
         c += &format!(" --model {}", shown(model_dir));
     }
@@ -341,11 +379,12 @@ fn write_results(
     measured: &[Measured],
     mut examples: Vec<(Subset, f64, ImagePanel)>,
     digits: &[u8],
+    part: PenPart,
     snapped: bool,
 ) -> anyhow::Result<()> {
     let mut md = String::from("# Real handwriting: MNIST digits on real photos\n\n");
-    let command = command(model_dir, results, digits, snapped);
-    md += &format!("Written by `{command}` (see `crates/experiments/src/real.rs` for how the images are made). ");
+    let command = command(model_dir, results, digits, part, snapped);
+    md += &format!("Written by `{command}` (see `crates/experiments/src/real.rs` for how the images are made). {}. ", Split::describe(part));
     md += "Precision = mean distance from path points to the nearest ink pixel; coverage = mean distance from ink pixels (≥ 0.5) to the nearest path point; both in input-image pixels. Goal: both under 1.5 px on every subset.\n\n";
     md += &format!(
         "Model: `{}` ({} trained on `{}`). {}\n\n",
@@ -398,14 +437,15 @@ fn write_results(
             .collect();
         md += &format!("| {} | {} |\n", s.name, cells.join(" | "));
     }
-    md += "\n`real_handwriting.png`: per subset the best, median and worst example (by the larger of the two figures).\n";
+    let stem = if part == PenPart::Tuning { "real_handwriting_tuning" } else { "real_handwriting" };
+    md += &format!("\n`{stem}.png`: per subset the best, median and worst example (by the larger of the two figures).\n");
     let doc = serde_json::json!({
-        "command": command, "model": repo_relative(model_dir), "trained_on": model.dataset_kind.name(), "snapped": snapped,
+        "command": command, "part": Split::describe(part), "model": repo_relative(model_dir), "trained_on": model.dataset_kind.name(), "snapped": snapped,
         "machine": crate::machine(), "subsets": subsets, "samples": measured,
     });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
-    write_atomic(&results.join("real_handwriting.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    write_atomic(&results.join("real_handwriting.md"), md.as_bytes())?;
+    write_atomic(&results.join(format!("{stem}.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    write_atomic(&results.join(format!("{stem}.md")), md.as_bytes())?;
     let mut panels = Vec::new();
     for s in SUBSETS {
         let mut of: Vec<(f64, ImagePanel)> = Vec::new();
@@ -418,7 +458,7 @@ fn write_results(
             panels.push(of[i].1.clone());
         }
     }
-    robot::plot::image_grid_png(&results.join("real_handwriting.png"), &panels, 3, 300)?;
-    println!("wrote {} (and .json, .png)", results.join("real_handwriting.md").display());
+    robot::plot::image_grid_png(&results.join(format!("{stem}.png")), &panels, 3, 300)?;
+    println!("wrote {} (and .json, .png)", results.join(format!("{stem}.md")).display());
     Ok(())
 }

@@ -12,6 +12,7 @@ use nets::Model;
 use serde::Serialize;
 use synth::{Ink, SceneOptions};
 
+use crate::eval::PenPart;
 use crate::fsutil::write_atomic;
 
 /// Scenes per digit and cell.
@@ -58,14 +59,23 @@ pub fn cells() -> Vec<Cell> {
     cells
 }
 
-/// Measures `model` on one cell's scenes (seeded, so every model sees the same scenes).
-pub fn measure(model: &Model, cell: Cell, per_digit: usize, snap: Option<nets::SnapOptions>) -> anyhow::Result<CellResult> {
+/// The first scene seed of each part: the snap settings were chosen on the tuning scenes
+/// (seeds 1000 +); the report scenes (2000 +) decide nothing.
+pub fn first_seed(part: PenPart) -> u64 {
+    match part {
+        PenPart::Tuning => 1000,
+        PenPart::Report => 2000,
+    }
+}
+
+/// Measures `model` on one cell's scenes of `part` (seeded, so every model sees the same scenes).
+pub fn measure(model: &Model, cell: Cell, per_digit: usize, part: PenPart, snap: Option<nets::SnapOptions>) -> anyhow::Result<CellResult> {
     use rayon::prelude::*;
     let jobs: Vec<(u8, u64)> = DIGITS.iter().flat_map(|&d| (0..per_digit as u64).map(move |k| (d, k))).collect();
     let rows: Vec<[f64; 5]> = jobs
         .par_iter()
         .map(|&(digit, k)| -> anyhow::Result<[f64; 5]> {
-            let opts = SceneOptions { digit, image_size: cell.image, digit_scale: cell.scale, ink: cell.ink, seed: 1000 + k };
+            let opts = SceneOptions { digit, image_size: cell.image, digit_scale: cell.scale, ink: cell.ink, seed: first_seed(part) + k };
             let s = synth::scene(&opts)?;
             let traced = nets::trace(model, &s.image, &nets::TraceOptions { points: s.path.nrows(), snap, ..Default::default() })
                 .with_context(|| format!("scene {opts:?}"))?;
@@ -93,12 +103,24 @@ pub fn measure(model: &Model, cell: Cell, per_digit: usize, snap: Option<nets::S
     })
 }
 
-/// Every cell, written to `results/scenes.{json,md}`.
-pub fn run(model: &Model, model_dir: &Path, results: &Path, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
-    let measured: Vec<CellResult> = cells().into_iter().map(|c| measure(model, c, PER_DIGIT, snap)).collect::<anyhow::Result<_>>()?;
+/// Every cell, written to `results/scenes.{json,md}` (`scenes_tuning.*` for the tuning part).
+pub fn run(model: &Model, model_dir: &Path, results: &Path, part: PenPart, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
+    let measured: Vec<CellResult> = cells().into_iter().map(|c| measure(model, c, PER_DIGIT, part, snap)).collect::<anyhow::Result<_>>()?;
     let mut md = String::from("# Generated scenes: the digit at an unknown place and size\n\n");
-    let command = if snap.is_some() { "cargo xtask eval --scenes" } else { "cargo xtask eval --scenes --no-snap" };
-    md += &format!("Written by `{command}` with the model `{}`. ", crate::real::repo_relative(model_dir));
+    let model_flag = format!(" --model {}", crate::real::repo_relative(model_dir));
+    let command = format!(
+        "cargo xtask eval --scenes{model_flag}{}{}",
+        if part == PenPart::Tuning { " --part tuning" } else { "" },
+        if snap.is_some() { "" } else { " --no-snap" }
+    );
+    md += &format!(
+        "Written by `{command}` on {}. {} part: scene seeds {}–{} per digit and cell{}. ",
+        crate::machine(),
+        if part == PenPart::Tuning { "Tuning" } else { "Report" },
+        first_seed(part),
+        first_seed(part) + PER_DIGIT as u64 - 1,
+        if part == PenPart::Tuning { ", where the snap settings were chosen" } else { ", nothing decided on them" }
+    );
     md += if snap.is_some() { crate::real::SNAPPED } else { crate::real::UNSNAPPED };
     md += " ";
     md += "Each row: 100 scenes (25 each of 0, 6, 8, 9) drawn by `synth::scene` with the paper's shape ranges, the digit at a random place; the model finds, crops and traces it (`nets::trace`). ";
@@ -126,8 +148,9 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path, snap: Option<nets::S
     }
     let doc = serde_json::json!({ "command": command, "snapped": snap.is_some(), "model": crate::real::repo_relative(model_dir), "machine": crate::machine(), "cells": measured });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
-    write_atomic(&results.join("scenes.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    write_atomic(&results.join("scenes.md"), md.as_bytes())?;
+    let stem = if part == PenPart::Tuning { "scenes_tuning" } else { "scenes" };
+    write_atomic(&results.join(format!("{stem}.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    write_atomic(&results.join(format!("{stem}.md")), md.as_bytes())?;
     print!("{md}");
     Ok(())
 }

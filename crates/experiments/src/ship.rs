@@ -55,7 +55,10 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     let idx = candle_core::Tensor::from_vec(test.iter().map(|&i| i as u32).collect::<Vec<_>>(), test.len(), &candle_core::Device::Cpu)?;
     let (report, _) = nets::evaluate(&model, &ds, &data.images.index_select(&idx, 0)?, &test, "test")?;
     let scenes: Vec<crate::scenes::CellResult> = if model.dataset_kind.crop_frame() {
-        crate::scenes::cells().into_iter().map(|c| crate::scenes::measure(&model, c, 25, Some(nets::SnapOptions::default()))).collect::<anyhow::Result<_>>()?
+        crate::scenes::cells()
+            .into_iter()
+            .map(|c| crate::scenes::measure(&model, c, 25, crate::eval::PenPart::Tuning, Some(nets::SnapOptions::default())))
+            .collect::<anyhow::Result<_>>()?
     } else {
         Vec::new()
     };

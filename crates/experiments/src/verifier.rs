@@ -357,8 +357,10 @@ fn update_model_json(dir: &Path, model: &Model, results: &Results) -> anyhow::Re
     let file = dir.join("model.json");
     let Ok(text) = std::fs::read_to_string(&file) else { return Ok(()) };
     let mut doc: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("reading {}", file.display()))?;
-    let scenes: Vec<crate::scenes::CellResult> =
-        crate::scenes::cells().into_iter().map(|c| crate::scenes::measure(model, c, 25, Some(nets::SnapOptions::default()))).collect::<anyhow::Result<_>>()?;
+    let scenes: Vec<crate::scenes::CellResult> = crate::scenes::cells()
+        .into_iter()
+        .map(|c| crate::scenes::measure(model, c, 25, crate::eval::PenPart::Tuning, Some(nets::SnapOptions::default())))
+        .collect::<anyhow::Result<_>>()?;
     let object = doc.as_object_mut().with_context(|| format!("{} is not a JSON object", file.display()))?;
     object.insert("scenes".into(), serde_json::to_value(scenes)?);
     object.insert(

@@ -109,11 +109,11 @@ fn micro(out: &Path) -> anyhow::Result<()> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     for (package, bench, _, _) in BENCHES {
         let status = Command::new(&cargo)
-            .args(["bench", "--package", package, "--bench", bench])
+            .args(["bench", "--package", package, "--bench", bench, "--features", "bench"])
             .status()
             .with_context(|| format!("running cargo bench for {package}"))?;
         if !status.success() {
-            bail!("cargo bench --package {package} --bench {bench} failed");
+            bail!("cargo bench --package {package} --bench {bench} --features bench failed");
         }
     }
     let target = std::env::var("CARGO_TARGET_DIR").unwrap_or_else(|_| "target".into());
