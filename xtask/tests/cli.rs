@@ -574,6 +574,6 @@ fn the_floor_walks_a_tiny_scale_and_refuses_an_empty_walk() {
     let floor = guesses.iter().sum::<f64>() / guesses.len() as f64;
     xtask_ok(&["reproduce", "--scale", "tiny", "--only", "t1-imednet-aldmp-path", "--root", "r", "--results", "r"], &dir);
     let table1 = std::fs::read_to_string(dir.join("r/table1.md")).unwrap();
-    assert!(table1.contains(&format!("exact generator scores {floor:.3} px")), "{floor}: {table1}");
+    assert!(table1.contains(&format!("draw the same image) scores {floor:.3} px")), "{floor}: {table1}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
