@@ -126,7 +126,7 @@ fn reproduce_writes_both_tables_and_a_killed_run_resumes_to_the_same_tables() {
     assert!(ok && !stdout.contains("epoch"), "{stdout}");
 
     // A budget of one epoch, then the budget lifted: the row trains on from its checkpoint to
-    // the uncapped run's cell, and the tables mark the cell only while it is capped.
+    // the uncapped run's cell; the tables mark it while it stops at a cap before early stopping.
     let row = "t1-imednet-aldmp-path";
     let capped = |extra: &[&str]| {
         let mut a = vec!["reproduce", "--scale", "tiny", "--only", row, "--root", "c", "--results", "res-c"];
@@ -139,12 +139,14 @@ fn reproduce_writes_both_tables_and_a_killed_run_resumes_to_the_same_tables() {
     };
     let (_, cell, md) = capped(&["--max-epochs", "1"]);
     assert_eq!((cell["epochs"].as_u64(), cell["epoch_cap"].as_u64()), (Some(1), Some(1)), "{cell}");
-    assert!(md.contains("‡ Stopped by `--max-epochs`"), "{md}");
+    assert!(md.contains("‡ N: stopped after N epochs at an epoch cap"), "{md}");
     let (stdout, cell, md) = capped(&[]);
     assert!(stdout.contains("capped at 1 epochs; training on to 2"), "{stdout}");
     let uncapped = table_without_times(&dir.join("res-a/table1.json"));
     assert_eq!(&cell, uncapped["rows"].as_array().unwrap().iter().find(|r| r["id"] == row).unwrap());
-    assert!(!md.contains("‡"), "{md}");
+    // Trained on to the tiny scale's own cap of 2 epochs without early stopping: still marked.
+    assert_eq!((cell["epochs"].as_u64(), cell["early_stopped"].as_bool()), (Some(2), Some(false)), "{cell}");
+    assert!(md.contains("‡ N: stopped after N epochs at an epoch cap"), "{md}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

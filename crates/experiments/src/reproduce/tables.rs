@@ -159,12 +159,12 @@ fn find<'a>(file: &'a TableFile, id: &str, scale: &str, recipe: &str) -> Option<
     file.rows.iter().find(|c| c.id == id && c.scale == scale && c.recipe == recipe)
 }
 
-/// Whether `c` stopped at a `--max-epochs` budget below its scale's epoch cap, before its
-/// early stopping: an undertrained cell, marked in the tables.
-fn budget_capped(c: &Cell, all: &[Row]) -> bool {
-    let Some(row) = all.iter().find(|r| r.cells.iter().any(|&(s, _)| r.cell_id(s) == c.id)) else { return false };
-    let scale_cap = super::Scale::from_name(&c.scale).map_or(c.epoch_cap, |s| s.epochs(row));
-    c.recipe == Recipe::Paper.name() && !c.early_stopped && c.epochs == c.epoch_cap && c.epoch_cap < scale_cap
+/// Whether `c`, a cell of the paper's protocol, stopped at an epoch cap before its early
+/// stopping came: a `--max-epochs` budget below its scale's cap, or the scale's own cap (Table
+/// II's 80 epochs at full scale, where the paper trained 130–230). Either way it trained fewer
+/// epochs than the protocol would, and the tables mark it with its epochs.
+fn budget_capped(c: &Cell, _all: &[Row]) -> bool {
+    c.recipe == Recipe::Paper.name() && !c.early_stopped && c.epochs == c.epoch_cap
 }
 
 /// The marker and footnote of [`budget_capped`] cells.
@@ -176,7 +176,7 @@ fn ours(file: &TableFile, all: &[Row], id: &str, scale: &str, recipe: &str) -> S
 
 /// `c`'s `dtw_px`, marked when [`budget_capped`].
 fn cell_stat(c: &Cell, all: &[Row]) -> String {
-    if budget_capped(c, all) { format!("{} {CAPPED}", stat(&c.dtw_px)) } else { stat(&c.dtw_px) }
+    if budget_capped(c, all) { format!("{} {CAPPED} {}", stat(&c.dtw_px), c.epochs) } else { stat(&c.dtw_px) }
 }
 
 /// The "our recipe" column of cell `id` at `scale`: among [`Recipe::OURS`], the one with the
@@ -203,8 +203,9 @@ fn capped_note(file: &TableFile, all: &[Row]) -> String {
         return String::new();
     }
     format!(
-        "\n{CAPPED} Stopped by `--max-epochs` (a time budget) before the protocol's early stopping: fewer epochs than the paper's protocol would train \
-         (epochs and cap in the table below). `cargo xtask reproduce --scale full --only ROW_ID` without it trains on from the last checkpoint.\n"
+        "\n{CAPPED} N: stopped after N epochs at an epoch cap, before the protocol's early stopping came, so fewer epochs than the paper's protocol \
+         would train: a `--max-epochs` time budget (`cargo xtask reproduce --scale full --only ROW_ID` without it trains on from the last checkpoint) \
+         or the scale's own cap (Table II's 80 epochs at full scale; quick scale's caps). Epochs and caps are in the table below.\n"
     )
 }
 
@@ -247,7 +248,7 @@ fn details(file: &TableFile, all: &[Row], table: u8) -> String {
     }
     let capped: Vec<&str> = file.rows.iter().filter(|c| c.table == table && c.scale == "full" && budget_capped(c, all)).map(|c| c.id.as_str()).collect();
     if !capped.is_empty() {
-        let _ = write!(md, "\nFull-scale cells stopped by `--max-epochs` before early stopping ({CAPPED}): {}.\n", capped.join(", "));
+        let _ = write!(md, "\nFull-scale cells stopped at an epoch cap before early stopping ({CAPPED}): {}.\n", capped.join(", "));
     }
     md
 }

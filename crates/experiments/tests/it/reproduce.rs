@@ -53,6 +53,19 @@ fn recipes_change_the_protocol_as_documented() {
             assert_eq!(cfg.fresh.as_ref().map(|f| f.per_digit), Some(3500), "{name}: as many fresh samples as the split holds");
         }
     }
+    // And recipe.md, as committed, says the same budgets and batch.
+    let doc = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/results/recipe.md")).unwrap();
+    let (full, quick) = (Scale::from_name("full").unwrap(), Scale::from_name("quick").unwrap());
+    assert_eq!(AdamConfig::default().lr, 5e-4, "the paper's constant learning rate, as recipe.md says");
+    for said in [
+        format!("`ours`: both ({} epochs at full scale, {} at quick)", full.recipe_t1_epochs, quick.recipe_t1_epochs),
+        format!("`long`: `ours` over a longer budget ({} epochs at full scale, {} at quick)", full.long_epochs, quick.long_epochs),
+        format!("mini-batches of {WIDER_BATCH} instead of 140"),
+        "constant lr 5e-4, early stopping (patience 60)".to_string(),
+        "lr 1e-3, 3 warm-up epochs".to_string(),
+    ] {
+        assert!(doc.contains(&said), "recipe.md does not say {said:?}");
+    }
 }
 
 /// Against the stored true paths of a small s-MNIST set: the path-optimal fits moved 1.5 px
