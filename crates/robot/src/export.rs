@@ -24,7 +24,7 @@ pub fn columns(dim: usize, unit: &str) -> Vec<String> {
 /// Writes the trajectory as CSV: the header of [`columns`], then one row per sample
 /// (`pen_down` as 0/1). Values use Rust's shortest round-trip formatting.
 pub fn write_csv(trajectory: &Trajectory, out: &mut impl Write) -> std::io::Result<()> {
-    writeln!(out, "{}", columns(trajectory.dim(), &trajectory.unit).join(","))?;
+    writeln!(out, "{}", columns(trajectory.dim(), trajectory.unit.name()).join(","))?;
     for i in 0..trajectory.len() {
         let mut row = vec![trajectory.t[i].to_string()];
         for m in [&trajectory.position, &trajectory.velocity, &trajectory.acceleration] {
@@ -56,7 +56,7 @@ pub fn to_json(trajectory: &Trajectory, frame_id: &str) -> serde_json::Value {
             })
         })
         .collect();
-    let u = &trajectory.unit;
+    let u = trajectory.unit.name();
     serde_json::json!({
         "header": { "frame_id": frame_id },
         "units": { "time_from_start": "s", "position": u, "velocity": format!("{u}/s"), "acceleration": format!("{u}/s^2") },

@@ -36,7 +36,7 @@ pub mod plot;
 pub use plane::{Compose, WritingPlane};
 pub use reencode::reencode;
 pub use schedule::{Custom, Quintic, Schedule, Warped, validate};
-pub use trajectory::{Limits, MAX_TICKS, Trajectory, sample, sample_segments, shortest_duration, ticks, whole_steps};
+pub use trajectory::{Limits, MAX_TICKS, Trajectory, Unit, sample, sample_segments, shortest_duration, ticks, whole_steps};
 
 /// What can go wrong between an AL-DMP and a robot.
 #[derive(Debug, thiserror::Error)]

@@ -62,7 +62,7 @@ impl WritingPlane {
             v
         };
         Ok(Trajectory {
-            unit: "m".into(),
+            unit: crate::trajectory::Unit::M,
             t: trajectory.t.clone(),
             s: trajectory.s.clone(),
             position: points(&trajectory.position),
@@ -138,7 +138,7 @@ fn line(a: Vector3<f64>, b: Vector3<f64>, duration: f64, dt: f64, s: f64, pen: P
     let t = ticks(duration, dt)?;
     let n = t.len();
     let mut tr = Trajectory {
-        unit: "m".into(),
+        unit: crate::trajectory::Unit::M,
         t: t.clone(),
         s: vec![s; n],
         position: DMatrix::zeros(n, 3),

@@ -244,7 +244,10 @@ fn tick(v: f64) -> String {
 /// trajectory (2-D or 3-D; a 3-D path is drawn in its first two coordinates).
 /// Trajectories in metres are drawn in millimetres.
 pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> {
-    let (u, k) = if trajectory.unit == "m" { ("mm".to_string(), 1000.0) } else { (trajectory.unit.clone(), 1.0) };
+    let (u, k) = match trajectory.unit {
+        crate::Unit::M => ("mm", 1000.0),
+        crate::Unit::Px => ("px", 1.0),
+    };
     let path: Vec<[f64; 2]> = (0..trajectory.len()).map(|i| [k * trajectory.position[(i, 0)], k * trajectory.position[(i, 1)]]).collect();
     let norm = |m: &nalgebra::DMatrix<f64>| -> Vec<(f64, f64)> { (0..m.nrows()).map(|i| (trajectory.t[i], k * m.row(i).norm())).collect() };
     let (speed, accel) = (norm(&trajectory.velocity), norm(&trajectory.acceleration));
@@ -253,7 +256,7 @@ pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> 
         let panel = Panel {
             title: format!("path [{u}]"),
             curves: vec![Curve { label: "pen".into(), points: path, color: (31, 119, 180), mark_start: true }],
-            y_down: trajectory.unit == "px",
+            y_down: trajectory.unit == crate::Unit::Px,
         };
         draw_paths(&areas[0], &panel)?;
         for (area, series, title) in [(&areas[1], &speed, format!("speed [{u}/s]")), (&areas[2], &accel, format!("acceleration [{u}/s^2]"))] {

@@ -10,11 +10,38 @@ use crate::schedule::{Quintic, Schedule, validate};
 /// Samples per unit duration at which schedules are validated and limits are searched.
 const PROFILE_SAMPLES: usize = 2000;
 
+/// The length unit of a trajectory's positions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Unit {
+    /// Pixels: of the digit patch or the input image (y grows downwards).
+    #[serde(rename = "px")]
+    Px,
+    /// Metres, on a writing plane.
+    #[serde(rename = "m")]
+    M,
+}
+
+impl Unit {
+    /// How files spell it: `px`, `m`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Unit::Px => "px",
+            Unit::M => "m",
+        }
+    }
+}
+
+impl std::fmt::Display for Unit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// A time-parameterized trajectory: one row per controller tick.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
-    /// Length unit of positions ("px" for digit-patch pixels, "m" on a writing plane).
-    pub unit: String,
+    /// Length unit of positions (pixels, or metres on a writing plane).
+    pub unit: Unit,
     /// Sample times, `t_i = i·Δt`, the last exactly T.
     pub t: Vec<f64>,
     /// Normalized arc length `s(t_i)` (NaN-free; for pen-up transit moves the value of
@@ -103,7 +130,7 @@ pub fn sample(solver: &Solver, aldmp: &AlDmp, schedule: &dyn Schedule, dt: f64) 
             acceleration[(i, l)] = rollout.ddy[(i, l)] * ds * ds + rollout.dy[(i, l)] * dds;
         }
     }
-    Ok(Trajectory { unit: "px".into(), t, s, position: rollout.y, velocity, acceleration, pen_down: vec![true; n] })
+    Ok(Trajectory { unit: Unit::Px, t, s, position: rollout.y, velocity, acceleration, pen_down: vec![true; n] })
 }
 
 /// `duration` rounded up to a whole number of controller steps `dt` (at least one), so that

@@ -189,7 +189,7 @@ fn writing_plane_maps_and_composes_segments() {
     let tr = sample(&solver, &p, &Quintic::new(1.0).unwrap(), 0.01).unwrap();
     let plane = WritingPlane { origin: [0.5, 0.1, 0.3], ..WritingPlane::default() };
     let m = plane.map(&tr).unwrap();
-    assert_eq!(m.unit, "m");
+    assert_eq!(m.unit, robot::Unit::M);
     let (u, v) = (tr.position[(10, 0)], tr.position[(10, 1)]);
     assert!((m.position[(10, 0)] - (0.5 + 0.002 * u)).abs() < 1e-15);
     assert!((m.position[(10, 1)] - (0.1 - 0.002 * v)).abs() < 1e-15);
