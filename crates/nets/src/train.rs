@@ -408,11 +408,15 @@ struct Trainer {
 impl Trainer {
     /// A new run in `dir`, which must not hold one.
     fn fresh(dir: &Path, cfg: &TrainConfig, device: &Device) -> Result<Trainer, Error> {
+        Trainer::start(dir, Net::new(cfg.net.clone(), cfg.seed, device)?, cfg)
+    }
+
+    /// A run at epoch 0 in `dir` (which must not hold one) with first weights `net`.
+    fn start(dir: &Path, net: Net, cfg: &TrainConfig) -> Result<Trainer, Error> {
         if dir.join(LAST).exists() {
             return Err(Error::RunExists(dir.to_path_buf()));
         }
         std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
-        let net = Net::new(cfg.net.clone(), cfg.seed, device)?;
         let adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), cfg.adam)?;
         let state = State { epoch: 0, steps: 0, best_val: f64::INFINITY, best_epoch: 0, stale_epochs: 0, history: Vec::new() };
         Ok(Trainer { dir: dir.to_path_buf(), net, adam, state })
@@ -424,10 +428,7 @@ impl Trainer {
         let (weights, _, _) = split_optimizer_state(tensors);
         let net = Net::from_tensors(cfg.net.clone(), weights)
             .map_err(|e| Error::Checkpoint(format!("{}: not weights of this network to start from ({e})", init.display())))?;
-        let mut t = Trainer::fresh(dir, cfg, device)?;
-        t.adam = Adam::new(net.params().iter().map(|(_, v)| v.clone()).collect(), cfg.adam)?;
-        t.net = net;
-        Ok(t)
+        Trainer::start(dir, net, cfg)
     }
 
     /// The run in `dir` as its last checkpoint left it, refused if it was trained otherwise

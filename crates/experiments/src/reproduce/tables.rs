@@ -163,27 +163,27 @@ fn find<'a>(file: &'a TableFile, id: &str, scale: &str, recipe: &str) -> Option<
 /// stopping came: a `--max-epochs` budget below its scale's cap, or the scale's own cap (Table
 /// II's 80 epochs at full scale, where the paper trained 130–230). Either way it trained fewer
 /// epochs than the protocol would, and the tables mark it with its epochs.
-fn budget_capped(c: &Cell, _all: &[Row]) -> bool {
+fn stopped_at_cap(c: &Cell) -> bool {
     c.recipe == Recipe::Paper.name() && !c.early_stopped && c.epochs == c.epoch_cap
 }
 
-/// The marker and footnote of [`budget_capped`] cells.
+/// The marker and footnote of [`stopped_at_cap`] cells.
 const CAPPED: &str = "‡";
 
-fn ours(file: &TableFile, all: &[Row], id: &str, scale: &str, recipe: &str) -> String {
-    find(file, id, scale, recipe).map_or("—".into(), |c| cell_stat(c, all))
+fn ours(file: &TableFile, id: &str, scale: &str, recipe: &str) -> String {
+    find(file, id, scale, recipe).map_or("—".into(), |c| cell_stat(c))
 }
 
-/// `c`'s `dtw_px`, marked when [`budget_capped`].
-fn cell_stat(c: &Cell, all: &[Row]) -> String {
-    if budget_capped(c, all) { format!("{} {CAPPED} {}", stat(&c.dtw_px), c.epochs) } else { stat(&c.dtw_px) }
+/// `c`'s `dtw_px`, marked when [`stopped_at_cap`].
+fn cell_stat(c: &Cell) -> String {
+    if stopped_at_cap(c) { format!("{} {CAPPED} {}", stat(&c.dtw_px), c.epochs) } else { stat(&c.dtw_px) }
 }
 
 /// The "our recipe" column of cell `id` at `scale`: among [`Recipe::OURS`], the one with the
 /// lowest best validation loss (never the test figure shown); any but `ours` is named with
 /// its epochs. Where a candidate recorded no validation loss nothing is chosen, and `ours`
 /// itself is shown.
-pub fn best_recipe(file: &TableFile, all: &[Row], id: &str, scale: &str) -> String {
+pub fn best_recipe(file: &TableFile, id: &str, scale: &str) -> String {
     let candidates: Vec<&Cell> = Recipe::OURS.into_iter().filter_map(|r| find(file, id, scale, r.name())).collect();
     let best = if candidates.iter().all(|c| c.best_val_loss.is_some()) {
         candidates.into_iter().min_by(|a, b| a.best_val_loss.unwrap_or(f64::INFINITY).total_cmp(&b.best_val_loss.unwrap_or(f64::INFINITY)))
@@ -191,15 +191,15 @@ pub fn best_recipe(file: &TableFile, all: &[Row], id: &str, scale: &str) -> Stri
         find(file, id, scale, Recipe::Ours.name())
     };
     match best {
-        Some(c) if c.recipe != Recipe::Ours.name() => format!("{} ({}, {} epochs)", cell_stat(c, all), c.recipe, c.epochs),
-        Some(c) => cell_stat(c, all),
+        Some(c) if c.recipe != Recipe::Ours.name() => format!("{} ({}, {} epochs)", cell_stat(c), c.recipe, c.epochs),
+        Some(c) => cell_stat(c),
         None => "—".into(),
     }
 }
 
-/// The footnote under a table with [`budget_capped`] cells.
-fn capped_note(file: &TableFile, all: &[Row]) -> String {
-    if !file.rows.iter().any(|c| budget_capped(c, all)) {
+/// The footnote under a table with [`stopped_at_cap`] cells.
+fn capped_note(file: &TableFile) -> String {
+    if !file.rows.iter().any(|c| stopped_at_cap(c)) {
         return String::new();
     }
     format!(
@@ -246,7 +246,7 @@ fn details(file: &TableFile, all: &[Row], table: u8) -> String {
     if !missing.is_empty() {
         let _ = write!(md, "\nCells not yet measured at full scale: {}.\n", missing.join(", "));
     }
-    let capped: Vec<&str> = file.rows.iter().filter(|c| c.table == table && c.scale == "full" && budget_capped(c, all)).map(|c| c.id.as_str()).collect();
+    let capped: Vec<&str> = file.rows.iter().filter(|c| c.table == table && c.scale == "full" && stopped_at_cap(c)).map(|c| c.id.as_str()).collect();
     if !capped.is_empty() {
         let _ = write!(md, "\nFull-scale cells stopped at an epoch cap before early stopping ({CAPPED}): {}.\n", capped.join(", "));
     }
@@ -287,13 +287,13 @@ fn table1_md(file: &TableFile, all: &[Row], floor: Option<f64>) -> String {
             r.net.name(),
             r.label(),
             paper(r, 40),
-            ours(file, all, &r.id, "full", Recipe::Paper.name()),
-            ours(file, all, &r.id, "quick", Recipe::Paper.name()),
-            best_recipe(file, all, &r.id, "full"),
-            best_recipe(file, all, &r.id, "quick")
+            ours(file, &r.id, "full", Recipe::Paper.name()),
+            ours(file, &r.id, "quick", Recipe::Paper.name()),
+            best_recipe(file, &r.id, "full"),
+            best_recipe(file, &r.id, "quick")
         );
     }
-    md + &capped_note(file, all) + &snapped_md(file) + &details(file, all, 1)
+    md + &capped_note(file) + &snapped_md(file) + &details(file, all, 1)
 }
 
 /// The AL-DMP cells with their predictions also snapped onto the test image's ink
@@ -345,11 +345,11 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
                         line,
                         " {} | {} | {} |",
                         paper(r, size),
-                        ours(file, all, &id, "full", Recipe::Paper.name()),
-                        ours(file, all, &id, "quick", Recipe::Paper.name())
+                        ours(file, &id, "full", Recipe::Paper.name()),
+                        ours(file, &id, "quick", Recipe::Paper.name())
                     );
                     if head == dmp::Kind::ArcLength {
-                        let _ = write!(line, " {} | {} |", best_recipe(file, all, &id, "full"), best_recipe(file, all, &id, "quick"));
+                        let _ = write!(line, " {} | {} |", best_recipe(file, &id, "full"), best_recipe(file, &id, "quick"));
                     }
                 }
                 None if head == dmp::Kind::ArcLength => line += " — | — | — | — | — |",
@@ -359,5 +359,5 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
         md += &line;
         md.push('\n');
     }
-    md + &capped_note(file, all) + &details(file, all, 2)
+    md + &capped_note(file) + &details(file, all, 2)
 }

@@ -8,7 +8,6 @@ use experiments::reproduce::{Cell, Recipe, Stat};
 /// (shows `ours`) where a candidate recorded no validation loss.
 #[test]
 fn the_our_recipe_column_chooses_by_validation_loss_not_by_the_test_figure() {
-    let all = experiments::reproduce::rows::all();
     let id = "t1-imednet-aldmp-path";
     let cell = |recipe: Recipe, mean: f64, epochs: usize, val: Option<f64>| Cell {
         id: id.into(),
@@ -38,13 +37,13 @@ fn the_our_recipe_column_chooses_by_validation_loss_not_by_the_test_figure() {
     let file = |rows| TableFile { command: String::new(), machine: String::new(), rows };
     // `wide` has the best test figure, `long` the best validation loss: `long` is shown.
     let three = file(vec![cell(Recipe::Ours, 0.084, 80, Some(0.9)), cell(Recipe::Long, 0.059, 300, Some(0.5)), cell(Recipe::Wide, 0.045, 300, Some(0.6))]);
-    assert_eq!(best_recipe(&three, &all, id, "full"), "0.059 ± 0.010 (long, 300 epochs)");
+    assert_eq!(best_recipe(&three, id, "full"), "0.059 ± 0.010 (long, 300 epochs)");
     let ours_best = file(vec![cell(Recipe::Ours, 0.07, 80, Some(0.4)), cell(Recipe::Long, 0.05, 300, Some(0.5)), cell(Recipe::Paper, 0.01, 300, Some(0.1))]);
-    assert_eq!(best_recipe(&ours_best, &all, id, "full"), "0.070 ± 0.010");
+    assert_eq!(best_recipe(&ours_best, id, "full"), "0.070 ± 0.010");
     // One candidate without a validation loss: nothing is chosen.
     let unrecorded = file(vec![cell(Recipe::Ours, 0.084, 80, None), cell(Recipe::Wide, 0.045, 300, Some(0.1))]);
-    assert_eq!(best_recipe(&unrecorded, &all, id, "full"), "0.084 ± 0.010");
-    assert_eq!(best_recipe(&ours_best, &all, id, "quick"), "—");
+    assert_eq!(best_recipe(&unrecorded, id, "full"), "0.084 ± 0.010");
+    assert_eq!(best_recipe(&ours_best, id, "quick"), "—");
     // The prose's budgets are the scales' own.
     assert_eq!(budgets(|s| s.long_epochs), "300 epochs at full scale, 150 at quick");
 }
