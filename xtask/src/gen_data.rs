@@ -52,6 +52,10 @@ pub struct Args {
     /// writers get 4).
     #[arg(long, default_value_t = 24)]
     pub renders: usize,
+    /// `--dataset pen`: share of training renders drawn from a blend of two training writers'
+    /// instances written alike (`synth::pen::blend`; 0: none).
+    #[arg(long, default_value_t = 0.0)]
+    pub blend: f64,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
@@ -139,7 +143,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 /// `--dataset pen`: real digits from the recordings in `--pen-dir`.
 fn run_pen(args: &Args) -> anyhow::Result<()> {
     let recordings = experiments::pen::read(&args.pen_dir)?;
-    let opts = synth::pen::PenGenOptions { renders_train: args.renders, digits: args.digits.clone(), seed: args.seed, ..Default::default() };
+    let blend = synth::pen::BlendOptions { fraction: args.blend, ..Default::default() };
+    let opts = synth::pen::PenGenOptions { renders_train: args.renders, digits: args.digits.clone(), seed: args.seed, blend, ..Default::default() };
     crate::set_threads(args.threads)?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("datasets/pen"));
     let _lock = experiments::fsutil::DirLock::acquire(&out)?;

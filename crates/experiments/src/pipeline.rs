@@ -53,13 +53,10 @@ pub struct Seen {
 /// The manifest of the dataset a model folder's `model.json` says it was trained on (without
 /// its split indices, which `synth::trained_on_draw` makes again); none for a run folder.
 pub fn training_manifest(model_dir: &Path) -> anyhow::Result<Option<synth::Manifest>> {
-    let file = model_dir.join("model.json");
-    let Ok(text) = std::fs::read_to_string(&file) else { return Ok(None) };
-    let card: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}", file.display()))?;
-    let Some(manifest) = card.pointer("/dataset/manifest") else { return Ok(None) };
-    let mut manifest = manifest.clone();
-    manifest["splits"] = serde_json::json!({ "train": [], "validation": [], "test": [] });
-    Ok(Some(serde_json::from_value(manifest).with_context(|| format!("{}: the training dataset's manifest", file.display()))?))
+    let Some(card) = im2path::ModelCard::read(model_dir)? else { return Ok(None) };
+    let manifest =
+        card.dataset.manifest().with_context(|| format!("{}: the training dataset's manifest", model_dir.join(im2path::MODEL_CARD_FILE).display()))?;
+    Ok(Some(manifest))
 }
 
 /// Measures `model` on the test split of `ds` at its own size and at `sizes`, and writes

@@ -138,19 +138,17 @@ const NUMBER_SEED: u64 = 303;
 
 /// Records the reader in the folder's `model.json`, when it has one.
 fn update_model_json(dir: &Path, results: &Results) -> anyhow::Result<()> {
-    let file = dir.join("model.json");
-    let Ok(text) = std::fs::read_to_string(&file) else { return Ok(()) };
-    let mut doc: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("reading {}", file.display()))?;
-    let object = doc.as_object_mut().with_context(|| format!("{} is not a JSON object", file.display()))?;
+    let Some(mut card) = im2path::ModelCard::read(dir)? else { return Ok(()) };
     let layers = nets::reader_table(synth::PATCH);
-    object.insert(
-        "reader".into(),
-        serde_json::json!({
-            "file": nets::READER_FILE, "layers": layers, "parameters": nets::parameter_count(&layers),
-            "command": results.command, "training": results.training, "validation": results.validation,
-        }),
-    );
-    write_atomic(&file, serde_json::to_string_pretty(&doc)?.as_bytes())
+    card.reader = Some(im2path::PartRecord {
+        file: nets::READER_FILE.into(),
+        parameters: nets::parameter_count(&layers),
+        layers,
+        command: results.command.clone(),
+        training: serde_json::to_value(&results.training)?,
+        validation: serde_json::to_value(&results.validation)?,
+    });
+    Ok(card.write(dir)?)
 }
 
 fn markdown(r: &Results) -> String {

@@ -11,8 +11,6 @@ use anyhow::{Context, bail};
 use nets::Model;
 use synth::{DatasetKind, GenOptions};
 
-use crate::fsutil::write_atomic;
-
 /// The settings of `ship` (see [`run`]).
 #[derive(Clone, Debug)]
 pub struct Options {
@@ -67,29 +65,33 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     // own manifest has them).
     let mut manifest = serde_json::to_value(&ds.manifest)?;
     manifest.as_object_mut().map(|m| m.remove("splits"));
-    let log: Vec<serde_json::Value> = std::fs::read_to_string(args.run.join("log.jsonl"))?.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
-    let doc = serde_json::json!({
-        "format": "im2path-model", "name": args.out.file_name().map(|n| n.to_string_lossy().to_string()),
-        "weights": "best.safetensors (f32; the same metadata as a run's checkpoint, without optimizer state)",
-        "frame": nets::Frame::of(model.dataset_kind),
-        "net": model.train.net, "parameters": model.net.parameter_count(), "layers": model.train.net.layers(),
-        "dmp_config": model.dmp, "standardizer": model.standardizer,
-        "train": model.train, "epochs_run": log.len(),
-        "dataset": { "manifest": manifest, "hash": model.dataset_hash, "folder": args.dataset },
-        "test_split": { "dtw_px": report.overall, "per_digit": report.per_digit, "unit": "pixels of the 40×40 crop grid" },
-        "scenes": scenes,
-        "check": { "kind": "handwriting", "per_digit": CHECK_PER_DIGIT, "seed": CHECK_SEED, "dtw_px_mean": check.overall.dtw_px.mean },
-        "machine": crate::machine(),
-    });
-    let mut doc = doc;
+    let epochs_run = std::fs::read_to_string(args.run.join("log.jsonl"))?.lines().filter(|l| serde_json::from_str::<serde_json::Value>(l).is_ok()).count();
     // Shipping new weights into a folder with a verifier or a reader keeps them (they read
     // crops, not the network) and their records.
-    for (file, key) in [(nets::VERIFIER_FILE, "verifier"), (nets::READER_FILE, "reader")] {
-        if let Some(record) = kept_record(&args.out, file, key) {
-            doc[key] = record;
-        }
-    }
-    write_atomic(&args.out.join("model.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    let old = im2path::ModelCard::read(&args.out).ok().flatten();
+    let kept = |file: &str, record: Option<im2path::PartRecord>| record.filter(|_| args.out.join(file).is_file());
+    let card = im2path::ModelCard {
+        format: im2path::MODEL_CARD_FORMAT.into(),
+        format_version: im2path::MODEL_CARD_VERSION,
+        name: args.out.file_name().map(|n| n.to_string_lossy().to_string()),
+        weights: "best.safetensors (f32; the same metadata as a run's checkpoint, without optimizer state)".into(),
+        frame: nets::Frame::of(model.dataset_kind),
+        net: model.train.net.clone(),
+        parameters: model.net.parameter_count(),
+        layers: model.train.net.layers(),
+        dmp_config: model.dmp.clone(),
+        standardizer: model.standardizer.clone(),
+        train: model.train.clone(),
+        epochs_run,
+        dataset: im2path::TrainingData { folder: args.dataset.clone(), hash: model.dataset_hash.clone(), manifest },
+        test_split: im2path::TestSplit { dtw_px: report.overall, per_digit: report.per_digit.clone(), unit: "pixels of the 40×40 crop grid".into() },
+        scenes: scenes.iter().map(serde_json::to_value).collect::<Result<_, _>>()?,
+        check: im2path::Check { kind: synth::DatasetKind::Handwriting, per_digit: CHECK_PER_DIGIT, seed: CHECK_SEED, dtw_px_mean: check.overall.dtw_px.mean },
+        machine: crate::machine(),
+        verifier: kept(nets::VERIFIER_FILE, old.as_ref().and_then(|c| c.verifier.clone())),
+        reader: kept(nets::READER_FILE, old.and_then(|c| c.reader)),
+    };
+    card.write(&args.out)?;
     let size = std::fs::metadata(args.out.join("best.safetensors"))?.len();
     println!(
         "shipped {} ({} KB): test dtw_px {:.4} ± {:.4} on {} samples; check set {:.4}",
@@ -101,13 +103,4 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
         check.overall.dtw_px.mean
     );
     Ok(())
-}
-
-/// The record `key` of the model folder `out`'s current `model.json`, when `file` is there too.
-fn kept_record(out: &std::path::Path, file: &str, key: &str) -> Option<serde_json::Value> {
-    if !out.join(file).is_file() {
-        return None;
-    }
-    let old: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("model.json")).ok()?).ok()?;
-    old.get(key).cloned()
 }

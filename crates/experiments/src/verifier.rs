@@ -354,24 +354,22 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
 /// Records the verifier in the folder's `model.json` (when it has one) and measures the
 /// scenes there again, as `ship` does, since the verifier changes which candidate is traced.
 fn update_model_json(dir: &Path, model: &Model, results: &Results) -> anyhow::Result<()> {
-    let file = dir.join("model.json");
-    let Ok(text) = std::fs::read_to_string(&file) else { return Ok(()) };
-    let mut doc: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("reading {}", file.display()))?;
+    let Some(mut card) = im2path::ModelCard::read(dir)? else { return Ok(()) };
     let scenes: Vec<crate::scenes::CellResult> = crate::scenes::cells()
         .into_iter()
         .map(|c| crate::scenes::measure(model, c, 25, crate::eval::PenPart::Tuning, Some(nets::SnapOptions::default())))
         .collect::<anyhow::Result<_>>()?;
-    let object = doc.as_object_mut().with_context(|| format!("{} is not a JSON object", file.display()))?;
-    object.insert("scenes".into(), serde_json::to_value(scenes)?);
-    object.insert(
-        "verifier".into(),
-        serde_json::json!({
-            "file": nets::VERIFIER_FILE, "layers": nets::verifier_table(synth::PATCH),
-            "parameters": nets::parameter_count(&nets::verifier_table(synth::PATCH)),
-            "command": results.command, "training": results.training, "validation": results.validation,
-        }),
-    );
-    write_atomic(&file, serde_json::to_string_pretty(&doc)?.as_bytes())
+    card.scenes = scenes.iter().map(serde_json::to_value).collect::<Result<_, _>>()?;
+    let layers = nets::verifier_table(synth::PATCH);
+    card.verifier = Some(im2path::PartRecord {
+        file: nets::VERIFIER_FILE.into(),
+        parameters: nets::parameter_count(&layers),
+        layers,
+        command: results.command.clone(),
+        training: serde_json::to_value(&results.training)?,
+        validation: serde_json::to_value(&results.validation)?,
+    });
+    Ok(card.write(dir)?)
 }
 
 /// On the held-out scenes with a digit: how often `trace`'s choice frames it, with and

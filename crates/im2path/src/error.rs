@@ -38,4 +38,12 @@ pub enum Error {
     /// An option is out of range.
     #[error("{0}")]
     Options(String),
+    /// A model card (`model.json`) is unreadable or not one this version reads.
+    #[error("{}: {message}", path.display())]
+    Card {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
 }

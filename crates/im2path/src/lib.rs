@@ -12,6 +12,7 @@
 //! - [`Prediction::trajectory`], [`Reading::trajectory`]: every segment on its own quintic,
 //!   composed on a writing plane with pen-up moves between strokes and digits (`robot`);
 //! - [`PathDocument`]: `NAME.path.json`, the typed, versioned artifact users keep;
+//! - [`ModelCard`]: a model folder's `model.json`, typed and versioned;
 //! - [`load_image`]: the one image decoder (PNG, JPEG; bounded in memory).
 //!
 //! It does not own the math (`dmp`), the networks (`nets`), finding ink (`locate`) or the
@@ -30,12 +31,14 @@
 //! ```
 #![deny(missing_docs)]
 
+mod card;
 mod document;
 mod error;
 mod image_io;
 mod predictor;
 mod trajectory;
 
+pub use card::{Check, MODEL_CARD_FILE, MODEL_CARD_FORMAT, MODEL_CARD_VERSION, ModelCard, PartRecord, TestSplit, TrainingData};
 pub use document::{DigitDoc, PATH_DOCUMENT_VERSION, PathDocument, StrokeDoc};
 pub use error::Error;
 pub use image_io::{Loaded, MAX_DECODE_PIXELS, load_image};

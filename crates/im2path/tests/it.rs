@@ -197,3 +197,55 @@ fn a_blank_image_reads_as_no_digit_with_a_note() {
     assert!(doc.note.unwrap().contains("no digit found") && doc.text.is_empty());
     assert!(reading.trajectory(&TrajectoryOptions::default()).is_err());
 }
+
+/// The shipped model folders, from this crate's directory.
+fn shipped() -> Vec<std::path::PathBuf> {
+    let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+    let mut dirs: Vec<_> = std::fs::read_dir(&models).unwrap().map(|e| e.unwrap().path()).filter(|p| p.join("model.json").is_file()).collect();
+    dirs.sort();
+    dirs
+}
+
+#[test]
+fn every_shipped_model_card_reads_and_a_version_1_card_reads_the_same() {
+    let dirs = shipped();
+    assert!(dirs.len() >= 3, "{dirs:?}");
+    for dir in dirs {
+        let card = im2path::ModelCard::read(&dir).unwrap().unwrap();
+        assert_eq!(card.format_version, im2path::MODEL_CARD_VERSION, "{}", dir.display());
+        assert_eq!(card.name.as_deref(), dir.file_name().and_then(|n| n.to_str()));
+        // The weights' own metadata agrees with the card (an independent record of the run).
+        let model = nets::Model::load(&dir, nets::Checkpoint::Best, &candle_core::Device::Cpu).unwrap();
+        assert_eq!((&card.dataset.hash, &card.train, card.parameters), (&model.dataset_hash, &model.train, model.net.parameter_count()));
+        // Version 1 is this layout without the field: read as version 1, every field kept.
+        let text = std::fs::read_to_string(dir.join("model.json")).unwrap();
+        let mut v1: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v1.as_object_mut().unwrap().remove("format_version");
+        let old = im2path::ModelCard::parse(&v1.to_string()).unwrap();
+        assert_eq!(old.format_version, 1);
+        assert_eq!(im2path::ModelCard { format_version: card.format_version, ..old.clone() }, card);
+        // Written again, a card reads back equal at the current version.
+        assert_eq!(im2path::ModelCard::parse(&old.to_json()).unwrap(), card);
+        assert!(card.dataset.manifest().is_ok(), "{}: the training manifest reads", dir.display());
+    }
+}
+
+#[test]
+fn a_card_of_another_format_or_a_later_version_is_refused_naming_the_file() {
+    let dir = std::env::temp_dir().join(format!("im2path-card-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    assert!(im2path::ModelCard::read(&dir).unwrap().is_none(), "a folder with no card (a run) has none");
+    let card = im2path::ModelCard::read(&shipped()[0]).unwrap().unwrap();
+    let mut later: serde_json::Value = serde_json::from_str(&card.to_json()).unwrap();
+    later["format_version"] = (im2path::MODEL_CARD_VERSION + 1).into();
+    let mut other = later.clone();
+    other["format_version"] = 2.into();
+    other["format"] = "im2path-path".into();
+    for (text, want) in [(later.to_string(), "format_version 3"), (other.to_string(), "im2path-path"), ("{\"format\": \"im2path-model\", ".to_string(), "EOF")]
+    {
+        std::fs::write(dir.join("model.json"), &text).unwrap();
+        let e = im2path::ModelCard::read(&dir).unwrap_err().to_string();
+        assert!(e.contains("model.json") && e.contains(want), "{e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

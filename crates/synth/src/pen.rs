@@ -25,6 +25,9 @@ use crate::Error;
 use crate::geometry::{PATCH, PATH_STEP};
 use crate::pchip::Pchip;
 
+pub mod blend;
+pub use blend::BlendOptions;
+
 /// Symbols in a recording's one-hot label (digits, then a–z, then A–Z).
 pub const LABELS: usize = 62;
 /// Instances of each symbol per writer in a complete recording.
@@ -465,6 +468,8 @@ pub struct PenGenOptions {
     pub dmp: dmp::Config,
     /// Where strokes are split.
     pub corners: CornerOptions,
+    /// Training renders drawn from blends of two writers' alike instances ([`blend`]).
+    pub blend: BlendOptions,
 }
 
 impl Default for PenGenOptions {
@@ -478,6 +483,7 @@ impl Default for PenGenOptions {
             resample_points: 200,
             dmp: dmp::Config::default(),
             corners: CornerOptions::default(),
+            blend: BlendOptions::default(),
         }
     }
 }
@@ -493,6 +499,9 @@ pub struct PenInfo {
     pub renders: [usize; 2],
     /// Instances read per part (train, validation, test).
     pub instances: [usize; 3],
+    /// The blends among the training renders (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub blend: Option<BlendOptions>,
 }
 
 /// The source every pen dataset and model card names.
@@ -519,6 +528,7 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
     if opts.renders_train == 0 || opts.renders_eval == 0 || opts.renders_train > 1000 || opts.renders_eval > 1000 {
         return Err(Error::Options(format!("renders must be 1 to 1000 per instance, got {} and {}", opts.renders_train, opts.renders_eval)));
     }
+    opts.blend.check()?;
     let solver = dmp::Solver::new(opts.dmp.clone())?;
     let (writers, digits) = digits_by_part(recordings, &opts.digits);
     // Render j of instance k is job i (instance order, then render order): the random stream
@@ -541,6 +551,14 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
             Ok((strokes, c))
         })
         .collect::<Result<_, Error>>()?;
+    let partners = if opts.blend.fraction > 0.0 {
+        let strokes: Vec<&[DMatrix<f64>]> = canonical.iter().map(|(s, _)| s.as_slice()).collect();
+        let labels: Vec<usize> = digits.iter().map(|(d, _)| d.label).collect();
+        let eligible: Vec<bool> = digits.iter().map(|(_, p)| *p == WriterPart::Train).collect();
+        blend::partners(&strokes, &labels, &eligible, opts.blend.max_mean_px)
+    } else {
+        vec![Vec::new(); canonical.len()]
+    };
     let done = std::sync::atomic::AtomicU64::new(0);
     let samples: Vec<crate::sample::Sample> = jobs
         .par_iter()
@@ -548,7 +566,18 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         .map(|(i, &k)| {
             let mut rng = crate::sample::rng_for(opts.seed, 11, i as u64);
             let (strokes, corners) = &canonical[k];
-            let pieces = Pieces::split(&augment(strokes, &mut rng), corners);
+            // A blend draws from its own stream, so the other draws of job i stay as they are
+            // without blends.
+            let mut pick = crate::sample::rng_for(opts.seed, 12, i as u64);
+            let blended = match partners[k].as_slice() {
+                [] => None,
+                p if pick.random::<f64>() < opts.blend.fraction => {
+                    let j = p[pick.random_range(0..p.len())];
+                    Some(blend::blend(strokes, &canonical[j].0, opts.blend.max_weight * pick.random::<f64>()))
+                }
+                _ => None,
+            };
+            let pieces = Pieces::split(&augment(blended.as_deref().unwrap_or(strokes), &mut rng), corners);
             let (image, grid) = crate::handwriting::cut(&pieces.joined(), &mut rng);
             let (parts, starts) = pieces.unjoin(&grid);
             let path = crate::DigitPath { points: grid, corners: starts[1..].to_vec() };
@@ -569,6 +598,7 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         writers,
         renders: [opts.renders_train, opts.renders_eval],
         instances: [count(WriterPart::Train), count(WriterPart::Validation), count(WriterPart::Test)],
+        blend: (opts.blend.fraction > 0.0).then(|| opts.blend.clone()),
     };
     let kind = crate::DatasetKind::Pen;
     let manifest = crate::Manifest {

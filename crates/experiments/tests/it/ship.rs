@@ -12,8 +12,9 @@ fn the_shipped_models_describe_their_weights_and_trace_a_fresh_check_as_their_te
     let default = experiments::default_model_dir();
     for dir in [default.clone(), default.with_file_name("vimednet-aldmp"), default.with_file_name("vimednet-aldmp-ten")] {
         let (dir, model) = experiments::load_model(Some(&dir)).unwrap();
-        let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("model.json")).unwrap()).unwrap();
-        assert_eq!(meta["dataset"]["hash"].as_str().unwrap(), model.dataset_hash, "model.json describes these weights");
+        let card = im2path::ModelCard::read(&dir).unwrap().expect("a shipped model has a card");
+        assert_eq!(card.dataset.hash, model.dataset_hash, "model.json describes these weights");
+        assert_eq!(card.train, model.train, "and the run that trained them");
         // And the weights are the size the README promises (well under 20 MB).
         assert!(std::fs::metadata(dir.join("best.safetensors")).unwrap().len() < 1_000_000);
         assert!(model.verifier.is_some(), "{} carries its digit verifier", dir.display());
@@ -22,10 +23,10 @@ fn the_shipped_models_describe_their_weights_and_trace_a_fresh_check_as_their_te
         if model.dataset_kind != synth::DatasetKind::Handwriting {
             continue;
         }
-        let split = &meta["test_split"];
-        let per_digit: Vec<f64> = ["0", "6", "8", "9"].iter().map(|d| split["per_digit"][d]["dtw_px"]["mean"].as_f64().unwrap()).collect();
+        let split = &card.test_split;
+        let per_digit: Vec<f64> = ["0", "6", "8", "9"].iter().map(|d| split.per_digit[*d].dtw_px.mean).collect();
         let want = per_digit.iter().sum::<f64>() / 4.0;
-        let bound = 4.0 * split["dtw_px"]["dtw_px"]["std"].as_f64().unwrap() / (4.0 * CHECK_PER_DIGIT as f64).sqrt();
+        let bound = 4.0 * split.dtw_px.dtw_px.std / (4.0 * CHECK_PER_DIGIT as f64).sqrt();
         assert!((got - want).abs() <= bound, "{}: the check set gives {got}, its test split {want} ± {bound}", dir.display());
     }
 }

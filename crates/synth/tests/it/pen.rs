@@ -249,3 +249,69 @@ fn the_development_recordings_read_whole_and_split_as_the_results_say_where_they
     assert_eq!(split.validation, ["008", "020", "033", "038"]);
     assert_eq!(split.train.len(), 19);
 }
+
+/// A circle of `n` equal chords (so its points are uniform in arc length) about (cx, cy) in
+/// patch px, starting at the top and going the way `sign` says.
+fn circle(cx: f64, cy: f64, r: f64, n: usize, sign: f64) -> DMatrix<f64> {
+    let rows: Vec<[f64; 2]> = (0..=n).map(|i| sign * i as f64 / n as f64 * std::f64::consts::TAU).map(|a| [cx - r * a.sin(), cy - r * a.cos()]).collect();
+    dmp::path::points_from_rows(&rows)
+}
+
+#[test]
+fn a_blend_moves_each_point_by_the_weight_times_the_partners_offset() {
+    // Known values: the partner is the anchor moved by (2, -1) and drawn with twice the
+    // points; each point of a blend of weight w is the anchor's moved by w (2, -1).
+    let a = vec![circle(20.0, 20.0, 10.0, 60, 1.0)];
+    let b = vec![circle(22.0, 19.0, 10.0, 120, 1.0)];
+    for w in [0.0, 0.3, 1.0] {
+        let m = &pen::blend::blend(&a, &b, w)[0];
+        assert_eq!(m.nrows(), a[0].nrows(), "the blend keeps the anchor's points (and so its corner indices)");
+        for i in 0..m.nrows() {
+            let (dx, dy) = (m[(i, 0)] - a[0][(i, 0)], m[(i, 1)] - a[0][(i, 1)]);
+            assert!((dx - 2.0 * w).abs() < 1e-9 && (dy + w).abs() < 1e-9, "w {w} point {i}: moved ({dx}, {dy})");
+        }
+    }
+    assert!((pen::blend::mean_distance(&a, &b).unwrap() - 5f64.sqrt()).abs() < 1e-9);
+}
+
+#[test]
+fn only_instances_written_alike_are_partners() {
+    let zero = vec![circle(20.0, 20.0, 10.0, 60, 1.0)];
+    let near = vec![circle(20.5, 20.0, 10.0, 60, 1.0)];
+    // The same ring the other way round: a writer's other direction, never blended with it.
+    let reversed = vec![circle(20.0, 20.0, 10.0, 60, -1.0)];
+    let two = vec![circle(20.0, 20.0, 10.0, 30, 1.0), circle(20.0, 20.0, 10.0, 30, 1.0)];
+    assert!(pen::blend::mean_distance(&zero, &reversed).unwrap() > 8.0);
+    assert_eq!(pen::blend::mean_distance(&zero, &two), None, "stroke counts differ");
+    let all: Vec<&[DMatrix<f64>]> = vec![&zero, &near, &reversed, &two, &near];
+    let labels = [0, 0, 0, 0, 6];
+    let eligible = [true, true, true, true, true];
+    let p = pen::blend::partners(&all, &labels, &eligible, 2.5);
+    assert_eq!(p, [vec![1], vec![0], vec![], vec![], vec![]], "the near ring of another digit is no partner");
+    let p = pen::blend::partners(&all, &labels, &[true, false, true, true, true], 2.5);
+    assert_eq!(p[0], Vec::<usize>::new(), "a writer outside training is nobody's partner");
+}
+
+#[test]
+fn blends_change_only_training_renders_and_are_recorded() {
+    let dir = temp_dir("pen-blend");
+    for (k, id) in ["002", "004", "005", "007", "008", "010", "013"].iter().enumerate() {
+        let z = ring(0.5 + 0.01 * k as f64, 0.5, 0.18 + 0.01 * k as f64, 0.25, 40);
+        std::fs::write(dir.join(format!("{id}-x")), instance(&[&z], 0)).unwrap();
+    }
+    let recordings = pen::read_folder(&dir).unwrap();
+    let plain = pen::PenGenOptions { renders_train: 4, renders_eval: 2, digits: vec![0], ..Default::default() };
+    let blended = pen::PenGenOptions { blend: pen::BlendOptions { fraction: 1.0, ..Default::default() }, ..plain.clone() };
+    let (a, b) = (pen::generate(&recordings, &plain, &|_| {}).unwrap(), pen::generate(&recordings, &blended, &|_| {}).unwrap());
+    assert_eq!(a.manifest.pen.as_ref().unwrap().blend, None, "no blends, nothing recorded (older manifests read the same)");
+    assert_eq!(b.manifest.pen.as_ref().unwrap().blend, Some(blended.blend.clone()));
+    let sp = &a.manifest.splits;
+    assert_eq!(sp, &b.manifest.splits);
+    for i in sp.validation.iter().chain(&sp.test) {
+        assert_eq!(a.path(*i).unwrap(), b.path(*i).unwrap(), "held-out writer's sample {i} is never blended");
+    }
+    let moved = sp.train.iter().filter(|&&i| a.path(i).unwrap() != b.path(i).unwrap()).count();
+    assert_eq!(moved, sp.train.len(), "every training render is a blend (each ring has partners)");
+    let bad = pen::PenGenOptions { blend: pen::BlendOptions { fraction: 1.5, ..Default::default() }, ..plain };
+    assert!(matches!(pen::generate(&recordings, &bad, &|_| {}), Err(synth::Error::Options(_))));
+}
