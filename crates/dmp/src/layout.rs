@@ -17,9 +17,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Kind {
-    /// Normalized arc-length DMP (eqs 12–14): `y0, y0', g, w`.
+    /// Normalized arc-length DMP (eqs 12–14): `y0, y0', g, w`. Read also as `aldmp`, the
+    /// results files' spelling before their cells were typed.
+    #[serde(alias = "aldmp")]
     ArcLength,
-    /// Time DMP (paper's ref. [3]): `y0, g, w`, zero initial velocity.
+    /// Time DMP (paper's ref. [3]): `y0, g, w`, zero initial velocity. Read also as `dmp`.
+    #[serde(alias = "dmp")]
     Time,
 }
 

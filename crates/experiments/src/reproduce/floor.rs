@@ -215,7 +215,11 @@ fn markdown(files: &[FloorFile], table1: Option<&super::tables::TableFile>) -> S
     }
     if let Some(t) = table1 {
         md += "\nTable I's AL-DMP path-loss cells at full scale (table1.json), for comparison:\n\n| cell | recipe | dtw_px |\n|---|---|---|\n";
-        for c in t.rows.iter().filter(|c| c.scale == "full" && c.head == "aldmp" && c.loss == "path" && c.same_as.is_none()) {
+        for c in t
+            .rows
+            .iter()
+            .filter(|c| c.scale == super::ScaleName::Full && c.head == dmp::Kind::ArcLength && c.loss == nets::LossKind::Path && c.same_as.is_none())
+        {
             let _ = writeln!(md, "| {} | {} | {:.3} ± {:.3} |", c.id, c.recipe, c.dtw_px.mean, c.dtw_px.std);
         }
     }

@@ -50,7 +50,7 @@ impl Default for Options {
     fn default() -> Options {
         Options {
             tables: vec![1, 2],
-            scale: Scale::from_name("quick").expect("quick is a scale"),
+            scale: Scale::of(ScaleName::Quick),
             recipe: Recipe::Paper,
             only: Vec::new(),
             root: PathBuf::from("runs/reproduce"),
@@ -60,11 +60,40 @@ impl Default for Options {
     }
 }
 
+/// Which size a reproduction runs at (its name in results files and folders).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScaleName {
+    /// The paper's sizes.
+    Full,
+    /// Minutes per row.
+    Quick,
+    /// A few samples and one epoch, for the test suite.
+    Tiny,
+}
+
+impl ScaleName {
+    /// Its name in results files, folders and flags.
+    pub fn name(self) -> &'static str {
+        match self {
+            ScaleName::Full => "full",
+            ScaleName::Quick => "quick",
+            ScaleName::Tiny => "tiny",
+        }
+    }
+}
+
+impl std::fmt::Display for ScaleName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The size of a reproduction.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scale {
     /// quick, full or tiny.
-    pub name: &'static str,
+    pub name: ScaleName,
     /// Samples per digit of Table I's datasets.
     pub t1_per_digit: usize,
     /// Samples per digit of Table II's datasets.
@@ -88,9 +117,14 @@ pub struct Scale {
 impl Scale {
     /// `quick`, `full`, or `tiny` (a few samples and one epoch, for the test suite).
     pub fn from_name(name: &str) -> Option<Scale> {
-        Some(match name {
-            "quick" => Scale {
-                name: "quick",
+        [ScaleName::Full, ScaleName::Quick, ScaleName::Tiny].into_iter().find(|s| s.name() == name).map(Scale::of)
+    }
+
+    /// The scale `name`.
+    pub fn of(name: ScaleName) -> Scale {
+        match name {
+            ScaleName::Quick => Scale {
+                name,
                 t1_per_digit: 500,
                 t2_per_digit: 150,
                 t1_epochs: 50,
@@ -101,8 +135,8 @@ impl Scale {
                 recipe_t2_epochs: 30,
                 long_epochs: 150,
             },
-            "full" => Scale {
-                name: "full",
+            ScaleName::Full => Scale {
+                name,
                 t1_per_digit: 5000,
                 t2_per_digit: 5000,
                 t1_epochs: 1000,
@@ -113,8 +147,8 @@ impl Scale {
                 recipe_t2_epochs: 80,
                 long_epochs: 300,
             },
-            "tiny" => Scale {
-                name: "tiny",
+            ScaleName::Tiny => Scale {
+                name,
                 t1_per_digit: 4,
                 t2_per_digit: 4,
                 t1_epochs: 2,
@@ -125,8 +159,7 @@ impl Scale {
                 recipe_t2_epochs: 1,
                 long_epochs: 3,
             },
-            _ => return None,
-        })
+        }
     }
 
     fn per_digit(&self, row: &Row) -> usize {
@@ -144,7 +177,8 @@ impl Scale {
 }
 
 /// How a row is trained: the paper's protocol, or one of our levers (`docs/results/recipe.md`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Recipe {
     /// The original settings: the dataset's fixed training split, constant lr 5e-4, patience 60.
     Paper,
@@ -173,6 +207,12 @@ pub const WIDER_CODE: usize = 600;
 
 /// The mini-batch of [`Recipe::Wider`] (the paper's is 140).
 pub const WIDER_BATCH: usize = 70;
+
+impl std::fmt::Display for Recipe {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 impl Recipe {
     /// All, in the order the ablation table lists them.
@@ -266,12 +306,12 @@ pub struct Cell {
     pub id: String,
     /// Table I or II.
     pub table: u8,
-    /// The network's name.
-    pub net: String,
-    /// The head's name.
-    pub head: String,
+    /// The network.
+    pub net: Arch,
+    /// The head's primitive.
+    pub head: dmp::Kind,
     /// `path` is the trajectory loss for the DMP head.
-    pub loss: String,
+    pub loss: nets::LossKind,
     /// Temporally scaled trajectories.
     pub ts: bool,
     /// Training image size, px.
@@ -279,9 +319,9 @@ pub struct Cell {
     /// Test image size, px.
     pub test_size: usize,
     /// The scale it ran at.
-    pub scale: String,
+    pub scale: ScaleName,
     /// The recipe it was trained with.
-    pub recipe: String,
+    pub recipe: Recipe,
     /// Epochs trained.
     pub epochs: usize,
     /// The epoch cap of this scale.
@@ -383,14 +423,14 @@ pub fn floor(root: &Path, results: &Path, scale: &Scale, opts: &floor::FloorOpti
     }
     let all = rows::all();
     let row = all.iter().find(|r| r.table == 1 && !r.ts).expect("Table I has plain s-MNIST rows");
-    let ds = ensure_dataset(&root.join(scale.name), row, scale, "[floor]")?;
+    let ds = ensure_dataset(&root.join(scale.name.name()), row, scale, "[floor]")?;
     floor::write(results, &ds, scale, opts)
 }
 
 /// Rewrites the tables from the cells `opts.results` records and the finished rows of
 /// `opts.scale` under `opts.root`, training nothing.
 pub fn rewrite_tables(opts: &Options) -> anyhow::Result<()> {
-    tables::write(&opts.results, &opts.root.join(opts.scale.name), &rows::all())
+    tables::write(&opts.results, &opts.root.join(opts.scale.name.name()), &rows::all())
 }
 
 /// Trains, evaluates and tabulates every selected row (resuming what an earlier run left),
@@ -407,7 +447,7 @@ pub fn run(opts: &Options) -> anyhow::Result<()> {
     if selected.is_empty() {
         bail!("no row of table {tables:?} is selected");
     }
-    let dir = args.root.join(scale.name);
+    let dir = args.root.join(scale.name.name());
     let start = Instant::now();
     let mut failed = Vec::new();
     for (k, row) in selected.iter().enumerate() {
@@ -583,14 +623,14 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, budget: Budget, (scale_dir,
         cells.push(Cell {
             id: row.cell_id(size),
             table: row.table,
-            net: row.net.name().into(),
-            head: rows::head_name(row.head).into(),
-            loss: rows::loss_name(row.loss).into(),
+            net: row.net,
+            head: row.head,
+            loss: row.loss,
             ts: row.ts,
             train_size: row.train_size,
             test_size: size,
-            scale: scale.name.into(),
-            recipe: recipe.name().into(),
+            scale: scale.name,
+            recipe,
             epochs: summary.epochs,
             epoch_cap: cfg.epochs,
             best_epoch: summary.best_epoch,
@@ -652,7 +692,7 @@ fn twin_result(row: &Row, recipe: Recipe, scale: &Scale, (scale_dir, results): (
     let (cells, source): (Vec<Cell>, String) = if twin_file.exists() {
         (tables::read_cells(&twin_file)?, twin_file.display().to_string())
     } else {
-        (tables::recorded(results, &twin, scale.name, recipe.name())?, results.join(format!("table{}.json", twin.table)).display().to_string())
+        (tables::recorded(results, &twin, scale.name, recipe)?, results.join(format!("table{}.json", twin.table)).display().to_string())
     };
     if cells.is_empty() {
         return Ok(None);

@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
-use super::{Cell, Recipe, Row, Stat, WIDE_CODE, WIDER_BATCH, WIDER_CODE};
+use super::{Cell, Recipe, Row, ScaleName, Stat, WIDE_CODE, WIDER_BATCH, WIDER_CODE};
 use crate::fsutil::write_atomic;
 
 /// A results file: `{"command", "machine", "rows": [...]}`.
@@ -22,7 +22,6 @@ pub struct TableFile {
 }
 
 const COMMAND: &str = "cargo xtask reproduce --table all --scale SCALE, SCALE being each cell's scale (one row alone: --only ROW_ID)";
-const SCALES: [&str; 3] = ["full", "quick", "tiny"];
 
 /// The finished cells of the rows of `scale_dir`, in the paper's order.
 /// A row's `result.json`.
@@ -62,7 +61,7 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
     let fresh = finished(scale_dir, all)?;
     let order = |c: &Cell| {
         let row = all.iter().position(|r| c.id == r.id || c.id.starts_with(&format!("{}@", r.id))).unwrap_or(usize::MAX);
-        (row, c.test_size, SCALES.iter().position(|s| *s == c.scale).unwrap_or(9), c.recipe.clone())
+        (row, c.test_size, c.scale, c.recipe.name())
     };
     let mut recipe_cells = Vec::new();
     for table in [1u8, 2] {
@@ -79,7 +78,7 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
         write_atomic(&path, (serde_json::to_string_pretty(&file)? + "\n").as_bytes())?;
         let md = if table == 1 { table1_md(&file, all, super::floor::task_floor(results)?) } else { table2_md(&file, all) };
         write_atomic(&results.join(format!("table{table}.md")), md.as_bytes())?;
-        recipe_cells.extend(file.rows.iter().filter(|c| c.head == "aldmp" && c.loss == "path").cloned());
+        recipe_cells.extend(file.rows.iter().filter(|c| c.head == dmp::Kind::ArcLength && c.loss == nets::LossKind::Path).cloned());
     }
     let md = recipe_md(&recipe_cells);
     if !md.is_empty() {
@@ -92,7 +91,7 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
 /// The cells of row `id` at `scale` under `recipe` recorded in `results`' table file, if any
 /// (a row's folder may be gone while its result stays in the table: run folders are not
 /// kept, the results files are committed).
-pub fn recorded(results: &Path, row: &Row, scale: &str, recipe: &str) -> anyhow::Result<Vec<Cell>> {
+pub fn recorded(results: &Path, row: &Row, scale: ScaleName, recipe: Recipe) -> anyhow::Result<Vec<Cell>> {
     let Some(file) = read_table(&results.join(format!("table{}.json", row.table)))? else { return Ok(Vec::new()) };
     let ids: Vec<String> = row.cells.iter().map(|&(s, _)| row.cell_id(s)).collect();
     let cells: Vec<Cell> = file.rows.into_iter().filter(|c| ids.contains(&c.id) && c.scale == scale && c.recipe == recipe).collect();
@@ -101,10 +100,10 @@ pub fn recorded(results: &Path, row: &Row, scale: &str, recipe: &str) -> anyhow:
 }
 
 fn recipe_md(cells: &[Cell]) -> String {
-    let mut keys: Vec<(String, String)> = Vec::new();
+    let mut keys: Vec<(String, ScaleName)> = Vec::new();
     for c in cells {
-        let key = (c.id.clone(), c.scale.clone());
-        if c.recipe != Recipe::Paper.name() && !keys.contains(&key) {
+        let key = (c.id.clone(), c.scale);
+        if c.recipe != Recipe::Paper && !keys.contains(&key) {
             keys.push(key);
         }
     }
@@ -128,7 +127,7 @@ fn recipe_md(cells: &[Cell]) -> String {
     );
     for (id, scale) in keys {
         for recipe in Recipe::ALL {
-            if let Some(c) = cells.iter().find(|c| c.id == id && c.scale == scale && c.recipe == recipe.name()) {
+            if let Some(c) = cells.iter().find(|c| c.id == id && c.scale == scale && c.recipe == recipe) {
                 let snapped = c.snapped_dtw_px.as_ref().map_or("—".into(), stat);
                 let _ = writeln!(
                     md,
@@ -147,15 +146,15 @@ fn recipe_md(cells: &[Cell]) -> String {
 
 /// "A epochs at full scale, B at quick": an epoch budget of [`super::Scale`], for the prose.
 pub fn budgets(budget: impl Fn(&super::Scale) -> usize) -> String {
-    let of = |name| super::Scale::from_name(name).map_or(0, |s| budget(&s));
-    format!("{} epochs at full scale, {} at quick", of("full"), of("quick"))
+    let of = |name| budget(&super::Scale::of(name));
+    format!("{} epochs at full scale, {} at quick", of(ScaleName::Full), of(ScaleName::Quick))
 }
 
 fn stat(s: &Stat) -> String {
     format!("{:.3} ± {:.3}", s.mean, s.std)
 }
 
-fn find<'a>(file: &'a TableFile, id: &str, scale: &str, recipe: &str) -> Option<&'a Cell> {
+fn find<'a>(file: &'a TableFile, id: &str, scale: ScaleName, recipe: Recipe) -> Option<&'a Cell> {
     file.rows.iter().find(|c| c.id == id && c.scale == scale && c.recipe == recipe)
 }
 
@@ -164,13 +163,13 @@ fn find<'a>(file: &'a TableFile, id: &str, scale: &str, recipe: &str) -> Option<
 /// II's 80 epochs at full scale, where the paper trained 130–230). Either way it trained fewer
 /// epochs than the protocol would, and the tables mark it with its epochs.
 fn stopped_at_cap(c: &Cell) -> bool {
-    c.recipe == Recipe::Paper.name() && !c.early_stopped && c.epochs == c.epoch_cap
+    c.recipe == Recipe::Paper && !c.early_stopped && c.epochs == c.epoch_cap
 }
 
 /// The marker and footnote of [`stopped_at_cap`] cells.
 const CAPPED: &str = "‡";
 
-fn ours(file: &TableFile, id: &str, scale: &str, recipe: &str) -> String {
+fn ours(file: &TableFile, id: &str, scale: ScaleName, recipe: Recipe) -> String {
     find(file, id, scale, recipe).map_or("—".into(), |c| cell_stat(c))
 }
 
@@ -183,15 +182,15 @@ fn cell_stat(c: &Cell) -> String {
 /// lowest best validation loss (never the test figure shown); any but `ours` is named with
 /// its epochs. Where a candidate recorded no validation loss nothing is chosen, and `ours`
 /// itself is shown.
-pub fn best_recipe(file: &TableFile, id: &str, scale: &str) -> String {
-    let candidates: Vec<&Cell> = Recipe::OURS.into_iter().filter_map(|r| find(file, id, scale, r.name())).collect();
+pub fn best_recipe(file: &TableFile, id: &str, scale: ScaleName) -> String {
+    let candidates: Vec<&Cell> = Recipe::OURS.into_iter().filter_map(|r| find(file, id, scale, r)).collect();
     let best = if candidates.iter().all(|c| c.best_val_loss.is_some()) {
         candidates.into_iter().min_by(|a, b| a.best_val_loss.unwrap_or(f64::INFINITY).total_cmp(&b.best_val_loss.unwrap_or(f64::INFINITY)))
     } else {
-        find(file, id, scale, Recipe::Ours.name())
+        find(file, id, scale, Recipe::Ours)
     };
     match best {
-        Some(c) if c.recipe != Recipe::Ours.name() => format!("{} ({}, {} epochs)", cell_stat(c), c.recipe, c.epochs),
+        Some(c) if c.recipe != Recipe::Ours => format!("{} ({}, {} epochs)", cell_stat(c), c.recipe, c.epochs),
         Some(c) => cell_stat(c),
         None => "—".into(),
     }
@@ -241,12 +240,12 @@ fn details(file: &TableFile, all: &[Row], table: u8) -> String {
         .iter()
         .filter(|r| r.table == table)
         .flat_map(|r| r.cells.iter().map(move |&(s, _)| r.cell_id(s)))
-        .filter(|id| find(file, id, "full", Recipe::Paper.name()).is_none())
+        .filter(|id| find(file, id, ScaleName::Full, Recipe::Paper).is_none())
         .collect();
     if !missing.is_empty() {
         let _ = write!(md, "\nCells not yet measured at full scale: {}.\n", missing.join(", "));
     }
-    let capped: Vec<&str> = file.rows.iter().filter(|c| c.table == table && c.scale == "full" && stopped_at_cap(c)).map(|c| c.id.as_str()).collect();
+    let capped: Vec<&str> = file.rows.iter().filter(|c| c.table == table && c.scale == ScaleName::Full && stopped_at_cap(c)).map(|c| c.id.as_str()).collect();
     if !capped.is_empty() {
         let _ = write!(md, "\nFull-scale cells stopped at an epoch cap before early stopping ({CAPPED}): {}.\n", capped.join(", "));
     }
@@ -287,10 +286,10 @@ fn table1_md(file: &TableFile, all: &[Row], floor: Option<f64>) -> String {
             r.net.name(),
             r.label(),
             paper(r, 40),
-            ours(file, &r.id, "full", Recipe::Paper.name()),
-            ours(file, &r.id, "quick", Recipe::Paper.name()),
-            best_recipe(file, &r.id, "full"),
-            best_recipe(file, &r.id, "quick")
+            ours(file, &r.id, ScaleName::Full, Recipe::Paper),
+            ours(file, &r.id, ScaleName::Quick, Recipe::Paper),
+            best_recipe(file, &r.id, ScaleName::Full),
+            best_recipe(file, &r.id, ScaleName::Quick)
         );
     }
     md + &capped_note(file) + &snapped_md(file) + &details(file, all, 1)
@@ -345,11 +344,11 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
                         line,
                         " {} | {} | {} |",
                         paper(r, size),
-                        ours(file, &id, "full", Recipe::Paper.name()),
-                        ours(file, &id, "quick", Recipe::Paper.name())
+                        ours(file, &id, ScaleName::Full, Recipe::Paper),
+                        ours(file, &id, ScaleName::Quick, Recipe::Paper)
                     );
                     if head == dmp::Kind::ArcLength {
-                        let _ = write!(line, " {} | {} |", best_recipe(file, &id, "full"), best_recipe(file, &id, "quick"));
+                        let _ = write!(line, " {} | {} |", best_recipe(file, &id, ScaleName::Full), best_recipe(file, &id, ScaleName::Quick));
                     }
                 }
                 None if head == dmp::Kind::ArcLength => line += " — | — | — | — | — |",

@@ -1,7 +1,7 @@
 //! Tests of `experiments::reproduce::tables`, through its public API.
 
 use experiments::reproduce::tables::*;
-use experiments::reproduce::{Cell, Recipe, Stat};
+use experiments::reproduce::{Cell, Recipe, ScaleName, Stat};
 
 /// The "our recipe" column names the recipe with the lowest validation loss, whatever the test
 /// figures say, with its epochs, shows `ours` plain when it is chosen, and chooses nothing
@@ -12,14 +12,14 @@ fn the_our_recipe_column_chooses_by_validation_loss_not_by_the_test_figure() {
     let cell = |recipe: Recipe, mean: f64, epochs: usize, val: Option<f64>| Cell {
         id: id.into(),
         table: 1,
-        net: "imednet".into(),
-        head: "aldmp".into(),
-        loss: "path".into(),
+        net: nets::Arch::Imednet,
+        head: dmp::Kind::ArcLength,
+        loss: nets::LossKind::Path,
         ts: false,
         train_size: 40,
         test_size: 40,
-        scale: "full".into(),
-        recipe: recipe.name().into(),
+        scale: ScaleName::Full,
+        recipe,
         epochs,
         epoch_cap: epochs,
         best_epoch: epochs,
@@ -37,13 +37,27 @@ fn the_our_recipe_column_chooses_by_validation_loss_not_by_the_test_figure() {
     let file = |rows| TableFile { command: String::new(), machine: String::new(), rows };
     // `wide` has the best test figure, `long` the best validation loss: `long` is shown.
     let three = file(vec![cell(Recipe::Ours, 0.084, 80, Some(0.9)), cell(Recipe::Long, 0.059, 300, Some(0.5)), cell(Recipe::Wide, 0.045, 300, Some(0.6))]);
-    assert_eq!(best_recipe(&three, id, "full"), "0.059 ± 0.010 (long, 300 epochs)");
+    assert_eq!(best_recipe(&three, id, ScaleName::Full), "0.059 ± 0.010 (long, 300 epochs)");
     let ours_best = file(vec![cell(Recipe::Ours, 0.07, 80, Some(0.4)), cell(Recipe::Long, 0.05, 300, Some(0.5)), cell(Recipe::Paper, 0.01, 300, Some(0.1))]);
-    assert_eq!(best_recipe(&ours_best, id, "full"), "0.070 ± 0.010");
+    assert_eq!(best_recipe(&ours_best, id, ScaleName::Full), "0.070 ± 0.010");
     // One candidate without a validation loss: nothing is chosen.
     let unrecorded = file(vec![cell(Recipe::Ours, 0.084, 80, None), cell(Recipe::Wide, 0.045, 300, Some(0.1))]);
-    assert_eq!(best_recipe(&unrecorded, id, "full"), "0.084 ± 0.010");
-    assert_eq!(best_recipe(&ours_best, id, "quick"), "—");
+    assert_eq!(best_recipe(&unrecorded, id, ScaleName::Full), "0.084 ± 0.010");
+    assert_eq!(best_recipe(&ours_best, id, ScaleName::Quick), "—");
     // The prose's budgets are the scales' own.
     assert_eq!(budgets(|s| s.long_epochs), "300 epochs at full scale, 150 at quick");
+}
+
+/// A cell as the results files held it before cells were typed (`"head": "aldmp"` or
+/// `"dmp"`) reads as the same typed cell that is written now (`"arc_length"`, `"time"`).
+#[test]
+fn cells_written_with_the_older_head_spellings_read_the_same() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/results/table1.json")).unwrap();
+    let file: TableFile = serde_json::from_str(&text).unwrap();
+    let kinds: Vec<dmp::Kind> = file.rows.iter().map(|c| c.head).collect();
+    assert!(kinds.contains(&dmp::Kind::ArcLength) && kinds.contains(&dmp::Kind::Time));
+    let old = text.replace("\"head\": \"arc_length\"", "\"head\": \"aldmp\"").replace("\"head\": \"time\"", "\"head\": \"dmp\"");
+    assert_ne!(old, text);
+    let read: TableFile = serde_json::from_str(&old).unwrap();
+    assert_eq!(serde_json::to_string(&read).unwrap(), serde_json::to_string(&file).unwrap());
 }
