@@ -267,10 +267,10 @@ fn epoch_seed(seed: u64, epoch: usize) -> u64 {
 /// Epoch `epoch`'s fresh samples (see [`FreshData`]).
 fn fresh_dataset(ds: &Dataset, fresh: FreshData, epoch: usize) -> Result<Dataset, Error> {
     let m = &ds.manifest;
-    let backgrounds = match m.backgrounds.source.as_str() {
-        "none" => synth::BackgroundSource::default(),
-        "procedural" => synth::BackgroundSource::Procedural { count: m.backgrounds.train_ids.len() + m.backgrounds.test_ids.len() },
-        other => return Err(Error::Config(format!("fresh samples need procedural backgrounds; this dataset's are {other}"))),
+    let backgrounds = match m.backgrounds.source {
+        synth::BackgroundKind::None => synth::BackgroundSource::default(),
+        synth::BackgroundKind::Procedural => synth::BackgroundSource::Procedural { count: m.backgrounds.train_ids.len() + m.backgrounds.test_ids.len() },
+        synth::BackgroundKind::Photos => return Err(Error::Config("fresh samples need procedural backgrounds; this dataset's are photos".into())),
     };
     let opts = synth::GenOptions {
         kind: m.kind,

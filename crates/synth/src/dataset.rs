@@ -100,14 +100,27 @@ pub struct Splits {
 /// Which backgrounds each part of the split uses.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BackgroundInfo {
-    /// "none", "procedural" or "photos".
-    pub source: String,
+    /// Where the backgrounds came from.
+    pub source: BackgroundKind,
     /// Ids used by training and validation samples.
     pub train_ids: Vec<usize>,
     /// Ids used by test samples (disjoint from `train_ids`).
     pub test_ids: Vec<usize>,
     /// Photo files, for the "photos" source.
     pub photos: Vec<String>,
+}
+
+/// Where a dataset's backgrounds came from, as its manifest says ([`crate::BackgroundSource`]
+/// without its contents).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackgroundKind {
+    /// No background (the digit on black).
+    None,
+    /// Procedural clutter.
+    Procedural,
+    /// Crops of photos.
+    Photos,
 }
 
 /// One array's element type and shape.

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use safetensors::Dtype;
 
 use crate::background::{BackgroundSource, procedural};
-use crate::dataset::{ArrayInfo, BackgroundInfo, Dataset, FORMAT_VERSION, GENERATOR_VERSION, Manifest, Splits, Tensor};
+use crate::dataset::{ArrayInfo, BackgroundInfo, BackgroundKind, Dataset, FORMAT_VERSION, GENERATOR_VERSION, Manifest, Splits, Tensor};
 use crate::geometry::{PATCH, PATH_STEP};
 use crate::render::Canvas;
 use crate::sample::{self, Context, Sample, rng_for};
@@ -174,15 +174,15 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
 
     // Background sets: the first three quarters for training and validation, the rest for test.
     let (source_name, pool_len, photos) = match (&opts.backgrounds, kind.background()) {
-        (_, false) => ("none", 0, Vec::new()),
-        (BackgroundSource::Procedural { count }, true) => ("procedural", *count, Vec::new()),
-        (BackgroundSource::Photos(p), true) => ("photos", p.len(), p.iter().map(|p| p.path.display().to_string()).collect()),
+        (_, false) => (BackgroundKind::None, 0, Vec::new()),
+        (BackgroundSource::Procedural { count }, true) => (BackgroundKind::Procedural, *count, Vec::new()),
+        (BackgroundSource::Photos(p), true) => (BackgroundKind::Photos, p.len(), p.iter().map(|p| p.path.display().to_string()).collect()),
     };
     let cut = (pool_len * 3).div_ceil(4).min(pool_len.saturating_sub(1));
     let train_ids: Vec<usize> = (0..cut).collect();
     let test_ids: Vec<usize> = (cut..pool_len).collect();
     let mut pool: Vec<(usize, Vec<Canvas>)> = Vec::new();
-    if source_name == "procedural" {
+    if source_name == BackgroundKind::Procedural {
         let mut sizes = vec![image_size];
         sizes.extend(opts.sizes.iter().filter(|&&s| s != image_size));
         for size in sizes {
@@ -237,7 +237,7 @@ pub fn generate(opts: &GenOptions, progress: &(dyn Fn(u64) + Sync)) -> Result<Da
         temporally_scaled: kind.temporally_scaled(),
         dmp_config: opts.dmp.clone(),
         splits,
-        backgrounds: BackgroundInfo { source: source_name.into(), train_ids, test_ids, photos },
+        backgrounds: BackgroundInfo { source: source_name, train_ids, test_ids, photos },
         sizes: opts.sizes.clone(),
         composite: opts.composite,
         arrays: describe(&arrays),

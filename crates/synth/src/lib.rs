@@ -49,7 +49,7 @@ pub mod schema;
 use std::path::PathBuf;
 
 pub use background::{BackgroundSource, Photo, load_photos};
-pub use dataset::{Dataset, FORMAT_VERSION, GENERATOR_VERSION, Manifest, Splits, Tensor};
+pub use dataset::{BackgroundKind, Dataset, FORMAT_VERSION, GENERATOR_VERSION, Manifest, Splits, Tensor};
 pub use digits::has_corners;
 pub use folder::IfExists;
 pub use generate::{MAX_GENERATION_BYTES, MAX_IMAGE_SIDE, MAX_PER_DIGIT, check_options, estimated_bytes, generate, split, trained_on_draw};

@@ -620,7 +620,7 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         temporally_scaled: false,
         dmp_config: opts.dmp.clone(),
         splits,
-        backgrounds: crate::dataset::BackgroundInfo { source: "none".into(), train_ids: Vec::new(), test_ids: Vec::new(), photos: Vec::new() },
+        backgrounds: crate::dataset::BackgroundInfo { source: crate::BackgroundKind::None, train_ids: Vec::new(), test_ids: Vec::new(), photos: Vec::new() },
         sizes: Vec::new(),
         composite: crate::Composite::Patch,
         arrays: crate::generate::describe(&arrays),

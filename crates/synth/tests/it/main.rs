@@ -246,7 +246,7 @@ fn photo_backgrounds_are_used() {
     let photos = synth::load_photos(&dir).unwrap();
     assert_eq!(photos.len(), 4);
     let ds = synth::generate(&GenOptions { backgrounds: BackgroundSource::Photos(photos), ..opts(DatasetKind::SmnistBg, 3, &[0]) }, &|_| {}).unwrap();
-    assert_eq!(ds.manifest.backgrounds.source, "photos");
+    assert_eq!(ds.manifest.backgrounds.source, synth::BackgroundKind::Photos);
     assert_eq!(ds.manifest.backgrounds.photos.len(), 4);
     std::fs::remove_dir_all(&dir).unwrap();
 }
