@@ -284,10 +284,14 @@ impl Prediction {
     fn parameters<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
         convert::vector(py, self.inner.traced.params.clone())
     }
-    /// Whether the image was inverted (dark ink on paper).
+    /// Which way round the ink was read: "dark-ink" (dark on paper, inverted before reading)
+    /// or "light-strokes", as the path document's `ink` spells it.
     #[getter]
-    fn inverted(&self) -> bool {
-        self.inner.traced.inverted
+    fn ink(&self) -> &'static str {
+        match self.inner.traced.ink {
+            nets::Ink::DarkInk => "dark-ink",
+            nets::Ink::LightStrokes => "light-strokes",
+        }
     }
     /// Whether the path was snapped onto the ink (`predict(snap=True)` with a crop-frame
     /// AL-DMP model).
@@ -324,12 +328,12 @@ impl Prediction {
     }
     fn __repr__(&self) -> String {
         let agreement = self.inner.traced.agreement.map_or_else(|| "None".to_string(), |a| format!("{a:.3}"));
-        let inverted = if self.inner.traced.inverted { "True" } else { "False" };
         format!(
-            "Prediction(frame={:?}, strokes={}, points={}, agreement={agreement}, inverted={inverted})",
+            "Prediction(frame={:?}, strokes={}, points={}, agreement={agreement}, ink={:?})",
             self.frame(),
             self.inner.strokes.len(),
-            self.inner.path_px.nrows()
+            self.inner.path_px.nrows(),
+            self.ink()
         )
     }
 }

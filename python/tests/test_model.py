@@ -35,9 +35,9 @@ def test_predict_equals_the_command_line_on_the_same_png(model, xtask, tmp_path)
     text = (tmp_path / "out" / "ring.path.json").read_text()
     doc = json.loads(text)
     reading = model.predict(pixels)
-    assert doc["version"] == 3 and len(reading) == len(doc["digits"]) == 1
+    assert doc["version"] == 4 and len(reading) == len(doc["digits"]) == 1
     p, digit = reading[0], doc["digits"][0]
-    assert p.inverted and digit["inverted"]
+    assert p.ink == "dark-ink" and digit["ink"] == "dark-ink"
     assert reading.document(str(tmp_path / "ring.png"), doc["model"]) == text
     assert len(p.strokes) == len(digit["strokes"]) >= 1
     np.testing.assert_array_equal(p.parameters, digit["parameters"])
@@ -49,7 +49,7 @@ def test_the_ring_is_found_where_it_was_drawn_and_the_aldmp_is_in_image_pixels(m
     reading = model.predict(ring_image(), points=300)
     assert len(reading) == 1, "one ring, one digit"
     p = reading[0]
-    assert p.frame == "image" and not p.inverted and not p.doubtful and p.digit_logit > 0
+    assert p.frame == "image" and p.ink == "light-strokes" and not p.doubtful and p.digit_logit > 0
     assert p.path.shape == (300, 2)
     x0, y0, x1, y1 = p.bbox
     assert abs((x0 + x1) / 2 - 70) < 3 and abs((y0 + y1) / 2 - 50) < 3
@@ -100,8 +100,8 @@ def test_a_number_is_read_left_to_right_as_the_command_line_reads_it(model, xtas
 
 def test_polarity_can_be_forced(model):
     light = ring_image()
-    assert not model.predict(light)[0].inverted
-    assert model.predict(255 - light, invert=True)[0].inverted
+    assert model.predict(light)[0].ink == "light-strokes"
+    assert model.predict(255 - light, invert=True)[0].ink == "dark-ink"
     np.testing.assert_allclose(model.predict(light.astype(np.float64) / 255)[0].path, model.predict(light)[0].path, atol=1e-4)
 
 

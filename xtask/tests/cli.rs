@@ -208,7 +208,7 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
     run(&["predict", "--run", "run", "dark.png", "good.png", "--out", "polarity"]);
     let path_of = |name: &str| -> (Vec<Vec<f64>>, bool) {
         let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join(format!("polarity/{name}.path.json"))).unwrap()).unwrap();
-        (serde_json::from_value(v["digits"][0]["path_px"].clone()).unwrap(), v["digits"][0]["inverted"].as_bool().unwrap())
+        (serde_json::from_value(v["digits"][0]["path_px"].clone()).unwrap(), v["digits"][0]["ink"] == "dark-ink")
     };
     let ((a, inv_a), (b, inv_b)) = (path_of("dark"), path_of("good"));
     assert!(inv_a && !inv_b, "dark ink is inverted, light strokes are not");
@@ -320,9 +320,13 @@ fn predict_with_the_shipped_model_finds_a_drawn_zero_in_either_polarity() {
         |name: &str| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(dir.join(format!("out/{name}.path.json"))).unwrap()).unwrap() };
     let (light_doc, dark_doc) = (read("zero"), read("zero-dark"));
     assert_eq!(light_doc["frame"], "crop", "paths in input-image pixels, the crop mapped back");
-    assert_eq!((light_doc["version"].as_u64(), light_doc["digits"].as_array().unwrap().len()), (Some(3), 1), "one ring, one digit");
+    assert_eq!(
+        (light_doc["version"].as_u64(), light_doc["digits"].as_array().unwrap().len()),
+        (Some(u64::from(im2path::PATH_DOCUMENT_VERSION)), 1),
+        "one ring, one digit"
+    );
     let (light, darkv) = (&light_doc["digits"][0], &dark_doc["digits"][0]);
-    assert!(!light["inverted"].as_bool().unwrap() && darkv["inverted"].as_bool().unwrap());
+    assert!(light["ink"] == "light-strokes" && darkv["ink"] == "dark-ink");
     let centre: Vec<f64> = serde_json::from_value(light["localization"]["centre_px"].clone()).unwrap();
     assert!((centre[0] - cx).abs() < 1.0 && (centre[1] - cy).abs() < 1.0, "found at {centre:?}");
     let path: Vec<Vec<f64>> = serde_json::from_value(light["path_px"].clone()).unwrap();

@@ -1,18 +1,19 @@
 //! `NAME.path.json`: what a user keeps of a prediction, typed and versioned.
 //!
-//! Version 3 (this one) holds every digit found, in reading order, each with its label, its
-//! box and its strokes in writing order (each stroke its path and its AL-DMP segments).
-//! Version 2 held one digit's fields at the top level; version 1 (before strokes; written
-//! without a version field) one path and the raw parameters. [`PathDocument::from_json`] reads
-//! all three: an older document becomes one digit (a version 1 path one stroke). An unknown
-//! version is refused with its number named.
+//! Version 4 (this one) holds every digit found, in reading order, each with its label, its
+//! box, which way round its ink was read (`ink`) and its strokes in writing order (each stroke
+//! its path and its AL-DMP segments). Version 3 was the same with `inverted: true` where
+//! version 4 says `"ink": "dark-ink"`. Version 2 held one digit's fields at the top level;
+//! version 1 (before strokes; written without a version field) one path and the raw
+//! parameters. [`PathDocument::from_json`] reads all four: an older document becomes one digit
+//! (a version 1 path one stroke). An unknown version is refused with its number named.
 
 use serde::{Deserialize, Serialize};
 
 use crate::{Error, Prediction, Reading};
 
 /// The version [`PathDocument`] writes.
-pub const PATH_DOCUMENT_VERSION: u32 = 3;
+pub const PATH_DOCUMENT_VERSION: u32 = 4;
 
 /// One stroke of a [`PathDocument`]: the pen is down along it and lifted after it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -88,8 +89,8 @@ pub struct DigitDoc {
     pub confidence: Option<f64>,
     /// True when the digit was probably not found.
     pub doubtful: bool,
-    /// Whether it was read as dark ink on light paper.
-    pub inverted: bool,
+    /// Which way round its ink was read.
+    pub ink: nets::Ink,
     /// Its ink box `[x0, y0, x1, y1]`, input-image pixels (models that find the digit).
     pub bbox_px: Option<[f64; 4]>,
     /// The strokes in writing order.
@@ -175,7 +176,7 @@ impl DigitDoc {
             label_probability: prediction.label.map(|l| l.probability),
             confidence: prediction.confidence(),
             doubtful: t.doubtful(),
-            inverted: t.inverted,
+            ink: t.ink,
             bbox_px: localization.as_ref().map(|l| l.bbox_px),
             strokes: prediction
                 .strokes
@@ -221,13 +222,14 @@ impl PathDocument {
         serde_json::to_string_pretty(self).expect("a path document holds only finite numbers and strings")
     }
 
-    /// Reads a document of this version, or of version 1 or 2 (upgraded: one digit; a version
-    /// 1 path one stroke without segments).
+    /// Reads a document of this version, or of version 1, 2 or 3 (upgraded: one digit; a
+    /// version 1 path one stroke without segments; `inverted` as `ink`).
     pub fn from_json(text: &str) -> Result<PathDocument, Error> {
         let bad = |m: String| Error::Options(format!("not a path document: {m}"));
         let value: serde_json::Value = serde_json::from_str(text).map_err(|e| bad(e.to_string()))?;
         match value.get("version").and_then(|v| v.as_u64()) {
-            Some(3) => serde_json::from_value(value).map_err(|e| bad(e.to_string())),
+            Some(4) => serde_json::from_value(value).map_err(|e| bad(e.to_string())),
+            Some(3) => serde_json::from_value(v3_digits_inked(value)).map_err(|e| bad(e.to_string())),
             Some(2) => serde_json::from_value::<DocumentV2>(value).map(DocumentV2::upgrade).map_err(|e| bad(e.to_string())),
             Some(v) => Err(bad(format!("version {v}; this im2path reads versions 1 to {PATH_DOCUMENT_VERSION}"))),
             None => DocumentV2::from_v1(&value)
@@ -235,6 +237,19 @@ impl PathDocument {
                 .ok_or_else(|| bad("no version field, and not a version 1 document (path_px, image, model, dmp_config)".into())),
         }
     }
+}
+
+/// A version 3 document with each digit's `inverted` spelled as version 4's `ink` (a digit
+/// without the field is left to fail as a missing `ink`).
+fn v3_digits_inked(mut value: serde_json::Value) -> serde_json::Value {
+    if let Some(digits) = value.get_mut("digits").and_then(|d| d.as_array_mut()) {
+        for d in digits.iter_mut().filter_map(|d| d.as_object_mut()) {
+            if let Some(inverted) = d.remove("inverted").and_then(|v| v.as_bool()) {
+                d.insert("ink".into(), serde_json::to_value(nets::Ink::of(inverted)).expect("an enum"));
+            }
+        }
+    }
+    value
 }
 
 impl DocumentV2 {
@@ -245,7 +260,7 @@ impl DocumentV2 {
             label_probability: None,
             confidence: self.confidence,
             doubtful: self.doubtful,
-            inverted: self.inverted,
+            ink: nets::Ink::of(self.inverted),
             bbox_px: self.localization.as_ref().map(|l| l.bbox_px),
             strokes: self.strokes,
             path_px: self.path_px,

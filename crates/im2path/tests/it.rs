@@ -40,7 +40,7 @@ fn older_documents_are_read_as_one_digit_and_an_unknown_version_is_refused() {
     assert_eq!(d.strokes.len(), 1);
     assert_eq!(d.strokes[0].path_px, vec![[10.0, 20.0], [11.0, 21.5], [12.0, 23.0]]);
     assert_eq!(d.path_px, d.strokes[0].path_px);
-    assert_eq!((doc.image_size, d.inverted, d.snapped, doc.frame), ([120, 80], true, true, nets::Frame::Crop));
+    assert_eq!((doc.image_size, d.ink, d.snapped, doc.frame), ([120, 80], nets::Ink::DarkInk, true, nets::Frame::Crop));
     assert!((d.confidence.unwrap() - 1.0 / (1.0 + (-2.0f64).exp())).abs() < 1e-12);
     assert_eq!(doc.dmp_config, dmp::Config::default());
 
@@ -50,11 +50,23 @@ fn older_documents_are_read_as_one_digit_and_an_unknown_version_is_refused() {
     assert_eq!((d.strokes.len(), d.strokes[0].segments.clone(), d.bbox_px), (2, vec![vec![0.5]], Some([1.0, 2.0, 7.0, 8.0])));
     assert_eq!((d.parameters.clone(), d.confidence, d.label), (vec![1.0, 2.0, 3.0], Some(0.9), None));
 
-    // Version 3 round-trips through its own JSON; another version is refused by number.
-    let mut v3: serde_json::Value = serde_json::from_str(&v2.to_json()).unwrap();
-    v3["version"] = serde_json::json!(3);
-    let again = PathDocument::from_json(&v3.to_string()).unwrap();
+    assert_eq!(d.ink, nets::Ink::LightStrokes, "inverted: false");
+
+    // Version 4 round-trips through its own JSON; version 3 said `inverted` where 4 says
+    // `ink`; another version is refused by number.
+    let mut v4: serde_json::Value = serde_json::from_str(&v2.to_json()).unwrap();
+    v4["version"] = serde_json::json!(4);
+    assert_eq!(v4["digits"][0]["ink"], "light-strokes");
+    let again = PathDocument::from_json(&v4.to_string()).unwrap();
     assert_eq!(again.digits, v2.digits);
+    let mut v3 = v4.clone();
+    v3["version"] = serde_json::json!(3);
+    for (inverted, ink) in [(true, nets::Ink::DarkInk), (false, nets::Ink::LightStrokes)] {
+        let digit = v3["digits"][0].as_object_mut().unwrap();
+        digit.remove("ink");
+        digit.insert("inverted".into(), inverted.into());
+        assert_eq!(PathDocument::from_json(&v3.to_string()).unwrap().digits[0].ink, ink);
+    }
     v3["version"] = serde_json::json!(9);
     let err = PathDocument::from_json(&v3.to_string()).unwrap_err().to_string();
     assert!(err.contains("version 9"), "{err}");
@@ -81,7 +93,7 @@ fn the_trajectory_lifts_the_pen_between_strokes_and_not_at_a_corner() {
         found: None,
         crop: None,
         agreement: None,
-        inverted: false,
+        ink: nets::Ink::LightStrokes,
         digit_logit: None,
         snapped: false,
     };
@@ -173,7 +185,7 @@ fn a_number_of_three_rings_is_read_left_to_right_and_written_in_one_trajectory()
         let off = (0..path.nrows()).map(|i| ((((path[(i, 0)] - cx) / a).powi(2) + ((path[(i, 1)] - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b));
         let worst = off.fold(0.0, f64::max);
         assert!(worst < 2.0, "the digit at ({cx}, {cy}) is traced {worst:.2} px off its ring");
-        assert!(d.traced.inverted, "dark ink");
+        assert_eq!(d.traced.ink, nets::Ink::DarkInk);
     }
     let (t, _) = reading.trajectory(&TrajectoryOptions::default()).unwrap();
     let runs = t.pen_down.windows(2).filter(|w| !w[0] && w[1]).count() + usize::from(t.pen_down[0]);

@@ -282,7 +282,7 @@ pub fn overlap(a: &[f64; 4], b: &[f64; 4]) -> f64 {
 /// reader: the crop cut again the way round it was read.
 pub fn read_label(model: &Model, image: &Gray, traced: &Traced) -> Result<Option<Label>, Error> {
     let (Some(reader), Some(crop)) = (model.reader.as_ref(), traced.crop) else { return Ok(None) };
-    let view = if traced.inverted { inverted_copy(image) } else { image.clone() };
+    let view = if traced.ink.inverted() { inverted_copy(image) } else { image.clone() };
     let n = synth::PATCH;
     let grid = cut(&view, &crop);
     Ok(reader.read(&Tensor::from_vec(grid.data, (1, 1, n, n), &Device::Cpu)?)?.into_iter().next())

@@ -70,7 +70,7 @@ pub use read::{Label, Labelled, READER_FILE, Reader, ReaderDoc, ReaderScores, Re
 pub use refine::{SnapOptions, snap, snap_params, stroke_width};
 pub use tape::Tape;
 pub use trace::{
-    Candidate, Frame, LOW_AGREEMENT, MAX_PIXELS, Polarity, Scored, TraceOptions, Traced, candidates, choose, refine_window, score_candidates, trace,
+    Candidate, Frame, Ink, LOW_AGREEMENT, MAX_PIXELS, Polarity, Scored, TraceOptions, Traced, candidates, choose, refine_window, score_candidates, trace,
 };
 pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, RunMeta, Start, Summary, TrainConfig, dataset_hash, train};
 pub use verify::{Examples, VERIFIER_FILE, Verifier, VerifierDoc, VerifierScores, VerifierTraining};

@@ -50,8 +50,8 @@ pub struct Traced {
     /// value along the path times the share of the crop's ink (≥ 0.5) within 1.5 grid pixels
     /// of it. Under [`LOW_AGREEMENT`] the digit was probably not found.
     pub agreement: Option<f64>,
-    /// Whether the image was read inverted (as dark ink on light paper).
-    pub inverted: bool,
+    /// Which way round the image was read.
+    pub ink: Ink,
     /// The verifier's logit for the kept crop (above 0: it is taken for a digit), when the
     /// model has a verifier ([`crate::Verifier`]; [`Frame::Crop`] only).
     pub digit_logit: Option<f64>,
@@ -125,6 +125,29 @@ pub enum Polarity {
     DarkInk,
 }
 
+/// Which way round an image's ink was read (what [`Polarity::Auto`] decided, or what was
+/// asked); spelled as the two fixed [`Polarity`] choices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ink {
+    /// Light strokes on a darker background: read as it is.
+    LightStrokes,
+    /// Dark ink on lighter paper: inverted before reading.
+    DarkInk,
+}
+
+impl Ink {
+    /// [`Ink::DarkInk`] where the image was inverted.
+    pub fn of(inverted: bool) -> Ink {
+        if inverted { Ink::DarkInk } else { Ink::LightStrokes }
+    }
+
+    /// Whether the image is inverted before reading.
+    pub fn inverted(self) -> bool {
+        self == Ink::DarkInk
+    }
+}
+
 /// How [`trace`] reads an image.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TraceOptions {
@@ -193,7 +216,7 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
             let tensor = Tensor::from_vec(view.data, (1, 1, image.height, image.width), &Device::Cpu)?;
             let params = model.predict(&tensor, 1)?;
             let path = model.path(&solver, &params, opts.points)?;
-            Traced { params, path, frame: Frame::Patch, found: None, crop: None, agreement: None, inverted, digit_logit: None, snapped: false }
+            Traced { params, path, frame: Frame::Patch, found: None, crop: None, agreement: None, ink: Ink::of(inverted), digit_logit: None, snapped: false }
         }
         Frame::Crop => {
             if image.width.min(image.height) < MIN_SIDE {
@@ -233,7 +256,7 @@ pub(crate) fn finish(model: &Model, solver: &Solver, image: &Gray, scored: Score
         found: Some(c.found),
         crop: Some(c.crop),
         agreement: Some(agreement),
-        inverted: c.inverted,
+        ink: Ink::of(c.inverted),
         digit_logit: logit,
         snapped: snap.is_some(),
     })

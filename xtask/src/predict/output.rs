@@ -27,7 +27,7 @@ pub fn overlay(out: &Path, file: &Path, loaded: &im2path::Loaded, reading: &im2p
             });
         }
     }
-    let inverted = reading.digits.first().is_some_and(|d| d.traced.inverted);
+    let inverted = reading.digits.first().is_some_and(|d| d.traced.ink == nets::Ink::DarkInk);
     let panel = ImagePanel { title: format!("{} ({w}×{h}{})", file.display(), if inverted { ", dark ink" } else { "" }), width: w, height: h, pixels, curves };
     let mut panels = vec![panel];
     if let [digit] = reading.digits.as_slice()

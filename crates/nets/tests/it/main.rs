@@ -636,14 +636,14 @@ fn auto_polarity_traces_both_ways_when_dark_clutter_fools_the_guess() {
     }
     assert!(locate::dark_ink(&img, &locate::LocateOptions::default()), "the hatching fools the polarity guess");
     let auto = nets::trace(&model, &img, &nets::TraceOptions::default()).unwrap();
-    assert!(!auto.inverted, "read as light strokes");
+    assert_eq!(auto.ink, nets::Ink::LightStrokes, "read as light strokes");
     let on_ellipse = |p: [f64; 2]| (((p[0] - c[0]) / r[0]).hypot((p[1] - c[1]) / r[1]) - 1.0).abs() * 16.0;
     let worst = (0..auto.path.nrows()).map(|i| on_ellipse([auto.path[(i, 0)], auto.path[(i, 1)]])).fold(0.0, f64::max);
     assert!(worst < 3.0, "every path point within about 3 px of the 0 (radial distance scaled to a 16 px radius), worst {worst:.2}");
     // Forced the other way, the same image gives a path off the 0.
     let dark = nets::TraceOptions { polarity: nets::Polarity::DarkInk, ..Default::default() };
     let forced = nets::trace(&model, &img, &dark).unwrap();
-    assert!(forced.inverted && forced.agreement < auto.agreement);
+    assert!(forced.ink == nets::Ink::DarkInk && forced.agreement < auto.agreement);
 }
 
 #[test]
