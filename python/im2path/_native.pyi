@@ -98,7 +98,7 @@ class Prediction:
     segments: list[AlDmp]
     time_dmp: Optional[TimeDmp]
     parameters: F64
-    inverted: bool
+    ink: str  # "dark-ink" or "light-strokes"
     snapped: bool
     bbox: Optional[Tuple[float, float, float, float]]
     crop: Optional[Tuple[float, float, float]]
