@@ -6,6 +6,13 @@ with the same settings, the path loss as Φ·p with our Φ's shape. Prints one J
 on stdout. Never imported by the project; optional at run time (xtask says when the peer
 columns are missing).
 
+Each job tries the peer's configurations and reports the fastest, naming it (`config`), with
+every configuration tried (`configs`, an `error` where one does not run here): for training,
+eager with the default, foreach and fused Adam, and torch.compile (inductor) with fused Adam;
+for inference, eager under inference_mode, channels_last, torch.compile, and ONNX Runtime on the
+same layers exported from PyTorch (CPU, every graph optimization). Peak memory is the
+process's peak less its resident memory with torch imported, before the first case.
+
 Jobs:
   {"job": "train", "threads", "batch", "steps", "adam": {...}, "phi_rows", "phi_cols",
    "cases": [{"net", "input", "layers": [...]}]}
@@ -62,44 +69,127 @@ def build(layers):
     return nn.Sequential(*mods)
 
 
+def rss_mib():
+    """The process's resident memory now, MiB (the interpreter's baseline before a case)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
+
+
+def adam(torch, params, a, variant):
+    """torch.optim.Adam with our settings, its loop implementation `variant`: the default
+    (PyTorch's choice), "foreach" (multi-tensor) or "fused" (one kernel)."""
+    extra = {"foreach": {"foreach": True}, "fused": {"fused": True}}.get(variant, {})
+    return torch.optim.Adam(params, lr=a["lr"], betas=(a["beta1"], a["beta2"]), eps=a["eps"], weight_decay=a["weight_decay"], **extra)
+
+
+# The training configurations tried, fastest reported: eager with each Adam variant, then
+# torch.compile (inductor) of the network with fused Adam, where it compiles.
+TRAIN_CONFIGS = [("eager", "default"), ("eager", "foreach"), ("eager", "fused"), ("compile", "fused")]
+
+
+def train_one(torch, job, case, mode, variant):
+    """Mean seconds per step (forward, backward, Adam) of one configuration."""
+    torch.manual_seed(1)
+    b, steps = job["batch"], job["steps"]
+    m_points = job["phi_cols"] // 2
+    net = build(case["layers"])
+    opt = adam(torch, net.parameters(), job["adam"], variant)
+    model = torch.compile(net) if mode == "compile" else net
+    side = case["input"]
+    x = torch.rand(b, 1, side, side)
+    phi_t = torch.randn(job["phi_rows"], job["phi_cols"])
+    target = torch.rand(b, job["phi_cols"]) * 40.0
+
+    def step():
+        t0 = time.perf_counter()
+        out = model(x)
+        loss = ((out @ phi_t - target) ** 2).sum() / (2.0 * m_points * b)
+        t1 = time.perf_counter()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        t2 = time.perf_counter()
+        opt.step()
+        t3 = time.perf_counter()
+        return [t1 - t0, t2 - t1, t3 - t2]
+
+    # Warm-up: compilation (and its recompiles) happen here, not in the timed steps.
+    for _ in range(3 if mode == "compile" else 1):
+        step()
+    phases = [0.0, 0.0, 0.0]
+    for _ in range(steps):
+        t = step()
+        phases = [p + q / steps for p, q in zip(phases, t)]
+    return phases
+
+
 def train(job):
     import torch
 
     torch.set_num_threads(job["threads"])
-    torch.manual_seed(1)
+    baseline = rss_mib()
     rows = []
-    b, steps = job["batch"], job["steps"]
-    m_points = job["phi_cols"] // 2
     for case in job["cases"]:
-        net = build(case["layers"])
-        a = job["adam"]
-        opt = torch.optim.Adam(net.parameters(), lr=a["lr"], betas=(a["beta1"], a["beta2"]), eps=a["eps"], weight_decay=a["weight_decay"])
-        side = case["input"]
-        x = torch.rand(b, 1, side, side)
-        phi_t = torch.randn(job["phi_rows"], job["phi_cols"])
-        target = torch.rand(b, job["phi_cols"]) * 40.0
-
-        def step():
-            t0 = time.perf_counter()
-            out = net(x)
-            loss = ((out @ phi_t - target) ** 2).sum() / (2.0 * m_points * b)
-            t1 = time.perf_counter()
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            t2 = time.perf_counter()
-            opt.step()
-            t3 = time.perf_counter()
-            return [t1 - t0, t2 - t1, t3 - t2]
-
-        step()
-        phases = [0.0, 0.0, 0.0]
-        for _ in range(steps):
-            t = step()
-            phases = [p + q / steps for p, q in zip(phases, t)]
-        per_step = sum(phases)
-        rows.append({"net": case["net"], "input": side, "forward_s": phases[0], "backward_s": phases[1], "adam_s": phases[2], "seconds_per_step": per_step, "samples_per_second": b / per_step, "peak_rss_mib": peak_rss_mib()})
-        del net, opt
+        tried = []
+        for mode, variant in TRAIN_CONFIGS:
+            name = f"{mode} + {variant} Adam"
+            try:
+                phases = train_one(torch, job, case, mode, variant)
+            except Exception as e:  # a configuration this PyTorch or CPU does not support
+                tried.append({"config": name, "error": f"{type(e).__name__}: {str(e).splitlines()[0][:200] if str(e) else ''}"})
+                continue
+            tried.append({"config": name, "forward_s": phases[0], "backward_s": phases[1], "adam_s": phases[2], "samples_per_second": job["batch"] / sum(phases)})
+        ok = [t for t in tried if "samples_per_second" in t]
+        if not ok:
+            raise RuntimeError(f"no configuration ran: {tried}")
+        best = max(ok, key=lambda t: t["samples_per_second"])
+        peak = peak_rss_mib()
+        row = {"net": case["net"], "input": case["input"], **best, "seconds_per_step": job["batch"] / best["samples_per_second"], "configs": tried}
+        # Peak over all configurations, less the interpreter with torch imported.
+        row["peak_rss_mib"] = None if peak is None or baseline is None else peak - baseline
+        rows.append(row)
     return {"peer": f"PyTorch {torch.__version__}", "threads": torch.get_num_threads(), "results": rows}
+
+
+def best_of(run, repeats):
+    """The best of `repeats` timed calls of `run`, after one untimed call."""
+    run()
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def ort_session(torch, net, x, threads):
+    """An ONNX Runtime CPU session of `net` exported at `x`'s shape, every graph optimization on."""
+    import io
+
+    import onnxruntime as ort
+
+    import warnings
+
+    buf = io.BytesIO()
+    with warnings.catch_warnings():
+        # The TorchScript exporter is deprecated, but it needs no onnxscript and exports these
+        # plain layers exactly.
+        warnings.simplefilter("ignore")
+        try:
+            torch.onnx.export(net, (x,), buf, input_names=["x"], output_names=["y"], dynamo=False)
+        except TypeError:  # a PyTorch without the `dynamo` argument
+            torch.onnx.export(net, (x,), buf, input_names=["x"], output_names=["y"])
+    opts = ort.SessionOptions()
+    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    opts.intra_op_num_threads = threads
+    opts.inter_op_num_threads = 1
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    return ort.InferenceSession(buf.getvalue(), opts, providers=["CPUExecutionProvider"]), ort.__version__
 
 
 def infer(job):
@@ -108,20 +198,44 @@ def infer(job):
     torch.set_num_threads(job["threads"])
     torch.manual_seed(1)
     rows = []
+    versions = {}
     for case in job["cases"]:
         net = build(case["layers"]).eval()
         side = case["input"]
         for batch in job["batches"]:
             x = torch.rand(batch, 1, side, side)
+            tried = []
+
+            def attempt(name, make):
+                try:
+                    tried.append({"config": name, "best_seconds": make()})
+                except Exception as e:  # not supported here: said, and the others go on
+                    tried.append({"config": name, "error": f"{type(e).__name__}: {str(e).splitlines()[0][:200] if str(e) else ''}"})
+
             with torch.inference_mode():
-                net(x)
-                best = float("inf")
-                for _ in range(job["repeats"]):
-                    t0 = time.perf_counter()
-                    net(x)
-                    best = min(best, time.perf_counter() - t0)
-            rows.append({"net": case["net"], "input": side, "batch": batch, "best_seconds": best})
-    return {"peer": f"PyTorch {torch.__version__}", "threads": torch.get_num_threads(), "results": rows}
+                attempt("PyTorch eager", lambda: best_of(lambda: net(x), job["repeats"]))
+                xc = x.contiguous(memory_format=torch.channels_last)
+                nc = build(case["layers"]).eval().to(memory_format=torch.channels_last)
+                nc.load_state_dict(net.state_dict())
+                attempt("PyTorch eager, channels_last", lambda: best_of(lambda: nc(xc), job["repeats"]))
+            compiled = torch.compile(net)
+            with torch.inference_mode():
+                attempt("PyTorch torch.compile", lambda: best_of(lambda: compiled(x), job["repeats"]))
+
+            def onnx():
+                sess, version = ort_session(torch, net, x, job["threads"])
+                versions["onnxruntime"] = version
+                feed = {"x": x.numpy()}
+                return best_of(lambda: sess.run(None, feed), job["repeats"])
+
+            attempt("ONNX Runtime (CPU, all graph optimizations)", onnx)
+            ok = [t for t in tried if "best_seconds" in t]
+            if not ok:
+                raise RuntimeError(f"no configuration ran: {tried}")
+            best = min(ok, key=lambda t: t["best_seconds"])
+            rows.append({"net": case["net"], "input": side, "batch": batch, "best_seconds": best["best_seconds"], "config": best["config"], "configs": tried})
+    peer = f"PyTorch {torch.__version__}" + (f", ONNX Runtime {versions['onnxruntime']}" if "onnxruntime" in versions else "")
+    return {"peer": peer, "threads": torch.get_num_threads(), "results": rows}
 
 
 def dtw(job):

@@ -126,8 +126,11 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
          tables on both sides (`nets::table`, sent to `bench/pytorch/peer.py`). Each case runs in its own process on both sides; peak memory is that \
          process's resident peak (`VmHWM`, read before the autograd step runs). `autograd samples/s`: the same step through candle's autograd and \
          `Adam::step` (how training ran before `nets::Tape`), timed in the same process after ours.\n\n{}\n\n\
-         | net | input | parameters | forward s | backward s | Adam s | ours samples/s | peer samples/s | ours / peer | ours peak MiB | peer peak MiB | autograd samples/s | ours / autograd |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         The peer is at its best: each figure is the fastest of eager PyTorch with the default, foreach and fused Adam and torch.compile (inductor) \
+         with fused Adam, named in `peer's best` (`train_speed.json` has every one); its peak memory is its process's peak less the interpreter's \
+         own with torch imported.\n\n\
+         | net | input | parameters | forward s | backward s | Adam s | ours samples/s | peer samples/s | peer's best | ours / peer | ours peak MiB | peer peak MiB | autograd samples/s | ours / autograd |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         machine(),
         peer_line(&peer)
     );
@@ -135,7 +138,7 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         let p = peer_row(&peer, |p| p["net"] == r["net"] && p["input"] == r["input"]);
         let theirs = p.map(|p| f(&p["samples_per_second"]));
         md += &format!(
-            "| {} | {}×{} | {} | {:.3} | {:.3} | {:.3} | {:.0} | {} | {} | {} | {} | {:.0} | {:.2} |\n",
+            "| {} | {}×{} | {} | {:.3} | {:.3} | {:.3} | {:.0} | {} | {} | {} | {} | {} | {:.0} | {:.2} |\n",
             r["net"].as_str().unwrap_or(""),
             r["input"],
             r["input"],
@@ -145,6 +148,7 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
             f(&r["adam_s"]),
             f(&r["samples_per_second"]),
             cell(theirs, 0),
+            p.and_then(|p| p["config"].as_str()).unwrap_or("—"),
             cell(theirs.map(|t| f(&r["samples_per_second"]) / t), 2),
             cell(r["peak_rss_mib"].as_f64(), 0),
             cell(p.and_then(|p| p["peak_rss_mib"].as_f64()), 0),
@@ -285,8 +289,11 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         }
         peer = match (ask(peers, Peer::Pytorch, job.clone()), peer) {
             (Ok(mut now), Ok(before)) => {
+                // Each row keeps the faster round's figure and the configuration that gave it.
                 for (row, old) in now["results"].as_array_mut().into_iter().flatten().zip(before["results"].as_array().into_iter().flatten()) {
-                    row["best_seconds"] = json!(f(&row["best_seconds"]).min(f(&old["best_seconds"])));
+                    if f(&old["best_seconds"]) < f(&row["best_seconds"]) {
+                        *row = old.clone();
+                    }
                 }
                 Ok(now)
             }
@@ -304,20 +311,24 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     let mut md = format!(
         "# Inference latency, side by side\n\nProduced by `cargo xtask bench --suite infer --peer pytorch` on {}: VIMEDNet (AL-DMP \
          head) forward pass, best of {repeats} after one warm-up in each of {ROUNDS} alternating rounds per side, the same layer table on both sides.\n\n{}\n\n\
-         | input | batch | ours ms | peer ms | peer / ours (speed-up) |\n|---|---|---|---|---|\n",
+         The peer is at its best: each figure is the fastest of PyTorch eager (inference_mode), channels_last, torch.compile and ONNX Runtime \
+         (the same layers exported from PyTorch; CPU, every graph optimization), named in `peer's best`; `infer_speed.json` has every one.\n\n\
+         | input | batch | ours ms | peer ms | peer's best | peer / ours (speed-up) |\n|---|---|---|---|---|---|\n",
         machine(),
         peer_line(&peer)
     );
     for r in &rows {
-        let theirs = peer_row(&peer, |p| p["input"] == r["input"] && p["batch"] == r["batch"]).map(|p| f(&p["best_seconds"]));
+        let p = peer_row(&peer, |p| p["input"] == r["input"] && p["batch"] == r["batch"]);
+        let theirs = p.map(|p| f(&p["best_seconds"]));
         let ours = f(&r["best_seconds"]);
         md += &format!(
-            "| {}×{} | {} | {:.3} | {} | {} |\n",
+            "| {}×{} | {} | {:.3} | {} | {} | {} |\n",
             r["input"],
             r["input"],
             r["batch"],
             ours * 1e3,
             cell(theirs.map(|t| t * 1e3), 3),
+            p.and_then(|p| p["config"].as_str()).unwrap_or("—"),
             cell(theirs.map(|t| t / ours), 2)
         );
     }
