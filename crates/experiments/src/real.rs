@@ -237,11 +237,12 @@ pub fn jpeg_round_trip(img: &Gray, quality: u8) -> Gray {
     Gray { width: img.width, height: img.height, data: decoded.into_raw() }
 }
 
-/// Reads an image file as gray levels.
+/// Reads an image file as gray levels, through the one decoder (`im2path::load_image`), at
+/// its own size: a file the decoder would downscale is refused (the check's data are small).
 pub fn read_gray(path: &Path) -> anyhow::Result<Gray> {
-    let img = image::open(path).with_context(|| format!("reading {}", path.display()))?.to_luma32f();
-    let (w, h) = img.dimensions();
-    Ok(Gray { width: w as usize, height: h as usize, data: img.into_raw() })
+    let loaded = im2path::load_image(path)?;
+    anyhow::ensure!(loaded.scale == 1.0, "{}: too large to read at its own size", path.display());
+    Ok(loaded.gray)
 }
 
 /// A small deterministic generator (SplitMix64): the check set must be the same bytes on

@@ -18,6 +18,7 @@
 //! A walk explores only what it reaches in its steps, so each spread is a lower bound; the
 //! spread over the walk's first eighth, quarter and half shows whether it is still growing.
 
+use crate::dtw_px;
 use anyhow::Context;
 use dmp::{Kind, Layout, Solver};
 use nalgebra::DMatrix;
@@ -581,12 +582,6 @@ pub fn barycentre(guess: &DMatrix<f64>, paths: &[&DMatrix<f64>], rounds: usize) 
     let sequences = flat.iter().map(|f| metrics::Points::new(f, 2)).collect::<Result<Vec<_>, _>>()?;
     let g = metrics::barycentre(metrics::Points::new(&fg, 2)?, &sequences, rounds)?;
     Ok(DMatrix::from_row_slice(guess.nrows(), 2, &g))
-}
-
-/// The tables' metric between two planar paths.
-pub fn dtw_px(a: &DMatrix<f64>, b: &DMatrix<f64>) -> anyhow::Result<f64> {
-    let (fa, fb) = (dmp::path::flat_rows(a), dmp::path::flat_rows(b));
-    Ok(metrics::dtw(metrics::Points::new(&fa, 2)?, metrics::Points::new(&fb, 2)?, &Default::default())?.px())
 }
 
 /// A standard normal draw (Box–Muller).

@@ -10,15 +10,26 @@ use serde::{Deserialize, Serialize};
 use super::{Cell, Recipe, Row, ScaleName, Stat, WIDE_CODE, WIDER_BATCH, WIDER_CODE};
 use crate::fsutil::write_atomic;
 
-/// A results file: `{"command", "machine", "rows": [...]}`.
+/// A results file: `{"format_version", "command", "machine", "rows": [...]}`.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct TableFile {
+    /// The layout: 2 (typed cells: `head` spelled `arc_length` / `time`); 1 where the field is
+    /// absent (`aldmp` / `dmp`, which read the same).
+    #[serde(default = "first_version")]
+    pub format_version: u32,
     /// The command that writes it.
     pub command: String,
     /// The machine it was measured on.
     pub machine: String,
     /// The cells.
     pub rows: Vec<Cell>,
+}
+
+/// The layout [`TableFile`] writes.
+pub const TABLE_FILE_VERSION: u32 = 2;
+
+fn first_version() -> u32 {
+    1
 }
 
 const COMMAND: &str = "cargo xtask reproduce --table all --scale SCALE, SCALE being each cell's scale (one row alone: --only ROW_ID)";
@@ -74,7 +85,7 @@ pub fn write(results: &Path, scale_dir: &Path, all: &[Row]) -> anyhow::Result<()
             continue;
         }
         cells.sort_by_key(order);
-        let file = TableFile { command: COMMAND.into(), machine: machine(), rows: cells };
+        let file = TableFile { format_version: TABLE_FILE_VERSION, command: COMMAND.into(), machine: machine(), rows: cells };
         write_atomic(&path, (serde_json::to_string_pretty(&file)? + "\n").as_bytes())?;
         let md = if table == 1 { table1_md(&file, all, super::floor::task_floor(results)?) } else { table2_md(&file, all) };
         write_atomic(&results.join(format!("table{table}.md")), md.as_bytes())?;

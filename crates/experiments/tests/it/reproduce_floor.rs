@@ -1,6 +1,7 @@
 //! Tests of `experiments::reproduce::floor`, through its public API.
 
 use dmp::{Kind, Layout, Solver};
+use experiments::dtw_px;
 use experiments::reproduce::floor::*;
 use nalgebra::DMatrix;
 use synth::Dataset;

@@ -34,7 +34,7 @@ fn the_our_recipe_column_chooses_by_validation_loss_not_by_the_test_figure() {
         paper: None,
         same_as: None,
     };
-    let file = |rows| TableFile { command: String::new(), machine: String::new(), rows };
+    let file = |rows| TableFile { format_version: TABLE_FILE_VERSION, command: String::new(), machine: String::new(), rows };
     // `wide` has the best test figure, `long` the best validation loss: `long` is shown.
     let three = file(vec![cell(Recipe::Ours, 0.084, 80, Some(0.9)), cell(Recipe::Long, 0.059, 300, Some(0.5)), cell(Recipe::Wide, 0.045, 300, Some(0.6))]);
     assert_eq!(best_recipe(&three, id, ScaleName::Full), "0.059 ± 0.010 (long, 300 epochs)");
@@ -48,16 +48,23 @@ fn the_our_recipe_column_chooses_by_validation_loss_not_by_the_test_figure() {
     assert_eq!(budgets(|s| s.long_epochs), "300 epochs at full scale, 150 at quick");
 }
 
-/// A cell as the results files held it before cells were typed (`"head": "aldmp"` or
-/// `"dmp"`) reads as the same typed cell that is written now (`"arc_length"`, `"time"`).
+/// A table file of version 1 (no version field; cells as they were before they were typed,
+/// `"head": "aldmp"` or `"dmp"`) reads as the same typed cells that are written now (version
+/// 2, `"arc_length"`, `"time"`).
 #[test]
 fn cells_written_with_the_older_head_spellings_read_the_same() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/results/table1.json")).unwrap();
     let file: TableFile = serde_json::from_str(&text).unwrap();
     let kinds: Vec<dmp::Kind> = file.rows.iter().map(|c| c.head).collect();
     assert!(kinds.contains(&dmp::Kind::ArcLength) && kinds.contains(&dmp::Kind::Time));
-    let old = text.replace("\"head\": \"arc_length\"", "\"head\": \"aldmp\"").replace("\"head\": \"time\"", "\"head\": \"dmp\"");
-    assert_ne!(old, text);
+    assert_eq!(file.format_version, TABLE_FILE_VERSION);
+    // Version 1: no version field, the older spellings.
+    let mut old: serde_json::Value = serde_json::from_str(&text).unwrap();
+    old.as_object_mut().unwrap().remove("format_version");
+    let old = old.to_string().replace("\"head\":\"arc_length\"", "\"head\":\"aldmp\"").replace("\"head\":\"time\"", "\"head\":\"dmp\"");
+    assert!(old.contains("\"head\":\"aldmp\"") && old.contains("\"head\":\"dmp\""));
     let read: TableFile = serde_json::from_str(&old).unwrap();
+    assert_eq!(read.format_version, 1);
+    let read = TableFile { format_version: TABLE_FILE_VERSION, ..read };
     assert_eq!(serde_json::to_string(&read).unwrap(), serde_json::to_string(&file).unwrap());
 }
