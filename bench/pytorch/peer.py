@@ -17,7 +17,7 @@ Jobs:
   {"job": "train", "threads", "batch", "steps", "adam": {...}, "phi_rows", "phi_cols",
    "cases": [{"net", "input", "layers": [...]}]}
   {"job": "infer", "threads", "repeats", "batches": [1, 32], "cases": [{"net", "input", "layers"}]}
-  {"job": "dtw", "n", "pairs", "repeats", "seed"}
+  {"job": "dtw", "n", "m", "pairs", "repeats", "seed"}
 """
 
 import json
@@ -243,14 +243,18 @@ def dtw(job):
     from dtaidistance import dtw_ndim
 
     rng = np.random.default_rng(job["seed"])
-    n = job["n"]
-    pairs = [(rng.random((n, 2)) * 40.0, rng.random((n, 2)) * 40.0) for _ in range(job["pairs"])]
-    best = float("inf")
-    for _ in range(job["repeats"]):
-        t0 = time.perf_counter()
-        for a, b in pairs:
+    n, m = job["n"], job.get("m", job["n"])
+    pairs = [(rng.random((n, 2)) * 40.0, rng.random((m, 2)) * 40.0) for _ in range(job["pairs"])]
+    # Each pair timed alone (its best of `repeats` calls); the median over the pairs.
+    per_pair = []
+    for a, b in pairs:
+        best_pair = float("inf")
+        for _ in range(job["repeats"]):
+            t0 = time.perf_counter()
             dtw_ndim.distance_fast(a, b, use_pruning=False)
-        best = min(best, (time.perf_counter() - t0) / len(pairs))
+            best_pair = min(best_pair, time.perf_counter() - t0)
+        per_pair.append(best_pair)
+    best = sorted(per_pair)[len(per_pair) // 2]
     import dtaidistance
 
     return {"peer": f"dtaidistance {dtaidistance.__version__} (C, dtw_ndim.distance_fast)", "best_seconds_per_pair": best}

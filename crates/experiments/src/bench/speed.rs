@@ -341,7 +341,8 @@ const DTW_ROUNDS: usize = 3;
 /// DTW of random 2-D 500-point pairs, exact (no band), cost only; best of 20 passes in each of
 /// [`DTW_ROUNDS`] alternating rounds.
 pub fn dtw(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
-    let (n, pairs, repeats, seed) = (500usize, 20usize, 20usize, 7u64);
+    // Unequal lengths, as a user's two paths are, and one pair per timed call.
+    let (n, m, pairs, repeats, seed) = (500usize, 537usize, 20usize, 20usize, 7u64);
     let mut state = seed;
     let mut next = move || {
         // xorshift64*: any fixed stream does; the values do not change the work.
@@ -350,18 +351,22 @@ pub fn dtw(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         state ^= state >> 27;
         (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64 * 40.0
     };
-    let data: Vec<(Vec<f64>, Vec<f64>)> = (0..pairs).map(|_| ((0..2 * n).map(|_| next()).collect(), (0..2 * n).map(|_| next()).collect())).collect();
+    let data: Vec<(Vec<f64>, Vec<f64>)> = (0..pairs).map(|_| ((0..2 * n).map(|_| next()).collect(), (0..2 * m).map(|_| next()).collect())).collect();
+    // Each pair timed alone, its best of `repeats` calls; the median over the pairs.
     let time = |options: metrics::DtwOptions| -> anyhow::Result<f64> {
-        let mut best = f64::INFINITY;
-        for _ in 0..repeats {
-            let t = std::time::Instant::now();
-            for (a, b) in &data {
+        let mut per_pair = Vec::with_capacity(pairs);
+        for (a, b) in &data {
+            let mut best = f64::INFINITY;
+            for _ in 0..repeats {
+                let t = std::time::Instant::now();
                 let r = metrics::dtw(metrics::Points::new(a, 2)?, metrics::Points::new(b, 2)?, &options)?;
                 std::hint::black_box(r.cost);
+                best = best.min(t.elapsed().as_secs_f64());
             }
-            best = best.min(t.elapsed().as_secs_f64() / pairs as f64);
+            per_pair.push(best);
         }
-        Ok(best)
+        per_pair.sort_by(f64::total_cmp);
+        Ok(per_pair[pairs / 2])
     };
     // This VM's speed drifts over seconds: the two sides alternate, and each keeps its best
     // round.
@@ -370,20 +375,21 @@ pub fn dtw(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         best = best.min(time(metrics::DtwOptions::default())?);
         // A band wider than the sequences selects the row-by-row kernel: the same result,
         // the kernel every evaluation used before the anti-diagonal one.
-        rows = rows.min(time(metrics::DtwOptions { band: Some(n), with_path: false })?);
-        let round = ask(peers, Peer::Dtaidistance, json!({"job": "dtw", "n": n, "pairs": pairs, "repeats": repeats, "seed": seed}));
+        rows = rows.min(time(metrics::DtwOptions { band: Some(m), with_path: false })?);
+        let round = ask(peers, Peer::Dtaidistance, json!({"job": "dtw", "n": n, "m": m, "pairs": pairs, "repeats": repeats, "seed": seed}));
         let seconds = |r: &Result<Value, String>| r.as_ref().map_or(f64::INFINITY, |p| f(&p["best_seconds_per_pair"]));
         if round.is_ok() && seconds(&round) < seconds(&peer) || peer.is_err() {
             peer = round;
         }
     }
-    println!("ours dtw {n}×{n}: {:.3} ms per pair (row kernel {:.3} ms)", best * 1e3, rows * 1e3);
+    println!("ours dtw {n}×{m}: {:.3} ms per pair (row kernel {:.3} ms)", best * 1e3, rows * 1e3);
     let theirs = peer.as_ref().ok().map(|p| f(&p["best_seconds_per_pair"]));
-    let doc = json!({"command": "cargo xtask bench --suite dtw --peer dtaidistance", "machine": machine(), "n": n, "pairs": pairs,
+    let doc = json!({"command": "cargo xtask bench --suite dtw --peer dtaidistance", "machine": machine(), "n": n, "m": m, "pairs": pairs,
         "repeats": repeats, "rounds": DTW_ROUNDS, "ours_best_seconds_per_pair": best, "ours_row_kernel_best_seconds_per_pair": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
     let md = format!(
         "# DTW speed, side by side\n\nProduced by `cargo xtask bench --suite dtw --peer dtaidistance` on {}: exact DTW (no band, cost \
-         only) of {pairs} random 2-D pairs of {n} points each, best of {repeats} passes in each of {DTW_ROUNDS} rounds, ours and the peer alternating. Ours sums Euclidean point distances \
+         only) of {pairs} random 2-D pairs of {n} and {m} points, each pair timed alone (one call, as a user's crate makes it; its best of {repeats} calls, the median over the pairs), \
+         in each of {DTW_ROUNDS} rounds, ours and the peer alternating, each side's best round. Ours sums Euclidean point distances \
          (`metrics::dtw`, the paper's metric); dtaidistance's `dtw_ndim.distance_fast` sums squared distances and takes one root at \
          the end, so it does one square root fewer per cell: the same table, slightly less work.\n\n{}\n\n\
          | ours ms / pair (anti-diagonal kernel) | ours, row kernel | peer ms / pair | peer / ours (speed-up) |\n|---|---|---|---|\n| {:.3} | {:.3} | {} | {} |\n",
