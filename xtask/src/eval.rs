@@ -4,7 +4,8 @@
 
 use std::path::PathBuf;
 
-use experiments::eval::{Options, PenPart as Part};
+use experiments::Part;
+use experiments::eval::Options;
 
 use crate::flags::{Device, Split};
 

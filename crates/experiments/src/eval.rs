@@ -2,6 +2,7 @@
 //! written as JSON and Markdown into the run folder, with a PNG of the best, median and
 //! worst examples.
 
+use crate::Part;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
@@ -39,7 +40,7 @@ pub struct Options {
     /// With `pen`, `numbers` or `real`: the part measured (writers; for `real`, MNIST examples,
     /// photos and seed), the tuning part (every decision is made on it) or the report part
     /// (nothing is decided on it).
-    pub part: PenPart,
+    pub part: Part,
     /// With `pen`: more model folders measured beside `run`, as baselines.
     pub baseline: Vec<PathBuf>,
     /// With `real`: the digits to measure (the check has 50 of each of 0–9;
@@ -77,7 +78,7 @@ impl Default for Options {
             scenes: false,
             pen: None,
             numbers: None,
-            part: PenPart::Report,
+            part: Part::Report,
             baseline: Vec::new(),
             digits: crate::real::DIGITS.to_vec(),
             no_snap: false,
@@ -91,16 +92,6 @@ impl Default for Options {
     }
 }
 
-/// Which part of a real check is measured: writers (pen, numbers), or MNIST examples, photos
-/// and seed (real).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PenPart {
-    /// The validation writers: decisions are made here.
-    Tuning,
-    /// The test writers: only reported.
-    Report,
-}
-
 impl Options {
     fn checkpoint(&self) -> nets::Checkpoint {
         if self.last { nets::Checkpoint::Last } else { nets::Checkpoint::Best }
@@ -111,8 +102,8 @@ impl Options {
 pub fn run(args: &Options) -> anyhow::Result<()> {
     let device = args.device.open()?;
     let part = match args.part {
-        PenPart::Tuning => synth::pen::WriterPart::Validation,
-        PenPart::Report => synth::pen::WriterPart::Test,
+        Part::Tuning => synth::pen::WriterPart::Validation,
+        Part::Report => synth::pen::WriterPart::Test,
     };
     if let Some(dir) = &args.numbers {
         let path = args.run.clone().unwrap_or_else(crate::default_model_dir);

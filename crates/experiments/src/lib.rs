@@ -75,6 +75,16 @@ pub fn dtw_px(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> anyhow:
     Ok(r.px())
 }
 
+/// Which part of a real check is measured: its writers (pen, numbers), or its MNIST examples,
+/// photos and seed (real), or its scene seeds (scenes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    /// The tuning part: every decision is made here.
+    Tuning,
+    /// The report part: only reported.
+    Report,
+}
+
 /// Where a network runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Device {

@@ -18,7 +18,7 @@ use nets::Model;
 use robot::plot::{Curve, ImagePanel};
 use serde::Serialize;
 
-use crate::eval::PenPart;
+use crate::Part;
 use crate::fsutil::write_atomic;
 
 /// The digits the paper's networks cover: what `eval --real` measures unless told otherwise.
@@ -75,7 +75,7 @@ const LOST_PX: f64 = 4.0;
 /// into `results`.
 /// Measures `model` on every subset, tracing as `predict` does (`snap`: see
 /// `nets::TraceOptions::snap`), and writes the results files into `results`.
-pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8], part: PenPart, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
+pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8], part: Part, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
     anyhow::ensure!(!digits.is_empty() && digits.iter().all(|&d| d <= 9), "the digits checked: give digits 0 to 9, not {digits:?}");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mnist = read_gray(&root.join("data/mnist-check/digits.png"))?;
@@ -117,25 +117,25 @@ struct Split {
 }
 
 impl Split {
-    fn of(part: PenPart) -> Split {
+    fn of(part: Part) -> Split {
         match part {
-            PenPart::Tuning => Split { examples: 0..PER_DIGIT / 2, photos: &["camera"], seed: 11 },
-            PenPart::Report => Split { examples: PER_DIGIT / 2..PER_DIGIT, photos: &["brick", "gravel"], seed: 22 },
+            Part::Tuning => Split { examples: 0..PER_DIGIT / 2, photos: &["camera"], seed: 11 },
+            Part::Report => Split { examples: PER_DIGIT / 2..PER_DIGIT, photos: &["brick", "gravel"], seed: 22 },
         }
     }
 
     /// What the results files say of the part.
-    fn describe(part: PenPart) -> String {
+    fn describe(part: Part) -> String {
         let s = Split::of(part);
         format!(
             "{} part: MNIST examples {}–{} of each digit's {PER_DIGIT}, on the photo{} {}, places drawn from seed {}{}",
-            if part == PenPart::Tuning { "Tuning" } else { "Report" },
+            if part == Part::Tuning { "Tuning" } else { "Report" },
             s.examples.start,
             s.examples.end - 1,
             if s.photos.len() > 1 { "s" } else { "" },
             s.photos.iter().map(|p| format!("`data/photos/{p}.png`")).collect::<Vec<_>>().join(" and "),
             s.seed,
-            if part == PenPart::Tuning { "; every decision is made here" } else { "; nothing is decided on it" }
+            if part == Part::Tuning { "; every decision is made here" } else { "; nothing is decided on it" }
         )
     }
 }
@@ -352,10 +352,10 @@ pub fn repo_relative(p: &Path) -> String {
 
 /// The command line that writes these results: the flags that differ from the defaults,
 /// paths relative to the repository where they lie in it.
-fn command(model_dir: &Path, results: &Path, digits: &[u8], part: PenPart, snapped: bool) -> String {
+fn command(model_dir: &Path, results: &Path, digits: &[u8], part: Part, snapped: bool) -> String {
     let shown = repo_relative;
     let mut c = String::from("cargo xtask eval --real");
-    if part == PenPart::Tuning {
+    if part == Part::Tuning {
         c += " --part tuning";
     }
     if shown(model_dir) != shown(&crate::default_model_dir()) {
@@ -380,7 +380,7 @@ fn write_results(
     measured: &[Measured],
     mut examples: Vec<(Subset, f64, ImagePanel)>,
     digits: &[u8],
-    part: PenPart,
+    part: Part,
     snapped: bool,
 ) -> anyhow::Result<()> {
     let mut md = String::from("# Real handwriting: MNIST digits on real photos\n\n");
@@ -438,7 +438,7 @@ fn write_results(
             .collect();
         md += &format!("| {} | {} |\n", s.name, cells.join(" | "));
     }
-    let stem = if part == PenPart::Tuning { "real_handwriting_tuning" } else { "real_handwriting" };
+    let stem = if part == Part::Tuning { "real_handwriting_tuning" } else { "real_handwriting" };
     md += &format!("\n`{stem}.png`: per subset the best, median and worst example (by the larger of the two figures).\n");
     let doc = serde_json::json!({
         "command": command, "part": Split::describe(part), "model": repo_relative(model_dir), "trained_on": model.dataset_kind.name(), "snapped": snapped,

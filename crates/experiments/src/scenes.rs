@@ -12,7 +12,7 @@ use nets::Model;
 use serde::Serialize;
 use synth::{Ink, SceneOptions};
 
-use crate::eval::PenPart;
+use crate::Part;
 use crate::fsutil::write_atomic;
 
 /// Scenes per digit and cell.
@@ -61,15 +61,15 @@ pub fn cells() -> Vec<Cell> {
 
 /// The first scene seed of each part: the snap settings were chosen on the tuning scenes
 /// (seeds 1000 +); the report scenes (2000 +) decide nothing.
-pub fn first_seed(part: PenPart) -> u64 {
+pub fn first_seed(part: Part) -> u64 {
     match part {
-        PenPart::Tuning => 1000,
-        PenPart::Report => 2000,
+        Part::Tuning => 1000,
+        Part::Report => 2000,
     }
 }
 
 /// Measures `model` on one cell's scenes of `part` (seeded, so every model sees the same scenes).
-pub fn measure(model: &Model, cell: Cell, per_digit: usize, part: PenPart, snap: Option<nets::SnapOptions>) -> anyhow::Result<CellResult> {
+pub fn measure(model: &Model, cell: Cell, per_digit: usize, part: Part, snap: Option<nets::SnapOptions>) -> anyhow::Result<CellResult> {
     use rayon::prelude::*;
     let jobs: Vec<(u8, u64)> = DIGITS.iter().flat_map(|&d| (0..per_digit as u64).map(move |k| (d, k))).collect();
     let rows: Vec<[f64; 5]> = jobs
@@ -104,22 +104,22 @@ pub fn measure(model: &Model, cell: Cell, per_digit: usize, part: PenPart, snap:
 }
 
 /// Every cell, written to `results/scenes.{json,md}` (`scenes_tuning.*` for the tuning part).
-pub fn run(model: &Model, model_dir: &Path, results: &Path, part: PenPart, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
+pub fn run(model: &Model, model_dir: &Path, results: &Path, part: Part, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
     let measured: Vec<CellResult> = cells().into_iter().map(|c| measure(model, c, PER_DIGIT, part, snap)).collect::<anyhow::Result<_>>()?;
     let mut md = String::from("# Generated scenes: the digit at an unknown place and size\n\n");
     let model_flag = format!(" --model {}", crate::real::repo_relative(model_dir));
     let command = format!(
         "cargo xtask eval --scenes{model_flag}{}{}",
-        if part == PenPart::Tuning { " --part tuning" } else { "" },
+        if part == Part::Tuning { " --part tuning" } else { "" },
         if snap.is_some() { "" } else { " --no-snap" }
     );
     md += &format!(
         "Written by `{command}` on {}. {} part: scene seeds {}–{} per digit and cell{}. ",
         crate::machine(),
-        if part == PenPart::Tuning { "Tuning" } else { "Report" },
+        if part == Part::Tuning { "Tuning" } else { "Report" },
         first_seed(part),
         first_seed(part) + PER_DIGIT as u64 - 1,
-        if part == PenPart::Tuning { ", where the snap settings were chosen" } else { ", nothing decided on them" }
+        if part == Part::Tuning { ", where the snap settings were chosen" } else { ", nothing decided on them" }
     );
     md += if snap.is_some() { crate::real::SNAPPED } else { crate::real::UNSNAPPED };
     md += " ";
@@ -148,7 +148,7 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path, part: PenPart, snap:
     }
     let doc = serde_json::json!({ "command": command, "snapped": snap.is_some(), "model": crate::real::repo_relative(model_dir), "machine": crate::machine(), "cells": measured });
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
-    let stem = if part == PenPart::Tuning { "scenes_tuning" } else { "scenes" };
+    let stem = if part == Part::Tuning { "scenes_tuning" } else { "scenes" };
     write_atomic(&results.join(format!("{stem}.json")), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     write_atomic(&results.join(format!("{stem}.md")), md.as_bytes())?;
     print!("{md}");

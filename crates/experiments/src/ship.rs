@@ -55,7 +55,7 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     let scenes: Vec<crate::scenes::CellResult> = if model.dataset_kind.crop_frame() {
         crate::scenes::cells()
             .into_iter()
-            .map(|c| crate::scenes::measure(&model, c, 25, crate::eval::PenPart::Tuning, Some(nets::SnapOptions::default())))
+            .map(|c| crate::scenes::measure(&model, c, 25, crate::Part::Tuning, Some(nets::SnapOptions::default())))
             .collect::<anyhow::Result<_>>()?
     } else {
         Vec::new()

@@ -357,7 +357,7 @@ fn update_model_json(dir: &Path, model: &Model, results: &Results) -> anyhow::Re
     let Some(mut card) = im2path::ModelCard::read(dir)? else { return Ok(()) };
     let scenes: Vec<crate::scenes::CellResult> = crate::scenes::cells()
         .into_iter()
-        .map(|c| crate::scenes::measure(model, c, 25, crate::eval::PenPart::Tuning, Some(nets::SnapOptions::default())))
+        .map(|c| crate::scenes::measure(model, c, 25, crate::Part::Tuning, Some(nets::SnapOptions::default())))
         .collect::<anyhow::Result<_>>()?;
     card.scenes = scenes.iter().map(serde_json::to_value).collect::<Result<_, _>>()?;
     let layers = nets::verifier_table(synth::PATCH);

@@ -172,7 +172,7 @@ pub fn write_md(results: &std::path::Path) -> anyhow::Result<()> {
     if files.is_empty() {
         return Ok(());
     }
-    let table1 = super::tables::read_table(&results.join("table1.json"))?;
+    let table1 = super::read_table(&results.join("table1.json"))?;
     crate::fsutil::write_atomic(&results.join("floor.md"), markdown(&files, table1.as_ref()).as_bytes())
 }
 
@@ -200,7 +200,7 @@ pub fn task_floor(results: &std::path::Path) -> anyhow::Result<Option<f64>> {
 
 /// `floor.md`: per prior, the spread per digit and overall; then Table I's AL-DMP path-loss
 /// cells beside them.
-fn markdown(files: &[FloorFile], table1: Option<&super::tables::TableFile>) -> String {
+fn markdown(files: &[FloorFile], table1: Option<&super::TableFile>) -> String {
     use std::fmt::Write as _;
     let mut md = format!(
         "# How far apart are the paths that draw the same image?\n\n\

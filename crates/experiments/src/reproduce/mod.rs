@@ -16,7 +16,7 @@ pub mod tables;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 use candle_core::{Device, Tensor};
 use nets::{AdamConfig, Arch, LossKind, Model, NetConfig, TrainConfig};
 use serde::{Deserialize, Serialize};
@@ -356,6 +356,37 @@ pub struct Cell {
     /// the same inputs ([`aldmp_inputs`]), so its result was taken instead of training again.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub same_as: Option<String>,
+}
+
+/// A results file: `{"format_version", "command", "machine", "rows": [...]}`.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct TableFile {
+    /// The layout: 2 (typed cells: `head` spelled `arc_length` / `time`); 1 where the field is
+    /// absent (`aldmp` / `dmp`, which read the same).
+    #[serde(default = "first_version")]
+    pub format_version: u32,
+    /// The command that writes it.
+    pub command: String,
+    /// The machine it was measured on.
+    pub machine: String,
+    /// The cells.
+    pub rows: Vec<Cell>,
+}
+
+/// The layout [`TableFile`] writes.
+pub const TABLE_FILE_VERSION: u32 = 2;
+
+fn first_version() -> u32 {
+    1
+}
+
+/// A results file `table{1,2}.json`, or `None` where there is none yet.
+pub(crate) fn read_table(path: &Path) -> anyhow::Result<Option<TableFile>> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).map(Some).with_context(|| format!("{}: not a table file (move it away to start anew)", path.display()))
 }
 
 /// Mean ± std over n samples.

@@ -5,32 +5,10 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Context;
-use serde::{Deserialize, Serialize};
 
-use super::{Cell, Recipe, Row, ScaleName, Stat, WIDE_CODE, WIDER_BATCH, WIDER_CODE};
+use super::{Cell, Recipe, Row, ScaleName, Stat, WIDE_CODE, WIDER_BATCH, WIDER_CODE, read_table};
+pub use super::{TABLE_FILE_VERSION, TableFile};
 use crate::fsutil::write_atomic;
-
-/// A results file: `{"format_version", "command", "machine", "rows": [...]}`.
-#[derive(Debug, Serialize, Deserialize)]
-pub struct TableFile {
-    /// The layout: 2 (typed cells: `head` spelled `arc_length` / `time`); 1 where the field is
-    /// absent (`aldmp` / `dmp`, which read the same).
-    #[serde(default = "first_version")]
-    pub format_version: u32,
-    /// The command that writes it.
-    pub command: String,
-    /// The machine it was measured on.
-    pub machine: String,
-    /// The cells.
-    pub rows: Vec<Cell>,
-}
-
-/// The layout [`TableFile`] writes.
-pub const TABLE_FILE_VERSION: u32 = 2;
-
-fn first_version() -> u32 {
-    1
-}
 
 const COMMAND: &str = "cargo xtask reproduce --table all --scale SCALE, SCALE being each cell's scale (one row alone: --only ROW_ID)";
 
@@ -39,15 +17,6 @@ const COMMAND: &str = "cargo xtask reproduce --table all --scale SCALE, SCALE be
 pub fn read_cells(path: &Path) -> anyhow::Result<Vec<Cell>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     serde_json::from_str(&text).with_context(|| format!("{}: not a row result; remove it to re-evaluate", path.display()))
-}
-
-/// A results file `table{1,2}.json`, or `None` where there is none yet.
-pub(super) fn read_table(path: &Path) -> anyhow::Result<Option<TableFile>> {
-    if !path.exists() {
-        return Ok(None);
-    }
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).map(Some).with_context(|| format!("{}: not a table file (move it away to start anew)", path.display()))
 }
 
 fn finished(scale_dir: &Path, all: &[Row]) -> anyhow::Result<Vec<Cell>> {

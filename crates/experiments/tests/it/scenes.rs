@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use experiments::eval::PenPart;
+use experiments::Part;
 use experiments::scenes::*;
 use synth::Ink;
 
@@ -20,7 +20,7 @@ fn the_synthetic_model_traces_scenes_at_80_and_200_px_as_reported() {
         Cell { image: 200, scale: 1.0, ink: Ink::DarkOnSheet },
         Cell { image: 200, scale: 2.5, ink: Ink::DarkOnSheet },
     ] {
-        let r = measure(&model, cell, 3, PenPart::Tuning, Some(nets::SnapOptions::default())).unwrap();
+        let r = measure(&model, cell, 3, Part::Tuning, Some(nets::SnapOptions::default())).unwrap();
         assert!(r.dtw_patch_px.median < 0.15, "{cell:?}: {r:?}");
         assert!(r.precision_px.median < 0.5 * cell.scale && r.coverage_px.median < 0.5 * cell.scale, "{cell:?}: {r:?}");
         assert!(r.locator_px.median < 1.5, "{cell:?}: the digit's box is found to the pixel: {r:?}");
