@@ -61,17 +61,13 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     if run_dir.exists() {
         std::fs::remove_dir_all(&run_dir).with_context(|| format!("removing the previous {}", run_dir.display()))?;
     }
+    let net = NetConfig { arch: Arch::Vimednet, head: Kind::ArcLength, input: 40, n_basis: 25, dim: 2, segments: 1, code_width: None };
     let cfg = TrainConfig {
-        net: NetConfig { arch: Arch::Vimednet, head: Kind::ArcLength, input: 40, n_basis: 25, dim: 2, segments: 1, code_width: None },
-        loss: LossKind::Path,
-        epochs: 40,
         patience: 40,
         batch: 35,
         // Higher than the original's 5e-4 so that a demo-sized run gets somewhere in 40 epochs.
         adam: AdamConfig { lr: 3e-3, ..AdamConfig::default() },
-        seed: 1,
-        schedule: nets::LrSchedule::Constant,
-        fresh: None,
+        ..TrainConfig::paper(net, LossKind::Path, 40)
     };
     let cpu = experiments::Device::Cpu.open()?;
     let bar = ProgressBar::new(cfg.epochs as u64)

@@ -183,7 +183,7 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
             segments,
             code_width: None,
         };
-        let cfg = TrainConfig { net, loss: LossKind::Path, epochs, patience, batch: 140, adam, seed: 1, schedule, fresh: None };
+        let cfg = TrainConfig { patience, adam, schedule, ..TrainConfig::paper(net, LossKind::Path, epochs) };
         // One folder per network and model: a run of another --net never reads this one's.
         let (result, paths) = run_model(&dir.join(nets::Arch::from(args.net).name()).join(id), id, what, &cfg, &ds)?;
         println!("{id}: test dtw_px {:.3} ± {:.3} ({} epochs, {:.0} s)", result.overall.mean, result.overall.std, result.epochs, result.train_seconds);

@@ -110,6 +110,17 @@ pub struct TrainConfig {
     pub fresh: Option<FreshData>,
 }
 
+impl TrainConfig {
+    /// The paper's protocol for `net` and `loss`, at most `epochs` epochs: Adam with the
+    /// original's settings ([`AdamConfig::default`]: lr 5e-4, eps 1e-3, weight decay 2.5e-5),
+    /// batch 140, early stopping after 60 epochs without a better validation loss, a constant
+    /// rate, the dataset's fixed training split, seed 1. Recipes and front ends change fields
+    /// of it (`TrainConfig { epochs: 80, ..TrainConfig::paper(net, loss, 1000) }`).
+    pub fn paper(net: NetConfig, loss: LossKind, epochs: usize) -> TrainConfig {
+        TrainConfig { net, loss, epochs, patience: 60, batch: 140, adam: AdamConfig::default(), seed: 1, schedule: LrSchedule::Constant, fresh: None }
+    }
+}
+
 /// One finished epoch.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpochLog {

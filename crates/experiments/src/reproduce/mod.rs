@@ -18,7 +18,7 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use candle_core::{Device, Tensor};
-use nets::{AdamConfig, Arch, LossKind, Model, NetConfig, TrainConfig};
+use nets::{Arch, LossKind, Model, NetConfig, TrainConfig};
 use serde::{Deserialize, Serialize};
 use synth::{Dataset, GenOptions};
 
@@ -596,17 +596,9 @@ fn run_row(row: &Row, recipe: Recipe, scale: &Scale, budget: Budget, (scale_dir,
         return Ok(cells);
     }
     let device = Device::Cpu;
-    let cfg = TrainConfig {
-        net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments: 1, code_width: None },
-        loss: row.loss,
-        epochs: cap,
-        patience: scale.patience,
-        batch: 140,
-        adam: AdamConfig::default(),
-        seed: 1,
-        schedule: nets::LrSchedule::Constant,
-        fresh: None,
-    };
+    let net =
+        NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: ds.manifest.dmp_config.n_basis, dim: 2, segments: 1, code_width: None };
+    let cfg = TrainConfig { patience: scale.patience, ..TrainConfig::paper(net, row.loss, cap) };
     let cfg = recipe.apply(cfg, row, scale, ds.manifest.splits.train.len(), ds.manifest.digits.len());
     let start = if out.join("last.safetensors").exists() { nets::Start::Resume } else { nets::Start::Fresh };
     if start == nets::Start::Resume {

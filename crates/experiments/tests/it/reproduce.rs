@@ -11,17 +11,11 @@ use synth::GenOptions;
 #[test]
 fn recipes_change_the_protocol_as_documented() {
     let row = rows::all().into_iter().find(|r| r.id == "t1-imednet-aldmp-path").unwrap();
-    let paper = TrainConfig {
-        net: NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: 25, dim: 2, segments: 1, code_width: None },
-        loss: row.loss,
-        epochs: 1000,
-        patience: 60,
-        batch: 140,
-        adam: AdamConfig::default(),
-        seed: 1,
-        schedule: nets::LrSchedule::Constant,
-        fresh: None,
-    };
+    let net = NetConfig { arch: row.net, head: row.head, input: row.train_size, n_basis: 25, dim: 2, segments: 1, code_width: None };
+    let paper = TrainConfig::paper(net, row.loss, 1000);
+    // The paper's protocol, as docs/nets.md states it.
+    assert_eq!((paper.batch, paper.patience, paper.adam.lr, paper.adam.eps, paper.adam.weight_decay), (140, 60, 5e-4, 1e-3, 2.5e-5));
+    assert_eq!((paper.schedule, paper.fresh.is_none(), paper.epochs), (nets::LrSchedule::Constant, true, 1000));
     for name in ["quick", "full", "tiny"] {
         let scale = Scale::from_name(name).unwrap();
         let same = Recipe::Paper.apply(paper.clone(), &row, &scale, 14_000, 4);
