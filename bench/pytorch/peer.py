@@ -25,15 +25,21 @@ import sys
 import time
 
 
-def peak_rss_mib():
+def status_mib(key):
+    """The field `key` (e.g. "VmHWM", "VmRSS") of /proc/self/status, MiB; None where unreadable."""
     try:
         with open("/proc/self/status") as f:
             for line in f:
-                if line.startswith("VmHWM:"):
+                if line.startswith(key + ":"):
                     return int(line.split()[1]) / 1024.0
     except OSError:
         pass
     return None
+
+
+def peak_rss_mib():
+    """The process's resident peak so far, MiB."""
+    return status_mib("VmHWM")
 
 
 def build(layers):
@@ -71,14 +77,7 @@ def build(layers):
 
 def rss_mib():
     """The process's resident memory now, MiB (the interpreter's baseline before a case)."""
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return None
+    return status_mib("VmRSS")
 
 
 def adam(torch, params, a, variant):

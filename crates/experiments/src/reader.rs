@@ -139,15 +139,8 @@ const NUMBER_SEED: u64 = 303;
 /// Records the reader in the folder's `model.json`, when it has one.
 fn update_model_json(dir: &Path, results: &Results) -> anyhow::Result<()> {
     let Some(mut card) = im2path::ModelCard::read(dir)? else { return Ok(()) };
-    let layers = nets::reader_table(synth::PATCH);
-    card.reader = Some(im2path::PartRecord {
-        file: nets::READER_FILE.into(),
-        parameters: nets::parameter_count(&layers),
-        layers,
-        command: results.command.clone(),
-        training: serde_json::to_value(&results.training)?,
-        validation: serde_json::to_value(&results.validation)?,
-    });
+    card.reader =
+        Some(im2path::PartRecord::new(nets::READER_FILE, nets::reader_table(synth::PATCH), &results.command, &results.training, &results.validation)?);
     Ok(card.write(dir)?)
 }
 

@@ -360,15 +360,8 @@ fn update_model_json(dir: &Path, model: &Model, results: &Results) -> anyhow::Re
         .map(|c| crate::scenes::measure(model, c, 25, crate::Part::Tuning, Some(nets::SnapOptions::default())))
         .collect::<anyhow::Result<_>>()?;
     card.scenes = scenes.iter().map(serde_json::to_value).collect::<Result<_, _>>()?;
-    let layers = nets::verifier_table(synth::PATCH);
-    card.verifier = Some(im2path::PartRecord {
-        file: nets::VERIFIER_FILE.into(),
-        parameters: nets::parameter_count(&layers),
-        layers,
-        command: results.command.clone(),
-        training: serde_json::to_value(&results.training)?,
-        validation: serde_json::to_value(&results.validation)?,
-    });
+    card.verifier =
+        Some(im2path::PartRecord::new(nets::VERIFIER_FILE, nets::verifier_table(synth::PATCH), &results.command, &results.training, &results.validation)?);
     Ok(card.write(dir)?)
 }
 

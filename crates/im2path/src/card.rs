@@ -135,6 +135,27 @@ pub struct PartRecord {
     pub validation: serde_json::Value,
 }
 
+impl PartRecord {
+    /// The record of a classifier with `layers` in `file`, trained by `command`, with its
+    /// tool's `training` and `validation` records; its parameter count from its layers.
+    pub fn new(
+        file: &str,
+        layers: Vec<nets::Layer>,
+        command: &str,
+        training: &impl Serialize,
+        validation: &impl Serialize,
+    ) -> Result<PartRecord, serde_json::Error> {
+        Ok(PartRecord {
+            file: file.into(),
+            parameters: nets::parameter_count(&layers),
+            layers,
+            command: command.into(),
+            training: serde_json::to_value(training)?,
+            validation: serde_json::to_value(validation)?,
+        })
+    }
+}
+
 impl ModelCard {
     /// The card of the model folder `dir`; `Ok(None)` where it has none (a training run).
     pub fn read(dir: &Path) -> Result<Option<ModelCard>, Error> {
