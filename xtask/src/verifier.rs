@@ -27,6 +27,13 @@ pub struct Args {
     /// Seed of the scenes and of the training.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Also learn from number photos by the training writers of this folder of pen recordings
+    /// (default ../shared/pen-dev): every candidate `predict` reads there.
+    #[arg(long, num_args = 0..=1, default_missing_value = experiments::pen::DEFAULT_DIR)]
+    pub numbers: Option<PathBuf>,
+    /// With --numbers: photos drawn (a tenth held out).
+    #[arg(long, default_value_t = 600)]
+    pub photos: usize,
     /// Where the figures go.
     #[arg(long, default_value = "docs/results")]
     pub results: PathBuf,
@@ -42,6 +49,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         crops_per_digit: args.crops_per_digit,
         epochs: args.epochs,
         seed: args.seed,
+        numbers: args.numbers.clone(),
+        photos: args.photos,
         results: args.results.clone(),
     })
 }

@@ -52,7 +52,8 @@ struct Report {
     rows: Vec<Photo>,
 }
 
-fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+/// Intersection over union of two boxes.
+pub(crate) fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
     let area = |b: &[f64; 4]| (b[2] - b[0]).max(0.0) * (b[3] - b[1]).max(0.0);
     let inter = area(&[a[0].max(b[0]), a[1].max(b[1]), a[2].min(b[2]), a[3].min(b[3])]);
     inter / (area(a) + area(b) - inter).max(1e-12)

@@ -8,9 +8,12 @@
 //! whose crop frames the digit (the squares overlap by IoU ≥ [`DIGIT_IOU`], the right way
 //! round) is a digit; one that misses it (IoU < [`CLUTTER_IOU`], or the wrong way round) is
 //! clutter; those in between are left out. To these go, as digits, `handwriting` crops like
-//! the ones the model was trained on (`synth`'s widened shapes, stroke widths and blur). The photos are `data/photos-train/`, disjoint
-//! from the check photos of `cargo xtask eval --real` (`data/photos/`), so the check stays
-//! unseen. A tenth of the scenes is held out: the verifier's figures there, and how often
+//! the ones the model was trained on (`synth`'s widened shapes, stroke widths and blur).
+//! With `--numbers`, every candidate `nets::trace_every` reads in number photos
+//! (`synth::numbers`) by the pen recordings' training writers joins them ([`number_label`]):
+//! there a digit's neighbours stand at its crop's sides, and two touching digits make one box,
+//! which is clutter. The photos are `data/photos-train/`, disjoint from the check photos of
+//! `cargo xtask eval --real` (`data/photos/`), so the check stays unseen. A tenth of the scenes is held out: the verifier's figures there, and how often
 //! `nets::trace` picks the digit's candidate with and without it, go to
 //! `docs/results/verifier.{json,md}`.
 
@@ -43,6 +46,12 @@ pub struct Options {
     pub epochs: usize,
     /// Seed of the scenes and of the training.
     pub seed: u64,
+    /// Also learn from number photos (`synth::numbers`) by the training writers of this folder
+    /// of pen recordings: every candidate `nets::trace_every` reads there, a digit where it
+    /// frames one digit of the number, clutter where it frames none or holds two.
+    pub numbers: Option<PathBuf>,
+    /// With `numbers`: photos drawn (a tenth held out).
+    pub photos: usize,
     /// Where the figures go.
     pub results: PathBuf,
 }
@@ -237,6 +246,8 @@ impl Default for Options {
             crops_per_digit: 1000,
             epochs: 12,
             seed: 1,
+            numbers: None,
+            photos: 600,
             results: PathBuf::from("docs/results"),
         }
     }
@@ -287,7 +298,59 @@ fn examples(args: &Options, src: &Sources) -> anyhow::Result<Built> {
     for (k, image) in images.chunks_exact(grid * grid).enumerate() {
         if k % 10 == 0 { &mut held } else { &mut train }.push(image, true)?;
     }
+    if let Some(dir) = &args.numbers {
+        let before = (train.len(), held.len());
+        number_examples(dir, args.photos, &mut train, &mut held)?;
+        eprintln!("{} training and {} held-out crops from number photos by the training writers", train.len() - before.0, held.len() - before.1);
+    }
     Ok((scenes, train, held))
+}
+
+/// Seed of the number photos of `--numbers` (`eval --numbers` and `reader --numbers` draw
+/// their own).
+const NUMBER_SEED: u64 = 404;
+
+/// Whether a candidate at `bbox` in a number photo frames one of its digits (`Some(true)`: the
+/// boxes' IoU ≥ [`DIGIT_IOU`]), is clutter (`Some(false)`: IoU under [`CLUTTER_IOU`] with every
+/// digit, or most of two digits inside it, or the wrong way round), or is in between.
+fn number_label(bbox: &[f64; 4], inverted: bool, digits: &[[f64; 4]]) -> Option<bool> {
+    let best = digits.iter().map(|t| crate::numbers::iou(bbox, t)).fold(0.0, f64::max);
+    let holds = digits.iter().filter(|t| nets::overlap(bbox, t) > 0.6 && area(t) <= area(bbox)).count();
+    if !inverted || best < CLUTTER_IOU || holds >= 2 {
+        Some(false)
+    } else if best >= DIGIT_IOU {
+        Some(true)
+    } else {
+        None
+    }
+}
+
+fn area(b: &[f64; 4]) -> f64 {
+    (b[2] - b[0]).max(0.0) * (b[3] - b[1]).max(0.0)
+}
+
+/// Adds the labelled candidates of `photos` number photos by the training writers of `dir`,
+/// every tenth photo to `held`.
+fn number_examples(dir: &Path, photos: usize, train: &mut Examples, held: &mut Examples) -> anyhow::Result<()> {
+    let recordings = crate::pen::read(dir)?;
+    let strings = synth::numbers::strings(&recordings, synth::pen::WriterPart::Train, photos, NUMBER_SEED);
+    let every = nets::EveryOptions::default();
+    let per_photo: Vec<Vec<(Vec<f32>, bool)>> = strings
+        .par_iter()
+        .enumerate()
+        .map(|(i, digits)| -> anyhow::Result<Vec<(Vec<f32>, bool)>> {
+            let photo = synth::numbers::number_photo(digits, &synth::numbers::NumberOptions { seed: NUMBER_SEED * 1000 + i as u64, ..Default::default() })?;
+            let truth: Vec<[f64; 4]> = photo.digits.iter().map(|d| d.bbox).collect();
+            let cands = nets::every_candidates(&photo.image, Polarity::Auto, &every)?;
+            Ok(cands.into_iter().filter_map(|c| number_label(&c.found.bbox, c.inverted, &truth).map(|l| (c.grid.data, l))).collect())
+        })
+        .collect::<anyhow::Result<_>>()?;
+    for (i, crops) in per_photo.into_iter().enumerate() {
+        for (image, l) in crops {
+            if i % 10 == 0 { &mut *held } else { &mut *train }.push(&image, l)?;
+        }
+    }
+    Ok(())
 }
 
 /// Builds the verifier's examples, trains it into the model folder and writes `verifier.{json,md}`.
@@ -327,13 +390,14 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     let choice = choices(&model, &scenes)?;
     let results = Results {
         command: format!(
-            "cargo xtask verifier --model {} --digits {} --scenes {} --crops-per-digit {} --epochs {} --seed {}",
+            "cargo xtask verifier --model {} --digits {} --scenes {} --crops-per-digit {} --epochs {} --seed {}{}",
             args.model.display(),
             args.digits.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(","),
             args.scenes,
             args.crops_per_digit,
             args.epochs,
-            args.seed
+            args.seed,
+            args.numbers.as_ref().map_or(String::new(), |d| format!(" --numbers {} --photos {}", d.display(), args.photos))
         ),
         machine: crate::machine(),
         scenes: args.scenes,
@@ -427,4 +491,36 @@ fn markdown(r: &Results) -> String {
         );
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::number_label;
+
+    /// Three digits of a number, 14 × 30 px each, 2 px apart.
+    const DIGITS: [[f64; 4]; 3] = [[10.0, 10.0, 24.0, 40.0], [26.0, 10.0, 40.0, 40.0], [42.0, 10.0, 56.0, 40.0]];
+
+    #[test]
+    fn a_digit_of_a_number_is_one_framed_alone_the_right_way_round() {
+        // Its own box, and one a pixel larger all round (IoU 14·30 / 16·32 = 0.82).
+        assert_eq!(number_label(&DIGITS[1], true, &DIGITS), Some(true));
+        assert_eq!(number_label(&[25.0, 9.0, 41.0, 41.0], true, &DIGITS), Some(true));
+        // Dark ink read as light strokes is clutter, however well framed.
+        assert_eq!(number_label(&DIGITS[1], false, &DIGITS), Some(false));
+    }
+
+    #[test]
+    fn two_digits_in_one_box_and_a_box_beside_them_are_clutter() {
+        // The first two merged: IoU with each 420 / 900 = 0.47, under the digit threshold, but
+        // it holds both.
+        assert_eq!(number_label(&[10.0, 10.0, 40.0, 40.0], true, &DIGITS), Some(false));
+        // Far from every digit.
+        assert_eq!(number_label(&[100.0, 10.0, 114.0, 40.0], true, &DIGITS), Some(false));
+    }
+
+    #[test]
+    fn half_a_digit_is_left_out() {
+        // The top 12 of a digit's 30 rows: IoU 0.4, between the two thresholds, holding none.
+        assert_eq!(number_label(&[26.0, 10.0, 40.0, 22.0], true, &DIGITS), None);
+    }
 }

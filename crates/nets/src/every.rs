@@ -128,6 +128,18 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
     Ok(Every { digits: Vec::new(), candidates: read, truncated })
 }
 
+/// The candidates [`trace_every`] gives the verifier, every way round `polarity` allows (an
+/// image without ink has none): for training a verifier on the crops it will see.
+pub fn every_candidates(image: &Gray, polarity: crate::Polarity, every: &EveryOptions) -> Result<Vec<Candidate>, Error> {
+    every.check()?;
+    let mut all = Vec::new();
+    for inverted in ways(image, polarity) {
+        let view = if inverted { inverted_copy(image) } else { image.clone() };
+        all.extend(candidates(&view, inverted, every)?.0);
+    }
+    Ok(all)
+}
+
 /// The locator's candidates one way round: each piece alone, pieces merged within
 /// [`EveryOptions::merge_gap`], and the locator's usual merges, each box once, none under
 /// [`EveryOptions::min_size`]; and whether the locator had more than it was asked for.
