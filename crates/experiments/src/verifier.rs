@@ -313,7 +313,7 @@ const NUMBER_SEED: u64 = 404;
 /// Whether a candidate at `bbox` in a number photo frames one of its digits (`Some(true)`: the
 /// boxes' IoU ≥ [`DIGIT_IOU`]), is clutter (`Some(false)`: IoU under [`CLUTTER_IOU`] with every
 /// digit, or most of two digits inside it, or the wrong way round), or is in between.
-fn number_label(bbox: &[f64; 4], inverted: bool, digits: &[[f64; 4]]) -> Option<bool> {
+pub fn number_label(bbox: &[f64; 4], inverted: bool, digits: &[[f64; 4]]) -> Option<bool> {
     let best = digits.iter().map(|t| crate::numbers::iou(bbox, t)).fold(0.0, f64::max);
     let holds = digits.iter().filter(|t| nets::overlap(bbox, t) > 0.6 && area(t) <= area(bbox)).count();
     if !inverted || best < CLUTTER_IOU || holds >= 2 {
@@ -491,36 +491,4 @@ fn markdown(r: &Results) -> String {
         );
     }
     md
-}
-
-#[cfg(test)]
-mod tests {
-    use super::number_label;
-
-    /// Three digits of a number, 14 × 30 px each, 2 px apart.
-    const DIGITS: [[f64; 4]; 3] = [[10.0, 10.0, 24.0, 40.0], [26.0, 10.0, 40.0, 40.0], [42.0, 10.0, 56.0, 40.0]];
-
-    #[test]
-    fn a_digit_of_a_number_is_one_framed_alone_the_right_way_round() {
-        // Its own box, and one a pixel larger all round (IoU 14·30 / 16·32 = 0.82).
-        assert_eq!(number_label(&DIGITS[1], true, &DIGITS), Some(true));
-        assert_eq!(number_label(&[25.0, 9.0, 41.0, 41.0], true, &DIGITS), Some(true));
-        // Dark ink read as light strokes is clutter, however well framed.
-        assert_eq!(number_label(&DIGITS[1], false, &DIGITS), Some(false));
-    }
-
-    #[test]
-    fn two_digits_in_one_box_and_a_box_beside_them_are_clutter() {
-        // The first two merged: IoU with each 420 / 900 = 0.47, under the digit threshold, but
-        // it holds both.
-        assert_eq!(number_label(&[10.0, 10.0, 40.0, 40.0], true, &DIGITS), Some(false));
-        // Far from every digit.
-        assert_eq!(number_label(&[100.0, 10.0, 114.0, 40.0], true, &DIGITS), Some(false));
-    }
-
-    #[test]
-    fn half_a_digit_is_left_out() {
-        // The top 12 of a digit's 30 rows: IoU 0.4, between the two thresholds, holding none.
-        assert_eq!(number_label(&[26.0, 10.0, 40.0, 22.0], true, &DIGITS), None);
-    }
 }

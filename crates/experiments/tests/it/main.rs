@@ -9,3 +9,4 @@ mod reproduce_tables;
 mod scenes;
 mod ship;
 mod ten_digits;
+mod verifier;
