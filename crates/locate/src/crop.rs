@@ -66,22 +66,72 @@ impl Crop {
     }
 
     /// [`Crop::sample`] with the value of parts outside the image given.
+    ///
+    /// Each sample is [`Gray::bilinear`] at [`Crop::to_image`] of its grid point, to the last
+    /// bit; since a sample's x and y are independent, the floors, clamps and weights of both
+    /// axes are computed once per column and row of samples (`Axis`) instead of per sample: the
+    /// crops of the window search are most of `predict`'s time.
     pub fn sample_over(&self, img: &Gray, n: usize, outside: f32) -> Gray {
         let cell = self.side / n as f64;
         let sub = (cell.ceil() as usize + 1).clamp(2, 16);
+        let xs = Axis::new(self, 0, n, sub, img.width);
+        let ys = Axis::new(self, 1, n, sub, img.height);
         let mut out = Gray::new(n, n, 0.0);
         for gy in 0..n {
             for gx in 0..n {
                 let mut acc = 0.0;
-                for sy in 0..sub {
-                    for sx in 0..sub {
-                        let u = [gx as f64 + (sx as f64 + 0.5) / sub as f64, gy as f64 + (sy as f64 + 0.5) / sub as f64];
-                        acc += img.bilinear(self.to_image(u, n), outside);
+                for y in &ys.taps[gy * sub..(gy + 1) * sub] {
+                    for x in &xs.taps[gx * sub..(gx + 1) * sub] {
+                        acc += match (x, y) {
+                            (Some(x), Some(y)) => {
+                                let at = |xi: usize, yi: usize| img.data[yi * img.width + xi] as f64;
+                                let top = at(x.lo, y.lo) * (1.0 - x.a) + at(x.hi, y.lo) * x.a;
+                                let bottom = at(x.lo, y.hi) * (1.0 - x.a) + at(x.hi, y.hi) * x.a;
+                                top * (1.0 - y.a) + bottom * y.a
+                            }
+                            _ => outside as f64,
+                        };
                     }
                 }
                 out.set(gx, gy, (acc / (sub * sub) as f64) as f32);
             }
         }
         out
+    }
+}
+
+/// One sample's coordinate on one axis, as [`Gray::bilinear`] takes it apart: the two pixels
+/// it lies between (clamped to the image) and the weight of the second.
+#[derive(Clone, Copy)]
+struct Tap {
+    lo: usize,
+    hi: usize,
+    a: f64,
+}
+
+/// The taps of every sample of one axis of [`Crop::sample_over`], cell after cell (`None`
+/// outside the image).
+struct Axis {
+    taps: Vec<Option<Tap>>,
+}
+
+impl Axis {
+    fn new(crop: &Crop, axis: usize, n: usize, sub: usize, len: usize) -> Axis {
+        let k = crop.side / n as f64;
+        let taps = (0..n * sub)
+            .map(|i| {
+                let u = (i / sub) as f64 + ((i % sub) as f64 + 0.5) / sub as f64;
+                let p = crop.origin[axis] + k * u;
+                // The same tests and arithmetic as `Gray::bilinear`, one axis at a time.
+                if !(p >= 0.0 && p <= len as f64) {
+                    return None;
+                }
+                let f = p - 0.5;
+                let lo = f.floor();
+                let clamp = |v: f64| v.clamp(0.0, len as f64 - 1.0) as usize;
+                Some(Tap { lo: clamp(lo), hi: clamp(lo + 1.0), a: f - lo })
+            })
+            .collect();
+        Axis { taps }
     }
 }

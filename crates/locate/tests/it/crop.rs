@@ -3,7 +3,38 @@
 use locate::{Crop, DIGIT_FILL, Found, Gray};
 use proptest::prelude::*;
 
+/// `Crop::sample_over` as its definition reads: each cell the mean of a regular sub-grid of
+/// `Gray::bilinear` samples at `Crop::to_image`, one point at a time.
+fn sample_by_definition(crop: &Crop, img: &Gray, n: usize, outside: f32) -> Gray {
+    let sub = ((crop.side / n as f64).ceil() as usize + 1).clamp(2, 16);
+    let mut out = Gray::new(n, n, 0.0);
+    for gy in 0..n {
+        for gx in 0..n {
+            let mut acc = 0.0;
+            for sy in 0..sub {
+                for sx in 0..sub {
+                    let u = [gx as f64 + (sx as f64 + 0.5) / sub as f64, gy as f64 + (sy as f64 + 0.5) / sub as f64];
+                    acc += img.bilinear(crop.to_image(u, n), outside);
+                }
+            }
+            out.set(gx, gy, (acc / (sub * sub) as f64) as f32);
+        }
+    }
+    out
+}
+
 proptest! {
+    #[test]
+    fn sampling_is_bilinear_point_by_point_to_the_last_bit(ox in -40.0..60.0f64, oy in -40.0..60.0f64, side in 2.0..160.0f64, n in 4usize..48, w in 1usize..70, h in 1usize..70, seed in 0u32..1000) {
+        let mut img = Gray::new(w, h, 0.0);
+        for (i, v) in img.data.iter_mut().enumerate() {
+            *v = ((i as u32).wrapping_mul(2_654_435_761).wrapping_add(seed.wrapping_mul(40_503)) % 1000) as f32 / 999.0;
+        }
+        let crop = Crop { origin: [ox, oy], side };
+        let (fast, slow) = (crop.sample_over(&img, n, 0.25), sample_by_definition(&crop, &img, n, 0.25));
+        prop_assert!(fast.data.iter().zip(&slow.data).all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+
     #[test]
     fn to_grid_inverts_to_image(ox in -50.0..50.0f64, oy in -50.0..50.0f64, side in 1.0..500.0f64, px in -10.0..50.0f64, py in -10.0..50.0f64) {
         let crop = Crop { origin: [ox, oy], side };
