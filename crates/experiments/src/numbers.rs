@@ -52,6 +52,25 @@ struct Report {
     rows: Vec<Photo>,
 }
 
+/// `photos` number photos by the training writers of the pen recordings in `dir` (the strings
+/// drawn from `seed`, photo i from `seed · 1000 + i`), each handed to `each` on every core; its
+/// results in photo order. What the reader and the verifier learn from (`run` draws its own,
+/// by held-out writers, with other seeds).
+pub(crate) fn training_photos<T: Send>(
+    dir: &Path,
+    photos: usize,
+    seed: u64,
+    each: impl Fn(&NumberPhoto) -> anyhow::Result<T> + Sync,
+) -> anyhow::Result<Vec<T>> {
+    use rayon::prelude::*;
+    let recordings = crate::pen::read(dir)?;
+    strings(&recordings, WriterPart::Train, photos, seed)
+        .par_iter()
+        .enumerate()
+        .map(|(i, digits)| each(&number_photo(digits, &NumberOptions { seed: seed * 1000 + i as u64, ..NumberOptions::default() })?))
+        .collect()
+}
+
 /// Intersection over union of two boxes.
 pub(crate) fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
     let area = |b: &[f64; 4]| (b[2] - b[0]).max(0.0) * (b[3] - b[1]).max(0.0);

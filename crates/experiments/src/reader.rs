@@ -116,17 +116,9 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
 
 /// Adds the digits of `photos` number photos by the training writers of `dir` to `set`.
 fn number_crops(dir: &Path, photos: usize, set: &mut Labelled) -> anyhow::Result<()> {
-    use rayon::prelude::*;
-    let recordings = crate::pen::read(dir)?;
-    let strings = synth::numbers::strings(&recordings, synth::pen::WriterPart::Train, photos, NUMBER_SEED);
-    let crops: Vec<Vec<(Vec<f32>, u8)>> = strings
-        .par_iter()
-        .enumerate()
-        .map(|(i, digits)| -> anyhow::Result<Vec<(Vec<f32>, u8)>> {
-            let photo = synth::numbers::number_photo(digits, &synth::numbers::NumberOptions { seed: NUMBER_SEED * 1000 + i as u64, ..Default::default() })?;
-            Ok(photo.digits.iter().map(|d| (nets::candidate_at(&photo.image, d.bbox, true).grid.data, d.label)).collect())
-        })
-        .collect::<anyhow::Result<_>>()?;
+    let crops: Vec<Vec<(Vec<f32>, u8)>> = crate::numbers::training_photos(dir, photos, NUMBER_SEED, |photo| {
+        Ok(photo.digits.iter().map(|d| (nets::candidate_at(&photo.image, d.bbox, true).grid.data, d.label)).collect())
+    })?;
     for (image, digit) in crops.into_iter().flatten() {
         set.push(&image, digit)?;
     }

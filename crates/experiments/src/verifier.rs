@@ -332,19 +332,12 @@ fn area(b: &[f64; 4]) -> f64 {
 /// Adds the labelled candidates of `photos` number photos by the training writers of `dir`,
 /// every tenth photo to `held`.
 fn number_examples(dir: &Path, photos: usize, train: &mut Examples, held: &mut Examples) -> anyhow::Result<()> {
-    let recordings = crate::pen::read(dir)?;
-    let strings = synth::numbers::strings(&recordings, synth::pen::WriterPart::Train, photos, NUMBER_SEED);
     let every = nets::EveryOptions::default();
-    let per_photo: Vec<Vec<(Vec<f32>, bool)>> = strings
-        .par_iter()
-        .enumerate()
-        .map(|(i, digits)| -> anyhow::Result<Vec<(Vec<f32>, bool)>> {
-            let photo = synth::numbers::number_photo(digits, &synth::numbers::NumberOptions { seed: NUMBER_SEED * 1000 + i as u64, ..Default::default() })?;
-            let truth: Vec<[f64; 4]> = photo.digits.iter().map(|d| d.bbox).collect();
-            let cands = nets::every_candidates(&photo.image, Polarity::Auto, &every)?;
-            Ok(cands.into_iter().filter_map(|c| number_label(&c.found.bbox, c.inverted, &truth).map(|l| (c.grid.data, l))).collect())
-        })
-        .collect::<anyhow::Result<_>>()?;
+    let per_photo: Vec<Vec<(Vec<f32>, bool)>> = crate::numbers::training_photos(dir, photos, NUMBER_SEED, |photo| {
+        let truth: Vec<[f64; 4]> = photo.digits.iter().map(|d| d.bbox).collect();
+        let cands = nets::every_candidates(&photo.image, Polarity::Auto, &every)?;
+        Ok(cands.into_iter().filter_map(|c| number_label(&c.found.bbox, c.inverted, &truth).map(|l| (c.grid.data, l))).collect())
+    })?;
     for (i, crops) in per_photo.into_iter().enumerate() {
         for (image, l) in crops {
             if i % 10 == 0 { &mut *held } else { &mut *train }.push(&image, l)?;
