@@ -135,7 +135,7 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
         }
         let snap = (!args.no_snap).then(nets::SnapOptions::default);
         return if args.real {
-            crate::real::run(&model, &dir, &args.results, &args.digits, args.part, snap)
+            crate::real::run(&im2path::Predictor::from_model(model, dir.display().to_string()), &dir, &args.results, &args.digits, args.part, snap)
         } else {
             crate::scenes::run(&model, &dir, &args.results, args.part, snap)
         };

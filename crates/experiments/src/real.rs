@@ -4,8 +4,9 @@
 //! digits (`data/mnist-check/digits.png`, 50 per class) pasted at random places onto crops of
 //! real photos (`data/photos/`), as light strokes at 40, 80 and 200 px, a large digit
 //! (100 px) in a 200 px photo, and as dark ink on a lit sheet of paper in a 320 px photo,
-//! JPEG-compressed. Each image goes through the same loading, polarity detection and
-//! [`nets::trace`] as `predict`. A real digit has no true path, so the path is measured
+//! JPEG-compressed. Each image is read as `predict` reads it ([`im2path::Predictor::read`]:
+//! polarity decided per image, every digit found; an image read as several digits gives all
+//! their strokes, one read as none is lost). A real digit has no true path, so the path is measured
 //! against its ink (the pasted digit's own pixels of value ≥ 0.5, in image pixels):
 //! precision = mean distance from path points to the nearest ink pixel centre, coverage =
 //! mean distance from ink pixel centres to the nearest path point.
@@ -63,19 +64,21 @@ struct Measured {
     coverage_floor_px: f64,
     /// `nets::Traced::agreement`, the confidence `predict` reports.
     agreement: f64,
-    /// `nets::Traced::doubtful`: `predict` warns that the digit was probably not found.
+    /// `predict` read no digit, or warns of one it read (`nets::Traced::doubtful`).
     doubtful: bool,
+    /// How many digits `predict` read in the image (one is right; none is lost).
+    digits_read: usize,
 }
 
 /// A path whose precision, or coverage above its floor, is worse than this (px) missed the
-/// digit.
+/// digit (and so did an image `predict` read no digit in).
 const LOST_PX: f64 = 4.0;
 
 /// Builds the check set, traces it with `model` and writes `real_handwriting.{json,md,png}`
 /// into `results`.
 /// Measures `model` on every subset, tracing as `predict` does (`snap`: see
 /// `nets::TraceOptions::snap`), and writes the results files into `results`.
-pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8], part: Part, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
+pub fn run(predictor: &im2path::Predictor, model_dir: &Path, results: &Path, digits: &[u8], part: Part, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
     anyhow::ensure!(!digits.is_empty() && digits.iter().all(|&d| d <= 9), "the digits checked: give digits 0 to 9, not {digits:?}");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mnist = read_gray(&root.join("data/mnist-check/digits.png"))?;
@@ -94,17 +97,28 @@ pub fn run(model: &Model, model_dir: &Path, results: &Path, digits: &[u8], part:
                 (d, k, img, ink)
             })
             .collect();
-        let traced: Vec<anyhow::Result<(f64, f64, f64, f64, bool, ImagePanel)>> = {
+        let traced: Vec<anyhow::Result<(f64, f64, f64, Read, ImagePanel)>> = {
             use rayon::prelude::*;
-            jobs.par_iter().map(|(d, k, img, ink)| measure(model, img, ink, &format!("{} · {d} #{k}", subset.name), snap)).collect()
+            jobs.par_iter().map(|(d, k, img, ink)| measure(predictor, img, ink, &format!("{} · {d} #{k}", subset.name), snap)).collect()
         };
         for ((d, k, _, _), r) in jobs.iter().zip(traced) {
-            let (precision_px, coverage_px, coverage_floor_px, agreement, doubtful, panel) = r?;
-            measured.push(Measured { subset: subset.name, digit: *d, example: *k, precision_px, coverage_px, coverage_floor_px, agreement, doubtful });
+            let (precision_px, coverage_px, coverage_floor_px, read, panel) = r?;
+            let Read { agreement, doubtful, digits_read, .. } = read;
+            measured.push(Measured {
+                subset: subset.name,
+                digit: *d,
+                example: *k,
+                precision_px,
+                coverage_px,
+                coverage_floor_px,
+                agreement,
+                doubtful,
+                digits_read,
+            });
             examples.push((subset, precision_px.max(coverage_px), panel));
         }
     }
-    write_results(model, model_dir, results, &measured, examples, digits, part, snap.is_some())
+    write_results(predictor.model(), model_dir, results, &measured, examples, digits, part, snap.is_some())
 }
 
 /// The two parts of the check, apart in everything they are made of: the MNIST examples (the
@@ -140,27 +154,50 @@ impl Split {
     }
 }
 
-/// Traces one image as `predict` does (polarity decided by `nets::trace`) and measures it against `ink`.
+/// What one image gave: its path (every digit `predict` read, their strokes one after
+/// another), the first digit's agreement, whether `predict` warns (it read no digit, or the
+/// verifier doubts one it read) and how many digits it read.
+struct Read {
+    path: Vec<[f64; 2]>,
+    agreement: f64,
+    doubtful: bool,
+    digits_read: usize,
+}
+
+/// Reads one image as `predict` reads it ([`im2path::Predictor::read`]: every digit found,
+/// polarity decided per image). Where it reads none, the path is the single-digit search's
+/// (what `predict` would have drawn before it gave up), and [`Read::digits_read`] is 0.
+fn read(predictor: &im2path::Predictor, img: &Gray, snap: Option<nets::SnapOptions>) -> anyhow::Result<Read> {
+    let predict = im2path::PredictOptions { snap, ..im2path::PredictOptions::default() };
+    let reading = predictor.read(img, &im2path::ReadOptions { predict: predict.clone(), ..im2path::ReadOptions::default() })?;
+    let digits_read = reading.digits.len();
+    let digits = if digits_read == 0 { vec![predictor.predict(img, &predict)?] } else { reading.digits };
+    let path = digits.iter().flat_map(|d| robot::plot::xy_points(&d.path_px)).collect();
+    let agreement = digits[0].traced.agreement.unwrap_or(f64::NAN);
+    let doubtful = digits_read == 0 || digits.iter().any(|d| d.traced.doubtful());
+    Ok(Read { path, agreement, doubtful, digits_read })
+}
+
+/// Reads one image ([`read`]) and measures it against `ink`.
 fn measure(
-    model: &Model,
+    predictor: &im2path::Predictor,
     img: &Gray,
     ink: &[[f64; 2]],
     title: &str,
     snap: Option<nets::SnapOptions>,
-) -> anyhow::Result<(f64, f64, f64, f64, bool, ImagePanel)> {
-    let traced = nets::trace(model, img, &nets::TraceOptions { snap, ..Default::default() }).with_context(|| title.to_string())?;
-    let path = robot::plot::xy_points(&traced.path);
-    let (precision, coverage) = precision_coverage(&path, ink)?;
+) -> anyhow::Result<(f64, f64, f64, Read, ImagePanel)> {
+    let r = read(predictor, img, snap).with_context(|| title.to_string())?;
+    let (precision, coverage) = precision_coverage(&r.path, ink)?;
     let pixels = img.data.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
     let panel = ImagePanel {
         title: format!("{title}: {precision:.2} / {coverage:.2} px"),
         width: img.width,
         height: img.height,
         pixels,
-        curves: vec![Curve { label: "path".into(), points: path, color: (214, 39, 40), mark_start: true }],
+        curves: vec![Curve { label: "path".into(), points: r.path.clone(), color: (214, 39, 40), mark_start: true }],
     };
     let (_, floor) = precision_coverage(&locate::skeleton(ink), ink)?;
-    Ok((precision, coverage, floor, traced.agreement.unwrap_or(f64::NAN), traced.doubtful(), panel))
+    Ok((precision, coverage, floor, r, panel))
 }
 
 /// Mean distance from `path` to the nearest of `ink`, and from `ink` to the nearest of `path`.
@@ -295,7 +332,7 @@ fn figures(of: &[&Measured]) -> Figures {
         v.sort_by(f64::total_cmp);
         v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
     };
-    let lost = |m: &Measured| m.precision_px > LOST_PX || m.coverage_px - m.coverage_floor_px > LOST_PX;
+    let lost = |m: &Measured| m.digits_read == 0 || m.precision_px > LOST_PX || m.coverage_px - m.coverage_floor_px > LOST_PX;
     let flagged = |m: &Measured| m.doubtful;
     Figures {
         n: of.len(),
@@ -395,8 +432,8 @@ fn write_results(
         if snapped { SNAPPED } else { UNSNAPPED }
     );
     md += &format!(
-        "Median: half the images do better. Coverage floor: the coverage of the ink's own centreline (Zhang–Suen thinning), the best any path can do, as wide strokes lie far from every centreline. Lost: paths whose precision, or coverage above its floor, is worse than {LOST_PX} px (the digit missed). Flagged: images `predict` warns about (`nets::Traced::doubtful`: {}), and of those how many were lost.\n\n",
-        if model.verifier.is_some() { "the verifier takes no candidate for a digit".to_string() } else { format!("agreement under {}", nets::LOW_AGREEMENT) }
+        "Median: half the images do better. Coverage floor: the coverage of the ink's own centreline (Zhang–Suen thinning), the best any path can do, as wide strokes lie far from every centreline. Each image is read as `predict` reads it (`im2path::Predictor::read`): an image read as several digits is measured on all their strokes, and one read as no digit is lost (its precision and coverage are those of the single-digit search's path). Lost: paths whose precision, or coverage above its floor, is worse than {LOST_PX} px (the digit missed), and images read as no digit. Flagged: images `predict` warns about (no digit read, or a digit with `nets::Traced::doubtful`: {}), and of those how many were lost.\n\n",
+        if model.verifier.is_some() { "the verifier takes no candidate for it".to_string() } else { format!("agreement under {}", nets::LOW_AGREEMENT) }
     );
     md += "| subset | image px | digit px | ink | n | precision px | coverage px | worst digit px | median precision / coverage px | coverage floor px | lost | flagged (lost) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let mut subsets = Vec::new();

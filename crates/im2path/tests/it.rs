@@ -261,3 +261,36 @@ fn a_card_of_another_format_or_a_later_version_is_refused_naming_the_file() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A dark ring on a small lit sheet inside a dark photo whose light bars run off the frame at
+/// its bottom, with the photo showing right above the sheet: the ring is read, alone and dark
+/// ink. (The light bars are pieces the frame cuts; the photo above the sheet once made the
+/// ring "a word inside a page of text"; and the light way round, guessed first, once won by
+/// having any digit at all.)
+#[test]
+fn a_ring_on_a_small_sheet_in_a_busy_photo_is_read_alone_and_dark() {
+    let (w, h) = (200usize, 200usize);
+    let (cx, cy, a, b) = (100.0f64, 62.0f64, 9.0f64, 13.0f64);
+    let ring = |x: f64, y: f64| ((((x - cx) / a).powi(2) + ((y - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b) < 1.3;
+    let sheet = |x: f64, y: f64| (70.0..130.0).contains(&x) && (46.0..100.0).contains(&y);
+    let bar = |x: f64, y: f64| y > 150.0 && ((30.0..36.0).contains(&x) || (150.0..157.0).contains(&x));
+    let data: Vec<f32> = (0..w * h)
+        .map(|i| ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5))
+        .map(|(x, y)| match () {
+            _ if sheet(x, y) && ring(x, y) => 0.12,
+            _ if sheet(x, y) => 0.9 - 0.1 * (x - 70.0) / 60.0,
+            _ if bar(x, y) => 0.95,
+            _ => 0.2 + 0.05 * ((x * 0.3).sin() * (y * 0.2).cos()),
+        } as f32)
+        .collect();
+    let image = locate::Gray { width: w, height: h, data };
+    let predictor = Predictor::load(None).unwrap();
+    let reading = predictor.read(&image, &im2path::ReadOptions::default()).unwrap();
+    assert_eq!(reading.digits.len(), 1, "one ring, one digit");
+    let d = &reading.digits[0];
+    assert_eq!(d.traced.ink, nets::Ink::DarkInk);
+    let path = &d.path_px;
+    let worst =
+        (0..path.nrows()).map(|i| ((((path[(i, 0)] - cx) / a).powi(2) + ((path[(i, 1)] - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b)).fold(0.0, f64::max);
+    assert!(worst < 2.0, "the ring is traced {worst:.2} px off");
+}

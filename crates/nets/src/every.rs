@@ -95,6 +95,10 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
     }
     let solver = Solver::new(model.dmp.clone())?;
     let (mut read, mut truncated) = (0, false);
+    // Each way round the image allows, its digits; the way whose best digit the verifier
+    // takes most surely for one is read. (The first way with any digit was read before: a
+    // sheet of dark ink inside a photo guessed light-on-dark gave the photo's clutter.)
+    let mut best: Option<(f64, Vec<Candidate>)> = None;
     for inverted in ways(image, opts.polarity) {
         let view = if inverted { inverted_copy(image) } else { image.clone() };
         let (candidates, cut_short) = candidates(&view, inverted, every)?;
@@ -107,25 +111,26 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
         let stacked: Vec<f32> = candidates.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
         let logits = verifier.logits(&Tensor::from_vec(stacked, (candidates.len(), 1, n, n), &Device::Cpu)?)?;
         let kept = distinct(&view, &candidates, &logits, every);
-        if kept.is_empty() {
-            continue;
+        let Some(top) = kept.iter().map(|&i| logits[i]).reduce(f64::max) else { continue };
+        if best.as_ref().is_none_or(|(b, _)| top > *b) {
+            best = Some((top, kept.into_iter().map(|i| candidates[i].clone()).collect()));
         }
-        let kept: Vec<Candidate> = kept.into_iter().map(|i| candidates[i].clone()).collect();
-        let labels = match &model.reader {
-            Some(r) => {
-                let stacked: Vec<f32> = kept.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
-                r.read(&Tensor::from_vec(stacked, (kept.len(), 1, n, n), &Device::Cpu)?)?.into_iter().map(Some).collect()
-            }
-            None => vec![None; kept.len()],
-        };
-        let scored: Vec<Scored> = score(model, &solver, kept, opts.points)?;
-        let traced: Vec<Traced> = scored.into_par_iter().map(|s| finish(model, &solver, image, s, opts)).collect::<Result<_, _>>()?;
-        let boxes: Vec<[f64; 4]> = traced.iter().map(|t| t.found.as_ref().map_or([0.0; 4], |f| f.bbox)).collect();
-        let mut digits: Vec<Option<EveryDigit>> = traced.into_iter().zip(labels).map(|(traced, label)| Some(EveryDigit { traced, label })).collect();
-        let digits = locate::reading_order(&boxes).into_iter().filter_map(|i| digits[i].take()).collect();
-        return Ok(Every { digits, candidates: read, truncated });
     }
-    Ok(Every { digits: Vec::new(), candidates: read, truncated })
+    let Some((_, kept)) = best else { return Ok(Every { digits: Vec::new(), candidates: read, truncated }) };
+    let n = synth::PATCH;
+    let labels = match &model.reader {
+        Some(r) => {
+            let stacked: Vec<f32> = kept.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
+            r.read(&Tensor::from_vec(stacked, (kept.len(), 1, n, n), &Device::Cpu)?)?.into_iter().map(Some).collect()
+        }
+        None => vec![None; kept.len()],
+    };
+    let scored: Vec<Scored> = score(model, &solver, kept, opts.points)?;
+    let traced: Vec<Traced> = scored.into_par_iter().map(|s| finish(model, &solver, image, s, opts)).collect::<Result<_, _>>()?;
+    let boxes: Vec<[f64; 4]> = traced.iter().map(|t| t.found.as_ref().map_or([0.0; 4], |f| f.bbox)).collect();
+    let mut digits: Vec<Option<EveryDigit>> = traced.into_iter().zip(labels).map(|(traced, label)| Some(EveryDigit { traced, label })).collect();
+    let digits = locate::reading_order(&boxes).into_iter().filter_map(|i| digits[i].take()).collect();
+    Ok(Every { digits, candidates: read, truncated })
 }
 
 /// The candidates [`trace_every`] gives the verifier, every way round `polarity` allows (an
@@ -176,11 +181,24 @@ fn candidates(view: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<
 /// box around two or more accepted smaller ones (neighbouring digits merged), from the most
 /// digit-like down, each overlapping every better kept one by at most
 /// [`EveryOptions::same_digit`] of the smaller box; at most [`EveryOptions::max_digits`]. Of
-/// several, those under [`SMALL_BESIDE`] of the tallest one's height are dropped (a speck or
-/// a word of small print beside a number's digits), and so are those with ink close above or
-/// below them ([`crowded`], more than [`CROWDED`]: a word inside a page of text).
+/// several, those under [`SMALL_BESIDE`] of the most digit-like one's height, or over its
+/// inverse, are dropped (a speck or a word of small print beside a number's digits, a large
+/// piece of clutter). Pieces the image's edge cuts ([`EDGE`]) are left out first, unless
+/// every accepted piece is cut. (A rule that dropped pieces with ink close above or below, a
+/// word inside a page of text, went when the verifier learned from number photos: on the
+/// tuning writers of `eval --numbers` it then only dropped digits, and on the tuning part of
+/// `eval --real` it dropped digits on a small sheet whose photo showed above or below them.)
 fn distinct(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &EveryOptions) -> Vec<usize> {
-    let accepted: Vec<usize> = (0..candidates.len()).filter(|&i| logits[i] >= 0.0).collect();
+    let mut accepted: Vec<usize> = (0..candidates.len()).filter(|&i| logits[i] >= 0.0).collect();
+    // A piece the image's frame cuts is not a whole digit (a photo's clutter runs off its
+    // edges; a number is framed inside): kept only where every accepted piece is cut.
+    let cut_off = |i: usize| {
+        let [x0, y0, x1, y1] = candidates[i].found.bbox;
+        x0 < EDGE || y0 < EDGE || x1 > view.width as f64 - EDGE || y1 > view.height as f64 - EDGE
+    };
+    if accepted.iter().any(|&i| !cut_off(i)) {
+        accepted.retain(|&i| !cut_off(i));
+    }
     let area = |b: &[f64; 4]| (b[2] - b[0]) * (b[3] - b[1]);
     let holds_two = |i: usize| {
         let b = &candidates[i].found.bbox;
@@ -202,10 +220,14 @@ fn distinct(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &Every
             kept.push(i);
         }
     }
+    // Heights against the most digit-like one's (a large piece of clutter the verifier takes
+    // barely must not make the digits beside it small print).
     let height = |i: usize| candidates[i].found.bbox[3] - candidates[i].found.bbox[1];
-    let tallest = kept.iter().map(|&i| height(i)).fold(0.0, f64::max);
-    kept.retain(|&i| height(i) >= SMALL_BESIDE * tallest);
-    kept.retain(|&i| crowded(view, &candidates[i].found.bbox) <= CROWDED);
+    if let Some(&first) = kept.first() {
+        let h = height(first);
+        kept.retain(|&i| (SMALL_BESIDE * h..=h / SMALL_BESIDE).contains(&height(i)));
+    }
+    let kept = lines(candidates, kept);
     join_lines(candidates, logits, every, kept)
 }
 
@@ -220,15 +242,7 @@ fn join_lines(candidates: &[Candidate], logits: &[f64], every: &EveryOptions, mu
     let mut doubted: Vec<usize> = (0..candidates.len()).filter(|&i| (IN_LINE_LOGIT..0.0).contains(&logits[i])).collect();
     doubted.sort_by(|&a, &c| logits[c].total_cmp(&logits[a]));
     loop {
-        let beside = |i: usize| {
-            let (bi, hi) = (b(i), b(i)[3] - b(i)[1]);
-            kept.iter().any(|&k| {
-                let (bk, hk) = (b(k), b(k)[3] - b(k)[1]);
-                let gap = (bi[0] - bk[2]).max(bk[0] - bi[2]).max(0.0);
-                let dy = ((bi[1] + bi[3]) - (bk[1] + bk[3])).abs() / 2.0;
-                (0.7..=1.4).contains(&(hi / hk)) && gap <= 1.5 * hk && dy <= hk / 3.0
-            })
-        };
+        let beside = |i: usize| kept.iter().any(|&k| in_line(&b(i), &b(k)));
         let fits = |i: usize| kept.len() < every.max_digits && kept.iter().all(|&k| overlap(&b(k), &b(i)) <= every.same_digit) && beside(i);
         let Some(pos) = doubted.iter().position(|&i| fits(i)) else { break };
         kept.push(doubted.remove(pos));
@@ -236,49 +250,57 @@ fn join_lines(candidates: &[Candidate], logits: &[f64], every: &EveryOptions, mu
     kept
 }
 
+/// Whether a box `a` sits in a line beside `k`: its height 0.7–1.4 of `k`'s, at most 1.5 of
+/// `k`'s heights apart, its centre within a third of that height of `k`'s centre's height.
+fn in_line(a: &[f64; 4], k: &[f64; 4]) -> bool {
+    in_line_within(a, k, (0.7, 1.4), 1.5, 1.0 / 3.0)
+}
+
+/// [`in_line`] with its limits: the range of `a`'s height over `k`'s, the most gap and
+/// centre-height difference, in `k`'s heights.
+fn in_line_within(a: &[f64; 4], k: &[f64; 4], ratio: (f64, f64), gap_heights: f64, dy_heights: f64) -> bool {
+    let (ha, hk) = (a[3] - a[1], k[3] - k[1]);
+    let gap = (a[0] - k[2]).max(k[0] - a[2]).max(0.0);
+    let dy = ((a[1] + a[3]) - (k[1] + k[3])).abs() / 2.0;
+    (ratio.0..=ratio.1).contains(&(ha / hk)) && gap <= gap_heights * hk && dy <= dy_heights * hk
+}
+
+/// The kept candidates (`kept`, most digit-like first) grouped into lines ([`in_line`] with a
+/// neighbour, transitively): the line of the most digit-like one stands, and any other line
+/// of two or more. A lone piece away from the digits is clutter (a photo's texture the
+/// verifier takes for a digit beside a single digit); a number is written in lines.
+fn lines(candidates: &[Candidate], kept: Vec<usize>) -> Vec<usize> {
+    let b = |i: usize| candidates[kept[i]].found.bbox;
+    let near = |a: &[f64; 4], k: &[f64; 4]| in_line_within(a, k, LINE_RATIO, LINE_GAP, LINE_DY);
+    let mut line: Vec<usize> = (0..kept.len()).collect();
+    // Union by relabelling: small sets (at most `max_digits`), so quadratic is fine.
+    for i in 0..kept.len() {
+        for j in 0..i {
+            if line[i] != line[j] && (near(&b(i), &b(j)) || near(&b(j), &b(i))) {
+                let (from, to) = (line[i], line[j]);
+                line.iter_mut().filter(|l| **l == from).for_each(|l| *l = to);
+            }
+        }
+    }
+    let size = |l: usize| line.iter().filter(|&&m| m == l).count();
+    (0..kept.len()).filter(|&i| i == 0 || line[i] == line[0] || size(line[i]) >= 2).map(|i| kept[i]).collect()
+}
+
+/// See [`lines`]: the least height ratio, the most gap and the most centre-height difference
+/// (in the neighbour's heights) of two digits of one line.
+const LINE_RATIO: (f64, f64) = (0.5, 2.0);
+const LINE_GAP: f64 = 3.0;
+const LINE_DY: f64 = 0.5;
+
 /// See [`join_lines`]: the least verifier logit of a doubted candidate taken for a digit
 /// because it sits in a line of digits.
 const IN_LINE_LOGIT: f64 = -8.0;
 
-/// The share of ink in the bands above and below `bbox` (each from 0.1 to [`CROWD_REACH`] of
-/// its height away, as wide as it), in `view` (light ink): near 0 for a number's digit on a
-/// sheet, more for a word inside a page of text. Ink is what lies above the midpoint of the
-/// box's median (its paper) and its brightest 1 %.
-fn crowded(view: &Gray, bbox: &[f64; 4]) -> f64 {
-    let [x0, y0, x1, y1] = *bbox;
-    let h = y1 - y0;
-    let clip = |v: f64, n: usize| (v.max(0.0) as usize).min(n);
-    let (cx0, cx1) = (clip(x0, view.width), clip(x1, view.width));
-    let inside: Vec<f32> = (clip(y0, view.height)..clip(y1, view.height)).flat_map(|y| (cx0..cx1).map(move |x| view.get(x, y))).collect();
-    if inside.len() < 4 {
-        return 0.0;
-    }
-    let mut sorted = inside.clone();
-    sorted.sort_by(f32::total_cmp);
-    let (paper, ink) = (sorted[sorted.len() / 2], sorted[(sorted.len() * 99) / 100]);
-    let level = paper + 0.5 * (ink - paper);
-    let bands = [(y0 - CROWD_REACH * h, y0 - 0.1 * h), (y1 + 0.1 * h, y1 + CROWD_REACH * h)];
-    let (mut inked, mut total) = (0usize, 0usize);
-    for (a, b) in bands {
-        for y in clip(a, view.height)..clip(b, view.height) {
-            for x in cx0..cx1 {
-                total += 1;
-                inked += usize::from(view.get(x, y) > level);
-            }
-        }
-    }
-    if total == 0 { 0.0 } else { inked as f64 / total as f64 }
-}
+/// See [`distinct`]: a box this close to the image's edge (px) is cut by the frame.
+const EDGE: f64 = 0.5;
 
-/// See [`crowded`]: how far above and below a digit its bands reach, in its heights.
-const CROWD_REACH: f64 = 0.5;
-/// See [`distinct`]: the most ink in a kept digit's bands ([`crowded`]). Chosen with
-/// [`CROWD_REACH`] on the tuning writers of `eval --numbers` (reach 0.4–0.8 × limit 0.02–0.12
-/// tried; 0.5 × 0.09 found the most strings whole, 87.5 %, at 99.1 % precision).
-const CROWDED: f64 = 0.09;
-
-/// See [`distinct`]: the least height of a digit beside others, as a share of the tallest's
-/// (chosen on the tuning writers of `eval --numbers`: small print is under 0.4 of a number's
+/// See [`distinct`]: the least height of a digit beside others, as a share of the most
+/// digit-like one's (and the most, its inverse) (chosen on the tuning writers of `eval --numbers`: small print is under 0.4 of a number's
 /// digits there, a writer's small 0 above 0.5).
 const SMALL_BESIDE: f64 = 0.45;
 
