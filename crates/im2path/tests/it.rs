@@ -270,7 +270,7 @@ fn a_card_of_another_format_or_a_later_version_is_refused_naming_the_file() {
 #[test]
 fn a_ring_on_a_small_sheet_in_a_busy_photo_is_read_alone_and_dark() {
     let (w, h) = (200usize, 200usize);
-    let (cx, cy, a, b) = (100.0f64, 62.0f64, 9.0f64, 13.0f64);
+    let (cx, cy, a, b) = (100.0f64, 68.0f64, 9.0f64, 13.0f64);
     let ring = |x: f64, y: f64| ((((x - cx) / a).powi(2) + ((y - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b) < 1.3;
     let sheet = |x: f64, y: f64| (70.0..130.0).contains(&x) && (46.0..100.0).contains(&y);
     let bar = |x: f64, y: f64| y > 150.0 && ((30.0..36.0).contains(&x) || (150.0..157.0).contains(&x));
