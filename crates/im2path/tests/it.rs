@@ -263,10 +263,8 @@ fn a_card_of_another_format_or_a_later_version_is_refused_naming_the_file() {
 }
 
 /// A dark ring on a small lit sheet inside a dark photo whose light bars run off the frame at
-/// its bottom, with the photo showing right above the sheet: the ring is read, alone and dark
-/// ink. (The light bars are pieces the frame cuts; the photo above the sheet once made the
-/// ring "a word inside a page of text"; and the light way round, guessed first, once won by
-/// having any digit at all.)
+/// its bottom, with the photo showing in the bands right above the ring: the ring is read,
+/// alone, as dark ink, on its ink. (`nets::every`'s unit tests hold each rule of the search.)
 #[test]
 fn a_ring_on_a_small_sheet_in_a_busy_photo_is_read_alone_and_dark() {
     let (w, h) = (200usize, 200usize);

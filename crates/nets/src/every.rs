@@ -330,3 +330,56 @@ pub fn candidate_at(image: &Gray, bbox: [f64; 4], inverted: bool) -> Candidate {
     let crop = Crop::around(&found);
     Candidate { grid: cut(&view, &crop), found, crop, inverted }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A candidate at `bbox` (its crop and grid do not matter to [`distinct`]).
+    fn at(bbox: [f64; 4]) -> Candidate {
+        let found = Found { bbox, ink_pixels: 0, pieces: 1 };
+        Candidate { crop: Crop::around(&found), found, inverted: false, grid: Gray::new(1, 1, 0.0) }
+    }
+
+    /// Which of `boxes` (with their verifier logits) [`distinct`] keeps in a 200 × 200 image,
+    /// as indices, sorted.
+    fn kept(boxes: &[([f64; 4], f64)]) -> Vec<usize> {
+        let view = Gray::new(200, 200, 0.0);
+        let candidates: Vec<Candidate> = boxes.iter().map(|(b, _)| at(*b)).collect();
+        let logits: Vec<f64> = boxes.iter().map(|(_, z)| *z).collect();
+        let mut k = distinct(&view, &candidates, &logits, &EveryOptions::default());
+        k.sort_unstable();
+        k
+    }
+
+    #[test]
+    fn a_piece_the_frame_cuts_is_clutter_unless_every_piece_is_cut() {
+        let digit = ([90.0, 60.0, 110.0, 90.0], 6.0);
+        let bar = ([30.0, 160.0, 36.0, 200.0], 9.0);
+        assert_eq!(kept(&[digit, bar]), vec![0], "the bar runs off the bottom edge");
+        assert_eq!(kept(&[bar]), vec![0], "alone, a cut piece is all there is");
+    }
+
+    #[test]
+    fn heights_are_measured_against_the_surest_digit_not_the_tallest_piece() {
+        let digit = ([90.0, 60.0, 110.0, 90.0], 12.0);
+        let large = ([20.0, 10.0, 180.0, 190.0], 1.0);
+        let speck = ([120.0, 70.0, 126.0, 80.0], 3.0);
+        assert_eq!(kept(&[digit, large, speck]), vec![0], "a large barely-taken box and a speck beside a 30 px digit are clutter");
+    }
+
+    #[test]
+    fn a_lone_piece_off_the_digits_line_is_clutter_and_a_number_stays_whole() {
+        let number = [([40.0, 60.0, 60.0, 90.0], 10.0), ([65.0, 62.0, 85.0, 92.0], 8.0), ([92.0, 59.0, 110.0, 89.0], 9.0)];
+        let far = ([150.0, 150.0, 170.0, 180.0], 4.0);
+        let mut all = number.to_vec();
+        all.push(far);
+        assert_eq!(kept(&all), vec![0, 1, 2], "the piece far below the number is alone");
+        // A second line of two digits stands; one digit with a lone piece keeps only the digit.
+        let second = [([40.0, 120.0, 60.0, 150.0], 5.0), ([66.0, 121.0, 86.0, 151.0], 4.0)];
+        let mut lines = number.to_vec();
+        lines.extend(second);
+        assert_eq!(kept(&lines), vec![0, 1, 2, 3, 4]);
+        assert_eq!(kept(&[number[0], far]), vec![0]);
+    }
+}
