@@ -197,7 +197,7 @@ impl PathDocument {
     pub fn new(reading: &Reading, image: &str, image_size: [u32; 2], model: &str, min_label_probability: f64) -> PathDocument {
         let note = match (reading.digits.len(), reading.truncated) {
             (0, _) if reading.candidates == 0 => Some("no digit found: no ink stands out from the background".to_string()),
-            (0, _) => Some(format!("no digit found among {} candidates", reading.candidates)),
+            (0, _) => Some(format!("no digit found: the verifier took none of {} candidates for a digit", reading.candidates)),
             (_, true) => Some(format!("the image holds more ink pieces than the {} read; the weakest were skipped", reading.candidates)),
             _ => None,
         };

@@ -163,9 +163,9 @@ impl Predictor {
 
     /// Every digit `nets::trace_every` finds. Where it finds one or none, the single-digit
     /// search ([`Predictor::predict`], with its window search and its choice among framings)
-    /// is the answer instead: always where none was found (flagged doubtful where the verifier
-    /// doubts it), and where one was found when it frames the same digit. An image of one
-    /// digit reads as `predict` reads it; only an image without ink reads as no digit.
+    /// is the answer instead, kept when the verifier accepts it (none found) or when it frames
+    /// the same digit (one found): an image of one digit reads as `predict` reads it, and an
+    /// image with nothing the verifier takes for a digit reads as none.
     fn read_scaled(&self, image: &locate::Gray, input_scale: f64, opts: &ReadOptions) -> Result<Reading, Error> {
         check(&opts.predict)?;
         opts.every.check()?;
@@ -185,12 +185,8 @@ impl Predictor {
             if let Some(t) = single {
                 let same =
                     |f: &nets::Traced| f.found.as_ref().zip(t.found.as_ref()).is_some_and(|(a, b)| nets::overlap(&a.bbox, &b.bbox) > opts.every.same_digit);
-                // Where nothing was found, the single search's digit is the answer, flagged
-                // (`Traced::doubtful`) where the verifier doubts it: a lone 1 in a tight crop
-                // is often doubted and traced well, and a user is better served by a warned
-                // path than by none.
                 let keep = match found.first() {
-                    None => true,
+                    None => !searches || !t.doubtful(),
                     Some((f, _)) => same(f),
                 };
                 if keep {
