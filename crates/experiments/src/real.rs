@@ -62,7 +62,7 @@ struct Measured {
     /// The coverage of the ink's own centreline ([`locate::skeleton`]): what a perfect path would
     /// score, as wide strokes are far from any centreline.
     coverage_floor_px: f64,
-    /// `nets::Traced::agreement`, the confidence `predict` reports.
+    /// `nets::Traced::agreement` of the first digit read, the confidence `predict` reports.
     agreement: f64,
     /// `predict` read no digit, or warns of one it read (`nets::Traced::doubtful`).
     doubtful: bool,
@@ -74,10 +74,8 @@ struct Measured {
 /// digit (and so did an image `predict` read no digit in).
 const LOST_PX: f64 = 4.0;
 
-/// Builds the check set, traces it with `model` and writes `real_handwriting.{json,md,png}`
-/// into `results`.
-/// Measures `model` on every subset, tracing as `predict` does (`snap`: see
-/// `nets::TraceOptions::snap`), and writes the results files into `results`.
+/// Builds the check set, reads every image with `predictor` as `predict` reads it (`snap`: see
+/// `nets::TraceOptions::snap`) and writes `real_handwriting.{json,md,png}` into `results`.
 pub fn run(predictor: &im2path::Predictor, model_dir: &Path, results: &Path, digits: &[u8], part: Part, snap: Option<nets::SnapOptions>) -> anyhow::Result<()> {
     anyhow::ensure!(!digits.is_empty() && digits.iter().all(|&d| d <= 9), "the digits checked: give digits 0 to 9, not {digits:?}");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");

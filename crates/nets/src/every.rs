@@ -300,8 +300,8 @@ const IN_LINE_LOGIT: f64 = -8.0;
 const EDGE: f64 = 0.5;
 
 /// See [`distinct`]: the least height of a digit beside others, as a share of the most
-/// digit-like one's (and the most, its inverse) (chosen on the tuning writers of `eval --numbers`: small print is under 0.4 of a number's
-/// digits there, a writer's small 0 above 0.5).
+/// digit-like one's; its inverse is the most. Chosen on the tuning writers of `eval --numbers`:
+/// small print is under 0.4 of a number's digits there, a writer's small 0 above 0.5.
 const SMALL_BESIDE: f64 = 0.45;
 
 /// The intersection of two boxes over the smaller one's area (0 apart, 1 when one holds the other).
