@@ -34,6 +34,11 @@ pub struct Args {
     /// With --numbers: photos drawn (a tenth held out).
     #[arg(long, default_value_t = 600)]
     pub photos: usize,
+    /// Also learn from the single-digit search's windows in every scene, read with the model
+    /// folder's present verifier (the windows it wrongly accepts on a photo's texture are
+    /// clutter the locator's candidates never showed it).
+    #[arg(long)]
+    pub mine_windows: bool,
     /// Where the figures go.
     #[arg(long, default_value = "docs/results")]
     pub results: PathBuf,
@@ -51,6 +56,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         seed: args.seed,
         numbers: args.numbers.clone(),
         photos: args.photos,
+        windows: if args.mine_windows { experiments::verifier::Windows::Mined } else { experiments::verifier::Windows::Off },
         results: args.results.clone(),
     })
 }

@@ -52,8 +52,25 @@ pub struct Options {
     pub numbers: Option<PathBuf>,
     /// With `numbers`: photos drawn (a tenth held out).
     pub photos: usize,
+    /// Whether the single-digit search's windows join the examples.
+    pub windows: Windows,
     /// Where the figures go.
     pub results: PathBuf,
+}
+
+/// Whether the windows of the single-digit search (`nets::search_windows`) join a verifier's
+/// examples.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Windows {
+    /// The locator's candidates only.
+    #[default]
+    Off,
+    /// Also the windows the search keeps in every scene, read with the model folder's present
+    /// verifier and labelled as the candidates are: the windows it wrongly accepts on a
+    /// photo's texture are clutter the candidates never showed it (hard negatives mined by
+    /// the verifier before).
+    Mined,
 }
 
 /// A candidate whose crop overlaps the digit's own crop at least this much frames it.
@@ -248,6 +265,7 @@ impl Default for Options {
             seed: 1,
             numbers: None,
             photos: 600,
+            windows: Windows::Off,
             results: PathBuf::from("docs/results"),
         }
     }
@@ -259,29 +277,36 @@ pub const MAX_SCENES: usize = 50_000;
 /// The scenes with their candidates, and the labelled training and held-out crops.
 type Built = (Vec<(Scene, Vec<nets::Candidate>)>, Examples, Examples);
 
-fn examples(args: &Options, src: &Sources) -> anyhow::Result<Built> {
+/// `miner`: the verifier that reads the search's windows ([`Windows::Mined`]), if any.
+fn examples(args: &Options, src: &Sources, miner: Option<&Verifier>) -> anyhow::Result<Built> {
     anyhow::ensure!((10..=MAX_SCENES).contains(&args.scenes), "{} scenes: give 10 to {MAX_SCENES}", args.scenes);
-    eprintln!("generating {} scenes and their candidates…", args.scenes);
-    let scenes: Vec<(Scene, Vec<nets::Candidate>)> = (0..args.scenes)
+    eprintln!("generating {} scenes and their candidates{}…", args.scenes, if miner.is_some() { " and search windows" } else { "" });
+    let built: Vec<((Scene, Vec<nets::Candidate>), Vec<nets::Candidate>)> = (0..args.scenes)
         .into_par_iter()
         .map(|i| {
             let mut s = scene(i, args.seed, src)?;
             let c = nets::candidates(&s.image, Polarity::Auto).unwrap_or_default();
+            let w = match miner {
+                Some(v) => nets::search_windows(&s.image, Polarity::Auto, v)?,
+                None => Vec::new(),
+            };
             if !held_out(i) {
                 // Only the held-out scenes are traced again (`choices`).
                 s.image = Gray::new(1, 1, 0.0);
             }
-            Ok((s, c))
+            Ok(((s, c), w))
         })
         .collect::<anyhow::Result<_>>()?;
     let grid = synth::PATCH;
     let (mut train, mut held) = (Examples { grid, ..Examples::default() }, Examples { grid, ..Examples::default() });
-    for (i, (s, cands)) in scenes.iter().enumerate() {
-        for c in cands {
+    let mut scenes = Vec::with_capacity(built.len());
+    for (i, ((s, cands), windows)) in built.into_iter().enumerate() {
+        for c in cands.iter().chain(&windows) {
             if let Some(l) = label(c, s.truth) {
                 if held_out(i) { &mut held } else { &mut train }.push(&c.grid.data, l)?;
             }
         }
+        scenes.push((s, cands));
     }
     // The model's own kind of training crop, the digit framed as in training: what the
     // verifier must accept above all (the scenes' digits alone are one renderer's strokes).
@@ -364,9 +389,13 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
         "{} reads whole images (the paper's frame); only a crop-frame model has candidates to verify",
         args.model.display()
     );
-    model.verifier = None;
+    let before = model.verifier.take();
+    let miner = match args.windows {
+        Windows::Off => None,
+        Windows::Mined => Some(before.as_ref().with_context(|| format!("mining the search's windows needs a verifier in {} already", args.model.display()))?),
+    };
     let _lock = crate::fsutil::DirLock::acquire(&args.model)?;
-    let (scenes, train, held) = examples(args, &src)?;
+    let (scenes, train, held) = examples(args, &src, miner)?;
     let train_digits = train.labels.iter().filter(|&&l| l).count();
     eprintln!("{} training crops ({train_digits} digits), {} held out", train.len(), held.len());
     let training = VerifierTraining { epochs: args.epochs, seed: args.seed, ..VerifierTraining::default() };
@@ -383,14 +412,15 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     let choice = choices(&model, &scenes)?;
     let results = Results {
         command: format!(
-            "cargo xtask verifier --model {} --digits {} --scenes {} --crops-per-digit {} --epochs {} --seed {}{}",
+            "cargo xtask verifier --model {} --digits {} --scenes {} --crops-per-digit {} --epochs {} --seed {}{}{}",
             args.model.display(),
             args.digits.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(","),
             args.scenes,
             args.crops_per_digit,
             args.epochs,
             args.seed,
-            args.numbers.as_ref().map_or(String::new(), |d| format!(" --numbers {} --photos {}", d.display(), args.photos))
+            args.numbers.as_ref().map_or(String::new(), |d| format!(" --numbers {} --photos {}", d.display(), args.photos)),
+            if args.windows == Windows::Mined { " --mine-windows" } else { "" }
         ),
         machine: crate::machine(),
         scenes: args.scenes,

@@ -163,9 +163,11 @@ impl Predictor {
 
     /// Every digit `nets::trace_every` finds. Where it finds one or none, the single-digit
     /// search ([`Predictor::predict`], with its window search and its choice among framings)
-    /// is the answer instead, kept when the verifier accepts it (none found) or when it frames
-    /// the same digit (one found): an image of one digit reads as `predict` reads it, and an
-    /// image with nothing the verifier takes for a digit reads as none.
+    /// is the answer instead, kept when it frames the same digit, or a whole one where the
+    /// frame cuts the one found (one found), or when the verifier accepts it or doubts it no
+    /// more than [`nets::LONE_LOGIT`] (none found; then it is flagged, `Traced::doubtful`):
+    /// an image of one digit reads as `predict` reads it, and an image with nothing the
+    /// verifier takes for a digit reads as none.
     fn read_scaled(&self, image: &locate::Gray, input_scale: f64, opts: &ReadOptions) -> Result<Reading, Error> {
         check(&opts.predict)?;
         opts.every.check()?;
@@ -183,13 +185,7 @@ impl Predictor {
                 Err(e) => return Err(e.into()),
             };
             if let Some(t) = single {
-                let same =
-                    |f: &nets::Traced| f.found.as_ref().zip(t.found.as_ref()).is_some_and(|(a, b)| nets::overlap(&a.bbox, &b.bbox) > opts.every.same_digit);
-                let keep = match found.first() {
-                    None => !searches || !t.doubtful(),
-                    Some((f, _)) => same(f),
-                };
-                if keep {
+                if !searches || single_stands(found.first().map(|(f, _)| f), &t, (image.width, image.height), opts.every.same_digit) {
                     let label = nets::read_label(&self.model, image, &t)?;
                     found = vec![(t, label)];
                 }
@@ -197,6 +193,25 @@ impl Predictor {
         }
         let digits = found.into_iter().map(|(t, label)| self.prediction(t, label, input_scale, &opts.predict)).collect::<Result<_, _>>()?;
         Ok(Reading { digits, candidates, truncated, input_scale, frame: nets::Frame::of(self.model.dataset_kind), dmp: self.model.dmp.clone() })
+    }
+}
+
+/// Whether the single-digit search's trace `single` is the answer where the search for every
+/// digit found `found` (one digit or none) in an image of `size` (width, height): with none,
+/// where the verifier takes `single` for a digit or doubts it no more than
+/// [`nets::LONE_LOGIT`] (a lone 1); with one, where `single` frames the same digit (boxes
+/// overlapping by more than `same_digit`), or a whole digit the verifier accepts where the
+/// frame cuts the one found (the search for every digit keeps a cut piece only where it has
+/// nothing else).
+fn single_stands(found: Option<&nets::Traced>, single: &nets::Traced, size: (usize, usize), same_digit: f64) -> bool {
+    let bbox = |t: &nets::Traced| t.found.as_ref().map(|f| f.bbox);
+    let cut = |t: &nets::Traced| bbox(t).is_some_and(|b| nets::cut_by_frame(&b, size.0, size.1));
+    match found {
+        None => single.digit_logit.is_none_or(|z| z >= nets::LONE_LOGIT),
+        Some(f) => {
+            let same = bbox(f).zip(bbox(single)).is_some_and(|(a, b)| nets::overlap(&a, &b) > same_digit);
+            same || (cut(f) && !cut(single) && !single.doubtful())
+        }
     }
 }
 
@@ -257,5 +272,46 @@ impl Reading {
     /// sure (or the model has no reader).
     pub fn text(&self, min_probability: f64) -> String {
         self.digits.iter().map(|d| d.digit(min_probability).map_or('?', |k| char::from(b'0' + k))).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A crop-frame trace found at `bbox` with the verifier's logit `z` (its path does not
+    /// matter to [`single_stands`]).
+    fn traced(bbox: [f64; 4], z: f64) -> nets::Traced {
+        nets::Traced {
+            params: Vec::new(),
+            path: nalgebra::DMatrix::zeros(0, 2),
+            frame: nets::Frame::Crop,
+            found: Some(locate::Found { bbox, ink_pixels: 1, pieces: 1 }),
+            crop: None,
+            agreement: None,
+            ink: nets::Ink::LightStrokes,
+            digit_logit: Some(z),
+            snapped: false,
+        }
+    }
+
+    const SIZE: (usize, usize) = (200, 200);
+
+    #[test]
+    fn a_lone_digit_the_verifier_doubts_a_little_is_read_and_one_it_rejects_is_not() {
+        let one = [90.0, 60.0, 96.0, 90.0];
+        assert!(single_stands(None, &traced(one, 2.0), SIZE, 0.4), "accepted");
+        assert!(single_stands(None, &traced(one, nets::LONE_LOGIT + 0.5), SIZE, 0.4), "doubted, read (flagged)");
+        assert!(!single_stands(None, &traced(one, nets::LONE_LOGIT - 0.5), SIZE, 0.4), "rejected: no digit");
+    }
+
+    #[test]
+    fn a_whole_digit_beats_a_piece_the_frame_cuts_but_not_a_whole_one() {
+        let (digit, cut) = ([90.0, 60.0, 110.0, 90.0], [150.0, 170.0, 165.0, 200.0]);
+        assert!(single_stands(Some(&traced(cut, 1.0)), &traced(digit, 3.0), SIZE, 0.4), "the cut piece yields");
+        assert!(!single_stands(Some(&traced(cut, 1.0)), &traced(digit, -1.0), SIZE, 0.4), "not to a doubted one");
+        assert!(!single_stands(Some(&traced(digit, 3.0)), &traced([20.0, 20.0, 40.0, 50.0], 9.0), SIZE, 0.4), "a whole digit stays");
+        assert!(!single_stands(Some(&traced(cut, 1.0)), &traced([0.0, 20.0, 20.0, 50.0], 5.0), SIZE, 0.4), "the single search's is cut too");
+        assert!(single_stands(Some(&traced(digit, 3.0)), &traced([91.0, 61.0, 110.0, 91.0], -2.0), SIZE, 0.4), "the same digit framed again");
     }
 }

@@ -192,10 +192,7 @@ fn distinct(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &Every
     let mut accepted: Vec<usize> = (0..candidates.len()).filter(|&i| logits[i] >= 0.0).collect();
     // A piece the image's frame cuts is not a whole digit (a photo's clutter runs off its
     // edges; a number is framed inside): kept only where every accepted piece is cut.
-    let cut_off = |i: usize| {
-        let [x0, y0, x1, y1] = candidates[i].found.bbox;
-        x0 < EDGE || y0 < EDGE || x1 > view.width as f64 - EDGE || y1 > view.height as f64 - EDGE
-    };
+    let cut_off = |i: usize| cut_by_frame(&candidates[i].found.bbox, view.width, view.height);
     if accepted.iter().any(|&i| !cut_off(i)) {
         accepted.retain(|&i| !cut_off(i));
     }
@@ -303,6 +300,20 @@ const EDGE: f64 = 0.5;
 /// digit-like one's; its inverse is the most. Chosen on the tuning writers of `eval --numbers`:
 /// small print is under 0.4 of a number's digits there, a writer's small 0 above 0.5.
 const SMALL_BESIDE: f64 = 0.45;
+
+/// Whether the frame of a `width` × `height` image cuts a box (it lies within [`EDGE`] of an
+/// edge): a piece the frame cuts is not a whole digit, as a photo's clutter runs off its edges.
+pub fn cut_by_frame(bbox: &[f64; 4], width: usize, height: usize) -> bool {
+    let [x0, y0, x1, y1] = *bbox;
+    x0 < EDGE || y0 < EDGE || x1 > width as f64 - EDGE || y1 > height as f64 - EDGE
+}
+
+/// The least verifier logit of a lone digit the verifier doubts (no candidate of the image
+/// is taken for a digit) that is still read, flagged (`Traced::doubtful`): a lone 1's thin
+/// stroke is often doubted. Chosen on the tuning part of `eval --real`: there the doubted
+/// lone digits the single-digit search traces on their ink sit at −0.2 to −4.6 (ten of them
+/// 1s, 4s, 5s and 7s), and the brick wall of `data/photos` with the 0/6/8/9 model at −5.8.
+pub const LONE_LOGIT: f64 = -5.0;
 
 /// The intersection of two boxes over the smaller one's area (0 apart, 1 when one holds the other).
 pub fn overlap(a: &[f64; 4], b: &[f64; 4]) -> f64 {

@@ -59,7 +59,7 @@ pub use classifier::Crops;
 pub use conv::{Conv2d, conv2d, max_pool2};
 pub use data::{Data, SegmentTargets, sized_images};
 pub use eval::{Checkpoint, Model, Report, SampleError, evaluate, predict_for, score};
-pub use every::{Every, EveryDigit, EveryOptions, candidate_at, every_candidates, overlap, read_label, trace_every};
+pub use every::{Every, EveryDigit, EveryOptions, LONE_LOGIT, candidate_at, cut_by_frame, every_candidates, overlap, read_label, trace_every};
 pub use head::{Head, PEN_LIFT_GAP};
 pub use layers::{Arch, Layer, parameter_count, reader_table, table, verifier_table};
 pub use linear::Linear;
@@ -70,7 +70,8 @@ pub use read::{Label, Labelled, READER_FILE, Reader, ReaderDoc, ReaderScores, Re
 pub use refine::{SnapOptions, snap, snap_params, stroke_width};
 pub use tape::Tape;
 pub use trace::{
-    Candidate, Frame, Ink, LOW_AGREEMENT, MAX_PIXELS, Polarity, Scored, TraceOptions, Traced, candidates, choose, refine_window, score_candidates, trace,
+    Candidate, Frame, Ink, LOW_AGREEMENT, MAX_PIXELS, Polarity, Scored, TraceOptions, Traced, candidates, choose, refine_window, score_candidates,
+    search_windows, trace,
 };
 pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, RunMeta, Start, Summary, TrainConfig, dataset_hash, train};
 pub use verify::{Examples, VERIFIER_FILE, Verifier, VerifierDoc, VerifierScores, VerifierTraining};

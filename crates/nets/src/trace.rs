@@ -528,6 +528,18 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -
         .collect())
 }
 
+/// The windows the single-digit search keeps ([`window_candidates`], each way round `polarity`
+/// allows) when the verifier accepts none of the locator's candidates, read with `verifier`:
+/// for training a verifier on the crops it will see (the windows it wrongly accepts on a
+/// photo's texture are where that search goes wrong).
+pub fn search_windows(image: &Gray, polarity: Polarity, verifier: &crate::Verifier) -> Result<Vec<Candidate>, Error> {
+    let mut all = Vec::new();
+    for inverted in ways(image, polarity) {
+        all.extend(window_candidates(image, inverted, verifier)?);
+    }
+    Ok(all)
+}
+
 /// A window of `view` as a candidate: its box is the window's middle [`locate::DIGIT_FILL`],
 /// where a framed digit lies, not an ink box (`pieces` 0).
 fn window_candidate(view: &Gray, crop: Crop, inverted: bool) -> Candidate {
