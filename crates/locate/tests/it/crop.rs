@@ -113,3 +113,27 @@ fn iou_of_known_squares() {
         assert!((a.iou(&b) - want).abs() < 1e-12 && (b.iou(&a) - want).abs() < 1e-12, "{b:?}: {} vs {want}", a.iou(&b));
     }
 }
+
+/// `Gray::stretch` against a full sort: the two quantiles are the nearest ranks of the sorted
+/// values, mapped to 0 and 1, on crops with ties, a constant crop, and the quantiles swapped.
+#[test]
+fn stretch_maps_the_nearest_rank_quantiles_of_a_full_sort_to_0_and_1() {
+    let mut state = 12345u64;
+    let mut next = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 40) as f32 / (1u64 << 24) as f32
+    };
+    for (n, levels, lo_q, hi_q) in [(1600, 0, 0.5, 0.99), (1600, 7, 0.5, 0.99), (37, 0, 0.1, 0.9), (50, 0, 0.9, 0.2), (10, 1, 0.5, 0.99)] {
+        let data: Vec<f32> = (0..n).map(|_| if levels > 0 { (next() * levels as f32).floor() / levels as f32 } else { next() }).collect();
+        let mut sorted = data.clone();
+        sorted.sort_by(f32::total_cmp);
+        let at = |q: f64| sorted[((q * (n - 1) as f64).round() as usize).min(n - 1)];
+        let (lo, hi) = (at(lo_q), at(hi_q));
+        let mut g = locate::Gray { width: n, height: 1, data: data.clone() };
+        g.stretch(lo_q, hi_q);
+        for (v, s) in data.iter().zip(&g.data) {
+            let want = if hi - lo > 1e-3 { ((v - lo) / (hi - lo)).clamp(0.0, 1.0) } else { 0.0 };
+            assert_eq!(*s, want, "n {n}, levels {levels}, quantiles {lo_q}/{hi_q}");
+        }
+    }
+}

@@ -239,3 +239,33 @@ fn a_candidate_that_misses_the_digit_gives_way_to_the_window_search() {
     }
     assert!(missed.len() >= 2 && lost.len() <= 1, "{} of 400 missed by the kept candidate ({missed:?}), {} lost ({lost:?})", missed.len(), lost.len());
 }
+
+/// The single-digit search's windows (`nets::search_windows`, the crops `verifier
+/// --mine-windows` learns from) on a ring touching a bright bar, which the locator merges into
+/// one box: one of them frames the ring as the locator would cut it alone. A flat image has
+/// no window the verifier accepts.
+#[test]
+fn the_search_windows_frame_a_digit_the_locator_merged_with_clutter() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-aldmp");
+    let model = nets::Model::load(&dir, nets::Checkpoint::Best, &Device::Cpu).unwrap();
+    let verifier = model.verifier.as_ref().unwrap();
+    let (c, r) = ([70.0, 64.0], [11.0, 15.0]);
+    let mut img = locate::Gray::new(140, 140, 0.1);
+    for y in 0..140 {
+        for x in 0..140 {
+            let (u, v) = ((x as f64 + 0.5 - c[0]) / r[0], (y as f64 + 0.5 - c[1]) / r[1]);
+            if ((u.hypot(v) - 1.0) * 14.0).abs() < 1.5 || ((82..86).contains(&x) && (20..120).contains(&y)) {
+                img.set(x, y, 0.9);
+            }
+        }
+    }
+    let truth =
+        locate::Crop::around(&locate::Found { bbox: [c[0] - r[0] - 1.5, c[1] - r[1] - 1.5, c[0] + r[0] + 1.5, c[1] + r[1] + 1.5], ink_pixels: 0, pieces: 1 });
+    let found = locate::find_all(&img, &locate::LocateOptions::default(), 8).unwrap();
+    assert!(found.iter().all(|f| f.bbox[2] > 84.0), "the locator has no box of the ring alone: {:?}", found.iter().map(|f| f.bbox).collect::<Vec<_>>());
+    let windows = nets::search_windows(&img, nets::Polarity::LightStrokes, verifier).unwrap();
+    let best = windows.iter().map(|w| w.crop.iou(&truth)).fold(0.0, f64::max);
+    assert!(best >= 0.5, "best window IoU with the ring's crop {best:.2} of {} windows", windows.len());
+    let flat = nets::search_windows(&locate::Gray::new(140, 140, 0.1), nets::Polarity::Auto, verifier).unwrap();
+    assert!(flat.is_empty(), "{} windows on a flat image", flat.len());
+}
