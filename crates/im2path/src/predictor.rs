@@ -166,8 +166,8 @@ impl Predictor {
     /// is the answer instead, kept when it frames the same digit, or a whole one where the
     /// frame cuts the one found (one found), or when the verifier accepts it or doubts it no
     /// more than [`nets::LONE_LOGIT`] (none found; then it is flagged, `Traced::doubtful`):
-    /// an image of one digit reads as `predict` reads it, and an image with nothing the
-    /// verifier takes for a digit reads as none.
+    /// an image of one digit reads as `predict` reads it, and an image whose most digit-like
+    /// piece the verifier rejects outright reads as none.
     fn read_scaled(&self, image: &locate::Gray, input_scale: f64, opts: &ReadOptions) -> Result<Reading, Error> {
         check(&opts.predict)?;
         opts.every.check()?;
