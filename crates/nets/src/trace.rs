@@ -373,8 +373,12 @@ pub struct Scored {
 /// The candidate [`trace`] keeps: the [`choose`]n one of [`score_candidates`] or, when that one
 /// agrees under [`LOW_AGREEMENT`] with the ink (the digit was probably missed: in a small image
 /// the locator's box often holds the digit's patch and the background beside it), the best of
-/// the window search ([`window_candidates`]) that overlaps it ([`SAME_PLACE`]), if that agrees
-/// better by [`SWITCH_MARGIN`].
+/// the window search over the same place ([`window_candidates_near`]: only windows that
+/// overlap it by [`SAME_PLACE`] are read), if that agrees better by [`SWITCH_MARGIN`]. (The
+/// whole image was searched before and its best three windows then filtered by place: 270–390
+/// ms of a 200 px photo of an 8, and the mean over the bench's 200 px photos went from 43–46 to
+/// 25–28 ms; the tuning parts of `eval --real`, `eval --pen` and `eval --scenes`, and Table
+/// II's pipeline, read the same or better so.)
 fn best_candidate(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<Scored, Error> {
     let (searched, mut scored) = score_candidates_searched(model, solver, image, opts)?;
     let kept = scored.swap_remove(choose_scored(&scored));
@@ -383,7 +387,7 @@ fn best_candidate(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOpti
     };
     let mut windows = Vec::new();
     for &inverted in &ways(image, opts.polarity) {
-        windows.extend(window_candidates(image, inverted, v)?);
+        windows.extend(window_candidates_near(image, inverted, v, Some(&kept.candidate.crop))?);
     }
     // A window elsewhere is not a better framing of what was found: a model of all ten digits
     // agrees low on some digits it traces well (4s), and a window on clutter may agree more.
@@ -477,12 +481,25 @@ const WINDOW_OVERLAP: f64 = 0.6;
 /// the image resampled so that the window is the grid), and the best few it accepts that do
 /// not overlap a better one, cut again exactly as candidates are.
 fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -> Result<Vec<Candidate>, Error> {
+    window_candidates_near(image, inverted, verifier, None)
+}
+
+/// [`window_candidates`], where `near` is given only among the windows that overlap it by at
+/// least [`SAME_PLACE`] (IoU).
+fn window_candidates_near(image: &Gray, inverted: bool, verifier: &crate::Verifier, near: Option<&Crop>) -> Result<Vec<Candidate>, Error> {
     let view = if inverted { inverted_copy(image) } else { image.clone() };
     let n = synth::PATCH;
     let longest = image.width.max(image.height) as f64;
     let (mut crops, mut grids) = (Vec::new(), Vec::<f32>::new());
     let mut side = MIN_WINDOW;
     while side <= image.width.min(image.height) as f64 {
+        // Two squares overlap by IoU at most (smaller / larger)²: outside √SAME_PLACE to its
+        // inverse times the crop's side, no window of this size is near it.
+        let r = SAME_PLACE.sqrt();
+        if near.is_some_and(|k| !(r * k.side..=k.side / r).contains(&side)) {
+            side *= WINDOW_STEP;
+            continue;
+        }
         let f = n as f64 / side;
         let level = Crop { origin: [0.0, 0.0], side: longest }.sample(&view, (longest * f).round() as usize);
         let (w, h) = (((image.width as f64 * f) as usize).min(level.width), ((image.height as f64 * f) as usize).min(level.height));
@@ -491,6 +508,10 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -
         let stride = ((n as f64 * WINDOW_STRIDE) as usize).max(spread).max(1);
         for y in (0..=h.saturating_sub(n)).step_by(stride) {
             for x in (0..=w.saturating_sub(n)).step_by(stride) {
+                let at = Crop { origin: [x as f64 / f, y as f64 / f], side };
+                if near.is_some_and(|k| at.iou(k) < SAME_PLACE) {
+                    continue;
+                }
                 let mut grid = Gray::new(n, n, 0.0);
                 for gy in 0..n {
                     grid.data[gy * n..(gy + 1) * n].copy_from_slice(&level.data[(y + gy) * level.width + x..(y + gy) * level.width + x + n]);
