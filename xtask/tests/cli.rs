@@ -226,6 +226,9 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
         "{stderr}"
     );
     assert!(dir.join("mixed-out/good.path.json").exists());
+    // Every image bad: the last line says nothing was written, not where outputs are.
+    let (ok, _, stderr) = xtask(&["predict", "--run", "run", "mixed/empty.png", "mixed/text.png", "--out", "none-out"], &dir);
+    assert!(!ok && stderr.contains("all 2 images failed") && stderr.contains("nothing was written") && !stderr.contains("outputs are in"), "{stderr}");
     // A trajectory ends on the dt grid and its CSV's first line is the header.
     run(&["predict", "--run", "run", "good.png", "--out", "traj", "--trajectory", "--dt", "0.004"]);
     let csv = std::fs::read_to_string(dir.join("traj/good.trajectory.csv")).unwrap();

@@ -163,6 +163,40 @@ fn a_jpeg_cut_off_halfway_is_one_error_naming_the_file() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A colour JPEG reads as its encoded luma: Rec. 601 Y of the RGB the image crate decodes
+/// (within the rounding of the two conversions), at full size and, over `nets::MAX_PIXELS`,
+/// downscaled with the scale recorded.
+#[test]
+fn a_colour_jpeg_reads_as_its_luma_and_a_large_one_is_downscaled() {
+    let dir = std::env::temp_dir().join(format!("im2path-luma-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // Smooth and unsaturated: the chroma the JPEG subsamples is then restored nearly exactly,
+    // and no channel clips.
+    let colour = |w: u32, h: u32| {
+        image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(60 + x * 120 / w) as u8, (70 + y * 110 / h) as u8, (90 + (x + y) * 60 / (w + h)) as u8]))
+    };
+    let small = dir.join("small.jpg");
+    colour(96, 64).save(&small).unwrap();
+    let loaded = im2path::load_image(&small).unwrap();
+    let rgb = image::open(&small).unwrap().to_rgb8();
+    let worst = rgb
+        .enumerate_pixels()
+        .map(|(x, y, p)| {
+            let y601 = (0.299 * p[0] as f64 + 0.587 * p[1] as f64 + 0.114 * p[2] as f64) / 255.0;
+            (loaded.gray.get(x as usize, y as usize) as f64 - y601).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(worst <= 2.5 / 255.0, "gray differs from the RGB's Rec. 601 luma by {:.1} levels", worst * 255.0);
+    let large = dir.join("large.jpg");
+    let (w, h) = (2600u32, 2000u32);
+    colour(w, h).save(&large).unwrap();
+    let loaded = im2path::load_image(&large).unwrap();
+    assert!(loaded.gray.width * loaded.gray.height <= nets::MAX_PIXELS && loaded.gray.width * loaded.gray.height > nets::MAX_PIXELS * 99 / 100);
+    assert!((loaded.scale - loaded.gray.width as f64 / w as f64).abs() < 1e-12 && loaded.original == (w, h));
+    assert!(loaded.gray.data.iter().all(|v| (0.0..=1.0).contains(v)));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// Three rings ("000") of known centres, dark ink on a lit sheet: all three are found, in
 /// reading order, each traced on its own ring; one trajectory writes them with the pen lifted
 /// between them; the document lists them in the same order.

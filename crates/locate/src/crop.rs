@@ -72,13 +72,21 @@ impl Crop {
     /// axes are computed once per column and row of samples (`Axis`) instead of per sample: the
     /// crops of the window search are most of `predict`'s time.
     pub fn sample_over(&self, img: &Gray, n: usize, outside: f32) -> Gray {
+        self.sample_part(img, n, [0, 0], n, outside)
+    }
+
+    /// The `m × m` cells of [`Crop::sample_over`]'s `n × n` grid from cell `at` (x, y) on,
+    /// to the last bit (cells past the grid's edge are cut off): the window search reads one
+    /// region of a whole image's resampling, and cuts only that.
+    pub fn sample_part(&self, img: &Gray, n: usize, at: [usize; 2], m: usize, outside: f32) -> Gray {
+        let (mx, my) = (m.min(n.saturating_sub(at[0])), m.min(n.saturating_sub(at[1])));
         let cell = self.side / n as f64;
         let sub = (cell.ceil() as usize + 1).clamp(2, 16);
-        let xs = Axis::new(self, 0, n, sub, img.width);
-        let ys = Axis::new(self, 1, n, sub, img.height);
-        let mut out = Gray::new(n, n, 0.0);
-        for gy in 0..n {
-            for gx in 0..n {
+        let xs = Axis::new(self, 0, n, sub, img.width, at[0]..at[0] + mx);
+        let ys = Axis::new(self, 1, n, sub, img.height, at[1]..at[1] + my);
+        let mut out = Gray::new(mx, my, 0.0);
+        for gy in 0..my {
+            for gx in 0..mx {
                 let mut acc = 0.0;
                 for y in &ys.taps[gy * sub..(gy + 1) * sub] {
                     for x in &xs.taps[gx * sub..(gx + 1) * sub] {
@@ -109,16 +117,17 @@ struct Tap {
     a: f64,
 }
 
-/// The taps of every sample of one axis of [`Crop::sample_over`], cell after cell (`None`
+/// The taps of every sample of one axis of [`Crop::sample_part`], cell after cell (`None`
 /// outside the image).
 struct Axis {
     taps: Vec<Option<Tap>>,
 }
 
 impl Axis {
-    fn new(crop: &Crop, axis: usize, n: usize, sub: usize, len: usize) -> Axis {
+    /// The taps of the grid's cells `cells` (of `n`) along `axis`.
+    fn new(crop: &Crop, axis: usize, n: usize, sub: usize, len: usize, cells: std::ops::Range<usize>) -> Axis {
         let k = crop.side / n as f64;
-        let taps = (0..n * sub)
+        let taps = (cells.start * sub..cells.end * sub)
             .map(|i| {
                 let u = (i / sub) as f64 + ((i % sub) as f64 + 0.5) / sub as f64;
                 let p = crop.origin[axis] + k * u;

@@ -373,24 +373,25 @@ pub struct Scored {
 /// The candidate [`trace`] keeps: the [`choose`]n one of [`score_candidates`] or, when that one
 /// agrees under [`LOW_AGREEMENT`] with the ink (the digit was probably missed: in a small image
 /// the locator's box often holds the digit's patch and the background beside it), the best of
-/// the window search over the same place ([`window_candidates_near`]: only windows that
+/// the window search over the same place ([`window_candidates`] `near` it: only windows that
 /// overlap it by [`SAME_PLACE`] are read), if that agrees better by [`SWITCH_MARGIN`]. (The
 /// whole image was searched before and its best three windows then filtered by place: 270–390
 /// ms of a 200 px photo of an 8, and the mean over the bench's 200 px photos went from 43–46 to
 /// 25–28 ms; the tuning parts of `eval --real`, `eval --pen` and `eval --scenes`, and Table
 /// II's pipeline, read the same or better so.)
 fn best_candidate(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<Scored, Error> {
-    let (searched, mut scored) = score_candidates_searched(model, solver, image, opts)?;
+    let ways = ways(image, opts.polarity);
+    let (searched, mut scored) = score_candidates_in(model, solver, image, &ways, opts)?;
     let kept = scored.swap_remove(choose_scored(&scored));
     let Some(v) = model.verifier.as_ref().filter(|_| !searched && kept.agreement < LOW_AGREEMENT) else {
         return Ok(kept);
     };
-    let mut windows = Vec::new();
-    for &inverted in &ways(image, opts.polarity) {
-        windows.extend(window_candidates_near(image, inverted, v, Some(&kept.candidate.crop))?);
-    }
     // A window elsewhere is not a better framing of what was found: a model of all ten digits
     // agrees low on some digits it traces well (4s), and a window on clutter may agree more.
+    // Only the way round the kept one was read: the other way over the same place frames
+    // the ground between its strokes.
+    let mut windows = window_candidates(image, kept.candidate.inverted, v, Some(&kept.candidate.crop))?;
+    // (Refined, a window may have moved off it.)
     windows.retain(|w| w.crop.iou(&kept.candidate.crop) >= SAME_PLACE);
     if windows.is_empty() {
         return Ok(kept);
@@ -413,23 +414,19 @@ fn choose_scored(scored: &[Scored]) -> usize {
 
 /// Traces every candidate of `image` ([`candidates`]) in one batch, a crop-frame model's way.
 pub fn score_candidates(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<Vec<Scored>, Error> {
-    Ok(score_candidates_searched(model, solver, image, opts)?.1)
+    Ok(score_candidates_in(model, solver, image, &ways(image, opts.polarity), opts)?.1)
 }
 
-/// [`score_candidates`], and whether the window search ran (the verifier accepted none of the
-/// locator's candidates).
-fn score_candidates_searched(model: &Model, solver: &Solver, image: &Gray, opts: &TraceOptions) -> Result<(bool, Vec<Scored>), Error> {
-    let ways = ways(image, opts.polarity);
-    let mut scored = score(model, solver, candidates_in(image, &ways)?, opts.points)?;
+/// [`score_candidates`] for the ways round `ways` ([`ways`]), and whether the window search
+/// ran (the verifier accepted none of the locator's candidates).
+fn score_candidates_in(model: &Model, solver: &Solver, image: &Gray, ways: &[bool], opts: &TraceOptions) -> Result<(bool, Vec<Scored>), Error> {
+    let mut scored = score(model, solver, candidates_in(image, ways)?, opts.points)?;
     let mut searched = false;
     if let Some(v) = &model.verifier
         && !scored.iter().any(|s| s.logit.is_some_and(|z| z >= 0.0))
     {
         searched = true;
-        let mut windows = Vec::new();
-        for &inverted in &ways {
-            windows.extend(window_candidates(image, inverted, v)?);
-        }
+        let windows = windows_each_way(image, ways, v, None)?;
         if !windows.is_empty() {
             scored.extend(score(model, solver, windows, opts.points)?);
         }
@@ -477,51 +474,20 @@ const WINDOW_OVERLAP: f64 = 0.6;
 /// When the verifier takes none of the locator's candidates for a digit (one touching clutter
 /// merges with it into one box, and no candidate frames the digit alone): every square window
 /// of `image` (inverted first when `inverted`) from [`MIN_WINDOW`] up to the image's side,
-/// [`WINDOW_STRIDE`] of its side apart (or further, [`WINDOWS_PER_SIZE`]), read by the verifier on an image pyramid (each level
-/// the image resampled so that the window is the grid), and the best few it accepts that do
-/// not overlap a better one, cut again exactly as candidates are.
-fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier) -> Result<Vec<Candidate>, Error> {
-    window_candidates_near(image, inverted, verifier, None)
-}
-
-/// [`window_candidates`], where `near` is given only among the windows that overlap it by at
-/// least [`SAME_PLACE`] (IoU).
-fn window_candidates_near(image: &Gray, inverted: bool, verifier: &crate::Verifier, near: Option<&Crop>) -> Result<Vec<Candidate>, Error> {
+/// [`WINDOW_STRIDE`] of its side apart (or further, [`WINDOWS_PER_SIZE`]), read by the verifier
+/// on an image pyramid ([`window_grids`]), and the best few it accepts that do not overlap a
+/// better one, cut again exactly as candidates are. With `near`, only the windows that overlap
+/// it by at least [`SAME_PLACE`] (IoU) are read.
+fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier, near: Option<&Crop>) -> Result<Vec<Candidate>, Error> {
     let view = if inverted { inverted_copy(image) } else { image.clone() };
     let n = synth::PATCH;
-    let longest = image.width.max(image.height) as f64;
+    let outside = view.median();
     let (mut crops, mut grids) = (Vec::new(), Vec::<f32>::new());
     let mut side = MIN_WINDOW;
     while side <= image.width.min(image.height) as f64 {
-        // Two squares overlap by IoU at most (smaller / larger)²: outside √SAME_PLACE to its
-        // inverse times the crop's side, no window of this size is near it.
-        let r = SAME_PLACE.sqrt();
-        if near.is_some_and(|k| !(r * k.side..=k.side / r).contains(&side)) {
-            side *= WINDOW_STEP;
-            continue;
-        }
-        let f = n as f64 / side;
-        let level = Crop { origin: [0.0, 0.0], side: longest }.sample(&view, (longest * f).round() as usize);
-        let (w, h) = (((image.width as f64 * f) as usize).min(level.width), ((image.height as f64 * f) as usize).min(level.height));
-        // At most WINDOWS_PER_SIZE windows of a size: in a large photo they spread out.
-        let spread = (((w.saturating_sub(n) * h.saturating_sub(n)) as f64 / WINDOWS_PER_SIZE as f64).sqrt()).ceil() as usize;
-        let stride = ((n as f64 * WINDOW_STRIDE) as usize).max(spread).max(1);
-        for y in (0..=h.saturating_sub(n)).step_by(stride) {
-            for x in (0..=w.saturating_sub(n)).step_by(stride) {
-                let at = Crop { origin: [x as f64 / f, y as f64 / f], side };
-                if near.is_some_and(|k| at.iou(k) < SAME_PLACE) {
-                    continue;
-                }
-                let mut grid = Gray::new(n, n, 0.0);
-                for gy in 0..n {
-                    grid.data[gy * n..(gy + 1) * n].copy_from_slice(&level.data[(y + gy) * level.width + x..(y + gy) * level.width + x + n]);
-                }
-                grid.stretch(0.5, 0.99);
-                quantize(&mut grid);
-                grids.extend_from_slice(&grid.data);
-                crops.push(Crop { origin: [x as f64 / f, y as f64 / f], side });
-            }
-        }
+        let (c, g) = window_grids(&view, side, near, outside);
+        crops.extend(c);
+        grids.extend(g);
         side *= WINDOW_STEP;
     }
     let mut logits = Vec::with_capacity(crops.len());
@@ -542,11 +508,69 @@ fn window_candidates_near(image: &Gray, inverted: bool, verifier: &crate::Verifi
     }
     Ok(kept
         .into_iter()
-        .map(|crop| refine_window(&view, crop, verifier))
+        .map(|crop| refine_window_over(&view, crop, verifier, outside))
         .collect::<Result<Vec<_>, Error>>()?
         .into_iter()
-        .map(|crop| window_candidate(&view, crop, inverted))
+        .map(|crop| window_candidate(&view, crop, inverted, outside))
         .collect())
+}
+
+/// The windows of one `side` of the search over `view` (the image the right way round), each
+/// with its grid as the verifier reads it (stretched and quantized like a candidate's): the
+/// image resampled so that a window is the grid (one level of a pyramid), the windows a
+/// quarter of the grid apart (or further, [`WINDOWS_PER_SIZE`]). With `near`, only windows
+/// that overlap it by [`SAME_PLACE`], and the level only over the region they cover
+/// ([`Crop::sample_part`], the same samples to the last bit): most of a photo is far from
+/// the crop (a 200 px photo's levels are up to 330 px square).
+pub(crate) fn window_grids(view: &Gray, side: f64, near: Option<&Crop>, outside: f32) -> (Vec<Crop>, Vec<f32>) {
+    let n = synth::PATCH;
+    // Two squares overlap by IoU at most (smaller / larger)²: outside √SAME_PLACE to its
+    // inverse times the crop's side, no window of this size is near it.
+    let r = SAME_PLACE.sqrt();
+    if near.is_some_and(|k| !(r * k.side..=k.side / r).contains(&side)) {
+        return (Vec::new(), Vec::new());
+    }
+    let longest = view.width.max(view.height) as f64;
+    let f = n as f64 / side;
+    let whole = Crop { origin: [0.0, 0.0], side: longest };
+    let level_side = (longest * f).round() as usize;
+    let (w, h) = (((view.width as f64 * f) as usize).min(level_side), ((view.height as f64 * f) as usize).min(level_side));
+    // At most WINDOWS_PER_SIZE windows of a size: in a large photo they spread out.
+    let spread = (((w.saturating_sub(n) * h.saturating_sub(n)) as f64 / WINDOWS_PER_SIZE as f64).sqrt()).ceil() as usize;
+    let stride = ((n as f64 * WINDOW_STRIDE) as usize).max(spread).max(1);
+    let crop_at = |x: usize, y: usize| Crop { origin: [x as f64 / f, y as f64 / f], side };
+    let places: Vec<[usize; 2]> = (0..=h.saturating_sub(n))
+        .step_by(stride)
+        .flat_map(|y| (0..=w.saturating_sub(n)).step_by(stride).map(move |x| [x, y]))
+        .filter(|&[x, y]| near.is_none_or(|k| crop_at(x, y).iou(k) >= SAME_PLACE))
+        .collect();
+    if places.is_empty() {
+        return (Vec::new(), Vec::new());
+    }
+    let lo = places.iter().fold([usize::MAX; 2], |a, p| [a[0].min(p[0]), a[1].min(p[1])]);
+    let hi = places.iter().fold([0; 2], |a, p| [a[0].max(p[0]), a[1].max(p[1])]);
+    let level = whole.sample_part(view, level_side, lo, (hi[0] - lo[0]).max(hi[1] - lo[1]) + n, outside);
+    let mut grids = Vec::with_capacity(places.len() * n * n);
+    for &[x, y] in &places {
+        let mut grid = Gray::new(n, n, 0.0);
+        let (x, y) = (x - lo[0], y - lo[1]);
+        for gy in 0..n {
+            grid.data[gy * n..(gy + 1) * n].copy_from_slice(&level.data[(y + gy) * level.width + x..(y + gy) * level.width + x + n]);
+        }
+        grid.stretch(0.5, 0.99);
+        quantize(&mut grid);
+        grids.extend_from_slice(&grid.data);
+    }
+    (places.iter().map(|&[x, y]| crop_at(x, y)).collect(), grids)
+}
+
+/// [`window_candidates`] for each of `ways` (whether to invert, in order), one after another.
+fn windows_each_way(image: &Gray, ways: &[bool], verifier: &crate::Verifier, near: Option<&Crop>) -> Result<Vec<Candidate>, Error> {
+    let mut all = Vec::new();
+    for &inverted in ways {
+        all.extend(window_candidates(image, inverted, verifier, near)?);
+    }
+    Ok(all)
 }
 
 /// The windows the single-digit search keeps ([`window_candidates`], each way round `polarity`
@@ -554,20 +578,16 @@ fn window_candidates_near(image: &Gray, inverted: bool, verifier: &crate::Verifi
 /// for training a verifier on the crops it will see (the windows it wrongly accepts on a
 /// photo's texture are where that search goes wrong).
 pub fn search_windows(image: &Gray, polarity: Polarity, verifier: &crate::Verifier) -> Result<Vec<Candidate>, Error> {
-    let mut all = Vec::new();
-    for inverted in ways(image, polarity) {
-        all.extend(window_candidates(image, inverted, verifier)?);
-    }
-    Ok(all)
+    windows_each_way(image, &ways(image, polarity), verifier, None)
 }
 
 /// A window of `view` as a candidate: its box is the window's middle [`locate::DIGIT_FILL`],
 /// where a framed digit lies, not an ink box (`pieces` 0).
-fn window_candidate(view: &Gray, crop: Crop, inverted: bool) -> Candidate {
+fn window_candidate(view: &Gray, crop: Crop, inverted: bool, outside: f32) -> Candidate {
     let half = crop.side * locate::DIGIT_FILL / 2.0;
     let c = [crop.origin[0] + crop.side / 2.0, crop.origin[1] + crop.side / 2.0];
     let found = Found { bbox: [c[0] - half, c[1] - half, c[0] + half, c[1] + half], ink_pixels: 0, pieces: 0 };
-    Candidate { grid: cut(view, &crop), found, crop, inverted }
+    Candidate { grid: cut_over(view, &crop, outside), found, crop, inverted }
 }
 
 /// Rounds of [`refine_window`]; each halves the step of the last.
@@ -579,9 +599,15 @@ const REFINE_ROUNDS: usize = 3;
 /// in its best window, and a crop with part of its surroundings (a sheet's edge) traces badly.
 /// Each round tries the window shifted by ±`step` of its side in x and y and scaled by
 /// (1 ± `step`), 27 windows in one batch, and keeps the best; the step starts at 1/8 and halves.
-pub fn refine_window(view: &Gray, mut crop: Crop, verifier: &crate::Verifier) -> Result<Crop, Error> {
+pub fn refine_window(view: &Gray, crop: Crop, verifier: &crate::Verifier) -> Result<Crop, Error> {
+    refine_window_over(view, crop, verifier, view.median())
+}
+
+/// [`refine_window`] with the value of parts outside `view` given (`view.median()`, computed
+/// once by a caller refining many windows of one image: a sort of the whole image each time
+/// was a tenth of a refine).
+fn refine_window_over(view: &Gray, mut crop: Crop, verifier: &crate::Verifier, outside: f32) -> Result<Crop, Error> {
     let n = synth::PATCH;
-    let outside = view.median();
     let mut step = 0.125;
     for _ in 0..REFINE_ROUNDS {
         let mut tried = Vec::with_capacity(27);
@@ -625,4 +651,42 @@ pub fn choose(agreements: &[f64], logits: Option<&[f64]>) -> usize {
         }
     }
     best.map_or(0, |(_, i)| i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A textured 150 × 110 image (not square, so the pyramid's levels run past its short side).
+    fn textured() -> Gray {
+        let mut img = Gray::new(150, 110, 0.0);
+        for (i, v) in img.data.iter_mut().enumerate() {
+            let (x, y) = ((i % 150) as f32, (i / 150) as f32);
+            *v = 0.5 + 0.3 * (x * 0.21).sin() * (y * 0.13).cos() + 0.1 * ((i as u32).wrapping_mul(2_654_435_761) % 100) as f32 / 100.0;
+        }
+        img
+    }
+
+    #[test]
+    fn the_windows_near_a_crop_are_the_whole_searchs_windows_that_overlap_it_with_the_same_grids() {
+        let img = textured();
+        let (n, outside) = (synth::PATCH, img.median());
+        let near = Crop { origin: [60.0, 30.0], side: 45.0 };
+        let mut side = MIN_WINDOW;
+        let mut read = 0;
+        while side <= 110.0 {
+            let (all, all_grids) = window_grids(&img, side, None, outside);
+            let (some, some_grids) = window_grids(&img, side, Some(&near), outside);
+            // Brute force: every window of the whole search that overlaps the crop enough.
+            let expected: Vec<usize> = (0..all.len()).filter(|&i| all[i].iou(&near) >= SAME_PLACE).collect();
+            assert_eq!(some.len(), expected.len(), "side {side}");
+            for (j, &i) in expected.iter().enumerate() {
+                assert_eq!(some[j], all[i]);
+                assert!(some_grids[j * n * n..(j + 1) * n * n].iter().zip(&all_grids[i * n * n..(i + 1) * n * n]).all(|(a, b)| a.to_bits() == b.to_bits()));
+            }
+            read += some.len();
+            side *= WINDOW_STEP;
+        }
+        assert!(read > 10, "only {read} windows near the crop");
+    }
 }

@@ -131,6 +131,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             for f in &failures {
                 eprintln!("error: {f}");
             }
+            if k == n {
+                bail!("all {n} images failed (each named above); nothing was written");
+            }
             bail!("{k} of {n} images failed (each named above); the others' outputs are in {}", args.out.display())
         }
     }

@@ -36,6 +36,24 @@ proptest! {
     }
 
     #[test]
+    fn a_part_of_the_grid_is_that_block_of_the_whole_grid_to_the_last_bit(ox in -40.0..60.0f64, oy in -40.0..60.0f64, side in 2.0..160.0f64, n in 4usize..48, ax in 0usize..50, ay in 0usize..50, m in 1usize..50, seed in 0u32..1000) {
+        let (w, h) = (37, 23);
+        let mut img = Gray::new(w, h, 0.0);
+        for (i, v) in img.data.iter_mut().enumerate() {
+            *v = ((i as u32).wrapping_mul(2_654_435_761).wrapping_add(seed.wrapping_mul(40_503)) % 1000) as f32 / 999.0;
+        }
+        let crop = Crop { origin: [ox, oy], side };
+        let (whole, part) = (sample_by_definition(&crop, &img, n, 0.25), crop.sample_part(&img, n, [ax, ay], m, 0.25));
+        // Cells past the grid's edge are cut off.
+        prop_assert_eq!((part.width, part.height), (m.min(n.saturating_sub(ax)), m.min(n.saturating_sub(ay))));
+        for y in 0..part.height {
+            for x in 0..part.width {
+                prop_assert_eq!(part.get(x, y).to_bits(), whole.get(ax + x, ay + y).to_bits());
+            }
+        }
+    }
+
+    #[test]
     fn to_grid_inverts_to_image(ox in -50.0..50.0f64, oy in -50.0..50.0f64, side in 1.0..500.0f64, px in -10.0..50.0f64, py in -10.0..50.0f64) {
         let crop = Crop { origin: [ox, oy], side };
         let back = crop.to_grid(crop.to_image([px, py], 40), 40);
