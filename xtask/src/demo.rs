@@ -102,7 +102,7 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     png.save(&input).with_context(|| format!("writing {}", input.display()))?;
     let predictor = im2path::Predictor::from_model(model, run_dir.display().to_string());
     let light = im2path::PredictOptions { polarity: nets::Polarity::LightStrokes, ..im2path::PredictOptions::default() };
-    let prediction = predictor.predict(&crate::predict::load_image(&input)?.gray, &light)?;
+    let prediction = predictor.predict(&crate::predict::load_image(&input, nets::MAX_PIXELS)?.gray, &light)?;
     let path = prediction.path_px.clone();
     let truth = dataset.path(test[0])?;
     let panel = Panel {
@@ -161,6 +161,7 @@ fn scenes(dir: &Path) -> anyhow::Result<()> {
         scale: 0.0005,
         frame_id: "base_link".into(),
         max_digits: 32,
+        max_pixels: im2path::SEARCH_PIXELS,
     };
     crate::predict::run(&args)?;
     println!("look at {}/*.overlay.png (the path drawn on each scene) and *.trajectory.png", args.out.display());

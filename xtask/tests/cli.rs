@@ -194,12 +194,17 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
         let stem = name.trim_end_matches(".png");
         assert!(dir.join(format!("out-{name}/{stem}.path.json")).exists() && dir.join(format!("out-{name}/{stem}.overlay.png")).exists());
     }
-    // A 9-megapixel photo is downscaled to bound memory, with a note; the path comes back in
-    // its own pixels.
-    let (ok, _, stderr) = xtask(&["predict", "--run", "run", "large.png", "--out", "large"], &dir);
-    assert!(ok && stderr.contains("downscaled to 2048×2048"), "{stderr}");
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("large/large.path.json")).unwrap()).unwrap();
-    assert!((v["downscale"].as_f64().unwrap() - 2048.0 / 3000.0).abs() < 1e-12);
+    // A 9-megapixel photo is read downscaled to the search's 640×480 pixels (554² of them), or
+    // to 2048² with the most `--max-pixels` allows, with a note; the path comes back in its own
+    // pixels.
+    for (extra, side) in [(None, 554.0), (Some("4194304"), 2048.0)] {
+        let mut args = vec!["predict", "--run", "run", "large.png", "--out", "large"];
+        args.extend(extra.iter().flat_map(|n| ["--max-pixels", n]));
+        let (ok, _, stderr) = xtask(&args, &dir);
+        assert!(ok && stderr.contains(&format!("downscaled to {side}×{side}")), "{stderr}");
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("large/large.path.json")).unwrap()).unwrap();
+        assert!((v["downscale"].as_f64().unwrap() - side / 3000.0).abs() < 1e-12);
+    }
     // Dark ink on white paper is detected and inverted: the same path as the original.
     let light = image::open(dir.join("good.png")).unwrap().to_luma8();
     let mut dark = light.clone();
@@ -238,7 +243,7 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
     // An explicit duration too short for the limits is kept, with a warning that says so.
     let (ok, _, stderr) = xtask(&["predict", "--run", "run", "good.png", "--out", "fast", "--trajectory", "--duration", "0.05"], &dir);
     assert!(ok && stderr.contains("warning: --duration 0.05 s is shorter than"), "{stderr}");
-    let cases: [(&[&str], &str); 9] = [
+    let cases: [(&[&str], &str); 10] = [
         (&["--image", "empty.png"], "the file is empty"),
         (&["--image", "text.png"], "not a PNG or JPEG image"),
         (&["--image", "truncated.png"], "truncated or corrupt"),
@@ -248,6 +253,7 @@ fn predict_gives_one_line_per_bad_file_or_option_and_writes_nothing() {
         (&["--image", "good.png", "--trajectory", "--max-speed=-1"], "--max-speed must be finite and positive, got -1 m/s"),
         (&["--image", "good.png", "--trajectory", "--scale", "0"], "--scale must be finite and positive"),
         (&["--image", "good.png", "--trajectory", "--dt", "1e-9"], "over the limit"),
+        (&["--image", "good.png", "--max-pixels", "100"], "--max-pixels: the search's most pixels must be 4096 to 4194304, got 100"),
     ];
     for (extra, needle) in cases {
         let mut args = vec!["predict", "--run", "run", "--out", "bad-out"];

@@ -157,16 +157,17 @@ pub struct Solver {
 
 impl Solver {
     /// Validates `config` and prepares (or fetches from the process-wide cache) its lattice.
+    ///
+    /// A lattice is built once per `Config` and process: a caller that asks while another
+    /// builds it waits for that one rather than building it again (so a lattice can be
+    /// prepared on another thread ahead of its first use, as `im2path::Predictor::load` does).
     pub fn new(config: Config) -> Result<Solver, Error> {
         config.validate()?;
-        static CACHE: OnceLock<Mutex<HashMap<Vec<u64>, Arc<Lattice>>>> = OnceLock::new();
+        type Slot = Arc<OnceLock<Arc<Lattice>>>;
+        static CACHE: OnceLock<Mutex<HashMap<Vec<u64>, Slot>>> = OnceLock::new();
         let cache = CACHE.get_or_init(Default::default);
-        let key = config.cache_key();
-        if let Some(lattice) = cache.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
-            return Ok(Solver { config, lattice: lattice.clone() });
-        }
-        let lattice = Arc::new(Lattice::new(&config));
-        cache.lock().unwrap_or_else(|e| e.into_inner()).insert(key, lattice.clone());
+        let slot = cache.lock().unwrap_or_else(|e| e.into_inner()).entry(config.cache_key()).or_default().clone();
+        let lattice = slot.get_or_init(|| Arc::new(Lattice::new(&config))).clone();
         Ok(Solver { config, lattice })
     }
 
@@ -271,32 +272,59 @@ impl Lattice {
         let n = cfg.n_basis;
         let h = 1.0 / steps as f64;
         let mut x = Vec::with_capacity(steps + 1);
-        let mut stage_basis = vec![0.0; steps * 4 * n];
-        let mut point_basis = vec![0.0; (steps + 1) * n];
         x.push(1.0);
         for j in 0..steps {
-            let (stages, next) = rk4_phase_stages(x[j], h, cfg.alpha_x);
-            for (s, xs) in stages.into_iter().enumerate() {
-                cfg.forcing_basis(xs, &mut stage_basis[(j * 4 + s) * n..(j * 4 + s + 1) * n]);
-            }
+            let next = rk4_phase_stages(x[j], h, cfg.alpha_x).1;
             x.push(next);
         }
-        for (j, &xj) in x.iter().enumerate() {
-            cfg.forcing_basis(xj, &mut point_basis[j * n..(j + 1) * n]);
+        // The basis at every stage, the steps in parallel: a million exponentials for the
+        // shipped model, most of the lattice's cost, paid at every process's first rollout.
+        use rayon::prelude::*;
+        let mut stage_basis = vec![0.0; steps * 4 * n];
+        stage_basis.par_chunks_mut(4 * n).zip(&x[..steps]).for_each(|(out, &xj)| {
+            let stages = rk4_phase_stages(xj, h, cfg.alpha_x).0;
+            for (xs, o) in stages.into_iter().zip(out.chunks_exact_mut(n)) {
+                cfg.forcing_basis(xs, o);
+            }
+        });
+        // A step's first stage is at its lattice point: the same value, not computed again.
+        let mut point_basis = vec![0.0; (steps + 1) * n];
+        for (j, o) in point_basis.chunks_exact_mut(n).enumerate() {
+            match stage_basis.get(j * 4 * n..(j * 4 + 1) * n) {
+                Some(first) => o.copy_from_slice(first),
+                None => cfg.forcing_basis(x[j], o),
+            }
         }
         let mut lattice = Lattice { steps, h, n, x, stage_basis, point_basis, unit: Vec::new(), time_fit: OnceLock::new() };
-        let cols = n + 3;
-        let mut unit = vec![[0.0; 3]; cols * (steps + 1)];
-        for u in Unit::all(n) {
-            let c = u.index();
-            let (goal, mut y, mut z, driver) = u.system();
-            let drive = |basis: &[f64]| driver.map_or(0.0, |k| basis[k]);
-            unit[c] = [y, z, acceleration(cfg, goal, y, z, drive(lattice.point_basis(0)))];
-            for j in 0..steps {
-                let f: [f64; 4] = std::array::from_fn(|s| drive(lattice.stage_basis(j, s)));
-                (y, z) = rk4_step(cfg, goal, y, z, h, f);
-                unit[(j + 1) * cols + c] = [y, z, acceleration(cfg, goal, y, z, drive(lattice.point_basis(j + 1)))];
+        // Every unit system advanced together, one lattice step at a time: the same linear
+        // system with other inputs, so one loop over the systems (which the compiler
+        // vectorizes) does each RK4 step for all of them, where one system at a time waited on
+        // each step's latency (most of a cold start's lattice time). The arithmetic per
+        // system is `rk4_step`'s, in its order, so the values are the same to the last bit.
+        let systems: Vec<(f64, f64, f64, Option<usize>)> = Unit::all(n).map(Unit::system).collect();
+        let goal: Vec<f64> = systems.iter().map(|s| s.0).collect();
+        let (mut y, mut z): (Vec<f64>, Vec<f64>) = systems.iter().map(|s| (s.1, s.2)).unzip();
+        // The forcing of every system at a basis row: the first three have no driver (0), the
+        // weights' are driven by φk in order (`Unit::all`).
+        debug_assert!(systems.iter().enumerate().all(|(c, s)| s.3 == c.checked_sub(3)));
+        let forcing = |basis: &[f64], out: &mut [f64]| out[3..].copy_from_slice(basis);
+        let m = systems.len();
+        let mut f = vec![vec![0.0; m]; 5];
+        let mut unit = Vec::with_capacity(m * (steps + 1));
+        let mut record = |y: &[f64], z: &[f64], f: &[f64]| {
+            unit.extend(y.iter().zip(z).zip(f).zip(&goal).map(|(((&y, &z), &f), &g)| [y, z, acceleration(cfg, g, y, z, f)]));
+        };
+        forcing(lattice.point_basis(0), &mut f[4]);
+        record(&y, &z, &f[4]);
+        for j in 0..steps {
+            for (s, fs) in f.iter_mut().enumerate() {
+                forcing(if s < 4 { lattice.stage_basis(j, s) } else { lattice.point_basis(j + 1) }, fs);
             }
+            let systems = y.iter_mut().zip(z.iter_mut()).zip(&goal).zip(f[0].iter().zip(&f[1]).zip(f[2].iter().zip(&f[3])));
+            for (((y, z), &g), ((&f0, &f1), (&f2, &f3))) in systems {
+                (*y, *z) = rk4_step(cfg, g, *y, *z, h, [f0, f1, f2, f3]);
+            }
+            record(&y, &z, &f[4]);
         }
         lattice.unit = unit;
         lattice

@@ -1,5 +1,6 @@
 //! The one image decoder: PNG or JPEG by content, checked from the header before decoding,
-//! colour to gray, alpha onto white paper, downscaled over `nets::MAX_PIXELS`.
+//! colour to gray, alpha onto white paper, downscaled over `nets::MAX_PIXELS` (and, for the
+//! search for every digit, over `ReadOptions::max_pixels`) by the area average.
 
 use std::path::Path;
 
@@ -7,6 +8,10 @@ use crate::Error;
 
 /// Largest image decoded at all (64 megapixels, 256 MB as gray f32); larger ones are refused.
 pub const MAX_DECODE_PIXELS: u64 = 64_000_000;
+
+/// Largest image file read (1 GiB; a 64-megapixel PNG of 16-bit RGBA is half of it): the
+/// file is read into memory once, before its header is looked at.
+pub const MAX_FILE_BYTES: u64 = 1 << 30;
 
 /// An input image as the networks see it.
 #[derive(Debug)]
@@ -21,70 +26,68 @@ pub struct Loaded {
 
 /// Reads an image for the networks. The format comes from the content, not the extension;
 /// the size is checked from the header before decoding (refused over [`MAX_DECODE_PIXELS`],
-/// downscaled to `nets::MAX_PIXELS` above it, which [`Loaded::scale`] records); an alpha
-/// channel is composited onto white (paper).
+/// downscaled to `nets::MAX_PIXELS` above it by the area average, which [`Loaded::scale`]
+/// records); an alpha channel is composited onto white (paper). The file is read once.
 pub fn load_image(path: &Path) -> Result<Loaded, Error> {
+    load_image_within(path, nets::MAX_PIXELS)
+}
+
+/// [`load_image`], downscaled to at most `max_pixels` (at most `nets::MAX_PIXELS`): what
+/// `Predictor::read` would downscale it to (`ReadOptions::max_pixels`), read so from the file,
+/// where the decoded image at full size is held only as 8-bit levels or not at all.
+pub fn load_image_within(path: &Path, max_pixels: usize) -> Result<Loaded, Error> {
     let fail = |message: String, source: Option<Box<dyn std::error::Error + Send + Sync>>| Error::Image { path: path.to_path_buf(), message, source };
-    let open = || -> Result<image::ImageReader<std::io::BufReader<std::fs::File>>, Error> {
-        let file = std::fs::File::open(path).map_err(|e| fail("cannot open the file".into(), Some(Box::new(e))))?;
-        if file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
-            return Err(fail("the file is empty".into(), None));
-        }
-        // No path given to the reader, so the format comes from the content alone.
-        let reader =
-            image::ImageReader::new(std::io::BufReader::new(file)).with_guessed_format().map_err(|e| fail("cannot read the file".into(), Some(Box::new(e))))?;
-        if !matches!(reader.format(), Some(image::ImageFormat::Png | image::ImageFormat::Jpeg)) {
-            return Err(fail("not a PNG or JPEG image".into(), None));
-        }
-        Ok(reader)
-    };
-    let reader = open()?;
-    let jpeg = reader.format() == Some(image::ImageFormat::Jpeg);
-    let bytes = if jpeg { Some(std::fs::read(path).map_err(|e| fail("cannot read the file".into(), Some(Box::new(e))))?) } else { None };
-    if bytes.as_deref().is_some_and(jpeg_is_truncated) {
+    let len = std::fs::metadata(path).map_err(|e| fail("cannot open the file".into(), Some(Box::new(e))))?.len();
+    if len == 0 {
+        return Err(fail("the file is empty".into(), None));
+    }
+    if len > MAX_FILE_BYTES {
+        return Err(fail(format!("the file is {} MB, larger than the {} MB an image file may be", len >> 20, MAX_FILE_BYTES >> 20), None));
+    }
+    let bytes = std::fs::read(path).map_err(|e| fail("cannot read the file".into(), Some(Box::new(e))))?;
+    let format = image::guess_format(&bytes).ok().filter(|f| matches!(f, image::ImageFormat::Png | image::ImageFormat::Jpeg));
+    let Some(format) = format else { return Err(fail("not a PNG or JPEG image".into(), None)) };
+    let jpeg = format == image::ImageFormat::Jpeg;
+    if jpeg && jpeg_is_truncated(&bytes) {
         return Err(fail("truncated JPEG: the file ends before its last scan's end-of-image marker (cut off while copying?)".into(), None));
     }
-    let (w, h) = reader.into_dimensions().map_err(|e| fail("unreadable image header".into(), Some(Box::new(e))))?;
+    let reader = || image::ImageReader::with_format(std::io::Cursor::new(bytes.as_slice()), format);
+    let (w, h) = reader().into_dimensions().map_err(|e| fail("unreadable image header".into(), Some(Box::new(e))))?;
     if w as u64 * h as u64 > MAX_DECODE_PIXELS {
         return Err(fail(format!("{w}×{h} is larger than the {} megapixel limit; crop it around the digit", MAX_DECODE_PIXELS / 1_000_000), None));
     }
     let undecodable = |e: Box<dyn std::error::Error + Send + Sync>| fail("cannot decode the image (truncated or corrupt?)".into(), Some(e));
-    let luma = match bytes.as_deref() {
-        Some(b) => jpeg_luma(b).map_err(|e| undecodable(Box::new(e)))?.filter(|l| l.dimensions() == (w, h)),
-        None => None,
-    };
-    let (target, scale) = if w as u64 * h as u64 > nets::MAX_PIXELS as u64 {
-        let s = (nets::MAX_PIXELS as f64 / (w as f64 * h as f64)).sqrt();
-        let (nw, nh) = (((w as f64 * s).floor() as u32).max(1), ((h as f64 * s).floor() as u32).max(1));
-        ((nw, nh), nw as f64 / w as f64)
-    } else {
-        ((w, h), 1.0)
-    };
-    let resize = |(nw, nh): (u32, u32)| (nw, nh) != (w, h);
-    let gray: image::ImageBuffer<image::Luma<f32>, Vec<f32>> = match luma {
-        // Downscaled while 8-bit: a quarter of the memory of f32 (a 12 MP photo's 48 MB).
-        Some(l) if resize(target) => {
-            image::DynamicImage::ImageLuma8(image::imageops::resize(&l, target.0, target.1, image::imageops::FilterType::Triangle)).to_luma32f()
-        }
-        Some(l) => image::DynamicImage::ImageLuma8(l).to_luma32f(),
+    let luma = if jpeg { jpeg_luma(&bytes).map_err(|e| undecodable(Box::new(e)))?.filter(|l| l.dimensions() == (w, h)) } else { None };
+    let (w, h) = (w as usize, h as usize);
+    let to = fitted((w, h), max_pixels.clamp(1, nets::MAX_PIXELS));
+    let gray = match luma {
+        Some(l) if to == (w, h) => Ok(image::DynamicImage::ImageLuma8(l).to_luma32f().into_raw()),
+        // Downscaled from the 8-bit levels: a 12 MP photo is never held as f32 at full size.
+        Some(l) => locate::area_average(l.as_raw(), (w, h), to).map(|g| g.data.into_iter().map(|v| v / 255.0).collect()),
         None => {
-            let img = open()?.decode().map_err(|e| undecodable(Box::new(e)))?;
-            let gray = if img.color().has_alpha() {
-                let la = img.to_luma_alpha32f();
-                image::ImageBuffer::from_fn(w, h, |x, y| {
-                    let [v, a] = la.get_pixel(x, y).0;
-                    image::Luma([a * v + (1.0 - a)])
-                })
+            let img = reader().decode().map_err(|e| undecodable(Box::new(e)))?;
+            let gray: Vec<f32> = if img.color().has_alpha() {
+                img.to_luma_alpha32f().pixels().map(|p| p[1] * p[0] + (1.0 - p[1])).collect()
             } else {
-                img.to_luma32f()
+                img.to_luma32f().into_raw()
             };
             drop(img);
-            if resize(target) { image::imageops::resize(&gray, target.0, target.1, image::imageops::FilterType::Triangle) } else { gray }
+            if to == (w, h) { Ok(gray) } else { locate::area_average(&gray, (w, h), to).map(|g| g.data) }
         }
     };
-    let (gw, gh) = gray.dimensions();
-    let gray = locate::Gray::from_vec(gw as usize, gh as usize, gray.into_raw()).map_err(|e| fail("not an image".into(), Some(Box::new(e))))?;
-    Ok(Loaded { gray, scale, original: (w, h) })
+    let gray = gray.and_then(|g| locate::Gray::from_vec(to.0, to.1, g)).map_err(|e| fail("not an image".into(), Some(Box::new(e))))?;
+    Ok(Loaded { gray, scale: to.0 as f64 / w as f64, original: (w as u32, h as u32) })
+}
+
+/// The size `size` (width, height) is read at so that it holds at most `max_pixels`: its own,
+/// or both sides shrunk by one factor (rounded down, at least 1 px).
+pub(crate) fn fitted(size: (usize, usize), max_pixels: usize) -> (usize, usize) {
+    let (w, h) = size;
+    if w * h <= max_pixels {
+        return size;
+    }
+    let s = (max_pixels as f64 / (w as f64 * h as f64)).sqrt();
+    (((w as f64 * s).floor() as usize).clamp(1, w), ((h as f64 * s).floor() as usize).clamp(1, h))
 }
 
 /// Whether a JPEG file ends before its image does: no end-of-image marker (`FF D9`) after its

@@ -41,6 +41,9 @@ mod trajectory;
 pub use card::{Check, MODEL_CARD_FILE, MODEL_CARD_FORMAT, MODEL_CARD_VERSION, ModelCard, PartRecord, TestSplit, TrainingData};
 pub use document::{DigitDoc, PATH_DOCUMENT_VERSION, PathDocument, StrokeDoc};
 pub use error::Error;
-pub use image_io::{Loaded, MAX_DECODE_PIXELS, load_image};
-pub use predictor::{DEFAULT_MODEL, MIN_LABEL_PROBABILITY, PredictOptions, Prediction, Predictor, ReadOptions, Reading, Stroke, default_model_dir};
+pub use image_io::{Loaded, MAX_DECODE_PIXELS, MAX_FILE_BYTES, load_image, load_image_within};
+pub use predictor::{
+    DEFAULT_MODEL, MIN_LABEL_PROBABILITY, MIN_SEARCH_PIXELS, PredictOptions, Prediction, Predictor, ReadOptions, Reading, SEARCH_PIXELS, Stroke,
+    default_model_dir,
+};
 pub use trajectory::TrajectoryOptions;

@@ -92,6 +92,11 @@ impl Predictor {
         let path = dir.map_or_else(default_model_dir, Path::to_path_buf);
         let model =
             nets::Model::load(&path, nets::Checkpoint::Best, &candle_core::Device::Cpu).map_err(|source| Error::Model { path: path.clone(), source })?;
+        // The rollouts' lattice (`dmp::Solver`, once per process: a third of a cold start's
+        // time on 2 cores), built in the background while the first image is read and
+        // searched; the first rollout waits for it if it is not done.
+        let dmp = model.dmp.clone();
+        rayon::spawn(move || drop(dmp::Solver::new(dmp)));
         Ok(Predictor { model, source: path.display().to_string() })
     }
 
@@ -171,6 +176,15 @@ impl Predictor {
     fn read_scaled(&self, image: &locate::Gray, input_scale: f64, opts: &ReadOptions) -> Result<Reading, Error> {
         check(&opts.predict)?;
         opts.every.check()?;
+        opts.check_max_pixels()?;
+        let to = crate::image_io::fitted((image.width, image.height), opts.max_pixels);
+        let reduced;
+        let (image, input_scale) = if to == (image.width, image.height) {
+            (image, input_scale)
+        } else {
+            reduced = image.downscaled(to.0, to.1).map_err(nets::Error::from)?;
+            (&reduced, input_scale * to.0 as f64 / image.width as f64)
+        };
         let trace = trace_options(&opts.predict);
         // A model without a verifier (or a paper model, which reads the whole image) cannot
         // tell digits from clutter: it reads the one digit `predict` finds.
@@ -252,11 +266,39 @@ pub struct ReadOptions {
     pub every: nets::EveryOptions,
     /// A digit's label is given only where the reader is at least this sure (else `None`).
     pub min_label_probability: f64,
+    /// The most pixels the search reads an image at: a larger one is downscaled to it (the
+    /// area average; the paths come back in its own pixels). [`SEARCH_PIXELS`] by default.
+    pub max_pixels: usize,
 }
+
+/// [`ReadOptions::max_pixels`] by default: a VGA frame, 640 × 480. The networks read each
+/// digit at 40 or 80 px, so a digit loses nothing down to about a tenth of such a frame's
+/// height; the search's time grows with the pixels (about 0.15 ms per thousand on 2 cores), and
+/// a 12 MP phone photo read whole spent over a second on it. A digit smaller than about 3 % of
+/// a large photo's height is then too small to find: crop the photo, or allow more pixels.
+pub const SEARCH_PIXELS: usize = 640 * 480;
+
+/// The least [`ReadOptions::max_pixels`] allowed: 64 × 64.
+pub const MIN_SEARCH_PIXELS: usize = 64 * 64;
 
 impl Default for ReadOptions {
     fn default() -> ReadOptions {
-        ReadOptions { predict: PredictOptions::default(), every: nets::EveryOptions::default(), min_label_probability: MIN_LABEL_PROBABILITY }
+        ReadOptions {
+            predict: PredictOptions::default(),
+            every: nets::EveryOptions::default(),
+            min_label_probability: MIN_LABEL_PROBABILITY,
+            max_pixels: SEARCH_PIXELS,
+        }
+    }
+}
+
+impl ReadOptions {
+    /// Checks [`ReadOptions::max_pixels`]: [`MIN_SEARCH_PIXELS`] to `nets::MAX_PIXELS`.
+    pub fn check_max_pixels(&self) -> Result<(), Error> {
+        if !(MIN_SEARCH_PIXELS..=nets::MAX_PIXELS).contains(&self.max_pixels) {
+            return Err(Error::Options(format!("the search's most pixels must be {MIN_SEARCH_PIXELS} to {}, got {}", nets::MAX_PIXELS, self.max_pixels)));
+        }
+        Ok(())
     }
 }
 

@@ -202,10 +202,36 @@ fn a_colour_jpeg_reads_as_its_luma_and_a_large_one_is_downscaled() {
 /// between them; the document lists them in the same order.
 #[test]
 fn a_number_of_three_rings_is_read_left_to_right_and_written_in_one_trajectory() {
-    let centres = [(60.0f64, 60.0f64), (110.0, 58.0), (160.0, 62.0)];
-    let (a, b) = (11.0f64, 16.0f64);
-    let on_ring = |x: f64, y: f64| centres.iter().any(|&(cx, cy)| ((((x - cx) / a).powi(2) + ((y - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b) < 1.4);
-    let (w, h) = (220usize, 120usize);
+    let reading = three_rings(1.0);
+    assert_eq!(reading.input_scale, 1.0, "read at its own size");
+    let (t, _) = reading.trajectory(&TrajectoryOptions::default()).unwrap();
+    let runs = t.pen_down.windows(2).filter(|w| !w[0] && w[1]).count() + usize::from(t.pen_down[0]);
+    let strokes: usize = reading.digits.iter().map(|d| d.strokes.len()).sum();
+    assert_eq!(runs, strokes, "the pen goes down once per stroke, {strokes} in all");
+    let doc = PathDocument::new(&reading, "rings.png", [220, 120], "shipped", im2path::MIN_LABEL_PROBABILITY);
+    let xs: Vec<f64> = doc.digits.iter().map(|d| d.bbox_px.unwrap()[0]).collect();
+    assert!(xs.windows(2).all(|p| p[0] < p[1]), "left to right: {xs:?}");
+    assert_eq!(doc.text.chars().count(), 3);
+    assert!(doc.note.is_none());
+}
+
+/// The same three rings four times as large (880 × 480, over `SEARCH_PIXELS`): read
+/// downscaled, and traced on their rings in the image's own pixels.
+#[test]
+fn a_large_photo_is_read_downscaled_and_its_paths_come_back_in_its_own_pixels() {
+    let reading = three_rings(4.0);
+    let expected = ((im2path::SEARCH_PIXELS as f64 / (880.0 * 480.0)).sqrt() * 880.0).floor() / 880.0;
+    assert!((reading.input_scale - expected).abs() < 1e-12, "read at ×{} (expected ×{expected})", reading.input_scale);
+}
+
+/// Reads three rings drawn at `scale` times 220 × 120 and checks each digit is traced on its
+/// own ring, within 2 px at scale 1 (and `scale` times that), in reading order.
+fn three_rings(scale: f64) -> im2path::Reading {
+    let centres = [(60.0f64, 60.0f64), (110.0, 58.0), (160.0, 62.0)].map(|(x, y)| (x * scale, y * scale));
+    let (a, b) = (11.0 * scale, 16.0 * scale);
+    let off_ring = |x: f64, y: f64, (cx, cy): (f64, f64)| ((((x - cx) / a).powi(2) + ((y - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b);
+    let on_ring = |x: f64, y: f64| centres.iter().any(|&c| off_ring(x, y, c) < 1.4 * scale);
+    let (w, h) = ((220.0 * scale) as usize, (120.0 * scale) as usize);
     let data: Vec<f32> = (0..w * h)
         .map(|i| ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5))
         .map(|(x, y)| if on_ring(x, y) { 0.15 } else { 0.9 - 0.1 * x / w as f64 } as f32)
@@ -214,22 +240,13 @@ fn a_number_of_three_rings_is_read_left_to_right_and_written_in_one_trajectory()
     let predictor = Predictor::load(None).unwrap();
     let reading = predictor.read(&image, &im2path::ReadOptions::default()).unwrap();
     assert_eq!(reading.digits.len(), 3, "three rings, three digits");
-    for (d, &(cx, cy)) in reading.digits.iter().zip(&centres) {
+    for (d, &c) in reading.digits.iter().zip(&centres) {
         let path = &d.path_px;
-        let off = (0..path.nrows()).map(|i| ((((path[(i, 0)] - cx) / a).powi(2) + ((path[(i, 1)] - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b));
-        let worst = off.fold(0.0, f64::max);
-        assert!(worst < 2.0, "the digit at ({cx}, {cy}) is traced {worst:.2} px off its ring");
+        let worst = (0..path.nrows()).map(|i| off_ring(path[(i, 0)], path[(i, 1)], c)).fold(0.0, f64::max);
+        assert!(worst < 2.0 * scale, "the digit at {c:?} is traced {worst:.2} px off its ring");
         assert_eq!(d.traced.ink, nets::Ink::DarkInk);
     }
-    let (t, _) = reading.trajectory(&TrajectoryOptions::default()).unwrap();
-    let runs = t.pen_down.windows(2).filter(|w| !w[0] && w[1]).count() + usize::from(t.pen_down[0]);
-    let strokes: usize = reading.digits.iter().map(|d| d.strokes.len()).sum();
-    assert_eq!(runs, strokes, "the pen goes down once per stroke, {strokes} in all");
-    let doc = PathDocument::new(&reading, "rings.png", [w as u32, h as u32], "shipped", im2path::MIN_LABEL_PROBABILITY);
-    let xs: Vec<f64> = doc.digits.iter().map(|d| d.bbox_px.unwrap()[0]).collect();
-    assert!(xs.windows(2).all(|p| p[0] < p[1]), "left to right: {xs:?}");
-    assert_eq!(doc.text.chars().count(), 3);
-    assert!(doc.note.is_none());
+    reading
 }
 
 /// A blank sheet: no digit, no error, and the document says so.

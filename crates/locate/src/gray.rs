@@ -74,6 +74,13 @@ impl Gray {
         self.data.iter_mut().for_each(|v| *v = 1.0 - *v);
     }
 
+    /// The image downscaled to `width × height` (each no larger than its own) by the area
+    /// average: each output pixel is the mean of the input area it covers, edge pixels weighted
+    /// by the fraction of them inside ([`area_average`] over its values).
+    pub fn downscaled(&self, width: usize, height: usize) -> Result<Gray, Error> {
+        area_average(&self.data, (self.width, self.height), (width, height))
+    }
+
     /// Maps the `lo_q` quantile to 0 and the `hi_q` quantile to 1, clamped to [0, 1]: the
     /// crop's background to black and its ink to white, whatever the lighting and contrast.
     /// An image without contrast (the two quantiles within 1e-3) becomes all zero.
@@ -84,6 +91,56 @@ impl Gray {
             *v = if span > 1e-3 { ((*v - lo) / span).clamp(0.0, 1.0) } else { 0.0 };
         }
     }
+}
+
+/// `src` (`size.0 × size.1` values, row-major: `u8` levels or `f32`, each as `f32`) downscaled
+/// to `to` by the area average, in two separable passes (columns, then rows). Written here,
+/// not taken from the `image` crate: its triangle filter spent half a second of a 12 MP
+/// photo's `predict` bringing it to 4 megapixels, where this pass, one weighted sum per input
+/// pixel and axis, takes a few tens of milliseconds, and it reads 8-bit luma directly, so a
+/// phone photo is never held as `f32` at full size.
+pub fn area_average<T: Copy + Into<f32>>(src: &[T], size: (usize, usize), to: (usize, usize)) -> Result<Gray, Error> {
+    let ((w, h), (nw, nh)) = (size, to);
+    if src.len() != w * h || nw == 0 || nh == 0 || nw > w || nh > h {
+        return Err(Error::BadImage(format!("cannot area-average {w}×{h} ({} values) to {nw}×{nh}", src.len())));
+    }
+    let (across, down) = (spans(w, nw), spans(h, nh));
+    // Down the columns first, whole rows at a time (contiguous, so it vectorizes): nh × w.
+    let mut cols = vec![0f32; nh * w];
+    for (out, span) in cols.chunks_exact_mut(w).zip(&down) {
+        for (&k, row) in span.weights.iter().zip(src.chunks_exact(w).skip(span.first)) {
+            out.iter_mut().zip(row).for_each(|(o, &v)| *o += k * v.into());
+        }
+    }
+    // Then across the nh rows left.
+    let mut data = vec![0f32; nh * nw];
+    for (row, out) in cols.chunks_exact(w).zip(data.chunks_exact_mut(nw)) {
+        for (o, span) in out.iter_mut().zip(&across) {
+            *o = span.weights.iter().zip(&row[span.first..]).map(|(&k, &v)| k * v).sum();
+        }
+    }
+    Gray::from_vec(nw, nh, data)
+}
+
+/// The input pixels one output pixel covers along an axis: from `first`, one weight each
+/// (summing to 1).
+struct Span {
+    first: usize,
+    weights: Vec<f32>,
+}
+
+/// The spans of the `to` output pixels over `from` input pixels (`to ≤ from`): output `o`
+/// covers input `[o·f, (o+1)·f)`, `f = from / to`.
+fn spans(from: usize, to: usize) -> Vec<Span> {
+    let f = from as f64 / to as f64;
+    (0..to)
+        .map(|o| {
+            let (a, b) = (o as f64 * f, ((o + 1) as f64 * f).min(from as f64));
+            let (first, last) = (a.floor() as usize, (b.ceil() as usize).min(from));
+            let weights = (first..last).map(|i| ((b.min(i as f64 + 1.0) - a.max(i as f64)).max(0.0) / f) as f32).collect();
+            Span { first, weights }
+        })
+        .collect()
 }
 
 /// The `q` quantile of `values` (nearest rank; NaN sorts last).

@@ -2,7 +2,9 @@
 //! runs) takes per photo, one photo at a time as a folder is read, on 2–4 kinds of photo: 200 px
 //! sheet photos of one digit (`synth::scene`, all ten digits), 640 px ones, from a cold start
 //! (the model loaded, then the first photo), and, where `../shared/pen-dev` is there, 480×320
-//! photos of numbers (`synth::numbers`, tuning writers). Written to `docs/results/predict_speed.{json,md}`.
+//! photos of numbers (`synth::numbers`, tuning writers); and the whole `predict` process
+//! (this binary run again: start, model load, file decode, search, overlay and path.json) on a
+//! 200 px PNG and on a 12 MP colour JPEG. Written to `docs/results/predict_speed.{json,md}`.
 
 use std::path::Path;
 use std::time::Instant;
@@ -29,6 +31,46 @@ fn time(predictor: &im2path::Predictor, images: &[locate::Gray]) -> anyhow::Resu
             Ok(t.elapsed().as_secs_f64() * 1e3)
         })
         .collect()
+}
+
+/// The whole `predict` process on one file, two files: a 200 px sheet photo (PNG) and a
+/// 12 MP (4000×3000) colour JPEG of a 400 px sheet photo enlarged, with pixel noise.
+fn whole_process() -> anyhow::Result<Vec<Row>> {
+    let dir = std::env::temp_dir().join(format!("im2path-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let sheet = |size: usize| synth::scene(&synth::SceneOptions { digit: 3, image_size: size, digit_scale: 1.0, ink: synth::Ink::DarkOnSheet, seed: 7 });
+    let small = sheet(200)?.image;
+    let png = dir.join("sheet-200.png");
+    image::GrayImage::from_fn(200, 200, |x, y| image::Luma([(small.get(x as usize, y as usize).clamp(0.0, 1.0) * 255.0).round() as u8])).save(&png)?;
+    let large = sheet(400)?.image;
+    let (w, h) = (4000u32, 3000u32);
+    let noise = |x: u32, y: u32| ((x.wrapping_mul(73_856_093) ^ y.wrapping_mul(19_349_663)) % 9) as i32 - 4;
+    let rgb = image::RgbImage::from_fn(w, h, |x, y| {
+        let v = large.bilinear([x as f64 * 0.1, y as f64 * 400.0 / 3000.0], 0.5);
+        let g = (v.clamp(0.0, 1.0) * 255.0) as i32 + noise(x, y);
+        image::Rgb([g, g - 10, g + 5].map(|c| c.clamp(0, 255) as u8))
+    });
+    let jpeg = dir.join("sheet-12mp.jpg");
+    image::codecs::jpeg::JpegEncoder::new_with_quality(std::fs::File::create(&jpeg)?, 90).encode_image(&rgb)?;
+    drop(rgb);
+    let exe = std::env::current_exe()?;
+    let mut rows = Vec::new();
+    for (name, file) in
+        [("whole process: `predict` on a 200 px sheet photo (PNG)", &png), ("whole process: `predict` on a 12 MP colour JPEG (4000×3000)", &jpeg)]
+    {
+        let mut ms = Vec::new();
+        for k in 0..8 {
+            let t = Instant::now();
+            let out = std::process::Command::new(&exe).arg("predict").arg(file).arg("--out").arg(dir.join("out")).output()?;
+            anyhow::ensure!(out.status.success(), "predict {}: {}", file.display(), String::from_utf8_lossy(&out.stderr));
+            if k > 0 {
+                ms.push(t.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        rows.push(Row { photos: name.into(), n: ms.len(), ms: metrics::summarize(&ms)? });
+    }
+    std::fs::remove_dir_all(&dir)?;
+    Ok(rows)
 }
 
 fn scenes(size: usize) -> anyhow::Result<Vec<locate::Gray>> {
@@ -68,13 +110,15 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     } else {
         eprintln!("note: {} is not here; the number photos are skipped", pen.display());
     }
+    rows.extend(whole_process()?);
     let machine = super::machine();
     let doc = serde_json::json!({ "machine": machine, "threads": rayon::current_num_threads(), "rows": rows });
     write_atomic(&out.join("predict_speed.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     let mut md = format!(
         "# predict: time per photo\n\nWritten by `cargo xtask bench --suite predict` on {machine} ({} threads). `im2path::Predictor::read` \
          (what `cargo xtask predict` runs, every digit found and traced, snapped onto the ink) on one photo at a time, decoded photos in memory \
-         (no file reading, no overlay), the shipped default model.\n\n| photos | n | median ms | max ms | mean ms |\n|---|---|---|---|---|\n",
+         (no file reading, no overlay), the shipped default model; the last two rows are the whole \
+         `predict` process on one file (this binary run again, median of 7 after one warm-up run).\n\n| photos | n | median ms | max ms | mean ms |\n|---|---|---|---|---|\n",
         rayon::current_num_threads()
     );
     for r in &rows {

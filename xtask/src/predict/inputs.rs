@@ -4,14 +4,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
-/// Reads an image for the networks (`im2path::load_image`), with a note where it was
-/// downscaled.
-pub fn load_image(path: &Path) -> anyhow::Result<im2path::Loaded> {
-    let loaded = im2path::load_image(path)?;
+/// Reads an image for the networks at most `max_pixels` large (`im2path::load_image_within`),
+/// with a note where it was downscaled.
+pub fn load_image(path: &Path, max_pixels: usize) -> anyhow::Result<im2path::Loaded> {
+    let loaded = im2path::load_image_within(path, max_pixels)?;
     if loaded.scale < 1.0 {
         let (w, h) = loaded.original;
         eprintln!(
-            "note: {}: {w}×{h} downscaled to {}×{} (×{:.3}) to bound memory; the digit shrinks by the same factor, and the path is given back in input pixels",
+            "note: {}: {w}×{h} downscaled to {}×{} (×{:.3}) for the search; the digit shrinks by the same factor, and the path is given back in input pixels",
             path.display(),
             loaded.gray.width,
             loaded.gray.height,

@@ -74,6 +74,11 @@ pub struct Args {
     /// Most digits read per image (a hint: the most digit-like are kept; fewer where fewer are found).
     #[arg(long, visible_alias = "digits", default_value_t = 32)]
     pub max_digits: usize,
+    /// Largest image, in pixels, the search reads at its own size; a larger one is downscaled
+    /// to it (the paths come back in its own pixels). Raise it for a small digit in a large
+    /// photo; at most 4194304 (2048×2048).
+    #[arg(long, default_value_t = im2path::SEARCH_PIXELS)]
+    pub max_pixels: usize,
 }
 
 /// The shipped model `predict` uses without `--model` (`im2path::DEFAULT_MODEL`).
@@ -102,8 +107,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         _ => Polarity::Auto,
     };
     let predict = PredictOptions { polarity, snap: (!args.no_snap).then(nets::SnapOptions::default), ..PredictOptions::default() };
-    let opts = ReadOptions { predict, every: nets::EveryOptions { max_digits: args.max_digits, ..Default::default() }, ..ReadOptions::default() };
+    let every = nets::EveryOptions { max_digits: args.max_digits, ..Default::default() };
+    let opts = ReadOptions { predict, every, max_pixels: args.max_pixels, ..ReadOptions::default() };
     opts.every.check().map_err(|e| anyhow::anyhow!("--max-digits: {e}"))?;
+    opts.check_max_pixels().map_err(|e| anyhow::anyhow!("--max-pixels: {e}"))?;
     let _lock = experiments::fsutil::DirLock::acquire(&args.out)?;
     let bar = indicatif::ProgressBar::new(files.len() as u64);
     if files.len() == 1 {
@@ -171,7 +178,7 @@ pub fn document(reading: &im2path::Reading, file: &Path, original: (u32, u32), d
 
 /// One image: the reading (and trajectory), then its files, named after the image.
 fn predict_file(predictor: &Predictor, dir: &Path, file: &Path, opts: &ReadOptions, trajectory: Option<&TrajectoryOptions>, args: &Args) -> anyhow::Result<()> {
-    let loaded = load_image(file)?;
+    let loaded = load_image(file, opts.max_pixels)?;
     let reading = predictor.read_loaded(&loaded, opts).with_context(|| file.display().to_string())?;
     for (k, d) in reading.digits.iter().enumerate().filter(|(_, d)| d.traced.doubtful()) {
         let why = match d.traced.digit_logit {

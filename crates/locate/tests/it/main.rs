@@ -2,4 +2,5 @@
 
 mod crop;
 mod find;
+mod gray;
 mod skeleton;
