@@ -277,16 +277,17 @@ impl Lattice {
             let next = rk4_phase_stages(x[j], h, cfg.alpha_x).1;
             x.push(next);
         }
-        // The basis at every stage, the steps in parallel: a million exponentials for the
-        // shipped model, most of the lattice's cost, paid at every process's first rollout.
-        use rayon::prelude::*;
+        // The basis at every stage: a million exponentials for the shipped model, most of the
+        // lattice's cost. Sequential on purpose: `Solver::new` builds a lattice inside a
+        // `OnceLock` that other threads wait on, and a parallel loop here could make a rayon
+        // worker that waits (or this very thread, stealing work) deadlock.
         let mut stage_basis = vec![0.0; steps * 4 * n];
-        stage_basis.par_chunks_mut(4 * n).zip(&x[..steps]).for_each(|(out, &xj)| {
+        for (out, &xj) in stage_basis.chunks_exact_mut(4 * n).zip(&x[..steps]) {
             let stages = rk4_phase_stages(xj, h, cfg.alpha_x).0;
             for (xs, o) in stages.into_iter().zip(out.chunks_exact_mut(n)) {
                 cfg.forcing_basis(xs, o);
             }
-        });
+        }
         // A step's first stage is at its lattice point: the same value, not computed again.
         let mut point_basis = vec![0.0; (steps + 1) * n];
         for (j, o) in point_basis.chunks_exact_mut(n).enumerate() {

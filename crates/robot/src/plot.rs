@@ -152,40 +152,52 @@ pub struct ImagePanel {
 }
 
 /// Draws `panels` in a grid of `cols` columns, each `cell` pixels square, into the PNG `out`.
-/// Images larger than the cell are drawn at one value per block of pixels (their maximum, so
-/// thin bright strokes survive the reduction).
+/// Each screen pixel shows the maximum of the image pixels under it, so thin bright strokes
+/// survive the reduction of an image larger than the cell.
 pub fn image_grid_png(out: &Path, panels: &[ImagePanel], cols: usize, cell: u32) -> Result<(), Error> {
     let cols = cols.clamp(1, panels.len().max(1));
     let rows = panels.len().div_ceil(cols).max(1);
     atomic_png(out, (cell * cols as u32, (cell + 24) * rows as u32), |root| {
         for (panel, area) in panels.iter().zip(root.split_evenly((rows, cols))) {
-            draw_image_panel(&area, panel, cell)?;
+            draw_image_panel(&area, panel)?;
         }
         Ok(())
     })
 }
 
-fn draw_image_panel(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, panel: &ImagePanel, cell: u32) -> Result<(), Error> {
+/// `panel`'s image at `size` (width, height) screen pixels: each screen pixel takes the
+/// maximum of the image pixels under it (at least the one its top-left corner falls in).
+fn screen_pixels(panel: &ImagePanel, size: (usize, usize)) -> Vec<u8> {
     let (w, h) = (panel.width, panel.height);
-    if panel.pixels.len() != w * h {
+    let span = |t: usize, n: usize, of: usize| {
+        let a = (t * n / of).min(n - 1);
+        a..((t + 1) * n / of).clamp(a + 1, n)
+    };
+    let mut out = Vec::with_capacity(size.0 * size.1);
+    for ty in 0..size.1 {
+        let rows = span(ty, h, size.1);
+        for tx in 0..size.0 {
+            let cols = span(tx, w, size.0);
+            out.push(rows.clone().flat_map(|y| panel.pixels[y * w + cols.start..y * w + cols.end].iter().copied()).max().unwrap_or(0));
+        }
+    }
+    out
+}
+
+fn draw_image_panel(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, panel: &ImagePanel) -> Result<(), Error> {
+    let (w, h) = (panel.width, panel.height);
+    if panel.pixels.len() != w * h || w * h == 0 {
         return Err(plot_err(format!("panel {:?}: {} pixels for a {w}×{h} image", panel.title, panel.pixels.len())));
     }
     let mut chart =
         ChartBuilder::on(area).caption(&panel.title, ("sans-serif", 14)).margin(4).build_cartesian_2d(0.0..w as f64, h as f64..0.0).map_err(plot_err)?;
-    let block = w.max(h).div_ceil(cell as usize).max(1);
-    let cells = (0..h.div_ceil(block)).flat_map(|by| (0..w.div_ceil(block)).map(move |bx| (bx * block, by * block)));
-    chart
-        .draw_series(cells.map(|(x0, y0)| {
-            let mut v = 0u8;
-            for y in y0..(y0 + block).min(h) {
-                for x in x0..(x0 + block).min(w) {
-                    v = v.max(panel.pixels[y * w + x]);
-                }
-            }
-            let (x1, y1) = ((x0 + block).min(w), (y0 + block).min(h));
-            Rectangle::new([(x0 as f64, y0 as f64), (x1 as f64, y1 as f64)], RGBColor(v, v, v).filled())
-        }))
-        .map_err(plot_err)?;
+    let (xs, ys) = chart.plotting_area().get_pixel_range();
+    let size = ((xs.end - xs.start).max(1) as usize, (ys.end - ys.start).max(1) as usize);
+    let rgb = screen_pixels(panel, size).into_iter().flat_map(|v| [v, v, v]).collect();
+    // One bitmap at the plotting area's own resolution: drawing the image as one rectangle per
+    // pixel block took most of a 200 px photo's overlay.
+    let bitmap = BitMapElement::with_owned_buffer((0.0, 0.0), (size.0 as u32, size.1 as u32), rgb).ok_or_else(|| plot_err("image panel buffer"))?;
+    chart.draw_series(std::iter::once(bitmap)).map_err(plot_err)?;
     for curve in &panel.curves {
         let color = RGBColor(curve.color.0, curve.color.1, curve.color.2);
         chart.draw_series(LineSeries::new(curve.points.iter().map(|p| (p[0], p[1])), color.stroke_width(2))).map_err(plot_err)?;
@@ -345,4 +357,26 @@ pub fn line_chart_png(out: &Path, title: &str, x_label: &str, series: &[Series],
         }
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn panel(width: usize, height: usize, pixels: Vec<u8>) -> ImagePanel {
+        ImagePanel { title: String::new(), width, height, pixels, curves: Vec::new() }
+    }
+
+    #[test]
+    fn an_image_is_enlarged_pixel_by_pixel_and_reduced_to_each_blocks_brightest() {
+        // 2 × 2 to 4 × 4: each pixel becomes a 2 × 2 block.
+        let small = panel(2, 2, vec![10, 20, 30, 40]);
+        assert_eq!(screen_pixels(&small, (4, 4)), vec![10, 10, 20, 20, 10, 10, 20, 20, 30, 30, 40, 40, 30, 30, 40, 40]);
+        // 4 × 2 to 2 × 1: the brightest of each 2 × 2 block (a thin bright stroke survives).
+        let wide = panel(4, 2, vec![0, 0, 0, 9, 0, 200, 0, 0]);
+        assert_eq!(screen_pixels(&wide, (2, 1)), vec![200, 9]);
+        // 3 × 1 to 2 × 1: every image pixel lands under some screen pixel.
+        let odd = panel(3, 1, vec![1, 7, 3]);
+        assert_eq!(screen_pixels(&odd, (2, 1)), vec![1, 7]);
+    }
 }
