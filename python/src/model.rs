@@ -59,9 +59,20 @@ impl Model {
     /// both are tried, unless `invert` says (True: dark ink, False: light strokes). Each path
     /// has `points` samples. With `snap` (the default) each network path is moved onto the
     /// ink and fitted again; `snap=False` keeps its own. `max_digits` is a hint: at most that
-    /// many, the most digit-like.
-    #[pyo3(signature = (image, *, invert = None, points = 400, snap = true, max_digits = 32))]
-    fn predict(&self, py: Python<'_>, image: &Bound<'_, PyAny>, invert: Option<bool>, points: usize, snap: bool, max_digits: usize) -> PyResult<Reading> {
+    /// many, the most digit-like. An image over `max_pixels` (640 × 480 by default, as on the
+    /// command line) is searched downscaled to it; the paths are in the array's own pixels.
+    #[pyo3(signature = (image, *, invert = None, points = 400, snap = true, max_digits = 32, max_pixels = im2path::SEARCH_PIXELS))]
+    #[allow(clippy::too_many_arguments)]
+    fn predict(
+        &self,
+        py: Python<'_>,
+        image: &Bound<'_, PyAny>,
+        invert: Option<bool>,
+        points: usize,
+        snap: bool,
+        max_digits: usize,
+        max_pixels: usize,
+    ) -> PyResult<Reading> {
         let gray = gray(image)?;
         let polarity = match invert {
             Some(true) => nets::Polarity::DarkInk,
@@ -69,7 +80,8 @@ impl Model {
             None => nets::Polarity::Auto,
         };
         let predict = im2path::PredictOptions { points, polarity, snap: snap.then(nets::SnapOptions::default), ..im2path::PredictOptions::default() };
-        let opts = im2path::ReadOptions { predict, every: nets::EveryOptions { max_digits, ..Default::default() }, ..im2path::ReadOptions::default() };
+        let every = nets::EveryOptions { max_digits, ..Default::default() };
+        let opts = im2path::ReadOptions { predict, every, max_pixels, ..im2path::ReadOptions::default() };
         let predictor = &self.inner;
         let reading = py.detach(|| predictor.read(&gray, &opts)).or_raise()?;
         let model = predictor.model();

@@ -61,6 +61,18 @@ def test_the_ring_is_found_where_it_was_drawn_and_the_aldmp_is_in_image_pixels(m
     assert p.time_dmp is None and model.head == "aldmp" and model.trained_on == "pen"
 
 
+def test_a_large_image_is_searched_downscaled_and_its_path_is_in_its_own_pixels(model):
+    # 720 × 720 is over the 640 × 480 pixels the search reads: the ring six times as large is
+    # read at 554 px, and traced on its ring in the array's own pixels.
+    reading = model.predict(ring_image(size=720, centre=(420.0, 300.0), radii=(84.0, 120.0)))
+    assert len(reading) == 1
+    p = reading[0]
+    r = np.hypot((p.path[:, 0] - 420) / 84, (p.path[:, 1] - 300) / 120)
+    assert np.median(np.abs(r - 1.0)) * 84 < 6 * 2.0
+    with pytest.raises(im2path.Error, match="the search's most pixels must be 4096 to 4194304, got 100"):
+        model.predict(ring_image(), max_pixels=100)
+
+
 def test_snapping_puts_the_path_on_the_rings_centre_line_and_can_be_turned_off(model, xtask, tmp_path):
     # The ring's centre line is the ellipse itself (radii 14 and 20 about (70, 50)); the
     # radial error is scaled to the 14 px radius, about a distance in pixels.
