@@ -160,7 +160,7 @@ impl Solver {
     ///
     /// A lattice is built once per `Config` and process: a caller that asks while another
     /// builds it waits for that one rather than building it again (so a lattice can be
-    /// prepared on another thread ahead of its first use, as `im2path::Predictor::load` does).
+    /// prepared on another thread ahead of its first use, as `im2path::Predictor::from_model` does).
     pub fn new(config: Config) -> Result<Solver, Error> {
         config.validate()?;
         type Slot = Arc<OnceLock<Arc<Lattice>>>;

@@ -92,16 +92,16 @@ impl Predictor {
         let path = dir.map_or_else(default_model_dir, Path::to_path_buf);
         let model =
             nets::Model::load(&path, nets::Checkpoint::Best, &candle_core::Device::Cpu).map_err(|source| Error::Model { path: path.clone(), source })?;
+        Ok(Predictor::from_model(model, path.display().to_string()))
+    }
+
+    /// A model already in memory (e.g. from bytes), named `source` in documents.
+    pub fn from_model(model: nets::Model, source: impl Into<String>) -> Predictor {
         // The rollouts' lattice (`dmp::Solver`, once per process: a third of a cold start's
         // time on 2 cores), built in the background while the first image is read and
         // searched; the first rollout waits for it if it is not done.
         let dmp = model.dmp.clone();
         rayon::spawn(move || drop(dmp::Solver::new(dmp)));
-        Ok(Predictor { model, source: path.display().to_string() })
-    }
-
-    /// A model already in memory (e.g. from bytes), named `source` in documents.
-    pub fn from_model(model: nets::Model, source: impl Into<String>) -> Predictor {
         Predictor { model, source: source.into() }
     }
 
