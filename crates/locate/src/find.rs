@@ -181,7 +181,7 @@ fn grow(pieces: &[Piece], main: usize, merge_gap: f64) -> Vec<bool> {
     let mut bbox = pieces[main].bbox;
     loop {
         let reach = merge_gap * side(&bbox);
-        let fits = |i: usize| !taken[i] && gap(&bbox, &pieces[i].bbox) <= reach && side(&union(&bbox, &pieces[i].bbox)) <= limit;
+        let fits = |i: usize| !taken[i] && within(&bbox, &pieces[i].bbox, reach) && side(&union(&bbox, &pieces[i].bbox)) <= limit;
         let Some(i) = (0..pieces.len()).find(|&i| fits(i)) else { break };
         taken[i] = true;
         bbox = union(&bbox, &pieces[i].bbox);
@@ -324,9 +324,12 @@ fn union(a: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
     [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]
 }
 
-/// Distance between two boxes (0 when they overlap).
-fn gap(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+/// Whether two boxes lie within `reach` of each other (their distance, 0 when they overlap).
+/// The distance is `hypot(dx, dy)`, never below the larger of the two, so a pair apart by more
+/// than `reach` along either axis is out without it: a page of text asks this of every pair of
+/// pieces, and most are far apart (`hypot` was an eighth of a number photo's search).
+fn within(a: &[f64; 4], b: &[f64; 4], reach: f64) -> bool {
     let dx = (b[0] - a[2]).max(a[0] - b[2]).max(0.0);
     let dy = (b[1] - a[3]).max(a[1] - b[3]).max(0.0);
-    dx.hypot(dy)
+    dx <= reach && dy <= reach && dx.hypot(dy) <= reach
 }

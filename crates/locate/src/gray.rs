@@ -42,8 +42,18 @@ impl Gray {
             return outside as f64;
         }
         let (fx, fy) = (p[0] - 0.5, p[1] - 0.5);
-        let (x0, y0) = (fx.floor(), fy.floor());
+        // fx, fy ≥ −0.5 here, so the floor is the truncation or −1: the same values as
+        // `f64::floor`, which is a libm call on the baseline x86-64 (snapping samples this
+        // hundreds of thousands of times a photo).
+        let floor = |v: f64| if v >= 0.0 { (v as i64) as f64 } else { -1.0 };
+        let (x0, y0) = (floor(fx), floor(fy));
         let (ax, ay) = (fx - x0, fy - y0);
+        if x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < self.width as f64 && y0 + 1.0 < self.height as f64 {
+            // Inside: the four pixels without clamping (the same values as below).
+            let i = y0 as usize * self.width + x0 as usize;
+            let (a, b, c, d) = (self.data[i] as f64, self.data[i + 1] as f64, self.data[i + self.width] as f64, self.data[i + self.width + 1] as f64);
+            return (a * (1.0 - ax) + b * ax) * (1.0 - ay) + (c * (1.0 - ax) + d * ax) * ay;
+        }
         let at = |x: f64, y: f64| -> f64 {
             let (x, y) = (x.clamp(0.0, self.width as f64 - 1.0), y.clamp(0.0, self.height as f64 - 1.0));
             self.get(x as usize, y as usize) as f64
