@@ -266,6 +266,10 @@ fn hermite(a: &[f64; 3], b: &[f64; 3], theta: f64, h: f64) -> (f64, f64) {
     (h00 * a[0] + h10 * h * a[1] + h01 * b[0] + h11 * h * b[1], h00 * a[1] + h10 * h * a[2] + h01 * b[1] + h11 * h * b[2])
 }
 
+/// Most threads that compute a lattice's stage basis (a thread costs tens of microseconds; the
+/// shipped model's basis is about 20 ms on one core).
+const BASIS_THREADS: usize = 4;
+
 impl Lattice {
     fn new(cfg: &Config) -> Lattice {
         let steps = cfg.integration_steps;
@@ -278,16 +282,32 @@ impl Lattice {
             x.push(next);
         }
         // The basis at every stage: a million exponentials for the shipped model, most of the
-        // lattice's cost. Sequential on purpose: `Solver::new` builds a lattice inside a
-        // `OnceLock` that other threads wait on, and a parallel loop here could make a rayon
-        // worker that waits (or this very thread, stealing work) deadlock.
+        // lattice's cost, on scoped threads of its own (each step's values do not depend on
+        // the others'; a cold start waits on this). Not on rayon: `Solver::new` builds a
+        // lattice inside a `OnceLock` that rayon workers wait on, and a rayon loop here could
+        // make a worker that waits (or this very thread, stealing work) deadlock. A scoped
+        // thread waits on nothing.
         let mut stage_basis = vec![0.0; steps * 4 * n];
-        for (out, &xj) in stage_basis.chunks_exact_mut(4 * n).zip(&x[..steps]) {
-            let stages = rk4_phase_stages(xj, h, cfg.alpha_x).0;
-            for (xs, o) in stages.into_iter().zip(out.chunks_exact_mut(n)) {
-                cfg.forcing_basis(xs, o);
+        let fill = |out: &mut [f64], xs: &[f64]| {
+            for (out, &xj) in out.chunks_exact_mut(4 * n).zip(xs) {
+                let stages = rk4_phase_stages(xj, h, cfg.alpha_x).0;
+                for (xs, o) in stages.into_iter().zip(out.chunks_exact_mut(n)) {
+                    cfg.forcing_basis(xs, o);
+                }
             }
-        }
+        };
+        let threads = std::thread::available_parallelism().map_or(1, |t| t.get()).clamp(1, BASIS_THREADS);
+        let per = steps.div_ceil(threads).max(1);
+        std::thread::scope(|scope| {
+            let mut parts = stage_basis.chunks_mut(per * 4 * n).zip(x[..steps].chunks(per));
+            let first = parts.next();
+            for (out, xs) in parts {
+                scope.spawn(move || fill(out, xs));
+            }
+            if let Some((out, xs)) = first {
+                fill(out, xs);
+            }
+        });
         // A step's first stage is at its lattice point: the same value, not computed again.
         let mut point_basis = vec![0.0; (steps + 1) * n];
         for (j, o) in point_basis.chunks_exact_mut(n).enumerate() {

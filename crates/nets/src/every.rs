@@ -93,7 +93,6 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
     if image.width.min(image.height) < crate::trace::MIN_SIDE {
         return Err(Error::InputTooSmall { arch: "a digit finder", width: image.width, height: image.height, min: crate::trace::MIN_SIDE });
     }
-    let solver = Solver::new(model.dmp.clone())?;
     let (mut read, mut truncated) = (0, false);
     // Each way round the image allows, its digits; the way whose best digit the verifier
     // takes most surely for one is read. (The first way with any digit was read before: a
@@ -125,6 +124,10 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
         }
         None => vec![None; kept.len()],
     };
+    // The solver only now: its lattice (built once per process, in the background where
+    // `im2path::Predictor` starts it) is not needed by the search above, which a cold start
+    // then runs beside it instead of waiting.
+    let solver = Solver::new(model.dmp.clone())?;
     let scored: Vec<Scored> = score(model, &solver, kept, opts.points)?;
     let traced: Vec<Traced> = scored.into_par_iter().map(|s| finish(model, &solver, image, s, opts)).collect::<Result<_, _>>()?;
     let boxes: Vec<[f64; 4]> = traced.iter().map(|t| t.found.as_ref().map_or([0.0; 4], |f| f.bbox)).collect();

@@ -173,13 +173,13 @@ fn screen_pixels(panel: &ImagePanel, size: (usize, usize)) -> Vec<u8> {
         let a = (t * n / of).min(n - 1);
         a..((t + 1) * n / of).clamp(a + 1, n)
     };
+    // The columns' spans once, not once per screen pixel (a 480 px cell is a quarter of a
+    // million screen pixels); every span holds at least one pixel, so the maximum starts at 0.
+    let col_spans: Vec<std::ops::Range<usize>> = (0..size.0).map(|tx| span(tx, w, size.0)).collect();
     let mut out = Vec::with_capacity(size.0 * size.1);
     for ty in 0..size.1 {
-        let rows = span(ty, h, size.1);
-        for tx in 0..size.0 {
-            let cols = span(tx, w, size.0);
-            out.push(rows.clone().flat_map(|y| panel.pixels[y * w + cols.start..y * w + cols.end].iter().copied()).max().unwrap_or(0));
-        }
+        let rows: Vec<&[u8]> = span(ty, h, size.1).map(|y| &panel.pixels[y * w..(y + 1) * w]).collect();
+        out.extend(col_spans.iter().map(|cols| rows.iter().flat_map(|row| &row[cols.clone()]).fold(0u8, |m, &v| m.max(v))));
     }
     out
 }
