@@ -56,6 +56,10 @@ pub struct Args {
     /// instances written alike (`synth::pen::blend`; 0: none).
     #[arg(long, default_value_t = 0.0)]
     pub blend: f64,
+    /// `--dataset pen`: share of renders whose scene goes through a JPEG round trip before the
+    /// crop (quality 60–95, `synth::pen::JPEG_QUALITY`; 0: none).
+    #[arg(long, default_value_t = 0.0)]
+    pub jpeg: f64,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
@@ -144,7 +148,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 fn run_pen(args: &Args) -> anyhow::Result<()> {
     let recordings = experiments::pen::read(&args.pen_dir)?;
     let blend = synth::pen::BlendOptions { fraction: args.blend, ..Default::default() };
-    let opts = synth::pen::PenGenOptions { renders_train: args.renders, digits: args.digits.clone(), seed: args.seed, blend, ..Default::default() };
+    let opts =
+        synth::pen::PenGenOptions { renders_train: args.renders, digits: args.digits.clone(), seed: args.seed, blend, jpeg: args.jpeg, ..Default::default() };
     crate::set_threads(args.threads)?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("datasets/pen"));
     let _lock = experiments::fsutil::DirLock::acquire(&out)?;

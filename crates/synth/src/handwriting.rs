@@ -20,7 +20,7 @@ use crate::render::{self, Canvas};
 
 /// Draws the digit of `points` (patch pixels) in a random scene and cuts it: the 40×40 u8
 /// image and the points in its grid coordinates.
-pub(crate) fn cut(points: &DMatrix<f64>, rng: &mut ChaCha8Rng) -> (Vec<u8>, DMatrix<f64>) {
+pub(crate) fn cut(points: &DMatrix<f64>, jpeg: Option<u8>, rng: &mut ChaCha8Rng) -> Result<(Vec<u8>, DMatrix<f64>), crate::Error> {
     let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * rng.random::<f64>();
     let k = uniform(0.6f64.ln(), 2.5f64.ln()).exp();
     let radius = uniform(0.6, 3.0) * k.sqrt();
@@ -44,6 +44,11 @@ pub(crate) fn cut(points: &DMatrix<f64>, rng: &mut ChaCha8Rng) -> (Vec<u8>, DMat
             scene.set(x, y, v.clamp(0.0, 1.0) as f32);
         }
     }
+    // A photo's digit went through a JPEG encoder at the photo's own resolution, before the
+    // locator cut it: its ringing and blocks are at the scene's scale, not the crop's.
+    if let Some(quality) = jpeg {
+        scene.data = crate::pen::jpeg(&scene.data, side, side, quality)?;
+    }
     let found = match locate::find(&scene, &LocateOptions::default()) {
         Ok(found) => found,
         // Not expected (the ink is at least 0.3 above its surroundings), but a sample must
@@ -66,7 +71,7 @@ pub(crate) fn cut(points: &DMatrix<f64>, rng: &mut ChaCha8Rng) -> (Vec<u8>, DMat
         let g = crop.to_grid([out[(i, 0)], out[(i, 1)]], PATCH);
         (out[(i, 0)], out[(i, 1)]) = (g[0], g[1]);
     }
-    (image, out)
+    Ok((image, out))
 }
 
 /// The points' bounding box as a `locate::Found`.

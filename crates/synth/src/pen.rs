@@ -470,7 +470,13 @@ pub struct PenGenOptions {
     pub corners: CornerOptions,
     /// Training renders drawn from blends of two writers' alike instances ([`blend`]).
     pub blend: BlendOptions,
+    /// Share of renders (every part's) whose scene goes through a JPEG round trip before it
+    /// is cut, at a quality drawn from [`JPEG_QUALITY`] (0: none, the images of before).
+    pub jpeg: f64,
 }
+
+/// The JPEG qualities of [`PenGenOptions::jpeg`]'s renders: a phone's or a camera's.
+pub const JPEG_QUALITY: std::ops::RangeInclusive<u8> = 60..=95;
 
 impl Default for PenGenOptions {
     /// 24 renders of each training instance, 4 of the others; all ten digits; seed 1.
@@ -484,6 +490,7 @@ impl Default for PenGenOptions {
             dmp: dmp::Config::default(),
             corners: CornerOptions::default(),
             blend: BlendOptions::default(),
+            jpeg: 0.0,
         }
     }
 }
@@ -502,6 +509,9 @@ pub struct PenInfo {
     /// The blends among the training renders (absent: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub blend: Option<BlendOptions>,
+    /// The share of renders through a JPEG round trip ([`PenGenOptions::jpeg`]; absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jpeg: Option<f64>,
 }
 
 /// The source every pen dataset and model card names.
@@ -529,6 +539,9 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         return Err(Error::Options(format!("renders must be 1 to 1000 per instance, got {} and {}", opts.renders_train, opts.renders_eval)));
     }
     opts.blend.check()?;
+    if !(opts.jpeg.is_finite() && (0.0..=1.0).contains(&opts.jpeg)) {
+        return Err(Error::Options(format!("the share of JPEG renders must lie in [0, 1], got {}", opts.jpeg)));
+    }
     let solver = dmp::Solver::new(opts.dmp.clone())?;
     let (writers, digits) = digits_by_part(recordings, &opts.digits);
     // Render j of instance k is job i (instance order, then render order): the random stream
@@ -578,7 +591,10 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
                 _ => None,
             };
             let pieces = Pieces::split(&augment(blended.as_deref().unwrap_or(strokes), &mut rng), corners);
-            let (image, grid) = crate::handwriting::cut(&pieces.joined(), &mut rng);
+            // The JPEG draws from its own stream too (the images of before without it).
+            let mut photo = crate::sample::rng_for(opts.seed, 16, i as u64);
+            let jpeg = (opts.jpeg > 0.0 && photo.random::<f64>() < opts.jpeg).then(|| photo.random_range(JPEG_QUALITY));
+            let (image, grid) = crate::handwriting::cut(&pieces.joined(), jpeg, &mut rng)?;
             let (parts, starts) = pieces.unjoin(&grid);
             let path = crate::DigitPath { points: grid, corners: starts[1..].to_vec() };
             let digit = digits[k].0.label as u8;
@@ -599,6 +615,7 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         renders: [opts.renders_train, opts.renders_eval],
         instances: [count(WriterPart::Train), count(WriterPart::Validation), count(WriterPart::Test)],
         blend: (opts.blend.fraction > 0.0).then(|| opts.blend.clone()),
+        jpeg: (opts.jpeg > 0.0).then_some(opts.jpeg),
     };
     let kind = crate::DatasetKind::Pen;
     let manifest = crate::Manifest {

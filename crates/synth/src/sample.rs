@@ -85,7 +85,7 @@ pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool
 
     // Images.
     if ctx.kind == DatasetKind::Handwriting {
-        let (image, grid_points) = crate::handwriting::cut(&digit_path.points, &mut rng);
+        let (image, grid_points) = crate::handwriting::cut(&digit_path.points, None, &mut rng)?;
         digit_path.points = grid_points;
         let drawn = Drawn { digit, path: digit_path, image, offset: [0, 0], background: -1, sized: Vec::new(), pieces: None };
         return targets(ctx.solver, ctx.resample_points, drawn, &mut rng);

@@ -315,3 +315,37 @@ fn blends_change_only_training_renders_and_are_recorded() {
     let bad = pen::PenGenOptions { blend: pen::BlendOptions { fraction: 1.5, ..Default::default() }, ..plain };
     assert!(matches!(pen::generate(&recordings, &bad, &|_| {}), Err(synth::Error::Options(_))));
 }
+
+#[test]
+fn jpeg_renders_change_only_the_images_and_only_a_little_and_are_recorded() {
+    let dir = temp_dir("pen-jpeg");
+    for (k, id) in ["002", "004", "005", "007", "008"].iter().enumerate() {
+        let z = ring(0.5 + 0.01 * k as f64, 0.5, 0.18 + 0.01 * k as f64, 0.25, 40);
+        std::fs::write(dir.join(format!("{id}-x")), instance(&[&z], 0)).unwrap();
+    }
+    let recordings = pen::read_folder(&dir).unwrap();
+    let plain = pen::PenGenOptions { renders_train: 4, renders_eval: 2, digits: vec![0], ..Default::default() };
+    let photo = pen::PenGenOptions { jpeg: 1.0, ..plain.clone() };
+    let (a, b) = (pen::generate(&recordings, &plain, &|_| {}).unwrap(), pen::generate(&recordings, &photo, &|_| {}).unwrap());
+    assert_eq!(a.manifest.pen.as_ref().unwrap().jpeg, None, "no JPEG renders, nothing recorded (older manifests read the same)");
+    assert_eq!(b.manifest.pen.as_ref().unwrap().jpeg, Some(1.0));
+    // The JPEG draws from its own stream: every render is the same digit at the same place
+    // (only the locator's framing of the JPEG scene may move its crop a little), every image a
+    // little off.
+    for i in 0..a.len() {
+        let (p, q) = (a.path(i).unwrap(), b.path(i).unwrap());
+        assert_eq!(p.shape(), q.shape(), "render {i}");
+        let off = (p - q).abs().max();
+        assert!(off < 1.5, "render {i}: the path moved {off} grid px");
+    }
+    let (ia, ib) = (a.u8(synth::Array::Images).unwrap(), b.u8(synth::Array::Images).unwrap());
+    let side = synth::PATCH * synth::PATCH;
+    for (i, (x, y)) in ia.chunks_exact(side).zip(ib.chunks_exact(side)).enumerate() {
+        let mean = x.iter().zip(y).map(|(&p, &q)| (p as f64 - q as f64).abs()).sum::<f64>() / side as f64;
+        // A JPEG at quality 60–95 (and the crop's small shift) moves a level by a few of 255
+        // on average, far below the ink's own contrast (at least 0.3 · 255 here).
+        assert!(mean > 0.0 && mean < 12.0, "render {i}: mean level change {mean}");
+    }
+    let bad = pen::PenGenOptions { jpeg: -0.1, ..plain };
+    assert!(matches!(pen::generate(&recordings, &bad, &|_| {}), Err(synth::Error::Options(_))));
+}
