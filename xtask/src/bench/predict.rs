@@ -38,6 +38,16 @@ fn time(predictor: &im2path::Predictor, images: &[locate::Gray]) -> anyhow::Resu
 fn whole_process() -> anyhow::Result<Vec<Row>> {
     let dir = std::env::temp_dir().join(format!("im2path-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
+    // The folder goes whether the runs succeed or not (a failed `predict` is still reported).
+    let rows = whole_process_in(&dir);
+    let removed = std::fs::remove_dir_all(&dir);
+    let rows = rows?;
+    removed?;
+    Ok(rows)
+}
+
+/// [`whole_process`] with its files in `dir`.
+fn whole_process_in(dir: &Path) -> anyhow::Result<Vec<Row>> {
     let sheet = |size: usize| synth::scene(&synth::SceneOptions { digit: 3, image_size: size, digit_scale: 1.0, ink: synth::Ink::DarkOnSheet, seed: 7 });
     let small = sheet(200)?.image;
     let png = dir.join("sheet-200.png");
@@ -69,7 +79,6 @@ fn whole_process() -> anyhow::Result<Vec<Row>> {
         }
         rows.push(Row { photos: name.into(), n: ms.len(), ms: metrics::summarize(&ms)? });
     }
-    std::fs::remove_dir_all(&dir)?;
     Ok(rows)
 }
 

@@ -11,7 +11,7 @@ pub fn load_image(path: &Path, max_pixels: usize) -> anyhow::Result<im2path::Loa
     if loaded.scale < 1.0 {
         let (w, h) = loaded.original;
         eprintln!(
-            "note: {}: {w}×{h} downscaled to {}×{} (×{:.3}) for the search; the digit shrinks by the same factor, and the path is given back in input pixels",
+            "note: {}: {w}×{h} downscaled to {}×{} (×{:.3}) to be read; the digit shrinks by the same factor, and the path is given back in input pixels",
             path.display(),
             loaded.gray.width,
             loaded.gray.height,
