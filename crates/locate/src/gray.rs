@@ -48,18 +48,16 @@ impl Gray {
         let floor = |v: f64| if v >= 0.0 { (v as i64) as f64 } else { -1.0 };
         let (x0, y0) = (floor(fx), floor(fy));
         let (ax, ay) = (fx - x0, fy - y0);
-        if x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < self.width as f64 && y0 + 1.0 < self.height as f64 {
-            // Inside: the four pixels without clamping (the same values as below).
+        // The four pixels around the point: read directly inside, clamped at the edge.
+        let (a, b, c, d) = if x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < self.width as f64 && y0 + 1.0 < self.height as f64 {
             let i = y0 as usize * self.width + x0 as usize;
-            let (a, b, c, d) = (self.data[i] as f64, self.data[i + 1] as f64, self.data[i + self.width] as f64, self.data[i + self.width + 1] as f64);
-            return (a * (1.0 - ax) + b * ax) * (1.0 - ay) + (c * (1.0 - ax) + d * ax) * ay;
-        }
-        let at = |x: f64, y: f64| -> f64 {
-            let (x, y) = (x.clamp(0.0, self.width as f64 - 1.0), y.clamp(0.0, self.height as f64 - 1.0));
-            self.get(x as usize, y as usize) as f64
+            (self.data[i], self.data[i + 1], self.data[i + self.width], self.data[i + self.width + 1])
+        } else {
+            let at = |x: f64, y: f64| self.get(x.clamp(0.0, self.width as f64 - 1.0) as usize, y.clamp(0.0, self.height as f64 - 1.0) as usize);
+            (at(x0, y0), at(x0 + 1.0, y0), at(x0, y0 + 1.0), at(x0 + 1.0, y0 + 1.0))
         };
-        let top = at(x0, y0) * (1.0 - ax) + at(x0 + 1.0, y0) * ax;
-        let bottom = at(x0, y0 + 1.0) * (1.0 - ax) + at(x0 + 1.0, y0 + 1.0) * ax;
+        let top = a as f64 * (1.0 - ax) + b as f64 * ax;
+        let bottom = c as f64 * (1.0 - ax) + d as f64 * ax;
         top * (1.0 - ay) + bottom * ay
     }
 

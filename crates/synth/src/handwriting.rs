@@ -47,7 +47,7 @@ pub(crate) fn cut(points: &DMatrix<f64>, jpeg: Option<u8>, rng: &mut ChaCha8Rng)
     // A photo's digit went through a JPEG encoder at the photo's own resolution, before the
     // locator cut it: its ringing and blocks are at the scene's scale, not the crop's.
     if let Some(quality) = jpeg {
-        scene.data = crate::pen::jpeg(&scene.data, side, side, quality)?;
+        scene.data = crate::render::jpeg(&scene.data, side, side, quality)?;
     }
     let found = match locate::find(&scene, &LocateOptions::default()) {
         Ok(found) => found,

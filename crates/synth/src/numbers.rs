@@ -127,7 +127,7 @@ pub fn number_photo(digits: &[&PenDigit], opts: &NumberOptions) -> Result<Number
             photo[y * w + x] *= 1.0 - 0.85 * ink.data[y * w.max(h) + x];
         }
     }
-    let data = crate::pen::jpeg(&photo, w, h, 85)?;
+    let data = crate::render::jpeg(&photo, w, h, 85)?;
     Ok(NumberPhoto { image: Gray { width: w, height: h, data }, digits: placed })
 }
 

@@ -723,20 +723,8 @@ pub fn render(digit: &PenDigit, rendering: Rendering, seed: u64) -> Result<Rende
                     (light * (1.0 - 0.85 * ink.data[i] as f64)) as f32
                 })
                 .collect();
-            jpeg(&lit, side, side, 85)?
+            crate::render::jpeg(&lit, side, side, 85)?
         }
     };
     Ok(Rendered { image: locate::Gray { width: side, height: side, data }, strokes })
-}
-
-/// A gray `width × height` image through a JPEG encoder and decoder at `quality`.
-pub(crate) fn jpeg(values: &[f32], width: usize, height: usize, quality: u8) -> Result<Vec<f32>, Error> {
-    let bytes: Vec<u8> = values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
-    let mut out = Vec::new();
-    let internal = |e: image::ImageError| Error::Internal(format!("JPEG round trip: {e}"));
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality)
-        .encode(&bytes, width as u32, height as u32, image::ExtendedColorType::L8)
-        .map_err(internal)?;
-    let decoded = image::load_from_memory_with_format(&out, image::ImageFormat::Jpeg).map_err(internal)?.to_luma8();
-    Ok(decoded.into_raw().into_iter().map(|v| v as f32 / 255.0).collect())
 }

@@ -88,3 +88,15 @@ pub(crate) fn composite(background: &Canvas, patch: &Canvas, offset: [usize; 2],
 pub(crate) fn to_u8(c: &Canvas, max: u8) -> Vec<u8> {
     c.data.iter().map(|v| (v.clamp(0.0, 1.0) * max as f32).round() as u8).collect()
 }
+
+/// A gray `width × height` image through a JPEG encoder and decoder at `quality`.
+pub(crate) fn jpeg(values: &[f32], width: usize, height: usize, quality: u8) -> Result<Vec<f32>, crate::Error> {
+    let bytes: Vec<u8> = values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+    let mut out = Vec::new();
+    let internal = |e: image::ImageError| crate::Error::Internal(format!("JPEG round trip: {e}"));
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality)
+        .encode(&bytes, width as u32, height as u32, image::ExtendedColorType::L8)
+        .map_err(internal)?;
+    let decoded = image::load_from_memory_with_format(&out, image::ImageFormat::Jpeg).map_err(internal)?.to_luma8();
+    Ok(decoded.into_raw().into_iter().map(|v| v as f32 / 255.0).collect())
+}
