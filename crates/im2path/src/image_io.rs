@@ -1,6 +1,7 @@
 //! The one image decoder: PNG or JPEG by content, checked from the header before decoding,
 //! colour to gray, alpha onto white paper, downscaled over `nets::MAX_PIXELS` (and, for the
-//! search for every digit, over `ReadOptions::max_pixels`) by the area average.
+//! search for every digit, over `ReadOptions::max_pixels`) by the area average; a large JPEG
+//! is first decoded at a reduced size in the DCT domain.
 
 use std::path::Path;
 
@@ -57,13 +58,16 @@ pub fn load_image_within(path: &Path, max_pixels: usize) -> Result<Loaded, Error
         return Err(fail(format!("{w}×{h} is larger than the {} megapixel limit; crop it around the digit", MAX_DECODE_PIXELS / 1_000_000), None));
     }
     let undecodable = |e: Box<dyn std::error::Error + Send + Sync>| fail("cannot decode the image (truncated or corrupt?)".into(), Some(e));
-    let luma = if jpeg { jpeg_luma(&bytes).map_err(|e| undecodable(Box::new(e)))?.filter(|l| l.dimensions() == (w, h)) } else { None };
     let (w, h) = (w as usize, h as usize);
     let to = fitted((w, h), max_pixels.clamp(1, nets::MAX_PIXELS));
+    let luma = if jpeg { jpeg_luma(&bytes, (w, h), to).map_err(|e| undecodable(Box::new(e)))? } else { None };
     let gray = match luma {
-        Some(l) if to == (w, h) => Ok(image::DynamicImage::ImageLuma8(l).to_luma32f().into_raw()),
+        Some(l) if l.dimensions() == (to.0 as u32, to.1 as u32) => Ok(image::DynamicImage::ImageLuma8(l).to_luma32f().into_raw()),
         // Downscaled from the 8-bit levels: a 12 MP photo is never held as f32 at full size.
-        Some(l) => locate::area_average(l.as_raw(), (w, h), to).map(|g| g.data.into_iter().map(|v| v / 255.0).collect()),
+        Some(l) => {
+            let from = (l.width() as usize, l.height() as usize);
+            locate::area_average(l.as_raw(), from, to).map(|g| g.data.into_iter().map(|v| v / 255.0).collect())
+        }
         None => {
             let img = reader().decode().map_err(|e| undecodable(Box::new(e)))?;
             let gray: Vec<f32> = if img.color().has_alpha() {
@@ -106,19 +110,91 @@ fn jpeg_is_truncated(bytes: &[u8]) -> bool {
 /// A JPEG's luma as it was encoded (its Y channel, or its only one), decoded by zune-jpeg (the
 /// decoder the image crate itself calls) without the chroma: the image crate would upsample
 /// and convert all three channels to RGB, and the gray would then be computed back from them
-/// (for a 12 MP photo, 36 MB of RGB where 12 MB of luma is what is read). `None` for the other
-/// colour spaces (CMYK, YCCK), which take the image crate's way.
-fn jpeg_luma(bytes: &[u8]) -> Result<Option<image::GrayImage>, zune_jpeg::errors::DecodeErrors> {
+/// (for a 12 MP photo, 36 MB of RGB where 12 MB of luma is what is read). Where the image of
+/// `size` is to be read at `to`, smaller, it is decoded at [`jpeg_scale`]'s reduced size in
+/// the DCT domain (each 8×8 block's inverse transform taken at fewer points), at least `to`
+/// on both sides, and the caller averages it down the rest of the way: a 12 MP photo read at
+/// 640×480 is decoded at a quarter of its sides, skipping most of the inverse transforms and
+/// the full-size buffer. `None` for the other colour spaces (CMYK, YCCK), which take the image
+/// crate's way, and where the decoder gives another size than its header said.
+fn jpeg_luma(bytes: &[u8], size: (usize, usize), to: (usize, usize)) -> Result<Option<image::GrayImage>, zune_jpeg::errors::DecodeErrors> {
     use zune_jpeg::zune_core::colorspace::ColorSpace;
-    let opts = zune_jpeg::zune_core::options::DecoderOptions::default()
-        .jpeg_set_out_colorspace(ColorSpace::Luma)
-        .set_max_width(usize::from(u16::MAX))
-        .set_max_height(usize::from(u16::MAX));
-    let mut decoder = zune_jpeg::JpegDecoder::new_with_options(zune_jpeg::zune_core::bytestream::ZCursor::new(bytes), opts);
+    let scale = if to == size { None } else { jpeg_scale(size, to) };
+    let options = |scale: Option<zune_jpeg::zune_core::options::JpegScale>| {
+        zune_jpeg::zune_core::options::DecoderOptions::default()
+            .jpeg_set_out_colorspace(ColorSpace::Luma)
+            .jpeg_set_scale(scale)
+            .set_max_width(usize::from(u16::MAX))
+            .set_max_height(usize::from(u16::MAX))
+    };
+    let mut decoder = zune_jpeg::JpegDecoder::new_with_options(zune_jpeg::zune_core::bytestream::ZCursor::new(bytes), options(scale));
     decoder.decode_headers()?;
     if !matches!(decoder.input_colorspace(), Some(ColorSpace::YCbCr | ColorSpace::Luma)) {
         return Ok(None);
     }
-    let (w, h) = decoder.dimensions().map_or((0, 0), |(w, h)| (w as u32, h as u32));
-    Ok(image::GrayImage::from_raw(w, h, decoder.decode()?))
+    // A lossless JPEG has no DCT to reduce: read at full size.
+    let scale = scale.filter(|&s| decoder.scaled_dimensions(s).is_some());
+    if scale.is_none() {
+        decoder = zune_jpeg::JpegDecoder::new_with_options(zune_jpeg::zune_core::bytestream::ZCursor::new(bytes), options(None));
+        decoder.decode_headers()?;
+    }
+    let expected = scale.map_or(Some(size), |s| scaled(size, s));
+    let pixels = decoder.decode()?;
+    let image = expected.and_then(|(w, h)| image::GrayImage::from_raw(w as u32, h as u32, pixels));
+    Ok(image.filter(|l| expected == Some((l.width() as usize, l.height() as usize))))
+}
+
+/// The smallest of the decoder's reduced-IDCT scales (k/8 of each side, k < 8) at which an
+/// image of `size` still covers `to` on both sides; `None` where only the full size does.
+fn jpeg_scale(size: (usize, usize), to: (usize, usize)) -> Option<zune_jpeg::zune_core::options::JpegScale> {
+    use zune_jpeg::zune_core::options::JpegScale::*;
+    [Eighth, Quarter, ThreeEighths, Half, FiveEighths, ThreeQuarters, SevenEighths]
+        .into_iter()
+        .find(|&s| scaled(size, s).is_some_and(|(w, h)| w >= to.0 && h >= to.1))
+}
+
+/// The size the decoder gives for `size` at `scale` (each side rounded up, as zune-jpeg does).
+fn scaled(size: (usize, usize), scale: zune_jpeg::zune_core::options::JpegScale) -> Option<(usize, usize)> {
+    let side = |v: usize| v.checked_mul(scale.numerator()).map(|p| p.div_ceil(scale.denominator()));
+    side(size.0).zip(side(size.1))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zune_jpeg::zune_core::options::JpegScale;
+
+    /// The chosen scale is the smallest k/8 covering the target on both sides, by brute force
+    /// over every k; none where even 7/8 falls short (or the target is the full size's).
+    #[test]
+    fn the_reduced_scale_is_the_smallest_eighth_that_still_covers_the_target() {
+        let eighths = |k: usize| {
+            (
+                k,
+                [
+                    JpegScale::Eighth,
+                    JpegScale::Quarter,
+                    JpegScale::ThreeEighths,
+                    JpegScale::Half,
+                    JpegScale::FiveEighths,
+                    JpegScale::ThreeQuarters,
+                    JpegScale::SevenEighths,
+                ][k - 1],
+            )
+        };
+        for (size, to) in [
+            ((4000, 3000), (640, 480)),
+            ((3000, 2000), (678, 452)),
+            ((1280, 960), (640, 480)),
+            ((701, 500), (640, 456)),
+            ((33, 17), (5, 9)),
+            ((100, 100), (100, 100)),
+        ] {
+            let brute = (1..8).map(eighths).find(|&(k, _)| (size.0 * k).div_ceil(8) >= to.0 && (size.1 * k).div_ceil(8) >= to.1);
+            assert_eq!(jpeg_scale(size, to), brute.map(|(_, s)| s), "{size:?} → {to:?}");
+        }
+        assert_eq!(jpeg_scale((4000, 3000), (640, 480)), Some(JpegScale::Quarter));
+        assert_eq!(jpeg_scale((701, 500), (640, 456)), None, "7/8 of 701 is 614 < 640");
+        assert_eq!(scaled((4000, 3000), JpegScale::ThreeEighths), Some((1500, 1125)));
+    }
 }

@@ -197,6 +197,42 @@ fn a_colour_jpeg_reads_as_its_luma_and_a_large_one_is_downscaled() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A large JPEG read at the search's size is decoded at a reduced size in the DCT domain
+/// (`load_image_within`: a quarter of its sides for both photos here, the smallest eighth that
+/// covers 640×480-ish) and averaged down the rest of the way. Against the full decode (the
+/// image crate's) box-averaged to that quarter size and then down the same way, it is within
+/// a level or two everywhere, the sharp edges of its rings included; against the full decode
+/// averaged straight down, within half a level on average (the two-stage average only softens
+/// hard edges by a fraction of a pixel).
+#[test]
+fn a_large_jpeg_decoded_at_a_reduced_scale_matches_the_full_decode_averaged_down() {
+    let dir = std::env::temp_dir().join(format!("im2path-reduced-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (w, h) in [(2560u32, 1920u32), (3000, 2000)] {
+        // Hard-edged dark rings of several sizes on a graded sheet.
+        let ring = |x: f64, y: f64| {
+            (0..6)
+                .any(|k| (((x - 300.0 - 380.0 * k as f64).powi(2) + (y - 0.4 * h as f64).powi(2)).sqrt() - 60.0 - 20.0 * k as f64).abs() < 6.0 + 3.0 * k as f64)
+        };
+        let sheet = image::GrayImage::from_fn(w, h, |x, y| image::Luma([if ring(x as f64, y as f64) { 30 } else { (200 - 60 * y / h + 30 * x / w) as u8 }]));
+        let path = dir.join(format!("large-{w}.jpg"));
+        sheet.save(&path).unwrap();
+        let loaded = im2path::load_image_within(&path, im2path::SEARCH_PIXELS).unwrap();
+        let (to, size, quarter) = ((loaded.gray.width, loaded.gray.height), (w as usize, h as usize), (w as usize / 4, h as usize / 4));
+        assert!(to.0 * to.1 <= im2path::SEARCH_PIXELS && to.0 * to.1 > im2path::SEARCH_PIXELS * 98 / 100 && loaded.original == (w, h));
+        assert!(quarter.0 >= to.0 && w as usize / 8 < to.0, "a quarter is the smallest eighth covering {to:?}");
+        let full = image::open(&path).unwrap().to_luma8();
+        let levels = |g: &locate::Gray| g.data.iter().zip(&loaded.gray.data).map(|(&t, &v)| (v * 255.0 - t).abs()).collect::<Vec<f32>>();
+        let two_stage = locate::area_average(&locate::area_average(full.as_raw(), size, quarter).unwrap().data, quarter, to).unwrap();
+        let worst = levels(&two_stage).into_iter().fold(0.0, f32::max);
+        assert!(worst < 2.0, "{w}×{h} read at {to:?}: {worst:.1} levels off the quarter-size box average at worst");
+        let direct = levels(&locate::area_average(full.as_raw(), size, to).unwrap());
+        let mean = direct.iter().sum::<f32>() / direct.len() as f32;
+        assert!(mean < 0.5, "{w}×{h} read at {to:?}: {mean:.2} levels off the direct average on average");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// Three rings ("000") of known centres, dark ink on a lit sheet: all three are found, in
 /// reading order, each traced on its own ring; one trajectory writes them with the pen lifted
 /// between them; the document lists them in the same order.
