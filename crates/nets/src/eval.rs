@@ -108,8 +108,12 @@ impl Model {
         checkpoint::save(file, &weights, &CheckpointDoc { run: doc.run, state: None })
     }
 
-    /// Raw parameters (`n × P`, f64) for images `(n, 1, H, W)`, in batches.
+    /// Raw parameters (`n × P`, f64) for images `(n, 1, H, W)`, in batches. A VIMEDNet of the
+    /// paper's patch frame ([`crate::Frame::Patch`]) reads an image smaller than its training
+    /// size padded to that size ([`Model::padded`]).
     pub fn predict(&self, images: &Tensor, batch: usize) -> Result<Vec<f64>, Error> {
+        let padded = self.padded(images)?;
+        let images = padded.as_ref().unwrap_or(images);
         let n = images.dim(0)?;
         let mut out = Vec::with_capacity(n * self.train.net.output().outputs());
         for start in (0..n).step_by(batch.max(1)) {
@@ -119,6 +123,38 @@ impl Model {
             out.extend(raw.flatten_all()?.to_vec1::<f32>()?.into_iter().map(f64::from));
         }
         Ok(out)
+    }
+
+    /// `images` `(n, 1, H, W)` padded to the training size on each side it falls short of,
+    /// centred, with each image's own median, where this is a VIMEDNet of the paper's patch
+    /// frame; `None` where nothing is padded. Its paths are in the digit patch's own frame, so
+    /// padding moves nothing. Why: trained at 80 px, it read 60 px images worse however far
+    /// the patch lay from their border, and as well as 80 px ones once padded (a measurement
+    /// in docs/results/table2.md, "VIMEDNet at 60 px"). A crop-frame model's paths are in its
+    /// input's frame, and it is always given crops of its own size.
+    pub fn padded(&self, images: &Tensor) -> Result<Option<Tensor>, Error> {
+        let (n, c, h, w) = images.dims4()?;
+        let side = self.train.net.input;
+        let patch = crate::Frame::of(self.dataset_kind) == crate::Frame::Patch;
+        if self.train.net.arch != crate::Arch::Vimednet || !patch || (h >= side && w >= side) {
+            return Ok(None);
+        }
+        let (ph, pw) = (h.max(side), w.max(side));
+        let (top, left) = ((ph - h) / 2, (pw - w) / 2);
+        let values = images.flatten_all()?.to_vec1::<f32>()?;
+        let mut out = Vec::with_capacity(n * c * ph * pw);
+        for image in values.chunks_exact(h * w) {
+            let mut sorted = image.to_vec();
+            let mid = sorted.len() / 2;
+            let median = *sorted.select_nth_unstable_by(mid, f32::total_cmp).1;
+            let start = out.len();
+            out.resize(start + ph * pw, median);
+            for (y, row) in image.chunks_exact(w).enumerate() {
+                let at = start + (top + y) * pw + left;
+                out[at..at + w].copy_from_slice(row);
+            }
+        }
+        Ok(Some(Tensor::from_vec(out, (n, c, ph, pw), images.device())?))
     }
 
     /// The path of one predicted output vector, about `points` samples ([`Head::path`]).

@@ -273,6 +273,38 @@ fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// A VIMEDNet of the paper's patch frame reads an image smaller than its training size as the
+/// same image padded by hand to that size, centred, with its median (to the last bit), and
+/// not as the image padded otherwise; a crop-frame model (the shipped one) pads nothing.
+#[test]
+fn a_patch_frame_vimednet_reads_a_small_image_padded_with_its_median() {
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let dev = cpu();
+    let dir = temp_dir("padded");
+    nets::train(&dir, &train_config(Arch::Vimednet, LossKind::Path, 1), &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
+    let model = Model::load(&dir, nets::Checkpoint::Best, &dev).unwrap();
+    let (h, w) = (30usize, 37usize);
+    let small: Vec<f32> = (0..h * w).map(|i| (i * 37 % 101) as f32 / 100.0).collect();
+    let mut sorted = small.clone();
+    sorted.sort_by(f32::total_cmp);
+    let by_hand = |fill: f32| {
+        let mut big = vec![fill; 40 * 40];
+        for y in 0..h {
+            for x in 0..w {
+                big[(y + 5) * 40 + x + 1] = small[y * w + x];
+            }
+        }
+        model.predict(&Tensor::from_vec(big, (1, 1, 40, 40), &dev).unwrap(), 1).unwrap()
+    };
+    let small_tensor = Tensor::from_vec(small.clone(), (1, 1, h, w), &dev).unwrap();
+    let read = model.predict(&small_tensor, 1).unwrap();
+    assert_eq!(read, by_hand(sorted[sorted.len() / 2]), "padded with the median, centred");
+    assert_ne!(read, by_hand(0.0), "the fill is read");
+    let shipped = Model::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-pen"), nets::Checkpoint::Best, &dev).unwrap();
+    assert!(shipped.padded(&small_tensor).unwrap().is_none(), "a crop-frame model pads nothing");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 #[test]
 fn a_non_finite_loss_stops_training_and_keeps_the_last_good_checkpoint() {
     let mut ds = tiny_dataset(DatasetKind::Smnist);
