@@ -49,6 +49,11 @@ pub struct Args {
     /// write floor.md with floor.json or floor_generator.json (--floor-prior).
     #[arg(long, conflicts_with_all = ["only", "list", "max_epochs", "recipe", "table"])]
     pub floor: bool,
+    /// Instead of training: measure why the finished VIMEDNet row trained at 80 px
+    /// (t2-vimednet-80-aldmp-path-ts under --root) reads 60 px images worse, by the patch's
+    /// distance to the border, cut from its 80 px images and padded; writes table2_small.{json,md}.
+    #[arg(long, conflicts_with_all = ["only", "list", "max_epochs", "recipe", "table", "floor", "tables_only"])]
+    pub small_images: bool,
     /// With --floor: how many test samples to walk.
     #[arg(long, default_value_t = 200, requires = "floor")]
     pub floor_samples: usize,
@@ -173,6 +178,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             seed: 1,
         };
         return experiments::reproduce::floor(&args.root, &args.results, &scale, &opts);
+    }
+    if args.small_images {
+        return experiments::reproduce::small::run(&args.root, &args.results, &scale);
     }
     let all = experiments::reproduce::rows::all();
     if let Some(bad) = args.only.iter().find(|id| !all.iter().any(|r| &r.id == *id)) {

@@ -113,7 +113,11 @@ impl Model {
     /// size padded to that size ([`Model::padded`]).
     pub fn predict(&self, images: &Tensor, batch: usize) -> Result<Vec<f64>, Error> {
         let padded = self.padded(images)?;
-        let images = padded.as_ref().unwrap_or(images);
+        self.predict_as_is(padded.as_ref().unwrap_or(images), batch)
+    }
+
+    /// [`Model::predict`] without the padding: the network's forward on `images` as they are.
+    pub fn predict_as_is(&self, images: &Tensor, batch: usize) -> Result<Vec<f64>, Error> {
         let n = images.dim(0)?;
         let mut out = Vec::with_capacity(n * self.train.net.output().outputs());
         for start in (0..n).step_by(batch.max(1)) {

@@ -11,6 +11,7 @@
 pub mod figures;
 pub mod floor;
 pub mod rows;
+pub mod small;
 pub mod tables;
 
 use std::path::{Path, PathBuf};

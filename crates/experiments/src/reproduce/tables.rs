@@ -302,7 +302,11 @@ fn table2_md(file: &TableFile, all: &[Row]) -> String {
     let mut md = header(file, "Table II — input images of different sizes, with background");
     md += "CIMEDNet is trained at each size; VIMEDNet once at 80×80 and tested at every size. \
            Beyond the paper, the shipped model run as `predict` runs it (it finds the digit, crops, traces and snaps the path onto the ink) \
-           on the same TS test images: [table2_pipeline.md](table2_pipeline.md).\n\n";
+           on the same TS test images: [table2_pipeline.md](table2_pipeline.md). \
+           VIMEDNet reads a test image smaller than its 80×80 training size padded to 80×80, centred, with the image's median \
+           (`nets::Model::padded`): read as they are, its 60×60 images cost far more the nearer the digit patch lies to their border, \
+           and more than 80×80 ones at any distance; padded, as much as 80×80 ones. The paper does not say how it read them. \
+           The measurement: [table2_small.md](table2_small.md).\n\n";
     md += "| network | test size | TS DMP traj.: paper | full | quick | DMP traj.: paper | full | quick | TS AL-DMP path: paper | full | quick | our recipe, full | our recipe, quick |\n";
     md += "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let t2: Vec<&Row> = all.iter().filter(|r| r.table == 2).collect();

@@ -92,3 +92,29 @@ fn snapping_brings_shifted_fits_back_onto_the_strokes() {
     assert!(back.mean < 0.25 * off.mean && back.mean < 0.12, "snapped back: {back:?} (shifted {off:?}, floor {floor:?})");
     assert!(stay.mean < 0.1 && back.mean < stay.mean + 0.03, "the true fits snapped: {stay:?}, the shifted ones: {back:?} (floor {floor:?})");
 }
+
+/// The patch-to-border distance of `reproduce --small-images`, against every pixel of the
+/// patch measured by brute force; the window cut around a patch holds it whole, with the
+/// margins as even as the image allows, by brute force over every window.
+#[test]
+fn the_patch_border_distance_and_the_window_around_it_match_brute_force() {
+    use experiments::reproduce::small::{border_distance, window_around};
+    let p = synth::PATCH as i32;
+    for side in [60usize, 80] {
+        for (ox, oy) in [(0, 0), (3, 17), (20, 20), (side as i32 - p, 5), (11, side as i32 - p - 2)] {
+            let brute = (ox..ox + p)
+                .flat_map(|x| (oy..oy + p).map(move |y| (x, y)))
+                .map(|(x, y)| x.min(y).min(side as i32 - 1 - x).min(side as i32 - 1 - y))
+                .min()
+                .unwrap();
+            assert_eq!(border_distance([ox, oy], side), brute, "side {side}, patch at ({ox}, {oy})");
+            let [x0, y0] = window_around([ox, oy], side, 60);
+            let margins = |w: i32, o: i32| (o - w, w + 60 - (o + p));
+            let best = (0..=side as i32 - 60).map(|w| margins(w, ox)).filter(|&(a, b)| a >= 0 && b >= 0).map(|(a, b)| (a - b).abs()).min();
+            let (a, b) = margins(x0 as i32, ox);
+            assert!(a >= 0 && b >= 0 && Some((a - b).abs()) == best, "side {side}: window at {x0} for a patch at {ox}");
+            let (a, b) = margins(y0 as i32, oy);
+            assert!(a >= 0 && b >= 0, "side {side}: window at {y0} cuts the patch at {oy}");
+        }
+    }
+}
