@@ -118,25 +118,29 @@ fn jpeg_is_truncated(bytes: &[u8]) -> bool {
 /// the full-size buffer. `None` for the other colour spaces (CMYK, YCCK), which take the image
 /// crate's way, and where the decoder gives another size than its header said.
 fn jpeg_luma(bytes: &[u8], size: (usize, usize), to: (usize, usize)) -> Result<Option<image::GrayImage>, zune_jpeg::errors::DecodeErrors> {
+    match jpeg_scale(size, to).filter(|_| to != size) {
+        // A JPEG the reduced decode refuses (a lossless one has no DCT to reduce) is read whole.
+        Some(scale) => jpeg_luma_at(bytes, size, Some(scale)).or_else(|_| jpeg_luma_at(bytes, size, None)),
+        None => jpeg_luma_at(bytes, size, None),
+    }
+}
+
+/// [`jpeg_luma`] at `scale` (`None`: full size), checked against the size `size` gives there.
+fn jpeg_luma_at(
+    bytes: &[u8],
+    size: (usize, usize),
+    scale: Option<zune_jpeg::zune_core::options::JpegScale>,
+) -> Result<Option<image::GrayImage>, zune_jpeg::errors::DecodeErrors> {
     use zune_jpeg::zune_core::colorspace::ColorSpace;
-    let scale = if to == size { None } else { jpeg_scale(size, to) };
-    let options = |scale: Option<zune_jpeg::zune_core::options::JpegScale>| {
-        zune_jpeg::zune_core::options::DecoderOptions::default()
-            .jpeg_set_out_colorspace(ColorSpace::Luma)
-            .jpeg_set_scale(scale)
-            .set_max_width(usize::from(u16::MAX))
-            .set_max_height(usize::from(u16::MAX))
-    };
-    let mut decoder = zune_jpeg::JpegDecoder::new_with_options(zune_jpeg::zune_core::bytestream::ZCursor::new(bytes), options(scale));
+    let opts = zune_jpeg::zune_core::options::DecoderOptions::default()
+        .jpeg_set_out_colorspace(ColorSpace::Luma)
+        .jpeg_set_scale(scale)
+        .set_max_width(usize::from(u16::MAX))
+        .set_max_height(usize::from(u16::MAX));
+    let mut decoder = zune_jpeg::JpegDecoder::new_with_options(zune_jpeg::zune_core::bytestream::ZCursor::new(bytes), opts);
     decoder.decode_headers()?;
     if !matches!(decoder.input_colorspace(), Some(ColorSpace::YCbCr | ColorSpace::Luma)) {
         return Ok(None);
-    }
-    // A lossless JPEG has no DCT to reduce: read at full size.
-    let scale = scale.filter(|&s| decoder.scaled_dimensions(s).is_some());
-    if scale.is_none() {
-        decoder = zune_jpeg::JpegDecoder::new_with_options(zune_jpeg::zune_core::bytestream::ZCursor::new(bytes), options(None));
-        decoder.decode_headers()?;
     }
     let expected = scale.map_or(Some(size), |s| scaled(size, s));
     let pixels = decoder.decode()?;
