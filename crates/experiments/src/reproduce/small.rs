@@ -115,7 +115,7 @@ pub fn run(root: &Path, results: &Path, scale: &Scale) -> anyhow::Result<()> {
         measure(&model, &ds, "80 px as generated", &trained, &trained.border(), Read::AsIs)?,
         measure(&model, &ds, "80 px cut to 60 px around the patch", &cut, &cut.border(), Read::AsIs)?,
         measure(&model, &ds, "60 px as generated, read as they are", &small, &small.border(), Read::AsIs)?,
-        measure(&model, &ds, "60 px padded to 80 px with the image's median (what `predict` does)", &median, &small.border(), Read::AsIs)?,
+        measure(&model, &ds, "60 px padded to 80 px with the image's median, by hand", &median, &small.border(), Read::AsIs)?,
         measure(&model, &ds, "60 px padded to 80 px by repeating the edge", &edge, &small.border(), Read::AsIs)?,
         measure(&model, &ds, "60 px as generated, read by `nets::Model::predict`", &small, &small.border(), Read::Predict)?,
     ];
