@@ -133,9 +133,9 @@ impl Model {
     /// centred, with each image's own median, where this is a VIMEDNet of the paper's patch
     /// frame; `None` where nothing is padded. Its paths are in the digit patch's own frame, so
     /// padding moves nothing. Why: trained at 80 px, it read 60 px images worse however far
-    /// the patch lay from their border, and as well as 80 px ones once padded (a measurement
-    /// in docs/results/table2.md, "VIMEDNet at 60 px"). A crop-frame model's paths are in its
-    /// input's frame, and it is always given crops of its own size.
+    /// the patch lay from their border, and as well as 80 px ones once padded (measured in
+    /// docs/results/table2_small.md). A crop-frame model's paths are in its input's frame, and
+    /// it is always given crops of its own size.
     pub fn padded(&self, images: &Tensor) -> Result<Option<Tensor>, Error> {
         let (n, c, h, w) = images.dims4()?;
         let side = self.train.net.input;
