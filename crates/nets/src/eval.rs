@@ -135,12 +135,15 @@ impl Model {
     /// padding moves nothing. Why: trained at 80 px, it read 60 px images worse however far
     /// the patch lay from their border, and as well as 80 px ones once padded (measured in
     /// docs/results/table2_small.md). A crop-frame model's paths are in its input's frame, and
-    /// it is always given crops of its own size.
+    /// it is always given crops of its own size. An image under the least input the network
+    /// reads at all ([`crate::Arch::min_input`]) is not padded: too small to hold a digit, it is
+    /// refused as before.
     pub fn padded(&self, images: &Tensor) -> Result<Option<Tensor>, Error> {
         let (n, c, h, w) = images.dims4()?;
         let side = self.train.net.input;
         let patch = crate::Frame::of(self.dataset_kind) == crate::Frame::Patch;
-        if self.train.net.arch != crate::Arch::Vimednet || !patch || (h >= side && w >= side) {
+        let arch = self.train.net.arch;
+        if arch != crate::Arch::Vimednet || !patch || (h >= side && w >= side) || h.min(w) < arch.min_input() {
             return Ok(None);
         }
         let (ph, pw) = (h.max(side), w.max(side));

@@ -300,6 +300,8 @@ fn a_patch_frame_vimednet_reads_a_small_image_padded_with_its_median() {
     let read = model.predict(&small_tensor, 1).unwrap();
     assert_eq!(read, by_hand(sorted[sorted.len() / 2]), "padded with the median, centred");
     assert_ne!(read, by_hand(0.0), "the fill is read");
+    let tiny = Tensor::zeros((1, 1, 12, 37), candle_core::DType::F32, &dev).unwrap();
+    assert!(model.padded(&tiny).unwrap().is_none(), "under the network's least input: not padded, refused as before");
     let shipped = Model::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-pen"), nets::Checkpoint::Best, &dev).unwrap();
     assert!(shipped.padded(&small_tensor).unwrap().is_none(), "a crop-frame model pads nothing");
     std::fs::remove_dir_all(dir).unwrap();
