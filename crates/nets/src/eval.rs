@@ -151,9 +151,7 @@ impl Model {
         let values = images.flatten_all()?.to_vec1::<f32>()?;
         let mut out = Vec::with_capacity(n * c * ph * pw);
         for image in values.chunks_exact(h * w) {
-            let mut sorted = image.to_vec();
-            let mid = sorted.len() / 2;
-            let median = *sorted.select_nth_unstable_by(mid, f32::total_cmp).1;
+            let median = locate::Gray { width: w, height: h, data: image.to_vec() }.median();
             let start = out.len();
             out.resize(start + ph * pw, median);
             for (y, row) in image.chunks_exact(w).enumerate() {

@@ -532,10 +532,15 @@ fn dataset_options(row: &Row, scale: &Scale) -> GenOptions {
     o
 }
 
+/// Where `row`'s dataset lives under a scale's folder (one per dataset kind and training size).
+pub(crate) fn dataset_dir(scale_dir: &Path, row: &Row) -> PathBuf {
+    scale_dir.join("datasets").join(format!("{}-{}", row.kind().name(), row.train_size))
+}
+
 /// Reads `row`'s dataset, generating it first when absent. A folder made with other options
 /// (another scale's, or by hand) is an error rather than silently used.
 fn ensure_dataset(scale_dir: &Path, row: &Row, scale: &Scale, tag: &str) -> anyhow::Result<Dataset> {
-    let dir = scale_dir.join("datasets").join(format!("{}-{}", row.kind().name(), row.train_size));
+    let dir = dataset_dir(scale_dir, row);
     let want = dataset_options(row, scale);
     let lock = DirLock::acquire(&dir)?;
     if !dir.join("manifest.json").exists() {

@@ -104,7 +104,7 @@ pub fn run(root: &Path, results: &Path, scale: &Scale) -> anyhow::Result<()> {
     let model = Model::load(&run, Checkpoint::Best, &Device::Cpu)?;
     let all = super::rows::all();
     let row = all.iter().find(|r| r.id == ROW).expect("ROW is a row");
-    let ds_dir = dir.join("datasets").join(format!("{}-{}", row.kind().name(), row.train_size));
+    let ds_dir = super::dataset_dir(&dir, row);
     let ds = Dataset::read(&ds_dir).with_context(|| format!("reading {}", ds_dir.display()))?;
     let trained = set(&ds, row.train_size)?;
     let small = set(&ds, SMALL)?;
@@ -145,20 +145,20 @@ enum Fill {
     Edge,
 }
 
-/// The dataset's test images of `side` (the training size: its test split), as network input.
+/// The dataset's test images of `side` (the training size: its test split; another size:
+/// `nets::sized_images`), as network input.
 fn set(ds: &Dataset, side: usize) -> anyhow::Result<Set> {
-    let scale = 1.0 / ds.manifest.pixel_max as f32;
-    let (pixels, offsets, indices) = if side == ds.manifest.image_size {
-        let test = ds.manifest.splits.test.clone();
-        let (all, o) = (ds.u8(Array::Images)?, ds.i32(Array::Offsets)?);
-        let pixels: Vec<u8> = test.iter().flat_map(|&i| all[i * side * side..(i + 1) * side * side].iter().copied()).collect();
-        (pixels, test.iter().map(|&i| [o[2 * i], o[2 * i + 1]]).collect(), test)
-    } else {
-        let index: Vec<usize> = ds.i64(Array::SizedIndex)?.into_iter().map(|i| i as usize).collect();
+    if side != ds.manifest.image_size {
+        let (images, indices) = nets::sized_images(ds, side, &Device::Cpu)?;
         let o = ds.i32(Array::SizedOffsets(side))?;
-        (ds.u8(Array::SizedImages(side))?, (0..index.len()).map(|k| [o[2 * k], o[2 * k + 1]]).collect(), index)
-    };
-    Ok(Set { side, values: pixels.into_iter().map(|v| v as f32 * scale).collect(), offsets, indices })
+        let offsets = (0..indices.len()).map(|k| [o[2 * k], o[2 * k + 1]]).collect();
+        return Ok(Set { side, values: images.flatten_all()?.to_vec1()?, offsets, indices });
+    }
+    let scale = 1.0 / ds.manifest.pixel_max as f32;
+    let test = ds.manifest.splits.test.clone();
+    let (all, o) = (ds.u8(Array::Images)?, ds.i32(Array::Offsets)?);
+    let values = test.iter().flat_map(|&i| all[i * side * side..(i + 1) * side * side].iter().map(|&v| v as f32 * scale)).collect();
+    Ok(Set { side, values, offsets: test.iter().map(|&i| [o[2 * i], o[2 * i + 1]]).collect(), indices: test })
 }
 
 /// Each image of `set` cut to `to` × `to` around its patch ([`window_around`]).
@@ -182,9 +182,7 @@ fn pad(set: &Set, to: usize, fill: Fill) -> Set {
     let values = (0..set.indices.len())
         .flat_map(|k| {
             let image = set.image(k);
-            let mut sorted = image.to_vec();
-            let mid = sorted.len() / 2;
-            let median = *sorted.select_nth_unstable_by(mid, f32::total_cmp).1;
+            let median = locate::Gray { width: set.side, height: set.side, data: image.to_vec() }.median();
             let edge = |x: i32, y: i32| image[(y.clamp(0, s - 1) * s + x.clamp(0, s - 1)) as usize];
             padded(image, set.side, to, &|x, y| if fill == Fill::Median { median } else { edge(x, y) })
         })
