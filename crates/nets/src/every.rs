@@ -228,21 +228,23 @@ fn distinct(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &Every
         kept.retain(|&i| (SMALL_BESIDE * h..=h / SMALL_BESIDE).contains(&height(i)));
     }
     let kept = lines(candidates, kept);
-    join_lines(candidates, logits, every, kept)
+    join_lines(view, candidates, logits, every, kept)
 }
 
 /// The candidates the verifier doubts (a lone 1's square crop holds its neighbours' ink) but
-/// that sit in a line of kept digits, added to `kept`: from the most digit-like down, a
-/// candidate with a logit of at least [`IN_LINE_LOGIT`] that overlaps no kept digit by more
-/// than [`EveryOptions::same_digit`], whose height is 0.7–1.4 of a kept digit's beside it
-/// (at most 1.5 of that one's heights apart), and whose centre is within a third of that
-/// height of its centre's height.
-fn join_lines(candidates: &[Candidate], logits: &[f64], every: &EveryOptions, mut kept: Vec<usize>) -> Vec<usize> {
+/// that sit close in a line of kept digits, added to `kept`: from the most digit-like down, a
+/// candidate with a logit of at least [`IN_LINE_LOGIT`] that the frame does not cut
+/// ([`cut_by_frame`], as for the accepted ones), that overlaps no kept digit by more than
+/// [`EveryOptions::same_digit`], whose height is 0.7–1.4 of a kept digit's beside it (at
+/// most [`JOIN_GAP`] of that one's heights apart), and whose centre is within a third of
+/// that height of its centre's height.
+fn join_lines(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &EveryOptions, mut kept: Vec<usize>) -> Vec<usize> {
     let b = |i: usize| candidates[i].found.bbox;
-    let mut doubted: Vec<usize> = (0..candidates.len()).filter(|&i| (IN_LINE_LOGIT..0.0).contains(&logits[i])).collect();
+    let whole = |i: usize| !cut_by_frame(&b(i), view.width, view.height);
+    let mut doubted: Vec<usize> = (0..candidates.len()).filter(|&i| (IN_LINE_LOGIT..0.0).contains(&logits[i]) && whole(i)).collect();
     doubted.sort_by(|&a, &c| logits[c].total_cmp(&logits[a]));
     loop {
-        let beside = |i: usize| kept.iter().any(|&k| in_line(&b(i), &b(k)));
+        let beside = |i: usize| kept.iter().any(|&k| in_line_within(&b(i), &b(k), (0.7, 1.4), JOIN_GAP, 1.0 / 3.0));
         let fits = |i: usize| kept.len() < every.max_digits && kept.iter().all(|&k| overlap(&b(k), &b(i)) <= every.same_digit) && beside(i);
         let Some(pos) = doubted.iter().position(|&i| fits(i)) else { break };
         kept.push(doubted.remove(pos));
@@ -250,14 +252,8 @@ fn join_lines(candidates: &[Candidate], logits: &[f64], every: &EveryOptions, mu
     kept
 }
 
-/// Whether a box `a` sits in a line beside `k`: its height 0.7–1.4 of `k`'s, at most 1.5 of
-/// `k`'s heights apart, its centre within a third of that height of `k`'s centre's height.
-fn in_line(a: &[f64; 4], k: &[f64; 4]) -> bool {
-    in_line_within(a, k, (0.7, 1.4), 1.5, 1.0 / 3.0)
-}
-
-/// [`in_line`] with its limits: the range of `a`'s height over `k`'s, the most gap and
-/// centre-height difference, in `k`'s heights.
+/// Whether a box `a` sits in a line beside `k`, within limits: the range of `a`'s height over
+/// `k`'s, the most gap and centre-height difference, in `k`'s heights.
 fn in_line_within(a: &[f64; 4], k: &[f64; 4], ratio: (f64, f64), gap_heights: f64, dy_heights: f64) -> bool {
     let (ha, hk) = (a[3] - a[1], k[3] - k[1]);
     let gap = (a[0] - k[2]).max(k[0] - a[2]).max(0.0);
@@ -295,6 +291,15 @@ const LINE_DY: f64 = 0.5;
 /// See [`join_lines`]: the least verifier logit of a doubted candidate taken for a digit
 /// because it sits in a line of digits.
 const IN_LINE_LOGIT: f64 = -8.0;
+
+/// See [`join_lines`]: the most gap (in the kept neighbour's heights) between a doubted
+/// candidate and the digit it joins. The verifier doubts a digit of a number because its
+/// square crop, as wide as the digit is tall, holds its neighbours' ink: that is a neighbour
+/// within about half a height. On the tuning writers of `eval --numbers` every doubted digit
+/// joined sat at most 0.18 heights from its neighbour; on the tuning part of `eval --real`
+/// (single digits) the clutter joined beside a digit sat 0.75–1.44 heights off (1.5 before:
+/// four single digits read as two).
+const JOIN_GAP: f64 = 0.5;
 
 /// See [`distinct`]: a box this close to the image's edge (px) is cut by the frame.
 const EDGE: f64 = 0.5;
@@ -395,5 +400,24 @@ mod tests {
         lines.extend(second);
         assert_eq!(kept(&lines), vec![0, 1, 2, 3, 4]);
         assert_eq!(kept(&[number[0], far]), vec![0]);
+    }
+
+    #[test]
+    fn a_doubted_piece_joins_a_digit_only_close_beside_it_and_whole() {
+        // A 30 px digit the verifier takes; a doubted 1 of 28 px beside it, 3 px (0.1 of the
+        // digit's height) away, is a number's 1 whose crop holds the digit's ink.
+        let digit = ([90.0, 60.0, 110.0, 90.0], 6.0);
+        let close = ([113.0, 61.0, 119.0, 89.0], -3.0);
+        assert_eq!(kept(&[digit, close]), vec![0, 1]);
+        // The same piece a full height away is clutter beside a single digit.
+        let far = ([140.0, 61.0, 146.0, 89.0], -3.0);
+        assert_eq!(kept(&[digit, far]), vec![0]);
+        // Close but cut by the image's right edge: not a whole digit.
+        let edge_digit = ([170.0, 60.0, 190.0, 90.0], 6.0);
+        let cut = ([193.0, 61.0, 200.0, 89.0], -3.0);
+        assert_eq!(kept(&[edge_digit, cut]), vec![0]);
+        // Too doubted to join, however close.
+        let rejected = ([113.0, 61.0, 119.0, 89.0], -9.0);
+        assert_eq!(kept(&[digit, rejected]), vec![0]);
     }
 }
