@@ -212,16 +212,30 @@ impl Predictor {
 }
 
 /// Whether the one digit the search for every digit found, `found`, is the answer without the
-/// single-digit search: the frame does not cut it and its path agrees with its ink at least
-/// [`nets::LOW_AGREEMENT`] (where the single search would not look for a better framing). On
-/// the tuning parts of `eval --real` and `--numbers` every lost image and found digit stayed the
-/// same with and without the second search (precision moved by 0.02 px on two subsets), the tuning writers' sheet DTW 0.37 against 0.38 px; the
-/// mean read of 60 one-digit 200 px sheet photos took 25–27 ms against 38–40 (a timing
-/// example, three runs each, alternated).
+/// single-digit search: the frame does not cut it, and its path agrees with its ink at least
+/// [`nets::LOW_AGREEMENT`] (where the single search would not look for a better framing) or
+/// the verifier is sure of it ([`SURE_LOGIT`]). On the tuning parts of `eval --real` and
+/// `--numbers` every lost image and found digit stayed the same without the second search for
+/// a digit agreeing so (precision moved by 0.02 px on two subsets), the tuning writers' sheet
+/// DTW 0.37 against 0.38 px; the mean read of 60 one-digit 200 px sheet photos took 25–27 ms
+/// against 38–40 (a timing example, three runs each, alternated).
 fn settled(found: &nets::Traced, size: (usize, usize)) -> bool {
     let whole = found.found.as_ref().is_none_or(|f| !nets::cut_by_frame(&f.bbox, size.0, size.1));
-    whole && found.agreement.is_some_and(|a| a >= nets::LOW_AGREEMENT)
+    let agrees = found.agreement.is_some_and(|a| a >= nets::LOW_AGREEMENT);
+    let sure = found.digit_logit.is_some_and(|z| z >= SURE_LOGIT);
+    whole && (agrees || sure)
 }
+
+/// See [`settled`]: the least verifier logit of a whole digit that is not searched for again
+/// although its path agrees low with its ink. For a whole digit the single search can only
+/// frame the same digit again ([`single_stands`]), and it took 100–240 ms of a 200 px sheet
+/// photo whose thin strokes agree low (11 of tuning writer 008's 50 digits). Chosen on the
+/// tuning parts: with a bar of 8 the tuning writers' DTW was the same (16 of 400 traces moved,
+/// by 0.003 px in all) and real MNIST lost the same images (13 of 1,500 traced worse by more
+/// than 0.05 px, 8 better), while a bar of 4 lost one more on `photo-200` and 0 (any digit the
+/// verifier accepts) two more; the slowest digit's mean read over the tuning writers' sheet
+/// photos fell from about 31 to 20 ms (a timing example, one run each, beside a training).
+const SURE_LOGIT: f64 = 8.0;
 
 /// Whether the single-digit search's trace `single` is the answer where the search for every
 /// digit found `found` (one digit or none) in an image of `size` (width, height): with none,
@@ -353,12 +367,14 @@ mod tests {
     const SIZE: (usize, usize) = (200, 200);
 
     #[test]
-    fn one_whole_digit_that_agrees_with_its_ink_is_not_searched_for_again() {
-        let with = |bbox: [f64; 4], agreement: f64| nets::Traced { agreement: Some(agreement), ..traced(bbox, 3.0) };
+    fn one_whole_digit_that_agrees_with_its_ink_or_is_surely_a_digit_is_not_searched_for_again() {
+        let with = |bbox: [f64; 4], agreement: f64, z: f64| nets::Traced { agreement: Some(agreement), ..traced(bbox, z) };
         let (digit, cut) = ([90.0, 60.0, 110.0, 90.0], [150.0, 170.0, 165.0, 200.0]);
-        assert!(settled(&with(digit, nets::LOW_AGREEMENT + 0.1), SIZE), "whole and agreeing");
-        assert!(!settled(&with(digit, nets::LOW_AGREEMENT - 0.1), SIZE), "agreeing low: the digit may have been missed");
-        assert!(!settled(&with(cut, 0.9), SIZE), "cut by the frame");
+        assert!(settled(&with(digit, nets::LOW_AGREEMENT + 0.1, -2.0), SIZE), "whole and agreeing, though doubted");
+        assert!(settled(&with(digit, nets::LOW_AGREEMENT - 0.1, SURE_LOGIT + 1.0), SIZE), "whole and surely a digit, though agreeing low");
+        assert!(!settled(&with(digit, nets::LOW_AGREEMENT - 0.1, SURE_LOGIT - 1.0), SIZE), "agreeing low and accepted, but not surely");
+        assert!(!settled(&with(digit, nets::LOW_AGREEMENT - 0.1, -2.0), SIZE), "agreeing low and doubted: the digit may have been missed");
+        assert!(!settled(&with(cut, 0.9, 3.0), SIZE), "cut by the frame");
     }
 
     #[test]
