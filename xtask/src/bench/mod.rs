@@ -1,6 +1,7 @@
 //! `cargo xtask bench`: runs the criterion benchmarks and writes their estimates, with
 //! the machine they ran on, to `docs/results/bench.json` and `bench.md`.
 
+mod gen_data;
 mod predict;
 
 use std::path::Path;
@@ -43,66 +44,20 @@ pub fn run(out: &Path, suite: Suite, peers: &[Peer]) -> anyhow::Result<()> {
     let peers = &peers[..];
     match suite {
         Suite::Micro => micro(out),
-        Suite::GenData => gen_data(out),
+        Suite::GenData => gen_data::run(out),
         Suite::Train => speed::train(out, peers),
         Suite::Infer => speed::infer(out, peers),
         Suite::Dtw => speed::dtw(out, peers),
         Suite::Predict => predict::run(out),
         Suite::All => {
             micro(out)?;
-            gen_data(out)?;
+            gen_data::run(out)?;
             speed::train(out, peers)?;
             speed::infer(out, peers)?;
             speed::dtw(out, peers)?;
             predict::run(out)
         }
     }
-}
-
-/// Full-size s-MNIST (20,000 samples with every target), generated in memory and written,
-/// as `cargo xtask gen-data` does; best of three runs.
-fn gen_data(out: &Path) -> anyhow::Result<()> {
-    let opts = synth::GenOptions::new(synth::DatasetKind::Smnist);
-    let n = opts.per_digit * opts.digits.len();
-    let tmp = std::env::temp_dir().join(format!("im2path-bench-gen-{}", std::process::id()));
-    let mut runs = Vec::new();
-    for _ in 0..3 {
-        let start = std::time::Instant::now();
-        let ds = synth::generate(&opts, &|_| {})?;
-        let generated = start.elapsed().as_secs_f64();
-        ds.write(&tmp, synth::IfExists::Replace)?;
-        runs.push((generated, start.elapsed().as_secs_f64()));
-    }
-    let _ = std::fs::remove_dir_all(&tmp);
-    let best = runs.iter().copied().fold((f64::INFINITY, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
-    let machine = machine();
-    let threads = rayon::current_num_threads();
-    let doc = json!({
-        "command": "cargo xtask bench --suite gen-data",
-        "machine": machine,
-        "threads": threads,
-        "dataset": "smnist, 5000 per digit of 0, 6, 8, 9, seed 1, all targets",
-        "samples": n,
-        "runs_seconds": runs.iter().map(|r| json!({"generate": r.0, "generate_and_write": r.1})).collect::<Vec<_>>(),
-        "best_generate_seconds": best.0,
-        "best_total_seconds": best.1,
-        "samples_per_second": n as f64 / best.0,
-        "original_generator_octave_seconds_per_sample": 3.7,
-    });
-    write_atomic(&out.join("gen_data.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    let md = format!(
-        "# Dataset generation speed\n\nProduced by `cargo xtask bench --suite gen-data` on {machine} ({threads} threads).\n\n\
-         | dataset | samples | generate | generate + write | samples/s |\n|---|---|---|---|---|\n\
-         | s-MNIST (0, 6, 8, 9 × 5000, all targets) | {n} | {:.2} s | {:.2} s | {:.0} |\n\n\
-         Best of three runs. The original MATLAB generator under Octave takes about 3.7 s per sample on this \
-         machine (figure from the project's issue tracker, not re-measured here), i.e. about 20 h for this set.\n",
-        best.0,
-        best.1,
-        n as f64 / best.0
-    );
-    write_atomic(&out.join("gen_data.md"), md.as_bytes())?;
-    println!("{md}");
-    Ok(())
 }
 
 fn micro(out: &Path) -> anyhow::Result<()> {

@@ -1,8 +1,9 @@
 //! `cargo xtask bench --suite predict`: how long `im2path::Predictor::read` (what `predict`
 //! runs) takes per photo, one photo at a time as a folder is read, on 2–4 kinds of photo: 200 px
 //! sheet photos of one digit (`synth::scene`, all ten digits), 640 px ones, from a cold start
-//! (the model loaded, then the first photo), and, where `../shared/pen-dev` is there, 480×320
-//! photos of numbers (`synth::numbers`, tuning writers); and the whole `predict` process
+//! (the model loaded, then the first photo), and, where `../shared/pen-dev` is there, 200 px
+//! sheet photos of the tuning writers' own digits (`synth::pen::render`, as `eval --pen`
+//! draws them) and 480×320 photos of numbers (`synth::numbers`, tuning writers); and the whole `predict` process
 //! (this binary run again: start, model load, file decode, search, overlay and path.json) on a
 //! 200 px PNG and on a 12 MP colour JPEG. Written to `docs/results/predict_speed.{json,md}`.
 
@@ -108,6 +109,18 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     let pen = Path::new(experiments::pen::DEFAULT_DIR);
     if pen.is_dir() {
         let recordings = experiments::pen::read(pen)?;
+        let (_, digits) = synth::pen::digits_by_part(&recordings, &(0..10).collect::<Vec<u8>>());
+        let sheets: Vec<locate::Gray> = digits
+            .iter()
+            .filter(|(_, part)| *part == synth::pen::WriterPart::Validation)
+            .map(|(d, _)| synth::pen::render(d, synth::pen::Rendering::Sheet200, 7).map(|r| r.image))
+            .collect::<Result<_, _>>()?;
+        let ms = time(&predictor, &sheets)?;
+        rows.push(Row {
+            photos: "200 px sheet photo of a real writer's digit (synth::pen::render sheet-200, JPEG; the tuning writers' 200 digits, all ten)".into(),
+            n: ms.len(),
+            ms: metrics::summarize(&ms)?,
+        });
         let strings = synth::numbers::strings(&recordings, synth::pen::WriterPart::Validation, 30, 101);
         let photos: Vec<locate::Gray> = strings
             .iter()
