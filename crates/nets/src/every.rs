@@ -244,7 +244,7 @@ fn join_lines(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &Eve
     let mut doubted: Vec<usize> = (0..candidates.len()).filter(|&i| (IN_LINE_LOGIT..0.0).contains(&logits[i]) && whole(i)).collect();
     doubted.sort_by(|&a, &c| logits[c].total_cmp(&logits[a]));
     loop {
-        let beside = |i: usize| kept.iter().any(|&k| in_line_within(&b(i), &b(k), (0.7, 1.4), JOIN_GAP, 1.0 / 3.0));
+        let beside = |i: usize| kept.iter().any(|&k| in_line_within(&b(i), &b(k), JOIN_RATIO, JOIN_GAP, JOIN_DY));
         let fits = |i: usize| kept.len() < every.max_digits && kept.iter().all(|&k| overlap(&b(k), &b(i)) <= every.same_digit) && beside(i);
         let Some(pos) = doubted.iter().position(|&i| fits(i)) else { break };
         kept.push(doubted.remove(pos));
@@ -300,6 +300,11 @@ const IN_LINE_LOGIT: f64 = -8.0;
 /// (single digits) the clutter joined beside a digit sat 0.75–1.44 heights off (1.5 before:
 /// four single digits read as two).
 const JOIN_GAP: f64 = 0.5;
+
+/// See [`join_lines`]: the range of a doubted candidate's height over the kept digit's, and the
+/// most centre-height difference (in that digit's heights), for it to join.
+const JOIN_RATIO: (f64, f64) = (0.7, 1.4);
+const JOIN_DY: f64 = 1.0 / 3.0;
 
 /// See [`distinct`]: a box this close to the image's edge (px) is cut by the frame.
 const EDGE: f64 = 0.5;
