@@ -195,9 +195,9 @@ fn distinct(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &Every
     let mut accepted: Vec<usize> = (0..candidates.len()).filter(|&i| logits[i] >= 0.0).collect();
     // A piece the image's frame cuts is not a whole digit (a photo's clutter runs off its
     // edges; a number is framed inside): kept only where every accepted piece is cut.
-    let cut_off = |i: usize| cut_by_frame(&candidates[i].found.bbox, view.width, view.height);
-    if accepted.iter().any(|&i| !cut_off(i)) {
-        accepted.retain(|&i| !cut_off(i));
+    let cut: Vec<bool> = candidates.iter().map(|c| cut_by_frame(&c.found.bbox, view.width, view.height)).collect();
+    if accepted.iter().any(|&i| !cut[i]) {
+        accepted.retain(|&i| !cut[i]);
     }
     let area = |b: &[f64; 4]| (b[2] - b[0]) * (b[3] - b[1]);
     let holds_two = |i: usize| {
@@ -228,20 +228,19 @@ fn distinct(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &Every
         kept.retain(|&i| (SMALL_BESIDE * h..=h / SMALL_BESIDE).contains(&height(i)));
     }
     let kept = lines(candidates, kept);
-    join_lines(view, candidates, logits, every, kept)
+    join_lines(candidates, &cut, logits, every, kept)
 }
 
 /// The candidates the verifier doubts (a lone 1's square crop holds its neighbours' ink) but
 /// that sit close in a line of kept digits, added to `kept`: from the most digit-like down, a
-/// candidate with a logit of at least [`IN_LINE_LOGIT`] that the frame does not cut
-/// ([`cut_by_frame`], as for the accepted ones), that overlaps no kept digit by more than
+/// candidate with a logit of at least [`IN_LINE_LOGIT`] that the frame does not cut (`cut`,
+/// [`cut_by_frame`] of each candidate, as for the accepted ones), that overlaps no kept digit by more than
 /// [`EveryOptions::same_digit`], whose height is 0.7–1.4 of a kept digit's beside it (at
 /// most [`JOIN_GAP`] of that one's heights apart), and whose centre is within a third of
 /// that height of its centre's height.
-fn join_lines(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &EveryOptions, mut kept: Vec<usize>) -> Vec<usize> {
+fn join_lines(candidates: &[Candidate], cut: &[bool], logits: &[f64], every: &EveryOptions, mut kept: Vec<usize>) -> Vec<usize> {
     let b = |i: usize| candidates[i].found.bbox;
-    let whole = |i: usize| !cut_by_frame(&b(i), view.width, view.height);
-    let mut doubted: Vec<usize> = (0..candidates.len()).filter(|&i| (IN_LINE_LOGIT..0.0).contains(&logits[i]) && whole(i)).collect();
+    let mut doubted: Vec<usize> = (0..candidates.len()).filter(|&i| (IN_LINE_LOGIT..0.0).contains(&logits[i]) && !cut[i]).collect();
     doubted.sort_by(|&a, &c| logits[c].total_cmp(&logits[a]));
     loop {
         let beside = |i: usize| kept.iter().any(|&k| in_line_within(&b(i), &b(k), JOIN_RATIO, JOIN_GAP, JOIN_DY));
