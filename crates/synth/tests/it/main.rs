@@ -1,6 +1,7 @@
 //! The generator against its own promises: geometry, rendering, targets, determinism,
 //! the file format and error handling.
 
+mod latent;
 mod numbers;
 mod pen;
 mod streams;
