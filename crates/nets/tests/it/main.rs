@@ -181,7 +181,8 @@ pub(crate) fn train_config(arch: Arch, loss: LossKind, epochs: usize) -> TrainCo
 #[test]
 fn a_small_model_overfits_its_training_set() {
     let ds = tiny_dataset(DatasetKind::Smnist);
-    let dir = temp_dir("overfit");
+    let dir_scratch = temp_dir("overfit");
+    let dir = dir_scratch.path();
     let cfg = train_config(Arch::Vimednet, LossKind::Path, 60);
     let summary = nets::train(&dir, &cfg, &ds, nets::Start::Fresh, &cpu(), &mut |_| {}).unwrap();
     let (first, last) = (summary.history[0].train_loss, summary.history.last().unwrap().train_loss);
@@ -194,7 +195,8 @@ fn a_small_model_overfits_its_training_set() {
 fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
     let ds = tiny_dataset(DatasetKind::Smnist);
     let dev = cpu();
-    let (a, b) = (temp_dir("straight"), temp_dir("resumed"));
+    let (a_scratch, b_scratch) = (temp_dir("straight"), temp_dir("resumed"));
+    let (a, b) = (a_scratch.path(), b_scratch.path());
     let cfg = train_config(Arch::Cimednet, LossKind::Path, 3);
     nets::train(&a, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     // "Killed" after epoch 2: a run with a smaller budget, then resumed to 3.
@@ -254,7 +256,8 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
 fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
     let ds = tiny_dataset(DatasetKind::Smnist);
     let dev = cpu();
-    let dir = temp_dir("eval");
+    let dir_scratch = temp_dir("eval");
+    let dir = dir_scratch.path();
     nets::train(&dir, &train_config(Arch::Vimednet, LossKind::Path, 2), &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let model = Model::load(&dir, nets::Checkpoint::Best, &dev).unwrap();
     let data = nets::Data::load(&ds, Kind::ArcLength, &dev).unwrap();
@@ -280,7 +283,8 @@ fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
 fn a_patch_frame_vimednet_reads_a_small_image_padded_with_its_median() {
     let ds = tiny_dataset(DatasetKind::Smnist);
     let dev = cpu();
-    let dir = temp_dir("padded");
+    let dir_scratch = temp_dir("padded");
+    let dir = dir_scratch.path();
     nets::train(&dir, &train_config(Arch::Vimednet, LossKind::Path, 1), &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let model = Model::load(&dir, nets::Checkpoint::Best, &dev).unwrap();
     let (h, w) = (30usize, 37usize);
@@ -311,7 +315,8 @@ fn a_patch_frame_vimednet_reads_a_small_image_padded_with_its_median() {
 fn a_non_finite_loss_stops_training_and_keeps_the_last_good_checkpoint() {
     let mut ds = tiny_dataset(DatasetKind::Smnist);
     let dev = cpu();
-    let dir = temp_dir("nonfinite");
+    let dir_scratch = temp_dir("nonfinite");
+    let dir = dir_scratch.path();
     let cfg = train_config(Arch::Vimednet, LossKind::Path, 1);
     nets::train(&dir, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let good = std::fs::read(dir.join("last.safetensors")).unwrap();
@@ -475,7 +480,8 @@ fn fresh_samples_and_a_schedule_resume_exactly_after_a_kill() {
         fresh: Some(nets::FreshData { per_digit: 12, seed: 99 }),
         ..train_config(Arch::Vimednet, LossKind::Path, 3)
     };
-    let (a, b) = (temp_dir("fresh-straight"), temp_dir("fresh-killed"));
+    let (a_scratch, b_scratch) = (temp_dir("fresh-straight"), temp_dir("fresh-killed"));
+    let (a, b) = (a_scratch.path(), b_scratch.path());
     let straight = nets::train(&a, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         nets::train(&b, &cfg, &ds, nets::Start::Fresh, &dev, &mut |e| {
@@ -495,14 +501,16 @@ fn fresh_samples_and_a_schedule_resume_exactly_after_a_kill() {
     let losses = |s: &nets::Summary| s.history.iter().map(|l| (l.train_loss, l.val_loss)).collect::<Vec<_>>();
     assert_eq!(losses(&straight), losses(&resumed));
     // The fresh samples are not the dataset's: the same run on the fixed split differs.
-    let fixed = temp_dir("fresh-fixed");
+    let fixed_scratch = temp_dir("fresh-fixed");
+    let fixed = fixed_scratch.path();
     let plain = nets::train(&fixed, &TrainConfig { fresh: None, ..cfg.clone() }, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     assert_ne!(plain.history[0].train_loss, straight.history[0].train_loss);
     // A changed epoch budget would change the schedule, so it is refused on resume.
     let err = nets::train(&b, &TrainConfig { epochs: 5, ..cfg.clone() }, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("train differ"), "{err}");
     // Fresh samples are for the path loss.
-    let param = temp_dir("fresh-param");
+    let param_scratch = temp_dir("fresh-param");
+    let param = param_scratch.path();
     let err = nets::train(&param, &TrainConfig { loss: LossKind::Param, ..cfg }, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("path loss only"), "{err}");
     for d in [a, b, fixed, param] {
@@ -527,13 +535,15 @@ fn meaningless_training_settings_are_refused_before_anything_is_written() {
         (base.clone(), &no_validation, "validation splits must both hold samples"),
     ];
     for (cfg, data, needle) in cases {
-        let dir = temp_dir("refused");
+        let dir_scratch = temp_dir("refused");
+        let dir = dir_scratch.path();
         std::fs::remove_dir_all(&dir).unwrap();
         let err = nets::train(&dir, &cfg, data, nets::Start::Fresh, &dev, &mut |_| {}).unwrap_err().to_string();
         assert!(err.contains(needle), "{needle}: {err}");
         assert!(!dir.exists(), "{needle}: nothing may be written");
     }
-    let dir = temp_dir("no-checkpoint");
+    let dir_scratch = temp_dir("no-checkpoint");
+    let dir = dir_scratch.path();
     let err = nets::train(&dir, &base, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("nothing to resume") && err.contains("last.safetensors"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
@@ -545,7 +555,8 @@ fn meaningless_training_settings_are_refused_before_anything_is_written() {
 fn checkpoints_from_before_a_new_setting_still_resume() {
     let ds = tiny_dataset(DatasetKind::Smnist);
     let dev = cpu();
-    let dir = temp_dir("older");
+    let dir_scratch = temp_dir("older");
+    let dir = dir_scratch.path();
     let cfg = train_config(Arch::Vimednet, LossKind::Path, 2);
     nets::train(&dir, &TrainConfig { epochs: 1, ..cfg.clone() }, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     let file = dir.join("last.safetensors");
@@ -741,6 +752,7 @@ fn a_code_width_widens_only_the_decoders_narrow_layers_and_survives_a_checkpoint
     let ds = tiny_dataset(DatasetKind::Smnist);
     let dev = cpu();
     for (code_width, dir) in [(None, temp_dir("paper-code")), (Some(w), temp_dir("wide-code"))] {
+        let dir = dir.path();
         let mut cfg = train_config(Arch::Vimednet, LossKind::Path, 1);
         cfg.net.code_width = code_width;
         nets::train(&dir, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
@@ -758,7 +770,8 @@ fn a_code_width_widens_only_the_decoders_narrow_layers_and_survives_a_checkpoint
 fn fine_tuning_starts_from_the_given_weights_and_records_them() {
     let ds = tiny_dataset(DatasetKind::Smnist);
     let dev = cpu();
-    let (a, b) = (temp_dir("pretrained"), temp_dir("fine-tuned"));
+    let (a_scratch, b_scratch) = (temp_dir("pretrained"), temp_dir("fine-tuned"));
+    let (a, b) = (a_scratch.path(), b_scratch.path());
     let cfg = train_config(Arch::Vimednet, LossKind::Path, 2);
     nets::train(&a, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
     // One epoch at a learning rate far below f32's resolution of the weights: they stay the
@@ -776,7 +789,7 @@ fn fine_tuning_starts_from_the_given_weights_and_records_them() {
     assert_eq!(meta["init"], init.display().to_string());
     // Another network's weights are refused, naming the file.
     let other = TrainConfig { net: net(Arch::Cimednet, Kind::ArcLength, 40), ..still };
-    let err = nets::train(&temp_dir("mismatch"), &other, &ds, nets::Start::FineTune(init.clone()), &dev, &mut |_| {}).unwrap_err().to_string();
+    let err = nets::train(temp_dir("mismatch").path(), &other, &ds, nets::Start::FineTune(init.clone()), &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("best.safetensors") && err.contains("not weights of this network"), "{err}");
     std::fs::remove_dir_all(a).unwrap();
     std::fs::remove_dir_all(b).unwrap();

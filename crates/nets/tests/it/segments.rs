@@ -141,7 +141,8 @@ fn the_segmented_loss_equals_a_hand_computation() {
 #[test]
 fn a_tiny_segmented_model_learns_two_corner_digits() {
     let ds = corner_digits(16, vec![4, 7]);
-    let dir = temp_dir("segments");
+    let dir_scratch = temp_dir("segments");
+    let dir = dir_scratch.path();
     let mut cfg = crate::train_config(Arch::Vimednet, LossKind::Path, 60);
     cfg.net = nets::NetConfig { segments: 3, ..net(Arch::Vimednet, Kind::ArcLength, 40) };
     let summary = nets::train(&dir, &cfg, &ds, nets::Start::Fresh, &cpu(), &mut |_| {}).unwrap();

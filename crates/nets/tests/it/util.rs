@@ -8,34 +8,10 @@ pub fn cpu() -> Device {
     Device::Cpu
 }
 
-/// A scratch folder of this test process, emptied when made and removed when dropped (also
-/// when the test fails), so that no run leaves files behind in the temporary folder.
-pub struct Scratch(std::path::PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = std::path::PathBuf;
-    fn deref(&self) -> &std::path::PathBuf {
-        &self.0
-    }
-}
-
-impl AsRef<std::path::Path> for Scratch {
-    fn as_ref(&self) -> &std::path::Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-pub fn temp_dir(name: &str) -> Scratch {
-    let dir = std::env::temp_dir().join(format!("im2path-nets-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    Scratch(dir)
+/// A new, empty scratch folder, removed when dropped (also when the test fails), so that no
+/// run leaves files behind in the temporary folder.
+pub fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(&format!("im2path-nets-{name}-")).tempdir().unwrap()
 }
 
 pub fn max_diff(a: &Tensor, b: &Tensor) -> f32 {

@@ -65,7 +65,8 @@ fn a_tiny_verifier_learns_rings_from_lines_and_its_file_is_exact() {
     assert!(losses[losses.len() - 1] < 0.3 * losses[0], "{losses:?}");
     assert!(s.digits_accepted > 0.95 && s.clutter_rejected > 0.95 && s.auc > 0.99, "{s:?}");
     // Saved and read back: the same logits, bit for bit; half a file names itself.
-    let dir = crate::util::temp_dir("verifier");
+    let dir_scratch = crate::util::temp_dir("verifier");
+    let dir = dir_scratch.path();
     let file = dir.join(nets::VERIFIER_FILE);
     v.save(&file).unwrap();
     let back = Verifier::load(&file, &Device::Cpu).unwrap();

@@ -146,16 +146,16 @@ fn same_seed_same_bytes_whatever_the_thread_count() {
     for (threads, dir) in [1, 2].iter().zip(&dirs) {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(*threads).build().unwrap();
         let ds = pool.install(|| synth::generate(&o, &|_| {})).unwrap();
-        ds.write(&dir.join("ds"), IfExists::Refuse).unwrap();
+        ds.write(&dir.path().join("ds"), IfExists::Refuse).unwrap();
     }
     for file in ["manifest.json", "data.safetensors", "preview.png"] {
-        let a = std::fs::read(dirs[0].join("ds").join(file)).unwrap();
-        let b = std::fs::read(dirs[1].join("ds").join(file)).unwrap();
+        let a = std::fs::read(dirs[0].path().join("ds").join(file)).unwrap();
+        let b = std::fs::read(dirs[1].path().join("ds").join(file)).unwrap();
         assert!(a == b, "{file} differs between 1 and 2 threads");
     }
     let other = synth::generate(&GenOptions { seed: 8, ..o }, &|_| {}).unwrap();
     let points = synth::Array::PathPoints;
-    assert_ne!(other.arrays[&points], Dataset::read(&dirs[0].join("ds")).unwrap().arrays[&points]);
+    assert_ne!(other.arrays[&points], Dataset::read(&dirs[0].path().join("ds")).unwrap().arrays[&points]);
     for d in dirs {
         std::fs::remove_dir_all(d).unwrap();
     }
@@ -163,7 +163,8 @@ fn same_seed_same_bytes_whatever_the_thread_count() {
 
 #[test]
 fn write_read_round_trip_and_format_errors() {
-    let dir = temp_dir("roundtrip");
+    let dir_scratch = temp_dir("roundtrip");
+    let dir = dir_scratch.path();
     let ds = synth::generate(&GenOptions { sizes: vec![60, 120], ..opts(DatasetKind::GrayBg, 4, &[0, 5, 9]) }, &|_| {}).unwrap();
     let out = dir.join("gray");
     ds.write(&out, IfExists::Refuse).unwrap();
@@ -235,7 +236,8 @@ fn backgrounds_split_disjointly_and_sizes_hold_the_patch() {
 
 #[test]
 fn photo_backgrounds_are_used() {
-    let dir = temp_dir("photos");
+    let dir_scratch = temp_dir("photos");
+    let dir = dir_scratch.path();
     for k in 0..3u32 {
         let img = image::GrayImage::from_fn(64, 48, |x, y| image::Luma([((x * 3 + y * 5 + k * 40) % 256) as u8]));
         img.save(dir.join(format!("p{k}.png"))).unwrap();
@@ -281,7 +283,8 @@ fn bad_options_are_errors() {
         let err = synth::generate(&o, &|_| {}).unwrap_err().to_string();
         assert!(err.contains(needle), "{err}");
     }
-    let empty = temp_dir("empty");
+    let empty_scratch = temp_dir("empty");
+    let empty = empty_scratch.path();
     assert!(synth::load_photos(&empty).unwrap_err().to_string().contains("at least 2"));
     let missing = synth::load_photos(&empty.join("missing")).unwrap_err();
     assert!(matches!(missing, Error::Io { .. }));
@@ -411,7 +414,8 @@ fn corrupt_datasets_are_refused_with_the_array_and_index() {
         assert!(err.contains(needle), "{needle}: {err}");
     }
     // Through the folder reader: one error naming the folder.
-    let dir = temp_dir("corrupt");
+    let dir_scratch = temp_dir("corrupt");
+    let dir = dir_scratch.path();
     let mut d = good.clone();
     d.manifest.splits.train.push(n + 5);
     d.write(&dir.join("ds"), IfExists::Refuse).unwrap();
@@ -576,7 +580,8 @@ fn the_docs_format_table_is_the_schema_and_names_round_trip() {
 /// lacks fields the current version has; a manifest of another format is refused as such.
 #[test]
 fn older_format_versions_are_refused_naming_the_version() {
-    let dir = temp_dir("old-version");
+    let dir_scratch = temp_dir("old-version");
+    let dir = dir_scratch.path();
     synth::generate(&opts(DatasetKind::Smnist, 2, &[0]), &|_| {}).unwrap().write(&dir.join("ds"), IfExists::Refuse).unwrap();
     let manifest = dir.join("ds/manifest.json");
     let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();

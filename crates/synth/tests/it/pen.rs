@@ -29,7 +29,8 @@ fn ring(cx: f64, cy: f64, rx: f64, ry: f64, n: usize) -> Vec<(f64, f64)> {
 
 #[test]
 fn a_recording_is_read_into_strokes_in_writing_order_and_bad_instances_are_reported_without_stopping() {
-    let dir = temp_dir("pen-read");
+    let dir_scratch = temp_dir("pen-read");
+    let dir = dir_scratch.path();
     let seven_bar = [(0.3, 0.8), (0.5, 0.8), (0.7, 0.8)];
     let seven_leg = [(0.7, 0.8), (0.55, 0.5), (0.4, 0.2)];
     let mut text = instance(&[&seven_bar, &seven_leg], 7);
@@ -152,7 +153,8 @@ fn strokes_are_split_only_at_corners_one_aldmp_cannot_follow() {
 
 #[test]
 fn a_pen_dataset_trains_on_the_writers_pieces_and_keeps_writers_apart() {
-    let dir = temp_dir("pen-dataset");
+    let dir_scratch = temp_dir("pen-dataset");
+    let dir = dir_scratch.path();
     let zero = ring(0.5, 0.5, 0.18, 0.25, 40);
     let bar = [(0.3, 0.8), (0.7, 0.8)];
     let leg = [(0.7, 0.8), (0.4, 0.2)];
@@ -294,7 +296,8 @@ fn only_instances_written_alike_are_partners() {
 
 #[test]
 fn blends_change_only_training_renders_and_are_recorded() {
-    let dir = temp_dir("pen-blend");
+    let dir_scratch = temp_dir("pen-blend");
+    let dir = dir_scratch.path();
     for (k, id) in ["002", "004", "005", "007", "008", "010", "013"].iter().enumerate() {
         let z = ring(0.5 + 0.01 * k as f64, 0.5, 0.18 + 0.01 * k as f64, 0.25, 40);
         std::fs::write(dir.join(format!("{id}-x")), instance(&[&z], 0)).unwrap();
@@ -318,7 +321,8 @@ fn blends_change_only_training_renders_and_are_recorded() {
 
 #[test]
 fn jpeg_renders_change_only_the_images_and_only_a_little_and_are_recorded() {
-    let dir = temp_dir("pen-jpeg");
+    let dir_scratch = temp_dir("pen-jpeg");
+    let dir = dir_scratch.path();
     for (k, id) in ["002", "004", "005", "007", "008"].iter().enumerate() {
         let z = ring(0.5 + 0.01 * k as f64, 0.5, 0.18 + 0.01 * k as f64, 0.25, 40);
         std::fs::write(dir.join(format!("{id}-x")), instance(&[&z], 0)).unwrap();
