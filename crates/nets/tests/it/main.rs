@@ -188,7 +188,6 @@ fn a_small_model_overfits_its_training_set() {
     let (first, last) = (summary.history[0].train_loss, summary.history.last().unwrap().train_loss);
     println!("path loss on 45 training samples: {first:.3} → {last:.3} px² after {} epochs", summary.epochs);
     assert!(first / last >= 10.0, "path loss fell only {first} → {last}");
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
@@ -247,9 +246,6 @@ fn checkpoints_round_trip_and_resume_equals_uninterrupted() {
     let (tensors, _) = (ma.net.params().iter().map(|(n, v)| (n.clone(), v.as_tensor().clone())).collect::<Vec<_>>(), ());
     let wrong = Net::from_tensors(net(Arch::Cimednet, Kind::Time, 40), tensors).unwrap_err().to_string();
     assert!(wrong.contains("shape"), "{wrong}");
-    for d in [a, b] {
-        std::fs::remove_dir_all(d).unwrap();
-    }
 }
 
 #[test]
@@ -273,7 +269,6 @@ fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
     assert!(nets::evaluate(&model, &other, &data.images.index_select(&idx, 0).unwrap(), test, "test").is_err());
     // A missing dataset file is a typed error.
     assert!(synth::Dataset::read(&dir.join("nope")).is_err());
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 /// A VIMEDNet of the paper's patch frame reads an image smaller than its training size as the
@@ -308,7 +303,6 @@ fn a_patch_frame_vimednet_reads_a_small_image_padded_with_its_median() {
     assert!(model.padded(&tiny).unwrap().is_none(), "under the network's least input: not padded, refused as before");
     let shipped = Model::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-pen"), nets::Checkpoint::Best, &dev).unwrap();
     assert!(shipped.padded(&small_tensor).unwrap().is_none(), "a crop-frame model pads nothing");
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
@@ -328,7 +322,6 @@ fn a_non_finite_loss_stops_training_and_keeps_the_last_good_checkpoint() {
     let err = nets::train(&dir, &TrainConfig { epochs: 2, ..cfg }, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("epoch 2") && err.contains("last good checkpoint") && err.contains("last.safetensors"), "{err}");
     assert_eq!(std::fs::read(dir.join("last.safetensors")).unwrap(), good, "the last good checkpoint is untouched");
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
@@ -513,9 +506,6 @@ fn fresh_samples_and_a_schedule_resume_exactly_after_a_kill() {
     let param = param_scratch.path();
     let err = nets::train(&param, &TrainConfig { loss: LossKind::Param, ..cfg }, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("path loss only"), "{err}");
-    for d in [a, b, fixed, param] {
-        std::fs::remove_dir_all(d).unwrap();
-    }
 }
 
 #[test]
@@ -546,7 +536,6 @@ fn meaningless_training_settings_are_refused_before_anything_is_written() {
     let dir = dir_scratch.path();
     let err = nets::train(&dir, &base, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("nothing to resume") && err.contains("last.safetensors"), "{err}");
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 /// A checkpoint written before a setting existed (here: no `schedule` and `fresh` in its
@@ -571,7 +560,6 @@ fn checkpoints_from_before_a_new_setting_still_resume() {
     std::fs::write(&file, safetensors::serialize(views, Some(metadata)).unwrap()).unwrap();
     let summary = nets::train(&dir, &cfg, &ds, nets::Start::Resume, &dev, &mut |_| {}).unwrap();
     assert_eq!(summary.epochs, 2);
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 /// Two Adam steps on loss = Σ θ² against PyTorch's update written out by hand in f64:
@@ -762,7 +750,6 @@ fn a_code_width_widens_only_the_decoders_narrow_layers_and_survives_a_checkpoint
         let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
         let header = &meta.metadata().as_ref().unwrap()["im2path"];
         assert_eq!(header.contains("code_width"), code_width.is_some(), "{header}");
-        std::fs::remove_dir_all(dir).unwrap();
     }
 }
 
@@ -791,6 +778,4 @@ fn fine_tuning_starts_from_the_given_weights_and_records_them() {
     let other = TrainConfig { net: net(Arch::Cimednet, Kind::ArcLength, 40), ..still };
     let err = nets::train(temp_dir("mismatch").path(), &other, &ds, nets::Start::FineTune(init.clone()), &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("best.safetensors") && err.contains("not weights of this network"), "{err}");
-    std::fs::remove_dir_all(a).unwrap();
-    std::fs::remove_dir_all(b).unwrap();
 }

@@ -160,7 +160,6 @@ fn a_tiny_segmented_model_learns_two_corner_digits() {
         let want = if data.digits[i] == 4 { 3 } else { 2 };
         assert_eq!(head.count(&out[r * head.outputs()..(r + 1) * head.outputs()]), want, "training sample {i} (a {})", data.digits[i]);
     }
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 /// A segmented head's raw output of `segments` (each an AL-DMP), with the count logit picking

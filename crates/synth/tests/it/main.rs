@@ -156,9 +156,6 @@ fn same_seed_same_bytes_whatever_the_thread_count() {
     let other = synth::generate(&GenOptions { seed: 8, ..o }, &|_| {}).unwrap();
     let points = synth::Array::PathPoints;
     assert_ne!(other.arrays[&points], Dataset::read(&dirs[0].path().join("ds")).unwrap().arrays[&points]);
-    for d in dirs {
-        std::fs::remove_dir_all(d).unwrap();
-    }
 }
 
 #[test]
@@ -202,7 +199,6 @@ fn write_read_round_trip_and_format_errors() {
     assert!(err.contains("data.safetensors"), "{err}");
     std::fs::remove_file(out.join("manifest.json")).unwrap();
     assert!(Dataset::read(&out).unwrap_err().to_string().contains("manifest.json"));
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
@@ -251,7 +247,6 @@ fn photo_backgrounds_are_used() {
     let ds = synth::generate(&GenOptions { backgrounds: BackgroundSource::Photos(photos), ..opts(DatasetKind::SmnistBg, 3, &[0]) }, &|_| {}).unwrap();
     assert_eq!(ds.manifest.backgrounds.source, synth::BackgroundKind::Photos);
     assert_eq!(ds.manifest.backgrounds.photos.len(), 4);
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -291,7 +286,6 @@ fn bad_options_are_errors() {
     // The operating system's error is kept as the source, not flattened into a string.
     let source = std::error::Error::source(&missing).and_then(|s| s.downcast_ref::<std::io::Error>()).expect("an io::Error source");
     assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
-    std::fs::remove_dir_all(empty).unwrap();
 }
 
 /// The with-background images paste the whole rendered 40×40 digit image, so the patch's
@@ -421,7 +415,6 @@ fn corrupt_datasets_are_refused_with_the_array_and_index() {
     d.write(&dir.join("ds"), IfExists::Refuse).unwrap();
     let err = Dataset::read(&dir.join("ds")).unwrap_err().to_string();
     assert!(err.contains("ds") && err.contains("out of range"), "{err}");
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 proptest::proptest! {
@@ -594,5 +587,4 @@ fn older_format_versions_are_refused_naming_the_version() {
     std::fs::write(&manifest, doc.to_string()).unwrap();
     let err = Dataset::read(&dir.join("ds")).unwrap_err().to_string();
     assert!(err.contains("not an im2path dataset"), "{err}");
-    std::fs::remove_dir_all(dir).unwrap();
 }
