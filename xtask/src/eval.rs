@@ -40,6 +40,10 @@ pub struct Args {
     /// reads them; writes docs/results/numbers.{json,md,png} (numbers_tuning.* with --part tuning).
     #[arg(long, num_args = 0..=1, default_missing_value = experiments::pen::DEFAULT_DIR, conflicts_with_all = ["dataset", "sizes", "real", "scenes", "pen"])]
     pub numbers: Option<PathBuf>,
+    /// With --numbers: how many photos (the first of the part's fixed sequence, so a larger
+    /// count holds the smaller one's photos).
+    #[arg(long, default_value_t = experiments::numbers::PHOTOS as u64, requires = "numbers", value_parser = clap::value_parser!(u64).range(1..=999))]
+    pub photos: u64,
     /// With --pen, --numbers, --real or --scenes: the part measured (writers; for --real, MNIST
     /// examples, photos and seed; for --scenes, seeds), the tuning part (every decision is made on it) or the report part
     /// (nothing is decided on it; real_handwriting_tuning.* for the tuning part).
@@ -100,6 +104,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         scenes: args.scenes,
         pen: args.pen.clone(),
         numbers: args.numbers.clone(),
+        photos: args.photos as usize,
         part: match args.part {
             PenPart::Tuning => Part::Tuning,
             PenPart::Report => Part::Report,

@@ -37,6 +37,8 @@ pub struct Options {
     /// on a sheet in a cluttered 480×320 photo), read as `predict`
     /// reads them; writes docs/results/numbers.{json,md,png} (numbers_tuning.* for the tuning part).
     pub numbers: Option<PathBuf>,
+    /// With `numbers`: how many photos (the first of the part's fixed sequence).
+    pub photos: usize,
     /// With `pen`, `numbers` or `real`: the part measured (writers; for `real`, MNIST examples,
     /// photos and seed), the tuning part (every decision is made on it) or the report part
     /// (nothing is decided on it).
@@ -78,6 +80,7 @@ impl Default for Options {
             scenes: false,
             pen: None,
             numbers: None,
+            photos: crate::numbers::PHOTOS,
             part: Part::Report,
             baseline: Vec::new(),
             digits: crate::real::DIGITS.to_vec(),
@@ -108,7 +111,7 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     if let Some(dir) = &args.numbers {
         let path = args.run.clone().unwrap_or_else(crate::default_model_dir);
         let predictor = im2path::Predictor::load(Some(&path))?;
-        return crate::numbers::run(&predictor, dir, part, &args.results);
+        return crate::numbers::run(&predictor, dir, part, args.photos, &args.results);
     }
     if let Some(dir) = &args.pen {
         let first = args.run.clone().unwrap_or_else(crate::default_model_dir);

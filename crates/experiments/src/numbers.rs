@@ -17,7 +17,7 @@ use crate::fsutil::write_atomic;
 
 /// A found digit matches a true one when their boxes' IoU reaches this.
 pub const MATCH_IOU: f64 = 0.3;
-/// Photos per part.
+/// Photos per part, by default (`eval --numbers --photos`).
 pub const PHOTOS: usize = 120;
 /// Seeds of the strings and photos: the tuning part and the report part draw from their own.
 const SEED: [u64; 2] = [101, 202];
@@ -112,11 +112,13 @@ fn measure(predictor: &im2path::Predictor, photo: &NumberPhoto, writer: &str) ->
     Ok((row, reading))
 }
 
-/// Reads photos of numbers by the writers of `part` of the recordings in `dir` with `predictor`, and writes `results/numbers{,_tuning}.{json,md,png}`.
-pub fn run(predictor: &im2path::Predictor, dir: &Path, part: WriterPart, results: &Path) -> anyhow::Result<()> {
+/// Reads `photos` photos of numbers by the writers of `part` of the recordings in `dir` with
+/// `predictor`, and writes `results/numbers{,_tuning}.{json,md,png}`.
+pub fn run(predictor: &im2path::Predictor, dir: &Path, part: WriterPart, photos: usize, results: &Path) -> anyhow::Result<()> {
+    anyhow::ensure!((1..1000).contains(&photos), "--photos: give 1 to 999 photos, not {photos}");
     let recordings = crate::pen::read(dir)?;
     let seed = SEED[(part == WriterPart::Test) as usize];
-    let numbers = strings(&recordings, part, PHOTOS, seed);
+    let numbers = strings(&recordings, part, photos, seed);
     anyhow::ensure!(!numbers.is_empty(), "{}: no writer of the {part:?} part has digits recorded", dir.display());
     let mut rows = Vec::new();
     let mut shown = Vec::new();
