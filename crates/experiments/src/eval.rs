@@ -160,8 +160,8 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     // Reports go into the run folder: not while a training writes its checkpoints there.
     let _lock = crate::fsutil::DirLock::acquire(run_dir)?;
     // Loaded under the lock: not mid-write.
-    let model = Model::load(run_dir, args.checkpoint(), &device)?;
-    let members = load_members(&model, run_dir, &args.ensemble, args.checkpoint(), &device)?;
+    let mut model = Model::load(run_dir, args.checkpoint(), &device)?;
+    add_members(&mut model, run_dir, &args.ensemble, args.checkpoint(), &device)?;
     let ds = synth::Dataset::read(dataset)?;
     let sizes = args.sizes.clone();
     let mut jobs: Vec<(String, Tensor, Vec<usize>)> = Vec::new();
@@ -185,9 +185,9 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     }
     println!("| images | samples | dtw_px (mean ± std) | dtw_mean_aligned_px (mean ± std) |\n|---|---|---|---|");
     for (name, images, indices) in jobs {
-        let params = ensemble_params(&model, &members, &ds, &images)?;
+        let params = nets::predict_for(&model, &ds, &images)?;
         let (report, predicted) = nets::score(&ds, model.train.net.output(), &params, &indices, args.split.name(), images.dim(3)?)?;
-        let name = if members.is_empty() { name } else { format!("{name}_ensemble_{}", members.len() + 1) };
+        let name = if model.members.is_empty() { name } else { format!("{name}_ensemble_{}", model.members.len() + 1) };
         write_report_of(run_dir, &args.ensemble, &name, &report, &model, dataset)?;
         examples_png(&run_dir.join(format!("{name}.png")), &ds, &report, &predicted)?;
         let (a, b) = (&report.overall.dtw_px, &report.overall.dtw_mean_aligned_px);
@@ -197,35 +197,16 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The ensemble's other members, checked against `model` (of `run`, whose lock the caller
-/// holds): the same output head (so their raw outputs mean the same thing) and the same DMP
-/// constants.
-fn load_members(model: &Model, run: &Path, runs: &[PathBuf], checkpoint: nets::Checkpoint, device: &candle_core::Device) -> anyhow::Result<Vec<Model>> {
+/// Adds the ensemble's other members to `model` (of `run`, whose lock the caller holds;
+/// `Model::add_member` checks that their raw outputs mean the same thing).
+fn add_members(model: &mut Model, run: &Path, runs: &[PathBuf], checkpoint: nets::Checkpoint, device: &candle_core::Device) -> anyhow::Result<()> {
     let same = |a: &Path, b: &Path| a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok() == Some(a));
-    let mut members = Vec::new();
     for dir in runs {
         let _lock = if same(dir, run) { None } else { Some(crate::fsutil::DirLock::acquire(dir)?) };
         let m = Model::load(dir, checkpoint, device).with_context(|| format!("loading the ensemble member {}", dir.display()))?;
-        if m.train.net.output() != model.train.net.output() || m.train.net.input != model.train.net.input {
-            bail!("{}: its network's head or input size differs from the first run's; an ensemble averages outputs of one kind", dir.display());
-        }
-        m.dmp.ensure_same(&model.dmp, "the first run").with_context(|| format!("ensemble member {}", dir.display()))?;
-        members.push(m);
+        model.add_member(m, &dir.display().to_string())?;
     }
-    Ok(members)
-}
-
-/// The mean of the raw outputs of `model` and `members` for `images` (`model`'s alone when
-/// there are no members).
-fn ensemble_params(model: &Model, members: &[Model], ds: &synth::Dataset, images: &Tensor) -> anyhow::Result<Vec<f64>> {
-    let mut sum = nets::predict_for(model, ds, images)?;
-    for m in members {
-        for (s, p) in sum.iter_mut().zip(nets::predict_for(m, ds, images)?) {
-            *s += p;
-        }
-    }
-    let k = (members.len() + 1) as f64;
-    Ok(sum.into_iter().map(|s| s / k).collect())
+    Ok(())
 }
 
 /// The images at `indices` of a batch of images (`index_select` along the first axis).

@@ -20,6 +20,9 @@ pub struct Options {
     pub dataset: PathBuf,
     /// The model folder to write.
     pub out: PathBuf,
+    /// More runs of the same head, input and data (other seeds): shipped beside the first as
+    /// an ensemble ([`nets::member_file`]), their raw outputs averaged.
+    pub members: Vec<PathBuf>,
 }
 
 /// The small generated set whose DTW `model.json` records and the test suite re-measures:
@@ -37,6 +40,42 @@ pub fn check_dtw(model: &Model) -> anyhow::Result<nets::Report> {
     Ok(nets::evaluate(model, &ds, &data.images, &all, "check")?.0)
 }
 
+/// The epochs `run` trained: its log's lines, or where it is a model folder shipped before (to
+/// be shipped again with members, say), its card's record.
+fn epochs_run(run: &std::path::Path) -> anyhow::Result<usize> {
+    let log = run.join("log.jsonl");
+    if !log.is_file() {
+        if let Some(card) = im2path::ModelCard::read(run)? {
+            return Ok(card.epochs_run);
+        }
+    }
+    let text = std::fs::read_to_string(&log).with_context(|| format!("reading {}", log.display()))?;
+    Ok(text.lines().filter(|l| serde_json::from_str::<serde_json::Value>(l).is_ok()).count())
+}
+
+/// Exports each of `args.members`' best checkpoints into the model folder as an ensemble
+/// member (trained on the data of hash `hash`), and removes the folder's members beyond them.
+fn export_members(args: &Options, hash: &str) -> anyhow::Result<Vec<im2path::MemberRecord>> {
+    let mut records = Vec::new();
+    for (k, run) in args.members.iter().enumerate() {
+        let member = Model::load(run, nets::Checkpoint::Best, &candle_core::Device::Cpu).with_context(|| format!("loading the member {}", run.display()))?;
+        if member.dataset_hash != hash {
+            bail!("{} was not trained on {} (dataset hashes differ)", run.display(), args.dataset.display());
+        }
+        let file = nets::member_file(k + 1);
+        Model::export(run, &args.out.join(&file))?;
+        records.push(im2path::MemberRecord { file, run: run.clone(), train: member.train.clone(), dataset_hash: member.dataset_hash.clone() });
+    }
+    for k in args.members.len() + 1.. {
+        let stale = args.out.join(nets::member_file(k));
+        if !stale.is_file() {
+            break;
+        }
+        std::fs::remove_file(&stale).with_context(|| format!("removing {}", stale.display()))?;
+    }
+    Ok(records)
+}
+
 /// Exports the run's best checkpoint into the model folder, measures it and writes its `model.json`.
 pub fn run(args: &Options) -> anyhow::Result<()> {
     let ds = synth::Dataset::read(&args.dataset)?;
@@ -47,6 +86,7 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     let _lock = crate::fsutil::DirLock::acquire(&args.out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     Model::export(&args.run, &args.out.join("best.safetensors"))?;
+    let members = export_members(args, &run_model.dataset_hash)?;
     let model = Model::load(&args.out, nets::Checkpoint::Best, &candle_core::Device::Cpu)?;
     let data = nets::Data::load(&ds, model.train.net.head, &candle_core::Device::Cpu)?;
     let test = ds.manifest.splits.test.clone();
@@ -65,7 +105,7 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     // own manifest has them).
     let mut manifest = serde_json::to_value(&ds.manifest)?;
     manifest.as_object_mut().map(|m| m.remove("splits"));
-    let epochs_run = std::fs::read_to_string(args.run.join("log.jsonl"))?.lines().filter(|l| serde_json::from_str::<serde_json::Value>(l).is_ok()).count();
+    let epochs_run = epochs_run(&args.run)?;
     // Shipping new weights into a folder with a verifier or a reader keeps them (they read
     // crops, not the network) and their records.
     let old = im2path::ModelCard::read(&args.out).ok().flatten();
@@ -90,6 +130,7 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
         machine: crate::machine(),
         verifier: kept(nets::VERIFIER_FILE, old.as_ref().and_then(|c| c.verifier.clone())),
         reader: kept(nets::READER_FILE, old.and_then(|c| c.reader)),
+        members,
     };
     card.write(&args.out)?;
     let size = std::fs::metadata(args.out.join("best.safetensors"))?.len();

@@ -68,6 +68,23 @@ pub struct ModelCard {
     /// The reader's record, when the folder has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reader: Option<PartRecord>,
+    /// The ensemble's further networks (`nets::member_file`), whose raw outputs are averaged
+    /// with the first's; empty for one network.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub members: Vec<MemberRecord>,
+}
+
+/// One further network of an ensemble model folder.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MemberRecord {
+    /// Its weights file in the folder.
+    pub file: String,
+    /// The run folder it was exported from.
+    pub run: PathBuf,
+    /// Its training run's configuration (the seed is what differs).
+    pub train: nets::TrainConfig,
+    /// Its training data's hash.
+    pub dataset_hash: String,
 }
 
 /// The data a model was trained on.

@@ -38,7 +38,7 @@ mod image_io;
 mod predictor;
 mod trajectory;
 
-pub use card::{Check, MODEL_CARD_FILE, MODEL_CARD_FORMAT, MODEL_CARD_VERSION, ModelCard, PartRecord, TestSplit, TrainingData};
+pub use card::{Check, MODEL_CARD_FILE, MODEL_CARD_FORMAT, MODEL_CARD_VERSION, MemberRecord, ModelCard, PartRecord, TestSplit, TrainingData};
 pub use document::{DigitDoc, PATH_DOCUMENT_VERSION, PathDocument, StrokeDoc};
 pub use error::Error;
 pub use image_io::{Loaded, MAX_DECODE_PIXELS, MAX_FILE_BYTES, load_image, load_image_within};

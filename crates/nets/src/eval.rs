@@ -56,6 +56,24 @@ pub struct Model {
     /// The digit reader that labels what is traced, when the model folder has one
     /// ([`crate::READER_FILE`]).
     pub reader: Option<crate::Reader>,
+    /// More networks of the same head, input and DMP constants (trained from other seeds),
+    /// whose raw outputs [`Model::predict`] averages with `net`'s: an ensemble, where a model
+    /// folder holds [`member_file`]s beside its best checkpoint.
+    pub members: Vec<Member>,
+}
+
+/// One more network of an ensemble ([`Model::members`]).
+#[derive(Debug)]
+pub struct Member {
+    /// The network.
+    pub net: Net,
+    /// Its own output standardization (of its own run's targets).
+    pub standardizer: Standardizer,
+}
+
+/// The file of the `k`-th further member of an ensemble in a model folder (k = 1, 2, …).
+pub fn member_file(k: usize) -> String {
+    format!("member-{k}.safetensors")
 }
 
 impl Model {
@@ -73,7 +91,32 @@ impl Model {
         if reader.is_file() {
             model.reader = Some(crate::Reader::load(&reader, device)?);
         }
+        if which == Checkpoint::Best {
+            for k in 1.. {
+                let file = run.join(member_file(k));
+                if !file.is_file() {
+                    break;
+                }
+                let (tensors, doc) = checkpoint::load::<CheckpointDoc>(&file, device)?;
+                let member = Model::assemble(tensors, doc, &file.display().to_string())?;
+                model.add_member(member, &file.display().to_string())?;
+            }
+        }
         Ok(model)
+    }
+
+    /// Adds `other`'s network to the ensemble (see [`Model::members`]); `name` starts the
+    /// error where its head, input, DMP constants or training data's kind differ.
+    pub fn add_member(&mut self, other: Model, name: &str) -> Result<(), Error> {
+        let (a, b) = (&self.train.net, &other.train.net);
+        if a.output() != b.output() || a.input != b.input || other.dmp != self.dmp || other.dataset_kind.crop_frame() != self.dataset_kind.crop_frame() {
+            return Err(Error::Checkpoint(format!(
+                "{name}: an ensemble member needs the first network's output head, input size, DMP constants and frame (its raw outputs are averaged); this one differs"
+            )));
+        }
+        self.members.push(Member { net: other.net, standardizer: other.standardizer });
+        self.members.extend(other.members);
+        Ok(())
     }
 
     /// The dataset kind `which` checkpoint of a run or model folder was trained on (so which
@@ -97,7 +140,7 @@ impl Model {
         if standardizer.mean.len() != train.net.output().outputs() {
             return Err(bad("standardization does not match the head".into()));
         }
-        Ok(Model { net, train, standardizer, dmp, dataset_kind, dataset_hash, verifier: None, reader: None })
+        Ok(Model { net, train, standardizer, dmp, dataset_kind, dataset_hash, verifier: None, reader: None, members: Vec::new() })
     }
 
     /// Writes the network's weights with its run metadata (no optimizer state) to `file`:
@@ -123,8 +166,14 @@ impl Model {
         for start in (0..n).step_by(batch.max(1)) {
             let len = batch.min(n - start);
             let x = images.narrow(0, start, len)?;
-            let raw = self.standardizer.raw(&self.net.forward(&x)?.detach())?;
-            out.extend(raw.flatten_all()?.to_vec1::<f32>()?.into_iter().map(f64::from));
+            let raw = self.standardizer.raw(&self.net.forward(&x)?.detach())?.flatten_all()?.to_vec1::<f32>()?;
+            let mut sum: Vec<f64> = raw.into_iter().map(f64::from).collect();
+            for m in &self.members {
+                let raw = m.standardizer.raw(&m.net.forward(&x)?.detach())?.flatten_all()?.to_vec1::<f32>()?;
+                sum.iter_mut().zip(raw).for_each(|(s, r)| *s += f64::from(r));
+            }
+            let k = (1 + self.members.len()) as f64;
+            out.extend(sum.into_iter().map(|v| v / k));
         }
         Ok(out)
     }

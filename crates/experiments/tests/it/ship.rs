@@ -18,6 +18,11 @@ fn the_shipped_models_describe_their_weights_and_trace_a_fresh_check_as_their_te
         // And the weights are the size the README promises (well under 20 MB).
         assert!(std::fs::metadata(dir.join("best.safetensors")).unwrap().len() < 1_000_000);
         assert!(model.verifier.is_some(), "{} carries its digit verifier", dir.display());
+        // An ensemble's card names each further network, and each is loaded beside the first.
+        assert_eq!(card.members.len(), model.members.len(), "{}: the card lists the networks that are averaged", dir.display());
+        for m in &card.members {
+            assert!(dir.join(&m.file).is_file() && m.dataset_hash == model.dataset_hash, "{}: {} is there, of the same data", dir.display(), m.file);
+        }
         let got = check_dtw(&model).unwrap().overall.dtw_px.mean;
         println!("{}: check set dtw_px {got}", dir.display());
         if model.dataset_kind != synth::DatasetKind::Handwriting {

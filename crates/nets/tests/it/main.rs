@@ -271,6 +271,38 @@ fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
     assert!(synth::Dataset::read(&dir.join("nope")).is_err());
 }
 
+/// A model folder with `member-k.safetensors` beside its best checkpoint is an ensemble: its
+/// raw outputs are the mean of each network's, computed here from the networks loaded alone.
+/// The last checkpoint is one network; a member of another head is refused, naming its file.
+#[test]
+fn a_model_folder_with_members_predicts_the_mean_of_their_raw_outputs() {
+    let ds = tiny_dataset(DatasetKind::Smnist);
+    let dev = cpu();
+    let (a_scratch, b_scratch, c_scratch) = (temp_dir("ens-a"), temp_dir("ens-b"), temp_dir("ens-c"));
+    let (a, b, c) = (a_scratch.path(), b_scratch.path(), c_scratch.path());
+    let cfg = train_config(Arch::Vimednet, LossKind::Path, 1);
+    nets::train(a, &cfg, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
+    nets::train(b, &TrainConfig { seed: 6, ..cfg.clone() }, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
+    let data = nets::Data::load(&ds, Kind::ArcLength, &dev).unwrap();
+    let images = data.images.narrow(0, 0, 6).unwrap();
+    let alone = |dir: &std::path::Path| Model::load(dir, nets::Checkpoint::Best, &dev).unwrap().predict(&images, 4).unwrap();
+    let (pa, pb) = (alone(a), alone(b));
+    assert_ne!(pa, pb, "two seeds give two networks");
+    std::fs::copy(b.join("best.safetensors"), a.join(nets::member_file(1))).unwrap();
+    let ensemble = Model::load(a, nets::Checkpoint::Best, &dev).unwrap();
+    assert_eq!(ensemble.members.len(), 1);
+    for ((e, x), y) in ensemble.predict(&images, 4).unwrap().iter().zip(&pa).zip(&pb) {
+        assert!((e - (x + y) / 2.0).abs() <= 1e-6 * (1.0 + e.abs()), "{e} against the mean of {x} and {y}");
+    }
+    assert!(Model::load(a, nets::Checkpoint::Last, &dev).unwrap().members.is_empty());
+    // A network of the time-DMP head cannot be averaged with these.
+    let time = TrainConfig { net: net(Arch::Vimednet, Kind::Time, 40), loss: LossKind::Param, ..cfg.clone() };
+    nets::train(c, &time, &ds, nets::Start::Fresh, &dev, &mut |_| {}).unwrap();
+    std::fs::copy(c.join("best.safetensors"), a.join(nets::member_file(2))).unwrap();
+    let err = Model::load(a, nets::Checkpoint::Best, &dev).unwrap_err().to_string();
+    assert!(err.contains("member-2.safetensors") && err.contains("head"), "{err}");
+}
+
 /// A VIMEDNet of the paper's patch frame reads an image smaller than its training size as the
 /// same image padded by hand to that size, centred, with its median (to the last bit), and
 /// not as the image padded otherwise; a crop-frame model (the shipped one) pads nothing.
