@@ -219,71 +219,34 @@ fn strongest(evidence: &[f32]) -> f32 {
 /// `v − mean of the (2r+1)² box around it`, the box clipped to the image and the pixels of
 /// `exclude` left out of the mean (a box of nothing but excluded pixels takes the mean of
 /// all pixels not excluded). Integral images make it O(1) per pixel.
-///
-/// Only the integral rows a box can reach are held: a ring of `2r + 2` rows, filled as the
-/// output row moves down, where the whole integral image of a 12 MP photo read at 2 MP was
-/// 32 MB of f64 written once and read twice (most of a large photo's search time went to
-/// first touching those pages). The sums are the same additions in the same order, so the
-/// values are the same to the last bit. Without `exclude` a box's count is its area.
 fn contrast(img: &Gray, r: usize, exclude: Option<&[bool]>) -> Vec<f32> {
     let (w, h) = (img.width, img.height);
-    let stride = w + 1;
     let keep = |i: usize| exclude.is_none_or(|m| !m[i]);
-    let slots = (2 * r + 2).min(h + 1);
-    let mut sum = vec![0f64; slots * stride];
-    let mut count = vec![0f64; if exclude.is_some() { slots * stride } else { 0 }];
-    // Integral row `y + 1` from row `y` (row 0 is zeros, as the ring starts).
-    let fill = |y: usize, sum: &mut [f64], count: &mut [f64]| {
-        let (prev, next) = ((y % slots) * stride, ((y + 1) % slots) * stride);
+    let mut sum = vec![0f64; (w + 1) * (h + 1)];
+    let mut count = vec![0f64; (w + 1) * (h + 1)];
+    for y in 0..h {
         let (mut row, mut row_n) = (0f64, 0f64);
-        sum[next] = 0.0;
-        if !count.is_empty() {
-            count[next] = 0.0;
-        }
         for x in 0..w {
             if keep(y * w + x) {
-                row += img.data[y * w + x] as f64;
+                row += img.get(x, y) as f64;
                 row_n += 1.0;
             }
-            sum[next + x + 1] = sum[prev + x + 1] + row;
-            if !count.is_empty() {
-                count[next + x + 1] = count[prev + x + 1] + row_n;
-            }
+            sum[(y + 1) * (w + 1) + x + 1] = sum[y * (w + 1) + x + 1] + row;
+            count[(y + 1) * (w + 1) + x + 1] = count[y * (w + 1) + x + 1] + row_n;
         }
-    };
-    // The mean of every kept pixel, for a box with none: the integral image's last value,
-    // summed again the same way where a box needs it (only with `exclude`).
-    let mut fallback: Option<f64> = None;
-    let mut total = || {
-        let (mut t, mut t_n) = (0f64, 0f64);
-        for y in 0..h {
-            let (mut row, mut row_n) = (0f64, 0f64);
-            for x in 0..w {
-                if keep(y * w + x) {
-                    row += img.data[y * w + x] as f64;
-                    row_n += 1.0;
-                }
-            }
-            (t, t_n) = (t + row, t_n + row_n);
-        }
-        if t_n > 0.0 { t / t_n } else { 0.0 }
-    };
+    }
+    let total = (sum[(w + 1) * (h + 1) - 1], count[(w + 1) * (h + 1) - 1]);
+    let fallback = if total.1 > 0.0 { total.0 / total.1 } else { 0.0 };
+    let boxed =
+        |t: &[f64], x0: usize, y0: usize, x1: usize, y1: usize| t[y1 * (w + 1) + x1] - t[y0 * (w + 1) + x1] - t[y1 * (w + 1) + x0] + t[y0 * (w + 1) + x0];
     let mut out = vec![0f32; w * h];
-    let mut filled = 0;
     for y in 0..h {
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
-        while filled < y1 {
-            fill(filled, &mut sum, &mut count);
-            filled += 1;
-        }
-        // The box's top and bottom integral rows in the ring.
-        let (top, bottom) = ((y0 % slots) * stride, (y1 % slots) * stride);
-        let boxed = |t: &[f64], x0: usize, x1: usize| t[bottom + x1] - t[top + x1] - t[bottom + x0] + t[top + x0];
         for x in 0..w {
             let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
-            let n = if exclude.is_some() { boxed(&count, x0, x1) } else { ((x1 - x0) * (y1 - y0)) as f64 };
-            let mean = if n > 0.0 { boxed(&sum, x0, x1) / n } else { *fallback.get_or_insert_with(&mut total) };
-            out[y * w + x] = img.data[y * w + x] - mean as f32;
+            let n = boxed(&count, x0, y0, x1, y1);
+            let mean = if n > 0.0 { boxed(&sum, x0, y0, x1, y1) / n } else { fallback };
+            out[y * w + x] = img.get(x, y) - mean as f32;
         }
     }
     out
@@ -375,9 +338,9 @@ fn within(a: &[f64; 4], b: &[f64; 4], reach: f64) -> bool {
 mod tests {
     use super::*;
 
-    /// [`contrast`] against the box mean summed pixel by pixel: the ring of integral rows
-    /// gives every box, at the image's edges and with pixels left out (all of them too, where
-    /// the mean of the kept pixels stands in, and none kept at all).
+    /// [`contrast`] against the box mean summed pixel by pixel: the integral images give
+    /// every box, at the image's edges and with pixels left out (all of them too, where the
+    /// mean of the kept pixels stands in, and none kept at all).
     #[test]
     fn contrast_is_the_brute_force_box_mean() {
         let mut state = 12345u64;
