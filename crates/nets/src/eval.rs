@@ -78,7 +78,7 @@ pub fn member_file(k: usize) -> String {
 
 impl Model {
     /// Loads `which` checkpoint of a run or model folder, and the folder's verifier and reader
-    /// where it has them.
+    /// where it has them; with the best checkpoint, also its ensemble members ([`member_file`]).
     pub fn load(run: &Path, which: Checkpoint, device: &Device) -> Result<Model, Error> {
         let file = run.join(which.file_name());
         let (tensors, doc) = checkpoint::load::<CheckpointDoc>(&file, device)?;
@@ -105,8 +105,8 @@ impl Model {
         Ok(model)
     }
 
-    /// Adds `other`'s network to the ensemble (see [`Model::members`]); `name` starts the
-    /// error where its head, input, DMP constants or training data's kind differ.
+    /// Adds `other`'s network (and its own members) to the ensemble (see [`Model::members`]);
+    /// `name` starts the error where its output head, input size, DMP constants or frame differ.
     pub fn add_member(&mut self, other: Model, name: &str) -> Result<(), Error> {
         let (a, b) = (&self.train.net, &other.train.net);
         if a.output() != b.output() || a.input != b.input || other.dmp != self.dmp || other.dataset_kind.crop_frame() != self.dataset_kind.crop_frame() {
