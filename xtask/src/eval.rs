@@ -79,9 +79,27 @@ pub struct Args {
     /// `…_ensemble_K`.
     #[arg(long, value_delimiter = ',', conflicts_with_all = ["real", "scenes"])]
     pub ensemble: Vec<PathBuf>,
+    /// With --pen, --numbers or --real: how an ensemble model's networks are joined, in place
+    /// of its default (majority within nets::AGREE_PX): every network's raw outputs averaged
+    /// (mean), or only those of the largest group that read the digit alike (majority).
+    #[arg(long, value_enum)]
+    pub combine: Option<CombineKind>,
+    /// With --combine majority: the largest DTW between two networks' paths read alike,
+    /// network pixels (the crop's 40 px grid) [default: nets::AGREE_PX].
+    #[arg(long, requires = "combine")]
+    pub agree_px: Option<f64>,
     /// cpu or cuda.
     #[arg(long, value_enum, default_value_t = Device::Cpu)]
     pub device: Device,
+}
+
+/// `eval --combine`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CombineKind {
+    /// The mean of every network's raw outputs.
+    Mean,
+    /// The largest group of networks that agree, averaged.
+    Majority,
 }
 
 /// `eval --part`.
@@ -117,6 +135,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         sizes: args.sizes.clone(),
         last: args.last,
         ensemble: args.ensemble.clone(),
+        combine: args.combine.map(|k| match k {
+            CombineKind::Mean => nets::Combine::Mean,
+            CombineKind::Majority => nets::Combine::Majority { agree_px: args.agree_px.unwrap_or(nets::AGREE_PX) },
+        }),
         device: args.device.into(),
     })
 }

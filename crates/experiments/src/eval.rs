@@ -65,6 +65,9 @@ pub struct Options {
     /// are averaged with `run`'s and the mean is scored (an ensemble); reports are named
     /// `…_ensemble_K`.
     pub ensemble: Vec<PathBuf>,
+    /// With `pen`, `numbers` or `real`: how each measured model's ensemble networks are
+    /// joined, in place of their own ([`nets::Combine::default`]).
+    pub combine: Option<nets::Combine>,
     /// Where the networks run.
     pub device: Device,
 }
@@ -90,6 +93,7 @@ impl Default for Options {
             sizes: Vec::new(),
             last: false,
             ensemble: Vec::new(),
+            combine: None,
             device: Device::Cpu,
         }
     }
@@ -98,6 +102,16 @@ impl Default for Options {
 impl Options {
     fn checkpoint(&self) -> nets::Checkpoint {
         if self.last { nets::Checkpoint::Last } else { nets::Checkpoint::Best }
+    }
+
+    /// `path`'s model as the checks measure it: its `combine` set where one is asked for.
+    fn load(&self, path: &Path, device: &candle_core::Device) -> anyhow::Result<Model> {
+        let mut model = Model::load(path, self.checkpoint(), device).with_context(|| format!("loading the model {}", path.display()))?;
+        if let Some(c) = self.combine {
+            c.check()?;
+            model.combine = c;
+        }
+        Ok(model)
     }
 }
 
@@ -110,14 +124,14 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     };
     if let Some(dir) = &args.numbers {
         let path = args.run.clone().unwrap_or_else(crate::default_model_dir);
-        let predictor = im2path::Predictor::load(Some(&path))?;
+        let predictor = im2path::Predictor::from_model(args.load(&path, &device)?, path.display().to_string());
         return crate::numbers::run(&predictor, dir, part, args.photos, &args.results);
     }
     if let Some(dir) = &args.pen {
         let first = args.run.clone().unwrap_or_else(crate::default_model_dir);
         let mut models = Vec::new();
         for path in std::iter::once(first).chain(args.baseline.iter().cloned()) {
-            let model = Model::load(&path, args.checkpoint(), &device).with_context(|| format!("loading the model {}", path.display()))?;
+            let model = args.load(&path, &device)?;
             if !model.dataset_kind.crop_frame() {
                 bail!("{}: the pen check needs a model that finds the digit itself; this one was trained on {}", path.display(), model.dataset_kind.name());
             }
@@ -128,7 +142,7 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     }
     if args.real || args.scenes {
         let dir = args.run.clone().unwrap_or_else(crate::default_model_dir);
-        let model = Model::load(&dir, args.checkpoint(), &device).with_context(|| format!("loading the model {}", dir.display()))?;
+        let model = args.load(&dir, &device)?;
         if !model.dataset_kind.crop_frame() {
             bail!(
                 "{}: the real-handwriting and scene checks need a model that finds the digit itself (trained on handwriting crops); this one was trained on {}",

@@ -13,7 +13,7 @@ use synth::Dataset;
 use crate::loss::Standardizer;
 use crate::model::Net;
 use crate::train::{CheckpointDoc, RunMeta, TrainConfig, is_optimizer_state};
-use crate::{Error, Head, checkpoint};
+use crate::{Combine, Error, Head, checkpoint};
 
 /// Which checkpoint of a run folder to load.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -57,9 +57,11 @@ pub struct Model {
     /// ([`crate::READER_FILE`]).
     pub reader: Option<crate::Reader>,
     /// More networks of the same head, input and DMP constants (trained from other seeds),
-    /// whose raw outputs [`Model::predict`] averages with `net`'s: an ensemble, where a model
-    /// folder holds [`member_file`]s beside its best checkpoint.
+    /// whose raw outputs [`Model::predict`] joins with `net`'s ([`Model::combine`]): an
+    /// ensemble, where a model folder holds [`member_file`]s beside its best checkpoint.
     pub members: Vec<Member>,
+    /// How the ensemble's raw outputs are joined (the default: [`Combine::default`]).
+    pub combine: Combine,
 }
 
 /// One more network of an ensemble ([`Model::members`]).
@@ -140,7 +142,7 @@ impl Model {
         if standardizer.mean.len() != train.net.output().outputs() {
             return Err(bad("standardization does not match the head".into()));
         }
-        Ok(Model { net, train, standardizer, dmp, dataset_kind, dataset_hash, verifier: None, reader: None, members: Vec::new() })
+        Ok(Model { net, train, standardizer, dmp, dataset_kind, dataset_hash, verifier: None, reader: None, members: Vec::new(), combine: Combine::default() })
     }
 
     /// Writes the network's weights with its run metadata (no optimizer state) to `file`:
@@ -159,21 +161,34 @@ impl Model {
         self.predict_as_is(padded.as_ref().unwrap_or(images), batch)
     }
 
-    /// [`Model::predict`] without the padding: the network's forward on `images` as they are.
+    /// [`Model::predict`] without the padding: the network's forward on `images` as they are,
+    /// an ensemble's networks joined image by image ([`Model::combine`]).
     pub fn predict_as_is(&self, images: &Tensor, batch: usize) -> Result<Vec<f64>, Error> {
+        self.combine.check()?;
         let n = images.dim(0)?;
-        let mut out = Vec::with_capacity(n * self.train.net.output().outputs());
+        let head = self.train.net.output();
+        let p = head.outputs();
+        let solver = if self.members.is_empty() { None } else { Some(Solver::new(self.dmp.clone())?) };
+        let mut out = Vec::with_capacity(n * p);
         for start in (0..n).step_by(batch.max(1)) {
             let len = batch.min(n - start);
             let x = images.narrow(0, start, len)?;
-            let raw = self.standardizer.raw(&self.net.forward(&x)?.detach())?.flatten_all()?.to_vec1::<f32>()?;
-            let mut sum: Vec<f64> = raw.into_iter().map(f64::from).collect();
+            let raw = |net: &Net, s: &Standardizer| -> Result<Vec<f64>, Error> {
+                Ok(s.raw(&net.forward(&x)?.detach())?.flatten_all()?.to_vec1::<f32>()?.into_iter().map(f64::from).collect())
+            };
+            let first = raw(&self.net, &self.standardizer)?;
+            let Some(solver) = &solver else {
+                out.extend(first);
+                continue;
+            };
+            let mut all = vec![first];
             for m in &self.members {
-                let raw = m.standardizer.raw(&m.net.forward(&x)?.detach())?.flatten_all()?.to_vec1::<f32>()?;
-                sum.iter_mut().zip(raw).for_each(|(s, r)| *s += f64::from(r));
+                all.push(raw(&m.net, &m.standardizer)?);
             }
-            let k = (1 + self.members.len()) as f64;
-            out.extend(sum.into_iter().map(|v| v / k));
+            for i in 0..len {
+                let outputs: Vec<&[f64]> = all.iter().map(|o| &o[i * p..(i + 1) * p]).collect();
+                out.extend(self.combine.join(head, solver, &outputs)?);
+            }
         }
         Ok(out)
     }

@@ -272,10 +272,11 @@ fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
 }
 
 /// A model folder with `member-k.safetensors` beside its best checkpoint is an ensemble: its
-/// raw outputs are the mean of each network's, computed here from the networks loaded alone.
+/// raw outputs join each network's (by default the majority, with `Combine::Mean` the mean),
+/// computed here from the networks loaded alone.
 /// The last checkpoint is one network; a member of another head is refused, naming its file.
 #[test]
-fn a_model_folder_with_members_predicts_the_mean_of_their_raw_outputs() {
+fn a_model_folder_with_members_joins_their_raw_outputs() {
     let ds = tiny_dataset(DatasetKind::Smnist);
     let dev = cpu();
     let (a_scratch, b_scratch, c_scratch) = (temp_dir("ens-a"), temp_dir("ens-b"), temp_dir("ens-c"));
@@ -289,8 +290,26 @@ fn a_model_folder_with_members_predicts_the_mean_of_their_raw_outputs() {
     let (pa, pb) = (alone(a), alone(b));
     assert_ne!(pa, pb, "two seeds give two networks");
     std::fs::copy(b.join("best.safetensors"), a.join(nets::member_file(1))).unwrap();
-    let ensemble = Model::load(a, nets::Checkpoint::Best, &dev).unwrap();
+    let mut ensemble = Model::load(a, nets::Checkpoint::Best, &dev).unwrap();
     assert_eq!(ensemble.members.len(), 1);
+    assert_eq!(ensemble.combine, nets::Combine::default());
+    // By default, image by image: the mean where the two paths agree within nets::AGREE_PX
+    // (the same segment count, DTW of their paths), else the first network's.
+    let head = ensemble.train.net.output();
+    let solver = dmp::Solver::new(ensemble.dmp.clone()).unwrap();
+    let p = head.outputs();
+    for (i, e) in ensemble.predict(&images, 4).unwrap().chunks(p).enumerate() {
+        let (x, y) = (&pa[i * p..(i + 1) * p], &pb[i * p..(i + 1) * p]);
+        let flat = |o: &[f64]| dmp::path::flat_rows(&head.path(&solver, o, 64).unwrap());
+        let (fx, fy) = (flat(x), flat(y));
+        let d = metrics::dtw(metrics::Points::new(&fx, 2).unwrap(), metrics::Points::new(&fy, 2).unwrap(), &Default::default()).unwrap().px();
+        let alike = d <= nets::AGREE_PX && head.count(x) == head.count(y);
+        let want: Vec<f64> = if alike { x.iter().zip(y).map(|(x, y)| (x + y) / 2.0).collect() } else { x.to_vec() };
+        for (e, w) in e.iter().zip(&want) {
+            assert!((e - w).abs() <= 1e-6 * (1.0 + e.abs()), "image {i}: {e} against {w} (paths {d:.2} px apart)");
+        }
+    }
+    ensemble.combine = nets::Combine::Mean;
     for ((e, x), y) in ensemble.predict(&images, 4).unwrap().iter().zip(&pa).zip(&pb) {
         assert!((e - (x + y) / 2.0).abs() <= 1e-6 * (1.0 + e.abs()), "{e} against the mean of {x} and {y}");
     }

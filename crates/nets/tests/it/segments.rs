@@ -202,3 +202,44 @@ fn segments_that_start_away_from_the_last_goal_are_new_strokes() {
     let one = Head { layout: head.layout, segments: 1 };
     assert_eq!(one.strokes(&solver, &bar.to_vec(), 100, nets::PEN_LIFT_GAP).unwrap().len(), 1);
 }
+
+/// An ensemble whose networks read a stroke two ways (one left to right, one right to left,
+/// as writers start an 8 at either side) is joined by the majority: the two alike averaged,
+/// the third outvoted. Their plain mean is a knot far from both ways (why the majority is the
+/// default); a network whose path coincides but in another number of segments is not averaged
+/// with the others (its slots hold other pieces); and a tie goes to the earlier network.
+#[test]
+fn an_ensemble_is_joined_by_the_networks_that_read_the_digit_alike() {
+    let solver = Solver::new(dmp::Config::default()).unwrap();
+    let line = |a: [f64; 2], b: [f64; 2]| {
+        let pts =
+            dmp::path::points_from_rows(&(0..=50).map(|i| i as f64 / 50.0).map(|t| [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]).collect::<Vec<_>>());
+        dmp::AlDmp::fit_path_optimal(&solver, &pts).unwrap()
+    };
+    let head = Head { layout: AL, segments: 3 };
+    let right = output(head, &[line([10.0, 10.0], [30.0, 10.0])]);
+    let right_too = output(head, &[line([10.0, 10.4], [30.0, 10.4])]);
+    let left = output(head, &[line([30.0, 10.0], [10.0, 10.0])]);
+    let halves = output(head, &[line([10.0, 10.0], [20.0, 10.0]), line([20.0, 10.0], [30.0, 10.0])]);
+    let mean = |outs: &[&Vec<f64>]| (0..head.outputs()).map(|i| outs.iter().map(|o| o[i]).sum::<f64>() / outs.len() as f64).collect::<Vec<f64>>();
+    let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * (1.0 + x.abs()));
+    let majority = nets::Combine::Majority { agree_px: 1.0 };
+    let joined = majority.join(head, &solver, &[&right, &left, &right_too]).unwrap();
+    assert!(close(&joined, &mean(&[&right, &right_too])), "the two alike, averaged");
+    let all = nets::Combine::Mean.join(head, &solver, &[&right, &left, &right_too]).unwrap();
+    assert!(close(&all, &mean(&[&right, &left, &right_too])));
+    let path = |o: &[f64]| head.path(&solver, o, 200).unwrap();
+    assert!(dtw_px(&path(&joined), &path(&right)) < 0.3, "the majority's path is the stroke as they drew it");
+    let knot = nets::Combine::Mean.join(head, &solver, &[&right, &left]).unwrap();
+    let (kr, kl) = (dtw_px(&path(&knot), &path(&right)), dtw_px(&path(&knot), &path(&left)));
+    assert!(kr > 2.0 && kl > 2.0, "the mean of the two ways is neither: {kr:.2} and {kl:.2} px from them");
+    // The same path in two segments coincides with `right` but is not averaged with it.
+    assert!(dtw_px(&path(&halves), &path(&right)) < 0.3);
+    let joined = majority.join(head, &solver, &[&halves, &right, &right_too]).unwrap();
+    assert!(close(&joined, &mean(&[&right, &right_too])), "the segment counts differ");
+    // Two networks that disagree: the earlier stands; one network is itself.
+    assert!(close(&majority.join(head, &solver, &[&left, &right]).unwrap(), &left));
+    assert!(close(&majority.join(head, &solver, &[&right]).unwrap(), &right));
+    assert!(nets::Combine::Majority { agree_px: f64::NAN }.check().is_err());
+    assert!(nets::Combine::Majority { agree_px: -1.0 }.check().is_err());
+}

@@ -1,0 +1,94 @@
+//! How an ensemble's networks ([`crate::Model::members`]) are joined into one output per
+//! image: every network's raw outputs averaged, or only those of the largest group of
+//! networks that read the digit alike.
+//!
+//! Why not always the mean: real writers start an 8 at the top right or at the top centre,
+//! a 4 in one stroke or two, and the image often does not say which. Two networks may then
+//! each draw one of the ways, and the mean of their outputs is a path neither drew (a knot
+//! through both). Networks that agree are averaged as before (the mean of alike readings is
+//! smoother than either); a network that reads the digit another way than the rest is
+//! outvoted.
+
+use dmp::Solver;
+
+use crate::{Error, Head};
+
+/// How an ensemble's raw outputs are joined ([`crate::Model::combine`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Combine {
+    /// The mean of every network's raw outputs.
+    Mean,
+    /// The largest group of networks that agree with one of them (the same number of
+    /// segments, and its path within `agree_px` of that one's by DTW, in the network's frame:
+    /// the crop's 40 px grid for a crop-frame model), averaged. Ties go to the group whose
+    /// centre is nearest all the networks (the medoid), then to the earlier network.
+    Majority {
+        /// Largest DTW (cost / (n + m), network pixels) between two paths read alike.
+        agree_px: f64,
+    },
+}
+
+impl Default for Combine {
+    /// [`Combine::Majority`] within [`AGREE_PX`].
+    fn default() -> Combine {
+        Combine::Majority { agree_px: AGREE_PX }
+    }
+}
+
+/// [`Combine::default`]'s agreement radius, network pixels: chosen on the tuning writers of
+/// `cargo xtask eval --pen --part tuning` (docs/nets.md "Ensembles").
+pub const AGREE_PX: f64 = 1.0;
+
+/// Points each network's path is sampled at to be compared.
+const POINTS: usize = 64;
+
+impl Combine {
+    /// Checks the option, naming it.
+    pub fn check(&self) -> Result<(), Error> {
+        match *self {
+            Combine::Majority { agree_px } if !(agree_px.is_finite() && agree_px >= 0.0) => {
+                Err(Error::Config(format!("the ensemble's agreement radius must be a finite number of pixels ≥ 0; got {agree_px}")))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// One image's output from each network's raw output (`outputs`, one slice per network,
+    /// each of `head`'s length).
+    pub fn join(&self, head: Head, solver: &Solver, outputs: &[&[f64]]) -> Result<Vec<f64>, Error> {
+        let group: Vec<usize> = match *self {
+            _ if outputs.len() < 2 => (0..outputs.len()).collect(),
+            Combine::Mean => (0..outputs.len()).collect(),
+            Combine::Majority { agree_px } => majority(head, solver, outputs, agree_px)?,
+        };
+        let Some(&first) = group.first() else { return Err(Error::Input("an ensemble of no networks".into())) };
+        let mut mean = vec![0.0; outputs[first].len()];
+        for &k in &group {
+            mean.iter_mut().zip(outputs[k]).for_each(|(m, v)| *m += v);
+        }
+        let n = group.len() as f64;
+        Ok(mean.into_iter().map(|m| m / n).collect())
+    }
+}
+
+/// The networks of [`Combine::Majority`]'s group, in order.
+fn majority(head: Head, solver: &Solver, outputs: &[&[f64]], agree_px: f64) -> Result<Vec<usize>, Error> {
+    let paths: Vec<Vec<f64>> = outputs.iter().map(|o| head.path(solver, o, POINTS).map(|p| dmp::path::flat_rows(&p))).collect::<Result<_, _>>()?;
+    let counts: Vec<usize> = outputs.iter().map(|o| head.count(o)).collect();
+    let n = outputs.len();
+    let mut d = vec![0.0; n * n];
+    for i in 0..n {
+        for j in i + 1..n {
+            let a = metrics::Points::new(&paths[i], head.layout.dim)?;
+            let b = metrics::Points::new(&paths[j], head.layout.dim)?;
+            let px = metrics::dtw(a, b, &Default::default())?.px();
+            d[i * n + j] = px;
+            d[j * n + i] = px;
+        }
+    }
+    let group = |i: usize| (0..n).filter(|&j| counts[j] == counts[i] && d[i * n + j] <= agree_px).collect::<Vec<usize>>();
+    let spread = |i: usize| (0..n).map(|j| d[i * n + j]).sum::<f64>();
+    // The centre with the most networks around it; of equals, the medoid; then the earlier.
+    let centre = (0..n).min_by(|&a, &b| group(b).len().cmp(&group(a).len()).then(spread(a).total_cmp(&spread(b))).then(a.cmp(&b))).unwrap_or(0);
+    Ok(group(centre))
+}
