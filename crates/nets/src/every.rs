@@ -2,9 +2,10 @@
 //!
 //! [`trace_every`] asks the locator for many candidates (each strong ink piece alone with the
 //! pieces that nearly touch it, and the usual looser merges), keeps those the verifier takes
-//! for digits, lets the most digit-like of overlapping ones stand for their place, and traces
-//! each kept one as [`crate::trace`] traces its single digit (snapped onto the ink). The
-//! reader, where the model has one, labels each. The digits come back in reading order
+//! for digits, lets the most digit-like of overlapping ones stand for their place, takes the
+//! other kept digits' ink out of each one's crop ([`without_neighbours`]), and traces each as
+//! [`crate::trace`] traces its single digit (snapped onto the ink). The reader, where the
+//! model has one, labels each. The digits come back in reading order
 //! ([`locate::reading_order`]). Bounded: at most [`EveryOptions::max_candidates`] pieces are
 //! read, and [`Every::truncated`] says when more were there.
 
@@ -117,9 +118,11 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
     }
     let Some((_, kept)) = best else { return Ok(Every { digits: Vec::new(), candidates: read, truncated }) };
     let n = synth::PATCH;
+    // Each digit without its neighbours' ink, for the reader and the network alike.
+    let alone: Vec<Candidate> = (0..kept.len()).map(|i| without_neighbours(&kept, i)).collect();
     let labels = match &model.reader {
         Some(r) => {
-            let stacked: Vec<f32> = kept.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
+            let stacked: Vec<f32> = alone.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
             r.read(&Tensor::from_vec(stacked, (kept.len(), 1, n, n), &Device::Cpu)?)?.into_iter().map(Some).collect()
         }
         None => vec![None; kept.len()],
@@ -128,12 +131,39 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
     // `im2path::Predictor` starts it) is not needed by the search above, which a cold start
     // then runs beside it instead of waiting.
     let solver = Solver::new(model.dmp.clone())?;
-    let scored: Vec<Scored> = score(model, &solver, kept, opts.points)?;
+    let scored: Vec<Scored> = score(model, &solver, alone, opts.points)?;
     let traced: Vec<Traced> = scored.into_par_iter().map(|s| finish(model, &solver, image, s, opts)).collect::<Result<_, _>>()?;
     let boxes: Vec<[f64; 4]> = traced.iter().map(|t| t.found.as_ref().map_or([0.0; 4], |f| f.bbox)).collect();
     let mut digits: Vec<Option<EveryDigit>> = traced.into_iter().zip(labels).map(|(traced, label)| Some(EveryDigit { traced, label })).collect();
     let digits = locate::reading_order(&boxes).into_iter().filter_map(|i| digits[i].take()).collect();
     Ok(Every { digits, candidates: read, truncated })
+}
+
+/// Candidate `i` of `kept` with the other digits' ink taken out of its grid, for tracing:
+/// each cell that lies wholly outside its own box and touches another kept digit's box is set
+/// to the background (0, the grid's median after [`Crop::grid`]'s stretch). A number's digits
+/// sit close, so a digit's square crop holds pieces of its neighbours, which the network
+/// (trained on digits alone) drew into its path and the reader read as part of the digit.
+/// Ink of a neighbour inside the digit's own box (touching digits) stays. The verifier, which
+/// chose the digits, read the crops as they are (it learned from them so).
+fn without_neighbours(kept: &[Candidate], i: usize) -> Candidate {
+    let c = &kept[i];
+    let n = c.grid.width;
+    let touches = |b: &[f64; 4], lo: [f64; 2], hi: [f64; 2]| lo[0] < b[2] && hi[0] > b[0] && lo[1] < b[3] && hi[1] > b[1];
+    let others: Vec<[f64; 4]> = kept.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, o)| o.found.bbox).collect();
+    let mut grid = c.grid.clone();
+    if others.is_empty() {
+        return c.clone();
+    }
+    for gy in 0..n {
+        for gx in 0..n {
+            let (lo, hi) = (c.crop.to_image([gx as f64, gy as f64], n), c.crop.to_image([gx as f64 + 1.0, gy as f64 + 1.0], n));
+            if !touches(&c.found.bbox, lo, hi) && others.iter().any(|b| touches(b, lo, hi)) {
+                grid.set(gx, gy, 0.0);
+            }
+        }
+    }
+    Candidate { grid, ..c.clone() }
 }
 
 /// The candidates [`trace_every`] gives the verifier, every way round `polarity` allows (an
@@ -345,13 +375,18 @@ pub fn read_label(model: &Model, image: &Gray, traced: &Traced) -> Result<Option
     Ok(reader.read(&Tensor::from_vec(grid.data, (1, 1, n, n), &Device::Cpu)?)?.into_iter().next())
 }
 
-/// The crop of `image` a candidate at `bbox` gets, as [`trace_every`] cuts it (inverted first
-/// where `inverted`): for training a reader or verifier on the crops it will see.
-pub fn candidate_at(image: &Gray, bbox: [f64; 4], inverted: bool) -> Candidate {
+/// The crops of digits at `bboxes` of `image`, as [`trace_every`] gives them to the reader and
+/// the network once it has found them there (inverted first where `inverted`; each without its
+/// neighbours' ink, [`without_neighbours`]): for training a reader on the crops it will see.
+pub fn digits_at(image: &Gray, bboxes: &[[f64; 4]], inverted: bool) -> Vec<Candidate> {
     let view = if inverted { inverted_copy(image) } else { image.clone() };
-    let found = Found { bbox, ink_pixels: 0, pieces: 0 };
-    let crop = Crop::around(&found);
-    Candidate { grid: cut(&view, &crop), found, crop, inverted }
+    let at = |&bbox: &[f64; 4]| {
+        let found = Found { bbox, ink_pixels: 0, pieces: 0 };
+        let crop = Crop::around(&found);
+        Candidate { grid: cut(&view, &crop), found, crop, inverted }
+    };
+    let all: Vec<Candidate> = bboxes.iter().map(at).collect();
+    (0..all.len()).map(|i| without_neighbours(&all, i)).collect()
 }
 
 #[cfg(test)]
@@ -373,6 +408,44 @@ mod tests {
         let mut k = distinct(&view, &candidates, &logits, &EveryOptions::default());
         k.sort_unstable();
         k
+    }
+
+    /// Two bars side by side, the second inside the first's square crop, and a speck of
+    /// clutter in no digit's box: the first's crop loses the second bar's ink (it has it when
+    /// cut alone) and keeps every cell touching its own box, and the speck, as they were.
+    #[test]
+    fn a_digit_is_traced_without_its_neighbours_ink() {
+        let mut image = Gray::new(120, 60, 0.0);
+        let mut fill = |x0: usize, x1: usize, y0: usize, y1: usize| (y0..y1).for_each(|y| (x0..x1).for_each(|x| image.set(x, y, 1.0)));
+        fill(40, 44, 15, 45);
+        fill(52, 56, 15, 45);
+        fill(25, 27, 20, 22);
+        let (a, b) = ([40.0, 15.0, 44.0, 45.0], [52.0, 15.0, 56.0, 45.0]);
+        let cut_alone = &digits_at(&image, &[a], false)[0];
+        let both = digits_at(&image, &[a, b], false);
+        let masked = &both[0];
+        assert_eq!(masked.crop, cut_alone.crop);
+        let n = masked.grid.width;
+        let cell = |gx: usize, gy: usize| (masked.crop.to_image([gx as f64, gy as f64], n), masked.crop.to_image([gx as f64 + 1.0, gy as f64 + 1.0], n));
+        let touches = |bx: &[f64; 4], (lo, hi): ([f64; 2], [f64; 2])| lo[0] < bx[2] && hi[0] > bx[0] && lo[1] < bx[3] && hi[1] > bx[1];
+        let (mut removed, mut kept_own) = (0, 0);
+        for gy in 0..n {
+            for gx in 0..n {
+                let (m, c) = (masked.grid.get(gx, gy), cut_alone.grid.get(gx, gy));
+                if touches(&a, cell(gx, gy)) {
+                    assert_eq!(m, c, "cell {gx},{gy} touches the digit's own box");
+                    kept_own += usize::from(c > 0.5);
+                } else if touches(&b, cell(gx, gy)) {
+                    assert_eq!(m, 0.0, "cell {gx},{gy} holds only the neighbour");
+                    removed += usize::from(c > 0.5);
+                } else {
+                    assert_eq!(m, c, "cell {gx},{gy} is in neither box");
+                }
+            }
+        }
+        assert!(removed >= 20 && kept_own >= 20, "the neighbour's ink was in the crop ({removed} cells) and the digit's stays ({kept_own})");
+        let speck = masked.crop.to_grid([26.0, 21.0], n).map(|v| v as usize);
+        assert!(masked.grid.get(speck[0], speck[1]) > 0.3, "clutter in no digit's box stays");
     }
 
     #[test]
