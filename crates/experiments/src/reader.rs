@@ -117,8 +117,7 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
 /// Adds the digits of `photos` number photos by the training writers of `dir` to `set`.
 fn number_crops(dir: &Path, photos: usize, set: &mut Labelled) -> anyhow::Result<()> {
     let crops: Vec<Vec<(Vec<f32>, u8)>> = crate::numbers::training_photos(dir, photos, NUMBER_SEED, |photo| {
-        let boxes: Vec<[f64; 4]> = photo.digits.iter().map(|d| d.bbox).collect();
-        Ok(nets::digits_at(&photo.image, &boxes, true).into_iter().zip(&photo.digits).map(|(c, d)| (c.grid.data, d.label)).collect())
+        Ok(photo.digits.iter().map(|d| (nets::candidate_at(&photo.image, d.bbox, true).grid.data, d.label)).collect())
     })?;
     for (image, digit) in crops.into_iter().flatten() {
         set.push(&image, digit)?;

@@ -145,7 +145,7 @@ pub fn trace_every(model: &Model, image: &Gray, opts: &TraceOptions, every: &Eve
 /// sit close, so a digit's square crop holds pieces of its neighbours, which the network
 /// (trained on digits alone) drew into its path and the reader read as part of the digit.
 /// Ink of a neighbour inside the digit's own box (touching digits) stays. The verifier, which
-/// chose the digits, read the crops as they are (it learned from them so).
+/// chose the digits, read the crops as they are ([`candidate_at`]: it learned from them so).
 fn without_neighbours(kept: &[Candidate], i: usize) -> Candidate {
     let c = &kept[i];
     let n = c.grid.width;
@@ -375,18 +375,15 @@ pub fn read_label(model: &Model, image: &Gray, traced: &Traced) -> Result<Option
     Ok(reader.read(&Tensor::from_vec(grid.data, (1, 1, n, n), &Device::Cpu)?)?.into_iter().next())
 }
 
-/// The crops of digits at `bboxes` of `image`, as [`trace_every`] gives them to the reader and
-/// the network once it has found them there (inverted first where `inverted`; each without its
-/// neighbours' ink, [`without_neighbours`]): for training a reader on the crops it will see.
-pub fn digits_at(image: &Gray, bboxes: &[[f64; 4]], inverted: bool) -> Vec<Candidate> {
+/// The crop of `image` a candidate at `bbox` gets, as [`trace_every`] cuts it (inverted first
+/// where `inverted`), with its neighbours' ink as it is: what the verifier reads, and what the
+/// shipped reader was trained on (it reads the digits without their neighbours' ink better
+/// so than a reader trained on those, docs/nets.md "Every digit").
+pub fn candidate_at(image: &Gray, bbox: [f64; 4], inverted: bool) -> Candidate {
     let view = if inverted { inverted_copy(image) } else { image.clone() };
-    let at = |&bbox: &[f64; 4]| {
-        let found = Found { bbox, ink_pixels: 0, pieces: 0 };
-        let crop = Crop::around(&found);
-        Candidate { grid: cut(&view, &crop), found, crop, inverted }
-    };
-    let all: Vec<Candidate> = bboxes.iter().map(at).collect();
-    (0..all.len()).map(|i| without_neighbours(&all, i)).collect()
+    let found = Found { bbox, ink_pixels: 0, pieces: 0 };
+    let crop = Crop::around(&found);
+    Candidate { grid: cut(&view, &crop), found, crop, inverted }
 }
 
 #[cfg(test)]
@@ -421,9 +418,8 @@ mod tests {
         fill(52, 56, 15, 45);
         fill(25, 27, 20, 22);
         let (a, b) = ([40.0, 15.0, 44.0, 45.0], [52.0, 15.0, 56.0, 45.0]);
-        let cut_alone = &digits_at(&image, &[a], false)[0];
-        let both = digits_at(&image, &[a, b], false);
-        let masked = &both[0];
+        let (cut_alone, other) = (candidate_at(&image, a, false), candidate_at(&image, b, false));
+        let masked = &without_neighbours(&[cut_alone.clone(), other], 0);
         assert_eq!(masked.crop, cut_alone.crop);
         let n = masked.grid.width;
         let cell = |gx: usize, gy: usize| (masked.crop.to_image([gx as f64, gy as f64], n), masked.crop.to_image([gx as f64 + 1.0, gy as f64 + 1.0], n));

@@ -61,7 +61,7 @@ pub use conv::{Conv2d, conv2d, max_pool2};
 pub use data::{Data, SegmentTargets, sized_images};
 pub use ensemble::{AGREE_PX, Combine};
 pub use eval::{Checkpoint, Member, Model, Report, SampleError, evaluate, member_file, predict_for, score};
-pub use every::{Every, EveryDigit, EveryOptions, LONE_LOGIT, cut_by_frame, digits_at, every_candidates, overlap, read_label, trace_every};
+pub use every::{Every, EveryDigit, EveryOptions, LONE_LOGIT, candidate_at, cut_by_frame, every_candidates, overlap, read_label, trace_every};
 pub use head::{Head, PEN_LIFT_GAP};
 pub use layers::{Arch, Layer, parameter_count, reader_table, table, verifier_table};
 pub use linear::Linear;
