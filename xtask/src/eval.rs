@@ -79,13 +79,13 @@ pub struct Args {
     /// `…_ensemble_K`.
     #[arg(long, value_delimiter = ',', conflicts_with_all = ["real", "scenes"])]
     pub ensemble: Vec<PathBuf>,
-    /// With --pen, --numbers or --real: how an ensemble model's networks are joined, in place
-    /// of its default (majority within nets::AGREE_PX): every network's raw outputs averaged
-    /// (mean), or only those of the largest group that read the digit alike (majority).
+    /// With --pen, --numbers or --real: how an ensemble model's networks are joined: every
+    /// network's raw outputs averaged (mean, the default), or only those of the largest group
+    /// that read the digit alike (majority).
     #[arg(long, value_enum)]
     pub combine: Option<CombineKind>,
     /// With --combine majority: the largest DTW between two networks' paths read alike,
-    /// network pixels (the crop's 40 px grid) [default: nets::AGREE_PX].
+    /// network pixels (the crop's 40 px grid) [default: nets::AGREE_PX, 2].
     #[arg(long, requires = "combine")]
     pub agree_px: Option<f64>,
     /// cpu or cuda.

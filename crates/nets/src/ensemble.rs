@@ -1,13 +1,14 @@
 //! How an ensemble's networks ([`crate::Model::members`]) are joined into one output per
-//! image: every network's raw outputs averaged, or only those of the largest group of
-//! networks that read the digit alike.
+//! image: every network's raw outputs averaged (the default), or only those of the largest
+//! group of networks that read the digit alike.
 //!
-//! Why not always the mean: real writers start an 8 at the top right or at the top centre,
-//! a 4 in one stroke or two, and the image often does not say which. Two networks may then
-//! each draw one of the ways, and the mean of their outputs is a path neither drew (a knot
-//! through both). Networks that agree are averaged as before (the mean of alike readings is
-//! smoother than either); a network that reads the digit another way than the rest is
-//! outvoted.
+//! Why a second way: real writers start an 8 at the top right or at the top centre, a 4 in
+//! one stroke or two, and the image often does not say which. Two networks may then each draw
+//! one of the ways, and the mean of their outputs is a path neither drew (a knot through
+//! both). The majority averages networks that agree and outvotes one that reads the digit
+//! another way. Measured on the tuning writers (`cargo xtask eval --pen --part tuning
+//! --combine majority --agree-px R`, three networks, docs/nets.md "Ensembles") it traced no
+//! closer than the mean, so the mean is the default and the majority a measured option.
 
 use dmp::Solver;
 
@@ -29,15 +30,15 @@ pub enum Combine {
 }
 
 impl Default for Combine {
-    /// [`Combine::Majority`] within [`AGREE_PX`].
+    /// [`Combine::Mean`].
     fn default() -> Combine {
-        Combine::Majority { agree_px: AGREE_PX }
+        Combine::Mean
     }
 }
 
-/// [`Combine::default`]'s agreement radius, network pixels: chosen on the tuning writers of
-/// `cargo xtask eval --pen --part tuning` (docs/nets.md "Ensembles").
-pub const AGREE_PX: f64 = 1.0;
+/// The agreement radius `eval --combine majority` uses unless told (network pixels): of 0.5,
+/// 1, 1.5, 2 and 3 px the one that traced the tuning writers closest with three networks.
+pub const AGREE_PX: f64 = 2.0;
 
 /// Points each network's path is sampled at to be compared.
 const POINTS: usize = 64;

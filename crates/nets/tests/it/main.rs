@@ -272,7 +272,8 @@ fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
 }
 
 /// A model folder with `member-k.safetensors` beside its best checkpoint is an ensemble: its
-/// raw outputs join each network's (by default the majority, with `Combine::Mean` the mean),
+/// raw outputs join each network's (by default their mean; with `Combine::Majority`, that of
+/// the networks that read the image alike),
 /// computed here from the networks loaded alone.
 /// The last checkpoint is one network; a member of another head is refused, naming its file.
 #[test]
@@ -292,9 +293,13 @@ fn a_model_folder_with_members_joins_their_raw_outputs() {
     std::fs::copy(b.join("best.safetensors"), a.join(nets::member_file(1))).unwrap();
     let mut ensemble = Model::load(a, nets::Checkpoint::Best, &dev).unwrap();
     assert_eq!(ensemble.members.len(), 1);
-    assert_eq!(ensemble.combine, nets::Combine::default());
-    // By default, image by image: the mean where the two paths agree within nets::AGREE_PX
-    // (the same segment count, DTW of their paths), else the first network's.
+    assert_eq!(ensemble.combine, nets::Combine::Mean, "the default");
+    for ((e, x), y) in ensemble.predict(&images, 4).unwrap().iter().zip(&pa).zip(&pb) {
+        assert!((e - (x + y) / 2.0).abs() <= 1e-6 * (1.0 + e.abs()), "{e} against the mean of {x} and {y}");
+    }
+    // By the majority, image by image: the mean where the two paths agree within
+    // nets::AGREE_PX (the same segment count, DTW of their paths), else the first network's.
+    ensemble.combine = nets::Combine::Majority { agree_px: nets::AGREE_PX };
     let head = ensemble.train.net.output();
     let solver = dmp::Solver::new(ensemble.dmp.clone()).unwrap();
     let p = head.outputs();
@@ -308,10 +313,6 @@ fn a_model_folder_with_members_joins_their_raw_outputs() {
         for (e, w) in e.iter().zip(&want) {
             assert!((e - w).abs() <= 1e-6 * (1.0 + e.abs()), "image {i}: {e} against {w} (paths {d:.2} px apart)");
         }
-    }
-    ensemble.combine = nets::Combine::Mean;
-    for ((e, x), y) in ensemble.predict(&images, 4).unwrap().iter().zip(&pa).zip(&pb) {
-        assert!((e - (x + y) / 2.0).abs() <= 1e-6 * (1.0 + e.abs()), "{e} against the mean of {x} and {y}");
     }
     assert!(Model::load(a, nets::Checkpoint::Last, &dev).unwrap().members.is_empty());
     // A network of the time-DMP head cannot be averaged with these.
