@@ -126,9 +126,34 @@ pub fn snap_params(head: Head, solver: &Solver, grid: &Gray, n: usize, params: &
     let mut out = params.to_vec();
     let p = head.layout.len();
     for (slot, y) in snapped.iter().enumerate() {
-        out[slot * p..(slot + 1) * p].copy_from_slice(&AlDmp::fit_path_optimal(solver, y)?.to_vec());
+        let fit = AlDmp::fit_path_optimal(solver, y)?.to_vec();
+        // A fit that does not follow its snapped points keeps the network's own segment.
+        if fits(head, solver, &fit, y)? {
+            out[slot * p..(slot + 1) * p].copy_from_slice(&fit);
+        }
     }
     Ok(out)
+}
+
+/// The most DTW (cost / (n + m), network-grid pixels) between a snapped segment's points and
+/// the rollout of the AL-DMP fitted to them for the fit to stand. A fit follows its points
+/// within a few hundredths of a pixel; where the snap gathered a short stroke's points into a
+/// clump or a hairpin, the path-optimal fit (its goal a free parameter) can run off the
+/// crop instead: a 5's bar in a number photo of the tuning writers, snapped and fitted, ran
+/// about 145 photo pixels to the right of the digit. Set so, before measuring: any bound from
+/// 0.5 to several pixels tells the two apart.
+pub const SNAP_FIT_PX: f64 = 1.0;
+
+/// Whether the AL-DMP `fit` (its parameter vector) follows the points `y` it was fitted to
+/// within [`SNAP_FIT_PX`], and is finite.
+fn fits(head: Head, solver: &Solver, fit: &[f64], y: &DMatrix<f64>) -> Result<bool, Error> {
+    if fit.iter().any(|v| !v.is_finite()) {
+        return Ok(false);
+    }
+    let rollout = crate::head::one_path(head.layout, solver, fit, y.nrows().max(2))?;
+    let (a, b) = (dmp::path::flat_rows(&rollout), dmp::path::flat_rows(y));
+    let d = metrics::dtw(metrics::Points::new(&a, head.layout.dim)?, metrics::Points::new(&b, head.layout.dim)?, &Default::default())?.px();
+    Ok(d <= SNAP_FIT_PX)
 }
 
 #[cfg(test)]
@@ -151,6 +176,25 @@ mod tests {
 
     fn line(x0: f64, x1: f64, y: f64, n: usize) -> DMatrix<f64> {
         DMatrix::from_fn(n, 2, |i, j| if j == 0 { x0 + (x1 - x0) * i as f64 / (n - 1) as f64 } else { y })
+    }
+
+    /// The guard on a snapped segment's fit: the AL-DMP fitted to a stroke's points follows
+    /// them and stands; another stroke's parameters, or a non-finite one, do not.
+    #[test]
+    fn a_fit_stands_only_where_it_follows_its_points() {
+        let solver = Solver::new(dmp::Config::default()).unwrap();
+        let head = Head { layout: dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: 25 }, segments: 1 };
+        let arc = DMatrix::from_fn(60, 2, |i, j| {
+            let t = std::f64::consts::PI * i as f64 / 59.0;
+            if j == 0 { 20.0 + 8.0 * t.cos() } else { 20.0 - 8.0 * t.sin() }
+        });
+        let fit = AlDmp::fit_path_optimal(&solver, &arc).unwrap().to_vec();
+        assert!(fits(head, &solver, &fit, &arc).unwrap(), "its own fit follows the arc");
+        let elsewhere = AlDmp::fit_path_optimal(&solver, &line(4.0, 36.0, 30.0, 60)).unwrap().to_vec();
+        assert!(!fits(head, &solver, &elsewhere, &arc).unwrap(), "a bar 10 px below does not");
+        let mut broken = fit.clone();
+        broken[5] = f64::NAN;
+        assert!(!fits(head, &solver, &broken, &arc).unwrap());
     }
 
     #[test]
