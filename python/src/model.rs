@@ -13,9 +13,10 @@ use crate::primitives;
 /// The shipped default model (`models/vimednet-pen/best.safetensors`, `im2path::DEFAULT_MODEL`),
 /// carried inside the module so that an installed package needs no checkout.
 const SHIPPED: &[u8] = include_bytes!("../../models/vimednet-pen/best.safetensors");
-/// The ensemble's second network (`models/vimednet-pen/member-1.safetensors`, `nets::member_file`),
-/// whose raw outputs are averaged with the first's.
-const SHIPPED_MEMBER: &[u8] = include_bytes!("../../models/vimednet-pen/member-1.safetensors");
+/// The ensemble's other networks (`models/vimednet-pen/member-1.safetensors` and `member-2`,
+/// `nets::member_file`), whose raw outputs are averaged with the first's.
+const SHIPPED_MEMBERS: [&[u8]; 2] =
+    [include_bytes!("../../models/vimednet-pen/member-1.safetensors"), include_bytes!("../../models/vimednet-pen/member-2.safetensors")];
 /// Its digit verifier (`models/vimednet-pen/verifier.safetensors`, `nets::Verifier`).
 const SHIPPED_VERIFIER: &[u8] = include_bytes!("../../models/vimednet-pen/verifier.safetensors");
 /// Its digit reader (`models/vimednet-pen/reader.safetensors`, `nets::Reader`).
@@ -23,11 +24,14 @@ const SHIPPED_READER: &[u8] = include_bytes!("../../models/vimednet-pen/reader.s
 /// What documents name the carried model.
 const SHIPPED_NAME: &str = "shipped: models/vimednet-pen";
 
-/// The shipped model (both networks of its ensemble) with its verifier and reader, from the
+/// The shipped model (every network of its ensemble) with its verifier and reader, from the
 /// bytes carried in the module.
 fn shipped(device: &Device) -> Result<nets::Model, nets::Error> {
     let mut model = nets::Model::from_checkpoint_bytes(SHIPPED, "the shipped model", device)?;
-    model.add_member(nets::Model::from_checkpoint_bytes(SHIPPED_MEMBER, "the shipped model's member", device)?, "the shipped model's member")?;
+    for (k, bytes) in SHIPPED_MEMBERS.into_iter().enumerate() {
+        let name = format!("the shipped model's {}", nets::member_file(k + 1));
+        model.add_member(nets::Model::from_checkpoint_bytes(bytes, &name, device)?, &name)?;
+    }
     model.verifier = Some(nets::Verifier::from_bytes(SHIPPED_VERIFIER, "the shipped verifier", device)?);
     model.reader = Some(nets::Reader::from_bytes(SHIPPED_READER, "the shipped reader", device)?);
     Ok(model)
