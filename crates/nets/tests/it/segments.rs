@@ -171,16 +171,18 @@ fn output(head: Head, segments: &[dmp::AlDmp]) -> Vec<f64> {
     v
 }
 
+/// The path-optimal AL-DMP of the straight stroke from `a` to `b` (51 points).
+fn line(solver: &Solver, a: [f64; 2], b: [f64; 2]) -> dmp::AlDmp {
+    let pts = dmp::path::points_from_rows(&(0..=50).map(|i| i as f64 / 50.0).map(|t| [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]).collect::<Vec<_>>());
+    dmp::AlDmp::fit_path_optimal(solver, &pts).unwrap()
+}
+
 #[test]
 fn segments_that_start_away_from_the_last_goal_are_new_strokes() {
     // A 7 drawn in two strokes: the top bar with the leg (two segments meeting at the elbow),
     // then the crossbar, started 9 px away from where the leg ended.
     let solver = Solver::new(dmp::Config::default()).unwrap();
-    let line = |a: [f64; 2], b: [f64; 2]| {
-        let pts =
-            dmp::path::points_from_rows(&(0..=50).map(|i| i as f64 / 50.0).map(|t| [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]).collect::<Vec<_>>());
-        dmp::AlDmp::fit_path_optimal(&solver, &pts).unwrap()
-    };
+    let line = |a, b| line(&solver, a, b);
     let (bar, leg, cross) = (line([10.0, 8.0], [28.0, 8.0]), line([28.0, 8.0], [16.0, 32.0]), line([15.0, 20.0], [26.0, 20.0]));
     let head = Head { layout: AL, segments: 3 };
     let out = output(head, &[bar.clone(), leg.clone(), cross.clone()]);
@@ -205,17 +207,13 @@ fn segments_that_start_away_from_the_last_goal_are_new_strokes() {
 
 /// An ensemble whose networks read a stroke two ways (one left to right, one right to left,
 /// as writers start an 8 at either side) is joined by the majority: the two alike averaged,
-/// the third outvoted. Their plain mean is a knot far from both ways (why the majority is the
-/// default); a network whose path coincides but in another number of segments is not averaged
+/// the third outvoted. Their plain mean is a knot far from both ways (what the majority is
+/// for); a network whose path coincides but in another number of segments is not averaged
 /// with the others (its slots hold other pieces); and a tie goes to the earlier network.
 #[test]
 fn an_ensemble_is_joined_by_the_networks_that_read_the_digit_alike() {
     let solver = Solver::new(dmp::Config::default()).unwrap();
-    let line = |a: [f64; 2], b: [f64; 2]| {
-        let pts =
-            dmp::path::points_from_rows(&(0..=50).map(|i| i as f64 / 50.0).map(|t| [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]).collect::<Vec<_>>());
-        dmp::AlDmp::fit_path_optimal(&solver, &pts).unwrap()
-    };
+    let line = |a, b| line(&solver, a, b);
     let head = Head { layout: AL, segments: 3 };
     let right = output(head, &[line([10.0, 10.0], [30.0, 10.0])]);
     let right_too = output(head, &[line([10.0, 10.4], [30.0, 10.4])]);
