@@ -80,14 +80,19 @@ pub struct Args {
     #[arg(long, value_delimiter = ',', conflicts_with_all = ["real", "scenes"])]
     pub ensemble: Vec<PathBuf>,
     /// With --pen, --numbers or --real: how an ensemble model's networks are joined: every
-    /// network's raw outputs averaged (mean, the default), or only those of the largest group
-    /// that read the digit alike (majority).
+    /// network's raw outputs averaged (mean), the mean unless one network's own path agrees
+    /// with the crop's ink better (best-on-ink, the default), or only the largest group of
+    /// networks that read the digit alike (majority).
     #[arg(long, value_enum)]
     pub combine: Option<CombineKind>,
     /// With --combine majority: the largest DTW between two networks' paths read alike,
     /// network pixels (the crop's 40 px grid) [default: nets::AGREE_PX, 2].
     #[arg(long, requires = "combine")]
     pub agree_px: Option<f64>,
+    /// With --combine best-on-ink: the least gain in agreement with the ink (0–1) for one
+    /// network's own path to replace the mean's [default: nets::INK_MARGIN, 0.02].
+    #[arg(long, requires = "combine")]
+    pub ink_margin: Option<f64>,
     /// cpu or cuda.
     #[arg(long, value_enum, default_value_t = Device::Cpu)]
     pub device: Device,
@@ -100,6 +105,8 @@ pub enum CombineKind {
     Mean,
     /// The largest group of networks that agree, averaged.
     Majority,
+    /// The mean, or one network's own output where its path follows the crop's ink better.
+    BestOnInk,
 }
 
 /// `eval --part`.
@@ -138,6 +145,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         combine: args.combine.map(|k| match k {
             CombineKind::Mean => nets::Combine::Mean,
             CombineKind::Majority => nets::Combine::Majority { agree_px: args.agree_px.unwrap_or(nets::AGREE_PX) },
+            CombineKind::BestOnInk => nets::Combine::BestOnInk { margin: args.ink_margin.unwrap_or(nets::INK_MARGIN) },
         }),
         device: args.device.into(),
     })

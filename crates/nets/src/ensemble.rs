@@ -1,6 +1,6 @@
 //! How an ensemble's networks ([`crate::Model::members`]) are joined into one output per
-//! image: every network's raw outputs averaged (the default), or only those of the largest
-//! group of networks that read the digit alike.
+//! image: every network's raw outputs averaged (checked against the image's ink where it is at
+//! hand: the default), or only those of the largest group of networks that read the digit alike.
 //!
 //! Why a second way: real writers start an 8 at the top right or at the top centre, a 4 in
 //! one stroke or two, and the image often does not say which. Two networks may then each draw
@@ -8,7 +8,9 @@
 //! both). The majority averages networks that agree and outvotes one that reads the digit
 //! another way. Measured on the tuning writers (`cargo xtask eval --pen --part tuning
 //! --combine majority --agree-px R`, three networks, docs/nets.md "Ensembles") it traced no
-//! closer than the mean, so the mean is the default and the majority a measured option.
+//! closer than the mean. What did: the mean, checked against the ink where the image is at
+//! hand ([`Combine::BestOnInk`], the default): a knot agrees poorly with the strokes, and the
+//! one network whose own path follows them better stands instead.
 
 use dmp::Solver;
 
@@ -27,14 +29,27 @@ pub enum Combine {
         /// Largest DTW (cost / (n + m), network pixels) between two paths read alike.
         agree_px: f64,
     },
+    /// The mean, as [`Combine::Mean`]; but where the image is at hand (`nets::trace` and the
+    /// search for every digit score each candidate crop), one network's own output instead
+    /// where its path agrees with the crop's ink (`Traced::agreement`) better than the mean's
+    /// by more than `margin` (and best of the networks).
+    BestOnInk {
+        /// The least gain in agreement (0–1) for one network's own path to replace the mean's.
+        margin: f64,
+    },
 }
 
 impl Default for Combine {
-    /// [`Combine::Mean`].
+    /// [`Combine::BestOnInk`] with [`INK_MARGIN`].
     fn default() -> Combine {
-        Combine::Mean
+        Combine::BestOnInk { margin: INK_MARGIN }
     }
 }
+
+/// [`Combine::default`]'s margin: of 0, 0.02, 0.05, 0.1 and 0.2 the one that traced the tuning
+/// writers closest (`cargo xtask eval --pen --part tuning --combine best-on-ink --ink-margin M`,
+/// docs/nets.md "Ensembles").
+pub const INK_MARGIN: f64 = 0.02;
 
 /// The agreement radius `eval --combine majority` uses unless told (network pixels): of 0.5,
 /// 1, 1.5, 2 and 3 px the one that traced the tuning writers closest with three networks.
@@ -50,16 +65,19 @@ impl Combine {
             Combine::Majority { agree_px } if !(agree_px.is_finite() && agree_px >= 0.0) => {
                 Err(Error::Config(format!("the ensemble's agreement radius must be a finite number of pixels ≥ 0; got {agree_px}")))
             }
+            Combine::BestOnInk { margin } if !(margin.is_finite() && margin >= 0.0) => {
+                Err(Error::Config(format!("the ensemble's ink margin must be a finite number ≥ 0; got {margin}")))
+            }
             _ => Ok(()),
         }
     }
 
     /// One image's output from each network's raw output (`outputs`, one slice per network,
-    /// each of `head`'s length).
+    /// each of `head`'s length), without the image ([`Combine::BestOnInk`] is the mean here).
     pub fn join(&self, head: Head, solver: &Solver, outputs: &[&[f64]]) -> Result<Vec<f64>, Error> {
         let group: Vec<usize> = match *self {
             _ if outputs.len() < 2 => (0..outputs.len()).collect(),
-            Combine::Mean => (0..outputs.len()).collect(),
+            Combine::Mean | Combine::BestOnInk { .. } => (0..outputs.len()).collect(),
             Combine::Majority { agree_px } => majority(head, solver, outputs, agree_px)?,
         };
         let Some(&first) = group.first() else { return Err(Error::Input("an ensemble of no networks".into())) };

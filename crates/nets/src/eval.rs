@@ -164,30 +164,38 @@ impl Model {
     /// [`Model::predict`] without the padding: the network's forward on `images` as they are,
     /// an ensemble's networks joined image by image ([`Model::combine`]).
     pub fn predict_as_is(&self, images: &Tensor, batch: usize) -> Result<Vec<f64>, Error> {
+        self.join_each(self.predict_each(images, batch)?)
+    }
+
+    /// [`Model::predict_each`]'s outputs joined image by image ([`Model::combine`]).
+    pub fn join_each(&self, mut each: Vec<Vec<f64>>) -> Result<Vec<f64>, Error> {
         self.combine.check()?;
-        let n = images.dim(0)?;
+        if each.len() == 1 {
+            return Ok(each.remove(0));
+        }
         let head = self.train.net.output();
         let p = head.outputs();
-        let solver = if self.members.is_empty() { None } else { Some(Solver::new(self.dmp.clone())?) };
-        let mut out = Vec::with_capacity(n * p);
+        let solver = Solver::new(self.dmp.clone())?;
+        let mut out = Vec::with_capacity(each[0].len());
+        for i in 0..each[0].len() / p {
+            let outputs: Vec<&[f64]> = each.iter().map(|o| &o[i * p..(i + 1) * p]).collect();
+            out.extend(self.combine.join(head, &solver, &outputs)?);
+        }
+        Ok(out)
+    }
+
+    /// Each network's raw outputs (`n × P`) for `images` as they are, in batches: the first
+    /// network's, then each member's ([`Model::members`]); what [`Model::predict_as_is`] joins.
+    pub fn predict_each(&self, images: &Tensor, batch: usize) -> Result<Vec<Vec<f64>>, Error> {
+        let n = images.dim(0)?;
+        let p = self.train.net.output().outputs();
+        let nets: Vec<(&Net, &Standardizer)> =
+            std::iter::once((&self.net, &self.standardizer)).chain(self.members.iter().map(|m| (&m.net, &m.standardizer))).collect();
+        let mut out: Vec<Vec<f64>> = nets.iter().map(|_| Vec::with_capacity(n * p)).collect();
         for start in (0..n).step_by(batch.max(1)) {
-            let len = batch.min(n - start);
-            let x = images.narrow(0, start, len)?;
-            let raw = |net: &Net, s: &Standardizer| -> Result<Vec<f64>, Error> {
-                Ok(s.raw(&net.forward(&x)?.detach())?.flatten_all()?.to_vec1::<f32>()?.into_iter().map(f64::from).collect())
-            };
-            let first = raw(&self.net, &self.standardizer)?;
-            let Some(solver) = &solver else {
-                out.extend(first);
-                continue;
-            };
-            let mut all = vec![first];
-            for m in &self.members {
-                all.push(raw(&m.net, &m.standardizer)?);
-            }
-            for i in 0..len {
-                let outputs: Vec<&[f64]> = all.iter().map(|o| &o[i * p..(i + 1) * p]).collect();
-                out.extend(self.combine.join(head, solver, &outputs)?);
+            let x = images.narrow(0, start, batch.min(n - start))?;
+            for ((net, s), o) in nets.iter().zip(&mut out) {
+                o.extend(s.raw(&net.forward(&x)?.detach())?.flatten_all()?.to_vec1::<f32>()?.into_iter().map(f64::from));
             }
         }
         Ok(out)

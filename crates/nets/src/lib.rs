@@ -59,7 +59,7 @@ pub use activation::tanh;
 pub use classifier::Crops;
 pub use conv::{Conv2d, conv2d, max_pool2};
 pub use data::{Data, SegmentTargets, sized_images};
-pub use ensemble::{AGREE_PX, Combine};
+pub use ensemble::{AGREE_PX, Combine, INK_MARGIN};
 pub use eval::{Checkpoint, Member, Model, Report, SampleError, evaluate, member_file, predict_for, score};
 pub use every::{Every, EveryDigit, EveryOptions, LONE_LOGIT, candidate_at, cut_by_frame, every_candidates, overlap, read_label, trace_every};
 pub use head::{Head, PEN_LIFT_GAP};

@@ -439,7 +439,16 @@ pub(crate) fn score(model: &Model, solver: &Solver, all: Vec<Candidate>, points:
     let n = synth::PATCH;
     let stacked: Vec<f32> = all.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
     let batch = Tensor::from_vec(stacked, (all.len(), 1, n, n), &Device::Cpu)?;
-    let outputs = model.predict(&batch, all.len())?;
+    // An ensemble checked against the ink keeps each network's own outputs beside their join.
+    let margin = match model.combine {
+        crate::Combine::BestOnInk { margin } if !model.members.is_empty() => Some(margin),
+        _ => None,
+    };
+    let each = if margin.is_some() { Some(model.predict_each(&batch, all.len())?) } else { None };
+    let outputs = match &each {
+        Some(e) => model.join_each(e.clone())?,
+        None => model.predict(&batch, all.len())?,
+    };
     let logits = match &model.verifier {
         Some(v) => Some(v.logits(&batch)?),
         None => None,
@@ -448,11 +457,35 @@ pub(crate) fn score(model: &Model, solver: &Solver, all: Vec<Candidate>, points:
     let mut scored = Vec::with_capacity(all.len());
     for (i, candidate) in all.into_iter().enumerate() {
         let params = outputs[i * p..(i + 1) * p].to_vec();
-        let path = model.path(solver, &params, points)?;
-        let agreement = agreement(&candidate.grid, &path);
+        let own: Vec<&[f64]> = each.iter().flatten().map(|o| &o[i * p..(i + 1) * p]).collect();
+        let (params, path, agreement) = on_ink(&candidate.grid, params, &own, margin.unwrap_or(0.0), |q| model.path(solver, q, points))?;
         scored.push(Scored { candidate, params, path, agreement, logit: logits.as_ref().map(|z| z[i]) });
     }
     Ok(scored)
+}
+
+/// The output a candidate's crop `grid` is traced with, its path and [`agreement`]: `joined`
+/// (an ensemble's mean), or the one of the networks' own outputs `own` whose path agrees with
+/// the ink best, where that beats the mean's by more than `margin` ([`crate::Combine::BestOnInk`];
+/// with no `own`, `joined`). `path_of` rolls an output out.
+fn on_ink(
+    grid: &Gray,
+    joined: Vec<f64>,
+    own: &[&[f64]],
+    margin: f64,
+    path_of: impl Fn(&[f64]) -> Result<DMatrix<f64>, Error>,
+) -> Result<(Vec<f64>, DMatrix<f64>, f64), Error> {
+    let path = path_of(&joined)?;
+    let agrees = agreement(grid, &path);
+    let mut best = (joined, path, agrees);
+    for &o in own {
+        let y = path_of(o)?;
+        let a = agreement(grid, &y);
+        if a > agrees + margin && a > best.2 {
+            best = (o.to_vec(), y, a);
+        }
+    }
+    Ok(best)
 }
 
 /// Smallest window of the search: a 24 px digit's crop.
@@ -656,6 +689,27 @@ pub fn choose(agreements: &[f64], logits: Option<&[f64]>) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`on_ink`]: on a grid holding one bar of ink, a network whose own path runs along the
+    /// bar replaces the mean, whose path runs beside it, when its gain beats the margin; one
+    /// that agrees worse never does, and a margin larger than the gain keeps the mean.
+    #[test]
+    fn an_ensembles_mean_gives_way_to_a_network_that_follows_the_ink_better() {
+        let mut grid = Gray::new(40, 40, 0.0);
+        (8..32).for_each(|x| (19..22).for_each(|y| grid.set(x, y, 1.0)));
+        let line = |y: f64| vec![8.0, y, 32.0, y];
+        let path_of = |q: &[f64]| Ok(DMatrix::from_fn(50, 2, |i, j| if j == 0 { q[0] + (q[2] - q[0]) * i as f64 / 49.0 } else { q[1] }));
+        let (on, off, beside) = (line(20.5), line(30.0), line(21.5));
+        let a = |q: &[f64]| agreement(&grid, &path_of(q).unwrap());
+        assert!(a(&on) > a(&beside) + 0.3 && a(&off) < a(&beside), "the bar itself agrees best, far off worst");
+        let (params, path, agrees) = on_ink(&grid, beside.clone(), &[&off, &on], 0.02, path_of).unwrap();
+        assert_eq!(params, on);
+        assert_eq!(path, path_of(&on).unwrap());
+        assert_eq!(agrees, a(&on));
+        assert_eq!(on_ink(&grid, beside.clone(), &[&off], 0.0, path_of).unwrap().0, beside, "a worse network never stands");
+        assert_eq!(on_ink(&grid, beside.clone(), &[&on], a(&on) - a(&beside) + 0.01, path_of).unwrap().0, beside, "the margin");
+        assert_eq!(on_ink(&grid, beside.clone(), &[], 0.0, path_of).unwrap().0, beside, "one network");
+    }
 
     /// A textured 150 × 110 image (not square, so the pyramid's levels run past its short side).
     fn textured() -> Gray {

@@ -272,8 +272,8 @@ fn evaluation_reports_dtw_per_digit_and_rejects_mismatched_data() {
 }
 
 /// A model folder with `member-k.safetensors` beside its best checkpoint is an ensemble: its
-/// raw outputs join each network's (by default their mean; with `Combine::Majority`, that of
-/// the networks that read the image alike),
+/// raw outputs join each network's (by default their mean, the image's ink unseen here; with
+/// `Combine::Majority`, that of the networks that read the image alike),
 /// computed here from the networks loaded alone.
 /// The last checkpoint is one network; a member of another head is refused, naming its file.
 #[test]
@@ -293,7 +293,7 @@ fn a_model_folder_with_members_joins_their_raw_outputs() {
     std::fs::copy(b.join("best.safetensors"), a.join(nets::member_file(1))).unwrap();
     let mut ensemble = Model::load(a, nets::Checkpoint::Best, &dev).unwrap();
     assert_eq!(ensemble.members.len(), 1);
-    assert_eq!(ensemble.combine, nets::Combine::Mean, "the default");
+    assert_eq!(ensemble.combine, nets::Combine::BestOnInk { margin: nets::INK_MARGIN }, "the default: the mean where no image is at hand");
     for ((e, x), y) in ensemble.predict(&images, 4).unwrap().iter().zip(&pa).zip(&pb) {
         assert!((e - (x + y) / 2.0).abs() <= 1e-6 * (1.0 + e.abs()), "{e} against the mean of {x} and {y}");
     }
