@@ -105,9 +105,9 @@ fn majority(head: Head, solver: &Solver, outputs: &[&[f64]], agree_px: f64) -> R
             d[j * n + i] = px;
         }
     }
-    let group = |i: usize| (0..n).filter(|&j| counts[j] == counts[i] && d[i * n + j] <= agree_px).collect::<Vec<usize>>();
-    let spread = |i: usize| (0..n).map(|j| d[i * n + j]).sum::<f64>();
+    let mut groups: Vec<Vec<usize>> = (0..n).map(|i| (0..n).filter(|&j| counts[j] == counts[i] && d[i * n + j] <= agree_px).collect()).collect();
+    let spread: Vec<f64> = (0..n).map(|i| (0..n).map(|j| d[i * n + j]).sum()).collect();
     // The centre with the most networks around it; of equals, the medoid; then the earlier.
-    let centre = (0..n).min_by(|&a, &b| group(b).len().cmp(&group(a).len()).then(spread(a).total_cmp(&spread(b))).then(a.cmp(&b))).unwrap_or(0);
-    Ok(group(centre))
+    let centre = (0..n).min_by(|&a, &b| groups[b].len().cmp(&groups[a].len()).then(spread[a].total_cmp(&spread[b])).then(a.cmp(&b))).unwrap_or(0);
+    Ok(groups.swap_remove(centre))
 }

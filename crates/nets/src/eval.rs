@@ -164,14 +164,19 @@ impl Model {
     /// [`Model::predict`] without the padding: the network's forward on `images` as they are,
     /// an ensemble's networks joined image by image ([`Model::combine`]).
     pub fn predict_as_is(&self, images: &Tensor, batch: usize) -> Result<Vec<f64>, Error> {
-        self.join_each(self.predict_each(images, batch)?)
+        self.combine.check()?;
+        let mut each = self.predict_each(images, batch)?;
+        if each.len() == 1 {
+            return Ok(each.remove(0));
+        }
+        self.join_each(&each)
     }
 
     /// [`Model::predict_each`]'s outputs joined image by image ([`Model::combine`]).
-    pub fn join_each(&self, mut each: Vec<Vec<f64>>) -> Result<Vec<f64>, Error> {
+    pub fn join_each(&self, each: &[Vec<f64>]) -> Result<Vec<f64>, Error> {
         self.combine.check()?;
-        if each.len() == 1 {
-            return Ok(each.remove(0));
+        if let [one] = each {
+            return Ok(one.clone());
         }
         let head = self.train.net.output();
         let p = head.outputs();

@@ -151,10 +151,10 @@ fn without_neighbours(kept: &[Candidate], i: usize) -> Candidate {
     let n = c.grid.width;
     let touches = |b: &[f64; 4], lo: [f64; 2], hi: [f64; 2]| lo[0] < b[2] && hi[0] > b[0] && lo[1] < b[3] && hi[1] > b[1];
     let others: Vec<[f64; 4]> = kept.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, o)| o.found.bbox).collect();
-    let mut grid = c.grid.clone();
     if others.is_empty() {
         return c.clone();
     }
+    let mut grid = c.grid.clone();
     for gy in 0..n {
         for gx in 0..n {
             let (lo, hi) = (c.crop.to_image([gx as f64, gy as f64], n), c.crop.to_image([gx as f64 + 1.0, gy as f64 + 1.0], n));
@@ -377,8 +377,8 @@ pub fn read_label(model: &Model, image: &Gray, traced: &Traced) -> Result<Option
 
 /// The crop of `image` a candidate at `bbox` gets, as [`trace_every`] cuts it (inverted first
 /// where `inverted`), with its neighbours' ink as it is: what the verifier reads, and what the
-/// shipped reader was trained on (it reads the digits without their neighbours' ink better
-/// so than a reader trained on those, docs/nets.md "Every digit").
+/// shipped reader was trained on (trained so, it reads digits without their neighbours' ink
+/// better than a reader trained on such crops, docs/nets.md "Every digit").
 pub fn candidate_at(image: &Gray, bbox: [f64; 4], inverted: bool) -> Candidate {
     let view = if inverted { inverted_copy(image) } else { image.clone() };
     let found = Found { bbox, ink_pixels: 0, pieces: 0 };

@@ -446,7 +446,7 @@ pub(crate) fn score(model: &Model, solver: &Solver, all: Vec<Candidate>, points:
     };
     let each = if margin.is_some() { Some(model.predict_each(&batch, all.len())?) } else { None };
     let outputs = match &each {
-        Some(e) => model.join_each(e.clone())?,
+        Some(e) => model.join_each(e)?,
         None => model.predict(&batch, all.len())?,
     };
     let logits = match &model.verifier {
