@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::integrate::{Forcing, Scalar};
 use crate::path::{arc_length_parameters, dedup_consecutive};
-use crate::{Error, Kind, Layout, Solver, lstsq};
+use crate::{Error, Kind, Layout, SensitivityMatrix, Solver, lstsq};
 
 /// Ridge of the eqs 16–20 weight fit (relative to unit-norm columns): only there so
 /// that paths with fewer points than basis functions still get finite weights.
@@ -90,34 +90,10 @@ impl AlDmp {
     /// and the weights by least squares on eq 20 over all points (the last point reuses
     /// the last forward differences of eqs 18–19).
     pub fn fit(solver: &Solver, points: &DMatrix<f64>) -> Result<AlDmp, Error> {
-        let cfg = solver.config();
         let y = dedup_consecutive(points)?;
-        let (n, d) = (y.nrows(), y.ncols());
         let (length, s) = arc_length_parameters(&y);
-        // Eq 18 for i < n − 1, repeated at the end.
-        let mut dy = DMatrix::zeros(n, d);
-        for i in 0..n - 1 {
-            let step = y.row(i + 1) - y.row(i);
-            let norm = step.norm();
-            dy.set_row(i, &(step * (length / norm)));
-        }
-        let last = dy.row(n - 2).into_owned();
-        dy.set_row(n - 1, &last);
-        // Eq 19, likewise.
-        let mut ddy = DMatrix::zeros(n, d);
-        for i in 0..n - 1 {
-            ddy.set_row(i, &((dy.row(i + 1) - dy.row(i)) / (s[i + 1] - s[i])));
-        }
-        if n > 2 {
-            let last = ddy.row(n - 2).into_owned();
-            ddy.set_row(n - 1, &last);
-        }
-        let goal = y.row(n - 1).transpose();
-        // Eq 20: y'' − αz(βz(g − y) − y') = Σ wk φk(x).
-        let target = DMatrix::from_fn(n, d, |i, l| ddy[(i, l)] - cfg.alpha_z * (cfg.beta_z * (goal[l] - y[(i, l)]) - dy[(i, l)]));
-        let regressors = forcing_regressors(solver, &s);
-        let weights = lstsq::ridge_solve(&regressors, &target, FIT_RIDGE)?;
-        Ok(AlDmp { start: y.row(0).transpose(), start_velocity: dy.row(0).transpose(), goal, weights })
+        let regressors = lstsq::Prepared::new(&forcing_regressors(solver, &s), FIT_RIDGE)?;
+        fit_eq20(solver, &y, length, &s, &regressors)
     }
 
     /// The parameters that minimize the path loss (eq 25) on the path's own points.
@@ -166,6 +142,110 @@ pub(crate) fn forcing_regressors(solver: &Solver, s: &[f64]) -> DMatrix<f64> {
         }
     }
     a
+}
+
+/// Eqs 16–20 on the points `y` (no consecutive duplicates) at normalized arc length `s`, of
+/// a path `length` long, with the factored regressors of `s`.
+fn fit_eq20(solver: &Solver, y: &DMatrix<f64>, length: f64, s: &[f64], regressors: &lstsq::Prepared) -> Result<AlDmp, Error> {
+    let cfg = solver.config();
+    let (n, d) = (y.nrows(), y.ncols());
+    if n < 2 {
+        return Err(Error::TooFewPoints { distinct: n });
+    }
+    // Eq 18 for i < n − 1, repeated at the end.
+    let mut dy = DMatrix::zeros(n, d);
+    for i in 0..n - 1 {
+        let step = y.row(i + 1) - y.row(i);
+        let norm = step.norm();
+        dy.set_row(i, &(step * (length / norm)));
+    }
+    let last = dy.row(n - 2).into_owned();
+    dy.set_row(n - 1, &last);
+    // Eq 19, likewise.
+    let mut ddy = DMatrix::zeros(n, d);
+    for i in 0..n - 1 {
+        ddy.set_row(i, &((dy.row(i + 1) - dy.row(i)) / (s[i + 1] - s[i])));
+    }
+    if n > 2 {
+        let last = ddy.row(n - 2).into_owned();
+        ddy.set_row(n - 1, &last);
+    }
+    let goal = y.row(n - 1).transpose();
+    // Eq 20: y'' − αz(βz(g − y) − y') = Σ wk φk(x).
+    let target = DMatrix::from_fn(n, d, |i, l| ddy[(i, l)] - cfg.alpha_z * (cfg.beta_z * (goal[l] - y[(i, l)]) - dy[(i, l)]));
+    let weights = regressors.solve(&target)?;
+    Ok(AlDmp { start: y.row(0).transpose(), start_velocity: dy.row(0).transpose(), goal, weights })
+}
+
+/// Both fits of [`AlDmp`] on one fixed grid of normalized arc length, factored once: a path
+/// is resampled at the grid and fitted by one solve against the prepared factors, where
+/// [`AlDmp::fit`] and [`AlDmp::fit_path_optimal`] integrate Φ and factor anew for each path's
+/// own points. For datasets of many paths (`synth`'s pen crops fit every stroke of every
+/// render): with the grid the path loss of training is taken on, the path-optimal fit is the
+/// minimizer of that very loss.
+#[derive(Clone, Debug)]
+pub struct GridFit {
+    solver: Solver,
+    grid: Vec<f64>,
+    phi: SensitivityMatrix,
+    optimal: lstsq::Prepared,
+    regressors: lstsq::Prepared,
+}
+
+impl GridFit {
+    /// The fits on `points` points of normalized arc length, equally spaced on [0, 1] (at
+    /// least 2).
+    pub fn uniform(solver: &Solver, points: usize) -> Result<GridFit, Error> {
+        if points < 2 {
+            return Err(Error::InvalidGrid { index: 0, value: points as f64, reason: "a fit grid needs at least 2 points" });
+        }
+        let grid = crate::path::uniform_grid(points);
+        let phi = solver.sensitivities(Kind::ArcLength, &grid, 1)?;
+        let optimal = lstsq::Prepared::new(phi.per_dimension(), PATH_OPTIMAL_RIDGE)?;
+        let regressors = lstsq::Prepared::new(&forcing_regressors(solver, &grid), FIT_RIDGE)?;
+        Ok(GridFit { solver: solver.clone(), grid, phi, optimal, regressors })
+    }
+
+    /// The grid, normalized arc length.
+    pub fn grid(&self) -> &[f64] {
+        &self.grid
+    }
+
+    /// `points` (one row a point) resampled at the grid by its own normalized arc length,
+    /// with its length.
+    pub fn resample(&self, points: &DMatrix<f64>) -> Result<(DMatrix<f64>, f64), Error> {
+        let clean = dedup_consecutive(points)?;
+        let (length, s) = arc_length_parameters(&clean);
+        Ok((crate::path::interpolate_at(&clean, &s, &self.grid), length))
+    }
+
+    /// [`AlDmp::fit_path_optimal`] with the path's points replaced by its resampling at the
+    /// grid: the parameters that minimize the path loss on the grid.
+    pub fn path_optimal(&self, points: &DMatrix<f64>) -> Result<AlDmp, Error> {
+        let (y, _) = self.resample(points)?;
+        let per_dim = self.optimal.solve(&y)?;
+        let layout = Layout { kind: Kind::ArcLength, dim: y.ncols(), n_basis: self.solver.config().n_basis };
+        AlDmp::from_vec(&layout.flatten(&per_dim), layout.dim, layout.n_basis)
+    }
+
+    /// [`AlDmp::fit`] (eqs 16–20) on the path resampled at the grid, the grid as its
+    /// normalized arc length and the path's own length as L.
+    pub fn paper(&self, points: &DMatrix<f64>) -> Result<AlDmp, Error> {
+        let (y, length) = self.resample(points)?;
+        fit_eq20(&self.solver, &y, length, &self.grid, &self.regressors)
+    }
+
+    /// A primitive's path on the grid (`Φ p`, one row a grid point).
+    pub fn path(&self, primitive: &AlDmp) -> Result<DMatrix<f64>, Error> {
+        check_shape(&self.solver, primitive.weights.nrows(), primitive.dim(), &[&primitive.start_velocity, &primitive.goal])?;
+        let per_dim = DMatrix::from_fn(self.phi.per_dimension().ncols(), primitive.dim(), |c, l| match c {
+            0 => primitive.start[l],
+            1 => primitive.start_velocity[l],
+            2 => primitive.goal[l],
+            k => primitive.weights[(k - 3, l)],
+        });
+        Ok(self.phi.per_dimension() * per_dim)
+    }
 }
 
 pub(crate) fn check_shape(solver: &Solver, n_basis: usize, dim: usize, vectors: &[&DVector<f64>]) -> Result<(), Error> {

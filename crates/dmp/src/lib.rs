@@ -49,7 +49,7 @@ pub mod loss;
 pub mod path;
 pub mod shapes;
 
-pub use aldmp::{AlDmp, Rollout};
+pub use aldmp::{AlDmp, GridFit, Rollout};
 pub use config::Config;
 pub use error::Error;
 pub use integrate::Solver;

@@ -211,42 +211,75 @@ pub fn dark_ink(img: &Gray, opts: &LocateOptions) -> bool {
     top(d.iter().map(|x| -x).collect()) > top(d)
 }
 
-/// The tenth largest value (so a few hot pixels do not set the scale).
+/// The tenth largest value (so a few hot pixels do not set the scale): `quantile` at
+/// 1 − 10 / n, found by keeping the few largest values in one pass instead of selecting
+/// among a copy of them all (the same value, by the same order).
 fn strongest(evidence: &[f32]) -> f32 {
-    quantile(evidence, 1.0 - 10.0 / evidence.len() as f64)
+    let n = evidence.len();
+    let q = 1.0 - 10.0 / n as f64;
+    let k = ((q.clamp(0.0, 1.0) * (n - 1) as f64).round() as usize).min(n - 1);
+    let m = n - k;
+    if m > 32 {
+        return quantile(evidence, q);
+    }
+    // The m largest so far, ascending; a value enters where it beats the smallest.
+    let mut top: Vec<f32> = Vec::with_capacity(m + 1);
+    for &v in evidence {
+        if top.len() < m || v.total_cmp(&top[0]).is_gt() {
+            let at = top.partition_point(|t| t.total_cmp(&v).is_lt());
+            top.insert(at, v);
+            if top.len() > m {
+                top.remove(0);
+            }
+        }
+    }
+    top[0]
 }
 
 /// `v − mean of the (2r+1)² box around it`, the box clipped to the image and the pixels of
 /// `exclude` left out of the mean (a box of nothing but excluded pixels takes the mean of
 /// all pixels not excluded). Integral images make it O(1) per pixel.
 fn contrast(img: &Gray, r: usize, exclude: Option<&[bool]>) -> Vec<f32> {
+    match exclude {
+        None => contrast_kept(img, r, |_| true),
+        Some(m) => contrast_kept(img, r, |i| !m[i]),
+    }
+}
+
+/// [`contrast`] with the pixels `keep` accepts, monomorphized so that the image without
+/// exclusions tests nothing per pixel; rows are slices, so the loops carry no index checks
+/// (the locator's two passes over every image were a tenth of making a pen dataset).
+fn contrast_kept(img: &Gray, r: usize, keep: impl Fn(usize) -> bool) -> Vec<f32> {
     let (w, h) = (img.width, img.height);
-    let keep = |i: usize| exclude.is_none_or(|m| !m[i]);
-    let mut sum = vec![0f64; (w + 1) * (h + 1)];
-    let mut count = vec![0f64; (w + 1) * (h + 1)];
-    for y in 0..h {
+    let stride = w + 1;
+    let mut sum = vec![0f64; stride * (h + 1)];
+    let mut count = vec![0f64; stride * (h + 1)];
+    for (y, pixels) in img.data.chunks_exact(w).enumerate() {
+        let (above_sum, below_sum) = sum.split_at_mut((y + 1) * stride);
+        let (above_count, below_count) = count.split_at_mut((y + 1) * stride);
+        let (above_sum, above_count) = (&above_sum[y * stride + 1..], &above_count[y * stride + 1..]);
         let (mut row, mut row_n) = (0f64, 0f64);
         for x in 0..w {
             if keep(y * w + x) {
-                row += img.get(x, y) as f64;
+                row += pixels[x] as f64;
                 row_n += 1.0;
             }
-            sum[(y + 1) * (w + 1) + x + 1] = sum[y * (w + 1) + x + 1] + row;
-            count[(y + 1) * (w + 1) + x + 1] = count[y * (w + 1) + x + 1] + row_n;
+            below_sum[x + 1] = above_sum[x] + row;
+            below_count[x + 1] = above_count[x] + row_n;
         }
     }
-    let total = (sum[(w + 1) * (h + 1) - 1], count[(w + 1) * (h + 1) - 1]);
+    let total = (sum[stride * (h + 1) - 1], count[stride * (h + 1) - 1]);
     let fallback = if total.1 > 0.0 { total.0 / total.1 } else { 0.0 };
-    let boxed =
-        |t: &[f64], x0: usize, y0: usize, x1: usize, y1: usize| t[y1 * (w + 1) + x1] - t[y0 * (w + 1) + x1] - t[y1 * (w + 1) + x0] + t[y0 * (w + 1) + x0];
     let mut out = vec![0f32; w * h];
-    for y in 0..h {
+    for (y, (pixels, out)) in img.data.chunks_exact(w).zip(out.chunks_exact_mut(w)).enumerate() {
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
-        for x in 0..w {
+        let (s0, s1) = (&sum[y0 * stride..][..stride], &sum[y1 * stride..][..stride]);
+        let (c0, c1) = (&count[y0 * stride..][..stride], &count[y1 * stride..][..stride]);
+        for (x, (o, &v)) in out.iter_mut().zip(pixels).enumerate() {
             let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
-            let n = boxed(&count, x0, y0, x1, y1);
-            let mean = if n > 0.0 { boxed(&sum, x0, y0, x1, y1) / n } else { fallback };
-            out[y * w + x] = img.get(x, y) - mean as f32;
+            let n = c1[x1] - c0[x1] - c1[x0] + c0[x0];
+            let mean = if n > 0.0 { (s1[x1] - s0[x1] - s1[x0] + s0[x0]) / n } else { fallback };
+            *o = v - mean as f32;
         }
     }
     out
@@ -337,6 +370,27 @@ fn within(a: &[f64; 4], b: &[f64; 4], reach: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_strongest_value_is_the_quantiles() {
+        let mut state = 99u64;
+        let mut rnd = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for n in [1, 2, 5, 11, 12, 20, 21, 40, 333, 4096] {
+            let mut v: Vec<f32> = (0..n).map(|_| rnd()).collect();
+            // Ties, and the same value at both ends.
+            if n > 4 {
+                v[1] = v[0];
+                v[n - 1] = v[0];
+            }
+            let mut sorted = v.clone();
+            sorted.sort_by(f32::total_cmp);
+            let k = (((1.0 - 10.0 / n as f64).clamp(0.0, 1.0) * (n - 1) as f64).round() as usize).min(n - 1);
+            assert_eq!(strongest(&v).to_bits(), sorted[k].to_bits(), "n {n}");
+        }
+    }
 
     /// [`contrast`] against the box mean summed pixel by pixel: the integral images give
     /// every box, at the image's edges and with pixels left out (all of them too, where the

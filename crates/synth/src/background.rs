@@ -193,30 +193,68 @@ pub(crate) fn photo_crop(photo: &Photo, size: usize, rng: &mut impl Rng) -> Canv
 
 /// Separable Gaussian filter, edges clamped.
 pub(crate) fn gaussian_blur(c: &Canvas, sigma: f32) -> Canvas {
-    let r = (3.0 * sigma).ceil() as isize;
-    let kernel: Vec<f32> = (-r..=r).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
+    let r = (3.0 * sigma).ceil() as usize;
+    let kernel: Vec<f32> = (-(r as isize)..=r as isize).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
     let norm: f32 = kernel.iter().sum();
-    let (w, h) = (c.width as isize, c.height as isize);
-    #[derive(PartialEq)]
-    enum Axis {
-        Horizontal,
-        Vertical,
+    let (w, h) = (c.width, c.height);
+    if w == 0 || h == 0 {
+        return c.clone();
     }
-    let pass = |src: &[f32], axis: Axis| -> Vec<f32> {
-        let mut out = vec![0.0; src.len()];
-        for y in 0..h {
-            for x in 0..w {
-                let mut acc = 0.0;
-                for (k, kv) in kernel.iter().enumerate() {
-                    let o = k as isize - r;
-                    let (sx, sy) = if axis == Axis::Horizontal { ((x + o).clamp(0, w - 1), y) } else { (x, (y + o).clamp(0, h - 1)) };
-                    acc += kv * src[(sy * w + sx) as usize];
-                }
-                out[(y * w + x) as usize] = acc / norm;
+    // Edges are clamped: each row is copied once with `r` copies of its end values either
+    // side, so the taps need no bounds; the vertical pass adds whole rows, tap by tap, in the
+    // same order as the horizontal one (so each value sums its taps in kernel order).
+    let mut across = vec![0.0f32; w * h];
+    let mut padded = vec![0.0f32; w + 2 * r];
+    for (row, out) in c.data.chunks_exact(w).zip(across.chunks_exact_mut(w)) {
+        padded[..r].fill(row[0]);
+        padded[r..r + w].copy_from_slice(row);
+        padded[r + w..].fill(row[w - 1]);
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = kernel.iter().zip(&padded[x..x + 2 * r + 1]).fold(0.0, |acc, (k, v)| acc + k * v) / norm;
+        }
+    }
+    let mut data = vec![0.0f32; w * h];
+    let mut acc = vec![0.0f32; w];
+    for (y, out) in data.chunks_exact_mut(w).enumerate() {
+        acc.fill(0.0);
+        for (k, kv) in kernel.iter().enumerate() {
+            let sy = (y + k).saturating_sub(r).min(h - 1);
+            for (a, v) in acc.iter_mut().zip(&across[sy * w..(sy + 1) * w]) {
+                *a += kv * v;
             }
         }
-        out
-    };
-    let data = pass(&pass(&c.data, Axis::Horizontal), Axis::Vertical);
-    Canvas { width: c.width, height: c.height, data }
+        for (o, a) in out.iter_mut().zip(&acc) {
+            *o = a / norm;
+        }
+    }
+    Canvas { width: w, height: h, data }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_blur_is_the_clamped_two_dimensional_gaussian() {
+        let (w, h, sigma) = (13usize, 7usize, 1.3f32);
+        let c = Canvas { width: w, height: h, data: (0..w * h).map(|i| ((i * 37) % 11) as f32 / 10.0).collect() };
+        let blurred = gaussian_blur(&c, sigma);
+        let r = (3.0 * sigma).ceil() as isize;
+        let g = |d: isize| (-(d * d) as f32 / (2.0 * sigma * sigma)).exp();
+        let norm: f32 = (-r..=r).map(g).sum();
+        for y in 0..h as isize {
+            for x in 0..w as isize {
+                let mut want = 0.0f64;
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        let (sx, sy) = ((x + dx).clamp(0, w as isize - 1), (y + dy).clamp(0, h as isize - 1));
+                        want += (g(dx) * g(dy)) as f64 * c.data[(sy * w as isize + sx) as usize] as f64;
+                    }
+                }
+                want /= (norm * norm) as f64;
+                let got = blurred.data[(y * w as isize + x) as usize] as f64;
+                assert!((got - want).abs() < 1e-5, "({x}, {y}): {got} against {want}");
+            }
+        }
+    }
 }

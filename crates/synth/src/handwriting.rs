@@ -36,10 +36,16 @@ pub(crate) fn cut(points: &DMatrix<f64>, jpeg: Option<u8>, rng: &mut ChaCha8Rng)
     }
     let mut scene = Gray::new(side, side, 0.0);
     let (dx, dy) = (angle.cos() / side as f64, angle.sin() / side as f64);
+    let table = normal_table();
+    let mut bits = 0u64;
     for y in 0..side {
         for x in 0..side {
+            if (y * side + x) % 4 == 0 {
+                bits = rng.random::<u64>();
+            }
             let light = base + slope * (dx * x as f64 + dy * y as f64);
-            let n = noise * normal(rng);
+            let n = noise * table[(bits & 0xFFFF) as usize] as f64;
+            bits >>= 16;
             let v = light + contrast * strokes.data[y * side + x] as f64 + n;
             scene.set(x, y, v.clamp(0.0, 1.0) as f32);
         }
@@ -80,8 +86,51 @@ fn true_box(points: &DMatrix<f64>) -> locate::Found {
     locate::Found { bbox: [xs.min(), ys.min(), xs.max(), ys.max()], ink_pixels: 0, pieces: 1 }
 }
 
-/// A standard normal draw (Box–Muller).
-fn normal(rng: &mut ChaCha8Rng) -> f64 {
-    let (u1, u2) = (rng.random::<f64>().max(1e-300), rng.random::<f64>());
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+/// 65,536 standard normal values, made once per process: a scene's sensor noise picks one
+/// per pixel with 16 random bits (four pixels to a `u64` draw) rather than drawing each by
+/// Box–Muller, whose logarithm, square root and cosine per pixel were a third of a render's
+/// time. They are Box–Muller draws from a fixed stream, shifted and scaled to mean 0 and
+/// variance 1 exactly; an 8-bit image cannot tell them from fresh draws.
+pub(crate) fn normal_table() -> &'static [f32] {
+    static TABLE: std::sync::OnceLock<Vec<f32>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut rng = crate::sample::rng_for(0, 17, 0);
+        let draws: Vec<f64> = (0..1 << 16)
+            .map(|_| {
+                let (u1, u2) = (rng.random::<f64>().max(1e-300), rng.random::<f64>());
+                (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+            })
+            .collect();
+        let mean = draws.iter().sum::<f64>() / draws.len() as f64;
+        let sd = (draws.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / draws.len() as f64).sqrt();
+        draws.iter().map(|v| ((v - mean) / sd) as f32).collect()
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    /// The normal CDF by the erf series (an independent check of the table's shape).
+    fn normal_cdf(x: f64) -> f64 {
+        let z = x / std::f64::consts::SQRT_2;
+        let (mut term, mut sum) = (z, z);
+        for n in 1..200 {
+            term *= -z * z / n as f64;
+            sum += term / (2 * n + 1) as f64;
+        }
+        0.5 + sum / std::f64::consts::PI.sqrt()
+    }
+
+    #[test]
+    fn the_noise_table_is_a_standard_normal() {
+        let t = super::normal_table();
+        let n = t.len() as f64;
+        let mean = t.iter().map(|&v| v as f64).sum::<f64>() / n;
+        let var = t.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n;
+        assert!(mean.abs() < 1e-6 && (var - 1.0).abs() < 1e-5, "mean {mean}, variance {var}");
+        // Kolmogorov–Smirnov distance against Φ: 1.63 / √n = 0.0064 is the 1 % level for n = 65,536.
+        let mut sorted: Vec<f64> = t.iter().map(|&v| v as f64).collect();
+        sorted.sort_by(f64::total_cmp);
+        let ks = sorted.iter().enumerate().map(|(i, &v)| ((i as f64 + 0.5) / n - normal_cdf(v)).abs()).fold(0.0, f64::max);
+        assert!(ks < 0.0064, "KS distance {ks}");
+    }
 }

@@ -350,29 +350,28 @@ fn turns(points: &DMatrix<f64>, reach_px: f64) -> Vec<f64> {
 }
 
 /// Mean distance between `points` and their path-optimal AL-DMP at the same normalized arc
-/// length, px.
-fn fit_error(solver: &dmp::Solver, points: &DMatrix<f64>) -> Result<f64, Error> {
-    let clean = dmp::path::dedup_consecutive(points)?;
-    let (_, s) = dmp::path::arc_length_parameters(&clean);
-    let y = dmp::AlDmp::fit_path_optimal(solver, &clean)?.integrate(solver, &s)?.y;
-    Ok((0..clean.nrows()).map(|i| ((y[(i, 0)] - clean[(i, 0)]).powi(2) + (y[(i, 1)] - clean[(i, 1)]).powi(2)).sqrt()).sum::<f64>() / clean.nrows() as f64)
+/// length, px: both at the grid of `fits` (the points resampled there, and the fit's path).
+fn fit_error(fits: &dmp::GridFit, points: &DMatrix<f64>) -> Result<f64, Error> {
+    let (y, _) = fits.resample(points)?;
+    let path = fits.path(&fits.path_optimal(points)?)?;
+    Ok((0..y.nrows()).map(|i| (y.row(i) - path.row(i)).norm()).sum::<f64>() / y.nrows() as f64)
 }
 
 /// Indices where `points` (one stroke, equal steps) is split: none where one AL-DMP follows
 /// it within `tolerance_px`; otherwise at its sharpest turn (at least `min_turn_deg`, not
 /// within `min_gap_px` of an end), and each side again, as long as they need it.
-pub fn corners(solver: &dmp::Solver, points: &DMatrix<f64>, opts: &CornerOptions) -> Result<Vec<usize>, Error> {
+pub fn corners(fits: &dmp::GridFit, points: &DMatrix<f64>, opts: &CornerOptions) -> Result<Vec<usize>, Error> {
     let n = points.nrows();
-    if n < 3 || fit_error(solver, points)? <= opts.tolerance_px {
+    if n < 3 || fit_error(fits, points)? <= opts.tolerance_px {
         return Ok(Vec::new());
     }
     let (length, s) = dmp::path::arc_length_parameters(points);
     let t = turns(points, opts.reach_px);
     let allowed = |i: usize| s[i] * length >= opts.min_gap_px && (1.0 - s[i]) * length >= opts.min_gap_px && t[i] >= opts.min_turn_deg;
     let Some(best) = (0..n).filter(|&i| allowed(i)).max_by(|&a, &b| t[a].total_cmp(&t[b])) else { return Ok(Vec::new()) };
-    let mut out = corners(solver, &points.rows(0, best + 1).into_owned(), opts)?;
+    let mut out = corners(fits, &points.rows(0, best + 1).into_owned(), opts)?;
     out.push(best);
-    out.extend(corners(solver, &points.rows(best, n - best).into_owned(), opts)?.into_iter().map(|i| i + best));
+    out.extend(corners(fits, &points.rows(best, n - best).into_owned(), opts)?.into_iter().map(|i| i + best));
     Ok(out)
 }
 
@@ -543,6 +542,7 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         return Err(Error::Options(format!("the share of JPEG renders must lie in [0, 1], got {}", opts.jpeg)));
     }
     let solver = dmp::Solver::new(opts.dmp.clone())?;
+    let fits = dmp::GridFit::uniform(&solver, opts.resample_points)?;
     let (writers, digits) = digits_by_part(recordings, &opts.digits);
     // Render j of instance k is job i (instance order, then render order): the random stream
     // of job i draws its augmentation, ink and crop.
@@ -560,7 +560,7 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
         .par_iter()
         .map(|(d, _)| {
             let strokes = patch_strokes(d);
-            let c = strokes.iter().map(|s| corners(&solver, s, &opts.corners)).collect::<Result<Vec<_>, _>>()?;
+            let c = strokes.iter().map(|s| corners(&fits, s, &opts.corners)).collect::<Result<Vec<_>, _>>()?;
             Ok((strokes, c))
         })
         .collect::<Result<_, Error>>()?;
@@ -599,7 +599,7 @@ pub fn generate(recordings: &[Recording], opts: &PenGenOptions, progress: &(dyn 
             let path = crate::DigitPath { points: grid, corners: starts[1..].to_vec() };
             let digit = digits[k].0.label as u8;
             let drawn = crate::sample::Drawn { digit, path, image, offset: [0, 0], background: -1, sized: Vec::new(), pieces: Some(parts) };
-            let s = crate::sample::targets(&solver, opts.resample_points, drawn, &mut rng);
+            let s = crate::sample::targets(&solver, opts.resample_points, crate::sample::FitOn::Grid(&fits), drawn, &mut rng);
             progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
             s
         })

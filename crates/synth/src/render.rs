@@ -22,7 +22,7 @@ impl Canvas {
 /// s-MNIST's image: a pixel is 1 when its centre lies closer than `radius` to a path point.
 pub(crate) fn binary(points: &DMatrix<f64>, size: usize, radius: f64) -> Canvas {
     let mut c = Canvas::new(size, size);
-    stamp(points, radius, size, |x, y| c.data[y * size + x] = 1.0);
+    stamp(points, radius, size, |y, xs| c.data[y * size..][xs].fill(1.0));
     c
 }
 
@@ -31,37 +31,81 @@ pub(crate) fn binary(points: &DMatrix<f64>, size: usize, radius: f64) -> Canvas 
 pub(crate) fn grayscale(points: &DMatrix<f64>, size: usize, radius: f64) -> Canvas {
     const SUB: usize = 4;
     let fine = size * SUB;
-    let mut hits = vec![false; fine * fine];
-    let scaled = points * SUB as f64;
-    stamp(&scaled, radius * SUB as f64, fine, |x, y| hits[y * fine + x] = true);
+    let mut hits = vec![0u8; fine * fine];
+    let mut rows = (usize::MAX, 0);
+    stamp(&(points * SUB as f64), radius * SUB as f64, fine, |y, xs| {
+        hits[y * fine..][xs].fill(1);
+        rows = (rows.0.min(y / SUB), rows.1.max(y / SUB + 1));
+    });
     let mut c = Canvas::new(size, size);
-    for y in 0..fine {
-        for x in 0..fine {
-            if hits[y * fine + x] {
-                c.data[(y / SUB) * size + x / SUB] += 1.0 / (SUB * SUB) as f32;
+    let mut count = vec![0u8; size];
+    for y in rows.0..rows.1 {
+        count.fill(0);
+        for row in hits[y * SUB * fine..(y + 1) * SUB * fine].chunks_exact(fine) {
+            for (n, cell) in count.iter_mut().zip(row.chunks_exact(SUB)) {
+                *n += cell.iter().sum::<u8>();
             }
+        }
+        // k sub-samples of 16 make k/16, exactly (a power of two).
+        for (v, &n) in c.data[y * size..(y + 1) * size].iter_mut().zip(&count) {
+            *v = n as f32 / (SUB * SUB) as f32;
         }
     }
     c
 }
 
-/// Calls `hit` for every grid cell of a `size`² grid whose centre is within `radius` of a point.
-fn stamp(points: &DMatrix<f64>, radius: f64, size: usize, mut hit: impl FnMut(usize, usize)) {
+/// Calls `hit(y, xs)` with the cells `xs` of each row `y` of a `size`² grid whose centres
+/// lie within `radius` of a point (once per point and row; rows of different points overlap).
+///
+/// A row's cells within a disc are one run: its ends come from the square root and are then
+/// settled by the exact test `dx² + dy² < r²`, so the cells are those of testing each cell of
+/// the disc's box in turn, without the test per cell (the renders of a dataset spend most of
+/// their time here).
+fn stamp(points: &DMatrix<f64>, radius: f64, size: usize, mut hit: impl FnMut(usize, std::ops::Range<usize>)) {
+    if size == 0 {
+        return;
+    }
     let r2 = radius * radius;
     for i in 0..points.nrows() {
         let (px, py) = (points[(i, 0)], points[(i, 1)]);
+        let inside = |x: usize, dy2: f64| {
+            let dx = x as f64 + 0.5 - px;
+            dx * dx + dy2 < r2
+        };
         let x0 = (px - radius - 0.5).floor().max(0.0) as usize;
         let y0 = (py - radius - 0.5).floor().max(0.0) as usize;
-        let x1 = ((px + radius - 0.5).ceil().max(0.0) as usize).min(size.saturating_sub(1));
-        let y1 = ((py + radius - 0.5).ceil().max(0.0) as usize).min(size.saturating_sub(1));
+        let x1 = ((px + radius - 0.5).ceil().max(0.0) as usize).min(size - 1);
+        let y1 = ((py + radius - 0.5).ceil().max(0.0) as usize).min(size - 1);
         for y in y0..=y1 {
-            for x in x0..=x1 {
-                let (dx, dy) = (x as f64 + 0.5 - px, y as f64 + 0.5 - py);
-                let d2 = dx * dx + dy * dy;
-                if d2 < r2 {
-                    hit(x, y);
-                }
+            let dy = y as f64 + 0.5 - py;
+            let dy2 = dy * dy;
+            if dy2 >= r2 {
+                continue;
             }
+            let half = (r2 - dy2).sqrt();
+            // Guesses at the run's ends (right to within a cell: truncated, not rounded),
+            // clamped to the box, then moved to the exact boundary; a row whose chord passes
+            // between cell centres has no run.
+            let clamp = |v: f64| (v.max(x0 as f64).min(x1 as f64)) as usize;
+            let (guess_a, guess_b) = (clamp(px - half - 0.5), clamp(px + half - 0.5));
+            let mut a = guess_a;
+            while a > x0 && inside(a - 1, dy2) {
+                a -= 1;
+            }
+            while a <= guess_b + 1 && a <= x1 && !inside(a, dy2) {
+                a += 1;
+            }
+            if a > x1 || !inside(a, dy2) {
+                continue;
+            }
+            let mut b = guess_b.max(a);
+            while b < x1 && inside(b + 1, dy2) {
+                b += 1;
+            }
+            while b > a && !inside(b, dy2) {
+                b -= 1;
+            }
+            hit(y, a..b + 1);
         }
     }
 }
@@ -99,4 +143,64 @@ pub(crate) fn jpeg(values: &[f32], width: usize, height: usize, quality: u8) -> 
         .map_err(internal)?;
     let decoded = image::load_from_memory_with_format(&out, image::ImageFormat::Jpeg).map_err(internal)?.to_luma8();
     Ok(decoded.into_raw().into_iter().map(|v| v as f32 / 255.0).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// Every cell of the grid tested against every point: the definition `stamp` must meet.
+    fn brute_force(points: &DMatrix<f64>, radius: f64, size: usize) -> Vec<bool> {
+        let mut hits = vec![false; size * size];
+        for i in 0..points.nrows() {
+            for y in 0..size {
+                for x in 0..size {
+                    let (dx, dy) = (x as f64 + 0.5 - points[(i, 0)], y as f64 + 0.5 - points[(i, 1)]);
+                    hits[y * size + x] |= dx * dx + dy * dy < radius * radius;
+                }
+            }
+        }
+        hits
+    }
+
+    #[test]
+    fn the_stamps_runs_are_the_cells_within_the_radius() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for case in 0..300 {
+            let size = rng.random_range(1..30);
+            // Points off the grid too, radii down to a fraction of a cell, and centres and
+            // radii on half and whole cells, where a cell lies exactly on the circle.
+            let n = rng.random_range(1..6);
+            let on_grid = case % 3 == 0;
+            let coord = |rng: &mut rand_chacha::ChaCha8Rng| {
+                let v = rng.random_range(-5.0..size as f64 + 5.0);
+                if on_grid { (v * 2.0).round() / 2.0 } else { v }
+            };
+            let points = DMatrix::from_fn(n, 2, |_, _| coord(&mut rng));
+            let radius = if on_grid { rng.random_range(1..12) as f64 / 2.0 } else { rng.random_range(0.05..8.0) };
+            let mut hits = vec![false; size * size];
+            stamp(&points, radius, size, |y, xs| {
+                for x in xs {
+                    hits[y * size + x] = true;
+                }
+            });
+            assert_eq!(hits, brute_force(&points, radius, size), "case {case}: size {size}, radius {radius}, points {points}");
+        }
+    }
+
+    #[test]
+    fn grayscale_counts_the_sub_samples_within_the_radius() {
+        let points = DMatrix::from_row_slice(3, 2, &[3.2, 4.1, 5.0, 5.5, 9.7, 2.25]);
+        let (size, radius) = (12, 1.3);
+        let fine = brute_force(&(&points * 4.0), radius * 4.0, size * 4);
+        let c = grayscale(&points, size, radius);
+        for y in 0..size {
+            for x in 0..size {
+                let k = (0..16).filter(|&j| fine[(4 * y + j / 4) * size * 4 + 4 * x + j % 4]).count();
+                assert_eq!(c.data[y * size + x], k as f32 / 16.0, "pixel ({x}, {y})");
+            }
+        }
+        assert!(c.data.iter().any(|&v| v > 0.0 && v < 1.0) && c.data.contains(&1.0));
+    }
 }

@@ -88,7 +88,7 @@ pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool
         let (image, grid_points) = crate::handwriting::cut(&digit_path.points, None, &mut rng)?;
         digit_path.points = grid_points;
         let drawn = Drawn { digit, path: digit_path, image, offset: [0, 0], background: -1, sized: Vec::new(), pieces: None };
-        return targets(ctx.solver, ctx.resample_points, drawn, &mut rng);
+        return targets(ctx.solver, ctx.resample_points, FitOn::Points, drawn, &mut rng);
     }
     let points = &digit_path.points;
     let patch =
@@ -119,7 +119,7 @@ pub(crate) fn generate(ctx: &Context<'_>, index: usize, digit: u8, is_test: bool
         }
     }
 
-    targets(ctx.solver, ctx.resample_points, Drawn { digit, path: digit_path, image, offset, background, sized, pieces: None }, &mut rng)
+    targets(ctx.solver, ctx.resample_points, FitOn::Points, Drawn { digit, path: digit_path, image, offset, background, sized, pieces: None }, &mut rng)
 }
 
 /// A sample's images and path, before its targets.
@@ -135,8 +135,36 @@ pub(crate) struct Drawn {
     pub pieces: Option<Vec<DMatrix<f64>>>,
 }
 
+/// Where a sample's AL-DMP targets are fitted.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum FitOn<'a> {
+    /// The path's own points: eqs 16–20 and the path-optimal fit at each point's normalized
+    /// arc length, as the paper's datasets have them.
+    Points,
+    /// The path and each piece resampled at the grid of a [`dmp::GridFit`] prepared once
+    /// for the dataset (pen crops, whose every render has its own points): the uniform grid
+    /// of the resampled paths, on which training takes the path loss.
+    Grid(&'a dmp::GridFit),
+}
+
+impl FitOn<'_> {
+    fn paper(self, solver: &Solver, points: &DMatrix<f64>) -> Result<AlDmp, dmp::Error> {
+        match self {
+            FitOn::Points => AlDmp::fit(solver, points),
+            FitOn::Grid(g) => g.paper(points),
+        }
+    }
+
+    fn path_optimal(self, solver: &Solver, points: &DMatrix<f64>) -> Result<AlDmp, dmp::Error> {
+        match self {
+            FitOn::Points => AlDmp::fit_path_optimal(solver, &path::dedup_consecutive(points)?),
+            FitOn::Grid(g) => g.path_optimal(points),
+        }
+    }
+}
+
 /// Every target of a sample whose images are made: fits, schedules and resampled paths.
-pub(crate) fn targets(solver: &Solver, resample_points: usize, drawn: Drawn, rng: &mut ChaCha8Rng) -> Result<Sample, Error> {
+pub(crate) fn targets(solver: &Solver, resample_points: usize, fit_on: FitOn<'_>, drawn: Drawn, rng: &mut ChaCha8Rng) -> Result<Sample, Error> {
     let Drawn { digit, path: digit_path, image, offset, background, sized, pieces } = drawn;
     let points = &digit_path.points;
     let clean = path::dedup_consecutive(points)?;
@@ -152,10 +180,10 @@ pub(crate) fn targets(solver: &Solver, resample_points: usize, drawn: Drawn, rng
         path::interpolate_at(&clean, &s, &sv)
     };
     let (trajectory, trajectory_ts) = (along(&quintic), along(&warped));
-    let aldmp_fit = AlDmp::fit(solver, &clean)?.to_vec();
-    let aldmp_optimal = AlDmp::fit_path_optimal(solver, &clean)?.to_vec();
+    let aldmp_fit = fit_on.paper(solver, &clean)?.to_vec();
+    let aldmp_optimal = fit_on.path_optimal(solver, &clean)?.to_vec();
     let segment_aldmp_optimal = if let Some(pieces) = &pieces {
-        pieces.iter().map(|p| AlDmp::fit_path_optimal(solver, &path::dedup_consecutive(p)?).map(|a| a.to_vec())).collect::<Result<_, _>>()?
+        pieces.iter().map(|p| fit_on.path_optimal(solver, p).map(|a| a.to_vec())).collect::<Result<_, _>>()?
     } else if digit_path.corners.is_empty() {
         vec![aldmp_optimal.clone()]
     } else {

@@ -68,3 +68,44 @@ fn a_similar_primitive_traces_the_mapped_path() {
     }
     assert!(crate::util::random_aldmp(&mut rng, 2).similar(2.0, &[1.0]).is_err(), "an offset of the wrong dimension");
 }
+
+#[test]
+fn a_grid_fit_is_the_fit_on_points_spaced_at_its_grid() {
+    // Points of a circle arc at equal angles have equal chords, so their own normalized arc
+    // length is the uniform grid, and both fits of `GridFit` must be `AlDmp`'s on them (to the
+    // rounding the fit amplifies: parameters of thousands from points of tens of px).
+    let solver = solver();
+    let fits = dmp::GridFit::uniform(&solver, 120).unwrap();
+    let points = DMatrix::from_fn(120, 2, |i, c| {
+        let a = 0.3 + 4.0 * i as f64 / 119.0;
+        if c == 0 { 20.0 + 9.0 * a.cos() } else { 18.0 + 9.0 * a.sin() }
+    });
+    let close = |a: &AlDmp, b: &AlDmp| {
+        let (a, b) = (a.to_vec(), b.to_vec());
+        let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs() / (1.0 + y.abs())).fold(0.0, f64::max);
+        println!("worst relative difference {worst:e}");
+        worst <= 1e-5
+    };
+    assert!(close(&fits.path_optimal(&points).unwrap(), &AlDmp::fit_path_optimal(&solver, &points).unwrap()));
+    assert!(close(&fits.paper(&points).unwrap(), &AlDmp::fit(&solver, &points).unwrap()));
+}
+
+#[test]
+fn a_grid_fit_follows_smooth_curves_and_its_path_is_the_integrated_one() {
+    // The grid fit against the curve resampled at the grid (the bound as
+    // `both_fits_reproduce_smooth_curves`'s path-optimal one), and Φ p against RK4.
+    let solver = solver();
+    let fits = dmp::GridFit::uniform(&solver, 200).unwrap();
+    for (shape, bound) in [(Shape::Zero, 0.01), (Shape::Eight, 0.03), (Shape::Six, 0.01)] {
+        let points = shape.sample(0.2);
+        let fitted = fits.path_optimal(&points).unwrap();
+        let (y, length) = fits.resample(&points).unwrap();
+        let back = fits.path(&fitted).unwrap();
+        let mean = (0..y.nrows()).map(|i| (y.row(i) - back.row(i)).norm()).sum::<f64>() / y.nrows() as f64;
+        assert!(mean < bound, "{}: the fit strays {mean} px from the curve", shape.name());
+        assert!((length - path::arc_length_parameters(&points).0).abs() < 1e-9);
+        let direct = fitted.integrate(&solver, fits.grid()).unwrap().y;
+        assert!((direct - &back).abs().max() < 1e-6, "Φ p is the integrated path");
+    }
+    assert!(dmp::GridFit::uniform(&solver, 1).is_err());
+}

@@ -3,7 +3,7 @@
 
 use crate::util::temp_dir;
 use nalgebra::DMatrix;
-use synth::pen::{self, CornerOptions, Pieces, ProblemKind, Rendering, WriterPart, WriterSplit};
+use synth::pen::{self, CornerOptions, PenGenOptions, Pieces, ProblemKind, Rendering, WriterPart, WriterSplit};
 
 /// One instance's two lines: `strokes` of (x, y) in the unit square with y up, each point at
 /// pressure 0.5 and a pen-in-the-air point after each stroke; `label` the one-hot index.
@@ -112,6 +112,7 @@ fn fit_error(solver: &dmp::Solver, points: &DMatrix<f64>) -> f64 {
 #[test]
 fn strokes_are_split_only_at_corners_one_aldmp_cannot_follow() {
     let solver = dmp::Solver::new(dmp::Config::default()).unwrap();
+    let fits = dmp::GridFit::uniform(&solver, PenGenOptions::default().resample_points).unwrap();
     let opts = CornerOptions::default();
     let circle = dmp::path::points_from_rows(
         &(0..=300).map(|i| i as f64 / 300.0 * std::f64::consts::TAU).map(|a| [20.0 + 8.0 * a.cos(), 20.0 + 8.0 * a.sin()]).collect::<Vec<_>>(),
@@ -126,7 +127,7 @@ fn strokes_are_split_only_at_corners_one_aldmp_cannot_follow() {
         ("zig-zag", polyline(&zig)),
     ];
     for (name, shape) in &shapes {
-        let c = pen::corners(&solver, shape, &opts).unwrap();
+        let c = pen::corners(&fits, shape, &opts).unwrap();
         let whole = fit_error(&solver, shape);
         // Whole where one AL-DMP follows within the tolerance, split where it does not.
         assert_eq!(c.is_empty(), whole <= opts.tolerance_px, "{name}: fit error {whole:.3}, splits {c:?}");
@@ -148,7 +149,7 @@ fn strokes_are_split_only_at_corners_one_aldmp_cannot_follow() {
             assert!(worst <= opts.tolerance_px, "{name}: every piece is followed within the tolerance ({worst:.3}; the whole {whole:.3})");
         }
     }
-    assert!(!pen::corners(&solver, &shapes[4].1, &opts).unwrap().is_empty(), "the zig-zag is split");
+    assert!(!pen::corners(&fits, &shapes[4].1, &opts).unwrap().is_empty(), "the zig-zag is split");
 }
 
 #[test]
