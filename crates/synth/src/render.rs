@@ -30,42 +30,70 @@ pub(crate) fn binary(points: &DMatrix<f64>, size: usize, radius: f64) -> Canvas 
 /// sub-samples closer than `radius` to a path point.
 pub(crate) fn grayscale(points: &DMatrix<f64>, size: usize, radius: f64) -> Canvas {
     const SUB: usize = 4;
+    // The sub-sample grid is one buffer per thread, all zeros between calls (only the rows a
+    // call touched are cleared again): a fresh zeroed grid per render came from new pages,
+    // whose faults and clearing were a sixth of making a pen dataset.
+    thread_local! {
+        static HITS: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
     let fine = size * SUB;
-    let mut hits = vec![0u8; fine * fine];
-    let mut rows = (usize::MAX, 0);
-    stamp(&(points * SUB as f64), radius * SUB as f64, fine, |y, xs| {
-        hits[y * fine..][xs].fill(1);
-        rows = (rows.0.min(y / SUB), rows.1.max(y / SUB + 1));
-    });
-    let mut c = Canvas::new(size, size);
-    let mut count = vec![0u8; size];
-    for y in rows.0..rows.1 {
-        count.fill(0);
-        for row in hits[y * SUB * fine..(y + 1) * SUB * fine].chunks_exact(fine) {
-            for (n, cell) in count.iter_mut().zip(row.chunks_exact(SUB)) {
-                *n += cell.iter().sum::<u8>();
+    HITS.with_borrow_mut(|buffer| {
+        if buffer.len() < fine * fine {
+            buffer.resize(fine * fine, 0);
+        }
+        let hits = &mut buffer[..fine * fine];
+        let mut rows = (usize::MAX, 0);
+        stamp(&(points * SUB as f64), radius * SUB as f64, fine, |y, xs| {
+            hits[y * fine..][xs].fill(1);
+            rows = (rows.0.min(y / SUB), rows.1.max(y / SUB + 1));
+        });
+        let mut c = Canvas::new(size, size);
+        let mut count = vec![0u8; size];
+        for y in rows.0..rows.1 {
+            count.fill(0);
+            let band = &mut hits[y * SUB * fine..(y + 1) * SUB * fine];
+            for row in band.chunks_exact(fine) {
+                for (n, cell) in count.iter_mut().zip(row.chunks_exact(SUB)) {
+                    *n += cell.iter().sum::<u8>();
+                }
+            }
+            band.fill(0);
+            // k sub-samples of 16 make k/16, exactly (a power of two).
+            for (v, &n) in c.data[y * size..(y + 1) * size].iter_mut().zip(&count) {
+                *v = n as f32 / (SUB * SUB) as f32;
             }
         }
-        // k sub-samples of 16 make k/16, exactly (a power of two).
-        for (v, &n) in c.data[y * size..(y + 1) * size].iter_mut().zip(&count) {
-            *v = n as f32 / (SUB * SUB) as f32;
-        }
-    }
-    c
+        c
+    })
 }
 
 /// Calls `hit(y, xs)` with the cells `xs` of each row `y` of a `size`² grid whose centres
-/// lie within `radius` of a point (once per point and row; rows of different points overlap).
+/// lie within `radius` of a point: runs of cells, each run once, runs of one row apart.
 ///
 /// A row's cells within a disc are one run: its ends come from the square root and are then
 /// settled by the exact test `dx² + dy² < r²`, so the cells are those of testing each cell of
 /// the disc's box in turn, without the test per cell (the renders of a dataset spend most of
-/// their time here).
+/// their time here). The points of a path lie much closer together than the radius, so each
+/// row's run from one point mostly overlaps the previous point's: runs are merged per row as
+/// they come and handed on when the next one on that row no longer touches them.
 fn stamp(points: &DMatrix<f64>, radius: f64, size: usize, mut hit: impl FnMut(usize, std::ops::Range<usize>)) {
     if size == 0 {
         return;
     }
     let r2 = radius * radius;
+    // Each row's run not yet handed on (first > last: none).
+    let mut pending = vec![(1usize, 0usize); size];
+    let mut add = |y: usize, a: usize, b: usize| {
+        let p = &mut pending[y];
+        if p.0 > p.1 {
+            *p = (a, b);
+        } else if a <= p.1 + 1 && p.0 <= b + 1 {
+            *p = (p.0.min(a), p.1.max(b));
+        } else {
+            hit(y, p.0..p.1 + 1);
+            *p = (a, b);
+        }
+    };
     for i in 0..points.nrows() {
         let (px, py) = (points[(i, 0)], points[(i, 1)]);
         let inside = |x: usize, dy2: f64| {
@@ -105,6 +133,11 @@ fn stamp(points: &DMatrix<f64>, radius: f64, size: usize, mut hit: impl FnMut(us
             while b > a && !inside(b, dy2) {
                 b -= 1;
             }
+            add(y, a, b);
+        }
+    }
+    for (y, &(a, b)) in pending.iter().enumerate() {
+        if a <= b {
             hit(y, a..b + 1);
         }
     }
@@ -182,6 +215,7 @@ mod tests {
             let mut hits = vec![false; size * size];
             stamp(&points, radius, size, |y, xs| {
                 for x in xs {
+                    assert!(!hits[y * size + x], "case {case}: cell ({x}, {y}) in two runs");
                     hits[y * size + x] = true;
                 }
             });
@@ -194,6 +228,9 @@ mod tests {
         let points = DMatrix::from_row_slice(3, 2, &[3.2, 4.1, 5.0, 5.5, 9.7, 2.25]);
         let (size, radius) = (12, 1.3);
         let fine = brute_force(&(&points * 4.0), radius * 4.0, size * 4);
+        // A larger render first, on this thread's buffer: none of it may be left over.
+        let other = grayscale(&DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 20.0, 15.0]), 30, 3.0);
+        assert!(other.data.iter().filter(|&&v| v > 0.0).count() > 20);
         let c = grayscale(&points, size, radius);
         for y in 0..size {
             for x in 0..size {

@@ -54,8 +54,8 @@ pub fn run(out: &Path) -> anyhow::Result<()> {
     if pen.is_dir() {
         let recordings = experiments::pen::read(pen)?;
         let opts =
-            synth::pen::PenGenOptions { renders_train: 8, blend: synth::pen::BlendOptions { fraction: 0.5, ..Default::default() }, ..Default::default() };
-        let name = "pen: the default model's data, all ten digits, 8 renders of each training instance (half of them blends), 40 px crops with their targets";
+            synth::pen::PenGenOptions { renders_train: 48, blend: synth::pen::BlendOptions { fraction: 0.5, ..Default::default() }, ..Default::default() };
+        let name = "pen: the default model's data (`gen-data --dataset pen --digits 0,…,9 --renders 48 --blend 0.5`, models/vimednet-pen/README.md), 40 px crops with their targets";
         rows.push(best_of_three(name, &|| Ok(synth::pen::generate(&recordings, &opts, &|_| {})?))?);
     } else {
         eprintln!("note: {} is not here; the pen dataset is skipped", pen.display());
