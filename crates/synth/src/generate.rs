@@ -39,7 +39,7 @@ le!(f32, Dtype::F32);
 le!(f64, Dtype::F64);
 
 fn tensor<T: Le>(values: impl IntoIterator<Item = T>, shape: Vec<usize>) -> Tensor {
-    let mut bytes = Vec::new();
+    let mut bytes = Vec::with_capacity(shape.iter().product::<usize>() * size_of::<T>());
     for v in values {
         v.put(&mut bytes);
     }
@@ -263,26 +263,26 @@ pub(crate) fn describe(arrays: &BTreeMap<Array, Tensor>) -> BTreeMap<String, Arr
 /// The arrays of the schema from generated samples (`split_of`: 0 train, 1 validation, 2
 /// test; images `image_size`² px, `m` resampled points, `t` time samples), with the
 /// variable-size test images of `sizes` where they were drawn.
-pub(crate) fn assemble(
-    samples: &[Sample],
-    split_of: &[u8],
-    splits: &Splits,
+pub(crate) fn assemble<'a>(
+    samples: &'a [Sample],
+    split_of: &'a [u8],
+    splits: &'a Splits,
     image_size: usize,
-    sizes: &[usize],
+    sizes: &'a [usize],
     m: usize,
     t: usize,
 ) -> BTreeMap<Array, Tensor> {
     let n = samples.len();
-    let mut arrays = BTreeMap::new();
-    let mut put = |a: Array, t: Tensor| {
-        debug_assert_eq!(t.dtype, a.elem().dtype(), "{a:?}");
-        arrays.insert(a, t);
-    };
-    put(Array::Digit, tensor(samples.iter().map(|s| s.digit), vec![n]));
-    put(Array::Split, tensor(split_of.iter().copied(), vec![n]));
-    put(Array::Images, tensor(samples.iter().flat_map(|s| s.image.iter().copied()), vec![n, image_size, image_size]));
-    put(Array::Offsets, tensor(samples.iter().flat_map(|s| s.offset), vec![n, 2]));
-    put(Array::BackgroundId, tensor(samples.iter().map(|s| s.background), vec![n]));
+    // Each array is its own job, the jobs in parallel (the arrays of a large pen dataset are
+    // hundreds of MB, and a single thread writing them all was a seventh of making it).
+    type Job<'a> = (Array, Box<dyn Fn() -> Tensor + Send + Sync + 'a>);
+    let mut jobs: Vec<Job<'a>> = Vec::new();
+    let mut put = |a: Array, make: Box<dyn Fn() -> Tensor + Send + Sync + 'a>| jobs.push((a, make));
+    put(Array::Digit, Box::new(move || tensor(samples.iter().map(|s| s.digit), vec![n])));
+    put(Array::Split, Box::new(move || tensor(split_of.iter().copied(), vec![n])));
+    put(Array::Images, Box::new(move || tensor(samples.iter().flat_map(|s| s.image.iter().copied()), vec![n, image_size, image_size])));
+    put(Array::Offsets, Box::new(move || tensor(samples.iter().flat_map(|s| s.offset), vec![n, 2])));
+    put(Array::BackgroundId, Box::new(move || tensor(samples.iter().map(|s| s.background), vec![n])));
     let offsets_of = |lens: Vec<usize>| {
         let mut acc = vec![0i64];
         for l in lens {
@@ -292,36 +292,44 @@ pub(crate) fn assemble(
     };
     let path_offsets = offsets_of(samples.iter().map(|s| s.path.points.nrows()).collect());
     let total = *path_offsets.last().unwrap() as usize;
-    put(Array::PathPoints, tensor(samples.iter().flat_map(|s| rows_f32(&s.path.points)), vec![total, 2]));
-    put(Array::PathOffsets, tensor(path_offsets, vec![n + 1]));
+    put(Array::PathPoints, Box::new(move || tensor(samples.iter().flat_map(|s| rows_f32(&s.path.points)), vec![total, 2])));
+    put(Array::PathOffsets, Box::new(move || tensor(path_offsets.iter().copied(), vec![n + 1])));
     let corners: Vec<i64> = samples.iter().flat_map(|s| s.path.corners.iter().map(|&c| c as i64)).collect();
-    put(Array::CornerOffsets, tensor(offsets_of(samples.iter().map(|s| s.path.corners.len()).collect()), vec![n + 1]));
-    put(Array::CornerIndices, tensor(corners.iter().copied(), vec![corners.len()]));
-    put(Array::PathsResampled, tensor(samples.iter().flat_map(|s| rows_f32(&s.resampled)), vec![n, m, 2]));
-    put(Array::Trajectories, tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory)), vec![n, t, 2]));
-    put(Array::TrajectoriesTs, tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory_ts)), vec![n, t, 2]));
-    put(Array::TsA, tensor(samples.iter().map(|s| s.ts_a), vec![n]));
+    let corner_offsets = offsets_of(samples.iter().map(|s| s.path.corners.len()).collect());
+    put(Array::CornerOffsets, Box::new(move || tensor(corner_offsets.iter().copied(), vec![n + 1])));
+    put(Array::CornerIndices, Box::new(move || tensor(corners.iter().copied(), vec![corners.len()])));
+    put(Array::PathsResampled, Box::new(move || tensor(samples.iter().flat_map(|s| rows_f32(&s.resampled)), vec![n, m, 2])));
+    put(Array::Trajectories, Box::new(move || tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory)), vec![n, t, 2])));
+    put(Array::TrajectoriesTs, Box::new(move || tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory_ts)), vec![n, t, 2])));
+    put(Array::TsA, Box::new(move || tensor(samples.iter().map(|s| s.ts_a), vec![n])));
     let p_al = samples[0].aldmp_fit.len();
     let p_t = samples[0].dmp_fit.len();
-    put(Array::AldmpFit, tensor(samples.iter().flat_map(|s| s.aldmp_fit.iter().copied()), vec![n, p_al]));
-    put(Array::AldmpOptimal, tensor(samples.iter().flat_map(|s| s.aldmp_optimal.iter().copied()), vec![n, p_al]));
+    put(Array::AldmpFit, Box::new(move || tensor(samples.iter().flat_map(|s| s.aldmp_fit.iter().copied()), vec![n, p_al])));
+    put(Array::AldmpOptimal, Box::new(move || tensor(samples.iter().flat_map(|s| s.aldmp_optimal.iter().copied()), vec![n, p_al])));
     let segments = offsets_of(samples.iter().map(|s| s.segment_aldmp_optimal.len()).collect());
     let g = *segments.last().unwrap() as usize;
-    put(Array::SegmentAldmpOptimal, tensor(samples.iter().flat_map(|s| s.segment_aldmp_optimal.iter().flatten().copied()), vec![g, p_al]));
-    put(Array::SegmentOffsets, tensor(segments, vec![n + 1]));
-    put(Array::DmpFit, tensor(samples.iter().flat_map(|s| s.dmp_fit.iter().copied()), vec![n, p_t]));
-    put(Array::DmpFitTs, tensor(samples.iter().flat_map(|s| s.dmp_fit_ts.iter().copied()), vec![n, p_t]));
+    put(Array::SegmentAldmpOptimal, Box::new(move || tensor(samples.iter().flat_map(|s| s.segment_aldmp_optimal.iter().flatten().copied()), vec![g, p_al])));
+    put(Array::SegmentOffsets, Box::new(move || tensor(segments.iter().copied(), vec![n + 1])));
+    put(Array::DmpFit, Box::new(move || tensor(samples.iter().flat_map(|s| s.dmp_fit.iter().copied()), vec![n, p_t])));
+    put(Array::DmpFitTs, Box::new(move || tensor(samples.iter().flat_map(|s| s.dmp_fit_ts.iter().copied()), vec![n, p_t])));
     if !sizes.is_empty() {
         let test = &splits.test;
-        put(Array::SizedIndex, tensor(test.iter().map(|&i| i as i64), vec![test.len()]));
+        put(Array::SizedIndex, Box::new(move || tensor(test.iter().map(|&i| i as i64), vec![test.len()])));
         for (k, &size) in sizes.iter().enumerate() {
-            let images = test.iter().flat_map(|&i| samples[i].sized[k].1.iter().copied());
-            put(Array::SizedImages(size), tensor(images, vec![test.len(), size, size]));
-            put(Array::SizedOffsets(size), tensor(test.iter().flat_map(|&i| samples[i].sized[k].2), vec![test.len(), 2]));
+            put(
+                Array::SizedImages(size),
+                Box::new(move || tensor(test.iter().flat_map(|&i| samples[i].sized[k].1.iter().copied()), vec![test.len(), size, size])),
+            );
+            put(Array::SizedOffsets(size), Box::new(move || tensor(test.iter().flat_map(|&i| samples[i].sized[k].2), vec![test.len(), 2])));
         }
     }
-
-    arrays
+    jobs.into_par_iter()
+        .map(|(a, make)| {
+            let t = make();
+            debug_assert_eq!(t.dtype, a.elem().dtype(), "{a:?}");
+            (a, t)
+        })
+        .collect()
 }
 
 fn rows_f32(m: &nalgebra::DMatrix<f64>) -> impl Iterator<Item = f32> + '_ {
