@@ -42,24 +42,27 @@ pub(crate) fn grayscale(points: &DMatrix<f64>, size: usize, radius: f64) -> Canv
             buffer.resize(fine * fine, 0);
         }
         let hits = &mut buffer[..fine * fine];
-        let mut rows = (usize::MAX, 0);
+        // The coarse rows and columns the runs touched.
+        let (mut rows, mut cols) = ((usize::MAX, 0), (usize::MAX, 0));
         stamp(&(points * SUB as f64), radius * SUB as f64, fine, |y, xs| {
-            hits[y * fine..][xs].fill(1);
             rows = (rows.0.min(y / SUB), rows.1.max(y / SUB + 1));
+            cols = (cols.0.min(xs.start / SUB), cols.1.max((xs.end - 1) / SUB + 1));
+            hits[y * fine..][xs].fill(1);
         });
         let mut c = Canvas::new(size, size);
         let mut count = vec![0u8; size];
         for y in rows.0..rows.1 {
+            let count = &mut count[cols.0..cols.1];
             count.fill(0);
-            let band = &mut hits[y * SUB * fine..(y + 1) * SUB * fine];
-            for row in band.chunks_exact(fine) {
+            for sub in 0..SUB {
+                let row = &mut hits[(y * SUB + sub) * fine..][cols.0 * SUB..cols.1 * SUB];
                 for (n, cell) in count.iter_mut().zip(row.chunks_exact(SUB)) {
                     *n += cell.iter().sum::<u8>();
                 }
+                row.fill(0);
             }
-            band.fill(0);
             // k sub-samples of 16 make k/16, exactly (a power of two).
-            for (v, &n) in c.data[y * size..(y + 1) * size].iter_mut().zip(&count) {
+            for (v, &n) in c.data[y * size..][cols.0..cols.1].iter_mut().zip(count.iter()) {
                 *v = n as f32 / (SUB * SUB) as f32;
             }
         }
