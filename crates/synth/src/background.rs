@@ -191,8 +191,8 @@ pub(crate) fn photo_crop(photo: &Photo, size: usize, rng: &mut impl Rng) -> Canv
     c
 }
 
-/// Separable Gaussian filter, edges clamped.
-pub(crate) fn gaussian_blur(c: &Canvas, sigma: f32) -> Canvas {
+/// Separable Gaussian filter of `sigma` px, edges clamped.
+pub fn gaussian_blur(c: &Canvas, sigma: f32) -> Canvas {
     let r = (3.0 * sigma).ceil() as usize;
     let kernel: Vec<f32> = (-(r as isize)..=r as isize).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
     let norm: f32 = kernel.iter().sum();
@@ -230,31 +230,3 @@ pub(crate) fn gaussian_blur(c: &Canvas, sigma: f32) -> Canvas {
     Canvas { width: w, height: h, data }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_blur_is_the_clamped_two_dimensional_gaussian() {
-        let (w, h, sigma) = (13usize, 7usize, 1.3f32);
-        let c = Canvas { width: w, height: h, data: (0..w * h).map(|i| ((i * 37) % 11) as f32 / 10.0).collect() };
-        let blurred = gaussian_blur(&c, sigma);
-        let r = (3.0 * sigma).ceil() as isize;
-        let g = |d: isize| (-(d * d) as f32 / (2.0 * sigma * sigma)).exp();
-        let norm: f32 = (-r..=r).map(g).sum();
-        for y in 0..h as isize {
-            for x in 0..w as isize {
-                let mut want = 0.0f64;
-                for dy in -r..=r {
-                    for dx in -r..=r {
-                        let (sx, sy) = ((x + dx).clamp(0, w as isize - 1), (y + dy).clamp(0, h as isize - 1));
-                        want += (g(dx) * g(dy)) as f64 * c.data[(sy * w as isize + sx) as usize] as f64;
-                    }
-                }
-                want /= (norm * norm) as f64;
-                let got = blurred.data[(y * w as isize + x) as usize] as f64;
-                assert!((got - want).abs() < 1e-5, "({x}, {y}): {got} against {want}");
-            }
-        }
-    }
-}

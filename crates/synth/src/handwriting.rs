@@ -95,7 +95,7 @@ fn true_box(points: &DMatrix<f64>) -> locate::Found {
 /// Box–Muller, whose logarithm, square root and cosine per pixel were a third of a render's
 /// time. They are Box–Muller draws from a fixed stream, shifted and scaled to mean 0 and
 /// variance 1 exactly; an 8-bit image cannot tell them from fresh draws.
-pub(crate) fn normal_table() -> &'static [f32] {
+pub fn normal_table() -> &'static [f32] {
     static TABLE: std::sync::OnceLock<Vec<f32>> = std::sync::OnceLock::new();
     TABLE.get_or_init(|| {
         let mut rng = crate::sample::rng_for(0, 17, 0);
@@ -111,30 +111,3 @@ pub(crate) fn normal_table() -> &'static [f32] {
     })
 }
 
-#[cfg(test)]
-mod tests {
-    /// The normal CDF by the erf series (an independent check of the table's shape).
-    fn normal_cdf(x: f64) -> f64 {
-        let z = x / std::f64::consts::SQRT_2;
-        let (mut term, mut sum) = (z, z);
-        for n in 1..200 {
-            term *= -z * z / n as f64;
-            sum += term / (2 * n + 1) as f64;
-        }
-        0.5 + sum / std::f64::consts::PI.sqrt()
-    }
-
-    #[test]
-    fn the_noise_table_is_a_standard_normal() {
-        let t = super::normal_table();
-        let n = t.len() as f64;
-        let mean = t.iter().map(|&v| v as f64).sum::<f64>() / n;
-        let var = t.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n;
-        assert!(mean.abs() < 1e-6 && (var - 1.0).abs() < 1e-5, "mean {mean}, variance {var}");
-        // Kolmogorov–Smirnov distance against Φ: 1.63 / √n = 0.0064 is the 1 % level for n = 65,536.
-        let mut sorted: Vec<f64> = t.iter().map(|&v| v as f64).collect();
-        sorted.sort_by(f64::total_cmp);
-        let ks = sorted.iter().enumerate().map(|(i, &v)| ((i as f64 + 0.5) / n - normal_cdf(v)).abs()).fold(0.0, f64::max);
-        assert!(ks < 0.0064, "KS distance {ks}");
-    }
-}

@@ -41,7 +41,7 @@ pub mod numbers;
 mod pchip;
 pub mod pen;
 mod preview;
-mod render;
+pub mod render;
 mod sample;
 mod scene;
 pub mod schema;

@@ -1,26 +1,32 @@
 //! Rasterizing paths: the binary disc stamp of s-MNIST, the antialiased grayscale stroke,
-//! and compositing a digit patch onto a background.
+//! and compositing a digit patch onto a background; the Gaussian blur of the photos' ink
+//! (`gaussian_blur`).
 
 use nalgebra::DMatrix;
 
+pub use crate::background::gaussian_blur;
 use crate::Composite;
 
 /// A single-channel image, row-major, `width × height` values in [0, 1].
 #[derive(Clone, Debug, PartialEq)]
-pub(crate) struct Canvas {
+pub struct Canvas {
+    /// Columns.
     pub width: usize,
+    /// Rows.
     pub height: usize,
+    /// Values, row after row.
     pub data: Vec<f32>,
 }
 
 impl Canvas {
+    /// A black canvas.
     pub fn new(width: usize, height: usize) -> Canvas {
         Canvas { width, height, data: vec![0.0; width * height] }
     }
 }
 
 /// s-MNIST's image: a pixel is 1 when its centre lies closer than `radius` to a path point.
-pub(crate) fn binary(points: &DMatrix<f64>, size: usize, radius: f64) -> Canvas {
+pub fn binary(points: &DMatrix<f64>, size: usize, radius: f64) -> Canvas {
     let mut c = Canvas::new(size, size);
     stamp(points, radius, size, |y, xs| c.data[y * size..][xs].fill(1.0));
     c
@@ -28,7 +34,7 @@ pub(crate) fn binary(points: &DMatrix<f64>, size: usize, radius: f64) -> Canvas 
 
 /// Antialiased stroke of `radius`: each pixel's value is the fraction of its 4×4
 /// sub-samples closer than `radius` to a path point.
-pub(crate) fn grayscale(points: &DMatrix<f64>, size: usize, radius: f64) -> Canvas {
+pub fn grayscale(points: &DMatrix<f64>, size: usize, radius: f64) -> Canvas {
     const SUB: usize = 4;
     // The sub-sample grid is one buffer per thread, all zeros between calls (only the rows a
     // call touched are cleared again): a fresh zeroed grid per render came from new pages,
@@ -181,65 +187,3 @@ pub(crate) fn jpeg(values: &[f32], width: usize, height: usize, quality: u8) -> 
     Ok(decoded.into_raw().into_iter().map(|v| v as f32 / 255.0).collect())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::{RngExt, SeedableRng};
-
-    /// Every cell of the grid tested against every point: the definition `stamp` must meet.
-    fn brute_force(points: &DMatrix<f64>, radius: f64, size: usize) -> Vec<bool> {
-        let mut hits = vec![false; size * size];
-        for i in 0..points.nrows() {
-            for y in 0..size {
-                for x in 0..size {
-                    let (dx, dy) = (x as f64 + 0.5 - points[(i, 0)], y as f64 + 0.5 - points[(i, 1)]);
-                    hits[y * size + x] |= dx * dx + dy * dy < radius * radius;
-                }
-            }
-        }
-        hits
-    }
-
-    #[test]
-    fn the_stamps_runs_are_the_cells_within_the_radius() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        for case in 0..300 {
-            let size = rng.random_range(1..30);
-            // Points off the grid too, radii down to a fraction of a cell, and centres and
-            // radii on half and whole cells, where a cell lies exactly on the circle.
-            let n = rng.random_range(1..6);
-            let on_grid = case % 3 == 0;
-            let coord = |rng: &mut rand_chacha::ChaCha8Rng| {
-                let v = rng.random_range(-5.0..size as f64 + 5.0);
-                if on_grid { (v * 2.0).round() / 2.0 } else { v }
-            };
-            let points = DMatrix::from_fn(n, 2, |_, _| coord(&mut rng));
-            let radius = if on_grid { rng.random_range(1..12) as f64 / 2.0 } else { rng.random_range(0.05..8.0) };
-            let mut hits = vec![false; size * size];
-            stamp(&points, radius, size, |y, xs| {
-                for x in xs {
-                    hits[y * size + x] = true;
-                }
-            });
-            assert_eq!(hits, brute_force(&points, radius, size), "case {case}: size {size}, radius {radius}, points {points}");
-        }
-    }
-
-    #[test]
-    fn grayscale_counts_the_sub_samples_within_the_radius() {
-        let points = DMatrix::from_row_slice(3, 2, &[3.2, 4.1, 5.0, 5.5, 9.7, 2.25]);
-        let (size, radius) = (12, 1.3);
-        let fine = brute_force(&(&points * 4.0), radius * 4.0, size * 4);
-        // A larger render first, on this thread's buffer: none of it may be left over.
-        let other = grayscale(&DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 20.0, 15.0]), 30, 3.0);
-        assert!(other.data.iter().filter(|&&v| v > 0.0).count() > 20);
-        let c = grayscale(&points, size, radius);
-        for y in 0..size {
-            for x in 0..size {
-                let k = (0..16).filter(|&j| fine[(4 * y + j / 4) * size * 4 + 4 * x + j % 4]).count();
-                assert_eq!(c.data[y * size + x], k as f32 / 16.0, "pixel ({x}, {y})");
-            }
-        }
-        assert!(c.data.iter().any(|&v| v > 0.0 && v < 1.0) && c.data.contains(&1.0));
-    }
-}

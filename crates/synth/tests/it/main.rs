@@ -4,6 +4,7 @@
 mod latent;
 mod numbers;
 mod pen;
+mod render;
 mod streams;
 mod util;
 
