@@ -229,4 +229,3 @@ pub fn gaussian_blur(c: &Canvas, sigma: f32) -> Canvas {
     }
     Canvas { width: w, height: h, data }
 }
-

@@ -110,4 +110,3 @@ pub fn normal_table() -> &'static [f32] {
         draws.iter().map(|v| ((v - mean) / sd) as f32).collect()
     })
 }
-

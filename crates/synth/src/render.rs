@@ -4,8 +4,8 @@
 
 use nalgebra::DMatrix;
 
-pub use crate::background::gaussian_blur;
 use crate::Composite;
+pub use crate::background::gaussian_blur;
 
 /// A single-channel image, row-major, `width × height` values in [0, 1].
 #[derive(Clone, Debug, PartialEq)]
@@ -186,4 +186,3 @@ pub(crate) fn jpeg(values: &[f32], width: usize, height: usize, quality: u8) -> 
     let decoded = image::load_from_memory_with_format(&out, image::ImageFormat::Jpeg).map_err(internal)?.to_luma8();
     Ok(decoded.into_raw().into_iter().map(|v| v as f32 / 255.0).collect())
 }
-
