@@ -290,17 +290,17 @@ pub(crate) fn assemble<'a>(
         }
         acc
     };
-    let path_offsets = offsets_of(samples.iter().map(|s| s.path.points.nrows()).collect());
+    let path_offsets = offsets_of(samples.iter().map(|s| s.path_points.len() / 2).collect());
     let total = *path_offsets.last().unwrap() as usize;
-    put(Array::PathPoints, Box::new(move || tensor(samples.iter().flat_map(|s| rows_f32(&s.path.points)), vec![total, 2])));
+    put(Array::PathPoints, Box::new(move || tensor(samples.iter().flat_map(|s| s.path_points.iter().copied()), vec![total, 2])));
     put(Array::PathOffsets, Box::new(move || tensor(path_offsets.iter().copied(), vec![n + 1])));
-    let corners: Vec<i64> = samples.iter().flat_map(|s| s.path.corners.iter().map(|&c| c as i64)).collect();
-    let corner_offsets = offsets_of(samples.iter().map(|s| s.path.corners.len()).collect());
+    let corners: Vec<i64> = samples.iter().flat_map(|s| s.corners.iter().map(|&c| c as i64)).collect();
+    let corner_offsets = offsets_of(samples.iter().map(|s| s.corners.len()).collect());
     put(Array::CornerOffsets, Box::new(move || tensor(corner_offsets.iter().copied(), vec![n + 1])));
     put(Array::CornerIndices, Box::new(move || tensor(corners.iter().copied(), vec![corners.len()])));
-    put(Array::PathsResampled, Box::new(move || tensor(samples.iter().flat_map(|s| rows_f32(&s.resampled)), vec![n, m, 2])));
-    put(Array::Trajectories, Box::new(move || tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory)), vec![n, t, 2])));
-    put(Array::TrajectoriesTs, Box::new(move || tensor(samples.iter().flat_map(|s| rows_f32(&s.trajectory_ts)), vec![n, t, 2])));
+    put(Array::PathsResampled, Box::new(move || tensor(samples.iter().flat_map(|s| s.resampled.iter().copied()), vec![n, m, 2])));
+    put(Array::Trajectories, Box::new(move || tensor(samples.iter().flat_map(|s| s.trajectory.iter().copied()), vec![n, t, 2])));
+    put(Array::TrajectoriesTs, Box::new(move || tensor(samples.iter().flat_map(|s| s.trajectory_ts.iter().copied()), vec![n, t, 2])));
     put(Array::TsA, Box::new(move || tensor(samples.iter().map(|s| s.ts_a), vec![n])));
     let p_al = samples[0].aldmp_fit.len();
     let p_t = samples[0].dmp_fit.len();
@@ -330,8 +330,4 @@ pub(crate) fn assemble<'a>(
             (a, t)
         })
         .collect()
-}
-
-fn rows_f32(m: &nalgebra::DMatrix<f64>) -> impl Iterator<Item = f32> + '_ {
-    (0..m.nrows()).flat_map(move |i| (0..m.ncols()).map(move |j| m[(i, j)] as f32))
 }

@@ -12,18 +12,26 @@ use crate::render::{self, Canvas};
 use crate::{Composite, DatasetKind, Error};
 
 /// Everything generated for one sample.
+///
+/// The point arrays are kept as the f32 rows the dataset stores (x, y, x, y, …), converted
+/// once the targets are fitted: a large dataset holds every sample until its arrays are built,
+/// and the f64 matrices were twice the memory, and the fresh pages' zeroing a fifth of making
+/// a pen dataset.
 #[derive(Clone, Debug)]
 pub(crate) struct Sample {
     pub digit: u8,
-    pub path: DigitPath,
+    /// The path's points (patch or crop pixels), f32 rows.
+    pub path_points: Vec<f32>,
+    /// Indices of the path's corners.
+    pub corners: Vec<usize>,
     pub image: Vec<u8>,
     pub offset: [i32; 2],
     pub background: i32,
     /// (size, image, offset) for the variable-size test sets.
     pub sized: Vec<(usize, Vec<u8>, [i32; 2])>,
-    pub resampled: DMatrix<f64>,
-    pub trajectory: DMatrix<f64>,
-    pub trajectory_ts: DMatrix<f64>,
+    pub resampled: Vec<f32>,
+    pub trajectory: Vec<f32>,
+    pub trajectory_ts: Vec<f32>,
     pub ts_a: f64,
     pub aldmp_fit: Vec<f64>,
     pub aldmp_optimal: Vec<f64>,
@@ -195,16 +203,18 @@ pub(crate) fn targets(solver: &Solver, resample_points: usize, fit_on: FitOn<'_>
     };
     let dmp_fit = TimeDmp::fit(solver, &trajectory)?.to_vec();
     let dmp_fit_ts = TimeDmp::fit(solver, &trajectory_ts)?.to_vec();
+    let rows = |m: &DMatrix<f64>| -> Vec<f32> { (0..m.nrows()).flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)] as f32)).collect() };
     Ok(Sample {
         digit,
-        path: digit_path,
+        path_points: rows(&digit_path.points),
+        corners: digit_path.corners,
         image,
         offset,
         background,
         sized,
-        resampled,
-        trajectory,
-        trajectory_ts,
+        resampled: rows(&resampled),
+        trajectory: rows(&trajectory),
+        trajectory_ts: rows(&trajectory_ts),
         ts_a,
         aldmp_fit,
         aldmp_optimal,
