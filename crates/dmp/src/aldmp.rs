@@ -222,8 +222,15 @@ impl GridFit {
     /// [`AlDmp::fit_path_optimal`] with the path's points replaced by its resampling at the
     /// grid: the parameters that minimize the path loss on the grid.
     pub fn path_optimal(&self, points: &DMatrix<f64>) -> Result<AlDmp, Error> {
-        let (y, _) = self.resample(points)?;
-        let per_dim = self.optimal.solve(&y)?;
+        self.path_optimal_resampled(&self.resample(points)?.0)
+    }
+
+    /// [`GridFit::path_optimal`] of a path already resampled at the grid ([`GridFit::resample`]).
+    pub fn path_optimal_resampled(&self, y: &DMatrix<f64>) -> Result<AlDmp, Error> {
+        if y.nrows() != self.grid.len() {
+            return Err(Error::DimensionMismatch { expected: self.grid.len(), found: y.nrows() });
+        }
+        let per_dim = self.optimal.solve(y)?;
         let layout = Layout { kind: Kind::ArcLength, dim: y.ncols(), n_basis: self.solver.config().n_basis };
         AlDmp::from_vec(&layout.flatten(&per_dim), layout.dim, layout.n_basis)
     }
@@ -232,18 +239,22 @@ impl GridFit {
     /// normalized arc length and the path's own length as L.
     pub fn paper(&self, points: &DMatrix<f64>) -> Result<AlDmp, Error> {
         let (y, length) = self.resample(points)?;
-        fit_eq20(&self.solver, &y, length, &self.grid, &self.regressors)
+        self.paper_resampled(&y, length)
+    }
+
+    /// [`GridFit::paper`] of a path already resampled at the grid, `length` long.
+    pub fn paper_resampled(&self, y: &DMatrix<f64>, length: f64) -> Result<AlDmp, Error> {
+        if y.nrows() != self.grid.len() {
+            return Err(Error::DimensionMismatch { expected: self.grid.len(), found: y.nrows() });
+        }
+        fit_eq20(&self.solver, y, length, &self.grid, &self.regressors)
     }
 
     /// A primitive's path on the grid (`Φ p`, one row a grid point).
     pub fn path(&self, primitive: &AlDmp) -> Result<DMatrix<f64>, Error> {
         check_shape(&self.solver, primitive.weights.nrows(), primitive.dim(), &[&primitive.start_velocity, &primitive.goal])?;
-        let per_dim = DMatrix::from_fn(self.phi.per_dimension().ncols(), primitive.dim(), |c, l| match c {
-            0 => primitive.start[l],
-            1 => primitive.start_velocity[l],
-            2 => primitive.goal[l],
-            k => primitive.weights[(k - 3, l)],
-        });
+        let (layout, p) = (primitive.layout(), primitive.to_vec());
+        let per_dim = DMatrix::from_fn(self.phi.per_dimension().ncols(), layout.dim, |c, l| p[layout.flat_index(c, l)]);
         Ok(self.phi.per_dimension() * per_dim)
     }
 }

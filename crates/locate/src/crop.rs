@@ -35,7 +35,16 @@ impl Crop {
     /// contrast stretched, the median (its background) to 0 and the 99th percentile (its ink)
     /// to 1 ([`Gray::stretch`]). `synth`'s training crops and `nets::trace` both call this.
     pub fn grid(&self, img: &Gray, n: usize) -> Gray {
-        self.grid_over(img, n, img.median())
+        self.grid_over(img, n, self.outside(img))
+    }
+
+    /// The value parts outside `img` take: its median, computed only for a crop that
+    /// reaches beyond the image (every sample of a crop within it lies inside, so none reads
+    /// it, and a selection over the whole image is saved).
+    fn outside(&self, img: &Gray) -> f32 {
+        let within =
+            self.origin[0] >= 0.0 && self.origin[1] >= 0.0 && self.origin[0] + self.side <= img.width as f64 && self.origin[1] + self.side <= img.height as f64;
+        if within { 0.0 } else { img.median() }
     }
 
     /// [`Crop::grid`] with the value of parts outside the image given (`img.median()`, computed
@@ -62,7 +71,7 @@ impl Crop {
     /// of bilinear samples over its area (enough of them to cover every input pixel when
     /// shrinking). Parts outside the image take the image's median (its background).
     pub fn sample(&self, img: &Gray, n: usize) -> Gray {
-        self.sample_over(img, n, img.median())
+        self.sample_over(img, n, self.outside(img))
     }
 
     /// [`Crop::sample`] with the value of parts outside the image given.

@@ -275,9 +275,9 @@ pub(crate) fn assemble<'a>(
     let n = samples.len();
     // Each array is its own job, the jobs in parallel (the arrays of a large pen dataset are
     // hundreds of MB, and a single thread writing them all was a seventh of making it).
-    type Job<'a> = (Array, Box<dyn Fn() -> Tensor + Send + Sync + 'a>);
-    let mut jobs: Vec<Job<'a>> = Vec::new();
-    let mut put = |a: Array, make: Box<dyn Fn() -> Tensor + Send + Sync + 'a>| jobs.push((a, make));
+    type Make<'a> = Box<dyn Fn() -> Tensor + Send + Sync + 'a>;
+    let mut jobs: Vec<(Array, Make<'a>)> = Vec::new();
+    let mut put = |a: Array, make: Make<'a>| jobs.push((a, make));
     put(Array::Digit, Box::new(move || tensor(samples.iter().map(|s| s.digit), vec![n])));
     put(Array::Split, Box::new(move || tensor(split_of.iter().copied(), vec![n])));
     put(Array::Images, Box::new(move || tensor(samples.iter().flat_map(|s| s.image.iter().copied()), vec![n, image_size, image_size])));

@@ -70,11 +70,7 @@ pub(crate) fn cut(points: &DMatrix<f64>, jpeg: Option<u8>, rng: &mut ChaCha8Rng)
     let centre =
         [exact.origin[0] + exact.side / 2.0 + uniform(-0.08, 0.08) * exact.side, exact.origin[1] + exact.side / 2.0 + uniform(-0.08, 0.08) * exact.side];
     let crop = Crop { origin: [centre[0] - side / 2.0, centre[1] - side / 2.0], side };
-    // The scene's median stands in beyond its edges; a crop within the scene reads none, so
-    // it is only computed for one that is not (the same image either way, and a selection
-    // over the whole scene less).
-    let within = crop.origin.iter().all(|&o| o >= 0.0 && o + crop.side <= scene.width as f64);
-    let grid = crop.grid_over(&scene, PATCH, if within { 0.0 } else { scene.median() });
+    let grid = crop.grid(&scene, PATCH);
     let image = render::to_u8(&Canvas { width: PATCH, height: PATCH, data: grid.data }, 255);
     let mut out = scene_points.clone();
     for i in 0..out.nrows() {

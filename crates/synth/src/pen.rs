@@ -353,7 +353,7 @@ fn turns(points: &DMatrix<f64>, reach_px: f64) -> Vec<f64> {
 /// length, px: both at the grid of `fits` (the points resampled there, and the fit's path).
 fn fit_error(fits: &dmp::GridFit, points: &DMatrix<f64>) -> Result<f64, Error> {
     let (y, _) = fits.resample(points)?;
-    let path = fits.path(&fits.path_optimal(points)?)?;
+    let path = fits.path(&fits.path_optimal_resampled(&y)?)?;
     Ok((0..y.nrows()).map(|i| (y.row(i) - path.row(i)).norm()).sum::<f64>() / y.nrows() as f64)
 }
 

@@ -156,16 +156,21 @@ pub(crate) enum FitOn<'a> {
 }
 
 impl FitOn<'_> {
-    fn paper(self, solver: &Solver, points: &DMatrix<f64>) -> Result<AlDmp, dmp::Error> {
+    /// A whole path's two fits: eqs 16–20 and the path-optimal one (on the grid, from one
+    /// resampling).
+    fn both(self, solver: &Solver, points: &DMatrix<f64>) -> Result<(AlDmp, AlDmp), dmp::Error> {
         match self {
-            FitOn::Points => AlDmp::fit(solver, points),
-            FitOn::Grid(g) => g.paper(points),
+            FitOn::Points => Ok((AlDmp::fit(solver, points)?, self.path_optimal(solver, points)?)),
+            FitOn::Grid(g) => {
+                let (y, length) = g.resample(points)?;
+                Ok((g.paper_resampled(&y, length)?, g.path_optimal_resampled(&y)?))
+            }
         }
     }
 
     fn path_optimal(self, solver: &Solver, points: &DMatrix<f64>) -> Result<AlDmp, dmp::Error> {
         match self {
-            FitOn::Points => AlDmp::fit_path_optimal(solver, &path::dedup_consecutive(points)?),
+            FitOn::Points => AlDmp::fit_path_optimal(solver, points),
             FitOn::Grid(g) => g.path_optimal(points),
         }
     }
@@ -188,8 +193,8 @@ pub(crate) fn targets(solver: &Solver, resample_points: usize, fit_on: FitOn<'_>
         path::interpolate_at(&clean, &s, &sv)
     };
     let (trajectory, trajectory_ts) = (along(&quintic), along(&warped));
-    let aldmp_fit = fit_on.paper(solver, &clean)?.to_vec();
-    let aldmp_optimal = fit_on.path_optimal(solver, &clean)?.to_vec();
+    let (aldmp_fit, aldmp_optimal) = fit_on.both(solver, &clean)?;
+    let (aldmp_fit, aldmp_optimal) = (aldmp_fit.to_vec(), aldmp_optimal.to_vec());
     let segment_aldmp_optimal = if let Some(pieces) = &pieces {
         pieces.iter().map(|p| fit_on.path_optimal(solver, p).map(|a| a.to_vec())).collect::<Result<_, _>>()?
     } else if digit_path.corners.is_empty() {

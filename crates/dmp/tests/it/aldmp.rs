@@ -108,4 +108,6 @@ fn a_grid_fit_follows_smooth_curves_and_its_path_is_the_integrated_one() {
         assert!((direct - &back).abs().max() < 1e-6, "Φ p is the integrated path");
     }
     assert!(dmp::GridFit::uniform(&solver, 1).is_err());
+    let off_grid = Shape::Zero.sample(0.2);
+    assert!(fits.path_optimal_resampled(&off_grid).is_err() && fits.paper_resampled(&off_grid, 1.0).is_err(), "a path not on the grid");
 }
