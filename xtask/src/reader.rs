@@ -27,6 +27,10 @@ pub struct Args {
     /// With --numbers: photos drawn.
     #[arg(long, default_value_t = 1500)]
     pub photos: usize,
+    /// Bend each training crop afresh every epoch by an elastic warp moving the corners of a
+    /// 4 × 4 lattice up to this many pixels (`synth::warp::Warp`); 0 reads them as they are.
+    #[arg(long, default_value_t = synth::warp::Warp::default().amplitude_px)]
+    pub warp: f64,
     /// Where reader.{json,md} go.
     #[arg(long, default_value = "docs/results")]
     pub results: PathBuf,
@@ -40,6 +44,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         seed: args.seed,
         numbers: args.numbers.clone(),
         photos: args.photos,
+        warp: (args.warp > 0.0).then_some(synth::warp::Warp { amplitude_px: args.warp, ..synth::warp::Warp::default() }),
         results: args.results.clone(),
     })
 }

@@ -30,6 +30,8 @@ pub struct Options {
     pub numbers: Option<PathBuf>,
     /// With --numbers: photos drawn.
     pub photos: usize,
+    /// The warp of the training crops, if any (`nets::VerifierTraining::warp`).
+    pub warp: Option<synth::warp::Warp>,
     /// Where reader.{json,md} go.
     pub results: PathBuf,
 }
@@ -85,7 +87,7 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
         None => format!("{} ({} crops)", args.dataset.display(), m.kind.name()),
     };
     eprintln!("{} training crops, {} held out", train.len(), held.len());
-    let training = ReaderTraining { epochs: args.epochs, seed: args.seed, ..ReaderTraining::default() };
+    let training = ReaderTraining { epochs: args.epochs, seed: args.seed, warp: args.warp, ..ReaderTraining::default() };
     let reader = Reader::train(&train, &held, training.clone(), source, &mut |e, loss| eprintln!("epoch {:>3}: loss {loss:.4}", e + 1))?;
     let validation = reader.doc().validation.clone().context("no held-out crops (the dataset's validation split is empty)")?;
     eprintln!("held out: {:.2} % read right", 100.0 * validation.accuracy);
@@ -93,12 +95,13 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     model.reader = Some(reader);
     let results = Results {
         command: format!(
-            "cargo xtask reader --model {} --dataset {} --epochs {} --seed {}{}",
+            "cargo xtask reader --model {} --dataset {} --epochs {} --seed {}{}{}",
             args.model.display(),
             args.dataset.display(),
             args.epochs,
             args.seed,
-            args.numbers.as_ref().map_or(String::new(), |d| format!(" --numbers {} --photos {}", d.display(), args.photos))
+            args.numbers.as_ref().map_or(String::new(), |d| format!(" --numbers {} --photos {}", d.display(), args.photos)),
+            args.warp.map_or(String::new(), |w| format!(" --warp {}", w.amplitude_px))
         ),
         machine: crate::machine(),
         dataset: args.dataset.display().to_string(),

@@ -7,8 +7,10 @@ use candle_core::{Device, Tensor, Var};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
+use synth::warp::Warp;
 
 use crate::layers::Layer;
 use crate::model::Stack;
@@ -53,6 +55,24 @@ impl<L: Copy> Crops<L> {
         let g2 = self.grid * self.grid;
         let data: Vec<f32> = rows.iter().flat_map(|&r| self.images[r * g2..(r + 1) * g2].iter().copied()).collect();
         Ok(Tensor::from_vec(data, (rows.len(), 1, self.grid, self.grid), device)?)
+    }
+}
+
+impl<L: Copy + Sync> Crops<L> {
+    /// [`Crops::tensor`] with each crop bent by `warp`: the `i`th row by the field of stream
+    /// `stream + i` of `seed`, so a batch is the same whatever the threads.
+    fn warped_tensor(&self, rows: &[usize], warp: &Warp, seed: u64, stream: u64) -> Result<Tensor, Error> {
+        let (g, g2) = (self.grid, self.grid * self.grid);
+        let bent: Vec<Vec<f32>> = rows
+            .par_iter()
+            .enumerate()
+            .map(|(i, &r)| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(stream + i as u64);
+                warp.apply(&self.images[r * g2..(r + 1) * g2], g, &mut rng)
+            })
+            .collect();
+        Ok(Tensor::from_vec(bent.concat(), (rows.len(), 1, g, g), &Device::Cpu)?)
     }
 }
 
@@ -117,15 +137,18 @@ impl Classifier {
         all.chunks(512).map(|rows| self.forward(&crops.tensor(rows, &Device::Cpu)?).map(|z| z.detach())).collect()
     }
 
-    /// Trains on `train`: `loss(output, rows)` is a batch's mean loss; `observe` hears each
-    /// epoch's mean.
-    pub fn fit<L: Copy>(
+    /// Trains on `train` (each crop bent afresh every epoch where `training.warp` says so):
+    /// `loss(output, rows)` is a batch's mean loss; `observe` hears each epoch's mean.
+    pub fn fit<L: Copy + Sync>(
         &mut self,
         train: &Crops<L>,
         training: &VerifierTraining,
         loss: impl Fn(&Tensor, &[usize]) -> Result<Tensor, Error>,
         observe: &mut dyn FnMut(usize, f64),
     ) -> Result<(), Error> {
+        if let Some(w) = &training.warp {
+            w.check().map_err(Error::Config)?;
+        }
         let vars: Vec<Var> = self.stack.params().iter().map(|(_, v)| v.clone()).collect();
         let mut adam = Adam::new(vars, AdamConfig { lr: training.lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 })?;
         let mut rng = ChaCha8Rng::seed_from_u64(training.seed);
@@ -139,7 +162,11 @@ impl Classifier {
             for (s, rows) in order.chunks(batch).enumerate() {
                 let step = epoch * steps_per_epoch + s;
                 adam.set_lr(training.lr * 0.5 * (1.0 + (std::f64::consts::PI * step as f64 / total as f64).cos()));
-                let z = self.forward(&train.tensor(rows, &Device::Cpu)?)?;
+                let crops = match &training.warp {
+                    Some(w) => train.warped_tensor(rows, w, training.seed, (step * batch) as u64)?,
+                    None => train.tensor(rows, &Device::Cpu)?,
+                };
+                let z = self.forward(&crops)?;
                 let batch_loss = loss(&z, rows)?;
                 sum += batch_loss.to_scalar::<f32>()? as f64 * rows.len() as f64;
                 adam.step(&batch_loss.backward()?)?;
@@ -147,5 +174,47 @@ impl Classifier {
             observe(epoch, sum / train.len() as f64);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::RngExt;
+
+    use super::*;
+
+    /// A warped batch is each crop read through its own stream's field (`Warp::apply` on that
+    /// stream, done here one crop at a time), whatever the threads, and held-out reading is
+    /// untouched.
+    #[test]
+    fn a_warped_batch_is_each_crops_own_stream_whatever_the_threads() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut crops = Crops::<u8> { grid: 20, ..Crops::default() };
+        for k in 0..9u8 {
+            let image: Vec<f32> = (0..400).map(|_| rng.random::<f32>()).collect();
+            crops.push_checked(&image, k, "test").unwrap();
+        }
+        let warp = Warp { amplitude_px: 2.0, cells: 3 };
+        let rows = [4, 0, 7, 7, 2];
+        let (seed, stream) = (17, 1_000);
+        let want: Vec<f32> = rows
+            .iter()
+            .enumerate()
+            .flat_map(|(i, &r)| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(stream + i as u64);
+                warp.apply(&crops.images[r * 400..(r + 1) * 400], 20, &mut rng)
+            })
+            .collect();
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let got = pool.install(|| crops.warped_tensor(&rows, &warp, seed, stream)).unwrap();
+            assert_eq!(got.dims(), &[5, 1, 20, 20]);
+            assert_eq!(got.flatten_all().unwrap().to_vec1::<f32>().unwrap(), want, "{threads} threads");
+        }
+        // The two copies of crop 7 got different fields; the plain batch is the crops as they are.
+        assert_ne!(want[1200..1600], want[1600..2000]);
+        let plain = crops.tensor(&rows, &Device::Cpu).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert_eq!(plain[..400], crops.images[1600..2000]);
     }
 }

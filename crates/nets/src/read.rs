@@ -231,7 +231,7 @@ mod tests {
             set
         };
         let (train, held) = (make(600, &mut rng), make(200, &mut rng));
-        let training = ReaderTraining { epochs: 6, batch: 32, lr: 3e-3, seed: 1 };
+        let training = ReaderTraining { epochs: 6, batch: 32, lr: 3e-3, seed: 1, warp: None };
         let fresh = Reader::new(grid, training.clone(), "toy".into(), &Device::Cpu).unwrap();
         let rows: Vec<usize> = (0..held.len()).collect();
         let before: Vec<u8> = fresh.read(&held.tensor(&rows, &Device::Cpu).unwrap()).unwrap().iter().map(|l| l.digit).collect();

@@ -30,13 +30,17 @@ pub struct VerifierTraining {
     pub batch: usize,
     /// Adam's learning rate (cosine decay to zero over the epochs).
     pub lr: f64,
-    /// Seed of the initial weights and of the example order.
+    /// Seed of the initial weights, of the example order and of the warps.
     pub seed: u64,
+    /// Each training crop bent by a fresh elastic warp every epoch, or read as it is (`None`;
+    /// the verifier's setting). Held-out crops are never warped.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warp: Option<synth::warp::Warp>,
 }
 
 impl Default for VerifierTraining {
     fn default() -> Self {
-        VerifierTraining { epochs: 12, batch: 64, lr: 2e-3, seed: 1 }
+        VerifierTraining { epochs: 12, batch: 64, lr: 2e-3, seed: 1, warp: None }
     }
 }
 

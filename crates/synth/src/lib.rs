@@ -9,7 +9,8 @@
 //! parameters fitted with `dmp` (`sample.rs`) — and the dataset folder format
 //! (`manifest.json`, `data.safetensors` with the arrays of [`schema::Array`], `preview.png`). Beyond the paper it
 //! draws the `handwriting` crops that models for real photos train on (`handwriting.rs`) and
-//! test scenes with a known answer (`scene.rs`: a digit at a known place and size).
+//! test scenes with a known answer (`scene.rs`: a digit at a known place and size), and bends
+//! the digit reader's training crops (`warp.rs`).
 //!
 //! It does not own DMP math (`dmp`), schedules (`robot`), networks or metrics. Generation is
 //! deterministic: every sample draws from its own RNG stream keyed by (seed, index), so the
@@ -45,6 +46,7 @@ pub mod render;
 mod sample;
 mod scene;
 pub mod schema;
+pub mod warp;
 
 use std::path::PathBuf;
 

@@ -59,7 +59,7 @@ fn examples(range: std::ops::Range<u64>) -> Examples {
 fn a_tiny_verifier_learns_rings_from_lines_and_its_file_is_exact() {
     let (train, held) = (examples(0..300), examples(1000..1150));
     let mut losses = Vec::new();
-    let training = VerifierTraining { epochs: 8, batch: 32, lr: 3e-3, seed: 2 };
+    let training = VerifierTraining { epochs: 8, batch: 32, lr: 3e-3, seed: 2, warp: None };
     let v = Verifier::train(&train, &held, training, &mut |_, l| losses.push(l)).unwrap();
     let s = v.doc().validation.clone().unwrap();
     assert!(losses[losses.len() - 1] < 0.3 * losses[0], "{losses:?}");

@@ -7,6 +7,7 @@ mod pen;
 mod render;
 mod streams;
 mod util;
+mod warp;
 
 use dmp::{AlDmp, Config, Solver, path};
 use synth::{BackgroundSource, Dataset, DatasetKind, Error, GenOptions, IfExists};
