@@ -195,6 +195,32 @@ impl Geometry {
         })
     }
 
+    /// One sample's `y = x ⋆ w + b` in bands of output rows on the calling thread, each band's
+    /// unfolding about half [`SAMPLE_BYTES`] in `cols` and its wide output in `out` (grown as needed):
+    /// where the batch gives every thread samples of large images. Unfolding a 680 px photo
+    /// whole took 46 MB for VIMEDNet's first layer and 113 MB for its second, per thread, so
+    /// the GEMM read its operand from memory; the output is the same bits either way (the
+    /// product's sums run over the same `C·K²` terms in the same order).
+    fn forward_banded(&self, xp: &[f32], w: &[f32], bias: &[f32], y: &mut [f32], cols: &mut Vec<f32>, out: &mut Vec<f32>) -> Result<()> {
+        let (ckk, wp, wo) = (self.ckk(), self.padded().1, self.wo);
+        let rows = (SAMPLE_BYTES / 2 / (ckk * wp * size_of::<f32>()).max(1)).clamp(1, self.ho);
+        cols.resize(ckk * rows * wp, 0.0);
+        out.resize(self.o * rows * wp, 0.0);
+        for r0 in (0..self.ho).step_by(rows) {
+            let nr = rows.min(self.ho - r0);
+            let nw = nr * wp;
+            self.im2col_wide(xp, (r0, nr), cols);
+            let (a, b) = (Mat::row_major(self.o, ckk), Mat::row_major(ckk, nw));
+            matmul(&mut out[..self.o * nw], Mat::row_major(self.o, nw), w, a, cols, b, Output::Replace, Threads::One)?;
+            for ((plane, src), &b) in y.chunks_exact_mut(self.out_len()).zip(out.chunks_exact(nw)).zip(bias) {
+                for (d, s) in plane[r0 * wo..(r0 + nr) * wo].chunks_exact_mut(wo).zip(src.chunks_exact(wp)) {
+                    d.iter_mut().zip(&s[..wo]).for_each(|(d, v)| *d = v + b);
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// `(O, Ho, Wp)` → `(O, Ho, Wo)`, the wrapped columns dropped, `bias` added.
     fn narrow(&self, wide: &[f32], bias: &[f32], y: &mut [f32]) {
         let wp = self.padded().1;
@@ -231,6 +257,12 @@ impl Geometry {
 /// Bytes of one band's unfolding that [`Geometry::forward_by_bands`] aims at: well inside a
 /// core's L2 cache, so the GEMM reads it from there.
 const BAND_BYTES: usize = 512 * 1024;
+
+/// The most bytes one sample's whole unfolding may take in [`forward`] before it is unfolded in
+/// bands of about half as much ([`Geometry::forward_banded`]): a share of the last-level cache.
+/// Bands of [`BAND_BYTES`] there cost CIMEDNet's training at 80 px (a 5.5 MB unfolding) about
+/// an eighth of its speed, its GEMMs then too narrow; at this size it trains as before.
+const SAMPLE_BYTES: usize = 8 * 1024 * 1024;
 
 /// Output rows per band for an unfolding of `bytes_per_row` per output row: about
 /// [`BAND_BYTES`], and at least four bands per thread so that uneven bands even out.
@@ -299,9 +331,13 @@ pub(crate) fn forward(g: &Geometry, x: &[f32], w: &[f32], bias: &[f32], y: &mut 
     let g = *g;
     let (ckk, n, nw) = (g.ckk(), g.out_len(), g.wide_len());
     // Per worker: the padded input, the wide im2col matrix and the wide output.
-    let scratch = || (Vec::new(), vec![0f32; ckk * nw], vec![0f32; g.o * nw]);
+    let whole = ckk * nw * size_of::<f32>() <= SAMPLE_BYTES;
+    let scratch = || if whole { (Vec::new(), vec![0f32; ckk * nw], vec![0f32; g.o * nw]) } else { (Vec::new(), Vec::new(), Vec::new()) };
     let sample = |(pad, cols, wide): &mut (Vec<f32>, Vec<f32>, Vec<f32>), (i, yb): (usize, &mut [f32]), threads: Threads| -> Result<()> {
         let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad);
+        if !whole {
+            return g.forward_banded(xp, w, bias, yb, cols, wide);
+        }
         g.im2col_wide(xp, (0, g.ho), cols);
         matmul(wide, Mat::row_major(g.o, nw), w, Mat::row_major(g.o, ckk), cols, Mat::row_major(ckk, nw), Output::Replace, threads)?;
         g.narrow(wide, bias, yb);

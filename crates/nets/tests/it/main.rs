@@ -36,6 +36,22 @@ fn custom_convolution_matches_candle_forward_and_backward() {
             assert!(max_diff(a, b) < 1e-3, "pad {pad} k {k}: gradient differs by {}", max_diff(a, b));
         }
     }
+    // Samples of large images with a thread each are unfolded in bands too (one sample's
+    // unfolding here is 750 × 3,416 values, 10.2 MB; on two threads): each sample's output is
+    // the same bits as that sample alone, read in bands of rows on every thread, and as
+    // candle's convolution.
+    let (b, c, o, hw) = (3, 30, 6, 60);
+    let x = noise((b, c, hw, hw + 1), -1.0, 1.0, 11).unwrap();
+    let w = noise((o, c, 5, 5), -1.0, 1.0, 12).unwrap();
+    let bias = noise(o, -1.0, 1.0, 13).unwrap();
+    let batch = nets::conv2d(&x, &w, &bias, 0).unwrap();
+    let reference = x.conv2d(&w, 0, 1, 1, 1).unwrap().broadcast_add(&bias.reshape((1, o, 1, 1)).unwrap()).unwrap();
+    assert!(max_diff(&batch, &reference) < 1e-4);
+    for i in 0..b {
+        let alone = nets::conv2d(&x.narrow(0, i, 1).unwrap(), &w, &bias, 0).unwrap();
+        let mine = batch.narrow(0, i, 1).unwrap();
+        assert_eq!(mine.flatten_all().unwrap().to_vec1::<f32>().unwrap(), alone.flatten_all().unwrap().to_vec1::<f32>().unwrap(), "sample {i}");
+    }
     // An input that is data, not a variable, gets no gradient (and costs none).
     let w = Var::from_tensor(&noise((2, 1, 3, 3), -1.0, 1.0, 5).unwrap()).unwrap();
     let image = noise((2, 1, 6, 6), -1.0, 1.0, 6).unwrap();
