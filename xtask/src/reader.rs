@@ -28,8 +28,9 @@ pub struct Args {
     #[arg(long, default_value_t = 1500)]
     pub photos: usize,
     /// Bend each training crop afresh every epoch by an elastic warp moving the corners of a
-    /// 4 × 4 lattice up to this many pixels (`synth::warp::Warp`); 0 reads them as they are.
-    #[arg(long, default_value_t = synth::warp::Warp::default().amplitude_px)]
+    /// 4 × 4 lattice up to this many pixels (`synth::warp::Warp`, 4 its default); 0, the
+    /// shipped reader's recipe, reads them as they are (docs/nets.md "Every digit").
+    #[arg(long, default_value_t = 0.0)]
     pub warp: f64,
     /// Where reader.{json,md} go.
     #[arg(long, default_value = "docs/results")]

@@ -76,6 +76,11 @@ impl<L: Copy + Sync> Crops<L> {
     }
 }
 
+/// The first ChaCha stream of the training seed that the warps draw from ([`Classifier::fit`]:
+/// the crop at place `i` of step `t` takes stream `WARP_STREAMS + t · batch + i`), far from
+/// stream 0, which orders the examples, so no warp shares the order's draws.
+const WARP_STREAMS: u64 = 1 << 32;
+
 /// A layer stack reading `grid × grid` crops; `what` ("verifier", "reader") names it in
 /// errors and its parameters (`{what}.{i}.weight`).
 pub(crate) struct Classifier {
@@ -163,7 +168,7 @@ impl Classifier {
                 let step = epoch * steps_per_epoch + s;
                 adam.set_lr(training.lr * 0.5 * (1.0 + (std::f64::consts::PI * step as f64 / total as f64).cos()));
                 let crops = match &training.warp {
-                    Some(w) => train.warped_tensor(rows, w, training.seed, (step * batch) as u64)?,
+                    Some(w) => train.warped_tensor(rows, w, training.seed, WARP_STREAMS + (step * batch) as u64)?,
                     None => train.tensor(rows, &Device::Cpu)?,
                 };
                 let z = self.forward(&crops)?;

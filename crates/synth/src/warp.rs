@@ -1,5 +1,6 @@
-//! An elastic distortion of a square image: the augmentation of the digit reader's training
-//! crops (`nets::VerifierTraining::warp`), so that each epoch sees each digit in a new shape.
+//! An elastic distortion of a square image: an augmentation of the digit reader's training
+//! crops (`nets::VerifierTraining::warp`, `cargo xtask reader --warp`), so that each epoch
+//! sees each digit in a new shape.
 //!
 //! The renders of a pen dataset already vary a digit by an affine map and a faint field
 //! (`pen::augment`, under a pixel), which keeps the proportions of the writer's own shape: a
@@ -23,9 +24,9 @@ pub struct Warp {
 }
 
 impl Default for Warp {
-    /// Corners about 10 px apart on a 40 px crop, each moved up to 4 px: the shipped reader's
-    /// (`cargo xtask reader`'s default; chosen on the tuning writers, docs/nets.md "Every
-    /// digit").
+    /// Corners about 10 px apart on a 40 px crop, each moved up to 4 px: of the warps tried on
+    /// the digit reader, the one that read the tuning writers' crops best for its cost
+    /// (docs/nets.md "Every digit"; the shipped reader is trained without one).
     fn default() -> Warp {
         Warp { amplitude_px: 4.0, cells: 4 }
     }
