@@ -173,62 +173,54 @@ impl Geometry {
             }
         }
         let buffers = || (vec![0f32; ckk * rows * wp], vec![0f32; self.o * rows * wp]);
-        jobs.into_par_iter().try_for_each_init(buffers, |(cols, out), (r0, parts)| -> Result<()> {
-            let nw = rows.min(self.ho - r0) * wp;
-            self.im2col_wide(xp, (r0, nw / wp), cols);
-            matmul(
-                &mut out[..self.o * nw],
-                Mat::row_major(self.o, nw),
-                w,
-                Mat::row_major(self.o, ckk),
-                cols,
-                Mat::row_major(ckk, nw),
-                Output::Replace,
-                Threads::One,
-            )?;
-            for ((dst, src), &b) in parts.into_iter().zip(out.chunks_exact(nw)).zip(bias) {
-                for (d, s) in dst.chunks_exact_mut(wo).zip(src.chunks_exact(wp)) {
-                    d.iter_mut().zip(&s[..wo]).for_each(|(d, v)| *d = v + b);
-                }
-            }
-            Ok(())
-        })
+        jobs.into_par_iter().try_for_each_init(buffers, |(cols, out), (r0, parts)| self.band(xp, (w, bias), (r0, rows.min(self.ho - r0)), (cols, out), parts))
     }
 
-    /// One sample's `y = x ⋆ w + b` in bands of output rows on the calling thread, each band's
-    /// unfolding about half [`SAMPLE_BYTES`] in `cols` and its wide output in `out` (grown as needed):
-    /// where the batch gives every thread samples of large images. Unfolding a 680 px photo
-    /// whole took 46 MB for VIMEDNet's first layer and 113 MB for its second, per thread, so
-    /// the GEMM read its operand from memory; the output is the same bits either way (the
-    /// product's sums run over the same `C·K²` terms in the same order).
-    fn forward_banded(&self, xp: &[f32], w: &[f32], bias: &[f32], y: &mut [f32], cols: &mut Vec<f32>, out: &mut Vec<f32>) -> Result<()> {
+    /// Output rows `r0..r0 + nr` of one padded sample: unfolded into `cols`, multiplied into
+    /// `out` (wide rows), and written with `bias` into `parts`, each output channel's rows of
+    /// the band in channel order. Every forward pass is made of these.
+    fn band<'a>(
+        &self,
+        xp: &[f32],
+        (w, bias): (&[f32], &[f32]),
+        (r0, nr): (usize, usize),
+        (cols, out): (&mut [f32], &mut [f32]),
+        parts: impl IntoIterator<Item = &'a mut [f32]>,
+    ) -> Result<()> {
         let (ckk, wp, wo) = (self.ckk(), self.padded().1, self.wo);
-        let rows = (SAMPLE_BYTES / 2 / (ckk * wp * size_of::<f32>()).max(1)).clamp(1, self.ho);
-        cols.resize(ckk * rows * wp, 0.0);
-        out.resize(self.o * rows * wp, 0.0);
-        for r0 in (0..self.ho).step_by(rows) {
-            let nr = rows.min(self.ho - r0);
-            let nw = nr * wp;
-            self.im2col_wide(xp, (r0, nr), cols);
-            let (a, b) = (Mat::row_major(self.o, ckk), Mat::row_major(ckk, nw));
-            matmul(&mut out[..self.o * nw], Mat::row_major(self.o, nw), w, a, cols, b, Output::Replace, Threads::One)?;
-            for ((plane, src), &b) in y.chunks_exact_mut(self.out_len()).zip(out.chunks_exact(nw)).zip(bias) {
-                for (d, s) in plane[r0 * wo..(r0 + nr) * wo].chunks_exact_mut(wo).zip(src.chunks_exact(wp)) {
-                    d.iter_mut().zip(&s[..wo]).for_each(|(d, v)| *d = v + b);
-                }
+        let nw = nr * wp;
+        self.im2col_wide(xp, (r0, nr), cols);
+        matmul(
+            &mut out[..self.o * nw],
+            Mat::row_major(self.o, nw),
+            w,
+            Mat::row_major(self.o, ckk),
+            cols,
+            Mat::row_major(ckk, nw),
+            Output::Replace,
+            Threads::One,
+        )?;
+        for ((dst, src), &b) in parts.into_iter().zip(out.chunks_exact(nw)).zip(bias) {
+            for (d, s) in dst.chunks_exact_mut(wo).zip(src.chunks_exact(wp)) {
+                d.iter_mut().zip(&s[..wo]).for_each(|(d, v)| *d = v + b);
             }
         }
         Ok(())
     }
 
-    /// `(O, Ho, Wp)` → `(O, Ho, Wo)`, the wrapped columns dropped, `bias` added.
-    fn narrow(&self, wide: &[f32], bias: &[f32], y: &mut [f32]) {
-        let wp = self.padded().1;
-        for ((plane, out), &b) in wide.chunks_exact(self.wide_len()).zip(y.chunks_exact_mut(self.out_len())).zip(bias) {
-            for (src, dst) in plane.chunks_exact(wp).zip(out.chunks_exact_mut(self.wo)) {
-                dst.iter_mut().zip(&src[..self.wo]).for_each(|(d, v)| *d = v + b);
-            }
+    /// One sample's `y = x ⋆ w + b` in bands of `rows` output rows on the calling thread, the
+    /// unfolding in `cols` and the wide output in `out` (grown as needed): what each thread
+    /// runs when the batch gives every thread samples ([`forward`]).
+    fn forward_banded(&self, xp: &[f32], w: &[f32], bias: &[f32], y: &mut [f32], rows: usize, (cols, out): (&mut Vec<f32>, &mut Vec<f32>)) -> Result<()> {
+        let (wp, wo) = (self.padded().1, self.wo);
+        cols.resize(self.ckk() * rows * wp, 0.0);
+        out.resize(self.o * rows * wp, 0.0);
+        for r0 in (0..self.ho).step_by(rows) {
+            let nr = rows.min(self.ho - r0);
+            let parts = y.chunks_exact_mut(self.out_len()).map(|plane| &mut plane[r0 * wo..(r0 + nr) * wo]);
+            self.band(xp, (w, bias), (r0, nr), (cols, out), parts)?;
         }
+        Ok(())
     }
 
     /// `(O, Ho, Wo)` → `(O, Ho, Wp)` with zeros in the wrapped columns: those columns then
@@ -329,23 +321,22 @@ impl CustomOp3 for ConvGrad {
 /// [`crate::tape`] run).
 pub(crate) fn forward(g: &Geometry, x: &[f32], w: &[f32], bias: &[f32], y: &mut [f32]) -> Result<()> {
     let g = *g;
-    let (ckk, n, nw) = (g.ckk(), g.out_len(), g.wide_len());
-    // Per worker: the padded input, the wide im2col matrix and the wide output.
-    let whole = ckk * nw * size_of::<f32>() <= SAMPLE_BYTES;
-    let scratch = || if whole { (Vec::new(), vec![0f32; ckk * nw], vec![0f32; g.o * nw]) } else { (Vec::new(), Vec::new(), Vec::new()) };
-    let sample = |(pad, cols, wide): &mut (Vec<f32>, Vec<f32>, Vec<f32>), (i, yb): (usize, &mut [f32]), threads: Threads| -> Result<()> {
+    let n = g.out_len();
+    // A sample's unfolding whole where it fits SAMPLE_BYTES; else in bands of about half as
+    // much. Unfolding a 680 px photo whole took 46 MB for VIMEDNet's first layer and 113 MB
+    // for its second, per thread, so the GEMM read its operand from memory. The output is the
+    // same bits either way: the product's sums run over the same `C·K²` terms in the same order.
+    let row_bytes = g.ckk() * g.padded().1 * size_of::<f32>();
+    let rows = if row_bytes * g.ho <= SAMPLE_BYTES { g.ho } else { (SAMPLE_BYTES / 2 / row_bytes.max(1)).clamp(1, g.ho) };
+    // Per worker: the padded input, the unfolding and the wide output.
+    let scratch = || (Vec::new(), Vec::new(), Vec::new());
+    let sample = |(pad, cols, wide): &mut (Vec<f32>, Vec<f32>, Vec<f32>), (i, yb): (usize, &mut [f32])| -> Result<()> {
         let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad);
-        if !whole {
-            return g.forward_banded(xp, w, bias, yb, cols, wide);
-        }
-        g.im2col_wide(xp, (0, g.ho), cols);
-        matmul(wide, Mat::row_major(g.o, nw), w, Mat::row_major(g.o, ckk), cols, Mat::row_major(ckk, nw), Output::Replace, threads)?;
-        g.narrow(wide, bias, yb);
-        Ok(())
+        g.forward_banded(xp, w, bias, yb, rows, (cols, wide))
     };
     let chunk = (g.o * n).max(1);
     if g.b >= rayon::current_num_threads() {
-        y.par_chunks_mut(chunk).enumerate().try_for_each_init(scratch, |s, job| sample(s, job, Threads::One))?;
+        y.par_chunks_mut(chunk).enumerate().try_for_each_init(scratch, sample)?;
     } else {
         // Few large images (inference): bands of output rows in parallel instead.
         let mut pad = Vec::new();
