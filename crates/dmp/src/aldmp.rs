@@ -227,9 +227,7 @@ impl GridFit {
 
     /// [`GridFit::path_optimal`] of a path already resampled at the grid ([`GridFit::resample`]).
     pub fn path_optimal_resampled(&self, y: &DMatrix<f64>) -> Result<AlDmp, Error> {
-        if y.nrows() != self.grid.len() {
-            return Err(Error::DimensionMismatch { expected: self.grid.len(), found: y.nrows() });
-        }
+        self.check_on_grid(y)?;
         let per_dim = self.optimal.solve(y)?;
         let layout = Layout { kind: Kind::ArcLength, dim: y.ncols(), n_basis: self.solver.config().n_basis };
         AlDmp::from_vec(&layout.flatten(&per_dim), layout.dim, layout.n_basis)
@@ -244,10 +242,16 @@ impl GridFit {
 
     /// [`GridFit::paper`] of a path already resampled at the grid, `length` long.
     pub fn paper_resampled(&self, y: &DMatrix<f64>, length: f64) -> Result<AlDmp, Error> {
+        self.check_on_grid(y)?;
+        fit_eq20(&self.solver, y, length, &self.grid, &self.regressors)
+    }
+
+    /// Refuses a path that is not one point per grid point (not [`GridFit::resample`]'s).
+    fn check_on_grid(&self, y: &DMatrix<f64>) -> Result<(), Error> {
         if y.nrows() != self.grid.len() {
             return Err(Error::DimensionMismatch { expected: self.grid.len(), found: y.nrows() });
         }
-        fit_eq20(&self.solver, y, length, &self.grid, &self.regressors)
+        Ok(())
     }
 
     /// A primitive's path on the grid (`Φ p`, one row a grid point).
