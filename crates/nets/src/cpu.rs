@@ -1,12 +1,50 @@
 //! What our CPU kernels share: the parallel job size of the elementwise kernels, turning
 //! candle's storage and layout into a plain `f32` slice (or saying why it cannot), and
-//! unpacking a backward kernel's packed gradients.
+//! unpacking a backward kernel's packed gradients, and leaving the vector registers clean
+//! after faer's GEMM ([`clean_upper`]).
 
 use candle_core::{CpuStorage, Layout, Result, Storage, Tensor};
 
 /// Elements per parallel job of the elementwise kernels (tanh, Adam): large enough to
 /// amortize scheduling, small enough to share among threads.
 pub(crate) const PAR_CHUNK: usize = 1 << 14;
+
+/// Clears the upper halves of the vector registers (`vzeroupper`) on this thread or, with
+/// [`crate::matmul::Threads::All`], on every thread of the pool too: what a product leaves
+/// behind before our own kernels run on those threads.
+///
+/// faer's f32 GEMM runs `private-gemm-x86`'s hand-written AVX-512 micro-kernels, which return
+/// without `vzeroupper`. Our own kernels are compiled for baseline x86-64, so they are SSE
+/// instructions, and on this CPU every SSE instruction that follows dirty upper state pays
+/// for merging with it: Adam's update of CIMEDNet 80's 62 M weights took 0.11 s after a
+/// training step's products and 0.03 s before the first one (the same loop on the same
+/// values, timed inside the bench process; `cargo xtask bench --suite train`). Cleared here
+/// after each product, at one instruction per thread, plus one broadcast to the pool where
+/// the product ran on it. Without AVX (no upper state to clean) this does nothing.
+pub(crate) fn clean_upper(threads: crate::matmul::Threads) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        clean::here();
+        if threads == crate::matmul::Threads::All {
+            rayon::broadcast(|_| clean::here());
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+mod clean {
+    #[target_feature(enable = "avx")]
+    fn zero_upper() {
+        std::arch::x86_64::_mm256_zeroupper();
+    }
+
+    /// Only where the CPU reports AVX.
+    pub(super) fn here() {
+        // SAFETY: `clean_upper` checks AVX before calling.
+        unsafe { zero_upper() }
+    }
+}
 
 /// The contiguous `f32` values of a tensor's storage; `op` names the kernel in the error.
 pub(crate) fn slice<'a>(op: &str, s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {

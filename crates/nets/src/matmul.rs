@@ -86,6 +86,7 @@ pub(crate) fn matmul(dst: &mut [f32], d: Mat, a: &[f32], av: Mat, b: &[f32], bv:
         Output::Add => Accum::Add,
     };
     faer::linalg::matmul::matmul(d.view_mut(dst), accum, av.view(a), bv.view(b), 1.0f32, par);
+    crate::cpu::clean_upper(threads);
     Ok(())
 }
 
