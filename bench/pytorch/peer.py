@@ -18,6 +18,7 @@ Jobs:
    "cases": [{"net", "input", "layers": [...]}]}
   {"job": "infer", "threads", "repeats", "batches": [1, 32], "cases": [{"net", "input", "layers"}]}
   {"job": "dtw", "n", "m", "pairs", "repeats", "seed"}
+  {"job": "roof", "threads", "n", "repeats"}: torch.mm of two n × n f32 matrices, GFLOP/s
 """
 
 import json
@@ -259,9 +260,21 @@ def dtw(job):
     return {"peer": f"dtaidistance {dtaidistance.__version__} (C, dtw_ndim.distance_fast)", "best_seconds_per_pair": best}
 
 
+def roof(job):
+    """torch.mm's f32 rate on two n × n matrices (2n³ per product), best of `repeats`."""
+    import torch
+
+    torch.set_num_threads(job["threads"])
+    n = job["n"]
+    a, b = torch.ones(n, n), torch.ones(n, n)
+    with torch.inference_mode():
+        seconds = best_of(lambda: torch.mm(a, b), job["repeats"])
+    return {"peer": f"PyTorch {torch.__version__} (torch.mm)", "threads": torch.get_num_threads(), "gflops": 2.0 * n**3 / seconds / 1e9}
+
+
 def main():
     job = json.load(sys.stdin)
-    result = {"train": train, "infer": infer, "dtw": dtw}[job["job"]](job)
+    result = {"train": train, "infer": infer, "dtw": dtw, "roof": roof}[job["job"]](job)
     json.dump(result, sys.stdout)
 
 

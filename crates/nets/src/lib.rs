@@ -66,6 +66,7 @@ pub use head::{Head, PEN_LIFT_GAP};
 pub use layers::{Arch, Layer, parameter_count, reader_table, table, verifier_table};
 pub use linear::Linear;
 pub use loss::{PathLoss, Standardizer, parameter_loss};
+pub use matmul::gemm_rate;
 pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};
 pub use read::{Label, Labelled, READER_FILE, Reader, ReaderDoc, ReaderScores, ReaderTraining};

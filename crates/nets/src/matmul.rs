@@ -90,6 +90,24 @@ pub(crate) fn matmul(dst: &mut [f32], d: Mat, a: &[f32], av: Mat, b: &[f32], bv:
     Ok(())
 }
 
+/// The rate of the products the layers run (faer's f32 GEMM on rayon's pool, as [`matmul`]
+/// with [`Threads::All`]) on two `n × n` matrices of ones, GFLOP/s (2n³ per product): the
+/// best of `repeats` timed products after one untimed. `cargo xtask bench --suite train` sets
+/// each network's training step against it, and against the peer's `torch.mm`.
+pub fn gemm_rate(n: usize, repeats: usize) -> f64 {
+    let (a, mut c) = (vec![1f32; n * n], vec![0f32; n * n]);
+    let square = Mat::row_major(n, n);
+    let mut best = f64::INFINITY;
+    for i in 0..=repeats.max(1) {
+        let start = std::time::Instant::now();
+        matmul(&mut c, square, &a, square, &a, square, Output::Replace, Threads::All).expect("square matrices agree");
+        if i > 0 {
+            best = best.min(start.elapsed().as_secs_f64());
+        }
+    }
+    2.0 * (n as f64).powi(3) / best / 1e9
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -34,6 +34,64 @@ const TRAIN_CASES: &[(Arch, usize)] = &[
     (Arch::Vimednet, 200),
 ];
 
+/// Side of the square f32 product both sides time as the GEMM roof (the issue's 4096²).
+const ROOF_N: usize = 4096;
+
+/// Multiply-adds of one sample's training step through `layers` on a `side`² image: the
+/// forward pass, and the backward pass (each weight gradient as many as its forward product,
+/// each input gradient as many again, none for the first layer with weights, whose input is
+/// the image). Convolutions and linear layers only: pooling and tanh add no products.
+pub fn multiply_adds(layers: &[Layer], side: usize) -> [f64; 2] {
+    let (mut c, mut h, mut w) = (1usize, side, side);
+    let (mut forward, mut backward, mut first) = (0f64, 0f64, true);
+    for layer in layers {
+        let macs = match *layer {
+            Layer::Conv { cin, cout, k, pad } => {
+                (h, w, c) = (h + 2 * pad + 1 - k, w + 2 * pad + 1 - k, cout);
+                (cin * cout * k * k * h * w) as f64
+            }
+            Layer::Linear { fin, fout } => {
+                (c, h, w) = (fout, 1, 1);
+                (fin * fout) as f64
+            }
+            Layer::MaxPool2 => {
+                (h, w) = (h / 2, w / 2);
+                continue;
+            }
+            Layer::GlobalMaxPool => {
+                (h, w) = (1, 1);
+                continue;
+            }
+            Layer::Flatten => {
+                (c, h, w) = (c * h * w, 1, 1);
+                continue;
+            }
+            Layer::Tanh => continue,
+        };
+        forward += macs;
+        backward += if first { macs } else { 2.0 * macs };
+        first = false;
+    }
+    [forward, backward]
+}
+
+/// The GEMM roof, alternating ours ([`nets::gemm_rate`], faer) and the peer's (`torch.mm`),
+/// [`ROUNDS`] times each, best of each: `{"ours_gflops", "peer"}`.
+fn roof(peers: &[Peer]) -> Value {
+    let (mut ours, mut peer): (f64, Result<Value, String>) = (0.0, Err(String::new()));
+    for _ in 0..ROUNDS {
+        ours = ours.max(nets::gemm_rate(ROOF_N, 3));
+        match ask(peers, Peer::Pytorch, json!({"job": "roof", "threads": rayon::current_num_threads(), "n": ROOF_N, "repeats": 3})) {
+            Ok(one) if f(&one["gflops"]) > peer.as_ref().map_or(0.0, |p| f(&p["gflops"])) => peer = Ok(one),
+            Ok(_) => {}
+            Err(why) if peer.is_err() => peer = Err(why),
+            Err(_) => {}
+        }
+    }
+    println!("GEMM roof {ROOF_N}²: ours {ours:.0} GFLOP/s, peer {}", peer.as_ref().map_or("—".to_string(), |p| format!("{:.0} GFLOP/s", f(&p["gflops"]))));
+    json!({"n": ROOF_N, "ours_gflops": ours, "peer": peer.ok()})
+}
+
 /// VIMEDNet, what `predict` runs, at the sizes of Table II.
 const INFER_SIZES: &[usize] = &[60, 80, 120, 200, 360, 680];
 const INFER_BATCHES: &[usize] = &[1, 32];
@@ -115,11 +173,16 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
                 _ => {}
             }
         }
-        rows.extend(ours);
+        rows.extend(ours.map(|mut row| {
+            row["gflop_per_sample"] = json!(2.0 * multiply_adds(&nets::table(arch, side, loss_params(), None), side).iter().sum::<f64>() / 1e9);
+            row
+        }));
     }
+    let roof = roof(peers);
     let doc = json!({"command": "cargo xtask bench --suite train --peer pytorch", "machine": machine(), "batch": BATCH, "steps": STEPS,
         "loss": format!("path (Φ·p, {GRID} points)"), "optimizer": "Adam (lr 5e-4, eps 1e-3, weight decay 2.5e-5)",
-        "results": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
+        "roof": roof, "results": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
+    let peer_roof = roof["peer"]["gflops"].as_f64();
     let mut md = format!(
         "# Training throughput, side by side\n\nProduced by `cargo xtask bench --suite train --peer pytorch` on {}: forward + backward + \
          Adam with the path loss as Φ·p ({GRID} points), batch {BATCH}, mean of {STEPS} steps after one warm-up, best of {ROUNDS} alternating rounds per side, the same layer \
@@ -129,16 +192,26 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
          The peer is at its best: each figure is the fastest of eager PyTorch with the default, foreach and fused Adam and torch.compile (inductor) \
          with fused Adam, named in `peer's best` (`train_speed.json` has every one); its peak memory is its process's peak less the interpreter's \
          own with torch imported.\n\n\
-         | net | input | parameters | forward s | backward s | Adam s | ours samples/s | peer samples/s | peer's best | ours / peer | ours peak MiB | peer peak MiB | autograd samples/s | ours / autograd |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         **The GEMM roof**: an f32 product of two {ROOF_N}² matrices on the same threads, best of 3 after one untimed, {ROUNDS} alternating rounds: \
+         ours (faer, `nets::gemm_rate`) {:.0} GFLOP/s, the peer's `torch.mm` {}. `GFLOP/s` below is the step's products (2 FLOP per multiply-add of \
+         every convolution and linear layer, forward and backward, no input gradient for the first; pooling, tanh and Adam not counted, \
+         `gflop_per_sample` in the JSON) over its time, and `of roof` that rate over `torch.mm`'s.\n\n\
+         | net | input | parameters | forward s | backward s | Adam s | ours samples/s | peer samples/s | peer's best | ours / peer | ours GFLOP/s (of roof) | peer GFLOP/s (of roof) | ours peak MiB | peer peak MiB | autograd samples/s | ours / autograd |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         machine(),
-        peer_line(&peer)
+        peer_line(&peer),
+        f(&roof["ours_gflops"]),
+        peer_roof.map_or("— (no peer)".to_string(), |g| format!("{g:.0} GFLOP/s"))
     );
+    let rate = |samples: f64, per_sample: f64| match peer_roof {
+        Some(top) => format!("{:.0} ({:.0} %)", samples * per_sample, 100.0 * samples * per_sample / top),
+        None => format!("{:.0}", samples * per_sample),
+    };
     for r in &rows {
         let p = peer_row(&peer, |p| p["net"] == r["net"] && p["input"] == r["input"]);
         let theirs = p.map(|p| f(&p["samples_per_second"]));
         md += &format!(
-            "| {} | {}×{} | {} | {:.3} | {:.3} | {:.3} | {:.0} | {} | {} | {} | {} | {} | {:.0} | {:.2} |\n",
+            "| {} | {}×{} | {} | {:.3} | {:.3} | {:.3} | {:.0} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {:.2} |\n",
             r["net"].as_str().unwrap_or(""),
             r["input"],
             r["input"],
@@ -150,6 +223,8 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
             cell(theirs, 0),
             p.and_then(|p| p["config"].as_str()).unwrap_or("—"),
             cell(theirs.map(|t| f(&r["samples_per_second"]) / t), 2),
+            rate(f(&r["samples_per_second"]), f(&r["gflop_per_sample"])),
+            theirs.map_or("—".to_string(), |t| rate(t, f(&r["gflop_per_sample"]))),
             cell(r["peak_rss_mib"].as_f64(), 0),
             cell(p.and_then(|p| p["peak_rss_mib"].as_f64()), 0),
             f(&r["autograd_samples_per_second"]),
@@ -263,7 +338,7 @@ fn faster(best: Option<Value>, row: Value) -> Option<Value> {
 }
 
 /// P, the AL-DMP parameters the path loss multiplies.
-fn loss_params() -> usize {
+pub fn loss_params() -> usize {
     dmp::Layout { kind: dmp::Kind::ArcLength, dim: 2, n_basis: 25 }.len()
 }
 
