@@ -67,6 +67,10 @@ pub(crate) enum Output {
     Add,
 }
 
+/// Multiply-adds from which a [`Threads::All`] product cleans every thread of the pool after
+/// it, not only the calling one ([`crate::cpu::clean_upper`]): 2²² (some 40 µs of work here).
+const CLEAN_POOL_MACS: usize = 1 << 22;
+
 /// `dst = a·b` or `dst += a·b`, as `output` says.
 // BLAS's shape: each slice beside its matrix description, read as one unit at call sites.
 #[allow(clippy::too_many_arguments)]
@@ -86,7 +90,10 @@ pub(crate) fn matmul(dst: &mut [f32], d: Mat, a: &[f32], av: Mat, b: &[f32], bv:
         Output::Add => Accum::Add,
     };
     faer::linalg::matmul::matmul(d.view_mut(dst), accum, av.view(a), bv.view(b), 1.0f32, par);
-    crate::cpu::clean_upper(threads);
+    // The pool is cleaned only after products worth its broadcast (about 20 µs on 2 cores):
+    // a small one (a linear layer at batch 1) runs on the calling thread.
+    let macs = d.rows * d.cols * av.cols;
+    crate::cpu::clean_upper(if macs >= CLEAN_POOL_MACS { threads } else { Threads::One });
     Ok(())
 }
 
