@@ -29,6 +29,8 @@ pub(crate) fn clean_upper(threads: crate::matmul::Threads) {
             rayon::broadcast(|_| clean::here());
         }
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = threads;
 }
 
 #[cfg(target_arch = "x86_64")]
