@@ -257,10 +257,14 @@ const BAND_BYTES: usize = 512 * 1024;
 const SAMPLE_BYTES: usize = 8 * 1024 * 1024;
 
 /// Output rows per band for an unfolding of `bytes_per_row` per output row: about
-/// [`BAND_BYTES`], and at least four bands per thread so that uneven bands even out.
+/// [`BAND_BYTES`], and no more than one thread's share of the rows. Four bands per thread, so that uneven
+/// bands even out, was slower at batch 1 at every size from 60 to 680 px (0.20–0.30 against
+/// 0.17–0.26 ms at 60 px, 14.4–14.5 against 13.6–13.9 ms at 680 px; `bench --suite infer`,
+/// ours only, the two in turn twice): each band is one more hand-off, and the bands of one
+/// layer are alike.
 fn band_rows(bytes_per_row: usize, ho: usize) -> usize {
     let cached = (BAND_BYTES / bytes_per_row.max(1)).max(1);
-    let spread = ho.div_ceil(4 * rayon::current_num_threads()).max(1);
+    let spread = ho.div_ceil(rayon::current_num_threads()).max(1);
     cached.min(spread).min(ho).max(1)
 }
 
