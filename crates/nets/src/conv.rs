@@ -432,6 +432,47 @@ pub fn max_pool2(x: &Tensor) -> Result<Tensor> {
     x.contiguous()?.apply_op1(MaxPool2)
 }
 
+/// The maximum of each `(H, W)` plane: `(B, C, H, W)` → `(B, C)`, one pass forward, and
+/// backward the gradient to each plane's first maximum (as the training step's
+/// [`crate::Tape`] routes it). It replaces candle's two reductions (`max_keepdim` over each
+/// axis), the last candle kernel of a VIMEDNet forward pass.
+pub fn global_max_pool(x: &Tensor) -> Result<Tensor> {
+    if !x.device().is_cpu() {
+        return x.max_keepdim(3)?.max_keepdim(2)?.flatten_from(1);
+    }
+    x.contiguous()?.apply_op1(GlobalMaxPool)
+}
+
+/// Each plane of `x` (`len` values each): the index and value of its first maximum.
+pub(crate) fn plane_maxima(x: &[f32], len: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
+    x.chunks_exact(len.max(1)).map(|plane| plane.iter().enumerate().fold((0, f32::NEG_INFINITY), |(k, m), (j, &v)| if v > m { (j, v) } else { (k, m) }))
+}
+
+struct GlobalMaxPool;
+
+impl CustomOp1 for GlobalMaxPool {
+    fn name(&self) -> &'static str {
+        "im2path-global-max-pool"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let &[b, c, h, w] = l.dims() else { candle_core::bail!("global_max_pool expects (B, C, H, W), got {:?}", l.dims()) };
+        let x = slice("global_max_pool", s, l)?;
+        let y: Vec<f32> = plane_maxima(x, h * w).map(|(_, v)| v).collect();
+        Ok((CpuStorage::F32(y), Shape::from((b, c))))
+    }
+
+    fn bwd(&self, x: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
+        let (b, c, h, w) = x.dims4()?;
+        let (xv, gv) = (x.flatten_all()?.to_vec1::<f32>()?, grad.flatten_all()?.to_vec1::<f32>()?);
+        let mut gx = vec![0f32; xv.len()];
+        for (p, ((cell, _), g)) in plane_maxima(&xv, h * w).zip(gv).enumerate() {
+            gx[p * h * w + cell] = g;
+        }
+        Ok(Some(Tensor::from_vec(gx, (b, c, h, w), x.device())?))
+    }
+}
+
 struct MaxPool2;
 
 /// The maximum of one 2×2 window, its top row `t` and bottom row `b`, and which of its cells

@@ -57,7 +57,7 @@ mod verify;
 
 pub use activation::tanh;
 pub use classifier::Crops;
-pub use conv::{Conv2d, conv2d, max_pool2};
+pub use conv::{Conv2d, conv2d, global_max_pool, max_pool2};
 pub use data::{Data, SegmentTargets, sized_images};
 pub use ensemble::{AGREE_PX, Combine, INK_MARGIN};
 pub use eval::{Checkpoint, Member, Model, Report, SampleError, evaluate, member_file, predict_for, score};

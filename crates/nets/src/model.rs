@@ -171,7 +171,7 @@ impl Stack {
             x = match block {
                 Block::Conv(c) => c.forward(&x)?,
                 Block::MaxPool2 => crate::conv::max_pool2(&x)?,
-                Block::GlobalMaxPool => x.max_keepdim(3)?.max_keepdim(2)?.flatten_from(1)?,
+                Block::GlobalMaxPool => crate::conv::global_max_pool(&x)?,
                 Block::Flatten => x.flatten_from(1)?,
                 Block::Linear(l) => l.forward(&x)?,
                 Block::Tanh => crate::activation::tanh(&x)?,

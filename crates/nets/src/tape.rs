@@ -135,9 +135,8 @@ impl Tape {
                 Layer::GlobalMaxPool => {
                     let cells = &mut self.argmax[i];
                     cells.resize(b * c, 0);
-                    for ((plane, y), cell) in x.chunks_exact((h * w).max(1)).zip(y.iter_mut()).zip(cells.iter_mut()) {
-                        // The first maximum, as the pooling ops pick ties.
-                        let (best, value) = plane.iter().enumerate().fold((0, f32::NEG_INFINITY), |(k, m), (j, &v)| if v > m { (j, v) } else { (k, m) });
+                    // The first maximum, as the pooling ops pick ties.
+                    for (((best, value), y), cell) in conv::plane_maxima(x, h * w).zip(y.iter_mut()).zip(cells.iter_mut()) {
                         (*y, *cell) = (value, best);
                     }
                 }

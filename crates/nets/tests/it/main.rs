@@ -393,6 +393,31 @@ fn a_non_finite_loss_stops_training_and_keeps_the_last_good_checkpoint() {
 }
 
 #[test]
+fn global_max_pool_matches_candle_forward_and_finite_differences_backward() {
+    let dev = cpu();
+    for (h, w) in [(5, 5), (3, 7), (1, 1)] {
+        let x = Var::from_tensor(&noise((2, 3, h, w), -1.0, 1.0, 16).unwrap()).unwrap();
+        let ours = nets::global_max_pool(x.as_tensor()).unwrap();
+        assert_eq!(ours.dims(), &[2, 3]);
+        let candle = x.as_tensor().max_keepdim(3).unwrap().max_keepdim(2).unwrap().flatten_from(1).unwrap();
+        assert_eq!(max_diff(&ours, &candle), 0.0);
+        let probe = noise(ours.dims(), -1.0, 1.0, 17).unwrap();
+        let f = |t: &Tensor| (nets::global_max_pool(t).unwrap() * &probe).unwrap().sum_all().unwrap();
+        let grad = f(x.as_tensor()).backward().unwrap().get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let xv = x.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        for i in 0..xv.len() {
+            let at = |d: f32| {
+                let mut v = xv.clone();
+                v[i] += d;
+                f(&Tensor::from_vec(v, (2, 3, h, w), &dev).unwrap()).to_scalar::<f32>().unwrap()
+            };
+            let fd = (at(1e-3) - at(-1e-3)) / 2e-3;
+            assert!((fd - grad[i]).abs() < 1e-2, "{h}×{w} element {i}: {} vs finite difference {fd}", grad[i]);
+        }
+    }
+}
+
+#[test]
 fn max_pool_matches_candle_forward_and_finite_differences_backward() {
     // Backward is checked against finite differences, not candle: candle 0.11's
     // `max_pool2d` backward scales gradients by 1/4 (found while writing this test).
