@@ -392,28 +392,34 @@ fn a_non_finite_loss_stops_training_and_keeps_the_last_good_checkpoint() {
     assert_eq!(std::fs::read(dir.join("last.safetensors")).unwrap(), good, "the last good checkpoint is untouched");
 }
 
+/// `x`'s gradient of `Σ op(x)·probe` through candle's autograd (our op's `bwd`) against
+/// central finite differences, value by value; `probe` is noise of `op`'s output shape.
+fn assert_grad_matches_finite_differences(op: &dyn Fn(&Tensor) -> Tensor, x: &Var, seed: u64) {
+    let dims = x.as_tensor().dims().to_vec();
+    let probe = noise(op(x.as_tensor()).dims(), -1.0, 1.0, seed).unwrap();
+    let f = |t: &Tensor| (op(t) * &probe).unwrap().sum_all().unwrap();
+    let grad = f(x.as_tensor()).backward().unwrap().get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    let xv = x.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    for i in 0..xv.len() {
+        let at = |d: f32| {
+            let mut v = xv.clone();
+            v[i] += d;
+            f(&Tensor::from_vec(v, dims.as_slice(), &cpu()).unwrap()).to_scalar::<f32>().unwrap()
+        };
+        let fd = (at(1e-3) - at(-1e-3)) / 2e-3;
+        assert!((fd - grad[i]).abs() < 1e-2, "{dims:?} element {i}: {} vs finite difference {fd}", grad[i]);
+    }
+}
+
 #[test]
 fn global_max_pool_matches_candle_forward_and_finite_differences_backward() {
-    let dev = cpu();
     for (h, w) in [(5, 5), (3, 7), (1, 1)] {
         let x = Var::from_tensor(&noise((2, 3, h, w), -1.0, 1.0, 16).unwrap()).unwrap();
         let ours = nets::global_max_pool(x.as_tensor()).unwrap();
         assert_eq!(ours.dims(), &[2, 3]);
         let candle = x.as_tensor().max_keepdim(3).unwrap().max_keepdim(2).unwrap().flatten_from(1).unwrap();
         assert_eq!(max_diff(&ours, &candle), 0.0);
-        let probe = noise(ours.dims(), -1.0, 1.0, 17).unwrap();
-        let f = |t: &Tensor| (nets::global_max_pool(t).unwrap() * &probe).unwrap().sum_all().unwrap();
-        let grad = f(x.as_tensor()).backward().unwrap().get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        let xv = x.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        for i in 0..xv.len() {
-            let at = |d: f32| {
-                let mut v = xv.clone();
-                v[i] += d;
-                f(&Tensor::from_vec(v, (2, 3, h, w), &dev).unwrap()).to_scalar::<f32>().unwrap()
-            };
-            let fd = (at(1e-3) - at(-1e-3)) / 2e-3;
-            assert!((fd - grad[i]).abs() < 1e-2, "{h}×{w} element {i}: {} vs finite difference {fd}", grad[i]);
-        }
+        assert_grad_matches_finite_differences(&|t| nets::global_max_pool(t).unwrap(), &x, 17);
     }
 }
 
@@ -421,24 +427,11 @@ fn global_max_pool_matches_candle_forward_and_finite_differences_backward() {
 fn max_pool_matches_candle_forward_and_finite_differences_backward() {
     // Backward is checked against finite differences, not candle: candle 0.11's
     // `max_pool2d` backward scales gradients by 1/4 (found while writing this test).
-    let dev = cpu();
     for (h, w) in [(8, 8), (7, 9)] {
         let x = Var::from_tensor(&noise((2, 3, h, w), -1.0, 1.0, 14).unwrap()).unwrap();
         let ours = nets::max_pool2(x.as_tensor()).unwrap();
         assert_eq!(max_diff(&ours, &x.as_tensor().max_pool2d(2).unwrap()), 0.0);
-        let probe = noise(ours.dims(), -1.0, 1.0, 15).unwrap();
-        let f = |t: &Tensor| (nets::max_pool2(t).unwrap() * &probe).unwrap().sum_all().unwrap();
-        let grad = f(x.as_tensor()).backward().unwrap().get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        let xv = x.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        for i in 0..xv.len() {
-            let at = |d: f32| {
-                let mut v = xv.clone();
-                v[i] += d;
-                f(&Tensor::from_vec(v, (2, 3, h, w), &dev).unwrap()).to_scalar::<f32>().unwrap()
-            };
-            let fd = (at(1e-3) - at(-1e-3)) / 2e-3;
-            assert!((fd - grad[i]).abs() < 1e-2, "{h}×{w} element {i}: {} vs finite difference {fd}", grad[i]);
-        }
+        assert_grad_matches_finite_differences(&|t| nets::max_pool2(t).unwrap(), &x, 15);
     }
 }
 
