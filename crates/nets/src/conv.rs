@@ -257,11 +257,11 @@ const BAND_BYTES: usize = 512 * 1024;
 const SAMPLE_BYTES: usize = 8 * 1024 * 1024;
 
 /// Output rows per band for an unfolding of `bytes_per_row` per output row: about
-/// [`BAND_BYTES`], and no more than one thread's share of the rows. Four bands per thread, so that uneven
-/// bands even out, was slower at batch 1 at every size from 60 to 680 px (0.20–0.30 against
-/// 0.17–0.26 ms at 60 px, 14.4–14.5 against 13.6–13.9 ms at 680 px; `bench --suite infer`,
-/// ours only, the two in turn twice): each band is one more hand-off, and the bands of one
-/// layer are alike.
+/// [`BAND_BYTES`], and no more than one thread's share of the rows. Four bands per thread, so
+/// that uneven bands even out, was slower at batch 1 at every size from 60 to 680 px
+/// (0.20–0.30 against 0.17–0.26 ms at 60 px, 14.4–14.5 against 13.6–13.9 ms at 680 px;
+/// `bench --suite infer`, ours only, the two in turn twice): each band is one more hand-off,
+/// and the bands of one layer are alike.
 fn band_rows(bytes_per_row: usize, ho: usize) -> usize {
     let cached = (BAND_BYTES / bytes_per_row.max(1)).max(1);
     let spread = ho.div_ceil(rayon::current_num_threads()).max(1);
@@ -448,6 +448,15 @@ pub(crate) fn plane_maxima(x: &[f32], len: usize) -> impl Iterator<Item = (usize
     x.chunks_exact(len.max(1)).map(|plane| plane.iter().enumerate().fold((0, f32::NEG_INFINITY), |(k, m), (j, &v)| if v > m { (j, v) } else { (k, m) }))
 }
 
+/// [`global_max_pool`]'s backward pass: `gx` zero but for each plane's maximum `cells[p]`
+/// (of `len` values), which gets `gy[p]`. The op and [`crate::Tape`] both route through it.
+pub(crate) fn global_pool_backward(len: usize, cells: impl IntoIterator<Item = usize>, gy: &[f32], gx: &mut [f32]) {
+    gx.fill(0.0);
+    for (p, (cell, &g)) in cells.into_iter().zip(gy).enumerate() {
+        gx[p * len + cell] = g;
+    }
+}
+
 struct GlobalMaxPool;
 
 impl CustomOp1 for GlobalMaxPool {
@@ -466,9 +475,7 @@ impl CustomOp1 for GlobalMaxPool {
         let (b, c, h, w) = x.dims4()?;
         let (xv, gv) = (x.flatten_all()?.to_vec1::<f32>()?, grad.flatten_all()?.to_vec1::<f32>()?);
         let mut gx = vec![0f32; xv.len()];
-        for (p, ((cell, _), g)) in plane_maxima(&xv, h * w).zip(gv).enumerate() {
-            gx[p * h * w + cell] = g;
-        }
+        global_pool_backward(h * w, plane_maxima(&xv, h * w).map(|(cell, _)| cell), &gv, &mut gx);
         Ok(Some(Tensor::from_vec(gx, (b, c, h, w), x.device())?))
     }
 }

@@ -17,8 +17,9 @@ pub(crate) const PAR_CHUNK: usize = 1 << 14;
 /// without `vzeroupper`. Our own kernels are compiled for baseline x86-64, so they are SSE
 /// instructions, and on this CPU every SSE instruction that follows dirty upper state pays
 /// for merging with it: Adam's update of CIMEDNet 80's 62 M weights took 0.11 s after a
-/// training step's products and 0.03 s before the first one (the same loop on the same
-/// values, timed inside the bench process; `cargo xtask bench --suite train`). Cleared here
+/// training step's products and 0.02–0.03 s before the first one (the same loop in the bench
+/// process, `cargo xtask bench --suite train`; slow after the products on fresh copies of the
+/// arrays and on arrays of 0.5 alike, 0.035 s with a `vzeroupper` first). Cleared here
 /// after each product, at one instruction per thread, plus one broadcast to the pool where
 /// the product ran on it. Without AVX (no upper state to clean) this does nothing.
 pub(crate) fn clean_upper(threads: crate::matmul::Threads) {

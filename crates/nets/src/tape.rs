@@ -199,12 +199,7 @@ impl Tape {
                     linear::backward((b, fin, fout), x, &self.params[s], gy, gw, gb, need_x.then_some(gx))?;
                 }
                 Layer::MaxPool2 => conv::pool_backward((h, w), x, gy, gx),
-                Layer::GlobalMaxPool => {
-                    gx.fill(0.0);
-                    for (p, (&cell, &g)) in self.argmax[i].iter().zip(gy).enumerate() {
-                        gx[p * h * w + cell] = g;
-                    }
-                }
+                Layer::GlobalMaxPool => conv::global_pool_backward(h * w, self.argmax[i].iter().copied(), gy, gx),
                 Layer::Flatten => continue,
                 Layer::Tanh => activation::tanh_grad_into(&self.acts[i + 1], gy, gx),
             }
