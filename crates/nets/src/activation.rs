@@ -49,11 +49,61 @@ fn tanh_f32(x: f32) -> f32 {
 
 /// `y = tanh(x)`, elementwise, in parallel (what the op and [`crate::tape`] run).
 pub(crate) fn tanh_into(x: &[f32], y: &mut [f32]) {
-    y.par_chunks_mut(PAR_CHUNK).zip(x.par_chunks(PAR_CHUNK)).for_each(|(y, x)| {
-        for (y, &x) in y.iter_mut().zip(x) {
-            *y = tanh_f32(x);
-        }
-    });
+    y.par_chunks_mut(PAR_CHUNK).zip(x.par_chunks(PAR_CHUNK)).for_each(|(y, x)| tanh_chunk(x, y));
+}
+
+/// `y = tanh(x)` on one chunk, in the widest vectors the CPU has.
+///
+/// Why the wider copies: compiled for baseline x86-64 the loop runs 4 lanes of SSE, 1.8 ns a
+/// value on this VM (VIMEDNet's first tanh at 60 px, batch 1: 14 µs of a 0.1 ms pass). The
+/// same IEEE operations in wider lanes give the same bits (no fused multiply-adds are
+/// formed), tested against the portable copy.
+fn tanh_chunk(x: &[f32], y: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx512f") {
+        return wide::tanh_avx512(x, y);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        return wide::tanh_avx2(x, y);
+    }
+    tanh_portable(x, y)
+}
+
+/// [`tanh_chunk`] for whatever target the crate is compiled for; inlined into each wider copy.
+#[inline(always)]
+pub(crate) fn tanh_portable(x: &[f32], y: &mut [f32]) {
+    for (y, &x) in y.iter_mut().zip(x) {
+        *y = tanh_f32(x);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+pub(crate) mod wide {
+    use super::tanh_portable;
+
+    #[target_feature(enable = "avx512f")]
+    fn avx512_copy(x: &[f32], y: &mut [f32]) {
+        tanh_portable(x, y)
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn avx2_copy(x: &[f32], y: &mut [f32]) {
+        tanh_portable(x, y)
+    }
+
+    /// Only where the CPU reports AVX-512F.
+    pub(crate) fn tanh_avx512(x: &[f32], y: &mut [f32]) {
+        // SAFETY: the callers check AVX-512F first.
+        unsafe { avx512_copy(x, y) }
+    }
+
+    /// Only where the CPU reports AVX2.
+    pub(crate) fn tanh_avx2(x: &[f32], y: &mut [f32]) {
+        // SAFETY: the callers check AVX2 first.
+        unsafe { avx2_copy(x, y) }
+    }
 }
 
 /// `∂x = ∂y · (1 − y²)` from tanh's output `y`.
@@ -125,5 +175,29 @@ mod tests {
         assert_eq!(tanh_f32(f32::INFINITY), 1.0);
         assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
         assert!(tanh_f32(f32::NAN).is_nan(), "NaN must propagate so training can stop on it");
+    }
+
+    #[test]
+    fn the_wide_tanh_copies_give_the_portable_bits() {
+        // Every lane position and a tail, across the switch at 0.3, the clamp at 9, and NaN.
+        let x: Vec<f32> = (0..4099).map(|i| (i as f32 - 2049.0) * 0.0071).chain([f32::NAN, -0.3, 0.3, 9.0, -1e4, 0.0, -0.0]).collect();
+        let mut want = vec![0f32; x.len()];
+        tanh_portable(&x, &mut want);
+        let mut copies: Vec<(&str, fn(&[f32], &mut [f32]))> = vec![("dispatched", tanh_chunk)];
+        #[cfg(target_arch = "x86_64")]
+        for (name, has, f) in [
+            ("avx2", std::is_x86_feature_detected!("avx2"), wide::tanh_avx2 as fn(&[f32], &mut [f32])),
+            ("avx512", std::is_x86_feature_detected!("avx512f"), wide::tanh_avx512),
+        ] {
+            if has {
+                copies.push((name, f));
+            }
+        }
+        for (name, f) in copies {
+            let mut got = vec![1f32; x.len()];
+            f(&x, &mut got);
+            let same = got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "{name}: not the portable copy's bits");
+        }
     }
 }

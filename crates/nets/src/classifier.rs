@@ -128,18 +128,29 @@ impl Classifier {
 
     /// The stack's output for `crops` `(n, 1, grid, grid)`.
     pub fn forward(&self, crops: &Tensor) -> Result<Tensor, Error> {
+        self.check(crops)?;
+        self.stack.forward(crops)
+    }
+
+    /// [`Classifier::forward`]'s output, detached, for inference (`crate::forward`).
+    pub fn infer(&self, crops: &Tensor) -> Result<Tensor, Error> {
+        self.check(crops)?;
+        self.stack.infer(crops)
+    }
+
+    /// Why `crops` are not this classifier's input, if they are not.
+    fn check(&self, crops: &Tensor) -> Result<(), Error> {
         let g = self.grid;
         match crops.dims() {
-            &[_, 1, h, w] if h == g && w == g => {}
-            d => return Err(Error::Input(format!("a {} reads (n, 1, {g}, {g}) crops, got {d:?}", self.what))),
+            &[_, 1, h, w] if h == g && w == g => Ok(()),
+            d => Err(Error::Input(format!("a {} reads (n, 1, {g}, {g}) crops, got {d:?}", self.what))),
         }
-        Ok(self.stack.forward(crops)?)
     }
 
     /// The outputs for all of `crops`, 512 at a time.
     pub fn forward_all<L: Copy>(&self, crops: &Crops<L>) -> Result<Vec<Tensor>, Error> {
         let all: Vec<usize> = (0..crops.len()).collect();
-        all.chunks(512).map(|rows| self.forward(&crops.tensor(rows, &Device::Cpu)?).map(|z| z.detach())).collect()
+        all.chunks(512).map(|rows| self.infer(&crops.tensor(rows, &Device::Cpu)?)).collect()
     }
 
     /// Trains on `train` (each crop bent afresh every epoch where `training.warp` says so):

@@ -200,7 +200,7 @@ impl Model {
         for start in (0..n).step_by(batch.max(1)) {
             let x = images.narrow(0, start, batch.min(n - start))?;
             for ((net, s), o) in nets.iter().zip(&mut out) {
-                o.extend(s.raw(&net.forward(&x)?.detach())?.flatten_all()?.to_vec1::<f32>()?.into_iter().map(f64::from));
+                o.extend(s.raw(&net.infer(&x)?)?.flatten_all()?.to_vec1::<f32>()?.into_iter().map(f64::from));
             }
         }
         Ok(out)

@@ -41,6 +41,7 @@ mod data;
 mod ensemble;
 mod eval;
 mod every;
+mod forward;
 mod head;
 mod layers;
 mod linear;

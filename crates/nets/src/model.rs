@@ -91,8 +91,11 @@ enum Block {
 /// The layers of a table as candle modules with their parameters: what [`Net`] and
 /// [`crate::Verifier`] run.
 pub(crate) struct Stack {
+    layers: Vec<Layer>,
     blocks: Vec<Block>,
     params: Vec<(String, Var)>,
+    /// What [`Stack::infer`] keeps from pass to pass.
+    buffers: crate::forward::Buffers,
 }
 
 impl Stack {
@@ -156,12 +159,22 @@ impl Stack {
         if let Some(extra) = map.keys().next() {
             return Err(Error::Checkpoint(format!("unexpected tensor {extra:?} for a {what}")));
         }
-        Ok(Stack { blocks, params })
+        Ok(Stack { layers: layers.to_vec(), blocks, params, buffers: Default::default() })
     }
 
     /// Trainable parameters, in table order.
     pub(crate) fn params(&self) -> &[(String, Var)] {
         &self.params
+    }
+
+    /// The layers' output on `x`, detached, for inference: on the CPU without the candle ops
+    /// ([`crate::forward::infer`], the same bits), elsewhere [`Stack::forward`]'s.
+    pub(crate) fn infer(&self, x: &Tensor) -> Result<Tensor, Error> {
+        if x.device().is_cpu() && x.dtype() == DType::F32 {
+            crate::forward::infer(&self.layers, &self.params, &self.buffers, x)
+        } else {
+            Ok(self.forward(x)?.detach())
+        }
     }
 
     /// Runs the layers on `x`.
@@ -228,6 +241,20 @@ impl Net {
 
     /// Standardized parameters `(B, P)` for images `(B, 1, H, W)` with values in [0, 1].
     pub fn forward(&self, x: &Tensor) -> Result<Tensor, Error> {
+        self.check_input(x)?;
+        self.stack.forward(x)
+    }
+
+    /// [`Net::forward`]'s output, detached, for inference (no gradient can flow back): on the
+    /// CPU the layers run on plain buffers kept from pass to pass, without the candle ops, to
+    /// the same bits (`crate::forward`).
+    pub fn infer(&self, x: &Tensor) -> Result<Tensor, Error> {
+        self.check_input(x)?;
+        self.stack.infer(x)
+    }
+
+    /// Why `x` is not an input of this network, if it is not.
+    fn check_input(&self, x: &Tensor) -> Result<(), Error> {
         let dims = x.dims();
         let &[_, 1, h, w] = dims else {
             return Err(Error::Input(format!("expected images of shape (B, 1, H, W), got {dims:?}")));
@@ -242,7 +269,7 @@ impl Net {
             }
             _ => {}
         }
-        self.stack.forward(x)
+        Ok(())
     }
 }
 

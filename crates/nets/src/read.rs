@@ -123,7 +123,7 @@ impl Reader {
 
     /// The label of each crop of `crops` `(n, 1, grid, grid)`.
     pub fn read(&self, crops: &Tensor) -> Result<Vec<Label>, Error> {
-        labels(&self.net.forward(crops)?.detach())
+        labels(&self.net.infer(crops)?)
     }
 
     /// Trains a fresh reader on `train` and scores it on `validation`; `observe` hears each

@@ -19,6 +19,7 @@ use std::time::Instant;
 use candle_core::Tensor;
 
 use crate::conv::{self, Geometry};
+use crate::forward;
 use crate::layers::Layer;
 use crate::optim::Adam;
 use crate::{Error, Net, activation, linear};
@@ -103,50 +104,14 @@ impl Tape {
     pub fn forward(&mut self) -> Result<&[f32], Error> {
         for i in 0..self.layers.len() {
             let start = Instant::now();
-            let [b, c, h, w] = self.dims[i];
-            let geometry = match self.layers[i] {
-                Layer::Conv { cin, cout, k, pad } => Some(Geometry::new(&[b, c, h, w], &[cout, cin, k, k], pad)?),
-                _ => None,
-            };
-            let out = match (self.layers[i], geometry) {
-                (Layer::Conv { cout, .. }, Some(g)) => [b, cout, g.ho, g.wo],
-                (Layer::MaxPool2, _) => [b, c, h / 2, w / 2],
-                (Layer::GlobalMaxPool, _) => [b, c, 1, 1],
-                (Layer::Flatten, _) => [b, c * h * w, 1, 1],
-                (Layer::Linear { fin, fout }, _) if fin == c * h * w => [b, fout, 1, 1],
-                (Layer::Linear { fin, .. }, _) => return Err(Error::Input(format!("layer {i} takes {fin} inputs, got {}", c * h * w))),
-                (Layer::Tanh, _) => [b, c, h, w],
-                (Layer::Conv { .. }, None) => unreachable!("a convolution's geometry is made above"),
-            };
+            let (out, geometry) = forward::output(i, self.layers[i], self.dims[i])?;
             self.dims[i + 1] = out;
             let src = self.source(i);
             let (before, after) = self.acts.split_at_mut(i + 1);
-            let x = &before[src];
-            let y = &mut after[0];
             // Flatten's output is its input's buffer ([`Tape::source`]).
-            y.resize(if self.layers[i] == Layer::Flatten { 0 } else { out.iter().product() }, 0.0);
-            match self.layers[i] {
-                Layer::Conv { .. } => {
-                    let s = self.slot[i].expect("a convolution has parameters");
-                    let g = geometry.expect("a convolution has its geometry");
-                    conv::forward(&g, x, &self.params[s], &self.params[s + 1], y)?;
-                }
-                Layer::MaxPool2 => conv::pool_forward((h, w), x, y),
-                Layer::GlobalMaxPool => {
-                    let cells = &mut self.argmax[i];
-                    cells.resize(b * c, 0);
-                    // The first maximum, as the pooling ops pick ties.
-                    for (((best, value), y), cell) in conv::plane_maxima(x, h * w).zip(y.iter_mut()).zip(cells.iter_mut()) {
-                        (*y, *cell) = (value, best);
-                    }
-                }
-                Layer::Flatten => {}
-                Layer::Linear { fin, fout } => {
-                    let s = self.slot[i].expect("a linear layer has parameters");
-                    linear::forward((b, fin, fout), x, &self.params[s], &self.params[s + 1], y)?;
-                }
-                Layer::Tanh => activation::tanh_into(x, y),
-            }
+            after[0].resize(if self.layers[i] == Layer::Flatten { 0 } else { out.iter().product() }, 0.0);
+            let params = self.slot[i].map(|s| (&self.params[s][..], &self.params[s + 1][..]));
+            forward::layer(self.layers[i], self.dims[i], geometry, params, &before[src], &mut after[0], Some(&mut self.argmax[i]))?;
             self.seconds[i][0] += start.elapsed().as_secs_f64();
         }
         let out = self.source(self.layers.len());

@@ -646,7 +646,7 @@ fn validate(setup: &Setup, t: &Trainer, cfg: &TrainConfig, ds: &Dataset, epoch: 
     let (mut total, mut raw_total) = (0.0, 0.0);
     for rows in rows_all.chunks(cfg.batch.max(256)) {
         let idx = index_tensor(rows, setup.data.images.device())?;
-        let pred = t.net.forward(&setup.data.images.index_select(&idx, 0)?)?.detach();
+        let pred = t.net.infer(&setup.data.images.index_select(&idx, 0)?)?;
         total += setup.loss(&pred, &setup.data.paths, &idx)?.to_scalar::<f32>()? as f64 * rows.len() as f64;
         if let Objective::Param(_, raw) = &setup.objective {
             let loss = parameter_loss(&setup.standardizer.raw(&pred)?, &raw.index_select(&idx, 0)?)?;

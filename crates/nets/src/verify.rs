@@ -151,7 +151,7 @@ impl Verifier {
     /// One logit per crop of `crops` `(n, 1, grid, grid)`: above 0 it takes the crop for a
     /// digit.
     pub fn logits(&self, crops: &Tensor) -> Result<Vec<f64>, Error> {
-        flat(&self.net.forward(crops)?.detach())
+        flat(&self.net.infer(crops)?)
     }
 
     /// Trains a fresh verifier on `train` (digits weighted to balance the two classes) and

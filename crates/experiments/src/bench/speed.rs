@@ -355,10 +355,10 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     for _ in 0..ROUNDS {
         for (k, (&side, &batch)) in INFER_SIZES.iter().flat_map(|s| INFER_BATCHES.iter().map(move |b| (s, b))).enumerate() {
             let x = Tensor::rand(0f32, 1.0, (batch, 1, side, side), &dev)?;
-            net.forward(&x)?;
+            net.infer(&x)?;
             for _ in 0..repeats {
                 let t = std::time::Instant::now();
-                net.forward(&x)?;
+                net.infer(&x)?;
                 best[k] = best[k].min(t.elapsed().as_secs_f64());
             }
         }
@@ -385,7 +385,7 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         "results": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
     let mut md = format!(
         "# Inference latency, side by side\n\nProduced by `cargo xtask bench --suite infer --peer pytorch` on {}: VIMEDNet (AL-DMP \
-         head) forward pass, best of {repeats} after one warm-up in each of {ROUNDS} alternating rounds per side, the same layer table on both sides.\n\n{}\n\n\
+         head) forward pass as `predict` runs it (`Net::infer`), best of {repeats} after one warm-up in each of {ROUNDS} alternating rounds per side, the same layer table on both sides.\n\n{}\n\n\
          The peer is at its best: each figure is the fastest of PyTorch eager (inference_mode), channels_last, torch.compile and ONNX Runtime \
          (the same layers exported from PyTorch; CPU, every graph optimization), named in `peer's best`; `infer_speed.json` has every one.\n\n\
          | input | batch | ours ms | peer ms | peer's best | peer / ours (speed-up) |\n|---|---|---|---|---|---|\n",

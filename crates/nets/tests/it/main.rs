@@ -130,6 +130,38 @@ fn every_net_and_head_runs_forward_and_backward() {
 }
 
 #[test]
+fn inference_gives_the_candle_ops_bits_for_every_net_size_and_batch() {
+    let bits = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap().into_iter().map(f32::to_bits).collect::<Vec<_>>();
+    let dev = cpu();
+    for arch in [Arch::Imednet, Arch::Cimednet] {
+        let n = Net::new(net(arch, Kind::ArcLength, 40), 2, &dev).unwrap();
+        let x = noise((3, 1, 40, 40), 0.0, 1.0, 13).unwrap();
+        assert_eq!(bits(&n.infer(&x).unwrap()), bits(&n.forward(&x).unwrap()), "{arch:?}");
+    }
+    // VIMEDNet on sizes that grow and shrink, so the kept buffers are reused at every size,
+    // with odd sides (pooling drops a row) and both batch paths (by sample, by row band).
+    let v = Net::new(net(Arch::Vimednet, Kind::ArcLength, 80), 2, &dev).unwrap();
+    for (k, (side, batch)) in [(60, 1), (121, 1), (41, 3), (200, 1), (80, 5), (60, 1)].into_iter().enumerate() {
+        let x = noise((batch, 1, side, side), 0.0, 1.0, 20 + k as u64).unwrap();
+        let y = v.infer(&x).unwrap();
+        assert_eq!(y.dims(), &[batch, 56]);
+        assert_eq!(bits(&y), bits(&v.forward(&x).unwrap()), "VIMEDNet {side} px, batch {batch}");
+    }
+    // Passes at once on several threads: each its own answer (one holds the kept buffers,
+    // the others their own).
+    let inputs: Vec<Tensor> = (0..4).map(|k| noise((1, 1, 64 + 8 * k, 64 + 8 * k), 0.0, 1.0, 40 + k as u64).unwrap()).collect();
+    let want: Vec<_> = inputs.iter().map(|x| bits(&v.forward(x).unwrap())).collect();
+    std::thread::scope(|s| {
+        let runs: Vec<_> = inputs.iter().map(|x| s.spawn(|| (0..20).map(|_| bits(&v.infer(x).unwrap())).collect::<Vec<_>>())).collect();
+        for (run, want) in runs.into_iter().zip(&want) {
+            assert!(run.join().unwrap().iter().all(|got| got == want), "a concurrent pass differs");
+        }
+    });
+    let err = v.infer(&Tensor::zeros((1, 1, 16, 16), DType::F32, &dev).unwrap()).unwrap_err().to_string();
+    assert!(err.contains("at least 20×20"), "{err}");
+}
+
+#[test]
 fn path_loss_gradient_equals_eq26_and_paths_equal_integration() {
     let dev = cpu();
     let solver = Solver::new(dmp::Config::default()).unwrap();
