@@ -172,8 +172,13 @@ impl Geometry {
                 job.1.push(part);
             }
         }
-        let buffers = || (vec![0f32; ckk * rows * wp], vec![0f32; self.o * rows * wp]);
-        jobs.into_par_iter().try_for_each_init(buffers, |(cols, out), (r0, parts)| self.band(xp, (w, bias), (r0, rows.min(self.ho - r0)), (cols, out), parts))
+        jobs.into_par_iter().try_for_each(|(r0, parts)| {
+            with_scratch(|[_, cols, out]| {
+                cols.resize(ckk * rows * wp, 0.0);
+                out.resize(self.o * rows * wp, 0.0);
+                self.band(xp, (w, bias), (r0, rows.min(self.ho - r0)), (cols, out), parts)
+            })
+        })
     }
 
     /// Output rows `r0..r0 + nr` of one padded sample: unfolded into `cols`, multiplied into
@@ -244,6 +249,24 @@ impl Geometry {
             }
         }
     }
+}
+
+thread_local! {
+    /// Each thread's padded input, unfolding and wide output for [`forward`], kept from call
+    /// to call. Every value a pass reads from them it has written first, so they are only
+    /// grown, never cleared. Why: made afresh per call, the zero-filled unfolding of
+    /// VIMEDNet's second layer (336 kB at 60 px) was a fresh mapping each time, paged in and
+    /// cleared on every pass.
+    static SCRATCH: std::cell::RefCell<[Vec<f32>; 3]> = const { std::cell::RefCell::new([Vec::new(), Vec::new(), Vec::new()]) };
+}
+
+/// Runs `f` on this thread's [`SCRATCH`], or on fresh buffers where a job this thread took
+/// up while waiting inside `f` already holds them.
+fn with_scratch<R>(f: impl FnOnce(&mut [Vec<f32>; 3]) -> R) -> R {
+    SCRATCH.with(|s| match s.try_borrow_mut() {
+        Ok(mut kept) => f(&mut kept),
+        Err(_) => f(&mut Default::default()),
+    })
 }
 
 /// Bytes of one band's unfolding that [`Geometry::forward_by_bands`] aims at: well inside a
@@ -332,15 +355,16 @@ pub(crate) fn forward(g: &Geometry, x: &[f32], w: &[f32], bias: &[f32], y: &mut 
     // same bits either way: the product's sums run over the same `C·K²` terms in the same order.
     let row_bytes = g.ckk() * g.padded().1 * size_of::<f32>();
     let rows = if row_bytes * g.ho <= SAMPLE_BYTES { g.ho } else { (SAMPLE_BYTES / 2 / row_bytes.max(1)).clamp(1, g.ho) };
-    // Per worker: the padded input, the unfolding and the wide output.
-    let scratch = || (Vec::new(), Vec::new(), Vec::new());
-    let sample = |(pad, cols, wide): &mut (Vec<f32>, Vec<f32>, Vec<f32>), (i, yb): (usize, &mut [f32])| -> Result<()> {
-        let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad);
-        g.forward_banded(xp, w, bias, yb, rows, (cols, wide))
+    // Per thread: the padded input, the unfolding and the wide output ([`with_scratch`]).
+    let sample = |(i, yb): (usize, &mut [f32])| -> Result<()> {
+        with_scratch(|[pad, cols, wide]| {
+            let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad);
+            g.forward_banded(xp, w, bias, yb, rows, (cols, wide))
+        })
     };
     let chunk = (g.o * n).max(1);
     if g.b >= rayon::current_num_threads() {
-        y.par_chunks_mut(chunk).enumerate().try_for_each_init(scratch, sample)?;
+        y.par_chunks_mut(chunk).enumerate().try_for_each(sample)?;
     } else {
         // Few large images (inference): bands of output rows in parallel instead.
         let mut pad = Vec::new();
