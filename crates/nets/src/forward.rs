@@ -87,21 +87,24 @@ pub(crate) fn infer(layers: &[Layer], params: &[(String, Var)], buffers: &Buffer
     let &[b, 1, h, w] = x.dims() else {
         return Err(Error::Input(format!("expected images of shape (B, 1, H, W), got {:?}", x.dims())));
     };
-    let input = x.flatten_all()?.to_vec1::<f32>()?;
-    // The parameters' own storage, read in place: the guards hold it for the pass.
-    let guards: Vec<_> = params.iter().map(|(_, v)| v.as_tensor().storage_and_layout()).collect();
+    let x = x.contiguous()?;
+    // The parameters' and the input's own storage, read in place: the guards hold it for the
+    // pass.
+    let tensors: Vec<(&str, &Tensor)> = params.iter().map(|(name, v)| (name.as_str(), v.as_tensor())).chain([("the input", &x)]).collect();
+    let guards: Vec<_> = tensors.iter().map(|(_, t)| t.storage_and_layout()).collect();
     let mut host = Vec::with_capacity(guards.len());
-    for (guard, (name, _)) in guards.iter().zip(params) {
-        let Storage::Cpu(s) = &*guard.0 else { return Err(Error::Config(format!("parameter {name} is not on the CPU"))) };
+    for (guard, (name, _)) in guards.iter().zip(&tensors) {
+        let Storage::Cpu(s) = &*guard.0 else { return Err(Error::Config(format!("{name} is not on the CPU"))) };
         host.push(crate::cpu::slice("inference", s, guard.1)?);
     }
+    let input = host.pop().expect("the input was pushed last");
     let mut fresh = Default::default();
     let mut held = buffers.0.try_lock();
     let (a, z) = match held.as_deref_mut() {
         Ok(kept) => (&mut kept.0, &mut kept.1),
         Err(_) => (&mut fresh, &mut Vec::new()),
     };
-    let dims = rayon::scope(|_| run(layers, &host, &input, [b, 1, h, w], a, z))?;
+    let dims = rayon::scope(|_| run(layers, &host, input, [b, 1, h, w], a, z))?;
     Ok(Tensor::from_slice(&a[..dims.iter().product()], (b, dims[1] * dims[2] * dims[3]), &candle_core::Device::Cpu)?)
 }
 

@@ -26,7 +26,8 @@
 //! // VIMEDNet with an AL-DMP head, trained on 80×80 images, applied to a 120×120 one.
 //! let cfg = NetConfig { arch: Arch::Vimednet, head: dmp::Kind::ArcLength, input: 80, n_basis: 25, dim: 2, segments: 1, code_width: None };
 //! let net = Net::new(cfg, 1, &Device::Cpu)?;
-//! let out = net.forward(&Tensor::zeros((1, 1, 120, 120), candle_core::DType::F32, &Device::Cpu)?)?;
+//! // `infer` for inference (no gradient), `forward` where a gradient flows back.
+//! let out = net.infer(&Tensor::zeros((1, 1, 120, 120), candle_core::DType::F32, &Device::Cpu)?)?;
 //! assert_eq!(out.dims(), &[1, 56]); // standardized y0, y0', g, w (dmp::Layout)
 //! # Ok::<(), nets::Error>(())
 //! ```
