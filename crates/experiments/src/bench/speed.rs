@@ -188,7 +188,8 @@ pub fn train(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
          Adam with the path loss as Φ·p ({GRID} points), batch {BATCH}, mean of {STEPS} steps after one warm-up, best of {ROUNDS} alternating rounds per side, the same layer \
          tables on both sides (`nets::table`, sent to `bench/pytorch/peer.py`). Each case runs in its own process on both sides; peak memory is that \
          process's resident peak (`VmHWM`, read before the autograd step runs). `autograd samples/s`: the same step through candle's autograd and \
-         `Adam::step` (how training ran before `nets::Tape`), timed in the same process after ours.\n\n{}\n\n\
+         `Adam::step` (how training ran before `nets::Tape`), timed in the same process after ours, with candle-core as the workspace builds it \
+         (opt-level 0 in the dev profile since 2026-12-25, where it ran at about 0.4 times its opt-level-1 speed; `Cargo.toml`).\n\n{}\n\n\
          The peer is at its best: each figure is the fastest of eager PyTorch with the default, foreach and fused Adam and torch.compile (inductor) \
          with fused Adam, named in `peer's best` (`train_speed.json` has every one); its peak memory is its process's peak less the interpreter's \
          own with torch imported.\n\n\
