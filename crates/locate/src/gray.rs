@@ -93,7 +93,7 @@ impl Gray {
     /// crop's background to black and its ink to white, whatever the lighting and contrast.
     /// An image without contrast (the two quantiles within 1e-3) becomes all zero.
     pub fn stretch(&mut self, lo_q: f64, hi_q: f64) {
-        let (lo, hi) = (quantile(&self.data, lo_q), quantile(&self.data, hi_q));
+        let [lo, hi] = quantiles(&self.data, [lo_q, hi_q]);
         let span = hi - lo;
         for v in &mut self.data {
             *v = if span > 1e-3 { ((*v - lo) / span).clamp(0.0, 1.0) } else { 0.0 };
@@ -153,8 +153,84 @@ fn spans(from: usize, to: usize) -> Vec<Span> {
 
 /// The `q` quantile of `values` (nearest rank; NaN sorts last).
 pub(crate) fn quantile(values: &[f32], q: f64) -> f32 {
-    let mut v = values.to_vec();
-    let k = ((q.clamp(0.0, 1.0) * (v.len() - 1) as f64).round() as usize).min(v.len() - 1);
-    v.select_nth_unstable_by(k, f32::total_cmp);
-    v[k]
+    quantiles(values, [q])[0]
+}
+
+/// The `qs` quantiles of `values` ([`quantile`] each) from one copy, each selection in the
+/// part the last one left above it.
+///
+/// Why not `select_nth_unstable_by(f32::total_cmp)` per quantile: the window search stretches
+/// every window's crop to two of its quantiles, and those selections were an eighth of
+/// `predict` on a photo without a digit (`perf`, `data/photos/moon.png`). Here the values are
+/// selected as integers in `f32::total_cmp`'s order ([`total_key`]), so each comparison is one
+/// instruction, and the second quantile is looked for only among the values above the first.
+/// The k-th smallest value does not depend on how it is found, so the results are the same.
+pub(crate) fn quantiles<const N: usize>(values: &[f32], qs: [f64; N]) -> [f32; N] {
+    if values.is_empty() {
+        return [f32::NAN; N];
+    }
+    let mut keys: Vec<i32> = values.iter().map(|&v| total_key(v)).collect();
+    let last = keys.len() - 1;
+    let ranks = qs.map(|q| ((q.clamp(0.0, 1.0) * last as f64).round() as usize).min(last));
+    let mut order: [usize; N] = std::array::from_fn(|i| i);
+    order.sort_by_key(|&i| ranks[i]);
+    let mut out = [0f32; N];
+    let mut from = 0;
+    for i in order {
+        let k = ranks[i];
+        keys[from..].select_nth_unstable(k - from);
+        out[i] = from_key(keys[k]);
+        from = k;
+    }
+    out
+}
+
+/// An `i32` whose order is `f32::total_cmp`'s: the sign bit kept, the other bits of a negative
+/// value flipped (what `total_cmp` itself does to both sides of each comparison).
+fn total_key(v: f32) -> i32 {
+    let b = v.to_bits() as i32;
+    b ^ ((((b >> 31) as u32) >> 1) as i32)
+}
+
+/// The value of a [`total_key`] (the map is its own inverse).
+fn from_key(k: i32) -> f32 {
+    f32::from_bits((k ^ ((((k >> 31) as u32) >> 1) as i32)) as u32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every quantile, alone and in sets in any order, is the nearest-rank value of a full sort
+    /// by `f32::total_cmp`, bit for bit: negative values and zeros of both signs, infinities,
+    /// NaN, ties, one value.
+    #[test]
+    fn quantiles_are_the_nearest_ranks_of_a_full_sort() {
+        let mut state = 99u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 33) as u32
+        };
+        let special = [0.0, -0.0, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, -1.5, 1.5];
+        for n in [1usize, 2, 7, 100, 1601] {
+            let values: Vec<f32> = (0..n)
+                .map(|_| match next() % 4 {
+                    0 => special[next() as usize % special.len()],
+                    1 => (next() % 5) as f32 * 0.25,
+                    _ => (next() as f32 / u32::MAX as f32 - 0.5) * 8.0,
+                })
+                .collect();
+            let mut sorted = values.clone();
+            sorted.sort_by(f32::total_cmp);
+            let at = |q: f64| sorted[((q * (n - 1) as f64).round() as usize).min(n - 1)].to_bits();
+            for qs in [[0.0, 1.0, 0.5], [0.99, 0.5, 0.5], [0.3, 0.02, 0.98]] {
+                let got = quantiles(&values, qs);
+                for (q, g) in qs.iter().zip(got) {
+                    assert_eq!(g.to_bits(), at(*q), "n {n}, q {q} of {qs:?}");
+                }
+                assert_eq!(quantile(&values, qs[0]).to_bits(), at(qs[0]));
+            }
+        }
+        assert!(quantile(&[], 0.5).is_nan());
+    }
 }

@@ -515,19 +515,15 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier, n
     let view = if inverted { inverted_copy(image) } else { image.clone() };
     let n = synth::PATCH;
     let outside = view.median();
-    let (mut crops, mut grids) = (Vec::new(), Vec::<f32>::new());
+    let (mut crops, mut levels) = (Vec::new(), Vec::new());
     let mut side = MIN_WINDOW;
     while side <= image.width.min(image.height) as f64 {
         let (c, g) = window_grids(&view, side, near, outside);
         crops.extend(c);
-        grids.extend(g);
+        levels.push(g);
         side *= WINDOW_STEP;
     }
-    let mut logits = Vec::with_capacity(crops.len());
-    for chunk in grids.chunks(512 * n * n) {
-        let rows = chunk.len() / (n * n);
-        logits.extend(verifier.logits(&Tensor::from_vec(chunk.to_vec(), (rows, 1, n, n), &Device::Cpu)?)?);
-    }
+    let logits = batched_logits(verifier, &levels, n * n)?;
     let mut order: Vec<usize> = (0..crops.len()).filter(|&i| logits[i] >= 0.0).collect();
     order.sort_by(|&a, &b| logits[b].total_cmp(&logits[a]));
     let mut kept: Vec<Crop> = Vec::new();
@@ -547,6 +543,36 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier, n
         .map(|crop| window_candidate(&view, crop, inverted, outside))
         .collect())
 }
+
+/// The verifier's logit of every grid (`per` values each) of `levels`, in order, in batches of
+/// [`WINDOW_BATCH`] grids that run on across the levels. Each batch is copied once from the
+/// levels: the grids were first joined into one vector, which grew by doubling to tens of MB
+/// for a 512 px photo, and the kernel's clearing of its fresh pages and the copies were a
+/// third of `predict` on a photo without a digit (`perf`, `data/photos/moon.png`). The
+/// batches are the same as then, so the logits are the same bits.
+fn batched_logits(verifier: &crate::Verifier, levels: &[Vec<f32>], per: usize) -> Result<Vec<f64>, Error> {
+    let n = synth::PATCH;
+    let mut logits = Vec::with_capacity(levels.iter().map(|g| g.len() / per).sum());
+    let mut batch = Vec::with_capacity(WINDOW_BATCH * per);
+    let run = |batch: Vec<f32>, logits: &mut Vec<f64>| -> Result<(), Error> {
+        let rows = batch.len() / per;
+        logits.extend(verifier.logits(&Tensor::from_vec(batch, (rows, 1, n, n), &Device::Cpu)?)?);
+        Ok(())
+    };
+    for grid in levels.iter().flat_map(|g| g.chunks_exact(per)) {
+        batch.extend_from_slice(grid);
+        if batch.len() == WINDOW_BATCH * per {
+            run(std::mem::replace(&mut batch, Vec::with_capacity(WINDOW_BATCH * per)), &mut logits)?;
+        }
+    }
+    if !batch.is_empty() {
+        run(batch, &mut logits)?;
+    }
+    Ok(logits)
+}
+
+/// Window grids per verifier batch in [`window_candidates`].
+const WINDOW_BATCH: usize = 512;
 
 /// The windows of one `side` of the search over `view` (the image the right way round), each
 /// with its grid as the verifier reads it (stretched and quantized like a candidate's): the
