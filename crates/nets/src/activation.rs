@@ -72,7 +72,7 @@ fn tanh_chunk(x: &[f32], y: &mut [f32]) {
 
 /// [`tanh_chunk`] for whatever target the crate is compiled for; inlined into each wider copy.
 #[inline(always)]
-pub(crate) fn tanh_portable(x: &[f32], y: &mut [f32]) {
+fn tanh_portable(x: &[f32], y: &mut [f32]) {
     for (y, &x) in y.iter_mut().zip(x) {
         *y = tanh_f32(x);
     }
@@ -80,7 +80,7 @@ pub(crate) fn tanh_portable(x: &[f32], y: &mut [f32]) {
 
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
-pub(crate) mod wide {
+mod wide {
     use super::tanh_portable;
 
     #[target_feature(enable = "avx512f")]
@@ -94,13 +94,13 @@ pub(crate) mod wide {
     }
 
     /// Only where the CPU reports AVX-512F.
-    pub(crate) fn tanh_avx512(x: &[f32], y: &mut [f32]) {
+    pub(super) fn tanh_avx512(x: &[f32], y: &mut [f32]) {
         // SAFETY: the callers check AVX-512F first.
         unsafe { avx512_copy(x, y) }
     }
 
     /// Only where the CPU reports AVX2.
-    pub(crate) fn tanh_avx2(x: &[f32], y: &mut [f32]) {
+    pub(super) fn tanh_avx2(x: &[f32], y: &mut [f32]) {
         // SAFETY: the callers check AVX2 first.
         unsafe { avx2_copy(x, y) }
     }

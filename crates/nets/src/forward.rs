@@ -17,6 +17,21 @@ use crate::conv::{self, Geometry};
 use crate::layers::Layer;
 use crate::{Error, activation, linear};
 
+/// For each layer of `layers`, the index of its weight among the stack's parameters (its bias
+/// follows), in table order: `None` for a layer without parameters.
+pub(crate) fn param_slots(layers: &[Layer]) -> Vec<Option<usize>> {
+    let mut next = 0;
+    layers
+        .iter()
+        .map(|layer| {
+            matches!(layer, Layer::Conv { .. } | Layer::Linear { .. }).then(|| {
+                next += 2;
+                next - 2
+            })
+        })
+        .collect()
+}
+
 /// Layer `i`'s output size `(B, C, H, W)` for an input of `dims`, with its convolution's
 /// geometry where it is one.
 pub(crate) fn output(i: usize, layer: Layer, dims: [usize; 4]) -> Result<([usize; 4], Option<Geometry>), Error> {
@@ -108,24 +123,26 @@ pub(crate) fn infer(layers: &[Layer], params: &[(String, Var)], buffers: &Buffer
     Ok(Tensor::from_slice(&a[..dims.iter().product()], (b, dims[1] * dims[2] * dims[3]), &candle_core::Device::Cpu)?)
 }
 
-/// Runs every layer, `input` into `a`, then each next one into `z`, swapped into `a`: the
-/// last output is left in `a`; its size is returned.
+/// Runs every layer, the first that computes on `input`, each next one on the one before,
+/// each output written into `z` and swapped into `a`: the last output is left in `a`; its
+/// size is returned.
 fn run(layers: &[Layer], host: &[&[f32]], input: &[f32], mut dims: [usize; 4], a: &mut Vec<f32>, z: &mut Vec<f32>) -> Result<[usize; 4], Error> {
-    let mut next = 0;
-    a.clear();
-    a.extend_from_slice(input);
-    for (i, &l) in layers.iter().enumerate() {
+    let mut computed = false;
+    for ((i, &l), slot) in layers.iter().enumerate().zip(param_slots(layers)) {
         let (out, g) = output(i, l, dims)?;
-        let params = matches!(l, Layer::Conv { .. } | Layer::Linear { .. }).then(|| {
-            next += 2;
-            (host[next - 2], host[next - 1])
-        });
         if l != Layer::Flatten {
             z.resize(out.iter().product(), 0.0);
-            layer(l, dims, g, params, a, z, None)?;
+            let x = if computed { &a[..] } else { input };
+            layer(l, dims, g, slot.map(|s| (host[s], host[s + 1])), x, z, None)?;
             std::mem::swap(a, z);
+            computed = true;
         }
         dims = out;
+    }
+    if !computed {
+        // A table of nothing but `Flatten`: its output is its input.
+        a.clear();
+        a.extend_from_slice(input);
     }
     Ok(dims)
 }

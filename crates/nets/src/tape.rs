@@ -66,14 +66,7 @@ impl Tape {
         }
         let (m, v) = (m.iter().map(host).collect::<Result<Vec<_>, _>>()?, v.iter().map(host).collect::<Result<Vec<_>, _>>()?);
         let layers = net.config().layers();
-        let mut slot = Vec::with_capacity(layers.len());
-        let mut next = 0;
-        for layer in &layers {
-            slot.push(matches!(layer, Layer::Conv { .. } | Layer::Linear { .. }).then(|| {
-                next += 2;
-                next - 2
-            }));
-        }
+        let slot = forward::param_slots(&layers);
         let grads = params.iter().map(|p| vec![0f32; p.len()]).collect();
         let n = layers.len();
         Ok(Tape {

@@ -513,7 +513,6 @@ const WINDOW_OVERLAP: f64 = 0.6;
 /// it by at least [`SAME_PLACE`] (IoU) are read.
 fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier, near: Option<&Crop>) -> Result<Vec<Candidate>, Error> {
     let view = if inverted { inverted_copy(image) } else { image.clone() };
-    let n = synth::PATCH;
     let outside = view.median();
     let (mut crops, mut levels) = (Vec::new(), Vec::new());
     let mut side = MIN_WINDOW;
@@ -523,7 +522,7 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier, n
         levels.push(g);
         side *= WINDOW_STEP;
     }
-    let logits = batched_logits(verifier, &levels, n * n)?;
+    let logits = batched_logits(verifier, &levels)?;
     let mut order: Vec<usize> = (0..crops.len()).filter(|&i| logits[i] >= 0.0).collect();
     order.sort_by(|&a, &b| logits[b].total_cmp(&logits[a]));
     let mut kept: Vec<Crop> = Vec::new();
@@ -544,14 +543,15 @@ fn window_candidates(image: &Gray, inverted: bool, verifier: &crate::Verifier, n
         .collect())
 }
 
-/// The verifier's logit of every grid (`per` values each) of `levels`, in order, in batches of
+/// The verifier's logit of every grid (`PATCH²` values each) of `levels`, in order, in batches of
 /// [`WINDOW_BATCH`] grids that run on across the levels. Each batch is copied once from the
 /// levels: the grids were first joined into one vector, which grew by doubling to tens of MB
 /// for a 512 px photo, and the kernel's clearing of its fresh pages and the copies were a
 /// third of `predict` on a photo without a digit (`perf`, `data/photos/moon.png`). The
 /// batches are the same as then, so the logits are the same bits.
-fn batched_logits(verifier: &crate::Verifier, levels: &[Vec<f32>], per: usize) -> Result<Vec<f64>, Error> {
+fn batched_logits(verifier: &crate::Verifier, levels: &[Vec<f32>]) -> Result<Vec<f64>, Error> {
     let n = synth::PATCH;
+    let per = n * n;
     let mut logits = Vec::with_capacity(levels.iter().map(|g| g.len() / per).sum());
     let mut batch = Vec::with_capacity(WINDOW_BATCH * per);
     let run = |batch: Vec<f32>, logits: &mut Vec<f64>| -> Result<(), Error> {
