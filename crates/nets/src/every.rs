@@ -166,6 +166,23 @@ fn without_neighbours(kept: &[Candidate], i: usize) -> Candidate {
     Candidate { grid, ..c.clone() }
 }
 
+/// The tallest of `among` whose box holds candidate `i`'s and grows it only up or down, in
+/// its own columns ([`STACK_WIDEN`], [`STACK_TALLEST`]), by more than a tenth of its height;
+/// `i` itself where none does.
+fn whole_of(candidates: &[Candidate], among: &[usize], i: usize) -> usize {
+    let a = candidates[i].found.bbox;
+    let (wa, ha) = (a[2] - a[0], a[3] - a[1]);
+    let holds = |b: &[f64; 4]| b[0] <= a[0] + 1.0 && b[1] <= a[1] + 1.0 && b[2] >= a[2] - 1.0 && b[3] >= a[3] - 1.0;
+    let grows = |b: &[f64; 4]| b[2] - b[0] <= STACK_WIDEN * wa && (1.1 * ha..=STACK_TALLEST * ha).contains(&(b[3] - b[1]));
+    let height = |j: usize| candidates[j].found.bbox[3] - candidates[j].found.bbox[1];
+    among
+        .iter()
+        .copied()
+        .filter(|&j| j != i && holds(&candidates[j].found.bbox) && grows(&candidates[j].found.bbox))
+        .max_by(|&x, &y| height(x).total_cmp(&height(y)))
+        .unwrap_or(i)
+}
+
 /// The candidates [`trace_every`] gives the verifier, every way round `polarity` allows (an
 /// image without ink has none): for training a verifier on the crops it will see.
 pub fn every_candidates(image: &Gray, polarity: crate::Polarity, every: &EveryOptions) -> Result<Vec<Candidate>, Error> {
@@ -194,8 +211,9 @@ fn candidates(view: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<
         Err(e) => return Err(e.into()),
     };
     let truncated = all.iter().zip(&gaps).any(|(f, (_, k))| f.len() == *k);
+    let columns = stacked(&all[0], every.max_candidates / 4);
     let mut found: Vec<Found> = Vec::new();
-    for f in all.into_iter().flatten() {
+    for f in all.into_iter().flatten().chain(columns) {
         if !found.iter().any(|c| c.bbox == f.bbox) {
             found.push(f);
         }
@@ -209,6 +227,53 @@ fn candidates(view: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<
     };
     Ok((found.into_iter().map(candidate).collect(), truncated))
 }
+
+/// Each of the `limit` strongest `pieces` (the locator's pieces alone, strongest first) with
+/// the pieces stacked over or under it merged in ([`stacks_on`]), where any are: a digit
+/// whose parts sit one above the other (a 9's small loop over its detached tail, a 5's bar
+/// over its body). The locator's own merges grow a box by at most twice its strongest piece
+/// and reach sideways as far as down, so in a number they join such a part to the neighbour
+/// beside it, or leave it out.
+fn stacked(pieces: &[Found], limit: usize) -> Vec<Found> {
+    let pieces = &pieces[..pieces.len().min(limit)];
+    let mut out: Vec<Found> = Vec::new();
+    for (i, start) in pieces.iter().enumerate() {
+        let (mut column, mut taken) = (start.clone(), vec![false; pieces.len()]);
+        taken[i] = true;
+        while let Some(j) = (0..pieces.len()).find(|&j| !taken[j] && stacks_on(&pieces[j].bbox, &column.bbox)) {
+            taken[j] = true;
+            let b = &pieces[j].bbox;
+            column.bbox = [column.bbox[0].min(b[0]), column.bbox[1].min(b[1]), column.bbox[2].max(b[2]), column.bbox[3].max(b[3])];
+            column.ink_pixels += pieces[j].ink_pixels;
+            column.pieces += pieces[j].pieces;
+        }
+        if column.pieces > start.pieces && !out.iter().any(|c| c.bbox == column.bbox) {
+            out.push(column);
+        }
+    }
+    out
+}
+
+/// Whether the piece at `b` sits over or under the column `a` within one digit: its columns
+/// lie mostly within `a`'s (at least [`STACK_OVERLAP`] of the narrower width shared, and the
+/// column no wider for it than [`STACK_WIDEN`] of `a`'s width), at most [`STACK_GAP`] of
+/// `a`'s height above or below it, and the two no taller than [`STACK_TALLEST`] × `a`.
+fn stacks_on(b: &[f64; 4], a: &[f64; 4]) -> bool {
+    let (wa, ha, wb) = (a[2] - a[0], a[3] - a[1], b[2] - b[0]);
+    let shared = a[2].min(b[2]) - a[0].max(b[0]);
+    let wide = a[2].max(b[2]) - a[0].min(b[0]);
+    let gap = (b[1] - a[3]).max(a[1] - b[3]);
+    let tall = a[3].max(b[3]) - a[1].min(b[1]);
+    shared >= STACK_OVERLAP * wa.min(wb) && wide <= STACK_WIDEN * wa && gap <= STACK_GAP * ha && tall <= STACK_TALLEST * ha && tall > ha
+}
+
+/// See [`stacks_on`]. Set before measuring, from what a digit's parts look like: a part shares
+/// half its width with the column, widens it by at most a quarter, lies within half the
+/// column's height, and the digit is at most twice as tall as the column it grows from.
+const STACK_OVERLAP: f64 = 0.5;
+const STACK_WIDEN: f64 = 1.5;
+const STACK_GAP: f64 = 0.5;
+const STACK_TALLEST: f64 = 2.5;
 
 /// The candidates that stand for a digit each: accepted by the verifier (logit ≥ 0) and not a
 /// box around two or more accepted smaller ones (neighbouring digits merged), from the most
@@ -237,10 +302,14 @@ fn distinct(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &Every
             .copied()
             .filter(|&j| j != i && area(&candidates[j].found.bbox) < 0.7 * area(b) && overlap(b, &candidates[j].found.bbox) > 0.8)
             .collect();
-        inside.iter().any(|&a| inside.iter().any(|&c| overlap(&candidates[a].found.bbox, &candidates[c].found.bbox) < 0.2))
+        let beside = |a: &[f64; 4], c: &[f64; 4]| overlap(a, c) < 0.2 && a[2].min(c[2]) - a[0].max(c[0]) < STACK_OVERLAP * (a[2] - a[0]).min(c[2] - c[0]);
+        inside.iter().any(|&a| inside.iter().any(|&c| beside(&candidates[a].found.bbox, &candidates[c].found.bbox)))
     };
     let mut order: Vec<usize> = accepted.iter().copied().filter(|&i| !holds_two(i)).collect();
     order.sort_by(|&a, &b| logits[b].total_cmp(&logits[a]));
+    // A part of a digit the verifier takes for one (a 9's small loop without its tail) gives
+    // way to the whole it is stacked in, where the verifier takes that too.
+    let order: Vec<usize> = order.iter().map(|&i| whole_of(candidates, &order, i)).collect();
     let mut kept: Vec<usize> = Vec::new();
     for i in order {
         if kept.len() == every.max_digits {
@@ -442,6 +511,42 @@ mod tests {
         assert!(removed >= 20 && kept_own >= 20, "the neighbour's ink was in the crop ({removed} cells) and the digit's stays ({kept_own})");
         let speck = masked.crop.to_grid([26.0, 21.0], n).map(|v| v as usize);
         assert!(masked.grid.get(speck[0], speck[1]) > 0.3, "clutter in no digit's box stays");
+    }
+
+    /// A 9 drawn as a small loop over a detached tail, beside a 1: the loop gets its tail (a
+    /// column), the 1 beside it joins neither, and a piece too far below or too wide for the
+    /// loop's column starts nothing.
+    #[test]
+    fn the_parts_of_a_digit_stacked_in_its_column_make_one_candidate() {
+        let f = |bbox: [f64; 4]| Found { bbox, ink_pixels: 10, pieces: 1 };
+        let (lp, tail, one) = ([66.0, 176.0, 77.0, 191.0], [72.0, 195.0, 80.0, 207.0], [90.0, 176.0, 94.0, 207.0]);
+        let columns = stacked(&[f(lp), f(tail), f(one)], 64);
+        let boxes: Vec<[f64; 4]> = columns.iter().map(|c| c.bbox).collect();
+        assert_eq!(boxes, vec![[66.0, 176.0, 80.0, 207.0]], "loop and tail, from either start, once");
+        assert_eq!((columns[0].pieces, columns[0].ink_pixels), (2, 20));
+        // 9 px below a 15 px loop is more than half its height away; a bar 3× its width
+        // widens the column too much; a piece that only touches its corner shares too little.
+        for other in [[70.0, 200.0, 76.0, 212.0], [60.0, 192.0, 93.0, 196.0], [76.0, 192.0, 86.0, 200.0]] {
+            assert!(stacked(&[f(lp), f(other)], 64).is_empty(), "{other:?} is not the loop's tail");
+        }
+        assert!(stacked(&[f(one), f(lp), f(tail)], 1).is_empty(), "only the strongest `limit` pieces are read");
+    }
+
+    /// The verifier takes the 9's loop alone for a digit (its logit highest), and its tail
+    /// alone too (it looks like a 1): the loop with its tail stands for them, where a box
+    /// around two digits side by side still stands for neither.
+    #[test]
+    fn a_digit_stands_whole_over_its_stacked_part_and_two_digits_beside_stay_two() {
+        let (lp, tail, whole) = (([66.0, 76.0, 77.0, 91.0], 15.8), ([72.0, 95.0, 80.0, 107.0], 11.0), ([66.0, 76.0, 80.0, 107.0], 11.9));
+        let neighbour = ([90.0, 78.0, 102.0, 106.0], 12.0);
+        assert_eq!(kept(&[lp, tail, whole, neighbour]), vec![2, 3], "the whole 9 and the digit beside it");
+        assert_eq!(kept(&[lp, tail, neighbour]), vec![0, 2], "without the whole, its loop");
+        let (a, b, both) = (([40.0, 60.0, 60.0, 90.0], 10.0), ([65.0, 62.0, 85.0, 92.0], 8.0), ([40.0, 60.0, 85.0, 92.0], 12.0));
+        assert_eq!(kept(&[a, b, both]), vec![0, 1], "two digits beside each other stay two");
+        // Taller than STACK_TALLEST × the part, the box is not its digit.
+        let tower = ([66.0, 76.0, 80.0, 120.0], 16.0);
+        assert_eq!(kept(&[lp, tower]), vec![1], "the surer box stands, as before");
+        assert_eq!(kept(&[([66.0, 76.0, 77.0, 91.0], 17.0), tower]), vec![0], "a part under a box too tall for it is not given way");
     }
 
     #[test]
