@@ -84,17 +84,28 @@ pub fn find(img: &Gray, opts: &LocateOptions) -> Result<Found, Error> {
 /// into an earlier candidate starts none of its own. For a caller that can check a candidate (a
 /// network tracing its crop) where clutter competes with the digit.
 pub fn find_all(img: &Gray, opts: &LocateOptions, k: usize) -> Result<Vec<Found>, Error> {
-    Ok(find_all_gaps(img, opts, &[(opts.merge_gap, k)])?.remove(0))
+    Ok(find_all_gaps(img, opts, &[Grouping { merge_gap: opts.merge_gap, most: k, min_side: opts.min_side }])?.remove(0))
 }
 
-/// [`find_all`] for several merge gaps at once: for each `(merge_gap, k)` of `gaps`, the `k`
-/// best candidates with pieces merged within that gap (`opts.merge_gap` is not used). The ink
-/// is found once, so asking for the pieces alone and merged costs one search.
-pub fn find_all_gaps(img: &Gray, opts: &LocateOptions, gaps: &[(f64, usize)]) -> Result<Vec<Vec<Found>>, Error> {
+/// One way [`find_all_gaps`] groups the ink's pieces into candidates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grouping {
+    /// Pieces within this share of the box's side are merged (0: each piece alone).
+    pub merge_gap: f64,
+    /// The most candidates, best first.
+    pub most: usize,
+    /// Candidates whose box's longer side is under this (px) are left out.
+    pub min_side: f64,
+}
+
+/// [`find_all`] for several groupings at once: for each of `groupings`, its best candidates
+/// (`opts.merge_gap` and `opts.min_side` are not used). The ink is found once, so asking for
+/// the pieces alone and merged costs one search.
+pub fn find_all_gaps(img: &Gray, opts: &LocateOptions, groupings: &[Grouping]) -> Result<Vec<Vec<Found>>, Error> {
     let (pieces, scores) = scored_pieces(img, opts)?;
     let mut order: Vec<usize> = (0..pieces.len()).collect();
     order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
-    Ok(gaps.iter().map(|&(merge_gap, k)| candidates(&pieces, &order, merge_gap, k, opts.min_side)).collect())
+    Ok(groupings.iter().map(|g| candidates(&pieces, &order, g.merge_gap, g.most, g.min_side)).collect())
 }
 
 /// The ink's pieces of `img` and how digit-like each is.

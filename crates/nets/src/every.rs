@@ -11,7 +11,7 @@
 
 use candle_core::{Device, Tensor};
 use dmp::Solver;
-use locate::{Crop, Found, Gray, LocateOptions};
+use locate::{Crop, Found, Gray, Grouping, LocateOptions};
 use rayon::prelude::*;
 
 use crate::trace::{Candidate, Scored, cut, cut_over, finish, inverted_copy, score, ways};
@@ -201,17 +201,21 @@ pub fn every_candidates(image: &Gray, polarity: crate::Polarity, every: &EveryOp
 /// `view` is the image the right way round (light ink; `inverted` says whether it was flipped).
 fn candidates(view: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<Candidate>, bool), Error> {
     // Each piece alone (digits of a number often nearly touch), pieces merged when they
-    // nearly touch (a digit's strokes), and the locator's usual merges.
-    let gaps = [(0.0, every.max_candidates), (every.merge_gap, every.max_candidates / 2), (LocateOptions::default().merge_gap, every.max_candidates / 4)];
-    let gaps = gaps.map(|(g, k)| (g, k.max(1)));
-    let opts = LocateOptions { min_side: every.min_size, ..LocateOptions::default() };
-    let all = match locate::find_all_gaps(view, &opts, &gaps) {
+    // nearly touch (a digit's strokes), and the locator's usual merges; last, every piece
+    // alone, small ones too, which only the stacked columns take in (a 9's tail can be a
+    // short tick).
+    let group = |merge_gap: f64, most: usize| Grouping { merge_gap, most: most.max(1), min_side: every.min_size };
+    let k = every.max_candidates;
+    let groupings =
+        [group(0.0, k), group(every.merge_gap, k / 2), group(LocateOptions::default().merge_gap, k / 4), Grouping { merge_gap: 0.0, most: k, min_side: 0.0 }];
+    let mut all = match locate::find_all_gaps(view, &LocateOptions::default(), &groupings) {
         Ok(f) => f,
         Err(locate::Error::NoInk { .. }) => return Ok((Vec::new(), false)),
         Err(e) => return Err(e.into()),
     };
-    let truncated = all.iter().zip(&gaps).any(|(f, (_, k))| f.len() == *k);
-    let columns = stacked(&all[0], every.max_candidates / 4);
+    let parts = all.pop().unwrap_or_default();
+    let truncated = all.iter().zip(&groupings).any(|(f, g)| f.len() == g.most);
+    let columns = stacked(&all[0][..all[0].len().min(k / 4)], &parts);
     let mut found: Vec<Found> = Vec::new();
     for f in all.into_iter().flatten().chain(columns) {
         if !found.iter().any(|c| c.bbox == f.bbox) {
@@ -228,18 +232,18 @@ fn candidates(view: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<
     Ok((found.into_iter().map(candidate).collect(), truncated))
 }
 
-/// Each of the `limit` strongest `pieces` (the locator's pieces alone, strongest first) with
-/// the pieces stacked over or under it merged in ([`stacks_on`]), where any are: a digit
+/// Each of `starts` (the strongest of the locator's pieces alone) with the `pieces` (every
+/// piece alone, small ones too) stacked over or under it merged in ([`stacks_on`]), where any
+/// are: a digit
 /// whose parts sit one above the other (a 9's small loop over its detached tail, a 5's bar
 /// over its body). The locator's own merges grow a box by at most twice its strongest piece
 /// and reach sideways as far as down, so in a number they join such a part to the neighbour
 /// beside it, or leave it out.
-fn stacked(pieces: &[Found], limit: usize) -> Vec<Found> {
-    let pieces = &pieces[..pieces.len().min(limit)];
+fn stacked(starts: &[Found], pieces: &[Found]) -> Vec<Found> {
     let mut out: Vec<Found> = Vec::new();
-    for (i, start) in pieces.iter().enumerate() {
+    for start in starts {
         let (mut column, mut taken) = (start.clone(), vec![false; pieces.len()]);
-        taken[i] = true;
+        taken.iter_mut().zip(pieces).for_each(|(t, p)| *t = p.bbox == start.bbox);
         while let Some(j) = (0..pieces.len()).find(|&j| !taken[j] && stacks_on(&pieces[j].bbox, &column.bbox)) {
             taken[j] = true;
             let b = &pieces[j].bbox;
@@ -520,16 +524,21 @@ mod tests {
     fn the_parts_of_a_digit_stacked_in_its_column_make_one_candidate() {
         let f = |bbox: [f64; 4]| Found { bbox, ink_pixels: 10, pieces: 1 };
         let (lp, tail, one) = ([66.0, 176.0, 77.0, 191.0], [72.0, 195.0, 80.0, 207.0], [90.0, 176.0, 94.0, 207.0]);
-        let columns = stacked(&[f(lp), f(tail), f(one)], 64);
+        let pieces = [f(lp), f(tail), f(one)];
+        let columns = stacked(&pieces, &pieces);
         let boxes: Vec<[f64; 4]> = columns.iter().map(|c| c.bbox).collect();
         assert_eq!(boxes, vec![[66.0, 176.0, 80.0, 207.0]], "loop and tail, from either start, once");
         assert_eq!((columns[0].pieces, columns[0].ink_pixels), (2, 20));
         // 9 px below a 15 px loop is more than half its height away; a bar 3× its width
         // widens the column too much; a piece that only touches its corner shares too little.
         for other in [[70.0, 200.0, 76.0, 212.0], [60.0, 192.0, 93.0, 196.0], [76.0, 192.0, 86.0, 200.0]] {
-            assert!(stacked(&[f(lp), f(other)], 64).is_empty(), "{other:?} is not the loop's tail");
+            assert!(stacked(&[f(lp), f(other)], &[f(lp), f(other)]).is_empty(), "{other:?} is not the loop's tail");
         }
-        assert!(stacked(&[f(one), f(lp), f(tail)], 1).is_empty(), "only the strongest `limit` pieces are read");
+        assert!(stacked(&[f(one)], &pieces).is_empty(), "a column starts only from the starts");
+        // A tail too short to be a candidate of its own still joins its loop's column.
+        let tick = f([72.0, 194.0, 76.0, 200.0]);
+        let grown: Vec<[f64; 4]> = stacked(&[f(lp)], &[f(lp), tick]).iter().map(|c| c.bbox).collect();
+        assert_eq!(grown, vec![[66.0, 176.0, 77.0, 200.0]]);
     }
 
     /// The verifier takes the 9's loop alone for a digit (its logit highest), and its tail
