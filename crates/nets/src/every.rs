@@ -234,9 +234,8 @@ fn candidates(view: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<
 
 /// Each of `starts` (the strongest of the locator's pieces alone) with the `pieces` (every
 /// piece alone, small ones too) stacked over or under it merged in ([`stacks_on`]), where any
-/// are: a digit
-/// whose parts sit one above the other (a 9's small loop over its detached tail, a 5's bar
-/// over its body). The locator's own merges grow a box by at most twice its strongest piece
+/// are: a digit whose parts sit one above the other (a 9's small loop over its detached tail,
+/// a 5's bar over its body). The locator's own merges grow a box by at most twice its strongest piece
 /// and reach sideways as far as down, so in a number they join such a part to the neighbour
 /// beside it, or leave it out.
 fn stacked(starts: &[Found], pieces: &[Found]) -> Vec<Found> {
@@ -271,9 +270,11 @@ fn stacks_on(b: &[f64; 4], a: &[f64; 4]) -> bool {
     shared >= STACK_OVERLAP * wa.min(wb) && wide <= STACK_WIDEN * wa && gap <= STACK_GAP * ha && tall <= STACK_TALLEST * ha && tall > ha
 }
 
-/// See [`stacks_on`]. Set before measuring, from what a digit's parts look like: a part shares
-/// half its width with the column, widens it by at most a quarter, lies within half the
-/// column's height, and the digit is at most twice as tall as the column it grows from.
+/// See [`stacks_on`]. The shared width and the gap were set before measuring (a part shares
+/// half its width with the column and lies within half its height); the widening and the
+/// height were 1.25 and 2 then, and went to 1.5 and 2.5 on the tuning numbers, where four 9s'
+/// tails widened their loop's column 1.25–1.27 times and made it 2.06–2.1 times as tall
+/// (docs/nets.md "Stacked parts").
 const STACK_OVERLAP: f64 = 0.5;
 const STACK_WIDEN: f64 = 1.5;
 const STACK_GAP: f64 = 0.5;
