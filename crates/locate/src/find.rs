@@ -65,6 +65,12 @@ impl Found {
     pub fn size(&self) -> f64 {
         side(&self.bbox)
     }
+
+    /// This and `other` as one: the box holding both, their ink pixels and pieces summed (the
+    /// way [`find_all`] merges pieces into a digit).
+    pub fn joined(&self, other: &Found) -> Found {
+        Found { bbox: union(&self.bbox, &other.bbox), ink_pixels: self.ink_pixels + other.ink_pixels, pieces: self.pieces + other.pieces }
+    }
 }
 
 /// Finds the digit in `img` (light strokes on dark; invert dark ink first).

@@ -245,10 +245,7 @@ fn stacked(starts: &[Found], pieces: &[Found]) -> Vec<Found> {
         taken.iter_mut().zip(pieces).for_each(|(t, p)| *t = p.bbox == start.bbox);
         while let Some(j) = (0..pieces.len()).find(|&j| !taken[j] && stacks_on(&pieces[j].bbox, &column.bbox)) {
             taken[j] = true;
-            let b = &pieces[j].bbox;
-            column.bbox = [column.bbox[0].min(b[0]), column.bbox[1].min(b[1]), column.bbox[2].max(b[2]), column.bbox[3].max(b[3])];
-            column.ink_pixels += pieces[j].ink_pixels;
-            column.pieces += pieces[j].pieces;
+            column = column.joined(&pieces[j]);
         }
         if column.pieces > start.pieces && !out.iter().any(|c| c.bbox == column.bbox) {
             out.push(column);
@@ -263,11 +260,16 @@ fn stacked(starts: &[Found], pieces: &[Found]) -> Vec<Found> {
 /// `a`'s height above or below it, and the two no taller than [`STACK_TALLEST`] × `a`.
 fn stacks_on(b: &[f64; 4], a: &[f64; 4]) -> bool {
     let (wa, ha, wb) = (a[2] - a[0], a[3] - a[1], b[2] - b[0]);
-    let shared = a[2].min(b[2]) - a[0].max(b[0]);
+    let shared = shared_width(a, b);
     let wide = a[2].max(b[2]) - a[0].min(b[0]);
     let gap = (b[1] - a[3]).max(a[1] - b[3]);
     let tall = a[3].max(b[3]) - a[1].min(b[1]);
     shared >= STACK_OVERLAP * wa.min(wb) && wide <= STACK_WIDEN * wa && gap <= STACK_GAP * ha && tall <= STACK_TALLEST * ha && tall > ha
+}
+
+/// The width two boxes' columns share (negative: the gap between them).
+fn shared_width(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    a[2].min(b[2]) - a[0].max(b[0])
 }
 
 /// See [`stacks_on`]. The shared width and the gap were set before measuring (a part shares
@@ -307,7 +309,7 @@ fn distinct(view: &Gray, candidates: &[Candidate], logits: &[f64], every: &Every
             .copied()
             .filter(|&j| j != i && area(&candidates[j].found.bbox) < 0.7 * area(b) && overlap(b, &candidates[j].found.bbox) > 0.8)
             .collect();
-        let beside = |a: &[f64; 4], c: &[f64; 4]| overlap(a, c) < 0.2 && a[2].min(c[2]) - a[0].max(c[0]) < STACK_OVERLAP * (a[2] - a[0]).min(c[2] - c[0]);
+        let beside = |a: &[f64; 4], c: &[f64; 4]| overlap(a, c) < 0.2 && shared_width(a, c) < STACK_OVERLAP * (a[2] - a[0]).min(c[2] - c[0]);
         inside.iter().any(|&a| inside.iter().any(|&c| beside(&candidates[a].found.bbox, &candidates[c].found.bbox)))
     };
     let mut order: Vec<usize> = accepted.iter().copied().filter(|&i| !holds_two(i)).collect();
