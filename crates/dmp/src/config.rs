@@ -119,7 +119,11 @@ impl Config {
         debug_assert_eq!(out.len(), self.n_basis);
         let mut sum = 0.0;
         for ((o, &c), &h) in out.iter_mut().zip(&self.centers).zip(&self.widths) {
-            let psi = (-h * (x - c) * (x - c)).exp();
+            // Below −746 `exp` gives exactly 0 (the smallest subnormal is e^−744.4), but
+            // through libm's underflow path, slow; far from its centre a narrow basis
+            // function is there for most of a lattice's million values.
+            let a = -h * (x - c) * (x - c);
+            let psi = if a < -746.0 { 0.0 } else { a.exp() };
             *o = psi;
             sum += psi;
         }

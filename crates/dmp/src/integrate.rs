@@ -21,9 +21,10 @@
 //!   both ends (cubic Hermite, error ≤ h⁴/384·max|y⁗| ≈ 1e-10 px here): still linear in the
 //!   parameters, so `Φ p` stays exact; the value at `s` does not depend on which other
 //!   points the grid holds; and a query costs no basis evaluation, so Φ on any grid is
-//!   cheap once the lattice work (phase, basis values at every RK4 stage, the unit
-//!   responses that make up Φ) is done — once per [`Config`], cached. `y''` at a query
-//!   point comes from the ODE itself, with the forcing term evaluated there.
+//!   cheap once the lattice work (phase, the unit responses that make up Φ, from the basis
+//!   at every RK4 stage) is done — once per [`Config`], cached. A rollout is the unit
+//!   responses combined with its parameters (the same linearity). `y''` at a query point
+//!   comes from the ODE itself, with the forcing term evaluated there.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
@@ -54,6 +55,17 @@ pub(crate) enum Forcing<'a> {
     Basis(usize),
 }
 
+impl Forcing<'_> {
+    /// The forcing term given the regressors `φk(x)` at one phase.
+    fn at(&self, basis: &[f64]) -> f64 {
+        match *self {
+            Forcing::Weights(w) => w.iter().zip(basis).map(|(a, b)| a * b).sum::<f64>(),
+            Forcing::Basis(k) => basis[k],
+            Forcing::None => 0.0,
+        }
+    }
+}
+
 /// The value of a rollout at one query point.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct Sample {
@@ -70,10 +82,6 @@ pub(crate) struct Lattice {
     n: usize,
     /// Phase at lattice points 0..=steps.
     x: Vec<f64>,
-    /// φk at the four RK4 stages of every lattice step: `[(j·4 + stage)·n + k]`.
-    stage_basis: Vec<f64>,
-    /// φk at lattice points 0..=steps: `[j·n + k]`.
-    point_basis: Vec<f64>,
     /// Unit responses `(y, y', y'')` at lattice points for each [`Unit`] system,
     /// point-major (`[j·(n+3) + u]`) so that one query reads one contiguous block.
     unit: Vec<[f64; 3]>,
@@ -204,38 +212,67 @@ impl Solver {
         Ok(Plan { points, phase })
     }
 
-    /// Integrates one scalar system and samples it at the plan's points.
+    /// One scalar system sampled at the plan's points, from the lattice's unit responses:
+    /// RK4 on the fixed lattice is linear in `(y0, y0', g, w)`, so the system's state at every
+    /// lattice point is that combination of the unit systems' states (the same to rounding
+    /// as integrating it, [`Solver::integrate`]; the tests check), interpolated as Φ is. No
+    /// basis function is evaluated but the one at each query point (for `y''`), where
+    /// integrating evaluated all of them at four stages of every lattice step up to the last
+    /// point.
     pub(crate) fn rollout(&self, plan: &Plan, sys: Scalar<'_>) -> Vec<Sample> {
         let lat = &*self.lattice;
-        let n = lat.n;
-        let cfg = &self.config;
-        let forcing = |basis: &[f64]| match sys.forcing {
-            Forcing::Weights(w) => w.iter().zip(basis).map(|(a, b)| a * b).sum::<f64>(),
-            Forcing::Basis(k) => basis[k],
-            Forcing::None => 0.0,
-        };
-        let state = |j: usize, y: f64, z: f64| [y, z, acceleration(cfg, sys.goal, y, z, forcing(lat.point_basis(j)))];
-        let mut out = Vec::with_capacity(plan.len());
-        let mut j = 0usize;
-        let mut left = state(0, sys.start, sys.start_velocity);
-        let step = |j: usize, s: &[f64; 3]| {
-            let f: [f64; 4] = std::array::from_fn(|st| forcing(lat.stage_basis(j, st)));
-            let (y, z) = rk4_step(cfg, sys.goal, s[0], s[1], lat.h, f);
-            state(j + 1, y, z)
-        };
-        let mut right = step(0, &left);
-        let mut basis = vec![0.0; n];
-        for (i, &(target, theta)) in plan.points.iter().enumerate() {
-            while j < target {
-                left = right;
-                j += 1;
-                right = step(j, &left);
-            }
-            let (y, dy) = hermite(&left, &right, theta, lat.h);
-            cfg.forcing_basis(plan.phase[i], &mut basis);
-            out.push(Sample { y, dy, ddy: acceleration(cfg, sys.goal, y, dy, forcing(&basis)) });
+        let cols = lat.n + 3;
+        let mut p = vec![0.0; cols];
+        p[..3].copy_from_slice(&[sys.start, sys.start_velocity, sys.goal]);
+        match sys.forcing {
+            Forcing::Weights(w) => p[3..].copy_from_slice(w),
+            Forcing::Basis(k) => p[3 + k] = 1.0,
+            Forcing::None => {}
         }
-        out
+        let state = |j: usize| {
+            let units = &lat.unit[j * cols..(j + 1) * cols];
+            units.iter().zip(&p).fold([0.0; 3], |s, (u, &pc)| [s[0] + pc * u[0], s[1] + pc * u[1], s[2] + pc * u[2]])
+        };
+        self.sample(plan, sys, |j, theta| hermite(&state(j), &state(j + 1), theta, lat.h))
+    }
+
+    /// [`Solver::rollout`] by integrating the system itself with RK4 on the lattice, every
+    /// basis function evaluated afresh at every stage: the independent reference the
+    /// lattice's responses are checked against (hundreds of times slower).
+    pub(crate) fn integrate(&self, plan: &Plan, sys: Scalar<'_>) -> Vec<Sample> {
+        let lat = &*self.lattice;
+        let cfg = &self.config;
+        let mut basis = vec![0.0; lat.n];
+        let mut forcing = |x: f64| {
+            cfg.forcing_basis(x, &mut basis);
+            sys.forcing.at(&basis)
+        };
+        let last = plan.points.last().map_or(0, |&(j, _)| j + 1);
+        let mut states = Vec::with_capacity(last + 1);
+        let (mut y, mut z) = (sys.start, sys.start_velocity);
+        states.push([y, z, acceleration(cfg, sys.goal, y, z, forcing(lat.x[0]))]);
+        for j in 0..last {
+            let f = rk4_phase_stages(lat.x[j], lat.h, cfg.alpha_x).0.map(&mut forcing);
+            (y, z) = rk4_step(cfg, sys.goal, y, z, lat.h, f);
+            states.push([y, z, acceleration(cfg, sys.goal, y, z, forcing(lat.x[j + 1]))]);
+        }
+        self.sample(plan, sys, |j, theta| hermite(&states[j], &states[j + 1], theta, lat.h))
+    }
+
+    /// Samples at the plan's points from `at(j, θ)`, `(y, y')` a fraction θ into lattice
+    /// interval j; `y''` from the ODE with the forcing term evaluated at the point.
+    fn sample(&self, plan: &Plan, sys: Scalar<'_>, at: impl Fn(usize, f64) -> (f64, f64)) -> Vec<Sample> {
+        let cfg = &self.config;
+        let mut basis = vec![0.0; self.lattice.n];
+        plan.points
+            .iter()
+            .zip(&plan.phase)
+            .map(|(&(j, theta), &x)| {
+                let (y, dy) = at(j, theta);
+                cfg.forcing_basis(x, &mut basis);
+                Sample { y, dy, ddy: acceleration(cfg, sys.goal, y, dy, sys.forcing.at(&basis)) }
+            })
+            .collect()
     }
 
     /// The per-dimension sensitivity matrix at the plan's points: row i, column
@@ -270,6 +307,39 @@ fn hermite(a: &[f64; 3], b: &[f64; 3], theta: f64, h: f64) -> (f64, f64) {
 /// shipped model's basis is about 20 ms on one core).
 const BASIS_THREADS: usize = 4;
 
+/// Lattice steps whose stage basis is computed at a time (800 kB for the shipped model's 25
+/// basis functions).
+const BASIS_BLOCK: usize = 1024;
+
+/// φk at the four RK4 stages of each step from `xs` (lattice points, step `h`) into `out`,
+/// `[(j·4 + stage)·n + k]`, on scoped threads of its own (each step's values do not depend
+/// on the others'; a cold start waits on them). Not on rayon: `Solver::new` builds a lattice
+/// inside a `OnceLock` that rayon workers wait on, and a rayon loop here could make a worker
+/// that waits (or this very thread, stealing work) deadlock. A scoped thread waits on nothing.
+fn stage_basis(cfg: &Config, xs: &[f64], h: f64, out: &mut [f64]) {
+    let n = cfg.n_basis;
+    let fill = |out: &mut [f64], xs: &[f64]| {
+        for (out, &xj) in out.chunks_exact_mut(4 * n).zip(xs) {
+            let stages = rk4_phase_stages(xj, h, cfg.alpha_x).0;
+            for (xs, o) in stages.into_iter().zip(out.chunks_exact_mut(n)) {
+                cfg.forcing_basis(xs, o);
+            }
+        }
+    };
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get()).clamp(1, BASIS_THREADS);
+    let per = xs.len().div_ceil(threads).max(1);
+    std::thread::scope(|scope| {
+        let mut parts = out.chunks_mut(per * 4 * n).zip(xs.chunks(per));
+        let first = parts.next();
+        for (out, xs) in parts {
+            scope.spawn(move || fill(out, xs));
+        }
+        if let Some((out, xs)) = first {
+            fill(out, xs);
+        }
+    });
+}
+
 impl Lattice {
     fn new(cfg: &Config) -> Lattice {
         let steps = cfg.integration_steps;
@@ -281,83 +351,50 @@ impl Lattice {
             let next = rk4_phase_stages(x[j], h, cfg.alpha_x).1;
             x.push(next);
         }
-        // The basis at every stage: a million exponentials for the shipped model, most of the
-        // lattice's cost, on scoped threads of its own (each step's values do not depend on
-        // the others'; a cold start waits on this). Not on rayon: `Solver::new` builds a
-        // lattice inside a `OnceLock` that rayon workers wait on, and a rayon loop here could
-        // make a worker that waits (or this very thread, stealing work) deadlock. A scoped
-        // thread waits on nothing.
-        let mut stage_basis = vec![0.0; steps * 4 * n];
-        let fill = |out: &mut [f64], xs: &[f64]| {
-            for (out, &xj) in out.chunks_exact_mut(4 * n).zip(xs) {
-                let stages = rk4_phase_stages(xj, h, cfg.alpha_x).0;
-                for (xs, o) in stages.into_iter().zip(out.chunks_exact_mut(n)) {
-                    cfg.forcing_basis(xs, o);
-                }
-            }
-        };
-        let threads = std::thread::available_parallelism().map_or(1, |t| t.get()).clamp(1, BASIS_THREADS);
-        let per = steps.div_ceil(threads).max(1);
-        std::thread::scope(|scope| {
-            let mut parts = stage_basis.chunks_mut(per * 4 * n).zip(x[..steps].chunks(per));
-            let first = parts.next();
-            for (out, xs) in parts {
-                scope.spawn(move || fill(out, xs));
-            }
-            if let Some((out, xs)) = first {
-                fill(out, xs);
-            }
-        });
-        // A step's first stage is at its lattice point: the same value, not computed again.
-        let mut point_basis = vec![0.0; (steps + 1) * n];
-        for (j, o) in point_basis.chunks_exact_mut(n).enumerate() {
-            match stage_basis.get(j * 4 * n..(j * 4 + 1) * n) {
-                Some(first) => o.copy_from_slice(first),
-                None => cfg.forcing_basis(x[j], o),
-            }
-        }
-        let mut lattice = Lattice { steps, h, n, x, stage_basis, point_basis, unit: Vec::new(), time_fit: OnceLock::new() };
         // Every unit system advanced together, one lattice step at a time: the same linear
         // system with other inputs, so one loop over the systems (which the compiler
         // vectorizes) does each RK4 step for all of them, where one system at a time waited on
-        // each step's latency (most of a cold start's lattice time). The arithmetic per
-        // system is `rk4_step`'s, in its order, so the values are the same to the last bit.
+        // each step's latency. The arithmetic per system is `rk4_step`'s, in its order, so the
+        // values are the same to the last bit as `Solver::integrate`'s.
         let systems: Vec<(f64, f64, f64, Option<usize>)> = Unit::all(n).map(Unit::system).collect();
         let goal: Vec<f64> = systems.iter().map(|s| s.0).collect();
         let (mut y, mut z): (Vec<f64>, Vec<f64>) = systems.iter().map(|s| (s.1, s.2)).unzip();
         // The forcing of every system at a basis row: the first three have no driver (0), the
         // weights' are driven by φk in order (`Unit::all`).
         debug_assert!(systems.iter().enumerate().all(|(c, s)| s.3 == c.checked_sub(3)));
-        let forcing = |basis: &[f64], out: &mut [f64]| out[3..].copy_from_slice(basis);
         let m = systems.len();
         let mut f = vec![vec![0.0; m]; 5];
         let mut unit = Vec::with_capacity(m * (steps + 1));
         let mut record = |y: &[f64], z: &[f64], f: &[f64]| {
             unit.extend(y.iter().zip(z).zip(f).zip(&goal).map(|(((&y, &z), &f), &g)| [y, z, acceleration(cfg, g, y, z, f)]));
         };
-        forcing(lattice.point_basis(0), &mut f[4]);
+        cfg.forcing_basis(x[0], &mut f[4][3..]);
         record(&y, &z, &f[4]);
-        for j in 0..steps {
-            for (s, fs) in f.iter_mut().enumerate() {
-                forcing(if s < 4 { lattice.stage_basis(j, s) } else { lattice.point_basis(j + 1) }, fs);
+        // The basis at every RK4 stage, a block of steps at a time into one buffer: a million
+        // exponentials for the shipped model, most of the lattice's cost. Kept whole, the
+        // stage basis was 6.5 MB that a cold start spent a third of its page faults on; a
+        // block stays in cache. A step's first stage is its lattice point, so the basis at
+        // point j + 1 is the next step's first stage (at a block's end, computed alone).
+        let mut block = vec![0.0; BASIS_BLOCK.min(steps) * 4 * n];
+        for first in (0..steps).step_by(BASIS_BLOCK) {
+            let len = BASIS_BLOCK.min(steps - first);
+            stage_basis(cfg, &x[first..first + len], h, &mut block[..len * 4 * n]);
+            for j in first..first + len {
+                let at = (j - first) * 4 * n;
+                for (st, fs) in f.iter_mut().enumerate() {
+                    match block.get(at + st * n..at + (st + 1) * n).filter(|_| st < 4 || j + 1 < first + len) {
+                        Some(basis) => fs[3..].copy_from_slice(basis),
+                        None => cfg.forcing_basis(x[j + 1], &mut fs[3..]),
+                    }
+                }
+                let systems = y.iter_mut().zip(z.iter_mut()).zip(&goal).zip(f[0].iter().zip(&f[1]).zip(f[2].iter().zip(&f[3])));
+                for (((y, z), &g), ((&f0, &f1), (&f2, &f3))) in systems {
+                    (*y, *z) = rk4_step(cfg, g, *y, *z, h, [f0, f1, f2, f3]);
+                }
+                record(&y, &z, &f[4]);
             }
-            let systems = y.iter_mut().zip(z.iter_mut()).zip(&goal).zip(f[0].iter().zip(&f[1]).zip(f[2].iter().zip(&f[3])));
-            for (((y, z), &g), ((&f0, &f1), (&f2, &f3))) in systems {
-                (*y, *z) = rk4_step(cfg, g, *y, *z, h, [f0, f1, f2, f3]);
-            }
-            record(&y, &z, &f[4]);
         }
-        lattice.unit = unit;
-        lattice
-    }
-
-    fn point_basis(&self, j: usize) -> &[f64] {
-        &self.point_basis[j * self.n..(j + 1) * self.n]
-    }
-
-    fn stage_basis(&self, j: usize, stage: usize) -> &[f64] {
-        let at = (j * 4 + stage) * self.n;
-        &self.stage_basis[at..at + self.n]
+        Lattice { steps, h, n, x, unit, time_fit: OnceLock::new() }
     }
 
     /// Lattice index at or below `s` and the remaining step.
@@ -418,4 +455,52 @@ fn rk4_phase_stages(x: f64, h: f64, alpha_x: f64) -> ([f64; 4], f64) {
     let x4 = x + h * k3;
     let k4 = -alpha_x * x4;
     ([x, x2, x3, x4], x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+
+    use super::*;
+
+    /// A rollout from the lattice's unit responses against integrating the same system afresh
+    /// (every basis value evaluated at every stage): the same RK4, so only rounding parts
+    /// them. A parameter put in another's place (start for goal, one weight for the next)
+    /// is off by pixels.
+    #[test]
+    fn a_rollout_from_unit_responses_equals_integrating_the_system() {
+        let solver = Solver::new(Config::default()).unwrap();
+        let n = solver.config().n_basis;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let grid: Vec<f64> = (0..=300).map(|i| (i as f64 / 300.0).powf(1.7)).collect();
+        let plan = solver.plan(&grid).unwrap();
+        for _ in 0..6 {
+            let w: Vec<f64> = (0..n).map(|_| rng.random_range(-3000.0..3000.0)).collect();
+            let start_velocity = rng.random_range(-100.0..100.0);
+            let sys = Scalar { forcing: Forcing::Weights(&w), goal: rng.random_range(0.0..40.0), start: rng.random_range(0.0..40.0), start_velocity };
+            let (ours, fresh) = (solver.rollout(&plan, sys), solver.integrate(&plan, sys));
+            for (a, b) in ours.iter().zip(&fresh) {
+                // y is tens of px, y' hundreds of px per unit s, y'' ten thousands.
+                assert!((a.y - b.y).abs() < 1e-10 && (a.dy - b.dy).abs() < 1e-8 && (a.ddy - b.ddy).abs() < 1e-6, "{a:?} vs {b:?}");
+            }
+        }
+    }
+
+    /// The regressors with the underflow shortcut against every exponential taken: the same
+    /// bits, on a grid dense enough to cross each narrow basis function's cut-off.
+    #[test]
+    fn the_basis_without_underflowing_exponentials_is_the_same_to_the_bit() {
+        let cfg = Config::default();
+        let (mut ours, mut all) = (vec![0.0; cfg.n_basis], vec![0.0; cfg.n_basis]);
+        for i in 0..=20_000 {
+            let x = (-cfg.alpha_x * i as f64 / 20_000.0).exp();
+            cfg.forcing_basis(x, &mut ours);
+            let psi: Vec<f64> = cfg.centers.iter().zip(&cfg.widths).map(|(c, h)| (-h * (x - c) * (x - c)).exp()).collect();
+            let sum: f64 = psi.iter().sum();
+            for (a, p) in all.iter_mut().zip(&psi) {
+                *a = p * if sum > 0.0 { x / sum } else { 0.0 };
+            }
+            assert!(ours.iter().zip(&all).all(|(a, b)| a.to_bits() == b.to_bits()), "x = {x}: {ours:?} vs {all:?}");
+        }
+    }
 }

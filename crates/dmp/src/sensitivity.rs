@@ -113,7 +113,7 @@ impl Solver {
         let units: Vec<Unit> = Unit::all(n).filter(|u| kind == Kind::ArcLength || *u != Unit::StartVelocity).collect();
         let mut per_dim = DMatrix::zeros(grid.len(), units.len());
         for (c, unit) in units.iter().enumerate() {
-            for (i, sample) in self.rollout(&plan, unit.scalar()).iter().enumerate() {
+            for (i, sample) in self.integrate(&plan, unit.scalar()).iter().enumerate() {
                 per_dim[(i, c)] = sample.y;
             }
         }
