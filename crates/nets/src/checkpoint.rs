@@ -88,7 +88,10 @@ pub(crate) fn parse<D: serde::de::DeserializeOwned>(data: &[u8], name: &str, dev
             return Err(bad(format!("tensor {tensor_name:?} is not f32")));
         }
         let values: Vec<f32> = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-        tensors.push((tensor_name, Tensor::from_vec(values, view.shape(), device)?));
+        // Made a variable here, where its values are already a fresh vector: the networks keep
+        // their weights as `Var`s, and `Var::from_tensor` copies any tensor that is not one
+        // (a quarter of a model's load time went to those copies).
+        tensors.push((tensor_name, candle_core::Var::from_vec(values, view.shape(), device)?.into_inner()));
     }
     Ok((tensors, meta))
 }

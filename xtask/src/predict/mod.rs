@@ -205,8 +205,14 @@ fn predict_file(predictor: &Predictor, dir: &Path, file: &Path, opts: &ReadOptio
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let name = stem(file);
-    write_atomic(&args.out.join(format!("{name}.path.json")), doc.to_json().as_bytes())?;
-    overlay(&args.out.join(format!("{name}.overlay.png")), file, &loaded, &reading)?;
+    // The two files side by side: the figure takes a few milliseconds, a cold start's largest
+    // part after the search.
+    let (json, figure) = rayon::join(
+        || write_atomic(&args.out.join(format!("{name}.path.json")), doc.to_json().as_bytes()),
+        || overlay(&args.out.join(format!("{name}.overlay.png")), file, &loaded, &reading),
+    );
+    json?;
+    figure?;
     match trajectory {
         Some(trajectory) => write_trajectory_files(&args.out, &name, &trajectory, trajectory.duration(), args.dt, &args.frame_id)?,
         None => println!(
