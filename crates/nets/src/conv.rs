@@ -156,19 +156,20 @@ impl Geometry {
         }
     }
 
-    /// One padded sample's output `yb: (O, Ho, Wo)`, its rows cut into bands that unfold,
-    /// multiply and write their rows of every output channel in parallel (for one large image,
-    /// where the samples give no parallelism). Bands are small enough that their unfolding
-    /// stays in cache ([`band_rows`]), and each worker reuses its two buffers: the first
-    /// version unfolded 8 bands of up to 14 MB each, zero-filled afresh, and gathered the
-    /// results in a second pass.
-    fn forward_by_bands(&self, xp: &[f32], w: &[f32], bias: &[f32], yb: &mut [f32]) -> Result<()> {
-        let (ckk, wp, wo) = (self.ckk(), self.padded().1, self.wo);
-        let rows = band_rows(ckk * wp * size_of::<f32>(), self.ho);
+    /// One padded sample's output `yb` (`(O, Ho, Wo)`, or pooled, [`Store`]), its rows cut into
+    /// bands that unfold, multiply and write their rows of every output channel in parallel
+    /// (for one large image, where the samples give no parallelism). Bands are small enough
+    /// that their unfolding stays in cache ([`band_rows`]), and each worker reuses its two
+    /// buffers: the first version unfolded 8 bands of up to 14 MB each, zero-filled afresh, and
+    /// gathered the results in a second pass.
+    fn forward_by_bands(&self, xp: &[f32], w: &[f32], bias: &[f32], yb: &mut [f32], store: Store) -> Result<()> {
+        let (ckk, wp) = (self.ckk(), self.padded().1);
+        let rows = store.band_rows(band_rows(ckk * wp * size_of::<f32>(), self.ho));
+        let (plane, row_len) = store.plane(self);
         // Each band's rows of every output channel: disjoint slices of `yb`.
         let mut jobs: Vec<(usize, Vec<&mut [f32]>)> = (0..self.ho).step_by(rows).map(|r0| (r0, Vec::with_capacity(self.o))).collect();
-        for plane in yb.chunks_mut(self.out_len()) {
-            for (job, part) in jobs.iter_mut().zip(plane.chunks_mut(rows * wo)) {
+        for plane in yb.chunks_mut(plane.max(1)) {
+            for (job, part) in jobs.iter_mut().zip(plane.chunks_mut((store.rows_of(rows) * row_len).max(1))) {
                 job.1.push(part);
             }
         }
@@ -176,14 +177,15 @@ impl Geometry {
             with_scratch(|[_, cols, out]| {
                 cols.resize(ckk * rows * wp, 0.0);
                 out.resize(self.o * rows * wp, 0.0);
-                self.band(xp, (w, bias), (r0, rows.min(self.ho - r0)), (cols, out), parts)
+                self.band(xp, (w, bias), (r0, rows.min(self.ho - r0)), (cols, out), parts, store)
             })
         })
     }
 
     /// Output rows `r0..r0 + nr` of one padded sample: unfolded into `cols`, multiplied into
     /// `out` (wide rows), and written with `bias` into `parts`, each output channel's rows of
-    /// the band in channel order. Every forward pass is made of these.
+    /// the band (or, pooled, the band's pooled rows; `r0` even) in channel order. Every forward
+    /// pass is made of these.
     fn band<'a>(
         &self,
         xp: &[f32],
@@ -191,6 +193,7 @@ impl Geometry {
         (r0, nr): (usize, usize),
         (cols, out): (&mut [f32], &mut [f32]),
         parts: impl IntoIterator<Item = &'a mut [f32]>,
+        store: Store,
     ) -> Result<()> {
         let (ckk, wp, wo) = (self.ckk(), self.padded().1, self.wo);
         let nw = nr * wp;
@@ -206,24 +209,48 @@ impl Geometry {
             Threads::One,
         )?;
         for ((dst, src), &b) in parts.into_iter().zip(out.chunks_exact(nw)).zip(bias) {
-            for (d, s) in dst.chunks_exact_mut(wo).zip(src.chunks_exact(wp)) {
-                d.iter_mut().zip(&s[..wo]).for_each(|(d, v)| *d = v + b);
+            match store {
+                Store::Full => {
+                    for (d, s) in dst.chunks_exact_mut(wo).zip(src.chunks_exact(wp)) {
+                        d.iter_mut().zip(&s[..wo]).for_each(|(d, v)| *d = v + b);
+                    }
+                }
+                Store::Pooled => {
+                    for (d, two) in dst.chunks_exact_mut((wo / 2).max(1)).zip(src.chunks_exact(2 * wp)) {
+                        let (top, bottom) = (&two[..wo / 2 * 2], &two[wp..wp + wo / 2 * 2]);
+                        for ((d, t), u) in d.iter_mut().zip(top.chunks_exact(2)).zip(bottom.chunks_exact(2)) {
+                            *d = window_max(t, u).0 + b;
+                        }
+                    }
+                }
             }
         }
         Ok(())
     }
 
-    /// One sample's `y = x ⋆ w + b` in bands of `rows` output rows on the calling thread, the
-    /// unfolding in `cols` and the wide output in `out` (grown as needed): what each thread
-    /// runs when the batch gives every thread samples ([`forward`]).
-    fn forward_banded(&self, xp: &[f32], w: &[f32], bias: &[f32], y: &mut [f32], rows: usize, (cols, out): (&mut Vec<f32>, &mut Vec<f32>)) -> Result<()> {
-        let (wp, wo) = (self.padded().1, self.wo);
+    /// One sample's `y = x ⋆ w + b` (or pooled, [`Store`]) in bands of `rows` output rows on
+    /// the calling thread, the unfolding in `cols` and the wide output in `out` (grown as
+    /// needed): what each thread runs when the batch gives every thread samples ([`forward`]).
+    fn forward_banded(
+        &self,
+        xp: &[f32],
+        w: &[f32],
+        bias: &[f32],
+        y: &mut [f32],
+        rows: usize,
+        (cols, out): (&mut Vec<f32>, &mut Vec<f32>),
+        store: Store,
+    ) -> Result<()> {
+        let wp = self.padded().1;
+        let rows = store.band_rows(rows);
+        let (plane, row_len) = store.plane(self);
         cols.resize(self.ckk() * rows * wp, 0.0);
         out.resize(self.o * rows * wp, 0.0);
         for r0 in (0..self.ho).step_by(rows) {
             let nr = rows.min(self.ho - r0);
-            let parts = y.chunks_exact_mut(self.out_len()).map(|plane| &mut plane[r0 * wo..(r0 + nr) * wo]);
-            self.band(xp, (w, bias), (r0, nr), (cols, out), parts)?;
+            let (first, len) = (store.rows_of(r0) * row_len, store.rows_of(nr) * row_len);
+            let parts = y.chunks_exact_mut(plane.max(1)).map(|plane| &mut plane[first..first + len]);
+            self.band(xp, (w, bias), (r0, nr), (cols, out), parts, store)?;
         }
         Ok(())
     }
@@ -347,8 +374,18 @@ impl CustomOp3 for ConvGrad {
 /// `y = x ⋆ w + b` on slices: `y` is `(B, O, Ho, Wo)`, every value written (what the op and
 /// [`crate::tape`] run).
 pub(crate) fn forward(g: &Geometry, x: &[f32], w: &[f32], bias: &[f32], y: &mut [f32]) -> Result<()> {
+    forward_into(g, x, w, bias, y, Store::Full)
+}
+
+/// [`forward`] followed by a 2×2 max pool (`y: (B, O, Ho/2, Wo/2)`), pooled straight from
+/// each band's product: inference's convolution and pool in one pass, without writing the
+/// full output and reading it again. The same bits as the two layers in turn ([`Store`]).
+pub(crate) fn forward_pooled(g: &Geometry, x: &[f32], w: &[f32], bias: &[f32], y: &mut [f32]) -> Result<()> {
+    forward_into(g, x, w, bias, y, Store::Pooled)
+}
+
+fn forward_into(g: &Geometry, x: &[f32], w: &[f32], bias: &[f32], y: &mut [f32], store: Store) -> Result<()> {
     let g = *g;
-    let n = g.out_len();
     // A sample's unfolding whole where it fits SAMPLE_BYTES; else in bands of about half as
     // much. Unfolding a 680 px photo whole took 46 MB for VIMEDNet's first layer and 113 MB
     // for its second, per thread, so the GEMM read its operand from memory. The output is the
@@ -359,10 +396,10 @@ pub(crate) fn forward(g: &Geometry, x: &[f32], w: &[f32], bias: &[f32], y: &mut 
     let sample = |(i, yb): (usize, &mut [f32])| -> Result<()> {
         with_scratch(|[pad, cols, wide]| {
             let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], pad);
-            g.forward_banded(xp, w, bias, yb, rows, (cols, wide))
+            g.forward_banded(xp, w, bias, yb, rows, (cols, wide), store)
         })
     };
-    let chunk = (g.o * n).max(1);
+    let chunk = (g.o * store.plane(&g).0).max(1);
     if g.b >= rayon::current_num_threads() {
         y.par_chunks_mut(chunk).enumerate().try_for_each(sample)?;
     } else {
@@ -370,10 +407,46 @@ pub(crate) fn forward(g: &Geometry, x: &[f32], w: &[f32], bias: &[f32], y: &mut 
         let mut pad = Vec::new();
         for (i, yb) in y.chunks_mut(chunk).enumerate() {
             let xp = g.pad_input(&x[i * g.in_len()..][..g.in_len()], &mut pad);
-            g.forward_by_bands(xp, w, bias, yb)?;
+            g.forward_by_bands(xp, w, bias, yb, store)?;
         }
     }
     Ok(())
+}
+
+/// What a convolution's bands write: its output rows, or those rows max-pooled 2×2 (floor,
+/// as [`pool_forward`]) with the bias added after the pool. That is the same value as pooling
+/// the biased output: rounding is monotonic, so the window's largest `v + b` is its largest
+/// `v`, plus `b`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Store {
+    Full,
+    Pooled,
+}
+
+impl Store {
+    /// Values per output plane and per stored row.
+    fn plane(self, g: &Geometry) -> (usize, usize) {
+        match self {
+            Store::Full => (g.out_len(), g.wo),
+            Store::Pooled => ((g.ho / 2) * (g.wo / 2), g.wo / 2),
+        }
+    }
+
+    /// Stored rows for `rows` output rows (from an even first row).
+    fn rows_of(self, rows: usize) -> usize {
+        match self {
+            Store::Full => rows,
+            Store::Pooled => rows / 2,
+        }
+    }
+
+    /// A band height the store can cut at: pooled bands start at even rows.
+    fn band_rows(self, rows: usize) -> usize {
+        match self {
+            Store::Full => rows,
+            Store::Pooled => (rows & !1).max(2),
+        }
+    }
 }
 
 /// The gradients of [`forward`] from `(x, w, ∂L/∂y)` on slices: `∂w` and `∂b` overwritten,

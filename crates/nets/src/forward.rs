@@ -125,19 +125,32 @@ pub(crate) fn infer(layers: &[Layer], params: &[(String, Var)], buffers: &Buffer
 
 /// Runs every layer, the first that computes on `input`, each next one on the one before,
 /// each output written into `z` and swapped into `a`: the last output is left in `a`; its
-/// size is returned.
+/// size is returned. A convolution followed by a 2×2 max pool runs as one
+/// ([`conv::forward_pooled`], the same bits): its full output is never written.
 fn run(layers: &[Layer], host: &[&[f32]], input: &[f32], mut dims: [usize; 4], a: &mut Vec<f32>, z: &mut Vec<f32>) -> Result<[usize; 4], Error> {
     let mut computed = false;
-    for ((i, &l), slot) in layers.iter().enumerate().zip(param_slots(layers)) {
-        let (out, g) = output(i, l, dims)?;
+    let slots = param_slots(layers);
+    let mut i = 0;
+    while i < layers.len() {
+        let (l, slot) = (layers[i], slots[i]);
+        let (mut out, g) = output(i, l, dims)?;
+        let pooled = matches!(l, Layer::Conv { .. }) && layers.get(i + 1) == Some(&Layer::MaxPool2);
+        if pooled {
+            out = output(i + 1, Layer::MaxPool2, out)?.0;
+        }
         if l != Layer::Flatten {
             z.resize(out.iter().product(), 0.0);
             let x = if computed { &a[..] } else { input };
-            layer(l, dims, g, slot.map(|s| (host[s], host[s + 1])), x, z, None)?;
+            match (pooled, g, slot) {
+                (true, Some(g), Some(s)) => conv::forward_pooled(&g, x, host[s], host[s + 1], z)?,
+                (true, ..) => return Err(Error::Config(format!("layer {i}, a convolution, without its parameters"))),
+                (false, ..) => layer(l, dims, g, slot.map(|s| (host[s], host[s + 1])), x, z, None)?,
+            }
             std::mem::swap(a, z);
             computed = true;
         }
         dims = out;
+        i += if pooled { 2 } else { 1 };
     }
     if !computed {
         // A table of nothing but `Flatten`: its output is its input.

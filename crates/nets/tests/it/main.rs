@@ -141,6 +141,11 @@ fn inference_gives_the_candle_ops_bits_for_every_net_size_and_batch() {
     // VIMEDNet on sizes that grow and shrink, so the kept buffers are reused at every size,
     // with odd sides (pooling drops a row) and both batch paths (by sample, by row band).
     let v = Net::new(net(Arch::Vimednet, Kind::ArcLength, 80), 2, &dev).unwrap();
+    // Biases that are not zero (a fresh network's are), so a convolution pooled in one pass
+    // must add each where the two layers in turn would.
+    for (k, (name, p)) in v.params().iter().enumerate().filter(|(_, (name, _))| name.ends_with(".bias")) {
+        p.set(&noise(p.dims(), -0.5, 0.5, 60 + k as u64).unwrap()).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
     for (k, (side, batch)) in [(60, 1), (121, 1), (41, 3), (200, 1), (80, 5), (60, 1)].into_iter().enumerate() {
         let x = noise((batch, 1, side, side), 0.0, 1.0, 20 + k as u64).unwrap();
         let y = v.infer(&x).unwrap();
