@@ -16,7 +16,7 @@ process's peak less its resident memory with torch imported, before the first ca
 Jobs:
   {"job": "train", "threads", "batch", "steps", "adam": {...}, "phi_rows", "phi_cols",
    "cases": [{"net", "input", "layers": [...]}]}
-  {"job": "infer", "threads", "repeats", "batches": [1, 32], "cases": [{"net", "input", "layers"}]}
+  {"job": "infer", "threads", "repeats", "timed_pixels", "batches": [1, 32], "cases": [{"net", "input", "layers"}]}
   {"job": "dtw", "n", "m", "pairs", "repeats", "seed"}
   {"job": "roof", "threads", "n", "repeats"}: torch.mm of two n × n f32 matrices, GFLOP/s
 """
@@ -192,6 +192,12 @@ def ort_session(torch, net, x, threads):
     return ort.InferenceSession(buf.getvalue(), opts, providers=["CPUExecutionProvider"]), ort.__version__
 
 
+def infer_repeats(job, side, batch):
+    """Timed calls of one inference case, by the rule `bench --suite infer` times its own:
+    at least `repeats`, until `timed_pixels` input pixels are timed, at most 20 × `repeats`."""
+    return min(max(job.get("timed_pixels", 0) // max(side * side * batch, 1), job["repeats"]), 20 * job["repeats"])
+
+
 def infer(job):
     import torch
 
@@ -204,6 +210,7 @@ def infer(job):
         side = case["input"]
         for batch in job["batches"]:
             x = torch.rand(batch, 1, side, side)
+            repeats = infer_repeats(job, side, batch)
             tried = []
 
             def attempt(name, make):
@@ -213,20 +220,20 @@ def infer(job):
                     tried.append({"config": name, "error": f"{type(e).__name__}: {str(e).splitlines()[0][:200] if str(e) else ''}"})
 
             with torch.inference_mode():
-                attempt("PyTorch eager", lambda: best_of(lambda: net(x), job["repeats"]))
+                attempt("PyTorch eager", lambda: best_of(lambda: net(x), repeats))
                 xc = x.contiguous(memory_format=torch.channels_last)
                 nc = build(case["layers"]).eval().to(memory_format=torch.channels_last)
                 nc.load_state_dict(net.state_dict())
-                attempt("PyTorch eager, channels_last", lambda: best_of(lambda: nc(xc), job["repeats"]))
+                attempt("PyTorch eager, channels_last", lambda: best_of(lambda: nc(xc), repeats))
             compiled = torch.compile(net)
             with torch.inference_mode():
-                attempt("PyTorch torch.compile", lambda: best_of(lambda: compiled(x), job["repeats"]))
+                attempt("PyTorch torch.compile", lambda: best_of(lambda: compiled(x), repeats))
 
             def onnx():
                 sess, version = ort_session(torch, net, x, job["threads"])
                 versions["onnxruntime"] = version
                 feed = {"x": x.numpy()}
-                return best_of(lambda: sess.run(None, feed), job["repeats"])
+                return best_of(lambda: sess.run(None, feed), repeats)
 
             attempt("ONNX Runtime (CPU, all graph optimizations)", onnx)
             ok = [t for t in tried if "best_seconds" in t]

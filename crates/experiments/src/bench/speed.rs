@@ -343,12 +343,24 @@ pub fn loss_params() -> usize {
     dmp::Layout { kind: dmp::Kind::ArcLength, dim: 2, n_basis: 25 }.len()
 }
 
-/// VIMEDNet forward latency at batch 1 and 32, best of `repeats`, at every Table II size.
+/// Input pixels each side times per inference case, at least (see [`infer_repeats`]).
+const INFER_TIMED_PIXELS: usize = 4_000_000;
+
+/// Timed calls of one inference case: at least `repeats`, more for small inputs, until
+/// [`INFER_TIMED_PIXELS`] input pixels are timed, at most 20 × `repeats`. A pass at 60 px
+/// batch 1 takes about 0.1 ms, where one preempted call of 20 moved the best by half;
+/// `bench/pytorch/peer.py` counts its calls by the same rule.
+fn infer_repeats(repeats: usize, side: usize, batch: usize) -> usize {
+    (INFER_TIMED_PIXELS / (side * side * batch).max(1)).clamp(repeats, 20 * repeats)
+}
+
+/// VIMEDNet forward latency at batch 1 and 32, best of [`infer_repeats`] calls, at every
+/// Table II size.
 pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     let dev = Device::Cpu;
     let net = Net::new(net_config(Arch::Vimednet, 80), 1, &dev)?;
     let repeats = 20;
-    let job = json!({"job": "infer", "threads": rayon::current_num_threads(), "repeats": repeats, "batches": INFER_BATCHES,
+    let job = json!({"job": "infer", "threads": rayon::current_num_threads(), "repeats": repeats, "timed_pixels": INFER_TIMED_PIXELS, "batches": INFER_BATCHES,
         "cases": INFER_SIZES.iter().map(|&s| json!({"net": "vimednet", "input": s, "layers": layers(Arch::Vimednet, s)})).collect::<Vec<_>>()});
     // Ours and the peer alternate ROUNDS times; each figure is its side's best over all rounds.
     let mut best = vec![f64::INFINITY; INFER_SIZES.len() * INFER_BATCHES.len()];
@@ -357,7 +369,7 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         for (k, (&side, &batch)) in INFER_SIZES.iter().flat_map(|s| INFER_BATCHES.iter().map(move |b| (s, b))).enumerate() {
             let x = Tensor::rand(0f32, 1.0, (batch, 1, side, side), &dev)?;
             net.infer(&x)?;
-            for _ in 0..repeats {
+            for _ in 0..infer_repeats(repeats, side, batch) {
                 let t = std::time::Instant::now();
                 net.infer(&x)?;
                 best[k] = best[k].min(t.elapsed().as_secs_f64());
@@ -382,15 +394,17 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
         .zip(&best)
         .map(|((side, batch), &t)| json!({"net": "vimednet", "input": side, "batch": batch, "best_seconds": t}))
         .collect();
-    let doc = json!({"command": "cargo xtask bench --suite infer --peer pytorch", "machine": machine(), "repeats": repeats,
+    let doc = json!({"command": "cargo xtask bench --suite infer --peer pytorch", "machine": machine(), "repeats": repeats, "timed_pixels": INFER_TIMED_PIXELS,
         "results": rows, "peer": peer.as_ref().ok(), "peer_missing": peer.as_ref().err()});
     let mut md = format!(
         "# Inference latency, side by side\n\nProduced by `cargo xtask bench --suite infer --peer pytorch` on {}: VIMEDNet (AL-DMP \
-         head) forward pass as `predict` runs it (`Net::infer`), best of {repeats} after one warm-up in each of {ROUNDS} alternating rounds per side, the same layer table on both sides.\n\n{}\n\n\
+         head) forward pass as `predict` runs it (`Net::infer`), best of {repeats} calls after one warm-up (more for small inputs: until {} M input pixels are timed, at most {}) in each of {ROUNDS} alternating rounds per side, the same layer table on both sides.\n\n{}\n\n\
          The peer is at its best: each figure is the fastest of PyTorch eager (inference_mode), channels_last, torch.compile and ONNX Runtime \
          (the same layers exported from PyTorch; CPU, every graph optimization), named in `peer's best`; `infer_speed.json` has every one.\n\n\
          | input | batch | ours ms | peer ms | peer's best | peer / ours (speed-up) |\n|---|---|---|---|---|---|\n",
         machine(),
+        INFER_TIMED_PIXELS / 1_000_000,
+        20 * repeats,
         peer_line(&peer)
     );
     for r in &rows {
