@@ -154,13 +154,19 @@ pub struct ImagePanel {
     pub curves: Vec<Curve>,
 }
 
-/// Draws `panels` in a grid of `cols` columns, each `cell` pixels square, into the PNG `out`.
+/// Draws `panels` in a grid of `cols` columns, each cell `cell` pixels wide and as tall as the
+/// tallest panel's shape needs, into the PNG `out`, every image in its own aspect.
 /// Each screen pixel shows the maximum of the image pixels under it, so thin bright strokes
 /// survive the reduction of an image larger than the cell.
 pub fn image_grid_png(out: &Path, panels: &[ImagePanel], cols: usize, cell: u32) -> Result<(), Error> {
     let cols = cols.clamp(1, panels.len().max(1));
     let rows = panels.len().div_ceil(cols).max(1);
-    atomic_png(out, (cell * cols as u32, (cell + 24) * rows as u32), |root| {
+    // Cells as tall as the tallest panel's shape needs at this width (a row of 480×320
+    // photos gets 320 px under its titles, not a square); a panel of another shape is
+    // letterboxed in its cell.
+    let tallest = panels.iter().map(|p| p.height as f64 / p.width.max(1) as f64).fold(0.0, f64::max).clamp(0.1, 10.0);
+    let height = (cell as f64 * tallest).round() as u32;
+    atomic_png(out, (cell * cols as u32, (height + 24) * rows as u32), |root| {
         for (panel, area) in panels.iter().zip(root.split_evenly((rows, cols))) {
             draw_image_panel(&area, panel)?;
         }
@@ -205,8 +211,20 @@ fn draw_image_panel(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift
     if panel.pixels.len() != w * h || w * h == 0 {
         return Err(plot_err(format!("panel {:?}: {} pixels for a {w}×{h} image", panel.title, panel.pixels.len())));
     }
-    let mut chart =
-        ChartBuilder::on(area).caption(&panel.title, ("sans-serif", 14)).margin(4).build_cartesian_2d(0.0..w as f64, h as f64..0.0).map_err(plot_err)?;
+    // The image keeps its shape: the plotting area is the largest of the image's aspect that
+    // fits under the title, centred (a 480×320 photo was stretched to the square cell).
+    let below = area.titled(&panel.title, ("sans-serif", 14)).map_err(plot_err)?;
+    let (aw, ah) = below.dim_in_pixel();
+    let (fw, fh) = (aw.saturating_sub(8) as f64, ah.saturating_sub(8) as f64);
+    let scale = (fw / w as f64).min(fh / h as f64);
+    let (mx, my) = (((fw - scale * w as f64) / 2.0) as u32, ((fh - scale * h as f64) / 2.0) as u32);
+    let mut chart = ChartBuilder::on(&below)
+        .margin_left(4 + mx)
+        .margin_right(4 + mx)
+        .margin_top(4 + my)
+        .margin_bottom(4 + my)
+        .build_cartesian_2d(0.0..w as f64, h as f64..0.0)
+        .map_err(plot_err)?;
     let (xs, ys) = chart.plotting_area().get_pixel_range();
     let size = ((xs.end - xs.start).max(1) as usize, (ys.end - ys.start).max(1) as usize);
     let rgb = screen_pixels(panel, size).iter().flat_map(|&v| [v; 3]).collect();
