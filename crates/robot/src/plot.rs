@@ -401,6 +401,27 @@ mod tests {
         ImagePanel { title: String::new(), width, height, pixels, curves: Vec::new() }
     }
 
+    /// A 3:2 photo gets a 3:2 cell, and beside a square one each is drawn in its own shape:
+    /// the image's gray square (a third of the photo's width, half its height) lands on the
+    /// screen as tall as it is wide.
+    #[test]
+    fn images_keep_their_shape_in_the_grid() {
+        let dir = std::env::temp_dir().join(format!("im2path-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let photo = panel(30, 20, (0..600).map(|i| if (10..20).contains(&(i % 30)) && (5..15).contains(&(i / 30)) { 200 } else { 0 }).collect());
+        let out = dir.join("grid.png");
+        image_grid_png(&out, std::slice::from_ref(&photo), 1, 300).unwrap();
+        assert_eq!(image::image_dimensions(&out).unwrap(), (300, 200 + 24));
+        image_grid_png(&out, &[photo, panel(10, 10, vec![0; 100])], 2, 300).unwrap();
+        let img = image::open(&out).unwrap().to_luma8();
+        assert_eq!(img.dimensions(), (600, 300 + 24));
+        let bright: Vec<(u32, u32)> = img.enumerate_pixels().filter(|(x, _, p)| *x < 300 && p.0[0] == 200).map(|(x, y, _)| (x, y)).collect();
+        let span = |v: Vec<u32>| v.iter().max().unwrap() - v.iter().min().unwrap() + 1;
+        let (w, h) = (span(bright.iter().map(|p| p.0).collect()), span(bright.iter().map(|p| p.1).collect()));
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(w.abs_diff(h) <= 2 && w > 80, "the square is {w}×{h} on the screen");
+    }
+
     #[test]
     fn an_image_is_enlarged_pixel_by_pixel_and_reduced_to_each_blocks_brightest() {
         // 2 × 2 to 4 × 4: each pixel becomes a 2 × 2 block.
