@@ -164,7 +164,7 @@ impl Geometry {
     /// gathered the results in a second pass.
     fn forward_by_bands(&self, xp: &[f32], w: &[f32], bias: &[f32], yb: &mut [f32], store: Store) -> Result<()> {
         let (ckk, wp) = (self.ckk(), self.padded().1);
-        let rows = store.band_rows(band_rows(ckk * wp * size_of::<f32>(), self.ho));
+        let rows = band_rows(ckk * wp * size_of::<f32>(), self.ho, store.unit());
         let (plane, row_len) = store.plane(self);
         // Each band's rows of every output channel: disjoint slices of `yb`.
         let mut jobs: Vec<(usize, Vec<&mut [f32]>)> = (0..self.ho).step_by(rows).map(|r0| (r0, Vec::with_capacity(self.o))).collect();
@@ -306,16 +306,20 @@ const BAND_BYTES: usize = 512 * 1024;
 /// an eighth of its speed, its GEMMs then too narrow; at this size it trains as before.
 const SAMPLE_BYTES: usize = 8 * 1024 * 1024;
 
-/// Output rows per band for an unfolding of `bytes_per_row` per output row: about
-/// [`BAND_BYTES`], and no more than one thread's share of the rows. Four bands per thread, so
-/// that uneven bands even out, was slower at batch 1 at every size from 60 to 680 px
-/// (0.20–0.30 against 0.17–0.26 ms at 60 px, 14.4–14.5 against 13.6–13.9 ms at 680 px;
-/// `bench --suite infer`, ours only, the two in turn twice): each band is one more hand-off,
-/// and the bands of one layer are alike.
-fn band_rows(bytes_per_row: usize, ho: usize) -> usize {
-    let cached = (BAND_BYTES / bytes_per_row.max(1)).max(1);
-    let spread = ho.div_ceil(rayon::current_num_threads()).max(1);
-    cached.min(spread).min(ho).max(1)
+/// Output rows per band for an unfolding of `bytes_per_row` per output row, bands cut in
+/// whole `unit`s of rows (2 where they are pooled): about [`BAND_BYTES`] each, as many bands
+/// as a multiple of the threads, all about as tall. Cut only by the cache, VIMEDNet's second
+/// layer at 80 px made bands of 13, 13 and 8 rows, and one of two threads did 21 of the 34.
+/// Four bands per thread, so that uneven bands even out, was slower at batch 1 at every size
+/// from 60 to 680 px (0.20–0.30 against 0.17–0.26 ms at 60 px, 14.4–14.5 against 13.6–13.9 ms
+/// at 680 px; `bench --suite infer`, ours only, the two in turn twice): each band is one more
+/// hand-off, and the bands of one layer are alike.
+fn band_rows(bytes_per_row: usize, ho: usize, unit: usize) -> usize {
+    let units = ho.div_ceil(unit).max(1);
+    let cached = (BAND_BYTES / (bytes_per_row * unit).max(1)).max(1);
+    let threads = rayon::current_num_threads().max(1);
+    let bands = units.div_ceil(cached).div_ceil(threads) * threads;
+    unit * units.div_ceil(bands.min(units))
 }
 
 /// `y = x ⋆ w + b`.
@@ -440,12 +444,17 @@ impl Store {
         }
     }
 
-    /// A band height the store can cut at: pooled bands start at even rows.
-    fn band_rows(self, rows: usize) -> usize {
+    /// Rows a band is cut in whole numbers of: pooled bands start at even rows.
+    fn unit(self) -> usize {
         match self {
-            Store::Full => rows,
-            Store::Pooled => (rows & !1).max(2),
+            Store::Full => 1,
+            Store::Pooled => 2,
         }
+    }
+
+    /// A band height the store can cut at: `rows` rounded down to whole units, at least one.
+    fn band_rows(self, rows: usize) -> usize {
+        (rows / self.unit() * self.unit()).max(self.unit())
     }
 }
 
