@@ -108,10 +108,10 @@ pub enum RecipeArg {
     /// `ours` over a longer epoch budget (the scale's `long_epochs`), the cosine stretched
     /// to it: whether `ours` stopped short of what the network can learn.
     Long,
-    /// `long` with the decoder's narrow layers widened to [`WIDE_CODE`] (`nets::table`): whether
+    /// `long` with the decoder's narrow layers widened to [`WIDE_CODE`](experiments::reproduce::WIDE_CODE) (`nets::table`): whether
     /// the paper's 20-wide bottleneck limits the accuracy once overfitting is gone.
     Wide,
-    /// `wide` with the code [`WIDER_CODE`] wide and mini-batches of [`WIDER_BATCH`] (twice
+    /// `wide` with the code [`WIDER_CODE`](experiments::reproduce::WIDER_CODE) wide and mini-batches of [`WIDER_BATCH`](experiments::reproduce::WIDER_BATCH) (twice
     /// the steps per epoch): how far a wider decoder and more steps take it.
     Wider,
 }

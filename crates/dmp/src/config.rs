@@ -6,7 +6,7 @@ use crate::Error;
 
 /// Constants shared by the normalized AL-DMP and the time DMP.
 ///
-/// Defaults are those of the original implementation of the paper's ref. [3]
+/// Defaults are those of the original implementation of the paper's ref. \[3\]
 /// (docs/dmp.md, "Systems"): `N = 25`, `αz = 48`, `βz = αz/4`, `αx = 2`, centres
 /// `c = exp(−αx·linspace(0, 1, N))`, widths `σk² = (diff(c)/2)²` (last one
 /// repeated) so that `Ψk(x) = exp(−hk (x − ck)²)` with `hk = 1/(2σk²)`; time

@@ -21,7 +21,7 @@ pub enum Kind {
     /// results files' spelling before their cells were typed.
     #[serde(alias = "aldmp")]
     ArcLength,
-    /// Time DMP (paper's ref. [3]): `y0, g, w`, zero initial velocity. Read also as `dmp`.
+    /// Time DMP (paper's ref. \[3\]): `y0, g, w`, zero initial velocity. Read also as `dmp`.
     #[serde(alias = "dmp")]
     Time,
 }

@@ -1,4 +1,4 @@
-//! The time DMP of the paper's ref. [3], its baseline: `τż = αz(βz(g − y) − z) + F(x)`,
+//! The time DMP of the paper's ref. \[3\], its baseline: `τż = αz(βz(g − y) − z) + F(x)`,
 //! `τẏ = z`, `τẋ = −αx x` on `t ∈ [0, τ]`, starting at rest.
 //!
 //! The forcing term is unscaled (as in eq 8), as the original implementation does (docs/dmp.md, "Systems"). With `u = t/τ` the

@@ -26,7 +26,7 @@ pub struct SizeResult {
     pub n: usize,
     /// DTW to the truth, px.
     pub dtw_px: metrics::Summary,
-    /// Images whose DTW is over [`LOST_PX`].
+    /// Images whose DTW is over `LOST_PX`.
     pub lost: usize,
     /// The mean over the others.
     pub dtw_px_found: f64,

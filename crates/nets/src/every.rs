@@ -419,7 +419,7 @@ const EDGE: f64 = 0.5;
 /// small print is under 0.4 of a number's digits there, a writer's small 0 above 0.5.
 const SMALL_BESIDE: f64 = 0.45;
 
-/// Whether the frame of a `width` × `height` image cuts a box (it lies within [`EDGE`] of an
+/// Whether the frame of a `width` × `height` image cuts a box (it lies within `EDGE` of an
 /// edge): a piece the frame cuts is not a whole digit, as a photo's clutter runs off its edges.
 pub fn cut_by_frame(bbox: &[f64; 4], width: usize, height: usize) -> bool {
     let [x0, y0, x1, y1] = *bbox;

@@ -97,8 +97,8 @@ pub(crate) fn matmul(dst: &mut [f32], d: Mat, a: &[f32], av: Mat, b: &[f32], bv:
     Ok(())
 }
 
-/// The rate of the products the layers run (faer's f32 GEMM on rayon's pool, as [`matmul`]
-/// with [`Threads::All`]) on two `n × n` matrices of ones, GFLOP/s (2n³ per product): the
+/// The rate of the products the layers run (faer's f32 GEMM on rayon's pool, as `matmul`
+/// with `Threads::All`) on two `n × n` matrices of ones, GFLOP/s (2n³ per product): the
 /// best of `repeats` timed products after one untimed. `cargo xtask bench --suite train` sets
 /// each network's training step against it, and against the peer's `torch.mm`.
 pub fn gemm_rate(n: usize, repeats: usize) -> f64 {

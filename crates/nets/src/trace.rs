@@ -116,7 +116,7 @@ pub const MAX_PIXELS: usize = 2048 * 2048;
 pub enum Polarity {
     /// Decided per image: for a crop-frame model both ways are traced and the path that
     /// agrees better with its ink wins, [`locate::dark_ink`]'s judgement first (a switch must
-    /// agree clearly better, by [`SWITCH_MARGIN`]); a patch-frame model takes that judgement.
+    /// agree clearly better, by `SWITCH_MARGIN`); a patch-frame model takes that judgement.
     #[default]
     Auto,
     /// Light strokes on a darker background: read as it is.
@@ -632,7 +632,7 @@ fn windows_each_way(image: &Gray, ways: &[bool], verifier: &crate::Verifier, nea
     Ok(all)
 }
 
-/// The windows the single-digit search keeps ([`window_candidates`], each way round `polarity`
+/// The windows the single-digit search keeps (`window_candidates`, each way round `polarity`
 /// allows) when the verifier accepts none of the locator's candidates, read with `verifier`:
 /// for training a verifier on the crops it will see (the windows it wrongly accepts on a
 /// photo's texture are where that search goes wrong).
@@ -692,7 +692,7 @@ fn refine_window_over(view: &Gray, mut crop: Crop, verifier: &crate::Verifier, o
 /// Which candidate [`trace`] keeps, from each one's agreement and, with a verifier, its logit
 /// (in the order of [`candidates`]). The candidates are considered in the locator's order or,
 /// with a verifier, from the most digit-like down, only those it accepts (logit ≥ 0) when it
-/// accepts any: the first is kept unless a later one agrees better by [`SWITCH_MARGIN`] (the
+/// accepts any: the first is kept unless a later one agrees better by `SWITCH_MARGIN` (the
 /// same digit is often framed by more than one candidate, and the agreement picks the framing
 /// the network traces best).
 pub fn choose(agreements: &[f64], logits: Option<&[f64]>) -> usize {

@@ -528,7 +528,7 @@ pub fn digits_by_part<'a>(recordings: &'a [Recording], digits: &[u8]) -> (Writer
 }
 
 /// A dataset of rendered crops of real digits, split by writer: each instance augmented
-/// ([`augment`]: affine, wobble), drawn and cut as the `handwriting` kind draws its digits
+/// (`augment`: affine, wobble), drawn and cut as the `handwriting` kind draws its digits
 /// (`handwriting::cut`: size, pen width, blur, ink, lighting, noise, the locator's crop),
 /// with the writer's pieces ([`Pieces`]) as the segment targets and their joined points as
 /// the path. Deterministic for a seed and the same recordings.

@@ -354,7 +354,7 @@ fn infer_repeats(repeats: usize, side: usize, batch: usize) -> usize {
     (INFER_TIMED_PIXELS / (side * side * batch).max(1)).clamp(repeats, 20 * repeats)
 }
 
-/// VIMEDNet forward latency at batch 1 and 32, best of [`infer_repeats`] calls, at every
+/// VIMEDNet forward latency at batch 1 and 32, best of `infer_repeats` calls, at every
 /// Table II size.
 pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     let dev = Device::Cpu;
@@ -429,7 +429,7 @@ pub fn infer(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
 const DTW_ROUNDS: usize = 3;
 
 /// DTW of random 2-D 500-point pairs, exact (no band), cost only; best of 20 passes in each of
-/// [`DTW_ROUNDS`] alternating rounds.
+/// `DTW_ROUNDS` alternating rounds.
 pub fn dtw(out: &Path, peers: &[Peer]) -> anyhow::Result<()> {
     // Unequal lengths, as a user's two paths are, and one pair per timed call.
     let (n, m, pairs, repeats, seed) = (500usize, 537usize, 20usize, 20usize, 7u64);

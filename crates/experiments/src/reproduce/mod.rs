@@ -354,7 +354,7 @@ pub struct Cell {
     /// The paper's figure for this cell, where it gives one.
     pub paper: Option<Stat>,
     /// The row whose training and evaluation this cell's are, bit for bit: its dataset holds
-    /// the same inputs ([`aldmp_inputs`]), so its result was taken instead of training again.
+    /// the same inputs (`aldmp_inputs`), so its result was taken instead of training again.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub same_as: Option<String>,
 }
