@@ -436,20 +436,17 @@ impl Store {
         }
     }
 
-    /// Stored rows for `rows` output rows (from an even first row).
-    fn rows_of(self, rows: usize) -> usize {
-        match self {
-            Store::Full => rows,
-            Store::Pooled => rows / 2,
-        }
-    }
-
     /// Rows a band is cut in whole numbers of: pooled bands start at even rows.
     fn unit(self) -> usize {
         match self {
             Store::Full => 1,
             Store::Pooled => 2,
         }
+    }
+
+    /// Stored rows for `rows` output rows (from a first row that is a whole number of units).
+    fn rows_of(self, rows: usize) -> usize {
+        rows / self.unit()
     }
 
     /// A band height the store can cut at: `rows` rounded down to whole units, at least one.

@@ -241,8 +241,8 @@ fn candidates(view: &Gray, inverted: bool, every: &EveryOptions) -> Result<(Vec<
 fn stacked(starts: &[Found], pieces: &[Found]) -> Vec<Found> {
     let mut out: Vec<Found> = Vec::new();
     for start in starts {
-        let (mut column, mut taken) = (start.clone(), vec![false; pieces.len()]);
-        taken.iter_mut().zip(pieces).for_each(|(t, p)| *t = p.bbox == start.bbox);
+        let mut column = start.clone();
+        let mut taken: Vec<bool> = pieces.iter().map(|p| p.bbox == start.bbox).collect();
         while let Some(j) = (0..pieces.len()).find(|&j| !taken[j] && stacks_on(&pieces[j].bbox, &column.bbox)) {
             taken[j] = true;
             column = column.joined(&pieces[j]);
