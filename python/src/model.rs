@@ -21,10 +21,14 @@ const SHIPPED_MEMBERS: [&[u8]; 2] =
 const SHIPPED_VERIFIER: &[u8] = include_bytes!("../../models/vimednet-pen/verifier.safetensors");
 /// Its digit reader (`models/vimednet-pen/reader.safetensors`, `nets::Reader`).
 const SHIPPED_READER: &[u8] = include_bytes!("../../models/vimednet-pen/reader.safetensors");
+/// The reader ensemble's other networks (`reader-member-1.safetensors` and `-2`,
+/// `nets::reader_member_file`), whose probabilities are averaged with the reader's.
+const SHIPPED_READER_MEMBERS: [&[u8]; 2] =
+    [include_bytes!("../../models/vimednet-pen/reader-member-1.safetensors"), include_bytes!("../../models/vimednet-pen/reader-member-2.safetensors")];
 /// What documents name the carried model.
 const SHIPPED_NAME: &str = "shipped: models/vimednet-pen";
 
-/// The shipped model (every network of its ensemble) with its verifier and reader, from the
+/// The shipped model (every network of its ensemble) with its verifier and readers, from the
 /// bytes carried in the module.
 fn shipped(device: &Device) -> Result<nets::Model, nets::Error> {
     let mut model = nets::Model::from_checkpoint_bytes(SHIPPED, "the shipped model", device)?;
@@ -33,7 +37,12 @@ fn shipped(device: &Device) -> Result<nets::Model, nets::Error> {
         model.add_member(nets::Model::from_checkpoint_bytes(bytes, &name, device)?, &name)?;
     }
     model.verifier = Some(nets::Verifier::from_bytes(SHIPPED_VERIFIER, "the shipped verifier", device)?);
-    model.reader = Some(nets::Reader::from_bytes(SHIPPED_READER, "the shipped reader", device)?);
+    let mut reader = nets::Reader::from_bytes(SHIPPED_READER, "the shipped reader", device)?;
+    for (k, bytes) in SHIPPED_READER_MEMBERS.into_iter().enumerate() {
+        let name = format!("the shipped model's {}", nets::reader_member_file(k + 1));
+        reader.add_member(nets::Reader::from_bytes(bytes, &name, device)?, &name)?;
+    }
+    model.reader = Some(reader);
     Ok(model)
 }
 

@@ -32,9 +32,14 @@ pub struct Args {
     /// shipped reader's recipe, reads them as they are (docs/nets.md "Every digit").
     #[arg(long, default_value_t = 0.0)]
     pub warp: f64,
-    /// Where reader.{json,md} go.
+    /// Where reader.{json,md} go (`reader_member_K.{json,md}` with --member).
     #[arg(long, default_value = "docs/results")]
     pub results: PathBuf,
+    /// Train the folder's K-th further reader (`reader-member-K.safetensors`; K from 1, the ones
+    /// before it there already): an ensemble whose probabilities are averaged. Give it another
+    /// --seed.
+    #[arg(long)]
+    pub member: Option<usize>,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
@@ -47,5 +52,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         photos: args.photos,
         warp: (args.warp > 0.0).then_some(synth::warp::Warp { amplitude_px: args.warp, ..synth::warp::Warp::default() }),
         results: args.results.clone(),
+        member: args.member,
     })
 }

@@ -32,8 +32,11 @@ pub struct Options {
     pub photos: usize,
     /// The warp of the training crops, if any (`nets::VerifierTraining::warp`).
     pub warp: Option<synth::warp::Warp>,
-    /// Where reader.{json,md} go.
+    /// Where reader.{json,md} go (`reader_member_K.{json,md}` for a member).
     pub results: PathBuf,
+    /// Train the folder's `K`-th further reader of its ensemble (`nets::reader_member_file`)
+    /// instead of its reader: another seed, the same recipe.
+    pub member: Option<usize>,
 }
 
 #[derive(Serialize)]
@@ -61,6 +64,12 @@ fn labelled(images: &[u8], digits: &[u8], grid: usize, rows: &[usize]) -> anyhow
 /// Builds the reader's crops, trains it into the model folder and writes `reader.{json,md}`.
 pub fn run(args: &Options) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
+    if let Some(k) = args.member {
+        // The folder's members are read in turn from 1 up to the first missing one.
+        anyhow::ensure!(k >= 1, "--member counts from 1 (the reader itself is the one without --member)");
+        let before = if k == 1 { nets::READER_FILE.to_string() } else { nets::reader_member_file(k - 1) };
+        anyhow::ensure!(args.model.join(&before).is_file(), "{}: no {before}; train it before member {k}", args.model.display());
+    }
     let ds = synth::Dataset::read(&args.dataset).with_context(|| format!("reading {}", args.dataset.display()))?;
     let m = &ds.manifest;
     anyhow::ensure!(
@@ -91,17 +100,19 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     let reader = Reader::train(&train, &held, training.clone(), source, &mut |e, loss| eprintln!("epoch {:>3}: loss {loss:.4}", e + 1))?;
     let validation = reader.doc().validation.clone().context("no held-out crops (the dataset's validation split is empty)")?;
     eprintln!("held out: {:.2} % read right", 100.0 * validation.accuracy);
-    reader.save(&args.model.join(nets::READER_FILE))?;
+    let file = args.member.map_or(nets::READER_FILE.to_string(), nets::reader_member_file);
+    reader.save(&args.model.join(&file))?;
     model.reader = Some(reader);
     let results = Results {
         command: format!(
-            "cargo xtask reader --model {} --dataset {} --epochs {} --seed {}{}{}",
+            "cargo xtask reader --model {} --dataset {} --epochs {} --seed {}{}{}{}",
             args.model.display(),
             args.dataset.display(),
             args.epochs,
             args.seed,
             args.numbers.as_ref().map_or(String::new(), |d| format!(" --numbers {} --photos {}", d.display(), args.photos)),
-            args.warp.map_or(String::new(), |w| format!(" --warp {}", w.amplitude_px))
+            args.warp.map_or(String::new(), |w| format!(" --warp {}", w.amplitude_px)),
+            args.member.map_or(String::new(), |k| format!(" --member {k}"))
         ),
         machine: crate::machine(),
         dataset: args.dataset.display().to_string(),
@@ -110,10 +121,11 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
         validation,
         seconds: started.elapsed().as_secs_f64(),
     };
-    update_model_json(&args.model, &results)?;
-    write_atomic(&args.results.join("reader.json"), serde_json::to_string_pretty(&results)?.as_bytes())?;
-    write_atomic(&args.results.join("reader.md"), markdown(&results).as_bytes())?;
-    eprintln!("wrote {} and reader.{{json,md}} in {}", args.model.join(nets::READER_FILE).display(), args.results.display());
+    update_model_json(&args.model, &file, args.member, &results)?;
+    let stem = args.member.map_or("reader".to_string(), |k| format!("reader_member_{k}"));
+    write_atomic(&args.results.join(format!("{stem}.json")), serde_json::to_string_pretty(&results)?.as_bytes())?;
+    write_atomic(&args.results.join(format!("{stem}.md")), markdown(&results).as_bytes())?;
+    eprintln!("wrote {} and {stem}.{{json,md}} in {}", args.model.join(&file).display(), args.results.display());
     Ok(())
 }
 
@@ -131,11 +143,16 @@ fn number_crops(dir: &Path, photos: usize, set: &mut Labelled) -> anyhow::Result
 /// Seed of the training photos of `--numbers` (`eval --numbers` draws its own).
 const NUMBER_SEED: u64 = 303;
 
-/// Records the reader in the folder's `model.json`, when it has one.
-fn update_model_json(dir: &Path, results: &Results) -> anyhow::Result<()> {
+/// Records the reader in `file` (the `member`-th further one, where given) in the folder's
+/// `model.json`, when it has one.
+fn update_model_json(dir: &Path, file: &str, member: Option<usize>, results: &Results) -> anyhow::Result<()> {
     let Some(mut card) = im2path::ModelCard::read(dir)? else { return Ok(()) };
-    card.reader =
-        Some(im2path::PartRecord::new(nets::READER_FILE, nets::reader_table(synth::PATCH), &results.command, &results.training, &results.validation)?);
+    let record = im2path::PartRecord::new(file, nets::reader_table(synth::PATCH), &results.command, &results.training, &results.validation)?;
+    match member {
+        None => card.reader = Some(record),
+        Some(k) if k <= card.reader_members.len() => card.reader_members[k - 1] = record,
+        Some(_) => card.reader_members.push(record),
+    }
     Ok(card.write(dir)?)
 }
 

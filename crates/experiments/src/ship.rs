@@ -129,7 +129,8 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
         check: im2path::Check { kind: synth::DatasetKind::Handwriting, per_digit: CHECK_PER_DIGIT, seed: CHECK_SEED, dtw_px_mean: check.overall.dtw_px.mean },
         machine: crate::machine(),
         verifier: kept(nets::VERIFIER_FILE, old.as_ref().and_then(|c| c.verifier.clone())),
-        reader: kept(nets::READER_FILE, old.and_then(|c| c.reader)),
+        reader: kept(nets::READER_FILE, old.as_ref().and_then(|c| c.reader.clone())),
+        reader_members: old.map_or(Vec::new(), |c| c.reader_members).into_iter().filter(|r| args.out.join(&r.file).is_file()).collect(),
         members,
     };
     card.write(&args.out)?;

@@ -68,6 +68,10 @@ pub struct ModelCard {
     /// The reader's record, when the folder has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reader: Option<PartRecord>,
+    /// The reader ensemble's further networks (`nets::reader_member_file`, in order), whose
+    /// probabilities are averaged with the reader's; empty for one network.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub reader_members: Vec<PartRecord>,
     /// The ensemble's further networks (`nets::member_file`), whose raw outputs are averaged
     /// with the first's; empty for one network.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

@@ -54,7 +54,8 @@ pub struct Model {
     /// has one ([`crate::VERIFIER_FILE`]).
     pub verifier: Option<crate::Verifier>,
     /// The digit reader that labels what is traced, when the model folder has one
-    /// ([`crate::READER_FILE`]).
+    /// ([`crate::READER_FILE`], with its members [`crate::reader_member_file`] where there
+    /// are any).
     pub reader: Option<crate::Reader>,
     /// More networks of the same head, input and DMP constants (trained from other seeds),
     /// whose raw outputs [`Model::predict`] joins with `net`'s ([`Model::combine`]): an
@@ -91,7 +92,15 @@ impl Model {
         }
         let reader = run.join(crate::READER_FILE);
         if reader.is_file() {
-            model.reader = Some(crate::Reader::load(&reader, device)?);
+            let mut first = crate::Reader::load(&reader, device)?;
+            for k in 1.. {
+                let file = run.join(crate::reader_member_file(k));
+                if !file.is_file() {
+                    break;
+                }
+                first.add_member(crate::Reader::load(&file, device)?, &file.display().to_string())?;
+            }
+            model.reader = Some(first);
         }
         if which == Checkpoint::Best {
             for k in 1.. {

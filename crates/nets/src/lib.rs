@@ -71,7 +71,7 @@ pub use loss::{PathLoss, Standardizer, parameter_loss};
 pub use matmul::gemm_rate;
 pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};
-pub use read::{Label, Labelled, READER_FILE, Reader, ReaderDoc, ReaderScores, ReaderTraining};
+pub use read::{Label, Labelled, READER_FILE, Reader, ReaderDoc, ReaderScores, ReaderTraining, reader_member_file};
 pub use refine::{SNAP_FIT_PX, SnapOptions, snap, snap_params, stroke_width};
 pub use tape::Tape;
 pub use trace::{

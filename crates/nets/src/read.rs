@@ -80,15 +80,25 @@ pub struct Label {
     pub probability: f64,
 }
 
-/// A trained (or fresh) reader.
+/// The file of the `k`-th further member of a reader ensemble in a model folder (k = 1, 2, …),
+/// beside [`READER_FILE`]: a reader trained the same way from another seed.
+pub fn reader_member_file(k: usize) -> String {
+    format!("reader-member-{k}.safetensors")
+}
+
+/// A trained (or fresh) reader: one network, or an ensemble whose softmax probabilities are
+/// averaged ([`Reader::add_member`]).
 pub struct Reader {
     doc: ReaderDoc,
     net: Classifier,
+    /// More networks of the same grid (other seeds), whose probabilities [`Reader::read`]
+    /// averages with `net`'s.
+    members: Vec<Classifier>,
 }
 
 impl std::fmt::Debug for Reader {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Reader").field("doc", &self.doc).finish()
+        f.debug_struct("Reader").field("doc", &self.doc).field("members", &self.members.len()).finish()
     }
 }
 
@@ -96,7 +106,7 @@ impl Reader {
     /// A fresh reader for `grid × grid` crops, weights drawn from `training.seed`.
     pub fn new(grid: usize, training: ReaderTraining, source: String, device: &Device) -> Result<Reader, Error> {
         let net = Classifier::new(reader_table, grid, WHAT, training.seed, device)?;
-        Ok(Reader { doc: ReaderDoc { grid, training, source, validation: None }, net })
+        Ok(Reader { doc: ReaderDoc { grid, training, source, validation: None }, net, members: Vec::new() })
     }
 
     /// What its file records.
@@ -113,17 +123,46 @@ impl Reader {
     /// A reader from the bytes of its file; `name` starts every error.
     pub fn from_bytes(data: &[u8], name: &str, device: &Device) -> Result<Reader, Error> {
         let (net, doc) = Classifier::from_bytes(reader_table, WHAT, |d: &ReaderDoc| d.grid, data, name, device)?;
-        Ok(Reader { doc, net })
+        Ok(Reader { doc, net, members: Vec::new() })
     }
 
-    /// Writes the weights and the document to `file`, atomically.
+    /// Writes the weights and the document to `file`, atomically (its own network: members
+    /// are files of their own).
     pub fn save(&self, file: &Path) -> Result<(), Error> {
         self.net.save(file, &self.doc)
     }
 
-    /// The label of each crop of `crops` `(n, 1, grid, grid)`.
+    /// Adds `other`'s networks to the ensemble; `name` starts the error where it reads crops of
+    /// another size.
+    pub fn add_member(&mut self, other: Reader, name: &str) -> Result<(), Error> {
+        if other.doc.grid != self.doc.grid {
+            return Err(Error::Checkpoint(format!("{name}: a reader member reads {0}×{0} crops, the reader it joins {1}×{1}", other.doc.grid, self.doc.grid)));
+        }
+        self.members.push(other.net);
+        self.members.extend(other.members);
+        Ok(())
+    }
+
+    /// Its networks: 1 and its members.
+    pub fn networks(&self) -> usize {
+        1 + self.members.len()
+    }
+
+    /// The label of each crop of `crops` `(n, 1, grid, grid)`: the most likely digit under the
+    /// mean of its networks' softmax probabilities, and that mean.
     pub fn read(&self, crops: &Tensor) -> Result<Vec<Label>, Error> {
-        labels(&self.net.infer(crops)?)
+        let mut sum: Vec<[f64; 10]> = Vec::new();
+        for net in std::iter::once(&self.net).chain(&self.members) {
+            let z = net.infer(crops)?.to_vec2::<f32>()?;
+            sum.resize(z.len(), [0.0; 10]);
+            for (acc, row) in sum.iter_mut().zip(&z) {
+                for (a, p) in acc.iter_mut().zip(softmax(row)) {
+                    *a += p;
+                }
+            }
+        }
+        let k = self.networks() as f64;
+        Ok(sum.iter().map(|acc| label_of_probabilities(&acc.map(|a| a / k))).collect())
     }
 
     /// Trains a fresh reader on `train` and scores it on `validation`; `observe` hears each
@@ -157,14 +196,21 @@ const WHAT: &str = "reader";
 
 /// The label of each row of logits `(n, 10)`.
 fn labels(z: &Tensor) -> Result<Vec<Label>, Error> {
-    Ok(z.to_vec2::<f32>()?.iter().map(|row| label_of(row)).collect())
+    Ok(z.to_vec2::<f32>()?.iter().map(|row| label_of_probabilities(&softmax(row))).collect())
 }
 
-/// The most likely digit of ten logits and its softmax probability.
-fn label_of(z: &[f32]) -> Label {
-    let best = (0..z.len()).fold(0, |b, i| if z[i] > z[b] { i } else { b });
-    let total: f64 = z.iter().map(|&v| ((v - z[best]) as f64).exp()).sum();
-    Label { digit: best as u8, probability: 1.0 / total }
+/// The softmax of ten logits, the largest subtracted first so nothing overflows.
+fn softmax(z: &[f32]) -> [f64; 10] {
+    let top = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let e: Vec<f64> = z.iter().map(|&v| ((v - top) as f64).exp()).collect();
+    let total: f64 = e.iter().sum();
+    std::array::from_fn(|i| e.get(i).map_or(0.0, |v| v / total))
+}
+
+/// The most likely digit of ten probabilities (the first of equals) and its probability.
+fn label_of_probabilities(p: &[f64; 10]) -> Label {
+    let best = (0..p.len()).fold(0, |b, i| if p[i] > p[b] { i } else { b });
+    Label { digit: best as u8, probability: p[best] }
 }
 
 /// The mean softmax cross-entropy of logits `z` `(n, 10)` for `labels`:
@@ -204,10 +250,43 @@ mod tests {
             .sum::<f64>()
             / 3.0;
         assert!((got - want).abs() < 1e-4 * want.max(1.0), "{got} vs {want}");
-        let l = label_of(&rows[2]);
+        let l = label_of_probabilities(&softmax(&rows[2]));
         let total: f64 = rows[2].iter().map(|&v| (v as f64).exp()).sum();
         assert_eq!(l.digit, 9);
         assert!((l.probability - 10f64.exp() / total).abs() < 1e-9);
+    }
+
+    /// A reader of two networks labels each crop by the mean of the two networks' softmax
+    /// probabilities (computed here from each network's logits by the textbook formula), and
+    /// refuses a member of another crop size.
+    #[test]
+    fn a_reader_ensemble_averages_its_networks_probabilities() {
+        let grid = 20;
+        let training = |seed| ReaderTraining { epochs: 1, batch: 8, lr: 1e-3, seed, warp: None };
+        let mut a = Reader::new(grid, training(1), "a".into(), &Device::Cpu).unwrap();
+        let b = Reader::new(grid, training(2), "b".into(), &Device::Cpu).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let crops: Vec<f32> = (0..6 * grid * grid).map(|_| rand::RngExt::random::<f32>(&mut rng)).collect();
+        let crops = Tensor::from_vec(crops, (6, 1, grid, grid), &Device::Cpu).unwrap();
+        let logits = |r: &Reader| r.net.infer(&crops).unwrap().to_vec2::<f32>().unwrap();
+        let (za, zb) = (logits(&a), logits(&b));
+        let textbook = |z: &[f32]| -> Vec<f64> {
+            let e: Vec<f64> = z.iter().map(|&v| (v as f64).exp()).collect();
+            let t: f64 = e.iter().sum();
+            e.iter().map(|v| v / t).collect()
+        };
+        a.add_member(b, "b").unwrap();
+        assert_eq!(a.networks(), 2);
+        let read = a.read(&crops).unwrap();
+        for (i, label) in read.iter().enumerate() {
+            let mean: Vec<f64> = textbook(&za[i]).iter().zip(textbook(&zb[i])).map(|(p, q)| (p + q) / 2.0).collect();
+            let best = (0..10).fold(0, |b, j| if mean[j] > mean[b] { j } else { b });
+            assert_eq!(label.digit as usize, best, "crop {i}");
+            assert!((label.probability - mean[best]).abs() < 1e-6, "crop {i}: {} vs {}", label.probability, mean[best]);
+        }
+        let other = Reader::new(grid + 4, training(3), "c".into(), &Device::Cpu).unwrap();
+        let err = a.add_member(other, "c.safetensors").unwrap_err().to_string();
+        assert!(err.contains("c.safetensors") && err.contains("24×24"), "{err}");
     }
 
     /// Crops whose class is where a bright bar lies (ten places, noisy): a trained reader

@@ -163,7 +163,7 @@ impl Scale {
         }
     }
 
-    fn per_digit(&self, row: &Row) -> usize {
+    pub(crate) fn per_digit(&self, row: &Row) -> usize {
         if row.table == 1 { self.t1_per_digit } else { self.t2_per_digit }
     }
 

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::Context;
 
-use super::{Cell, Recipe, Row, ScaleName, Stat, WIDE_CODE, WIDER_BATCH, WIDER_CODE, read_table};
+use super::{Cell, Recipe, Row, Scale, ScaleName, Stat, WIDE_CODE, WIDER_BATCH, WIDER_CODE, read_table};
 pub use super::{TABLE_FILE_VERSION, TableFile};
 use crate::fsutil::write_atomic;
 
@@ -216,20 +216,64 @@ fn details(file: &TableFile, all: &[Row], table: u8) -> String {
             eq24
         );
     }
+    let full = Scale::of(ScaleName::Full);
     let missing: Vec<String> = all
         .iter()
         .filter(|r| r.table == table)
-        .flat_map(|r| r.cells.iter().map(move |&(s, _)| r.cell_id(s)))
-        .filter(|id| find(file, id, ScaleName::Full, Recipe::Paper).is_none())
+        .flat_map(|r| r.cells.iter().map(move |&(s, _)| (r, r.cell_id(s))))
+        .filter(|(_, id)| find(file, id, ScaleName::Full, Recipe::Paper).is_none())
+        .map(|(r, id)| match full_cost_hours(file, r, &id, &full) {
+            Some(h) => format!("{id} (about {h:.1} h)"),
+            None => id,
+        })
         .collect();
     if !missing.is_empty() {
-        let _ = write!(md, "\nCells not yet measured at full scale: {}.\n", missing.join(", "));
+        let spread = match rate_spread(file, table) {
+            Some((lo, hi)) => format!(
+                "; the full cells of this table measured so far ran at {lo:.1}–{hi:.1}× their quick cell's seconds per sample and epoch, \
+                 measured in different sessions on different code and machines, so each figure is an estimate within that spread"
+            ),
+            None => String::new(),
+        };
+        let _ = write!(
+            md,
+            "\nCells not yet measured at full scale, with what each would take on this machine to its full-scale cap of epochs (the quick cell's \
+             measured seconds per sample and epoch × the full scale's training samples × the cap{spread}): {}.\n",
+            missing.join(", ")
+        );
     }
     let capped: Vec<&str> = file.rows.iter().filter(|c| c.table == table && c.scale == ScaleName::Full && stopped_at_cap(c)).map(|c| c.id.as_str()).collect();
     if !capped.is_empty() {
         let _ = write!(md, "\nFull-scale cells stopped at an epoch cap before early stopping ({CAPPED}): {}.\n", capped.join(", "));
     }
     md
+}
+
+/// What training row `row` at full scale to its epoch cap would take, hours: its quick cell
+/// `id`'s seconds per training sample and epoch times the full scale's training samples (those
+/// of any full cell of its table; `per_digit` × 4 digits × the 70 % training split where none
+/// is recorded) times the cap. `None` without a quick cell to time it by.
+pub fn full_cost_hours(file: &TableFile, row: &Row, id: &str, full: &Scale) -> Option<f64> {
+    let quick = find(file, id, ScaleName::Quick, Recipe::Paper).filter(|c| c.epochs > 0 && c.train_samples > 0)?;
+    let per_sample_epoch = quick.train_seconds / (quick.epochs * quick.train_samples) as f64;
+    let samples = file
+        .rows
+        .iter()
+        .find(|c| c.table == row.table && c.scale == ScaleName::Full)
+        .map_or(full.per_digit(row) as f64 * 4.0 * 0.7, |c| c.train_samples as f64);
+    Some(per_sample_epoch * samples * full.epochs(row) as f64 / 3600.0)
+}
+
+/// The lowest and highest ratio, over the full cells of `table` (the paper's protocol) with a
+/// quick cell of the same id, of the full cell's seconds per training sample and epoch to the
+/// quick cell's: how far [`full_cost_hours`] may be off.
+fn rate_spread(file: &TableFile, table: u8) -> Option<(f64, f64)> {
+    let rate = |c: &Cell| c.train_seconds / (c.epochs.max(1) * c.train_samples.max(1)) as f64;
+    file.rows
+        .iter()
+        .filter(|c| c.table == table && c.scale == ScaleName::Full && c.recipe == Recipe::Paper)
+        .filter_map(|c| find(file, &c.id, ScaleName::Quick, Recipe::Paper).map(|q| rate(c) / rate(q)))
+        .fold(None, |acc, r| Some(acc.map_or((r, r), |(lo, hi): (f64, f64)| (lo.min(r), hi.max(r)))))
 }
 
 fn header(file: &TableFile, title: &str) -> String {

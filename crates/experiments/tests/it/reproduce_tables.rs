@@ -68,3 +68,53 @@ fn cells_written_with_the_older_head_spellings_read_the_same() {
     let read = TableFile { format_version: TABLE_FILE_VERSION, ..read };
     assert_eq!(serde_json::to_string(&read).unwrap(), serde_json::to_string(&file).unwrap());
 }
+
+/// A missing full-scale cell's cost is its quick cell's seconds per sample and epoch times the
+/// full scale's samples and cap, worked out by hand: 126 s for 30 epochs of 420 samples is
+/// 0.01 s a sample and epoch; Table II's full scale trains 14,000 samples (a full cell of the
+/// table says so) to 80 epochs, 11,200 s; CIMEDNet at 120 px to its 30, 4,200 s. Without a quick
+/// cell there is nothing to time it by.
+#[test]
+fn a_missing_full_cell_costs_its_quick_rate_times_the_full_work() {
+    let rows = experiments::reproduce::rows::all();
+    let row = |id: &str| rows.iter().find(|r| r.id == id).unwrap().clone();
+    let (r80, r120) = (row("t2-cimednet-80-dmp-path"), row("t2-cimednet-120-dmp-path"));
+    let cell = |id: String, scale: ScaleName, epochs: usize, samples: usize, seconds: f64| Cell {
+        id,
+        table: 2,
+        net: nets::Arch::Cimednet,
+        head: dmp::Kind::Time,
+        loss: nets::LossKind::Path,
+        ts: false,
+        train_size: 80,
+        test_size: 80,
+        scale,
+        recipe: Recipe::Paper,
+        epochs,
+        epoch_cap: epochs,
+        best_epoch: epochs,
+        early_stopped: false,
+        train_samples: samples,
+        train_seconds: seconds,
+        best_val_loss: None,
+        dtw_px: Stat { mean: 1.0, std: 0.1, n: Some(10) },
+        dtw_mean_aligned_px: Stat { mean: 1.0, std: 0.1, n: Some(10) },
+        snapped_dtw_px: None,
+        eq24: None,
+        paper: None,
+        same_as: None,
+    };
+    let full_other = cell("t2-cimednet-60-dmp-path@60".into(), ScaleName::Full, 14, 14_000, 1641.0);
+    let file = TableFile {
+        format_version: TABLE_FILE_VERSION,
+        command: String::new(),
+        machine: String::new(),
+        rows: vec![full_other, cell(r80.cell_id(80), ScaleName::Quick, 30, 420, 126.0), cell(r120.cell_id(120), ScaleName::Quick, 30, 420, 126.0)],
+    };
+    let full = experiments::reproduce::Scale::of(ScaleName::Full);
+    let h80 = full_cost_hours(&file, &r80, &r80.cell_id(80), &full).unwrap();
+    let h120 = full_cost_hours(&file, &r120, &r120.cell_id(120), &full).unwrap();
+    assert!((h80 - 11_200.0 / 3600.0).abs() < 1e-9, "{h80}");
+    assert!((h120 - 4_200.0 / 3600.0).abs() < 1e-9, "{h120}");
+    assert_eq!(full_cost_hours(&file, &r80, "t2-cimednet-80-dmp-path-ts@80", &full), None);
+}

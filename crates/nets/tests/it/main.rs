@@ -902,3 +902,28 @@ fn fine_tuning_starts_from_the_given_weights_and_records_them() {
     let err = nets::train(temp_dir("mismatch").path(), &other, &ds, nets::Start::FineTune(init.clone()), &dev, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("best.safetensors") && err.contains("not weights of this network"), "{err}");
 }
+
+/// A model folder with `reader-member-k.safetensors` beside its reader reads labels with all
+/// of them (from 1 up to the first one missing), and one that reads crops of another size is
+/// refused, naming its file.
+#[test]
+fn a_model_folder_with_reader_members_loads_them_in_turn() {
+    let dev = cpu();
+    let scratch = temp_dir("reader-members");
+    let dir = scratch.path();
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/vimednet-pen/best.safetensors");
+    std::fs::copy(shipped, dir.join("best.safetensors")).unwrap();
+    let training = |seed| nets::ReaderTraining { epochs: 1, batch: 8, lr: 1e-3, seed, warp: None };
+    let save = |grid: usize, seed: u64, file: &str| nets::Reader::new(grid, training(seed), "test".into(), &dev).unwrap().save(&dir.join(file)).unwrap();
+    let networks = || Model::load(dir, nets::Checkpoint::Best, &dev).unwrap().reader.map(|r| r.networks());
+    assert_eq!(networks(), None, "no reader file, no reader");
+    save(40, 1, nets::READER_FILE);
+    assert_eq!(networks(), Some(1));
+    save(40, 2, &nets::reader_member_file(1));
+    save(40, 3, &nets::reader_member_file(2));
+    save(40, 4, &nets::reader_member_file(4));
+    assert_eq!(networks(), Some(3), "members 1 and 2; 4 comes after the missing 3");
+    save(24, 5, &nets::reader_member_file(3));
+    let err = Model::load(dir, nets::Checkpoint::Best, &dev).unwrap_err().to_string();
+    assert!(err.contains("reader-member-3.safetensors") && err.contains("24×24"), "{err}");
+}
