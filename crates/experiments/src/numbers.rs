@@ -21,6 +21,9 @@ pub const MATCH_IOU: f64 = 0.3;
 pub const PHOTOS: usize = 120;
 /// Seeds of the strings and photos: the tuning part and the report part draw from their own.
 const SEED: [u64; 2] = [101, 202];
+/// The height of `eval --pen`'s `sheet-200` digits, px (`synth::pen::Rendering::Sheet200`):
+/// a number's digits are drawn 22–44 px tall, and a DTW in pixels grows with the digit.
+const SHEET_HEIGHT: f64 = 28.0;
 
 #[derive(Debug, Serialize)]
 struct Photo {
@@ -33,6 +36,9 @@ struct Photo {
     in_order: bool,
     exact: bool,
     dtw_px: Vec<f64>,
+    /// `dtw_px` of each digit scaled to the single-digit check's height (× [`SHEET_HEIGHT`] /
+    /// its own height): what `eval --pen`'s `sheet-200` figure compares with.
+    dtw_at_sheet_height_px: Vec<f64>,
     ms: f64,
 }
 
@@ -48,6 +54,7 @@ struct Report {
     order_right: f64,
     exact: f64,
     dtw_px: metrics::Summary,
+    dtw_at_sheet_height_px: metrics::Summary,
     ms_per_photo: metrics::Summary,
     rows: Vec<Photo>,
 }
@@ -98,17 +105,30 @@ fn measure(predictor: &im2path::Predictor, photo: &NumberPhoto, writer: &str) ->
     }
     let matched = matched_to.iter().flatten().count();
     let in_order = matched == photo.digits.len() && boxes.len() == matched && matched_to.iter().flatten().enumerate().all(|(k, &j)| k == j);
-    let mut dtw_px = Vec::new();
+    let (mut dtw_px, mut dtw_at_sheet_height_px) = (Vec::new(), Vec::new());
     for (t, m) in photo.digits.iter().zip(&matched_to) {
         if let Some(&j) = m.as_ref() {
             let ours: Vec<nalgebra::DMatrix<f64>> = reading.digits[j].strokes.iter().map(|s| s.path_px.clone()).collect();
-            dtw_px.push(crate::pen::compare(&ours, &t.strokes)?[0]);
+            let dtw = crate::pen::compare(&ours, &t.strokes)?[0];
+            dtw_px.push(dtw);
+            dtw_at_sheet_height_px.push(dtw * SHEET_HEIGHT / t.height_px);
         }
     }
     let truth: String = photo.digits.iter().map(|d| char::from(b'0' + d.label)).collect();
     let read = reading.text(opts.min_label_probability);
-    let row =
-        Photo { writer: writer.into(), exact: read == truth, truth, read, found: boxes.len(), matched, spurious: boxes.len() - matched, in_order, dtw_px, ms };
+    let row = Photo {
+        writer: writer.into(),
+        exact: read == truth,
+        truth,
+        read,
+        found: boxes.len(),
+        matched,
+        spurious: boxes.len() - matched,
+        in_order,
+        dtw_px,
+        dtw_at_sheet_height_px,
+        ms,
+    };
     Ok((row, reading))
 }
 
@@ -136,6 +156,7 @@ pub fn run(predictor: &im2path::Predictor, dir: &Path, part: WriterPart, photos:
     let matched: usize = rows.iter().map(|r| r.matched).sum();
     let share = |f: &dyn Fn(&Photo) -> bool| rows.iter().filter(|r| f(r)).count() as f64 / rows.len() as f64;
     let all_dtw: Vec<f64> = rows.iter().flat_map(|r| r.dtw_px.iter().copied()).collect();
+    let all_scaled: Vec<f64> = rows.iter().flat_map(|r| r.dtw_at_sheet_height_px.iter().copied()).collect();
     let report = Report {
         command: std::env::args().skip(1).collect::<Vec<_>>().join(" "),
         source: synth::pen::SOURCE.into(),
@@ -147,6 +168,7 @@ pub fn run(predictor: &im2path::Predictor, dir: &Path, part: WriterPart, photos:
         order_right: share(&|r| r.in_order),
         exact: share(&|r| r.exact),
         dtw_px: metrics::summarize(&all_dtw)?,
+        dtw_at_sheet_height_px: metrics::summarize(&all_scaled)?,
         ms_per_photo: metrics::summarize(&rows.iter().map(|r| r.ms).collect::<Vec<_>>())?,
         rows,
     };
@@ -165,7 +187,7 @@ fn markdown(r: &Report) -> String {
         "# Numbers: every digit of a photo, in reading order\n\nProduced by `cargo xtask {}` on the development machine (2 cores, AMD EPYC, no GPU), \
          one photo at a time. Data: {} photos of 480×320 px (`synth::numbers`: 2–6 digits by one writer on a baseline with jitter, dark ink on a sheet \
          inside clutter: a page of small text, edges, texture; JPEG q85), {} digits, from the tablet recordings of {} ({:?} part: writers {}).\n\n\
-         | digits found (recall) | precision | strings in the right order | strings read exactly | DTW to the writer's pen path, px (mean / median) | ms per photo (median / max) |\n|---|---|---|---|---|---|\n",
+         | digits found (recall) | precision | strings in the right order | strings read exactly | DTW to the writer's pen path, px (mean / median) | the same at {SHEET_HEIGHT} px digit height | ms per photo (median / max) |\n|---|---|---|---|---|---|---|\n",
         r.command,
         r.photos,
         r.digits,
@@ -174,18 +196,22 @@ fn markdown(r: &Report) -> String {
         writers.into_iter().collect::<Vec<_>>().join(", ")
     );
     s += &format!(
-        "| {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} / {:.2} | {:.0} / {:.0} |\n\n",
+        "| {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} / {:.2} | {:.2} / {:.2} | {:.0} / {:.0} |\n\n",
         100.0 * r.recall,
         100.0 * r.precision,
         100.0 * r.order_right,
         100.0 * r.exact,
         r.dtw_px.mean,
         r.dtw_px.median,
+        r.dtw_at_sheet_height_px.mean,
+        r.dtw_at_sheet_height_px.median,
         r.ms_per_photo.median,
         r.ms_per_photo.max
     );
     s += &format!(
-        "A found digit is one whose box overlaps the true box by IoU ≥ {MATCH_IOU}; a string is in the right order when all its digits and nothing else were found, left to right. Misread strings:\n\n| truth | read | found | spurious |\n|---|---|---|---|\n"
+        "A found digit is one whose box overlaps the true box by IoU ≥ {MATCH_IOU}; a string is in the right order when all its digits and nothing else were found, left to right. \
+         A number's digits are drawn 22–44 px tall, and a DTW in pixels grows with the digit: the column at {SHEET_HEIGHT} px scales each digit's DTW by \
+         {SHEET_HEIGHT} over its own height, the height of `eval --pen`'s `sheet-200` digits, so that it compares with that figure (pen.md, pen_tuning.md). Misread strings:\n\n| truth | read | found | spurious |\n|---|---|---|---|\n"
     );
     for p in r.rows.iter().filter(|p| !p.exact).take(30) {
         s += &format!("| {} | {} | {} | {} |\n", p.truth, p.read, p.found, p.spurious);

@@ -42,6 +42,9 @@ pub struct PlacedDigit {
     pub bbox: [f64; 4],
     /// The writer's strokes in writing order, photo pixels (x right, y down).
     pub strokes: Vec<DMatrix<f64>>,
+    /// The height it was drawn at, px: its patch strokes' scale × [`crate::pen::PATCH_HEIGHT`],
+    /// the measure `pen::render`'s renderings are drawn to (24 and 28 px).
+    pub height_px: f64,
 }
 
 /// A drawn number and its answer, digits in reading order.
@@ -143,7 +146,7 @@ fn lay_out(digits: &[&PenDigit], height: f64, rng: &mut ChaCha8Rng) -> Vec<Place
         let base = height * (1.0 + rng.random_range(-0.06..0.06));
         let origin = [x - k * b[0], base - k * b[3]];
         let strokes: Vec<DMatrix<f64>> = strokes.iter().map(|s| s.map_with_location(|_, c, v| v * k + origin[c])).collect();
-        let placed = PlacedDigit { label: d.label as u8, bbox: bbox(&strokes), strokes };
+        let placed = PlacedDigit { label: d.label as u8, bbox: bbox(&strokes), strokes, height_px: k * crate::pen::PATCH_HEIGHT };
         x = placed.bbox[2] + height * rng.random_range(0.15..0.5);
         out.push(placed);
     }
@@ -152,7 +155,7 @@ fn lay_out(digits: &[&PenDigit], height: f64, rng: &mut ChaCha8Rng) -> Vec<Place
 
 fn moved(d: PlacedDigit, by: [f64; 2]) -> PlacedDigit {
     let strokes: Vec<DMatrix<f64>> = d.strokes.iter().map(|s| s.map_with_location(|_, c, v| v + by[c])).collect();
-    PlacedDigit { label: d.label, bbox: bbox(&strokes), strokes }
+    PlacedDigit { label: d.label, bbox: bbox(&strokes), strokes, height_px: d.height_px }
 }
 
 /// The box of every point of `strokes`.

@@ -43,6 +43,12 @@ fn strings_are_drawn_from_the_asked_writers_and_each_digit_lies_in_its_box() {
             .fold(1.0f32, f32::min);
         assert!(darkest < 0.45, "no ink in the box {:?}: darkest {darkest}", d.bbox);
     }
+    // Each digit is drawn at its own height (24–40 px, ±10 %): its patch strokes, 24 px tall
+    // (`synth::pen::PATCH_HEIGHT`; these bars are taller than wide), scaled to it.
+    for d in &photo.digits {
+        assert!((21.6..=44.0).contains(&d.height_px), "{}", d.height_px);
+        assert!((d.bbox[3] - d.bbox[1] - d.height_px).abs() < 0.5, "box {:?} against height {}", d.bbox, d.height_px);
+    }
     for pair in photo.digits.windows(2) {
         assert!(pair[0].bbox[2] < pair[1].bbox[0], "left to right, apart: {:?} then {:?}", pair[0].bbox, pair[1].bbox);
         // Midway between two digits, at mid-height, is paper.
