@@ -1,4 +1,5 @@
-//! How `cargo xtask verifier --numbers` labels the candidates of a number photo.
+//! The crop classifiers' commands: how `cargo xtask verifier --numbers` labels the candidates of a
+//! number photo, and which readers `cargo xtask reader --member` trains.
 
 use experiments::verifier::number_label;
 
@@ -27,4 +28,51 @@ fn two_digits_in_one_box_and_a_box_beside_them_are_clutter() {
 fn half_a_digit_is_left_out() {
     // The top 12 of a digit's 30 rows: IoU 0.4, between the two thresholds, holding none.
     assert_eq!(number_label(&[26.0, 10.0, 40.0, 22.0], true, &DIGITS), None);
+}
+
+/// `reader --member K` refuses a member whose predecessor is not in the folder (the folder's
+/// members are read from 1 up to the first missing one, so it would never be read), and member
+/// 0, in one line naming the folder, before reading any data.
+#[test]
+fn a_reader_member_needs_the_ones_before_it() {
+    let root = std::env::temp_dir().join(format!("im2path-reader-member-{}", std::process::id()));
+    std::fs::create_dir_all(&root).unwrap();
+    let dir = Scratch(root);
+    let opts = |member| experiments::reader::Options {
+        model: dir.path().to_path_buf(),
+        dataset: dir.path().join("no-such-dataset"),
+        epochs: 1,
+        seed: 2,
+        numbers: None,
+        photos: 0,
+        warp: None,
+        results: dir.path().join("results"),
+        member: Some(member),
+    };
+    let err = experiments::reader::run(&opts(1)).unwrap_err().to_string();
+    assert!(err.contains("no reader.safetensors") && err.contains("member 1"), "{err}");
+    std::fs::write(dir.path().join(nets::READER_FILE), b"weights").unwrap();
+    let err = experiments::reader::run(&opts(2)).unwrap_err().to_string();
+    assert!(err.contains("no reader-member-1.safetensors") && err.contains(&dir.path().display().to_string()), "{err}");
+    // With member 1 there, member 2 gets past the check and fails on the missing dataset.
+    std::fs::write(dir.path().join(nets::reader_member_file(1)), b"weights").unwrap();
+    let err = format!("{:#}", experiments::reader::run(&opts(2)).unwrap_err());
+    assert!(err.contains("no-such-dataset"), "{err}");
+    assert!(experiments::reader::run(&opts(0)).unwrap_err().to_string().contains("counts from 1"));
+    assert!(!dir.path().join("results").exists(), "nothing written");
+}
+
+/// A folder removed when the test ends, passed or not.
+struct Scratch(std::path::PathBuf);
+
+impl Scratch {
+    fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
