@@ -21,9 +21,9 @@ pub const MATCH_IOU: f64 = 0.3;
 pub const PHOTOS: usize = 120;
 /// Seeds of the strings and photos: the tuning part and the report part draw from their own.
 const SEED: [u64; 2] = [101, 202];
-/// The height of `eval --pen`'s `sheet-200` digits, px (`synth::pen::Rendering::Sheet200`):
-/// a number's digits are drawn 22–44 px tall, and a DTW in pixels grows with the digit.
-const SHEET_HEIGHT: f64 = 28.0;
+/// The height of `eval --pen`'s `sheet-200` digits, px: a number's digits are drawn 22–44 px
+/// tall, and a DTW in pixels grows with the digit.
+const SHEET_HEIGHT: f64 = synth::pen::Rendering::Sheet200.size().1;
 
 #[derive(Debug, Serialize)]
 struct Photo {

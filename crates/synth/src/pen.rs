@@ -669,6 +669,15 @@ impl Rendering {
             Rendering::Sheet200 => "sheet-200",
         }
     }
+
+    /// The image's side and the digit's height, px (the patch strokes' [`PATCH_HEIGHT`]
+    /// scaled to it).
+    pub const fn size(self) -> (usize, f64) {
+        match self {
+            Rendering::Plain40 => (40, 24.0),
+            Rendering::Sheet200 => (200, 28.0),
+        }
+    }
 }
 
 /// A recorded digit drawn for measuring, and the writer's strokes in its pixels.
@@ -685,10 +694,7 @@ pub struct Rendered {
 pub fn render(digit: &PenDigit, rendering: Rendering, seed: u64) -> Result<Rendered, Error> {
     let mut rng = crate::sample::rng_for(seed, 12, (digit.writer.parse::<u64>().unwrap_or(0) << 16) ^ digit.instance as u64);
     let strokes = patch_strokes(digit);
-    let (side, height) = match rendering {
-        Rendering::Plain40 => (40usize, 24.0),
-        Rendering::Sheet200 => (200, 28.0),
-    };
+    let (side, height) = rendering.size();
     let k = height / PATCH_HEIGHT;
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for s in &strokes {

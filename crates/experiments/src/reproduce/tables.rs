@@ -249,30 +249,34 @@ fn details(file: &TableFile, all: &[Row], table: u8) -> String {
     md
 }
 
+/// A cell's seconds per training sample and epoch (`None` for a cell that trained nothing).
+fn seconds_per_sample_epoch(c: &Cell) -> Option<f64> {
+    (c.epochs > 0 && c.train_samples > 0).then(|| c.train_seconds / (c.epochs * c.train_samples) as f64)
+}
+
 /// What training row `row` at full scale to its epoch cap would take, hours: its quick cell
-/// `id`'s seconds per training sample and epoch times the full scale's training samples (those
-/// of any full cell of its table; `per_digit` × 4 digits × the 70 % training split where none
-/// is recorded) times the cap. `None` without a quick cell to time it by.
+/// `id`'s seconds per training sample and epoch times the full scale's training samples
+/// (those of any full cell of its table; where none is recorded, the training split
+/// `synth::split` cuts from the full scale's samples of the row's digits) times the cap.
+/// `None` without a quick cell to time it by.
 pub fn full_cost_hours(file: &TableFile, row: &Row, id: &str, full: &Scale) -> Option<f64> {
-    let quick = find(file, id, ScaleName::Quick, Recipe::Paper).filter(|c| c.epochs > 0 && c.train_samples > 0)?;
-    let per_sample_epoch = quick.train_seconds / (quick.epochs * quick.train_samples) as f64;
+    let per_sample_epoch = find(file, id, ScaleName::Quick, Recipe::Paper).and_then(seconds_per_sample_epoch)?;
     let samples = file
         .rows
         .iter()
         .find(|c| c.table == row.table && c.scale == ScaleName::Full)
-        .map_or(full.per_digit(row) as f64 * 4.0 * 0.7, |c| c.train_samples as f64);
-    Some(per_sample_epoch * samples * full.epochs(row) as f64 / 3600.0)
+        .map_or_else(|| synth::split(full.per_digit(row) * synth::GenOptions::new(row.kind()).digits.len(), 0).train.len(), |c| c.train_samples);
+    Some(per_sample_epoch * samples as f64 * full.epochs(row) as f64 / 3600.0)
 }
 
 /// The lowest and highest ratio, over the full cells of `table` (the paper's protocol) with a
-/// quick cell of the same id, of the full cell's seconds per training sample and epoch to the
-/// quick cell's: how far [`full_cost_hours`] may be off.
+/// quick cell of the same id, of the full cell's [`seconds_per_sample_epoch`] to the quick
+/// cell's: how far [`full_cost_hours`] may be off.
 fn rate_spread(file: &TableFile, table: u8) -> Option<(f64, f64)> {
-    let rate = |c: &Cell| c.train_seconds / (c.epochs.max(1) * c.train_samples.max(1)) as f64;
     file.rows
         .iter()
         .filter(|c| c.table == table && c.scale == ScaleName::Full && c.recipe == Recipe::Paper)
-        .filter_map(|c| find(file, &c.id, ScaleName::Quick, Recipe::Paper).map(|q| rate(c) / rate(q)))
+        .filter_map(|c| Some(seconds_per_sample_epoch(c)? / seconds_per_sample_epoch(find(file, &c.id, ScaleName::Quick, Recipe::Paper)?)?))
         .fold(None, |acc, r| Some(acc.map_or((r, r), |(lo, hi): (f64, f64)| (lo.min(r), hi.max(r)))))
 }
 

@@ -117,4 +117,8 @@ fn a_missing_full_cell_costs_its_quick_rate_times_the_full_work() {
     assert!((h80 - 11_200.0 / 3600.0).abs() < 1e-9, "{h80}");
     assert!((h120 - 4_200.0 / 3600.0).abs() < 1e-9, "{h120}");
     assert_eq!(full_cost_hours(&file, &r80, "t2-cimednet-80-dmp-path-ts@80", &full), None);
+    // Without a full cell to read the count from, the full scale's own split: 5,000 per digit
+    // of four digits, 70 % of them, the same 14,000.
+    let no_full = TableFile { rows: file.rows[1..].to_vec(), ..file };
+    assert_eq!(full_cost_hours(&no_full, &r80, &r80.cell_id(80), &full), Some(h80));
 }

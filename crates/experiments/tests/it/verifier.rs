@@ -35,9 +35,7 @@ fn half_a_digit_is_left_out() {
 /// 0, in one line naming the folder, before reading any data.
 #[test]
 fn a_reader_member_needs_the_ones_before_it() {
-    let root = std::env::temp_dir().join(format!("im2path-reader-member-{}", std::process::id()));
-    std::fs::create_dir_all(&root).unwrap();
-    let dir = Scratch(root);
+    let dir = tempfile::tempdir().unwrap();
     let opts = |member| experiments::reader::Options {
         model: dir.path().to_path_buf(),
         dataset: dir.path().join("no-such-dataset"),
@@ -60,19 +58,4 @@ fn a_reader_member_needs_the_ones_before_it() {
     assert!(err.contains("no-such-dataset"), "{err}");
     assert!(experiments::reader::run(&opts(0)).unwrap_err().to_string().contains("counts from 1"));
     assert!(!dir.path().join("results").exists(), "nothing written");
-}
-
-/// A folder removed when the test ends, passed or not.
-struct Scratch(std::path::PathBuf);
-
-impl Scratch {
-    fn path(&self) -> &std::path::Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
