@@ -40,6 +40,11 @@ pub struct Args {
     /// --seed.
     #[arg(long)]
     pub member: Option<usize>,
+    /// Also learn from the real MNIST training digits (`data/mnist-train/`, 2,000, not the
+    /// check's), each drawn this many times in a row of three on a lit sheet (JPEG) and cut as
+    /// `predict` cuts a number's digits; 0: none.
+    #[arg(long, default_value_t = 0)]
+    pub mnist: usize,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
@@ -53,5 +58,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         warp: (args.warp > 0.0).then_some(synth::warp::Warp { amplitude_px: args.warp, ..synth::warp::Warp::default() }),
         results: args.results.clone(),
         member: args.member,
+        mnist_renders: args.mnist,
     })
 }

@@ -6,7 +6,11 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use locate::{Crop, Gray};
 use nets::{Labelled, Reader, ReaderScores, ReaderTraining};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::Serialize;
 use synth::Array;
 
@@ -37,6 +41,10 @@ pub struct Options {
     /// Train the folder's `K`-th further reader of its ensemble (`nets::reader_member_file`)
     /// instead of its reader: another seed, the same recipe.
     pub member: Option<usize>,
+    /// Also learn from real MNIST training digits (`data/mnist-train/`, not the check's):
+    /// each drawn this many times in a row of them, dark ink on a lit sheet, JPEG, and cut as
+    /// `predict` cuts a number's digits ([`sheet_row`]). 0: none.
+    pub mnist_renders: usize,
 }
 
 #[derive(Serialize)]
@@ -87,6 +95,11 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
         number_crops(dir, args.photos, &mut train)?;
         eprintln!("{} crops of digits in number photos by the training writers", train.len() - before);
     }
+    if args.mnist_renders > 0 {
+        let before = train.len();
+        mnist_rows(args.mnist_renders, args.seed, &mut train)?;
+        eprintln!("{} crops of real MNIST digits in rows on a sheet", train.len() - before);
+    }
     let held = labelled(&images, &digits, synth::PATCH, &m.splits.validation)?;
     let _lock = crate::fsutil::DirLock::acquire(&args.model)?;
     let mut model =
@@ -105,14 +118,15 @@ pub fn run(args: &Options) -> anyhow::Result<()> {
     model.reader = Some(reader);
     let results = Results {
         command: format!(
-            "cargo xtask reader --model {} --dataset {} --epochs {} --seed {}{}{}{}",
+            "cargo xtask reader --model {} --dataset {} --epochs {} --seed {}{}{}{}{}",
             args.model.display(),
             args.dataset.display(),
             args.epochs,
             args.seed,
             args.numbers.as_ref().map_or(String::new(), |d| format!(" --numbers {} --photos {}", d.display(), args.photos)),
             args.warp.map_or(String::new(), |w| format!(" --warp {}", w.amplitude_px)),
-            args.member.map_or(String::new(), |k| format!(" --member {k}"))
+            args.member.map_or(String::new(), |k| format!(" --member {k}")),
+            if args.mnist_renders > 0 { format!(" --mnist {}", args.mnist_renders) } else { String::new() }
         ),
         machine: crate::machine(),
         dataset: args.dataset.display().to_string(),
@@ -142,6 +156,94 @@ fn number_crops(dir: &Path, photos: usize, set: &mut Labelled) -> anyhow::Result
 
 /// Seed of the training photos of `--numbers` (`eval --numbers` draws its own).
 const NUMBER_SEED: u64 = 303;
+
+/// Adds `renders` crops of every MNIST training digit (`data/mnist-train/`, 200 a class from
+/// hundreds of writers, where the pen recordings' training part has 19) to `set`. Each is
+/// drawn as the middle of a row of three (its neighbours other MNIST digits), 22–44 px tall
+/// as a number's digits are, dark ink (its cell's coverage, × 0.85) on a sheet lit 0.8–0.95
+/// with a gradient, through a JPEG of quality 60–95, and cut by [`nets::candidate_at`] around
+/// its ink (coverage ≥ 0.5) with the neighbours' ink at the crop's sides: the crops the reader
+/// learns from number photos, with more ways of writing each digit.
+fn mnist_rows(renders: usize, seed: u64, set: &mut Labelled) -> anyhow::Result<()> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let grid = crate::real::read_gray(&root.join("data/mnist-train/digits.png"))?;
+    let per_class = grid.width / 28;
+    anyhow::ensure!(per_class > 0 && grid.height == 280, "data/mnist-train/digits.png: not ten rows of 28 px cells");
+    let jobs: Vec<(usize, usize, usize)> = (0..10).flat_map(|d| (0..per_class).flat_map(move |k| (0..renders).map(move |r| (d, k, r)))).collect();
+    let crops: Vec<anyhow::Result<(Vec<f32>, u8)>> = jobs
+        .par_iter()
+        .enumerate()
+        .map(|(i, &(d, k, _))| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (MNIST_SEED + i as u64));
+            let row = [(rng.random_range(0..10), rng.random_range(0..per_class)), (d, k), (rng.random_range(0..10), rng.random_range(0..per_class))];
+            let cells: Vec<Gray> = row.iter().map(|&(d, k)| crate::real::cell(&grid, d, k)).collect();
+            let (image, boxes) = sheet_row(&cells, &mut rng);
+            let image = crate::real::jpeg_round_trip(&image, rng.random_range(60..=95));
+            Ok((nets::candidate_at(&image, boxes[1], true).grid.data, d as u8))
+        })
+        .collect();
+    for c in crops {
+        let (image, digit) = c?;
+        set.push(&image, digit)?;
+    }
+    Ok(())
+}
+
+/// Seed offset of [`mnist_rows`]'s draws.
+const MNIST_SEED: u64 = 505;
+
+/// `cells` (28 px MNIST cells, white ink on black) drawn left to right on one baseline, each
+/// scaled so its ink is `h` ±10 % tall (`h` 22–44 px), 0.15–0.5 `h` apart, dark on a lit sheet
+/// with a margin of one `h`: the image and each digit's ink box (coverage ≥ 0.5).
+pub fn sheet_row(cells: &[Gray], rng: &mut ChaCha8Rng) -> (Gray, Vec<[f64; 4]>) {
+    let h = rng.random_range(22.0..44.0f64);
+    let mut placed = Vec::with_capacity(cells.len());
+    let mut x = h;
+    for cell in cells {
+        let ink = ink_box(cell, [0.0, 0.0]).unwrap_or([4.0, 4.0, 24.0, 24.0]);
+        let scale = h * rng.random_range(0.9..1.1) / (ink[3] - ink[1]);
+        let side = (28.0 * scale).round() as usize;
+        let alpha = Crop { origin: [0.0, 0.0], side: 28.0 }.sample(cell, side);
+        let at = [x - ink[0] * scale, h * (1.0 + rng.random_range(-0.06..0.06)) - ink[1] * scale];
+        x += (ink[2] - ink[0]) * scale + h * rng.random_range(0.15..0.5);
+        placed.push((alpha, at));
+    }
+    let (w, ht) = ((x + h) as usize, (3.2 * h) as usize);
+    let (base, slope, angle) = (rng.random_range(0.8..0.95f32), rng.random_range(0.0..0.15f32), rng.random_range(0.0..std::f32::consts::TAU));
+    let mut image = Gray::new(w, ht, 0.0);
+    for y in 0..ht {
+        for x in 0..w {
+            let (u, v) = (x as f32 / w as f32 - 0.5, y as f32 / w as f32 - 0.5);
+            image.set(x, y, base - slope * (u * angle.cos() + v * angle.sin()));
+        }
+    }
+    let mut boxes = Vec::with_capacity(placed.len());
+    for (alpha, at) in &placed {
+        let (ox, oy) = (at[0].round().max(0.0) as usize, at[1].round().max(0.0) as usize);
+        for y in 0..alpha.height.min(ht.saturating_sub(oy)) {
+            for x in 0..alpha.width.min(w.saturating_sub(ox)) {
+                let v = image.get(ox + x, oy + y) * (1.0 - 0.85 * alpha.get(x, y));
+                image.set(ox + x, oy + y, v);
+            }
+        }
+        boxes.push(ink_box(alpha, [ox as f64, oy as f64]).unwrap_or([ox as f64, oy as f64, (ox + alpha.width) as f64, (oy + alpha.height) as f64]));
+    }
+    (image, boxes)
+}
+
+/// The box of `g`'s pixels with coverage ≥ 0.5, offset by `at`; None without any.
+fn ink_box(g: &Gray, at: [f64; 2]) -> Option<[f64; 4]> {
+    let mut b = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+    for y in 0..g.height {
+        for x in 0..g.width {
+            if g.get(x, y) >= 0.5 {
+                let (px, py) = (at[0] + x as f64, at[1] + y as f64);
+                b = [b[0].min(px), b[1].min(py), b[2].max(px + 1.0), b[3].max(py + 1.0)];
+            }
+        }
+    }
+    (b[0] < b[2]).then_some(b)
+}
 
 /// Records the reader in `file` (the `member`-th further one, where given) in the folder's
 /// `model.json`, when it has one.

@@ -28,7 +28,43 @@ pub struct SnapOptions {
     pub rate: f64,
     /// Grid values below this are not ink (the crop is stretched: background 0, ink 1).
     pub floor: f32,
+    /// Where each stroke's free ends go (not a joint between two segments of one stroke).
+    pub ends: Ends,
 }
+
+/// Where [`snap_params`] puts a stroke's free ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Ends {
+    /// As the model's training data calls for ([`Ends::for_kind`]).
+    ByModel,
+    /// Where the network put them.
+    Kept,
+    /// Lengthened along the stroke's tangent to where its ink ends, by at most this many
+    /// stroke widths (see [`snap_params`]).
+    ToInk(f64),
+}
+
+impl Ends {
+    /// [`Ends::ByModel`] for a model trained on `kind`: a model trained on real pen strokes
+    /// ([`synth::DatasetKind::Pen`]) stops short of the writer's start and end (on the tuning
+    /// writers of `eval --pen`, snapped, a median 0.6–0.7 px along the stroke), so its ends go to
+    /// the ink, by at most [`PEN_END_REACH`] widths; the generated kinds' models keep theirs (on
+    /// the tuning scenes of `eval --scenes` lengthening them cost 0.02–0.03 px of DTW in every
+    /// cell). Other variants are returned as they are.
+    pub fn for_kind(self, kind: synth::DatasetKind) -> Ends {
+        match (self, kind) {
+            (Ends::ByModel, synth::DatasetKind::Pen) => Ends::ToInk(PEN_END_REACH),
+            (Ends::ByModel, _) => Ends::Kept,
+            (other, _) => other,
+        }
+    }
+}
+
+/// See [`Ends::for_kind`]: chosen on the tuning writers of `eval --pen` (0.5, 1 and 2 widths:
+/// start-point error median 0.74 / 0.93, 0.73 / 0.84 and 0.73 / 0.82 px on the 40 px and sheet
+/// renderings, from 1.13 / 1.35 kept; DTW 0.272 / 0.301 px at 1 width, 0.282 / 0.313 at 2, from
+/// 0.276 / 0.307).
+pub const PEN_END_REACH: f64 = 1.0;
 
 impl Default for SnapOptions {
     /// Chosen on generated scenes, whose true paths are known (`cargo xtask eval --scenes`,
@@ -37,7 +73,7 @@ impl Default for SnapOptions {
     /// snapping: 0.258). A fixed reach of 1.5 grid px did better there (0.144) on the scenes'
     /// thin strokes but worse on the real photos' thick ones, hence the scaling by the width.
     fn default() -> Self {
-        SnapOptions { steps: 8, reach: 0.75, rate: 0.5, floor: 0.25 }
+        SnapOptions { steps: 8, reach: 0.75, rate: 0.5, floor: 0.25, ends: Ends::ByModel }
     }
 }
 
@@ -105,7 +141,9 @@ pub fn snap(grid: &Gray, n: usize, path: &DMatrix<f64>, width: f64, opts: &SnapO
 /// The AL-DMP output `params` of `head` (on the network's grid of side `n`) with every segment
 /// snapped onto the ink of `grid` ([`snap`]) and fitted again (`AlDmp::fit_path_optimal`); a
 /// segmented head's count logits are kept. Consecutive segments that met before meet again at
-/// the mean of their snapped ends. Time-DMP heads are returned as they are.
+/// the mean of their snapped ends; a stroke's free ends go where [`SnapOptions::ends`] says
+/// ([`Ends::ByModel`] keeps them here: [`crate::trace`] resolves it for its model). Time-DMP
+/// heads are returned as they are.
 pub fn snap_params(head: Head, solver: &Solver, grid: &Gray, n: usize, params: &[f64], points: usize, opts: &SnapOptions) -> Result<Vec<f64>, Error> {
     if head.layout.kind != Kind::ArcLength {
         return Ok(params.to_vec());
@@ -123,6 +161,17 @@ pub fn snap_params(head: Head, solver: &Solver, grid: &Gray, n: usize, params: &
             snapped[k].row_mut(0).copy_from(&mean);
         }
     }
+    if let Ends::ToInk(most) = opts.ends {
+        let joint = |a: usize, b: usize| (paths[a].row(paths[a].nrows() - 1) - paths[b].row(0)).norm() < 1.0;
+        for k in 0..snapped.len() {
+            if k == 0 || !joint(k - 1, k) {
+                snapped[k] = extend(grid, n, &snapped[k], width, End::Start, most);
+            }
+            if k + 1 == snapped.len() || !joint(k, k + 1) {
+                snapped[k] = extend(grid, n, &snapped[k], width, End::Finish, most);
+            }
+        }
+    }
     let mut out = params.to_vec();
     let p = head.layout.len();
     for (slot, y) in snapped.iter().enumerate() {
@@ -133,6 +182,57 @@ pub fn snap_params(head: Head, solver: &Solver, grid: &Gray, n: usize, params: &
         }
     }
     Ok(out)
+}
+
+/// One end of a path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum End {
+    Start,
+    Finish,
+}
+
+/// `y` (points on the network's grid of side `n`) lengthened at `end` along its tangent
+/// (from the point a stroke width in) to where the pen must have been for its ink to end
+/// where it does: a pen of width `width` (`grid`'s cells) leaves ink half a width beyond its
+/// centre, so the end goes to the last point on the tangent with ink (`grid` ≥ 0.5, in
+/// quarter-cell steps) less half a width, at most `most` widths; it is never shortened.
+fn extend(grid: &Gray, n: usize, y: &DMatrix<f64>, width: f64, end: End, most: f64) -> DMatrix<f64> {
+    let (m, k) = (y.nrows(), grid.width as f64 / n as f64);
+    if m < 2 || !(width > 0.0) {
+        return y.clone();
+    }
+    let at = |i: usize| [y[(i, 0)] * k, y[(i, 1)] * k];
+    let order: Vec<usize> = match end {
+        End::Start => (0..m).collect(),
+        End::Finish => (0..m).rev().collect(),
+    };
+    let p0 = at(order[0]);
+    let dist = |q: [f64; 2]| (q[0] - p0[0]).hypot(q[1] - p0[1]);
+    let inner = order.iter().map(|&i| at(i)).find(|&q| dist(q) >= width).unwrap_or_else(|| at(order[m - 1]));
+    let d = dist(inner);
+    if d < 1e-9 {
+        return y.clone();
+    }
+    let t = [(p0[0] - inner[0]) / d, (p0[1] - inner[1]) / d];
+    let (step, limit) = (0.25 * k.max(1.0), (most + 0.5) * width);
+    let mut tip = 0.0;
+    while tip + step <= limit && grid.bilinear([p0[0] + (tip + step) * t[0], p0[1] + (tip + step) * t[1]], 0.0) >= 0.5 {
+        tip += step;
+    }
+    let e = (tip - 0.5 * width).min(most * width);
+    if e <= 0.0 {
+        return y.clone();
+    }
+    let count = (e / step).ceil() as usize;
+    let added = (1..=count).rev().map(|c| {
+        let s = e * c as f64 / count as f64;
+        [p0[0] + s * t[0], p0[1] + s * t[1]]
+    });
+    let mut points: Vec<[f64; 2]> = added.chain(order.iter().map(|&i| at(i))).collect();
+    if end == End::Finish {
+        points.reverse();
+    }
+    DMatrix::from_fn(points.len(), 2, |i, j| points[i][j] / k)
 }
 
 /// The most DTW (cost / (n + m), network-grid pixels) between a snapped segment's points and
@@ -285,5 +385,48 @@ mod tests {
         let time = Head { layout: dmp::Layout { kind: Kind::Time, ..layout }, segments: 1 };
         let p = vec![0.5; time.outputs()];
         assert_eq!(snap_params(time, &solver, &g, 40, &p, 200, &SnapOptions::default()).unwrap(), p, "time DMPs are left alone");
+    }
+
+    /// A stroke of two segments (8 → 20 → 32 px) on a bar of ink from x = 4 to 36: lengthened
+    /// to the ink, its free start and end go to half a stroke width inside the bar's ends (the
+    /// pen's centre where its ink ends there), at most the reach; the joint between the two
+    /// segments stays; `Ends::Kept`, and `Ends::ByModel` without a model, keep the ends.
+    #[test]
+    fn free_ends_go_to_the_ink_end_less_half_a_width_and_joints_stay() {
+        let solver = Solver::new(dmp::Config::default()).unwrap();
+        let layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: solver.config().n_basis };
+        let head = Head { layout, segments: 2 };
+        let g = bar(40, 20.5, 1.6);
+        let fit = |x0: f64, x1: f64| AlDmp::fit_path_optimal(&solver, &line(x0, x1, 20.5, 100)).unwrap().to_vec();
+        let mut params = [fit(8.0, 20.0), fit(20.0, 32.0)].concat();
+        params.extend([-3.0, 4.0]);
+        // The width snap_params measures: the bar's ink (3 rows × 32 columns) over the paths' 24 px.
+        let width = stroke_width(&g, 40, &[line(8.0, 20.0, 20.5, 100), line(20.0, 32.0, 20.5, 100)]);
+        assert!((width - 4.0).abs() < 1e-9);
+        let ends = |ends: Ends| {
+            let out = snap_params(head, &solver, &g, 40, &params, 200, &SnapOptions { ends, ..SnapOptions::default() }).unwrap();
+            let segs: Vec<DMatrix<f64>> = head.segment_params(&out).into_iter().map(|p| crate::head::one_path(layout, &solver, p, 200).unwrap()).collect();
+            let (a, b) = (&segs[0], &segs[1]);
+            [a[(0, 0)], a[(a.nrows() - 1, 0)], b[(0, 0)], b[(b.nrows() - 1, 0)]]
+        };
+        let far = ends(Ends::ToInk(5.0));
+        let want = [4.0 + width / 2.0, 20.0, 20.0, 36.0 - width / 2.0];
+        assert!(far.iter().zip(want).all(|(x, w)| (x - w).abs() < 0.3), "{far:?}, not {want:?}");
+        let near = ends(Ends::ToInk(0.25));
+        let want = [8.0 - 0.25 * width, 20.0, 20.0, 32.0 + 0.25 * width];
+        assert!(near.iter().zip(want).all(|(x, w)| (x - w).abs() < 0.3), "at most a quarter width: {near:?}, not {want:?}");
+        for kept in [Ends::Kept, Ends::ByModel] {
+            let e = ends(kept);
+            assert!(e.iter().zip([8.0, 20.0, 20.0, 32.0]).all(|(x, w)| (x - w).abs() < 0.3), "{kept:?}: {e:?}");
+        }
+    }
+
+    /// `Ends::ByModel` lengthens only a model of real pen strokes'; the others are as given.
+    #[test]
+    fn ends_by_model_follow_the_training_data() {
+        assert_eq!(Ends::ByModel.for_kind(synth::DatasetKind::Pen), Ends::ToInk(PEN_END_REACH));
+        assert_eq!(Ends::ByModel.for_kind(synth::DatasetKind::Handwriting), Ends::Kept);
+        assert_eq!(Ends::Kept.for_kind(synth::DatasetKind::Pen), Ends::Kept);
+        assert_eq!(Ends::ToInk(0.5).for_kind(synth::DatasetKind::Handwriting), Ends::ToInk(0.5));
     }
 }

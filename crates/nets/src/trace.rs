@@ -237,7 +237,7 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
 pub(crate) fn finish(model: &Model, solver: &Solver, image: &Gray, scored: Scored, opts: &TraceOptions) -> Result<Traced, Error> {
     let Scored { candidate: c, mut params, mut path, agreement, logit } = scored;
     let head = model.train.net.output();
-    let snap = opts.snap.filter(|_| head.layout.kind == dmp::Kind::ArcLength);
+    let snap = opts.snap.filter(|_| head.layout.kind == dmp::Kind::ArcLength).map(|s| SnapOptions { ends: s.ends.for_kind(model.dataset_kind), ..s });
     if let Some(snap) = &snap {
         params = snap_params(head, solver, &ink_grid(image, &c), synth::PATCH, &params, opts.points, snap)?;
         path = model.path(solver, &params, opts.points)?;
