@@ -39,8 +39,8 @@ pub enum Ends {
     ByModel,
     /// Where the network put them.
     Kept,
-    /// Lengthened along the stroke's tangent to where its ink ends, by at most this many
-    /// stroke widths (see [`snap_params`]).
+    /// Lengthened along the stroke's tangent to where its ink ends, where that is within this
+    /// many stroke widths (a tip; see [`snap_params`]).
     ToInk(f64),
 }
 
@@ -60,10 +60,10 @@ impl Ends {
     }
 }
 
-/// See [`Ends::for_kind`]: chosen on the tuning writers of `eval --pen` (0.5, 1 and 2 widths:
-/// start-point error median 0.74 / 0.93, 0.73 / 0.84 and 0.73 / 0.82 px on the 40 px and sheet
-/// renderings, from 1.13 / 1.35 kept; DTW 0.272 / 0.301 px at 1 width, 0.282 / 0.313 at 2, from
-/// 0.276 / 0.307).
+/// See [`Ends::for_kind`]: the most an end moves, and the ink that must end within it for the
+/// end to be a tip. Chosen on the tuning writers of `eval --pen` (40 px / sheet renderings):
+/// DTW 0.267 / 0.299 px at 1 width, 0.272 / 0.302 at 0.5 and 0.275 / 0.301 at 2, from 0.276 /
+/// 0.307 with the ends kept; start-point error median 0.73 / 0.84 px, from 1.13 / 1.35.
 pub const PEN_END_REACH: f64 = 1.0;
 
 impl Default for SnapOptions {
@@ -195,7 +195,8 @@ enum End {
 /// (from the point a stroke width in) to where the pen must have been for its ink to end
 /// where it does: a pen of width `width` (`grid`'s cells) leaves ink half a width beyond its
 /// centre, so the end goes to the last point on the tangent with ink (`grid` ≥ 0.5, in
-/// quarter-cell steps) less half a width, at most `most` widths; it is never shortened.
+/// quarter-cell steps) less half a width; where the ink does not end within `most` widths
+/// of that, the end is no tip and stays; it is never shortened.
 fn extend(grid: &Gray, n: usize, y: &DMatrix<f64>, width: f64, end: End, most: f64) -> DMatrix<f64> {
     let (m, k) = (y.nrows(), grid.width as f64 / n as f64);
     if m < 2 || !(width > 0.0) {
@@ -215,12 +216,15 @@ fn extend(grid: &Gray, n: usize, y: &DMatrix<f64>, width: f64, end: End, most: f
     }
     let t = [(p0[0] - inner[0]) / d, (p0[1] - inner[1]) / d];
     let (step, limit) = (0.25 * k.max(1.0), (most + 0.5) * width);
+    let on_ink = |s: f64| grid.bilinear([p0[0] + s * t[0], p0[1] + s * t[1]], 0.0) >= 0.5;
     let mut tip = 0.0;
-    while tip + step <= limit && grid.bilinear([p0[0] + (tip + step) * t[0], p0[1] + (tip + step) * t[1]], 0.0) >= 0.5 {
+    while tip + step <= limit && on_ink(tip + step) {
         tip += step;
     }
-    let e = (tip - 0.5 * width).min(most * width);
-    if e <= 0.0 {
+    // Ink that goes on past the reach is no stroke's tip (a loop closing on its start, a
+    // junction, another stroke): the end stays.
+    let e = tip - 0.5 * width;
+    if e <= 0.0 || on_ink(tip + step) {
         return y.clone();
     }
     let count = (e / step).ceil() as usize;
@@ -389,8 +393,9 @@ mod tests {
 
     /// A stroke of two segments (8 → 20 → 32 px) on a bar of ink from x = 4 to 36: lengthened
     /// to the ink, its free start and end go to half a stroke width inside the bar's ends (the
-    /// pen's centre where its ink ends there), at most the reach; the joint between the two
-    /// segments stays; `Ends::Kept`, and `Ends::ByModel` without a model, keep the ends.
+    /// pen's centre where its ink ends there); the joint between the two segments stays; where
+    /// the bar's ends lie beyond the reach the ends stay, as with `Ends::Kept` and, without a
+    /// model, `Ends::ByModel`.
     #[test]
     fn free_ends_go_to_the_ink_end_less_half_a_width_and_joints_stay() {
         let solver = Solver::new(dmp::Config::default()).unwrap();
@@ -412,10 +417,8 @@ mod tests {
         let far = ends(Ends::ToInk(5.0));
         let want = [4.0 + width / 2.0, 20.0, 20.0, 36.0 - width / 2.0];
         assert!(far.iter().zip(want).all(|(x, w)| (x - w).abs() < 0.3), "{far:?}, not {want:?}");
-        let near = ends(Ends::ToInk(0.25));
-        let want = [8.0 - 0.25 * width, 20.0, 20.0, 32.0 + 0.25 * width];
-        assert!(near.iter().zip(want).all(|(x, w)| (x - w).abs() < 0.3), "at most a quarter width: {near:?}, not {want:?}");
-        for kept in [Ends::Kept, Ends::ByModel] {
+        // With a reach of a quarter width the bar's ends (4 px off) are beyond it: no tip.
+        for kept in [Ends::Kept, Ends::ByModel, Ends::ToInk(0.25)] {
             let e = ends(kept);
             assert!(e.iter().zip([8.0, 20.0, 20.0, 32.0]).all(|(x, w)| (x - w).abs() < 0.3), "{kept:?}: {e:?}");
         }
