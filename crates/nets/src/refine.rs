@@ -6,7 +6,9 @@
 //! Each step moves every point along its normal only (never along the path, so the ends do not
 //! retract and the points do not bunch), by a fraction of the offset of the ink's centroid on
 //! the normal line within [`SnapOptions::reach`]; a point with no ink within reach stays. A
-//! light three-point smoothing keeps one noisy point from kinking the path. Written here rather
+//! light three-point smoothing keeps one noisy point from kinking the path. Then, for a model
+//! that stops short of its strokes' tips ([`Ends`]), each free end is lengthened to where its
+//! ink ends, less half a stroke width. Written here rather
 //! than taken from an image-processing crate: it is a dozen lines over `locate::Gray`, and what
 //! matters is the coupling to the AL-DMP refit.
 
