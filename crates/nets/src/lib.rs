@@ -72,7 +72,7 @@ pub use matmul::gemm_rate;
 pub use model::{Net, NetConfig};
 pub use optim::{Adam, AdamConfig};
 pub use read::{Label, Labelled, READER_FILE, Reader, ReaderDoc, ReaderScores, ReaderTraining, reader_member_file};
-pub use refine::{Ends, PEN_END_REACH, SNAP_FIT_PX, SnapOptions, snap, snap_params, stroke_width};
+pub use refine::{CLOSED_WIDTHS, Ends, PEN_END_REACH, SNAP_FIT_PX, SnapOptions, snap, snap_params, stroke_width};
 pub use tape::Tape;
 pub use trace::{
     Candidate, Frame, Ink, LOW_AGREEMENT, MAX_PIXELS, Polarity, Scored, TraceOptions, Traced, candidates, choose, refine_window, score_candidates,

@@ -65,8 +65,16 @@ impl Ends {
 /// See [`Ends::for_kind`]: the most an end moves, and the ink that must end within it for the
 /// end to be a tip. Chosen on the tuning writers of `eval --pen` (40 px / sheet renderings):
 /// DTW 0.267 / 0.299 px at 1 width, 0.272 / 0.302 at 0.5 and 0.275 / 0.301 at 2, from 0.276 /
-/// 0.307 with the ends kept; start-point error median 0.73 / 0.84 px, from 1.13 / 1.35.
+/// 0.307 with the ends kept; start-point error median 0.73 / 0.84 px, from 1.13 / 1.35 (before
+/// [`CLOSED_WIDTHS`]).
 pub const PEN_END_REACH: f64 = 1.0;
+
+/// See [`snap_params`]: a stroke whose two ends lie closer than this many stroke widths is a
+/// closed loop (a 0, an 8 begun and ended at its top), and its ends stay (a straight march
+/// from them leaves the curving ink within the reach and crosses the gap). Chosen on the
+/// tuning writers of `eval --pen`: DTW 0.266 / 0.297 px at 1, 0.266 / 0.298 at 2, 0.267 /
+/// 0.298 at 3, 0.267 / 0.299 without the rule (its sheet 0s 0.36 px, 0.34 with it).
+pub const CLOSED_WIDTHS: f64 = 1.0;
 
 impl Default for SnapOptions {
     /// Chosen on generated scenes, whose true paths are known (`cargo xtask eval --scenes`,
@@ -143,7 +151,8 @@ pub fn snap(grid: &Gray, n: usize, path: &DMatrix<f64>, width: f64, opts: &SnapO
 /// The AL-DMP output `params` of `head` (on the network's grid of side `n`) with every segment
 /// snapped onto the ink of `grid` ([`snap`]) and fitted again (`AlDmp::fit_path_optimal`); a
 /// segmented head's count logits are kept. Consecutive segments that met before meet again at
-/// the mean of their snapped ends; a stroke's free ends go where [`SnapOptions::ends`] says
+/// the mean of their snapped ends; a stroke's free ends (not those of a closed loop,
+/// [`CLOSED_WIDTHS`]) go where [`SnapOptions::ends`] says
 /// ([`Ends::ByModel`] keeps them here: [`crate::trace`] resolves it for its model). Time-DMP
 /// heads are returned as they are.
 pub fn snap_params(head: Head, solver: &Solver, grid: &Gray, n: usize, params: &[f64], points: usize, opts: &SnapOptions) -> Result<Vec<f64>, Error> {
@@ -165,13 +174,18 @@ pub fn snap_params(head: Head, solver: &Solver, grid: &Gray, n: usize, params: &
     }
     if let Ends::ToInk(most) = opts.ends {
         let joint = |a: usize, b: usize| (paths[a].row(paths[a].nrows() - 1) - paths[b].row(0)).norm() < 1.0;
-        for k in 0..snapped.len() {
-            if k == 0 || !joint(k - 1, k) {
-                snapped[k] = extend(grid, n, &snapped[k], width, End::Start, most);
+        // Each stroke's first and last segment; a stroke whose ends lie within
+        // CLOSED_WIDTHS stroke widths of each other is a closed loop, whose ends are no tips.
+        let firsts: Vec<usize> = (0..snapped.len()).filter(|&k| k == 0 || !joint(k - 1, k)).collect();
+        let scale = grid.width as f64 / n as f64;
+        for (j, &a) in firsts.iter().enumerate() {
+            let b = firsts.get(j + 1).map_or(snapped.len(), |&next| next) - 1;
+            let gap = (snapped[a].row(0) - snapped[b].row(snapped[b].nrows() - 1)).norm() * scale;
+            if gap < CLOSED_WIDTHS * width {
+                continue;
             }
-            if k + 1 == snapped.len() || !joint(k, k + 1) {
-                snapped[k] = extend(grid, n, &snapped[k], width, End::Finish, most);
-            }
+            snapped[a] = extend(grid, n, &snapped[a], width, End::Start, most);
+            snapped[b] = extend(grid, n, &snapped[b], width, End::Finish, most);
         }
     }
     let mut out = params.to_vec();
@@ -343,12 +357,10 @@ mod tests {
         assert!((snap(&g, 40, &path, 3.0, &SnapOptions::default()) - &path).abs().max() < 1e-12);
     }
 
-    #[test]
-    fn a_ring_pulls_a_smaller_circle_out_to_its_radius() {
-        // A ring of radius 12 and width 3 about (20, 20), each pixel its covered fraction
-        // (8 × 8 samples: a thresholded raster has its own centre line, up to half a pixel
-        // off); the path a circle of radius 11.
-        let (c, r) = (20.0, 12.0);
+    /// A ring of radius `r` and width 3 about (`c`, `c`) on a 40 px grid, each pixel its
+    /// covered fraction (8 × 8 samples: a thresholded raster has its own centre line, up to
+    /// half a pixel off).
+    fn ring(c: f64, r: f64) -> Gray {
         let mut g = Gray::new(40, 40, 0.0);
         for y in 0..40 {
             for x in 0..40 {
@@ -361,6 +373,14 @@ mod tests {
                 g.set(x, y, inside as f32 / 64.0);
             }
         }
+        g
+    }
+
+    #[test]
+    fn a_ring_pulls_a_smaller_circle_out_to_its_radius() {
+        // A ring of radius 12 about (20, 20); the path a circle of radius 11.
+        let (c, r) = (20.0, 12.0);
+        let g = ring(c, r);
         let n = 200;
         let path = DMatrix::from_fn(n, 2, |i, j| {
             let a = std::f64::consts::TAU * i as f64 / (n - 1) as f64;
@@ -424,6 +444,32 @@ mod tests {
             let e = ends(kept);
             assert!(e.iter().zip([8.0, 20.0, 20.0, 32.0]).all(|(x, w)| (x - w).abs() < 0.3), "{kept:?}: {e:?}");
         }
+    }
+
+    /// A stroke whose ends lie within a stroke width of each other is a closed loop: lengthened
+    /// to the ink, its ends stay where they are, on the ring's centre line (a straight march
+    /// from them would leave the curving ring's ink within the reach, and cross the gap).
+    #[test]
+    fn a_closed_loop_keeps_its_ends() {
+        let solver = Solver::new(dmp::Config::default()).unwrap();
+        let layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: solver.config().n_basis };
+        let head = Head { layout, segments: 1 };
+        let (c, r) = (20.0, 12.0);
+        let g = ring(c, r);
+        // Most of the ring, from 0.1 rad to 2π − 0.1: its ends 2.4 px apart, the ring 3 px wide.
+        let arc = DMatrix::from_fn(200, 2, |i, j| {
+            let a = 0.1 + (std::f64::consts::TAU - 0.2) * i as f64 / 199.0;
+            c + r * if j == 0 { a.cos() } else { a.sin() }
+        });
+        let params = AlDmp::fit_path_optimal(&solver, &arc).unwrap().to_vec();
+        let at = |ends: Ends| {
+            let out = snap_params(head, &solver, &g, 40, &params, 200, &SnapOptions { ends, ..SnapOptions::default() }).unwrap();
+            let y = head.path(&solver, &out, 300).unwrap();
+            [y[(0, 0)], y[(0, 1)], y[(299, 0)], y[(299, 1)]]
+        };
+        let (kept, to_ink) = (at(Ends::Kept), at(Ends::ToInk(PEN_END_REACH)));
+        assert!(kept.iter().zip(&to_ink).all(|(a, b)| (a - b).abs() < 1e-9), "{kept:?} against {to_ink:?}");
+        assert!(((kept[0] - c).hypot(kept[1] - c) - r).abs() < 0.3, "the start on the ring: {kept:?}");
     }
 
     /// `Ends::ByModel` lengthens only a model of real pen strokes'; the others are as given.
