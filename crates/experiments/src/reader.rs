@@ -200,7 +200,7 @@ pub fn sheet_row(cells: &[Gray], rng: &mut ChaCha8Rng) -> (Gray, Vec<[f64; 4]>) 
     let mut placed = Vec::with_capacity(cells.len());
     let mut x = h;
     for cell in cells {
-        let ink = ink_box(cell, [0.0, 0.0]).unwrap_or([4.0, 4.0, 24.0, 24.0]);
+        let ink = crate::verifier::ink_box(cell, [0.0, 0.0]).unwrap_or([4.0, 4.0, 24.0, 24.0]);
         let scale = h * rng.random_range(0.9..1.1) / (ink[3] - ink[1]);
         let side = (28.0 * scale).round() as usize;
         let alpha = Crop { origin: [0.0, 0.0], side: 28.0 }.sample(cell, side);
@@ -226,23 +226,14 @@ pub fn sheet_row(cells: &[Gray], rng: &mut ChaCha8Rng) -> (Gray, Vec<[f64; 4]>) 
                 image.set(ox + x, oy + y, v);
             }
         }
-        boxes.push(ink_box(alpha, [ox as f64, oy as f64]).unwrap_or([ox as f64, oy as f64, (ox + alpha.width) as f64, (oy + alpha.height) as f64]));
+        boxes.push(crate::verifier::ink_box(alpha, [ox as f64, oy as f64]).unwrap_or([
+            ox as f64,
+            oy as f64,
+            (ox + alpha.width) as f64,
+            (oy + alpha.height) as f64,
+        ]));
     }
     (image, boxes)
-}
-
-/// The box of `g`'s pixels with coverage ≥ 0.5, offset by `at`; None without any.
-fn ink_box(g: &Gray, at: [f64; 2]) -> Option<[f64; 4]> {
-    let mut b = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
-    for y in 0..g.height {
-        for x in 0..g.width {
-            if g.get(x, y) >= 0.5 {
-                let (px, py) = (at[0] + x as f64, at[1] + y as f64);
-                b = [b[0].min(px), b[1].min(py), b[2].max(px + 1.0), b[3].max(py + 1.0)];
-            }
-        }
-    }
-    (b[0] < b[2]).then_some(b)
 }
 
 /// Records the reader in `file` (the `member`-th further one, where given) in the folder's

@@ -182,17 +182,22 @@ fn scene(index: usize, seed: u64, src: &Sources) -> anyhow::Result<Scene> {
 
 /// The crop `locate` cuts around the ink (coverage ≥ 0.5) of `strokes`, drawn at `at`.
 fn truth_crop(strokes: &Gray, at: [usize; 2]) -> anyhow::Result<Crop> {
-    let mut bbox = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
-    for y in 0..strokes.height {
-        for x in 0..strokes.width {
-            if strokes.get(x, y) >= 0.5 {
-                let (px, py) = ((at[0] + x) as f64, (at[1] + y) as f64);
-                bbox = [bbox[0].min(px), bbox[1].min(py), bbox[2].max(px + 1.0), bbox[3].max(py + 1.0)];
+    let bbox = ink_box(strokes, [at[0] as f64, at[1] as f64]).context("a generated digit without ink")?;
+    Ok(Crop::around(&Found { bbox, ink_pixels: 0, pieces: 1 }))
+}
+
+/// The box of `g`'s pixels with coverage ≥ 0.5, offset by `at`; None without any.
+pub(crate) fn ink_box(g: &Gray, at: [f64; 2]) -> Option<[f64; 4]> {
+    let mut b = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+    for y in 0..g.height {
+        for x in 0..g.width {
+            if g.get(x, y) >= 0.5 {
+                let (px, py) = (at[0] + x as f64, at[1] + y as f64);
+                b = [b[0].min(px), b[1].min(py), b[2].max(px + 1.0), b[3].max(py + 1.0)];
             }
         }
     }
-    anyhow::ensure!(bbox[0] < bbox[2], "a generated digit without ink");
-    Ok(Crop::around(&Found { bbox, ink_pixels: 0, pieces: 1 }))
+    (b[0] < b[2]).then_some(b)
 }
 
 /// Whether scene `i` is held out: every tenth pair of runs of [`SHOWS`] (one with real

@@ -163,9 +163,10 @@ pub fn snap_params(head: Head, solver: &Solver, grid: &Gray, n: usize, params: &
         head.segment_params(params).into_iter().map(|seg| crate::head::one_path(head.layout, solver, seg, points)).collect::<Result<_, Error>>()?;
     let width = stroke_width(grid, n, &paths);
     let mut snapped: Vec<DMatrix<f64>> = paths.iter().map(|y| snap(grid, n, y, width, opts)).collect();
+    // Whether segment `a` ended where `b` begins (one stroke), before the snap.
+    let joint = |a: usize, b: usize| (paths[a].row(paths[a].nrows() - 1) - paths[b].row(0)).norm() < 1.0;
     for k in 1..snapped.len() {
-        let touched = (paths[k - 1].row(paths[k - 1].nrows() - 1) - paths[k].row(0)).norm() < 1.0;
-        if touched {
+        if joint(k - 1, k) {
             let end = snapped[k - 1].nrows() - 1;
             let mean = (snapped[k - 1].row(end) + snapped[k].row(0)) * 0.5;
             snapped[k - 1].row_mut(end).copy_from(&mean);
@@ -173,7 +174,6 @@ pub fn snap_params(head: Head, solver: &Solver, grid: &Gray, n: usize, params: &
         }
     }
     if let Ends::ToInk(most) = opts.ends {
-        let joint = |a: usize, b: usize| (paths[a].row(paths[a].nrows() - 1) - paths[b].row(0)).norm() < 1.0;
         // Each stroke's first and last segment; a stroke whose ends lie within
         // CLOSED_WIDTHS stroke widths of each other is a closed loop, whose ends are no tips.
         let firsts: Vec<usize> = (0..snapped.len()).filter(|&k| k == 0 || !joint(k - 1, k)).collect();
@@ -357,6 +357,13 @@ mod tests {
         assert!((snap(&g, 40, &path, 3.0, &SnapOptions::default()) - &path).abs().max() < 1e-12);
     }
 
+    /// The default solver and an AL-DMP head of `segments` 2-D segments on its basis.
+    fn arc_length_head(segments: usize) -> (Solver, dmp::Layout, Head) {
+        let solver = Solver::new(dmp::Config::default()).unwrap();
+        let layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: solver.config().n_basis };
+        (solver, layout, Head { layout, segments })
+    }
+
     /// A ring of radius `r` and width 3 about (`c`, `c`) on a 40 px grid, each pixel its
     /// covered fraction (8 × 8 samples: a thresholded raster has its own centre line, up to
     /// half a pixel off).
@@ -396,9 +403,7 @@ mod tests {
 
     #[test]
     fn snapped_parameters_are_an_al_dmp_on_the_ink_and_keep_the_count() {
-        let solver = Solver::new(dmp::Config::default()).unwrap();
-        let layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: solver.config().n_basis };
-        let head = Head { layout, segments: 2 };
+        let (solver, layout, head) = arc_length_head(2);
         let g = bar(40, 20.5, 1.6);
         let fit = |x0: f64, x1: f64| AlDmp::fit_path_optimal(&solver, &line(x0, x1, 19.0, 100)).unwrap().to_vec();
         let mut params = [fit(8.0, 20.0), fit(20.0, 32.0)].concat();
@@ -420,9 +425,7 @@ mod tests {
     /// model, `Ends::ByModel`.
     #[test]
     fn free_ends_go_to_the_ink_end_less_half_a_width_and_joints_stay() {
-        let solver = Solver::new(dmp::Config::default()).unwrap();
-        let layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: solver.config().n_basis };
-        let head = Head { layout, segments: 2 };
+        let (solver, layout, head) = arc_length_head(2);
         let g = bar(40, 20.5, 1.6);
         let fit = |x0: f64, x1: f64| AlDmp::fit_path_optimal(&solver, &line(x0, x1, 20.5, 100)).unwrap().to_vec();
         let mut params = [fit(8.0, 20.0), fit(20.0, 32.0)].concat();
@@ -451,9 +454,7 @@ mod tests {
     /// from them would leave the curving ring's ink within the reach, and cross the gap).
     #[test]
     fn a_closed_loop_keeps_its_ends() {
-        let solver = Solver::new(dmp::Config::default()).unwrap();
-        let layout = dmp::Layout { kind: Kind::ArcLength, dim: 2, n_basis: solver.config().n_basis };
-        let head = Head { layout, segments: 1 };
+        let (solver, _, head) = arc_length_head(1);
         let (c, r) = (20.0, 12.0);
         let g = ring(c, r);
         // Most of the ring, from 0.1 rad to 2π − 0.1: its ends 2.4 px apart, the ring 3 px wide.
