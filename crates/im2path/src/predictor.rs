@@ -268,7 +268,7 @@ fn check(opts: &PredictOptions) -> Result<(), Error> {
 }
 
 fn trace_options(opts: &PredictOptions) -> nets::TraceOptions {
-    nets::TraceOptions { points: opts.points, polarity: opts.polarity, snap: opts.snap }
+    nets::TraceOptions { points: opts.points, polarity: opts.polarity, snap: opts.snap, ..Default::default() }
 }
 
 /// How [`Predictor::read`] reads an image of one or more digits.

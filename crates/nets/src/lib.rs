@@ -75,7 +75,7 @@ pub use read::{Label, Labelled, READER_FILE, Reader, ReaderDoc, ReaderScores, Re
 pub use refine::{CLOSED_WIDTHS, Ends, PEN_END_REACH, SNAP_FIT_PX, SnapOptions, snap, snap_params, stroke_width};
 pub use tape::Tape;
 pub use trace::{
-    Candidate, Frame, Ink, LOW_AGREEMENT, MAX_PIXELS, Polarity, Scored, TraceOptions, Traced, candidates, choose, refine_window, score_candidates,
+    Candidate, Frame, Ink, LOW_AGREEMENT, MAX_PIXELS, Polarity, Reframe, Scored, TraceOptions, Traced, candidates, choose, refine_window, score_candidates,
     search_windows, trace,
 };
 pub use train::{EpochLog, Event, FreshData, LossKind, LrSchedule, RunMeta, Start, Summary, TrainConfig, dataset_hash, train};

@@ -85,14 +85,20 @@ impl Traced {
         if self.params.len() != head.outputs() {
             return Err(Error::Input(format!("{} output values, the head has {}", self.params.len(), head.outputs())));
         }
-        let p = head.layout.len();
-        let mut out = self.params.clone();
-        for slot in 0..head.segments {
-            let mapped = head.layout.similar(&self.params[slot * p..(slot + 1) * p], self.scale(), &c.origin)?;
-            out[slot * p..(slot + 1) * p].copy_from_slice(&mapped);
-        }
-        Ok(out)
+        similar(head, &self.params, self.scale(), &c.origin)
     }
+}
+
+/// A head's output with each primitive mapped by `x ↦ offset + scale · x` ([`dmp::Layout::similar`],
+/// exact; a segmented head's count logits as they are).
+fn similar(head: crate::Head, params: &[f64], scale: f64, offset: &[f64]) -> Result<Vec<f64>, Error> {
+    let p = head.layout.len();
+    let mut out = params.to_vec();
+    for slot in 0..head.segments {
+        let mapped = head.layout.similar(&params[slot * p..(slot + 1) * p], scale, offset)?;
+        out[slot * p..(slot + 1) * p].copy_from_slice(&mapped);
+    }
+    Ok(out)
 }
 
 /// Below this [`Traced::agreement`] the digit was probably missed: on the real-handwriting
@@ -159,11 +165,45 @@ pub struct TraceOptions {
     /// primitives again ([`crate::snap_params`]; the default); `None` keeps the network's
     /// output as it is.
     pub snap: Option<SnapOptions>,
+    /// Crop-frame models: whether a kept path that agrees poorly with its crop's ink is read
+    /// again with the crop seen smaller.
+    pub reframe: Reframe,
 }
 
 impl Default for TraceOptions {
     fn default() -> Self {
-        TraceOptions { points: 400, polarity: Polarity::Auto, snap: Some(SnapOptions::default()) }
+        TraceOptions { points: 400, polarity: Polarity::Auto, snap: Some(SnapOptions::default()), reframe: Reframe::default() }
+    }
+}
+
+/// Whether a crop-frame model's kept candidate is read again, seen smaller, where its path
+/// agrees poorly with its crop's ink: its 40 px grid resampled over a square 1.2, 1.4 and 1.6
+/// times its side, the readings mapped back exactly, one kept where it agrees with the ink
+/// clearly better (docs/nets.md, "Reading a poor trace again, smaller").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Reframe {
+    /// As [`Reframe::for_kind`] decides for the model's training data: the default.
+    #[default]
+    ByModel,
+    /// Where the path's [`Traced::agreement`] is under `REFRAME_BELOW` (0.35).
+    WherePoor,
+    /// Never: the candidate's reading as it is.
+    Never,
+}
+
+impl Reframe {
+    /// [`Reframe::ByModel`] for a model trained on `kind`: a model trained on real pen strokes
+    /// ([`synth::DatasetKind::Pen`]) reads a poor trace again (on the tuning parts: real MNIST
+    /// lost 28 → 23 of 1,500 images, the tuning writers' DTW 0.266 / 0.297 → 0.262 / 0.293 px);
+    /// the generated kinds' models do not (on the tuning scenes of `eval --scenes` it cost
+    /// `models/vimednet-aldmp` 0.03–0.04 px of DTW on light-on-clutter 40 px digits at 60 and
+    /// 80 px). Other variants are returned as they are.
+    pub fn for_kind(self, kind: synth::DatasetKind) -> Reframe {
+        match (self, kind) {
+            (Reframe::ByModel, synth::DatasetKind::Pen) => Reframe::WherePoor,
+            (Reframe::ByModel, _) => Reframe::Never,
+            (other, _) => other,
+        }
     }
 }
 
@@ -235,7 +275,10 @@ pub fn trace(model: &Model, image: &Gray, opts: &TraceOptions) -> Result<Traced,
 /// A crop-frame model's kept candidate as its result: snapped onto the ink where `opts` says,
 /// the path mapped from the crop's grid into input-image pixels.
 pub(crate) fn finish(model: &Model, solver: &Solver, image: &Gray, scored: Scored, opts: &TraceOptions) -> Result<Traced, Error> {
-    let Scored { candidate: c, mut params, mut path, agreement, logit } = scored;
+    let Scored { candidate: c, mut params, mut path, agreement, logit } = match opts.reframe.for_kind(model.dataset_kind) {
+        Reframe::WherePoor => reframed(model, solver, scored, opts.points)?,
+        _ => scored,
+    };
     let head = model.train.net.output();
     let snap = opts.snap.filter(|_| head.layout.kind == dmp::Kind::ArcLength).map(|s| SnapOptions { ends: s.ends.for_kind(model.dataset_kind), ..s });
     if let Some(snap) = &snap {
@@ -260,6 +303,65 @@ pub(crate) fn finish(model: &Model, solver: &Solver, image: &Gray, scored: Score
         digit_logit: logit,
         snapped: snap.is_some(),
     })
+}
+
+/// Below this [`Traced::agreement`] the kept candidate's crop is also read zoomed
+/// ([`reframed`]).
+const REFRAME_BELOW: f64 = 0.35;
+/// The zooms [`reframed`] reads a crop at: the crop's side times each.
+const REFRAME_ZOOMS: [f64; 3] = [1.2, 1.4, 1.6];
+/// How much better a zoomed reading must agree with the crop's ink to stand.
+const REFRAME_MARGIN: f64 = 0.05;
+
+/// `scored`, or where its path agrees poorly with its crop's ink (under [`REFRAME_BELOW`]),
+/// the network's reading of the same crop seen smaller ([`REFRAME_ZOOMS`]: the grid
+/// resampled over [`zoom_window`], the ground beyond it 0), mapped back onto the crop's grid,
+/// where that agrees with the crop's ink better by [`REFRAME_MARGIN`]. A network traces
+/// part of an unusually shaped digit (a 4 with a long open arm, a thick slanted 0) as a
+/// knot; seen with more ground around it, the same ink is often traced whole. Seeing it
+/// larger (zoom 0.8) was tried on the tuning parts and cost more than it gained
+/// (docs/nets.md, "Reading a poor trace again, smaller").
+fn reframed(model: &Model, solver: &Solver, scored: Scored, points: usize) -> Result<Scored, Error> {
+    if scored.agreement >= REFRAME_BELOW {
+        return Ok(scored);
+    }
+    let c = &scored.candidate;
+    let variants: Vec<Candidate> = REFRAME_ZOOMS
+        .iter()
+        .map(|&z| {
+            let mut grid = zoom_window(z).sample_over(&c.grid, synth::PATCH, 0.0);
+            quantize(&mut grid);
+            Candidate { grid, ..c.clone() }
+        })
+        .collect();
+    let head = model.train.net.output();
+    let mut best = scored.clone();
+    // The kept candidate's logit stands (the verifier judged the crop, which is the same),
+    // so the zoomed readings skip the verifier.
+    let batch = stacked(&variants)?;
+    for (t, &z) in read(model, solver, variants, &batch, points)?.into_iter().zip(&REFRAME_ZOOMS) {
+        // The zoomed grid's point u lies at origin + z·u of the crop's grid.
+        let origin = zoom_window(z).origin;
+        let params = similar(head, &t.params, z, &origin)?;
+        // The mapped parameters' path is the zoomed path mapped ([`similar`] is exact).
+        let mut path = t.path;
+        for mut row in path.row_iter_mut() {
+            row[0] = origin[0] + z * row[0];
+            row[1] = origin[1] + z * row[1];
+        }
+        let agreement = agreement(&c.grid, &path);
+        if agreement > best.agreement + REFRAME_MARGIN {
+            best = Scored { params, path, agreement, ..best };
+        }
+    }
+    Ok(best)
+}
+
+/// The square of a crop's grid that [`reframed`] reads at zoom `z`: the grid's side times `z`,
+/// about the grid's centre (beyond the grid where `z > 1`).
+fn zoom_window(z: f64) -> Crop {
+    let n = synth::PATCH as f64;
+    Crop { origin: [n / 2.0 * (1.0 - z); 2], side: n * z }
 }
 
 /// The finest side [`ink_grid`] samples a crop at.
@@ -436,22 +538,37 @@ fn score_candidates_in(model: &Model, solver: &Solver, image: &Gray, ways: &[boo
 
 /// The network's output, its path, the agreement and the verifier's logit for each of `all`.
 pub(crate) fn score(model: &Model, solver: &Solver, all: Vec<Candidate>, points: usize) -> Result<Vec<Scored>, Error> {
+    let batch = stacked(&all)?;
+    let logits = match &model.verifier {
+        Some(v) => Some(v.logits(&batch)?),
+        None => None,
+    };
+    let mut scored = read(model, solver, all, &batch, points)?;
+    for (i, s) in scored.iter_mut().enumerate() {
+        s.logit = logits.as_ref().map(|z| z[i]);
+    }
+    Ok(scored)
+}
+
+/// `all`'s crop grids as one `(n, 1, PATCH, PATCH)` batch.
+fn stacked(all: &[Candidate]) -> Result<Tensor, Error> {
     let n = synth::PATCH;
-    let stacked: Vec<f32> = all.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
-    let batch = Tensor::from_vec(stacked, (all.len(), 1, n, n), &Device::Cpu)?;
+    let data: Vec<f32> = all.iter().flat_map(|c| c.grid.data.iter().copied()).collect();
+    Ok(Tensor::from_vec(data, (all.len(), 1, n, n), &Device::Cpu)?)
+}
+
+/// [`score`] without the verifier: each of `all` (stacked in `batch`) with the network's
+/// output, its path and the agreement, its logit `None`.
+fn read(model: &Model, solver: &Solver, all: Vec<Candidate>, batch: &Tensor, points: usize) -> Result<Vec<Scored>, Error> {
     // An ensemble checked against the ink keeps each network's own outputs beside their join.
     let margin = match model.combine {
         crate::Combine::BestOnInk { margin } if !model.members.is_empty() => Some(margin),
         _ => None,
     };
-    let each = if margin.is_some() { Some(model.predict_each(&batch, all.len())?) } else { None };
+    let each = if margin.is_some() { Some(model.predict_each(batch, all.len())?) } else { None };
     let outputs = match &each {
         Some(e) => model.join_each(e)?,
-        None => model.predict(&batch, all.len())?,
-    };
-    let logits = match &model.verifier {
-        Some(v) => Some(v.logits(&batch)?),
-        None => None,
+        None => model.predict(batch, all.len())?,
     };
     let p = outputs.len() / all.len();
     let mut scored = Vec::with_capacity(all.len());
@@ -459,7 +576,7 @@ pub(crate) fn score(model: &Model, solver: &Solver, all: Vec<Candidate>, points:
         let params = outputs[i * p..(i + 1) * p].to_vec();
         let own: Vec<&[f64]> = each.iter().flatten().map(|o| &o[i * p..(i + 1) * p]).collect();
         let (params, path, agreement) = on_ink(&candidate.grid, params, &own, margin.unwrap_or(0.0), |q| model.path(solver, q, points))?;
-        scored.push(Scored { candidate, params, path, agreement, logit: logits.as_ref().map(|z| z[i]) });
+        scored.push(Scored { candidate, params, path, agreement, logit: None });
     }
     Ok(scored)
 }
@@ -735,6 +852,34 @@ mod tests {
         assert_eq!(on_ink(&grid, beside.clone(), &[&off], 0.0, path_of).unwrap().0, beside, "a worse network never stands");
         assert_eq!(on_ink(&grid, beside.clone(), &[&on], a(&on) - a(&beside) + 0.01, path_of).unwrap().0, beside, "the margin");
         assert_eq!(on_ink(&grid, beside.clone(), &[], 0.0, path_of).unwrap().0, beside, "one network");
+    }
+
+    /// [`zoom_window`] against a brute-force centroid: a blob of ink at `p` on a crop's grid
+    /// lies, on the grid [`reframed`] reads at zoom `z`, at the `q` with origin + z·q = p (the
+    /// map [`reframed`] hands [`similar`]), for every zoom and a blob near the grid's edge too.
+    /// A half-pixel slip or a zoom taken the wrong way round moves q by ≥ 0.3 cells.
+    #[test]
+    fn a_zoomed_grid_holds_the_crops_ink_where_the_zoom_maps_it() {
+        let n = synth::PATCH;
+        for p in [[13.3, 24.6], [4.2, 35.1], [20.0, 20.0]] {
+            let mut grid = Gray::new(n, n, 0.0);
+            for (i, v) in grid.data.iter_mut().enumerate() {
+                let (x, y) = ((i % n) as f64 + 0.5 - p[0], (i / n) as f64 + 0.5 - p[1]);
+                *v = (-(x * x + y * y) / (2.0 * 1.5 * 1.5)).exp() as f32;
+            }
+            for z in REFRAME_ZOOMS {
+                let w = zoom_window(z);
+                let zoomed = w.sample_over(&grid, n, 0.0);
+                let (mut m, mut q) = (0.0, [0.0; 2]);
+                for (i, &v) in zoomed.data.iter().enumerate() {
+                    m += v as f64;
+                    q[0] += v as f64 * ((i % n) as f64 + 0.5);
+                    q[1] += v as f64 * ((i / n) as f64 + 0.5);
+                }
+                let back = [w.origin[0] + z * q[0] / m, w.origin[1] + z * q[1] / m];
+                assert!((back[0] - p[0]).hypot(back[1] - p[1]) < 0.05, "zoom {z}: the blob at {p:?} maps back to {back:?}");
+            }
+        }
     }
 
     /// A textured 150 × 110 image (not square, so the pyramid's levels run past its short side).
