@@ -335,7 +335,7 @@ fn reframed(model: &Model, solver: &Solver, scored: Scored, points: usize) -> Re
         })
         .collect();
     let head = model.train.net.output();
-    let mut best = scored.clone();
+    let mut best = scored;
     // The kept candidate's logit stands (the verifier judged the crop, which is the same),
     // so the zoomed readings skip the verifier.
     let batch = stacked(&variants)?;
@@ -349,7 +349,7 @@ fn reframed(model: &Model, solver: &Solver, scored: Scored, points: usize) -> Re
             row[0] = origin[0] + z * row[0];
             row[1] = origin[1] + z * row[1];
         }
-        let agreement = agreement(&c.grid, &path);
+        let agreement = agreement(&best.candidate.grid, &path);
         if agreement > best.agreement + REFRAME_MARGIN {
             best = Scored { params, path, agreement, ..best };
         }
