@@ -178,8 +178,9 @@ impl Default for TraceOptions {
 
 /// Whether a crop-frame model's kept candidate is read again, seen smaller, where its path
 /// agrees poorly with its crop's ink: its 40 px grid resampled over a square 1.2, 1.4 and 1.6
-/// times its side, the readings mapped back exactly, one kept where it agrees with the ink
-/// clearly better (docs/nets.md, "Reading a poor trace again, smaller").
+/// times its side (then 0.85 where it is still poor), the readings mapped back exactly, one
+/// kept where it agrees with the ink clearly better (docs/nets.md, "Reading a poor trace
+/// again, smaller").
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Reframe {
     /// As [`Reframe::for_kind`] decides for the model's training data: the default.
@@ -194,7 +195,7 @@ pub enum Reframe {
 impl Reframe {
     /// [`Reframe::ByModel`] for a model trained on `kind`: a model trained on real pen strokes
     /// ([`synth::DatasetKind::Pen`]) reads a poor trace again (on the tuning parts: real MNIST
-    /// lost 28 → 23 of 1,500 images, the tuning writers' DTW 0.266 / 0.297 → 0.262 / 0.293 px);
+    /// lost 28 → 20 of 1,500 images, the tuning writers' DTW 0.266 / 0.297 → 0.262 / 0.291 px);
     /// the generated kinds' models do not (on the tuning scenes of `eval --scenes` it cost
     /// `models/vimednet-aldmp` 0.03–0.04 px of DTW on light-on-clutter 40 px digits at 60 and
     /// 80 px). Other variants are returned as they are.
@@ -308,25 +309,47 @@ pub(crate) fn finish(model: &Model, solver: &Solver, image: &Gray, scored: Score
 /// Below this [`Traced::agreement`] the kept candidate's crop is also read zoomed
 /// ([`reframed`]).
 const REFRAME_BELOW: f64 = 0.35;
-/// The zooms [`reframed`] reads a crop at: the crop's side times each.
+/// The zooms [`reframed`] reads a crop at first: the crop's side times each.
 const REFRAME_ZOOMS: [f64; 3] = [1.2, 1.4, 1.6];
+/// The zoom [`reframed`] reads a crop at where none of [`REFRAME_ZOOMS`] brought its
+/// agreement up to [`REFRAME_BELOW`]: the crop seen larger, its rim cut off.
+const REFRAME_CLOSER: f64 = 0.85;
 /// How much better a zoomed reading must agree with the crop's ink to stand.
 const REFRAME_MARGIN: f64 = 0.05;
 
 /// `scored`, or where its path agrees poorly with its crop's ink (under [`REFRAME_BELOW`]),
 /// the network's reading of the same crop seen smaller ([`REFRAME_ZOOMS`]: the grid
 /// resampled over [`zoom_window`], the ground beyond it 0), mapped back onto the crop's grid,
-/// where that agrees with the crop's ink better by [`REFRAME_MARGIN`]. A network traces
-/// part of an unusually shaped digit (a 4 with a long open arm, a thick slanted 0) as a
-/// knot; seen with more ground around it, the same ink is often traced whole. Seeing it
-/// larger (zoom 0.8) was tried on the tuning parts and cost more than it gained
-/// (docs/nets.md, "Reading a poor trace again, smaller").
+/// where that agrees with the crop's ink better by [`REFRAME_MARGIN`]; where the best so far
+/// still agrees under [`REFRAME_BELOW`], also seen larger ([`REFRAME_CLOSER`]). A network
+/// traces part of an unusually shaped digit (a 4 with a long open arm, a thick slanted 0) as
+/// a knot; seen with more ground around it, or closer, the same ink is often traced whole.
+/// Chosen on the tuning parts (docs/nets.md, "Reading a poor trace again, smaller").
 fn reframed(model: &Model, solver: &Solver, scored: Scored, points: usize) -> Result<Scored, Error> {
     if scored.agreement >= REFRAME_BELOW {
         return Ok(scored);
     }
-    let c = &scored.candidate;
-    let variants: Vec<Candidate> = REFRAME_ZOOMS
+    let mut best = scored;
+    for zooms in [&REFRAME_ZOOMS[..], &[REFRAME_CLOSER]] {
+        if best.agreement >= REFRAME_BELOW {
+            break;
+        }
+        for (params, path) in zoomed(model, solver, &best.candidate, zooms, points)? {
+            let agreement = agreement(&best.candidate.grid, &path);
+            if agreement > best.agreement + REFRAME_MARGIN {
+                best = Scored { params, path, agreement, ..best };
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// The network's output and path for candidate `c`'s grid seen at each of `zooms`
+/// ([`zoom_window`]), mapped back onto `c`'s grid. The readings go through the networks in one
+/// batch; the verifier is not asked (the crop it judged is the same), so the kept
+/// candidate's logit stands.
+fn zoomed(model: &Model, solver: &Solver, c: &Candidate, zooms: &[f64], points: usize) -> Result<Vec<(Vec<f64>, DMatrix<f64>)>, Error> {
+    let variants: Vec<Candidate> = zooms
         .iter()
         .map(|&z| {
             let mut grid = zoom_window(z).sample_over(&c.grid, synth::PATCH, 0.0);
@@ -334,27 +357,23 @@ fn reframed(model: &Model, solver: &Solver, scored: Scored, points: usize) -> Re
             Candidate { grid, ..c.clone() }
         })
         .collect();
-    let head = model.train.net.output();
-    let mut best = scored;
-    // The kept candidate's logit stands (the verifier judged the crop, which is the same),
-    // so the zoomed readings skip the verifier.
     let batch = stacked(&variants)?;
-    for (t, &z) in read(model, solver, variants, &batch, points)?.into_iter().zip(&REFRAME_ZOOMS) {
-        // The zoomed grid's point u lies at origin + z·u of the crop's grid.
-        let origin = zoom_window(z).origin;
-        let params = similar(head, &t.params, z, &origin)?;
-        // The mapped parameters' path is the zoomed path mapped ([`similar`] is exact).
-        let mut path = t.path;
-        for mut row in path.row_iter_mut() {
-            row[0] = origin[0] + z * row[0];
-            row[1] = origin[1] + z * row[1];
-        }
-        let agreement = agreement(&best.candidate.grid, &path);
-        if agreement > best.agreement + REFRAME_MARGIN {
-            best = Scored { params, path, agreement, ..best };
-        }
-    }
-    Ok(best)
+    let head = model.train.net.output();
+    read(model, solver, variants, &batch, points)?
+        .into_iter()
+        .zip(zooms)
+        .map(|(t, &z)| {
+            // The zoomed grid's point u lies at origin + z·u of the crop's grid, and the
+            // mapped parameters' path is the zoomed path mapped ([`similar`] is exact).
+            let origin = zoom_window(z).origin;
+            let mut path = t.path;
+            for mut row in path.row_iter_mut() {
+                row[0] = origin[0] + z * row[0];
+                row[1] = origin[1] + z * row[1];
+            }
+            Ok((similar(head, &t.params, z, &origin)?, path))
+        })
+        .collect()
 }
 
 /// The square of a crop's grid that [`reframed`] reads at zoom `z`: the grid's side times `z`,
@@ -856,19 +875,25 @@ mod tests {
 
     /// [`zoom_window`] against a brute-force centroid: a blob of ink at `p` on a crop's grid
     /// lies, on the grid [`reframed`] reads at zoom `z`, at the `q` with origin + z·q = p (the
-    /// map [`reframed`] hands [`similar`]), for every zoom and a blob near the grid's edge too.
-    /// A half-pixel slip or a zoom taken the wrong way round moves q by ≥ 0.3 cells.
+    /// map [`reframed`] hands [`similar`]), for every zoom and a blob near the grid's edge too
+    /// (where the zoom keeps it whole: [`REFRAME_CLOSER`] cuts the grid's rim off). A half-pixel
+    /// slip or a zoom taken the wrong way round moves q by ≥ 0.3 cells.
     #[test]
     fn a_zoomed_grid_holds_the_crops_ink_where_the_zoom_maps_it() {
         let n = synth::PATCH;
-        for p in [[13.3, 24.6], [4.2, 35.1], [20.0, 20.0]] {
+        for p in [[13.3, 24.6], [4.2, 35.1], [8.1, 31.7], [20.0, 20.0]] {
             let mut grid = Gray::new(n, n, 0.0);
             for (i, v) in grid.data.iter_mut().enumerate() {
                 let (x, y) = ((i % n) as f64 + 0.5 - p[0], (i / n) as f64 + 0.5 - p[1]);
                 *v = (-(x * x + y * y) / (2.0 * 1.5 * 1.5)).exp() as f32;
             }
-            for z in REFRAME_ZOOMS {
+            for z in REFRAME_ZOOMS.into_iter().chain([REFRAME_CLOSER]) {
                 let w = zoom_window(z);
+                // The blob's 3σ within the window, or it is cut.
+                if p.iter().any(|&c| c - 4.5 < w.origin[0] || c + 4.5 > w.origin[0] + w.side) {
+                    assert!(z < 1.0, "every zoom out keeps the whole grid");
+                    continue;
+                }
                 let zoomed = w.sample_over(&grid, n, 0.0);
                 let (mut m, mut q) = (0.0, [0.0; 2]);
                 for (i, &v) in zoomed.data.iter().enumerate() {
