@@ -153,6 +153,7 @@ fn scenes(dir: &Path) -> anyhow::Result<()> {
         invert: false,
         no_invert: false,
         no_snap: false,
+        read_once: false,
         trajectory: true,
         duration: None,
         max_speed: 0.05,

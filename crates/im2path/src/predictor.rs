@@ -29,11 +29,21 @@ pub struct PredictOptions {
     pub points: usize,
     /// The gap (the network's 40-px grid) above which consecutive segments are separate strokes.
     pub pen_lift_gap: f64,
+    /// Whether a poorly traced digit is read again with its crop seen smaller, then closer
+    /// (`nets::Reframe::ByModel`, the default: a pen-trained model does; docs/nets.md "Reading
+    /// a poor trace again, smaller").
+    pub reframe: nets::Reframe,
 }
 
 impl Default for PredictOptions {
     fn default() -> PredictOptions {
-        PredictOptions { polarity: nets::Polarity::Auto, snap: Some(nets::SnapOptions::default()), points: 400, pen_lift_gap: nets::PEN_LIFT_GAP }
+        PredictOptions {
+            polarity: nets::Polarity::Auto,
+            snap: Some(nets::SnapOptions::default()),
+            points: 400,
+            pen_lift_gap: nets::PEN_LIFT_GAP,
+            reframe: nets::Reframe::ByModel,
+        }
     }
 }
 
@@ -268,7 +278,7 @@ fn check(opts: &PredictOptions) -> Result<(), Error> {
 }
 
 fn trace_options(opts: &PredictOptions) -> nets::TraceOptions {
-    nets::TraceOptions { points: opts.points, polarity: opts.polarity, snap: opts.snap, ..Default::default() }
+    nets::TraceOptions { points: opts.points, polarity: opts.polarity, snap: opts.snap, reframe: opts.reframe }
 }
 
 /// How [`Predictor::read`] reads an image of one or more digits.

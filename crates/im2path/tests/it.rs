@@ -379,3 +379,38 @@ fn a_ring_on_a_small_sheet_in_a_busy_photo_is_read_alone_and_dark() {
         (0..path.nrows()).map(|i| ((((path[(i, 0)] - cx) / a).powi(2) + ((path[(i, 1)] - cy) / b).powi(2)).sqrt() - 1.0).abs() * a.min(b)).fold(0.0, f64::max);
     assert!(worst < 2.0, "the ring is traced {worst:.2} px off");
 }
+
+/// [`PredictOptions::reframe`] (`nets::Reframe`), against the ink itself: two real MNIST
+/// digits of the tuning part of `eval --real` (`data/mnist-check`, 0 #10, thick and slanted,
+/// and 8 #22), each scaled to a black 40 px square inside a dim (0.1) 60 px image. Read once,
+/// the default model traces part of each as a knot (the ink's mean distance to the path, its
+/// coverage, 3.7 and 3.0 px); read again, each is traced whole, near the 1 px a path along the
+/// stroke's middle gets. A model trained on generated digits reads its crop once either way.
+#[test]
+fn a_digit_traced_as_a_knot_is_traced_whole_when_read_again() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let pen = Predictor::load(None).unwrap();
+    let generated = Predictor::load(Some(&root.join("models/vimednet-aldmp"))).unwrap();
+    let once_opts = PredictOptions { reframe: nets::Reframe::Never, ..PredictOptions::default() };
+    let png = image::open(root.join("data/mnist-check/digits.png")).unwrap().to_luma8();
+    for (d, k, once_over, again_under) in [(0u32, 10u32, 3.0, 1.3), (8, 22, 2.5, 1.8)] {
+        let mut cell = locate::Gray::new(28, 28, 0.0);
+        (0..28).for_each(|y| (0..28).for_each(|x| cell.set(x, y, png.get_pixel(k * 28 + x as u32, d * 28 + y as u32)[0] as f32 / 255.0)));
+        let digit = locate::Crop { origin: [0.0, 0.0], side: 28.0 }.sample(&cell, 40);
+        let mut img = locate::Gray::new(60, 60, 0.1);
+        (0..40).for_each(|y| (0..40).for_each(|x| img.set(x + 10, y + 10, digit.get(x, y))));
+        let ink: Vec<[f64; 2]> = (0..img.data.len()).filter(|&i| img.data[i] >= 0.5).map(|i| [(i % 60) as f64 + 0.5, (i / 60) as f64 + 0.5]).collect();
+        let coverage = |p: &Prediction| {
+            let nearest = |q: &[f64; 2]| (0..p.path_px.nrows()).map(|i| (p.path_px[(i, 0)] - q[0]).hypot(p.path_px[(i, 1)] - q[1])).fold(f64::MAX, f64::min);
+            ink.iter().map(nearest).sum::<f64>() / ink.len() as f64
+        };
+        let once = pen.predict(&img, &once_opts).unwrap();
+        let again = pen.predict(&img, &PredictOptions::default()).unwrap();
+        assert!(coverage(&once) > once_over, "{d} #{k} read once covers its ink at {:.2} px", coverage(&once));
+        assert!(coverage(&again) < again_under, "{d} #{k} read again covers its ink at {:.2} px", coverage(&again));
+        assert!(again.traced.agreement > once.traced.agreement);
+        let by_model = generated.predict(&img, &PredictOptions::default()).unwrap();
+        let never = generated.predict(&img, &once_opts).unwrap();
+        assert_eq!(by_model.traced.params, never.traced.params, "a generated-digit model reads once");
+    }
+}

@@ -49,6 +49,11 @@ pub struct Args {
     /// moved onto the strokes and fitted again; docs/nets.md "Snapping onto the ink").
     #[arg(long)]
     pub no_snap: bool,
+    /// Read each digit's crop once: a poorly traced digit is not read again with its crop
+    /// seen smaller, then closer (by default a pen-trained model's is; docs/nets.md "Reading a
+    /// poor trace again, smaller").
+    #[arg(long)]
+    pub read_once: bool,
     /// Also write a robot trajectory (AL-DMP heads only).
     #[arg(long)]
     pub trajectory: bool,
@@ -106,7 +111,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         (_, true) => Polarity::LightStrokes,
         _ => Polarity::Auto,
     };
-    let predict = PredictOptions { polarity, snap: (!args.no_snap).then(nets::SnapOptions::default), ..PredictOptions::default() };
+    let reframe = if args.read_once { nets::Reframe::Never } else { nets::Reframe::ByModel };
+    let predict = PredictOptions { polarity, snap: (!args.no_snap).then(nets::SnapOptions::default), reframe, ..PredictOptions::default() };
     let every = nets::EveryOptions { max_digits: args.max_digits, ..Default::default() };
     let opts = ReadOptions { predict, every, max_pixels: args.max_pixels, ..ReadOptions::default() };
     opts.every.check().map_err(|e| anyhow::anyhow!("--max-digits: {e}"))?;

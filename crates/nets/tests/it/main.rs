@@ -927,37 +927,3 @@ fn a_model_folder_with_reader_members_loads_them_in_turn() {
     let err = Model::load(dir, nets::Checkpoint::Best, &dev).unwrap_err().to_string();
     assert!(err.contains("reader-member-3.safetensors") && err.contains("24×24"), "{err}");
 }
-
-/// [`nets::Reframe`], against the ink itself: two real MNIST digits of the tuning part of
-/// `eval --real` (`data/mnist-check`, 0 #10, thick and slanted, and 8 #22), each scaled to a
-/// black 40 px square inside a dim (0.1) 60 px image. Read once, the default model traces
-/// part of each as a knot (the ink's mean distance to the path, its coverage, 3.7 and
-/// 3.0 px); read again smaller, each is traced whole, near the 1 px a path along the
-/// stroke's middle gets. A model trained on generated digits is left as it is.
-#[test]
-fn a_digit_traced_as_a_knot_is_traced_whole_when_read_again_smaller() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let model = nets::Model::load(&root.join("models/vimednet-pen"), nets::Checkpoint::Best, &Device::Cpu).unwrap();
-    let generated = nets::Model::load(&root.join("models/vimednet-aldmp"), nets::Checkpoint::Best, &Device::Cpu).unwrap();
-    let png = image::open(root.join("data/mnist-check/digits.png")).unwrap().to_luma8();
-    for (d, k, once_over, again_under) in [(0u32, 10u32, 3.0, 1.3), (8, 22, 2.5, 1.8)] {
-        let mut cell = locate::Gray::new(28, 28, 0.0);
-        (0..28).for_each(|y| (0..28).for_each(|x| cell.set(x, y, png.get_pixel(k * 28 + x as u32, d * 28 + y as u32)[0] as f32 / 255.0)));
-        let digit = locate::Crop { origin: [0.0, 0.0], side: 28.0 }.sample(&cell, 40);
-        let mut img = locate::Gray::new(60, 60, 0.1);
-        (0..40).for_each(|y| (0..40).for_each(|x| img.set(x + 10, y + 10, digit.get(x, y))));
-        let ink: Vec<[f64; 2]> = (0..img.data.len()).filter(|&i| img.data[i] >= 0.5).map(|i| [(i % 60) as f64 + 0.5, (i / 60) as f64 + 0.5]).collect();
-        let coverage = |t: &nets::Traced| {
-            let nearest = |q: &[f64; 2]| (0..t.path.nrows()).map(|i| (t.path[(i, 0)] - q[0]).hypot(t.path[(i, 1)] - q[1])).fold(f64::MAX, f64::min);
-            ink.iter().map(nearest).sum::<f64>() / ink.len() as f64
-        };
-        let once = nets::trace(&model, &img, &nets::TraceOptions { reframe: nets::Reframe::Never, ..Default::default() }).unwrap();
-        let again = nets::trace(&model, &img, &nets::TraceOptions::default()).unwrap();
-        assert!(coverage(&once) > once_over, "{d} #{k} read once covers its ink at {:.2} px", coverage(&once));
-        assert!(coverage(&again) < again_under, "{d} #{k} read again covers its ink at {:.2} px", coverage(&again));
-        assert!(again.agreement > once.agreement);
-        let by_model = nets::trace(&generated, &img, &nets::TraceOptions::default()).unwrap();
-        let never = nets::trace(&generated, &img, &nets::TraceOptions { reframe: nets::Reframe::Never, ..Default::default() }).unwrap();
-        assert_eq!(by_model.params, never.params, "a generated-digit model reads once");
-    }
-}
