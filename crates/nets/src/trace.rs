@@ -166,7 +166,7 @@ pub struct TraceOptions {
     /// output as it is.
     pub snap: Option<SnapOptions>,
     /// Crop-frame models: whether a kept path that agrees poorly with its crop's ink is read
-    /// again with the crop seen smaller.
+    /// again with the crop seen smaller, then closer ([`Reframe`]).
     pub reframe: Reframe,
 }
 
