@@ -76,10 +76,12 @@ impl Model {
     /// none where nothing is taken for a digit). Light strokes on dark or dark ink on paper:
     /// both are tried, unless `invert` says (True: dark ink, False: light strokes). Each path
     /// has `points` samples. With `snap` (the default) each network path is moved onto the
-    /// ink and fitted again; `snap=False` keeps its own. `max_digits` is a hint: at most that
+    /// ink and fitted again; `snap=False` keeps its own. A pen-trained model reads a poorly
+    /// traced digit again with its crop seen smaller, then closer; `read_once=True` reads each
+    /// crop once (`predict --read-once`). `max_digits` is a hint: at most that
     /// many, the most digit-like. An image over `max_pixels` (640 × 480 by default, as on the
     /// command line) is searched downscaled to it; the paths are in the array's own pixels.
-    #[pyo3(signature = (image, *, invert = None, points = 400, snap = true, max_digits = 32, max_pixels = im2path::SEARCH_PIXELS))]
+    #[pyo3(signature = (image, *, invert = None, points = 400, snap = true, read_once = false, max_digits = 32, max_pixels = im2path::SEARCH_PIXELS))]
     #[allow(clippy::too_many_arguments)]
     fn predict(
         &self,
@@ -88,6 +90,7 @@ impl Model {
         invert: Option<bool>,
         points: usize,
         snap: bool,
+        read_once: bool,
         max_digits: usize,
         max_pixels: usize,
     ) -> PyResult<Reading> {
@@ -97,7 +100,8 @@ impl Model {
             Some(false) => nets::Polarity::LightStrokes,
             None => nets::Polarity::Auto,
         };
-        let predict = im2path::PredictOptions { points, polarity, snap: snap.then(nets::SnapOptions::default), ..im2path::PredictOptions::default() };
+        let reframe = if read_once { nets::Reframe::Never } else { nets::Reframe::ByModel };
+        let predict = im2path::PredictOptions { points, polarity, snap: snap.then(nets::SnapOptions::default), reframe, ..im2path::PredictOptions::default() };
         let every = nets::EveryOptions { max_digits, ..Default::default() };
         let opts = im2path::ReadOptions { predict, every, max_pixels, ..im2path::ReadOptions::default() };
         let predictor = &self.inner;

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import im2path
-from conftest import write_png_gray
+from conftest import REPO, read_png_gray, write_png_gray
 
 
 def ring_image(size=120, centre=(70.0, 50.0), radii=(14.0, 20.0), dark_ink=False):
@@ -171,3 +171,21 @@ def test_segments_with_other_dmp_constants_are_refused():
     other = im2path.AlDmp.fit(points, config=im2path.Config(n_basis=20))
     with pytest.raises(im2path.Error, match=r"segments\[1\] has other DMP constants"):
         im2path.robot.write([ours, other], limits=(50.0, 500.0))
+
+
+def test_a_poor_trace_is_read_again_unless_read_once_as_on_the_command_line(model, xtask, tmp_path):
+    # The MNIST check sheet, 15 digits: some of them are traced poorly at first and read again
+    # with their crop seen smaller (docs/nets.md "Reading a poor trace again, smaller").
+    # read_once=True reads as `predict --read-once` does, the default as `predict` does, to
+    # the last bit of the document, and the two readings differ.
+    sheet = REPO / "data" / "mnist-check" / "digits.png"
+    pixels = read_png_gray(sheet)
+    texts = {}
+    for once in (False, True):
+        out = tmp_path / ("once" if once else "again")
+        xtask("predict", str(sheet), "--out", str(out), *(["--read-once"] if once else []))
+        text = (out / "digits.path.json").read_text()
+        reading = model.predict(pixels, read_once=once)
+        assert reading.document(str(sheet), json.loads(text)["model"]) == text
+        texts[once] = text
+    assert texts[True] != texts[False]
