@@ -298,6 +298,15 @@ mod tests {
         DMatrix::from_fn(n, 2, |i, j| if j == 0 { x0 + (x1 - x0) * i as f64 / (n - 1) as f64 } else { y })
     }
 
+    /// A two-segment head's output for one straight stroke along row `y`, 8 → 20 → 32 px
+    /// (each segment fitted to its [`line`]), and count logits for two segments.
+    fn two_segments(solver: &Solver, y: f64) -> Vec<f64> {
+        let fit = |x0: f64, x1: f64| AlDmp::fit_path_optimal(solver, &line(x0, x1, y, 100)).unwrap().to_vec();
+        let mut params = [fit(8.0, 20.0), fit(20.0, 32.0)].concat();
+        params.extend([-3.0, 4.0]);
+        params
+    }
+
     /// The guard on a snapped segment's fit: the AL-DMP fitted to a stroke's points follows
     /// them and stands; another stroke's parameters, or a non-finite one, do not.
     #[test]
@@ -405,9 +414,7 @@ mod tests {
     fn snapped_parameters_are_an_al_dmp_on_the_ink_and_keep_the_count() {
         let (solver, layout, head) = arc_length_head(2);
         let g = bar(40, 20.5, 1.6);
-        let fit = |x0: f64, x1: f64| AlDmp::fit_path_optimal(&solver, &line(x0, x1, 19.0, 100)).unwrap().to_vec();
-        let mut params = [fit(8.0, 20.0), fit(20.0, 32.0)].concat();
-        params.extend([-3.0, 4.0]); // count logits: two segments
+        let params = two_segments(&solver, 19.0);
         let out = snap_params(head, &solver, &g, 40, &params, 200, &SnapOptions::default()).unwrap();
         assert_eq!(&out[2 * layout.len()..], &params[2 * layout.len()..], "the count logits are kept");
         let y = head.path(&solver, &out, 300).unwrap();
@@ -427,9 +434,7 @@ mod tests {
     fn free_ends_go_to_the_ink_end_less_half_a_width_and_joints_stay() {
         let (solver, layout, head) = arc_length_head(2);
         let g = bar(40, 20.5, 1.6);
-        let fit = |x0: f64, x1: f64| AlDmp::fit_path_optimal(&solver, &line(x0, x1, 20.5, 100)).unwrap().to_vec();
-        let mut params = [fit(8.0, 20.0), fit(20.0, 32.0)].concat();
-        params.extend([-3.0, 4.0]);
+        let params = two_segments(&solver, 20.5);
         // The width snap_params measures: the bar's ink (3 rows × 32 columns) over the paths' 24 px.
         let width = stroke_width(&g, 40, &[line(8.0, 20.0, 20.5, 100), line(20.0, 32.0, 20.5, 100)]);
         assert!((width - 4.0).abs() < 1e-9);
