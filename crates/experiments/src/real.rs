@@ -123,9 +123,12 @@ pub fn run(predictor: &im2path::Predictor, model_dir: &Path, results: &Path, dig
 /// first half of each digit's 50 or the second), the photos behind them and the seed of the
 /// places and sizes. Every decision is made on the tuning part; the report part is only reported.
 /// The tuning part has textured photos too (`moon`, craters on a gray ground; `ihc`, stained
-/// tissue full of edges and blobs), since the report's brick and gravel showed that texture
-/// taken for a digit is where `predict` fails, and a tuning part of the cameraman alone could
-/// not show it (with the moon alone it lost one `sheet-320` image, the report part ten).
+/// tissue full of edges and blobs; `motorcycle`, a cluttered garage), since the report's brick
+/// and gravel showed that texture taken for a digit is where `predict` fails, and a tuning
+/// part of the cameraman alone could not show it (with the moon alone it lost one `sheet-320`
+/// image, the report part ten). With camera, moon and ihc the tuning part lost no `sheet-320`
+/// image where the report part lost 7 of 250; the motorcycle (edges, spokes, printed letters)
+/// brings that failure into the tuning part (3 of 250), where it can be worked on.
 struct Split {
     examples: std::ops::Range<usize>,
     photos: &'static [&'static str],
@@ -135,7 +138,7 @@ struct Split {
 impl Split {
     fn of(part: Part) -> Split {
         match part {
-            Part::Tuning => Split { examples: 0..PER_DIGIT / 2, photos: &["camera", "moon", "ihc"], seed: 11 },
+            Part::Tuning => Split { examples: 0..PER_DIGIT / 2, photos: &["camera", "moon", "ihc", "motorcycle"], seed: 11 },
             Part::Report => Split { examples: PER_DIGIT / 2..PER_DIGIT, photos: &["brick", "gravel"], seed: 22 },
         }
     }
