@@ -137,5 +137,5 @@ def write(
     scale: float = 0.002,
     approach_height: float = 0.02,
     touch: float = 1.0,
-    transit: float = 0.3,
+    travel: Optional[Tuple[float, float]] = None,
 ) -> dict[str, np.ndarray]: ...

@@ -56,16 +56,23 @@ fn kinematics(py: Python<'_>, t: Vec<f64>, [position, velocity, acceleration]: [
     Ok(out)
 }
 
+/// `write`'s default travel speed over the writing speed limit: `predict`'s defaults
+/// (`im2path::TrajectoryOptions`, 15 cm/s against 5 cm/s).
+const TRAVEL_SPEED_RATIO: f64 = 3.0;
+
 /// A robot trajectory on a writing plane for a path's AL-DMP `segments` (a prediction's
 /// `segments`), as `cargo xtask predict --trajectory` writes it: each segment on its own
 /// quintic (the robot rests at every corner), the shortest durations within `limits`
 /// `(max_speed, max_acceleration)` in the segments' units, or `duration` seconds of writing
 /// shared in that proportion; the pen stays down where a segment ends within `touch` units of
-/// the next one's start, and lifts by `approach_height` metres elsewhere. Positions are in
-/// metres on a table plane (x right, y up, pen lift +z) at `scale` metres per unit. Returns a
-/// dict: `t`, `position`, `velocity`, `acceleration` (n, 3), `pen_down` (n,).
+/// the next one's start, and lifts by `approach_height` metres elsewhere. The moves between
+/// segments each take the shortest quintic within `travel` `(max_speed, max_acceleration)`,
+/// in the segments' units like `limits` (default: three times `limits`' speed, its
+/// acceleration, as `predict`'s defaults). Positions are in metres on a table plane (x right,
+/// y up, pen lift +z) at `scale` metres per unit. Returns a dict: `t`, `position`, `velocity`,
+/// `acceleration` (n, 3), `pen_down` (n,).
 #[pyfunction]
-#[pyo3(signature = (segments, *, limits, duration = None, dt = 0.01, scale = 0.002, approach_height = 0.02, touch = 1.0, transit = 0.3))]
+#[pyo3(signature = (segments, *, limits, duration = None, dt = 0.01, scale = 0.002, approach_height = 0.02, touch = 1.0, travel = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn write<'py>(
     py: Python<'py>,
@@ -76,7 +83,7 @@ pub fn write<'py>(
     scale: f64,
     approach_height: f64,
     touch: f64,
-    transit: f64,
+    travel: Option<(f64, f64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let Some(first) = segments.first() else { return Err(crate::convert::invalid("segments is empty")) };
     let config = first.config.clone();
@@ -85,12 +92,15 @@ pub fn write<'py>(
     }
     let parts: Vec<dmp::AlDmp> = segments.iter().map(|s| s.inner.clone()).collect();
     let (max_speed, max_acceleration) = limits;
+    let (travel_speed, travel_acceleration) = travel.unwrap_or((TRAVEL_SPEED_RATIO * max_speed, max_acceleration));
+    let travel = Limits { max_speed: travel_speed * scale, max_acceleration: travel_acceleration * scale };
+    let draw = Limits { max_speed: max_speed * scale, max_acceleration: max_acceleration * scale };
     let trajectory = py
         .detach(|| {
             let solver = Solver::new(config)?;
             let (pieces, _) = robot::sample_segments(&solver, &parts, Limits { max_speed, max_acceleration }, duration, dt)?;
             let plane = robot::WritingPlane { scale, approach_height, ..robot::WritingPlane::default() };
-            plane.compose(&pieces, &robot::Compose { transit, dt, touch: touch * scale })
+            plane.compose(&pieces, &robot::Compose { travel, draw, dt, touch: touch * scale })
         })
         .or_raise()?;
     let out = kinematics(py, trajectory.t, [trajectory.position, trajectory.velocity, trajectory.acceleration])?;

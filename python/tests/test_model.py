@@ -163,6 +163,18 @@ def test_written_segments_rest_at_the_corner_and_lift_between_strokes():
     two = im2path.robot.write([down, across, apart], limits=limits)
     lifts = np.count_nonzero(two["pen_down"][:-1] & ~two["pen_down"][1:])
     assert lifts == 1 and two["position"][:, 2].max() == pytest.approx(0.02)
+    # The pen-up moves within the travel limits, by default three times the writing speed and
+    # its acceleration (150 units/s and 500 units/s² at 2 mm per unit: 0.3 m/s, 1 m/s²); given
+    # slower ones, no pen-up sample is faster, and the trajectory takes longer.
+    def peaks(tr):
+        up = ~tr["pen_down"]
+        return np.linalg.norm(tr["velocity"][up], axis=1).max(), np.linalg.norm(tr["acceleration"][up], axis=1).max()
+    v, a = peaks(two)
+    assert v <= 0.3 * (1 + 1e-9) and a <= 1.0 * (1 + 1e-9), (v, a)
+    slow = im2path.robot.write([down, across, apart], limits=limits, travel=(10.0, 100.0))
+    v, a = peaks(slow)
+    assert v <= 0.02 * (1 + 1e-9) and a <= 0.2 * (1 + 1e-9), (v, a)
+    assert slow["t"][-1] > two["t"][-1]
 
 
 def test_segments_with_other_dmp_constants_are_refused():

@@ -158,6 +158,8 @@ fn scenes(dir: &Path) -> anyhow::Result<()> {
         duration: None,
         max_speed: 0.05,
         max_accel: 0.5,
+        travel_speed: im2path::TrajectoryOptions::default().travel_speed,
+        travel_accel: im2path::TrajectoryOptions::default().travel_accel,
         dt: 0.01,
         scale: 0.0005,
         frame_id: "base_link".into(),

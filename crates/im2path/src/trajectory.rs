@@ -17,14 +17,19 @@ pub struct TrajectoryOptions {
     pub dt: f64,
     /// Metres per input-image pixel on the writing plane.
     pub metres_per_px: f64,
-    /// Seconds of each move between two strokes (pen up, across, down).
-    pub transit: f64,
+    /// Speed limit of the moves between strokes and digits (pen up, across, down), m/s: each
+    /// is the shortest quintic within this and [`TrajectoryOptions::travel_accel`].
+    pub travel_speed: f64,
+    /// Acceleration limit of the moves between strokes and digits, m/s².
+    pub travel_accel: f64,
 }
 
 impl Default for TrajectoryOptions {
-    /// 5 cm/s, 0.5 m/s², 10 ms, 2 mm per pixel, 0.3 s between strokes.
+    /// Writing at 5 cm/s and 0.5 m/s², moving between strokes at 15 cm/s and 0.5 m/s² (pen
+    /// plotters travel with the pen up about three times as fast as they draw), 10 ms, 2 mm
+    /// per pixel.
     fn default() -> TrajectoryOptions {
-        TrajectoryOptions { duration: None, max_speed: 0.05, max_accel: 0.5, dt: 0.01, metres_per_px: 0.002, transit: 0.3 }
+        TrajectoryOptions { duration: None, max_speed: 0.05, max_accel: 0.5, dt: 0.01, metres_per_px: 0.002, travel_speed: 0.15, travel_accel: 0.5 }
     }
 }
 
@@ -38,7 +43,8 @@ impl TrajectoryOptions {
         positive("the controller step", self.dt, "s")?;
         positive("the speed limit", self.max_speed, "m/s")?;
         positive("the acceleration limit", self.max_accel, "m/s²")?;
-        positive("the transit time", self.transit, "s")?;
+        positive("the travel speed limit", self.travel_speed, "m/s")?;
+        positive("the travel acceleration limit", self.travel_accel, "m/s²")?;
         if let Some(t) = self.duration {
             positive("the duration", t, "s")?;
         }
@@ -85,6 +91,8 @@ fn compose(digits: &[Prediction], opts: &TrajectoryOptions) -> Result<(robot::Tr
     // more than the pen-lift gap from where the previous one ended (`Prediction::strokes`),
     // and digits further still.
     let gap = digits.iter().map(|d| d.pen_lift_gap_px).fold(f64::INFINITY, f64::min);
-    let trajectory = plane.compose(&pieces, &robot::Compose { transit: opts.transit, dt: opts.dt, touch: gap * opts.metres_per_px })?;
+    let travel = robot::Limits { max_speed: opts.travel_speed, max_acceleration: opts.travel_accel };
+    let draw = robot::Limits { max_speed: opts.max_speed, max_acceleration: opts.max_accel };
+    let trajectory = plane.compose(&pieces, &robot::Compose { travel, draw, dt: opts.dt, touch: gap * opts.metres_per_px })?;
     Ok((trajectory, shortest))
 }

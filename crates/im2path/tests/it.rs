@@ -240,7 +240,18 @@ fn a_large_jpeg_decoded_at_a_reduced_scale_matches_the_full_decode_averaged_down
 fn a_number_of_three_rings_is_read_left_to_right_and_written_in_one_trajectory() {
     let reading = three_rings(1.0);
     assert_eq!(reading.input_scale, 1.0, "read at its own size");
-    let (t, _) = reading.trajectory(&TrajectoryOptions::default()).unwrap();
+    let opts = TrajectoryOptions::default();
+    let (t, _) = reading.trajectory(&opts).unwrap();
+    // Sample by sample within the limits: writing at --max-speed / --max-accel (the segments'
+    // peaks are found on a dense grid, so 1 % is left for the peak between its points), the
+    // pen-up moves between the rings, 50 px = 10 cm apart, at the travel limits.
+    for i in 0..t.len() {
+        let (v, a) = (t.velocity.row(i).norm(), t.acceleration.row(i).norm());
+        let (vmax, amax) = if t.pen_down[i] { (opts.max_speed, opts.max_accel) } else { (opts.travel_speed, opts.travel_accel) };
+        assert!(v <= vmax * 1.01 && a <= amax * 1.01, "sample {i} (pen down: {}): {v:.4} m/s, {a:.4} m/s²", t.pen_down[i]);
+    }
+    let fastest_up = (0..t.len()).filter(|&i| !t.pen_down[i]).map(|i| t.velocity.row(i).norm()).fold(0.0, f64::max);
+    assert!(fastest_up > opts.max_speed, "the pen travels faster than it writes: {fastest_up} m/s");
     let runs = t.pen_down.windows(2).filter(|w| !w[0] && w[1]).count() + usize::from(t.pen_down[0]);
     let strokes: usize = reading.digits.iter().map(|d| d.strokes.len()).sum();
     assert_eq!(runs, strokes, "the pen goes down once per stroke, {strokes} in all");

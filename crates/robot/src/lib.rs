@@ -33,7 +33,7 @@ pub mod export;
 #[cfg(feature = "plot")]
 pub mod plot;
 
-pub use plane::{Compose, WritingPlane};
+pub use plane::{Compose, WritingPlane, move_duration};
 pub use reencode::reencode;
 pub use schedule::{Custom, Quintic, Schedule, Warped, validate};
 pub use trajectory::{Limits, MAX_TICKS, Trajectory, Unit, sample, sample_segments, shortest_duration, ticks, whole_steps};

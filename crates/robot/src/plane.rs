@@ -4,7 +4,8 @@ use nalgebra::{DMatrix, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::schedule::Quintic;
-use crate::{Error, Trajectory, trajectory::ticks};
+use crate::trajectory::{ticks, whole_steps};
+use crate::{Error, Limits, Trajectory};
 
 /// A plane in the robot's frame: pixel `(u, v)` goes to `origin + scale·(u·x̂ + v·ŷ)`.
 ///
@@ -76,17 +77,27 @@ impl WritingPlane {
     /// ends within `touch` of the next one's start (one stroke turning a corner), the pen
     /// stays down: a straight move closes the gap, if there is one. Elsewhere (separate
     /// strokes) the pen lifts by `approach_height`, travels above the next start, and lowers.
-    /// Each move is a straight line on a quintic schedule lasting `transit / 3`, sampled at
-    /// `dt`, so the robot is at rest where every segment starts and ends.
+    /// Each move is a straight line on a quintic schedule sampled at `dt`, the shortest within
+    /// `options.travel` (pen up) or `options.draw` (pen down; [`move_duration`]), so the robot
+    /// is at rest where every segment starts and ends and no move is faster than its limits,
+    /// however far apart the strokes lie.
     pub fn compose(&self, segments: &[Trajectory], options: &Compose) -> Result<Trajectory, Error> {
         let (_, _, _, lift) = self.frame()?;
         let mapped: Vec<Trajectory> = segments.iter().map(|s| self.map(s)).collect::<Result<_, _>>()?;
         let Some(first) = mapped.first() else {
             return Err(Error::Plane("no segments to compose".into()));
         };
-        let Compose { transit, dt, touch } = *options;
-        if !(transit.is_finite() && transit > 0.0) {
-            return Err(Error::Plane(format!("transit time must be positive, got {transit}")));
+        let Compose { travel, draw, dt, touch } = *options;
+        let named = [
+            ("travel speed limit", travel.max_speed),
+            ("travel acceleration limit", travel.max_acceleration),
+            ("speed limit", draw.max_speed),
+            ("acceleration limit", draw.max_acceleration),
+        ];
+        for (name, v) in named {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::Plane(format!("the {name} must be finite and positive, got {v}")));
+            }
         }
         if !(touch.is_finite() && touch >= 0.0) {
             return Err(Error::Plane(format!("touch distance must be finite and at least 0, got {touch}")));
@@ -99,12 +110,12 @@ impl WritingPlane {
             let gap = (to - from).norm();
             if gap <= touch {
                 if gap > 0.0 {
-                    append(&mut out, &line(from, to, transit / 3.0, dt, s_to, Pen::Down)?);
+                    append(&mut out, &line(from, to, draw, dt, s_to, Pen::Down)?);
                 }
             } else {
                 let (up, above) = (from + lift * self.approach_height, to + lift * self.approach_height);
                 for (a, b, s) in [(from, up, s_from), (up, above, s_to), (above, to, s_to)] {
-                    append(&mut out, &line(a, b, transit / 3.0, dt, s, Pen::Up)?);
+                    append(&mut out, &line(a, b, travel, dt, s, Pen::Up)?);
                 }
             }
             append(&mut out, next);
@@ -116,9 +127,13 @@ impl WritingPlane {
 /// How [`WritingPlane::compose`] joins segments.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Compose {
-    /// Seconds for the moves between two segments (three legs of a third each when the pen
-    /// lifts, one third for a pen-down gap).
-    pub transit: f64,
+    /// Speed and acceleration limits of the pen-up moves between two segments (lift, travel
+    /// and lower), in metres per second and per second²: each takes the shortest quintic
+    /// within them ([`move_duration`]).
+    pub travel: Limits,
+    /// The same for a pen-down move closing the gap between two segments of one stroke (the
+    /// writing's own limits).
+    pub draw: Limits,
     /// Controller step, seconds.
     pub dt: f64,
     /// Segments whose end and next start are at most this far apart (metres) are one stroke:
@@ -133,8 +148,23 @@ enum Pen {
     Down,
 }
 
-/// A straight move from `a` to `b` on a quintic schedule.
-fn line(a: Vector3<f64>, b: Vector3<f64>, duration: f64, dt: f64, s: f64, pen: Pen) -> Result<Trajectory, Error> {
+/// The quintic's peak speed over the mean speed of a rest-to-rest move, `max σ' = 15/8`
+/// (at mid-move), and its peak acceleration over distance / duration², `max |σ''| = 10/√3`
+/// (at `r = (3 ± √3)/6`), for `σ(r) = 10r³ − 15r⁴ + 6r⁵`.
+const QUINTIC_PEAK_SPEED: f64 = 15.0 / 8.0;
+const QUINTIC_PEAK_ACCEL: f64 = 5.773_502_691_896_258;
+
+/// The shortest duration of a straight rest-to-rest quintic move over `distance` within
+/// `limits` (`T = max(15/8 · d / v_max, √(10/√3 · d / a_max))`), rounded up to whole steps of
+/// `dt` ([`whole_steps`]; one step for a move of no length).
+pub fn move_duration(distance: f64, limits: Limits, dt: f64) -> f64 {
+    let t = (QUINTIC_PEAK_SPEED * distance / limits.max_speed).max((QUINTIC_PEAK_ACCEL * distance / limits.max_acceleration).sqrt());
+    whole_steps(t, dt)
+}
+
+/// A straight move from `a` to `b` on a quintic schedule, the shortest within `limits`.
+fn line(a: Vector3<f64>, b: Vector3<f64>, limits: Limits, dt: f64, s: f64, pen: Pen) -> Result<Trajectory, Error> {
+    let duration = move_duration((b - a).norm(), limits, dt);
     let t = ticks(duration, dt)?;
     let n = t.len();
     let mut tr = Trajectory {

@@ -124,11 +124,11 @@ fn draw_paths(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, pan
         .map_err(plot_err)?;
     for curve in &panel.curves {
         let color = RGBColor(curve.color.0, curve.color.1, curve.color.2);
-        chart
-            .draw_series(LineSeries::new(curve.points.iter().map(|p| (p[0], p[1])), color.stroke_width(2)))
-            .map_err(plot_err)?
-            .label(curve.label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+        let series = chart.draw_series(LineSeries::new(curve.points.iter().map(|p| (p[0], p[1])), color.stroke_width(2))).map_err(plot_err)?;
+        // A curve without a label (a further piece of one already named) has no legend entry.
+        if !curve.label.is_empty() {
+            series.label(curve.label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+        }
         if let (true, Some(p)) = (curve.mark_start, curve.points.first()) {
             chart.draw_series(std::iter::once(Circle::new((p[0], p[1]), 4, color.filled()))).map_err(plot_err)?;
             chart.draw_series(arrowheads(&curve.points).into_iter().map(|a| PathElement::new(a, color.stroke_width(2)))).map_err(plot_err)?;
@@ -299,11 +299,7 @@ pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> 
     let (speed, accel) = (norm(&trajectory.velocity), norm(&trajectory.acceleration));
     atomic_png(out, (1200, 420), |root| {
         let areas = root.split_evenly((1, 3));
-        let panel = Panel {
-            title: format!("path [{u}]"),
-            curves: vec![Curve { label: "pen".into(), points: path, color: (31, 119, 180), mark_start: true }],
-            y_down: trajectory.unit == crate::Unit::Px,
-        };
+        let panel = Panel { title: format!("path [{u}]"), curves: pen_curves(&path, &trajectory.pen_down), y_down: trajectory.unit == crate::Unit::Px };
         draw_paths(&areas[0], &panel)?;
         for (area, series, title) in [(&areas[1], &speed, format!("speed [{u}/s]")), (&areas[2], &accel, format!("acceleration [{u}/s^2]"))] {
             let t_max = trajectory.duration().max(1e-9);
@@ -328,6 +324,27 @@ pub fn trajectory_png(out: &Path, trajectory: &Trajectory) -> Result<(), Error> 
         }
         Ok(())
     })
+}
+
+/// `path` as curves, one per run of samples with the pen down (blue, the first marking the
+/// start and every one its direction) or up (gray, the moves between strokes), each run
+/// joined to the next at their shared sample; the first run of each kind names it.
+fn pen_curves(path: &[[f64; 2]], pen_down: &[bool]) -> Vec<Curve> {
+    let mut curves: Vec<Curve> = Vec::new();
+    let (mut named_down, mut named_up) = (false, false);
+    let mut start = 0;
+    while start < path.len() {
+        let down = pen_down.get(start).copied().unwrap_or(true);
+        let end = (start..path.len()).find(|&i| pen_down.get(i).copied().unwrap_or(true) != down).unwrap_or(path.len());
+        let named = if down { &mut named_down } else { &mut named_up };
+        let label = if std::mem::replace(named, true) { String::new() } else { (if down { "pen down" } else { "pen up" }).into() };
+        // From the sample before the run (where the previous one ended) to its last.
+        let points = path[start.saturating_sub(1)..end].to_vec();
+        let color = if down { (31, 119, 180) } else { (170, 170, 170) };
+        curves.push(Curve { label, points, color, mark_start: down });
+        start = end;
+    }
+    curves
 }
 
 /// One named series of a line chart.

@@ -67,6 +67,12 @@ pub struct Args {
     /// Acceleration limit on the writing plane, m/s².
     #[arg(long, default_value_t = 0.5)]
     pub max_accel: f64,
+    /// Speed limit of the pen-up moves between strokes and digits (lift, across, lower), m/s.
+    #[arg(long, default_value_t = 0.15)]
+    pub travel_speed: f64,
+    /// Acceleration limit of the pen-up moves, m/s².
+    #[arg(long, default_value_t = 0.5)]
+    pub travel_accel: f64,
     /// Controller step, s.
     #[arg(long, default_value_t = 0.01)]
     pub dt: f64,
@@ -160,13 +166,17 @@ fn trajectory_options(args: &Args) -> TrajectoryOptions {
         max_accel: args.max_accel,
         dt: args.dt,
         metres_per_px: args.scale,
-        ..TrajectoryOptions::default()
+        travel_speed: args.travel_speed,
+        travel_accel: args.travel_accel,
     }
 }
 
 /// A library message about an option, with the flag it came from.
 fn flag_message(message: &str) -> String {
+    // The travel limits first: "the speed limit" is part of "the travel speed limit".
     let flags = [
+        ("the travel speed limit", "--travel-speed"),
+        ("the travel acceleration limit", "--travel-accel"),
         ("the pixel size", "--scale"),
         ("the controller step", "--dt"),
         ("the speed limit", "--max-speed"),

@@ -197,7 +197,11 @@ fn writing_plane_maps_and_composes_segments() {
     // Two segments: the second shifted 10 px right.
     let mut second = tr.clone();
     second.position.column_mut(0).add_scalar_mut(10.0);
-    let both = plane.compose(&[tr.clone(), second], &robot::Compose { transit: 0.6, dt: 0.01, touch: 0.0 }).unwrap();
+    // Travel at 0.1 m/s and 1 m/s²: each 2 cm leg (lift, 10 px across at 2 mm/px, lower) is
+    // speed-bound, 15/8 · 0.02 / 0.1 = 0.375 s (the acceleration would allow √(10/√3 · 0.02)
+    // = 0.340 s), 0.38 s in whole 10 ms steps.
+    let travel = Limits { max_speed: 0.1, max_acceleration: 1.0 };
+    let both = plane.compose(&[tr.clone(), second], &robot::Compose { travel, draw: travel, dt: 0.01, touch: 0.0 }).unwrap();
     assert!(both.pen_down[0] && *both.pen_down.last().unwrap());
     assert!(both.pen_down.iter().any(|d| !d));
     let top = (0..both.len()).map(|i| both.position[(i, 2)]).fold(f64::NEG_INFINITY, f64::max);
@@ -206,7 +210,14 @@ fn writing_plane_maps_and_composes_segments() {
         assert!(both.t[i] > both.t[i - 1]);
         assert!((both.position.row(i) - both.position.row(i - 1)).norm() < 0.01, "no jumps at {i}");
     }
-    assert!((both.duration() - (1.0 + 0.6 + 1.0)).abs() < 1e-12);
+    // The lift: 2 cm straight up in 0.38 s, so its vertical speed peaks at 15/8 · 0.02 / 0.38
+    // m/s mid-move; no pen-up sample is faster or harsher than the travel limits.
+    let up: Vec<usize> = (0..both.len()).filter(|&i| !both.pen_down[i]).collect();
+    let vz = up.iter().map(|&i| both.velocity[(i, 2)]).fold(0.0, f64::max);
+    assert!((vz - 1.875 * 0.02 / 0.38).abs() < 1e-3 * vz, "lift speed {vz}");
+    for &i in &up {
+        assert!(both.velocity.row(i).norm() <= 0.1 * (1.0 + 1e-9) && both.acceleration.row(i).norm() <= 1.0 * (1.0 + 1e-9), "sample {i}");
+    }
     let parallel = WritingPlane { y_axis: [2.0, 0.0, 0.0], ..WritingPlane::default() };
     assert!(parallel.map(&tr).is_err());
 }
@@ -288,20 +299,29 @@ fn durations_round_up_to_whole_controller_steps() {
     }
 }
 
+/// A straight segment from `a` to `b` (px), fitted path-optimally and sampled on a 0.5 s
+/// quintic at 10 ms.
+fn straight(solver: &Solver, a: [f64; 2], b: [f64; 2]) -> robot::Trajectory {
+    let pts = nalgebra::DMatrix::from_fn(50, 2, |i, c| a[c] + (b[c] - a[c]) * i as f64 / 49.0);
+    let p = dmp::AlDmp::fit_path_optimal(solver, &pts).unwrap();
+    sample(solver, &p, &Quintic::new(0.5).unwrap(), 0.01).unwrap()
+}
+
 #[test]
 fn segments_of_one_stroke_keep_the_pen_down_and_rest_at_every_corner() {
     // An L: a vertical segment, then a horizontal one from its end (a corner), each its own
     // AL-DMP on its own quintic; then a separate stroke further right.
     let solver = Solver::new(dmp::Config::default()).unwrap();
-    let line = |a: [f64; 2], b: [f64; 2]| {
-        let pts = nalgebra::DMatrix::from_fn(50, 2, |i, c| a[c] + (b[c] - a[c]) * i as f64 / 49.0);
-        let p = dmp::AlDmp::fit_path_optimal(&solver, &pts).unwrap();
-        sample(&solver, &p, &Quintic::new(0.5).unwrap(), 0.01).unwrap()
-    };
+    let line = |a: [f64; 2], b: [f64; 2]| straight(&solver, a, b);
     let (down, across) = (line([5.0, 5.0], [5.0, 30.0]), line([5.0, 30.0], [25.0, 30.0]));
     let apart = line([35.0, 5.0], [35.0, 30.0]);
     let plane = WritingPlane::default();
-    let options = robot::Compose { transit: 0.3, dt: 0.01, touch: 0.002 * 0.5 };
+    let options = robot::Compose {
+        travel: Limits { max_speed: 0.15, max_acceleration: 0.5 },
+        draw: Limits { max_speed: 0.05, max_acceleration: 0.5 },
+        dt: 0.01,
+        touch: 0.002 * 0.5,
+    };
     let stroke = plane.compose(&[down.clone(), across.clone()], &options).unwrap();
     assert!(stroke.pen_down.iter().all(|&d| d), "one stroke: the pen never lifts");
     // At rest where each segment starts and ends, the corner included.
@@ -318,6 +338,42 @@ fn segments_of_one_stroke_keep_the_pen_down_and_rest_at_every_corner() {
     assert_eq!(lifts(&two), 1, "two strokes: the pen lifts once");
     assert!(two.pen_down[0] && *two.pen_down.last().unwrap());
     assert!(plane.compose(&[line([0.0, 0.0], [1.0, 1.0])], &robot::Compose { touch: -1.0, ..options }).is_err());
+    let stopped = robot::Compose { travel: Limits { max_speed: 0.0, ..options.travel }, ..options };
+    let err = plane.compose(&[line([0.0, 0.0], [1.0, 1.0])], &stopped).unwrap_err().to_string();
+    assert!(err.contains("travel speed limit"), "{err}");
+}
+
+/// Strokes far apart on the page (two digits 0.39 m apart): every move between them stays
+/// within the travel limits, sample by sample, and is not slower than they require. The
+/// truth is the quintic's own peaks, `ṡ = 15/8 · d/T` at mid-move and `s̈ = 10/√3 · d/T²`,
+/// checked on the sampled velocities and accelerations, which come from the schedule's
+/// derivatives (finite differences of the positions agree with them, below).
+#[test]
+fn pen_up_moves_between_far_strokes_stay_within_the_travel_limits() {
+    let solver = Solver::new(dmp::Config::default()).unwrap();
+    let line = |a: [f64; 2], b: [f64; 2]| straight(&solver, a, b);
+    let plane = WritingPlane::default();
+    let travel = Limits { max_speed: 0.15, max_acceleration: 0.5 };
+    let options = robot::Compose { travel, draw: Limits { max_speed: 0.05, max_acceleration: 0.5 }, dt: 0.01, touch: 0.001 };
+    // 195 px apart at 2 mm/px: 0.39 m of travel, speed-bound (15/8 · 0.39 / 0.15 = 4.875 s;
+    // the acceleration alone would allow √(10/√3 · 0.39 / 0.5) = 2.12 s).
+    let (a, b) = (line([10.0, 10.0], [10.0, 40.0]), line([205.0, 40.0], [205.0, 10.0]));
+    let t = plane.compose(&[a.clone(), b.clone()], &options).unwrap();
+    let up: Vec<usize> = (0..t.len()).filter(|&i| !t.pen_down[i]).collect();
+    let speed = |i: usize| t.velocity.row(i).norm();
+    let accel = |i: usize| t.acceleration.row(i).norm();
+    let (v, acc) = (up.iter().map(|&i| speed(i)).fold(0.0, f64::max), up.iter().map(|&i| accel(i)).fold(0.0, f64::max));
+    assert!(v <= 0.15 * (1.0 + 1e-9) && acc <= 0.5 * (1.0 + 1e-9), "pen up: {v} m/s, {acc} m/s²");
+    assert!(v > 0.15 * 0.99, "the long move is speed-bound, so it reaches the limit: {v} m/s");
+    // Lift 2 cm, acceleration-bound (√(10/√3 · 0.02 / 0.5) = 0.4805 s, 0.25 s by speed):
+    // 0.49 s in whole steps; across 0.39 m, 4.88 s; lower 2 cm, 0.49 s.
+    let expected = a.duration() + 0.49 + 4.88 + 0.49 + b.duration();
+    assert!((t.duration() - expected).abs() < 1e-9, "{} s against {expected} s", t.duration());
+    // The sampled velocity is the positions' rate of change (no jump hides between samples).
+    for w in up.windows(2) {
+        let fd = (t.position.row(w[1]) - t.position.row(w[0])).norm() / (t.t[w[1]] - t.t[w[0]]);
+        assert!(fd <= 0.15 * (1.0 + 1e-6), "finite difference {fd} m/s at {}", w[0]);
+    }
 }
 
 #[test]
