@@ -160,6 +160,7 @@ fn scenes(dir: &Path) -> anyhow::Result<()> {
         max_accel: 0.5,
         travel_speed: im2path::TrajectoryOptions::default().travel_speed,
         travel_accel: im2path::TrajectoryOptions::default().travel_accel,
+        lift: im2path::TrajectoryOptions::default().lift_height,
         dt: 0.01,
         scale: 0.0005,
         frame_id: "base_link".into(),

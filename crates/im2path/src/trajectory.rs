@@ -22,14 +22,25 @@ pub struct TrajectoryOptions {
     pub travel_speed: f64,
     /// Acceleration limit of the moves between strokes and digits, m/s².
     pub travel_accel: f64,
+    /// How high the pen lifts off the plane between strokes, metres.
+    pub lift_height: f64,
 }
 
 impl Default for TrajectoryOptions {
     /// Writing at 5 cm/s and 0.5 m/s², moving between strokes at 15 cm/s and 0.5 m/s² (pen
     /// plotters travel with the pen up about three times as fast as they draw), 10 ms, 2 mm
-    /// per pixel.
+    /// per pixel, the pen lifted 2 cm.
     fn default() -> TrajectoryOptions {
-        TrajectoryOptions { duration: None, max_speed: 0.05, max_accel: 0.5, dt: 0.01, metres_per_px: 0.002, travel_speed: 0.15, travel_accel: 0.5 }
+        TrajectoryOptions {
+            duration: None,
+            max_speed: 0.05,
+            max_accel: 0.5,
+            dt: 0.01,
+            metres_per_px: 0.002,
+            travel_speed: 0.15,
+            travel_accel: 0.5,
+            lift_height: robot::WritingPlane::default().approach_height,
+        }
     }
 }
 
@@ -45,6 +56,7 @@ impl TrajectoryOptions {
         positive("the acceleration limit", self.max_accel, "m/s²")?;
         positive("the travel speed limit", self.travel_speed, "m/s")?;
         positive("the travel acceleration limit", self.travel_accel, "m/s²")?;
+        positive("the lift height", self.lift_height, "m")?;
         if let Some(t) = self.duration {
             positive("the duration", t, "s")?;
         }
@@ -86,7 +98,7 @@ fn compose(digits: &[Prediction], opts: &TrajectoryOptions) -> Result<(robot::Tr
     let solver = dmp::Solver::new(digits[0].dmp.clone())?;
     let limits = robot::Limits::from_metres(opts.max_speed, opts.max_accel, opts.metres_per_px);
     let (pieces, shortest) = robot::sample_segments(&solver, &segments, limits, opts.duration, opts.dt)?;
-    let plane = robot::WritingPlane { scale: opts.metres_per_px, ..robot::WritingPlane::default() };
+    let plane = robot::WritingPlane { scale: opts.metres_per_px, approach_height: opts.lift_height, ..robot::WritingPlane::default() };
     // Segments of one stroke meet within the fit (a fraction of a pixel); strokes start at
     // more than the pen-lift gap from where the previous one ended (`Prediction::strokes`),
     // and digits further still.

@@ -252,6 +252,9 @@ fn a_number_of_three_rings_is_read_left_to_right_and_written_in_one_trajectory()
     }
     let fastest_up = (0..t.len()).filter(|&i| !t.pen_down[i]).map(|i| t.velocity.row(i).norm()).fold(0.0, f64::max);
     assert!(fastest_up > opts.max_speed, "the pen travels faster than it writes: {fastest_up} m/s");
+    let (low, _) = reading.trajectory(&TrajectoryOptions { lift_height: 0.005, ..opts.clone() }).unwrap();
+    let top = (0..low.len()).map(|i| low.position[(i, 2)]).fold(f64::NEG_INFINITY, f64::max);
+    assert!((top - 0.005).abs() < 1e-12 && low.duration() < t.duration(), "lifted {top} m, {} s against {} s", low.duration(), t.duration());
     let runs = t.pen_down.windows(2).filter(|w| !w[0] && w[1]).count() + usize::from(t.pen_down[0]);
     let strokes: usize = reading.digits.iter().map(|d| d.strokes.len()).sum();
     assert_eq!(runs, strokes, "the pen goes down once per stroke, {strokes} in all");

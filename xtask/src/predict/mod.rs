@@ -73,6 +73,9 @@ pub struct Args {
     /// Acceleration limit of the pen-up moves, m/s².
     #[arg(long, default_value_t = 0.5)]
     pub travel_accel: f64,
+    /// How high the pen lifts off the writing plane between strokes, m.
+    #[arg(long, default_value_t = 0.02)]
+    pub lift: f64,
     /// Controller step, s.
     #[arg(long, default_value_t = 0.01)]
     pub dt: f64,
@@ -168,6 +171,7 @@ fn trajectory_options(args: &Args) -> TrajectoryOptions {
         metres_per_px: args.scale,
         travel_speed: args.travel_speed,
         travel_accel: args.travel_accel,
+        lift_height: args.lift,
     }
 }
 
@@ -177,6 +181,7 @@ fn flag_message(message: &str) -> String {
     let flags = [
         ("the travel speed limit", "--travel-speed"),
         ("the travel acceleration limit", "--travel-accel"),
+        ("the lift height", "--lift"),
         ("the pixel size", "--scale"),
         ("the controller step", "--dt"),
         ("the speed limit", "--max-speed"),
