@@ -8,8 +8,9 @@ use crate::{Error, Gray};
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LocateOptions {
     /// Half-side of the box whose mean is a pixel's local background, in pixels; `None`:
-    /// a sixth of the image's shorter side, at least 8. Larger than a stroke is wide, so
-    /// strokes stand out; smaller than the lighting varies, so a gradient does not.
+    /// a sixth of the image's shorter side, at least 8 and at most [`MAX_BACKGROUND_RADIUS`].
+    /// Larger than a stroke is wide, so strokes stand out; smaller than the lighting varies,
+    /// so a gradient does not.
     pub background_radius: Option<usize>,
     /// A pixel is ink when its evidence reaches this fraction of the strongest evidence...
     pub threshold: f32,
@@ -32,9 +33,20 @@ pub struct LocateOptions {
 impl LocateOptions {
     /// The background box's half-side for `img`.
     fn radius(&self, img: &Gray) -> usize {
-        self.background_radius.unwrap_or((img.width.min(img.height) / 6).max(8))
+        self.background_radius.unwrap_or((img.width.min(img.height) / 6).clamp(8, MAX_BACKGROUND_RADIUS))
     }
 }
+
+/// The largest default background radius ([`LocateOptions::background_radius`]), pixels. In a
+/// large photo a sixth of its side reached far past a digit into the clutter around its sheet:
+/// the digit nearest the sheet's edge took the clutter's brightness into its background and
+/// fell under the threshold (a number's first digit, a 4 written thin, not found at all). Chosen
+/// on the tuning parts (2026-12-25): with no bound, 40, 30 and 24, real MNIST in photos (`eval
+/// --real --part tuning --digits 0,…,9`) lost 26, 25, 23 and 27 of 1,500 images, the 600 tuning
+/// number photos were found at 99.9, 100, 100 and 100 % (strings in order 99.7, 99.8, 99.8,
+/// 99.8 %), the tuning writers' single digits and the tuning scenes the same. Images up to
+/// 180 px (every training crop's scene among them) keep a sixth of their side.
+pub const MAX_BACKGROUND_RADIUS: usize = 30;
 
 impl Default for LocateOptions {
     fn default() -> Self {
@@ -387,6 +399,40 @@ fn within(a: &[f64; 4], b: &[f64; 4], reach: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A faint thin stroke 20 px beside a large bright region of a 480×320 photo, with a bright
+    /// line elsewhere setting the strongest evidence: with the background box reaching a sixth
+    /// of the photo's side (53 px) the region's brightness enters the stroke's background and
+    /// the stroke is not found among `find_all`'s candidates; with the default box (at most
+    /// [`MAX_BACKGROUND_RADIUS`]) it is, framed on its own pixels.
+    #[test]
+    fn a_faint_stroke_beside_a_bright_region_is_found_in_a_large_photo() {
+        let (w, h) = (480, 320);
+        let stroke = [120.0, 140.0, 123.0, 166.0];
+        let img = Gray::from_vec(
+            w,
+            h,
+            (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+                    if x < 100.0 {
+                        0.95
+                    } else if (stroke[0]..stroke[2]).contains(&x) && (stroke[1]..stroke[3]).contains(&y) {
+                        0.72
+                    } else if (300.0..302.0).contains(&y) && x > 200.0 {
+                        1.0
+                    } else {
+                        0.2
+                    }
+                })
+                .collect(),
+        )
+        .unwrap();
+        let found = |opts: &LocateOptions| find_all(&img, opts, 8).unwrap().iter().any(|f| f.bbox == stroke);
+        assert_eq!(LocateOptions::default().radius(&img), MAX_BACKGROUND_RADIUS);
+        assert!(found(&LocateOptions::default()), "found with the default background box");
+        assert!(!found(&LocateOptions { background_radius: Some(h / 6), ..LocateOptions::default() }), "a box of a sixth of the side misses it");
+    }
 
     #[test]
     fn the_strongest_value_is_the_quantiles() {

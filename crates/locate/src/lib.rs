@@ -42,7 +42,7 @@ mod order;
 mod skeleton;
 
 pub use crop::{Crop, DIGIT_FILL};
-pub use find::{Found, Grouping, LocateOptions, dark_ink, find, find_all, find_all_gaps};
+pub use find::{Found, Grouping, LocateOptions, MAX_BACKGROUND_RADIUS, dark_ink, find, find_all, find_all_gaps};
 pub use gray::{Gray, area_average};
 pub use order::reading_order;
 pub use skeleton::skeleton;
