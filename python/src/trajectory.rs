@@ -56,10 +56,6 @@ fn kinematics(py: Python<'_>, t: Vec<f64>, [position, velocity, acceleration]: [
     Ok(out)
 }
 
-/// `write`'s default travel speed over the writing speed limit: `predict`'s defaults
-/// (`im2path::TrajectoryOptions`, 15 cm/s against 5 cm/s).
-const TRAVEL_SPEED_RATIO: f64 = 3.0;
-
 /// A robot trajectory on a writing plane for a path's AL-DMP `segments` (a prediction's
 /// `segments`), as `cargo xtask predict --trajectory` writes it: each segment on its own
 /// quintic (the robot rests at every corner), the shortest durations within `limits`
@@ -92,7 +88,9 @@ pub fn write<'py>(
     }
     let parts: Vec<dmp::AlDmp> = segments.iter().map(|s| s.inner.clone()).collect();
     let (max_speed, max_acceleration) = limits;
-    let (travel_speed, travel_acceleration) = travel.unwrap_or((TRAVEL_SPEED_RATIO * max_speed, max_acceleration));
+    // By default the travel limits stand to `limits` as `predict`'s defaults do.
+    let d = im2path::TrajectoryOptions::default();
+    let (travel_speed, travel_acceleration) = travel.unwrap_or((d.travel_speed / d.max_speed * max_speed, d.travel_accel / d.max_accel * max_acceleration));
     let travel = Limits { max_speed: travel_speed * scale, max_acceleration: travel_acceleration * scale };
     let draw = Limits { max_speed: max_speed * scale, max_acceleration: max_acceleration * scale };
     let trajectory = py

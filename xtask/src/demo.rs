@@ -145,6 +145,7 @@ fn scenes(dir: &Path) -> anyhow::Result<()> {
         crate::predict::default_model_dir().display(),
         files.len()
     );
+    let limits = im2path::TrajectoryOptions::default();
     let args = crate::predict::Args {
         inputs: files,
         image: Vec::new(),
@@ -156,12 +157,12 @@ fn scenes(dir: &Path) -> anyhow::Result<()> {
         read_once: false,
         trajectory: true,
         duration: None,
-        max_speed: 0.05,
-        max_accel: 0.5,
-        travel_speed: im2path::TrajectoryOptions::default().travel_speed,
-        travel_accel: im2path::TrajectoryOptions::default().travel_accel,
-        lift: im2path::TrajectoryOptions::default().lift_height,
-        dt: 0.01,
+        max_speed: limits.max_speed,
+        max_accel: limits.max_accel,
+        travel_speed: limits.travel_speed,
+        travel_accel: limits.travel_accel,
+        lift: limits.lift_height,
+        dt: limits.dt,
         scale: 0.0005,
         frame_id: "base_link".into(),
         max_digits: 32,

@@ -363,15 +363,15 @@ fn zoomed(model: &Model, solver: &Solver, c: &Candidate, zooms: &[f64], points: 
         .into_iter()
         .zip(zooms)
         .map(|(t, &z)| {
-            // The zoomed grid's point u lies at origin + z·u of the crop's grid, and the
-            // mapped parameters' path is the zoomed path mapped ([`similar`] is exact).
-            let origin = zoom_window(z).origin;
+            // The zoomed grid's point u lies at origin + z·u of the crop's grid (the window's
+            // `to_image`), and the mapped parameters' path is the zoomed path mapped
+            // ([`similar`] is exact).
+            let window = zoom_window(z);
             let mut path = t.path;
             for mut row in path.row_iter_mut() {
-                row[0] = origin[0] + z * row[0];
-                row[1] = origin[1] + z * row[1];
+                [row[0], row[1]] = window.to_image([row[0], row[1]], synth::PATCH);
             }
-            Ok((similar(head, &t.params, z, &origin)?, path))
+            Ok((similar(head, &t.params, z, &window.origin)?, path))
         })
         .collect()
 }

@@ -68,13 +68,13 @@ pub struct Args {
     #[arg(long, default_value_t = 0.5)]
     pub max_accel: f64,
     /// Speed limit of the pen-up moves between strokes and digits (lift, across, lower), m/s.
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = TrajectoryOptions::default().travel_speed)]
     pub travel_speed: f64,
     /// Acceleration limit of the pen-up moves, m/s².
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = TrajectoryOptions::default().travel_accel)]
     pub travel_accel: f64,
     /// How high the pen lifts off the writing plane between strokes, m.
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, default_value_t = TrajectoryOptions::default().lift_height)]
     pub lift: f64,
     /// Controller step, s.
     #[arg(long, default_value_t = 0.01)]
